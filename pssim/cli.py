@@ -1,0 +1,62 @@
+"""The ``pssim`` command line: the one top layer that may reach every package.
+
+Each group of subcommands lives in its own module with a ``register(subparsers)`` function
+that adds parsers whose ``func`` takes the parsed arguments and returns an exit status.
+User errors (:class:`pssim.errors.PssimError`) print one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from . import __version__
+from .errors import PssimError
+
+# modules that contribute subcommands; a missing optional dependency hides only its own
+_COMMAND_MODULES = ("pssim.cli_core", "pssim.cli_robots", "pssim.cli_render")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, status 2, no usage dump
+        self.exit(2, f"pssim: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="pssim", description="Interpretable swarm navigation with Projective Simulation.")
+    parser.add_argument("--version", action="version", version=f"pssim {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in _COMMAND_MODULES:
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name and exc.name.startswith(name):
+                continue  # that command group is not part of this build
+            raise
+        mod.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except PssimError as exc:
+        print(f"pssim: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pssim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,317 @@
+"""Frozen, validated configuration named after the paper's symbols.
+
+Three sections, each a frozen dataclass:
+
+- :class:`AgentConfig`: the PS agent (percept, actions, learning rule, reward).
+- :class:`ScenarioConfig`: the navigation task (group, start disc, target, speed, time).
+- :class:`TrainingConfig`: the training protocol (episodes, runs, seed, snapshots).
+
+Presets are TOML files with the sections ``[agent]``, ``[scenario]`` and ``[training]``
+(see ``pssim/presets/paper.toml``). Unknown keys, wrong types and out-of-range values raise
+:class:`ConfigError` with one line naming the problem. Angles are given in degrees in configs
+and files (the paper's unit); the ``*_rad`` properties give radians.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+
+from .errors import PssimError
+
+
+class ConfigError(PssimError, ValueError):
+    """A configuration value, key or preset is invalid (one-line message)."""
+
+
+def _check(cond: bool, msg: str) -> None:
+    if not cond:
+        raise ConfigError(msg)
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """The PS agent shared by every individual (one H-matrix for the whole group).
+
+    Attributes:
+        k: number of topological neighbours (the k nearest other agents).
+        m: number of steering actions, odd so that one action goes straight.
+        dtheta: basic steering unit, degrees; action a turns by (a - (m-1)/2) * dtheta.
+        theta_th: percept threshold, degrees; |theta| <= theta_th is "aligned".
+        eta: glow damping; g <- (1 - eta) g, then g[s, a] += 1 for the pair just used.
+        gamma: forgetting (damping) of H towards 1 per step: h <- h - gamma (h - 1) + ...
+        h_min: floor on h after each update (rewards can be negative).
+        w_d: weight of the distance-change reward, w_d * (d_prev - d_now) / (v dt).
+        w_o: weight of the orientation reward, w_o * cos(heading, direction to target).
+        reward_aggregation: "sum" adds R_i g_i over agents (learning rate grows with N);
+            "mean" divides that sum by N. The paper does not say which; "sum" is default.
+        sigma: sensory noise, degrees; Gaussian noise of this standard deviation is added
+            to both perceived angles (theta_n and theta_t) before binning. 0 = none.
+    """
+
+    k: int = 7
+    m: int = 15
+    dtheta: float = 5.0
+    theta_th: float = 10.0
+    eta: float = 0.5
+    gamma: float = 1e-4
+    h_min: float = 1e-3
+    w_d: float = 0.5
+    w_o: float = 0.5
+    reward_aggregation: str = "sum"
+    sigma: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check(isinstance(self.k, int) and self.k >= 1, f"agent.k must be an integer >= 1, got {self.k!r}")
+        _check(isinstance(self.m, int) and self.m >= 1 and self.m % 2 == 1,
+               f"agent.m must be a positive odd integer (one action goes straight), got {self.m!r}")
+        _check(0.0 < self.dtheta <= 180.0, f"agent.dtheta must be in (0, 180] degrees, got {self.dtheta!r}")
+        _check((self.m - 1) / 2 * self.dtheta <= 180.0,
+               f"agent: the largest turn (m-1)/2*dtheta = {(self.m - 1) / 2 * self.dtheta:g} deg exceeds 180 deg")
+        _check(0.0 <= self.theta_th < 180.0, f"agent.theta_th must be in [0, 180) degrees, got {self.theta_th!r}")
+        _check(0.0 < self.eta <= 1.0, f"agent.eta must be in (0, 1], got {self.eta!r}")
+        _check(0.0 <= self.gamma < 1.0, f"agent.gamma must be in [0, 1), got {self.gamma!r}")
+        _check(0.0 < self.h_min <= 1.0, f"agent.h_min must be in (0, 1], got {self.h_min!r}")
+        _check(math.isfinite(self.w_d) and math.isfinite(self.w_o), "agent.w_d and agent.w_o must be finite")
+        _check(self.reward_aggregation in ("sum", "mean"),
+               f"agent.reward_aggregation must be 'sum' or 'mean', got {self.reward_aggregation!r}")
+        _check(self.sigma >= 0.0 and math.isfinite(self.sigma), f"agent.sigma must be >= 0 degrees, got {self.sigma!r}")
+
+    @property
+    def n_states(self) -> int:
+        return 9
+
+    @property
+    def dtheta_rad(self) -> float:
+        return math.radians(self.dtheta)
+
+    @property
+    def theta_th_rad(self) -> float:
+        return math.radians(self.theta_th)
+
+    @property
+    def sigma_rad(self) -> float:
+        return math.radians(self.sigma)
+
+    @property
+    def theta_max(self) -> float:
+        """Largest turn, degrees: (m - 1) / 2 * dtheta."""
+        return (self.m - 1) / 2 * self.dtheta
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """The navigation task. Units are the paper's (v = 1 per step) or metres for robots.
+
+    Attributes:
+        N: number of agents.
+        R0: radius of the start disc around the origin; positions uniform in area.
+        target: target position (x, y) at t = 0.
+        target_velocity: target velocity (per unit time), (0, 0) for a static target.
+        v: constant speed of every agent (units per unit time).
+        dt: control period; one step moves an agent by v * dt.
+        steps: episode length in steps (the paper: 10,000, no early stop).
+        arrival_radius: an agent "arrives" when it first comes this close to the target.
+        min_separation: smallest distance between start positions (0 = none; robots need
+            their body diameter).
+    """
+
+    N: int = 50
+    R0: float = 300.0
+    target: tuple[float, float] = (3000.0, 3000.0)
+    target_velocity: tuple[float, float] = (0.0, 0.0)
+    v: float = 1.0
+    dt: float = 1.0
+    steps: int = 10_000
+    arrival_radius: float = 20.0
+    min_separation: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check(isinstance(self.N, int) and self.N >= 2, f"scenario.N must be an integer >= 2, got {self.N!r}")
+        _check(self.R0 > 0 and math.isfinite(self.R0), f"scenario.R0 must be > 0, got {self.R0!r}")
+        for name in ("target", "target_velocity"):
+            val = getattr(self, name)
+            _check(isinstance(val, (tuple, list)) and len(val) == 2 and all(math.isfinite(float(x)) for x in val),
+                   f"scenario.{name} must be two finite numbers, got {val!r}")
+            object.__setattr__(self, name, (float(val[0]), float(val[1])))
+        _check(self.v > 0 and math.isfinite(self.v), f"scenario.v must be > 0, got {self.v!r}")
+        _check(self.dt > 0 and math.isfinite(self.dt), f"scenario.dt must be > 0, got {self.dt!r}")
+        _check(isinstance(self.steps, int) and self.steps >= 1, f"scenario.steps must be an integer >= 1, got {self.steps!r}")
+        _check(self.arrival_radius > 0, f"scenario.arrival_radius must be > 0, got {self.arrival_radius!r}")
+        _check(self.min_separation >= 0, f"scenario.min_separation must be >= 0, got {self.min_separation!r}")
+        if self.min_separation > 0:
+            # random sequential packing jams near 55% area fraction; stay well below
+            frac = self.N * (self.min_separation / 2) ** 2 / self.R0 ** 2
+            _check(frac < 0.35, f"scenario: {self.N} agents {self.min_separation:g} apart do not fit in a disc "
+                                f"of radius {self.R0:g} (area fraction {frac:.2f}); enlarge R0")
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """The training protocol.
+
+    Attributes:
+        episodes: episodes per run (the paper: 5000); H is kept across episodes.
+        runs: independent training runs (the paper: 30).
+        seed: root seed; run r, episode e draws from SeedSequence([seed, r, e]).
+        snapshots: episodes after which H is saved (besides the last).
+        checkpoint_every: episodes between atomic checkpoints (resume granularity).
+    """
+
+    episodes: int = 5000
+    runs: int = 30
+    seed: int = 0
+    snapshots: tuple[int, ...] = (100, 500, 1000, 2000, 3000, 4000)
+    checkpoint_every: int = 10
+
+    def __post_init__(self) -> None:
+        _check(isinstance(self.episodes, int) and self.episodes >= 1, f"training.episodes must be >= 1, got {self.episodes!r}")
+        _check(isinstance(self.runs, int) and self.runs >= 1, f"training.runs must be >= 1, got {self.runs!r}")
+        _check(isinstance(self.seed, int) and self.seed >= 0, f"training.seed must be an integer >= 0, got {self.seed!r}")
+        _check(isinstance(self.snapshots, (tuple, list)) and all(isinstance(s, int) and s >= 1 for s in self.snapshots),
+               f"training.snapshots must be a list of positive episode numbers, got {self.snapshots!r}")
+        object.__setattr__(self, "snapshots", tuple(sorted(set(self.snapshots))))
+        _check(isinstance(self.checkpoint_every, int) and self.checkpoint_every >= 1,
+               f"training.checkpoint_every must be >= 1, got {self.checkpoint_every!r}")
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole experiment: agent, scenario and training sections."""
+
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    training: TrainingConfig = field(default_factory=TrainingConfig)
+
+    def __post_init__(self) -> None:
+        _check(self.agent.k < self.scenario.N,
+               f"agent.k = {self.agent.k} must be smaller than scenario.N = {self.scenario.N}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {name: _section_dict(getattr(self, name)) for name in ("agent", "scenario", "training")}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, source: str = "config") -> "Config":
+        if not isinstance(data, dict):
+            raise ConfigError(f"{source}: expected a table of sections")
+        unknown = set(data) - {"agent", "scenario", "training", "name", "description"}
+        if unknown:
+            raise ConfigError(f"{source}: unknown section(s) {sorted(unknown)}; expected agent, scenario, training")
+        return cls(
+            agent=_build(AgentConfig, data.get("agent", {}), f"{source} [agent]"),
+            scenario=_build(ScenarioConfig, data.get("scenario", {}), f"{source} [scenario]"),
+            training=_build(TrainingConfig, data.get("training", {}), f"{source} [training]"),
+        )
+
+    def replace(self, **sections: dict[str, Any]) -> "Config":
+        """Return a copy with fields overridden, e.g. ``cfg.replace(scenario={"N": 20})``."""
+        data = self.to_dict()
+        for sec, over in sections.items():
+            if sec not in data:
+                raise ConfigError(f"unknown section {sec!r}")
+            data[sec].update(over)
+        return Config.from_dict(data, source="override")
+
+
+def _section_dict(obj: Any) -> dict[str, Any]:
+    out = {}
+    for f in fields(obj):
+        val = getattr(obj, f.name)
+        out[f.name] = list(val) if isinstance(val, tuple) else val
+    return out
+
+
+_FLOAT_OK_AS_INT = True
+
+
+def _build(cls: type, data: Any, source: str):
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a table")
+    names = {f.name: f for f in fields(cls)}
+    unknown = set(data) - set(names)
+    if unknown:
+        raise ConfigError(f"{source}: unknown key(s) {sorted(unknown)}; known: {sorted(names)}")
+    kwargs = {}
+    for key, val in data.items():
+        default = getattr(cls(), key) if key in names else None
+        if isinstance(default, bool) or isinstance(val, bool):
+            if not isinstance(val, bool) or not isinstance(default, bool):
+                raise ConfigError(f"{source}: {key} must be {type(default).__name__}, got {val!r}")
+        elif isinstance(default, int) and not isinstance(default, bool):
+            if isinstance(val, float) and val.is_integer():
+                val = int(val)
+            if not isinstance(val, int):
+                raise ConfigError(f"{source}: {key} must be an integer, got {val!r}")
+        elif isinstance(default, float):
+            if not isinstance(val, (int, float)):
+                raise ConfigError(f"{source}: {key} must be a number, got {val!r}")
+            val = float(val)
+        elif isinstance(default, str):
+            if not isinstance(val, str):
+                raise ConfigError(f"{source}: {key} must be a string, got {val!r}")
+        elif isinstance(default, tuple):
+            if not isinstance(val, (list, tuple)):
+                raise ConfigError(f"{source}: {key} must be a list, got {val!r}")
+            val = tuple(val)
+        kwargs[key] = val
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:  # pragma: no cover - guarded above
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def preset_names() -> list[str]:
+    """Names of the shipped presets (TOML files in ``pssim/presets``)."""
+    return sorted(p.name[:-5] for p in resources.files("pssim.presets").iterdir() if p.name.endswith(".toml"))
+
+
+def load_preset(name_or_path: str | Path) -> Config:
+    """Load a shipped preset by name, or a TOML file by path."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" and path.exists():
+        text, source = path.read_text(encoding="utf-8"), str(path)
+    elif str(name_or_path) in preset_names():
+        res = resources.files("pssim.presets") / f"{name_or_path}.toml"
+        text, source = res.read_text(encoding="utf-8"), f"preset {name_or_path!r}"
+    else:
+        raise ConfigError(f"unknown preset {str(name_or_path)!r}; available: {', '.join(preset_names())} "
+                          "(or a path to a .toml file)")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    return Config.from_dict(data, source=source)
+
+
+def dumps_toml(cfg: Config) -> str:
+    """Write a config as TOML (flat scalars and lists only, which is all configs hold)."""
+    lines = []
+    for sec, vals in cfg.to_dict().items():
+        lines.append(f"[{sec}]")
+        for key, val in vals.items():
+            lines.append(f"{key} = {_toml_value(val)}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _toml_value(val: Any) -> str:
+    if isinstance(val, bool):
+        return "true" if val else "false"
+    if isinstance(val, str):
+        return '"' + val.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(val, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in val) + "]"
+    if isinstance(val, float):
+        return repr(val)
+    return str(val)
+
+
+__all__ = ["AgentConfig", "ScenarioConfig", "TrainingConfig", "Config", "ConfigError",
+           "load_preset", "preset_names", "dumps_toml"]
+_ = dataclasses
