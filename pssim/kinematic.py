@@ -1,0 +1,59 @@
+"""The paper's point-agent world: constant speed, a heading turned by the chosen action, then a move.
+
+Units are whatever the scenario uses: the paper's (v = 1 per step) or metres and seconds
+(one step = the control period dt, an agent moves v * dt per step), so it doubles as the
+kinematic twin of a physical run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import ScenarioConfig
+from .world import Observation, World, as_seed_sequence, initial_state, target_at
+
+
+def rotate(headings: np.ndarray, cos_t: np.ndarray, sin_t: np.ndarray) -> np.ndarray:
+    """Rotate unit vectors by per-agent angles given as cos/sin (counter-clockwise positive)."""
+    hx, hy = headings[:, 0], headings[:, 1]
+    return np.column_stack([cos_t * hx - sin_t * hy, sin_t * hx + cos_t * hy])
+
+
+class KinematicWorld(World):
+    """N point agents in an unbounded plane (the paper's model)."""
+
+    def __init__(self, scenario: ScenarioConfig):
+        self.scenario = scenario
+        self._pos = np.zeros((scenario.N, 2))
+        self._head = np.tile([1.0, 0.0], (scenario.N, 1))
+        self._speeds = np.full(scenario.N, scenario.v)
+        self._turn_cos = np.ones(scenario.N)
+        self._turn_sin = np.zeros(scenario.N)
+        self.t = 0
+
+    def reset(self, seed) -> Observation:
+        rng = np.random.default_rng(as_seed_sequence(seed))
+        self._pos, self._head = initial_state(self.scenario, rng)
+        self._turn_cos[:] = 1.0
+        self._turn_sin[:] = 0.0
+        self.t = 0
+        return self.observe()
+
+    def observe(self) -> Observation:
+        return Observation(self.t, self._pos.copy(), self._head.copy(), self._speeds.copy(),
+                           target_at(self.scenario, self.t))
+
+    def apply_turns(self, turns: np.ndarray) -> None:
+        turns = np.asarray(turns, dtype=np.float64)
+        if turns.shape != (self.scenario.N,):
+            raise ValueError(f"expected {self.scenario.N} turns, got shape {turns.shape}")
+        self._turn_cos = np.cos(turns)
+        self._turn_sin = np.sin(turns)
+
+    def step(self) -> Observation:
+        self._head = rotate(self._head, self._turn_cos, self._turn_sin)
+        self._pos = self._pos + (self.scenario.v * self.scenario.dt) * self._head
+        self._turn_cos = np.ones(self.scenario.N)
+        self._turn_sin = np.zeros(self.scenario.N)
+        self.t += 1
+        return self.observe()

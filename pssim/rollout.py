@@ -1,0 +1,184 @@
+"""Frozen-policy rollouts through the World interface, with per-step metrics and observers.
+
+The same function runs the point-agent world and the PyBullet world; recorders (video,
+logs) are observers with optional methods ``on_reset(world, obs)``,
+``on_step(world, obs, states, actions)`` and ``on_close(world)``.
+
+Windows used in summaries (see model.md: the peak elongation comes just before arrival, so
+a steady navigation window is reported as well):
+- alignment time: polarization is read at ``align_step`` (100 by default, the paper's t=100);
+- steady window: from ``align_step`` to 80% of the first arrival (to the end if nobody
+  arrives); its median elongation is ``elongation_steady``;
+- navigation phase: from ``align_step`` to the first arrival; its maximum is
+  ``elongation_peak``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Iterable
+
+import numpy as np
+
+from .learning import noise_for, sample_actions
+from .metrics import elongation, polarization
+from .percept import observe_states
+from .policy import Policy
+from .world import Observation, World
+
+
+def rollout_seeds(seed: int | np.random.SeedSequence) -> tuple[np.random.SeedSequence, ...]:
+    """(init, actions, noise) seed sequences of an evaluation rollout."""
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
+    return tuple(ss.spawn(3))
+
+
+@dataclass
+class RolloutResult:
+    """Per-step metrics of one rollout (index 0 is the state after reset)."""
+
+    seed: int | None
+    t: np.ndarray
+    polarization: np.ndarray
+    elongation: np.ndarray
+    centroid_distance: np.ndarray
+    arrival_step: np.ndarray  # (N,), -1 = never arrived
+    path_length: np.ndarray  # (N,)
+    state_counts: np.ndarray  # (9,)
+    action_counts: np.ndarray  # (m,)
+    positions: np.ndarray | None = None  # (K, N, 2) every record_positions_every steps
+    headings: np.ndarray | None = None
+    position_steps: np.ndarray | None = None
+    align_step: int = 100
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return int(self.t[-1])
+
+    def summary(self) -> dict[str, Any]:
+        arr = self.arrival_step
+        arrived = arr >= 0
+        first = int(arr[arrived].min()) if arrived.any() else None
+        last = int(arr.max()) if arrived.all() else None
+        a = min(self.align_step, self.steps)
+        end_nav = first if first is not None else self.steps
+        end_steady = max(a + 1, int(0.8 * end_nav)) if first is not None else self.steps
+        steady = self.elongation[a:end_steady + 1]
+        nav = self.elongation[a:end_nav + 1]
+        pol_steady = self.polarization[a:end_steady + 1]
+        out = {
+            "seed": self.seed,
+            "steps": self.steps,
+            "polarization_t0": float(self.polarization[0]),
+            f"polarization_t{self.align_step}": float(self.polarization[a]),
+            "polarization_steady_mean": float(pol_steady.mean()) if pol_steady.size else None,
+            "polarization_final": float(self.polarization[-1]),
+            "elongation_steady": float(np.median(steady)) if steady.size else None,
+            "elongation_peak": float(nav.max()) if nav.size else None,
+            "elongation_peak_step": int(a + np.argmax(nav)) if nav.size else None,
+            "steady_window": [a, int(end_steady)],
+            "first_arrival": first,
+            "last_arrival": last,
+            "arrived_fraction": float(arrived.mean()),
+            "success": bool(arrived.all()),
+            "final_centroid_distance": float(self.centroid_distance[-1]),
+            "mean_path_length": float(self.path_length.mean()),
+        }
+        out.update(self.extra)
+        return out
+
+
+def _call(observers: Iterable, name: str, *args) -> None:
+    for ob in observers:
+        fn = getattr(ob, name, None)
+        if fn is not None:
+            fn(*args)
+
+
+def rollout(world: World, policy: Policy, steps: int | None = None, seed: int | np.random.SeedSequence = 0, *,
+            sigma_deg: float = 0.0, observers: Iterable = (), record_positions_every: int = 0,
+            align_step: int = 100, progress=None) -> RolloutResult:
+    """Run a frozen policy for ``steps`` control steps and measure the group every step.
+
+    Args:
+        world: any World; it is reset with the first of :func:`rollout_seeds` (seed).
+        policy: frozen H (never modified).
+        steps: control steps (default: the world's scenario.steps).
+        seed: rollout seed; the same seed gives the same run in the same world.
+        sigma_deg: sensory noise on both perceived angles, degrees.
+        observers: recorders called after reset and after every step.
+        record_positions_every: keep positions/headings every this many steps (0 = never).
+        align_step: step at which "polarization after alignment" is read (paper: 100).
+        progress: optional callable(n) called with 1 after each step (a progress bar).
+    """
+    observers = list(observers)
+    steps = world.scenario.steps if steps is None else int(steps)
+    init_ss, act_ss, noise_ss = rollout_seeds(seed)
+    act_rng = np.random.default_rng(act_ss)
+    noise_rng = np.random.default_rng(noise_ss)
+    sigma = np.radians(sigma_deg)
+    n = world.n_agents
+    H = policy.H.copy()
+    turns = policy.turns_rad
+    theta_th = np.radians(policy.theta_th)
+    arrival_r2 = world.scenario.arrival_radius ** 2
+
+    pol = np.empty(steps + 1)
+    elo = np.empty(steps + 1)
+    cdist = np.empty(steps + 1)
+    arrival = np.full(n, -1, dtype=np.int64)
+    path = np.zeros(n)
+    scount = np.zeros(9, dtype=np.int64)
+    acount = np.zeros(policy.m, dtype=np.int64)
+    rec_pos, rec_head, rec_t = [], [], []
+
+    obs = world.reset(init_ss)
+    _call(observers, "on_reset", world, obs)
+
+    def measure(i: int, o: Observation, prev_centroid: np.ndarray | None) -> np.ndarray:
+        c = o.positions.mean(axis=0)
+        d = o.headings.mean(axis=0) if prev_centroid is None else c - prev_centroid
+        if not np.any(d):
+            d = o.headings.mean(axis=0)
+        pol[i] = polarization(o.headings)
+        elo[i] = elongation(o.positions, d)
+        cdist[i] = float(np.hypot(*(o.target - c)))
+        w = o.positions - o.target[None, :]
+        inside = (w[:, 0] ** 2 + w[:, 1] ** 2 <= arrival_r2) & (arrival < 0)
+        arrival[inside] = i
+        if record_positions_every and i % record_positions_every == 0:
+            rec_pos.append(o.positions.copy())
+            rec_head.append(o.headings.copy())
+            rec_t.append(i)
+        return c
+
+    centroid = measure(0, obs, None)
+    try:
+        for i in range(1, steps + 1):
+            noise = noise_for(noise_rng, sigma, n)
+            states = observe_states(obs, policy.k, theta_th, noise)
+            actions = sample_actions(H, states, act_rng.random(n))
+            scount += np.bincount(states, minlength=9)
+            acount += np.bincount(actions, minlength=policy.m)
+            world.apply_turns(turns[actions])
+            new = world.step()
+            path += np.hypot(*(new.positions - obs.positions).T)
+            obs = new
+            centroid = measure(i, obs, centroid)
+            _call(observers, "on_step", world, obs, states, actions)
+            if progress is not None:
+                progress(1)
+    finally:
+        _call(observers, "on_close", world)
+    res = RolloutResult(
+        seed=None if isinstance(seed, np.random.SeedSequence) else int(seed),
+        t=np.arange(steps + 1), polarization=pol, elongation=elo, centroid_distance=cdist,
+        arrival_step=arrival, path_length=path, state_counts=scount, action_counts=acount,
+        align_step=align_step,
+    )
+    if record_positions_every:
+        res.positions = np.array(rec_pos)
+        res.headings = np.array(rec_head)
+        res.position_steps = np.array(rec_t)
+    return res
