@@ -1,0 +1,124 @@
+"""Frozen-H evaluation over many seeds in the point-agent world (``pssim evaluate``).
+
+Writes into the output folder:
+    timeseries.csv   step, then mean/min/max over seeds of polarization, elongation,
+                     centroid distance
+    per_seed.csv     one summary row per seed
+    summary.json     the aggregate (success rate, arrivals, steady and peak elongation...)
+    polarization_elongation.png, trajectories.png   (with matplotlib installed)
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import multiprocessing as mp
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pssim.config import ScenarioConfig
+from pssim.kinematic import KinematicWorld
+from pssim.policy import Policy, atomic_write_text
+from pssim.rollout import RolloutResult, rollout
+
+log = logging.getLogger(__name__)
+
+
+def _one(args) -> RolloutResult:
+    policy_dict, scenario_kw, steps, seed, sigma, every = args
+    policy = Policy.from_dict(policy_dict)
+    world = KinematicWorld(ScenarioConfig(**scenario_kw))
+    return rollout(world, policy, steps, seed, sigma_deg=sigma, record_positions_every=every)
+
+
+def _nanstat(values: list, fn) -> float | None:
+    vals = [v for v in values if v is not None]
+    return float(fn(vals)) if vals else None
+
+
+def aggregate(results: list[RolloutResult]) -> dict[str, Any]:
+    """Aggregate per-seed summaries: means, spreads, success rate."""
+    sums = [r.summary() for r in results]
+    keys = ["polarization_t100", "polarization_steady_mean", "polarization_final", "elongation_steady",
+            "elongation_peak", "first_arrival", "last_arrival", "arrived_fraction", "mean_path_length"]
+    agg: dict[str, Any] = {"seeds": [s["seed"] for s in sums], "n_seeds": len(sums),
+                           "success_rate": float(np.mean([s["success"] for s in sums]))}
+    for k in keys:
+        vals = [s.get(k) for s in sums]
+        agg[k] = {"mean": _nanstat(vals, np.mean), "median": _nanstat(vals, np.median),
+                  "min": _nanstat(vals, np.min), "max": _nanstat(vals, np.max),
+                  "n": sum(v is not None for v in vals)}
+    return agg
+
+
+def evaluate_policy(policy: Policy, scenario: ScenarioConfig, seeds: int | list[int], steps: int, out: str | Path,
+                    *, sigma_deg: float = 0.0, workers: int = 1, first_seed: int = 0, figures: bool = True,
+                    progress: bool = True, record_every: int = 10) -> dict[str, Any]:
+    """Run ``seeds`` frozen rollouts and write the time series, summaries and figures."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    seed_list = list(range(first_seed, first_seed + seeds)) if isinstance(seeds, int) else list(seeds)
+    scen_kw = {f: getattr(scenario, f) for f in scenario.__dataclass_fields__}
+    jobs = [(policy.to_dict(), scen_kw, steps, s, sigma_deg, record_every) for s in seed_list]
+    results: list[RolloutResult] = []
+    with tqdm(total=len(jobs), unit="seed", desc="evaluate", disable=not progress) as bar:
+        if workers > 1 and len(jobs) > 1:
+            with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+                for r in pool.imap(_one, jobs):
+                    results.append(r)
+                    bar.update(1)
+        else:
+            for j in jobs:
+                results.append(_one(j))
+                bar.update(1)
+    out.mkdir(parents=True, exist_ok=True)
+    write_timeseries(results, out / "timeseries.csv")
+    per_seed = [r.summary() for r in results]
+    _write_rows(out / "per_seed.csv", per_seed)
+    agg = aggregate(results)
+    summary = {"policy": policy.provenance.get("source", None), "scenario": scen_kw, "steps": steps,
+               "sigma_deg": sigma_deg, **agg, "per_seed": per_seed, "files": {}}
+    summary["files"] = {"timeseries": "timeseries.csv", "per_seed": "per_seed.csv"}
+    if figures:
+        try:
+            from .figures import plot_timeseries, plot_trajectories
+        except ImportError:  # pragma: no cover - matplotlib missing
+            log.warning("matplotlib is not installed: no figures (pip install pssim[figures])")
+        else:
+            plot_timeseries(results, out / "polarization_elongation.png")
+            plot_trajectories(results[0], scenario, out / "trajectories.png")
+            summary["files"].update({"timeseries_png": "polarization_elongation.png",
+                                     "trajectories_png": "trajectories.png"})
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
+def write_timeseries(results: list[RolloutResult], path: Path) -> None:
+    steps = min(len(r.t) for r in results)
+    cols = {"polarization": np.array([r.polarization[:steps] for r in results]),
+            "elongation": np.array([r.elongation[:steps] for r in results]),
+            "centroid_distance": np.array([r.centroid_distance[:steps] for r in results])}
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        header = ["step"]
+        for name in cols:
+            header += [f"{name}_mean", f"{name}_min", f"{name}_max"]
+        w.writerow(header)
+        for i in range(steps):
+            row = [i]
+            for arr in cols.values():
+                row += [f"{arr[:, i].mean():.6g}", f"{arr[:, i].min():.6g}", f"{arr[:, i].max():.6g}"]
+            w.writerow(row)
+
+
+def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
+    keys = [k for k in rows[0] if not isinstance(rows[0][k], (list, dict))]
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow(r)

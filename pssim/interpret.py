@@ -1,0 +1,92 @@
+"""Reading a learned H: the ECM table with state names, entropy, certainty and decision rules.
+
+The paper's "target-priority mechanism" concerns the two conflict states, where the
+neighbours and the target lie on opposite sides: state 2 (neighbours right / target left)
+and state 6 (neighbours left / target right). A state "follows the target" when its most
+likely action turns towards the target, "follows the neighbours" when it turns towards
+the neighbours, and is "straight" when the most likely action is the straight one.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .metrics import average_certainty, average_entropy, probability_table, row_entropies
+from .policy import Policy, action_turns_deg, state_name
+
+CONFLICT_STATES = (2, 6)
+DETERMINISTIC_P = 0.95
+
+
+def _side_of_turn(turn: float) -> str:
+    return "left" if turn > 0 else "right" if turn < 0 else "straight"
+
+
+def decision_rules(policy: Policy, threshold: float = DETERMINISTIC_P) -> list[dict[str, Any]]:
+    """One rule per state: the most likely action, its turn, probability and what it follows."""
+    P = policy.probabilities()
+    turns = action_turns_deg(policy.m, policy.dtheta)
+    ent = row_entropies(policy.H)
+    rules = []
+    for s in range(9):
+        a = int(np.argmax(P[s]))
+        turn = float(turns[a])
+        side = _side_of_turn(turn)
+        sn, st = divmod(s, 3)
+        n_side, t_side = ("right", "aligned", "left")[sn], ("right", "aligned", "left")[st]
+        follows = []
+        if side != "straight":
+            if side == t_side:
+                follows.append("target")
+            if side == n_side:
+                follows.append("neighbours")
+        elif t_side == "aligned" or n_side == "aligned":
+            follows.append("aligned cue")
+        rule = {
+            "state": s, "name": state_name(s), "action": a, "turn_deg": turn, "p": float(P[s, a]),
+            "entropy": float(ent[s]), "deterministic": bool(P[s, a] >= threshold),
+            "follows": " and ".join(follows) if follows else "neither",
+            "conflict": s in CONFLICT_STATES,
+        }
+        rules.append(rule)
+    return rules
+
+
+def conflict_verdict(rule: dict[str, Any]) -> str:
+    """'target', 'neighbours', 'straight' or 'neither' for a conflict-state rule."""
+    if rule["turn_deg"] == 0:
+        return "straight"
+    return rule["follows"] if rule["follows"] in ("target", "neighbours") else "neither"
+
+
+def inspect_policy(policy: Policy) -> dict[str, Any]:
+    """Everything ``pssim inspect`` reports, as a JSON-ready dict."""
+    rules = decision_rules(policy)
+    P = probability_table(policy.H)
+    return {
+        "m": policy.m, "k": policy.k, "dtheta_deg": policy.dtheta, "theta_th_deg": policy.theta_th,
+        "actions_turn_deg": [float(x) for x in action_turns_deg(policy.m, policy.dtheta)],
+        "probabilities": P.round(6).tolist(),
+        "average_entropy": average_entropy(policy.H),
+        "max_entropy": float(np.log(policy.m)),
+        "average_certainty": average_certainty(policy.H),
+        "deterministic_states": [r["state"] for r in rules if r["deterministic"]],
+        "rules": rules,
+        "conflicts": {str(s): conflict_verdict(rules[s]) for s in CONFLICT_STATES},
+        "provenance": policy.provenance,
+    }
+
+
+def format_table(policy: Policy, width: int = 5) -> str:
+    """The 9 x m probability table as text, rows named after the states."""
+    P = policy.probabilities()
+    turns = action_turns_deg(policy.m, policy.dtheta)
+    name_w = max(len(state_name(s)) for s in range(9)) + 6
+    head = " " * name_w + "".join(f"{t:>{width + 1}.0f}" for t in turns)
+    lines = ["p(action | state); columns: turn in degrees (+ = left)", head]
+    for s in range(9):
+        cells = "".join(f"{p:>{width + 1}.2f}" if p >= 0.005 else f"{'.':>{width + 1}}" for p in P[s])
+        lines.append(f"{s}  {state_name(s):<{name_w - 3}}{cells}")
+    return "\n".join(lines)
