@@ -1,0 +1,83 @@
+"""The command line: results, --json, and one-line errors with exit status 2 for bad input."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from pssim.cli import main
+from pssim.policy import Policy
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "pssim", *args], capture_output=True, text=True, timeout=300)
+
+
+def assert_clean_error(proc, needle):
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0], proc.stderr
+
+
+def test_inspect_json(tmp_path, seeking_policy):
+    p = seeking_policy.save(tmp_path / "p.json")
+    proc = run("inspect", str(p), "--json", "--heatmap", str(tmp_path / "h.png"))
+    assert proc.returncode == 0, proc.stderr
+    info = json.loads(proc.stdout)
+    assert info["conflicts"] == {"2": "target", "6": "target"}
+    assert len(info["probabilities"]) == 9 and (tmp_path / "h.png").stat().st_size > 1000
+    text = run("inspect", str(p)).stdout
+    assert "neighbours right / target left" in text and "average entropy" in text
+
+
+def test_evaluate_writes_files(tmp_path, seeking_policy):
+    p = seeking_policy.save(tmp_path / "p.json")
+    out = tmp_path / "ev"
+    rc = main(["evaluate", "--policy", str(p), "--seeds", "2", "--steps", "600", "--n", "10", "--r0", "50",
+               "--target", "200", "200", "--out", str(out), "--no-progress", "--json"])
+    assert rc == 0
+    for f in ("timeseries.csv", "per_seed.csv", "summary.json", "polarization_elongation.png", "trajectories.png"):
+        assert (out / f).exists(), f
+    s = json.loads((out / "summary.json").read_text())
+    assert s["success_rate"] == 1.0 and s["n_seeds"] == 2
+
+
+def test_train_cli(tmp_path):
+    out = tmp_path / "tr"
+    proc = run("train", "--preset", "paper", "--runs", "1", "--episodes", "2", "--n", "10", "--steps", "50",
+               "--out", str(out), "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["runs"] == 1 and (out / "run_000" / "policy.json").exists()
+    assert_clean_error(run("train", "--runs", "1", "--episodes", "2", "--n", "10", "--steps", "50", "--out", str(out)),
+                       "exists and is not empty")
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["train", "--preset", "nope", "--out", "X"], "unknown preset"),
+    (["train", "--m", "14", "--out", "X"], "odd"),
+    (["train", "--k", "20", "--n", "10", "--out", "X"], "smaller than"),
+    (["train", "--episodes", "0", "--out", "X"], "--episodes"),
+    (["evaluate", "--policy", "missing.json", "--out", "X"], "does not exist"),
+    (["inspect", "missing.json"], "does not exist"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_bad_input(tmp_path, args, needle):
+    args = [str(tmp_path / a) if a in ("X", "missing.json") else a for a in args]
+    assert_clean_error(run(*args), needle)
+
+
+def test_bad_policy_file(tmp_path):
+    d = Policy.uniform().to_dict()
+    d["H"] = d["H"][:5]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(d))
+    assert_clean_error(run("inspect", str(bad)), "9 rows")
+    out = tmp_path / "ev"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    assert_clean_error(run("evaluate", "--policy", str(bad), "--out", str(out)), "9 rows")
+    good = Policy.uniform().save(tmp_path / "good.json")
+    assert_clean_error(run("evaluate", "--policy", str(good), "--out", str(out)), "not empty")
+    assert (out / "keep.txt").read_text() == "mine"

@@ -1,0 +1,146 @@
+"""Each equation of the model against hand-computed cases."""
+import math
+
+import numpy as np
+import pytest
+
+from pssim.config import AgentConfig, ScenarioConfig
+from pssim.kinematic import KinematicWorld
+from pssim.learning import GlowLearner, rewards, sample_actions
+from pssim.metrics import (aligned_box, average_certainty, average_entropy, elongation, polarization,
+                           row_entropies)
+from pssim.percept import bin_angle, knn_indices, percept_states, wrap_angle
+from pssim.world import Observation
+
+TH = math.radians(10.0)
+
+
+def test_bin_angle_threshold():
+    eps = 1e-9
+    got = bin_angle([-TH - eps, -TH, -TH + eps, 0.0, TH - eps, TH, TH + eps, 3.0, -3.0], TH)
+    assert got.tolist() == [0, 1, 1, 1, 1, 1, 2, 2, 0]
+
+
+def test_wrap():
+    assert np.allclose(wrap_angle(np.array([3 * np.pi / 2, -3 * np.pi / 2, np.pi, -np.pi])),
+                       [-np.pi / 2, np.pi / 2, np.pi, np.pi])
+
+
+def _single(h_ang, nbr_ang, target_dir_ang, k=1):
+    """Agent 0 at the origin with heading h_ang; one neighbour nearby heading nbr_ang."""
+    pos = np.array([[0.0, 0.0], [1.0, 0.0], [50.0, 50.0]])
+    heads = np.array([[math.cos(a), math.sin(a)] for a in (h_ang, nbr_ang, 0.0)])
+    target = 1000 * np.array([math.cos(target_dir_ang), math.sin(target_dir_ang)])
+    return percept_states(pos, heads, target, k, TH)[0]
+
+
+@pytest.mark.parametrize("dn,dt,state", [
+    (-0.5, 0.0, 3 * 0 + 1),   # neighbours right, target ahead -> 1
+    (-0.5, 0.5, 2),           # neighbours right, target left -> conflict state 2
+    (0.5, -0.5, 6),           # neighbours left, target right -> conflict state 6
+    (0.0, 0.0, 4),
+    (0.5, 0.5, 8),
+    (0.05, -0.05, 4),         # within +-10 degrees: aligned
+    (0.2, -0.2, 6),           # beyond 10 degrees
+])
+def test_state_index(dn, dt, state):
+    h = 0.3
+    assert _single(h, h + dn, h + dt) == state
+
+
+def test_percept_threshold_vs_angles():
+    # just inside and just outside the threshold for the target cue
+    assert _single(0.0, 0.0, TH - 1e-7) % 3 == 1
+    assert _single(0.0, 0.0, TH + 1e-7) % 3 == 2
+    assert _single(0.0, 0.0, -TH - 1e-7) % 3 == 0
+
+
+def test_knn_ties_lower_index():
+    pos = np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [5, 5]], dtype=float)
+    nb = knn_indices(pos, 2)
+    assert nb[0].tolist() == [1, 2]  # 1, 2, 3 tie at distance 1: lowest two indices
+    assert nb[4].tolist() == [1, 3]
+
+
+def test_sampling_cumulative():
+    H = np.array([[1.0, 2.0, 1.0]] * 9)
+    s = np.zeros(6, dtype=np.int64)
+    u = np.array([0.0, 0.2499, 0.25, 0.7499, 0.75, 0.99999])
+    assert sample_actions(H, s, u).tolist() == [0, 0, 1, 1, 2, 2]
+
+
+def test_glow_decay_and_h_update():
+    a = AgentConfig(m=3, eta=0.5, gamma=0.1, h_min=1e-3)
+    learner = GlowLearner(a, 2, 3)
+    H = np.ones((9, 3))
+    s = np.array([0, 0])
+    act = np.array([1, 2])
+    learner.update(H, s, act, np.array([1.0, -0.5]))
+    # glow: agent 0 has g[0,1]=1, agent 1 has g[0,2]=1; damping of ones is zero
+    assert H[0].tolist() == [1.0, 2.0, 0.5]
+    learner.update(H, s, act, np.array([0.0, 0.0]))
+    # H <- H - 0.1 (H - 1): 2 -> 1.9, 0.5 -> 0.55 ; glow now 0.5 + 1 on the same entries (no reward)
+    assert np.allclose(H[0], [1.0, 1.9, 0.55])
+    assert np.allclose(learner.G[0, 0], [0, 1.5, 0]) and np.allclose(learner.G[1, 0], [0, 0, 1.5])
+    # a large negative reward hits the floor
+    learner.update(H, s, act, np.array([-100.0, 0.0]))
+    assert H[0, 1] == pytest.approx(1e-3)
+
+
+def test_mean_aggregation_divides_by_n():
+    for agg, expect in (("sum", 3.0), ("mean", 2.0)):
+        a = AgentConfig(m=3, gamma=0.0, reward_aggregation=agg)
+        learner = GlowLearner(a, 2, 3)
+        H = np.ones((9, 3))
+        learner.update(H, np.array([0, 0]), np.array([1, 1]), np.array([1.0, 1.0]))
+        assert H[0, 1] == expect
+
+
+def test_reward_components():
+    sc = ScenarioConfig(N=2, target=(10.0, 0.0))
+    tgt = np.array([10.0, 0.0])
+    prev = Observation(0, np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[1.0, 0.0], [0.0, 1.0]]), np.ones(2), tgt)
+    new = Observation(1, np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([[1.0, 0.0], [0.0, 1.0]]), np.ones(2), tgt)
+    R = rewards(prev, new, 0.5, 0.5, sc.v * sc.dt)
+    assert R[0] == pytest.approx(0.5 * 1.0 + 0.5 * 1.0)
+    d1 = math.hypot(10, 1)
+    assert R[1] == pytest.approx(0.5 * (10 - d1) + 0.5 * (-1 * 1 / d1))
+
+
+def test_action_turn_sign_in_world():
+    sc = ScenarioConfig(N=2, R0=1.0)
+    w = KinematicWorld(sc)
+    obs = w.reset(0)
+    w.apply_turns(np.array([math.radians(10), math.radians(-10)]))
+    new = w.step()
+    for i, sign in ((0, 1), (1, -1)):
+        h0, h1 = obs.headings[i], new.headings[i]
+        cross = h0[0] * h1[1] - h0[1] * h1[0]
+        assert np.sign(cross) == sign  # positive turn = counter-clockwise = left
+        assert math.degrees(math.acos(np.clip(h0 @ h1, -1, 1))) == pytest.approx(10)
+    assert np.allclose(np.linalg.norm(new.positions - obs.positions, axis=1), 1.0)
+
+
+def test_polarization():
+    assert polarization(np.tile([[0.0, 1.0]], (5, 1))) == pytest.approx(1.0)
+    assert polarization(np.array([[1.0, 0.0], [-1.0, 0.0]])) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_elongation_along_and_across():
+    line = np.column_stack([np.arange(10.0), np.zeros(10)])
+    line[:, 1] += np.array([0, 1] * 5)  # width 1, length 9
+    assert elongation(line, np.array([1.0, 0.0])) == pytest.approx(9.0)
+    assert elongation(line, np.array([0.0, 1.0])) == pytest.approx(1 / 9)
+    L, W, corners = aligned_box(line, np.array([1.0, 0.0]))
+    assert (L, W) == (9.0, 1.0) and corners.shape == (4, 2)
+
+
+def test_entropy_and_certainty():
+    H = np.ones((9, 15))
+    assert average_entropy(H) == pytest.approx(math.log(15))
+    assert average_certainty(H) == pytest.approx(1 / 15)
+    D = np.full((9, 15), 1e-300)
+    D[:, 3] = 1.0
+    assert average_entropy(D) == pytest.approx(0.0, abs=1e-12)
+    assert average_certainty(D) == pytest.approx(1.0)
+    assert row_entropies(H).shape == (9,)

@@ -1,0 +1,86 @@
+"""Training: determinism, resume gives the bit-identical H, output folders are protected."""
+import json
+
+import numpy as np
+import pytest
+
+from pssim.config import load_preset
+from pssim.training import TrainingDirError, train
+
+BACKENDS = ["interface", "kernel"]
+
+
+def small_cfg(episodes=4, runs=2):
+    return load_preset("paper").replace(scenario={"N": 12, "steps": 150, "R0": 60.0, "target": (300.0, 300.0)},
+                                        training={"episodes": episodes, "runs": runs, "seed": 7,
+                                                  "snapshots": [2], "checkpoint_every": 1})
+
+
+def _H(path):
+    return np.array(json.loads(path.read_text())["H"])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_same_seed_same_H(tmp_path, backend):
+    cfg = small_cfg()
+    train(cfg, tmp_path / "a", backend=backend, progress=False)
+    train(cfg, tmp_path / "b", backend=backend, progress=False)
+    for r in range(2):
+        assert np.array_equal(_H(tmp_path / "a" / f"run_{r:03d}" / "policy.json"),
+                              _H(tmp_path / "b" / f"run_{r:03d}" / "policy.json"))
+    assert not np.array_equal(_H(tmp_path / "a" / "run_000" / "policy.json"),
+                              _H(tmp_path / "a" / "run_001" / "policy.json"))
+    assert (tmp_path / "a" / "run_000" / "snapshots" / "policy_ep000002.json").exists()
+    rows = (tmp_path / "a" / "run_000" / "log.csv").read_text().splitlines()
+    assert len(rows) == 5 and rows[0].startswith("episode,mean_reward,entropy,certainty")
+
+
+def test_kernel_and_interface_backends_agree(tmp_path):
+    cfg = small_cfg(episodes=2, runs=1)
+    train(cfg, tmp_path / "i", backend="interface", progress=False)
+    train(cfg, tmp_path / "k", backend="kernel", progress=False)
+    assert np.array_equal(_H(tmp_path / "i" / "run_000" / "policy.json"), _H(tmp_path / "k" / "run_000" / "policy.json"))
+
+
+def test_resume_is_bit_identical(tmp_path):
+    full = small_cfg(episodes=5, runs=1)
+    train(full, tmp_path / "full", backend="kernel", progress=False)
+    # an interrupted run: 3 episodes done, checkpoint written, then a partial log row
+    part = small_cfg(episodes=3, runs=1)
+    train(part, tmp_path / "part", backend="kernel", progress=False)
+    with open(tmp_path / "part" / "run_000" / "log.csv", "a") as fh:
+        fh.write("4,garbage-from-a-killed-process\n")
+    train(full, tmp_path / "part", backend="kernel", progress=False, resume=True)
+    assert np.array_equal(_H(tmp_path / "full" / "run_000" / "policy.json"),
+                          _H(tmp_path / "part" / "run_000" / "policy.json"))
+    a = (tmp_path / "full" / "run_000" / "log.csv").read_text().splitlines()
+    b = (tmp_path / "part" / "run_000" / "log.csv").read_text().splitlines()
+    assert [r.split(",")[:5] for r in a] == [r.split(",")[:5] for r in b]
+
+
+def test_parallel_workers_match_serial(tmp_path):
+    cfg = small_cfg(episodes=2, runs=2)
+    train(cfg, tmp_path / "s", backend="kernel", progress=False, workers=1)
+    train(cfg, tmp_path / "p", backend="kernel", progress=False, workers=2)
+    for r in range(2):
+        assert np.array_equal(_H(tmp_path / "s" / f"run_{r:03d}" / "policy.json"),
+                              _H(tmp_path / "p" / f"run_{r:03d}" / "policy.json"))
+
+
+def test_existing_folder_protected(tmp_path):
+    cfg = small_cfg(episodes=1, runs=1)
+    out = tmp_path / "o"
+    train(cfg, out, backend="interface", progress=False)
+    before = (out / "run_000" / "policy.json").read_text()
+    with pytest.raises(TrainingDirError, match="--resume"):
+        train(cfg, out, backend="interface", progress=False)
+    assert (out / "run_000" / "policy.json").read_text() == before
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "thesis.tex").write_text("precious")
+    with pytest.raises(TrainingDirError, match="not a pssim training folder"):
+        train(cfg, other, backend="interface", progress=False, force=True)
+    assert (other / "thesis.tex").read_text() == "precious"
+    with pytest.raises(TrainingDirError, match="different"):
+        train(cfg.replace(agent={"eta": 0.1}), out, backend="interface", progress=False, resume=True)
+    train(cfg, out, backend="interface", progress=False, force=True)
