@@ -1,0 +1,19 @@
+"""Differential-drive robots for pssim: URDF introspection, steering-to-wheels maths, PyBullet.
+
+- :mod:`robots.urdf_io`: safe parsing of untrusted URDF files (no entities, no network).
+- :mod:`robots.spec`: :class:`RobotSpec` read from any differential-drive URDF
+  (:func:`inspect_urdf`), and the shipped robots (:func:`shipped_robots`, :func:`resolve_robot`).
+- :mod:`robots.drive`: a heading change per control period turned into wheel speeds, with
+  honest saturation at the robot's wheel limit.
+- :mod:`robots.prepare`: vendor URDFs made loadable by PyBullet (missing meshes, massless links),
+  written as a copy; the user's file is never edited.
+- :mod:`robots.pybullet_world`: :class:`PyBulletWorld`, the ``World`` of physical robots
+  (imports pybullet; import it explicitly).
+
+This package may import the core (``pssim``); the core never imports it.
+"""
+
+from .errors import RobotError
+from .spec import RobotSpec, inspect_urdf, resolve_robot, shipped_robots
+
+__all__ = ["RobotError", "RobotSpec", "inspect_urdf", "resolve_robot", "shipped_robots"]

@@ -1,0 +1,512 @@
+"""The PyBullet world: N differential-drive robots under physics behind the ``World`` interface.
+
+One control step (period T = ``scenario.dt``): the policy's heading change per robot is turned
+into wheel speeds (:mod:`robots.drive`, saturated at the robot's wheel limit), sent as velocity
+motor commands limited to the motor effort, and the physics runs T / timestep steps
+(240 Hz by default). Percepts come from the simulated poses and velocities: position = the
+root link's origin in the plane, heading = the root's forward (x) axis projected on the plane,
+speed = the base velocity along that heading.
+
+Settings follow ``shared/spec/physics.md`` (measured for the e-puck): DIRECT mode, the client id
+on every call, URDF_USE_INERTIA_FROM_FILE | URDF_USE_IMPLICIT_CYLINDER, wheels with lateral
+friction 1.0, casters (non-wheel links with a sphere collision) with friction 0, a collision
+filter so that wheels and casters touch only the ground and bodies touch bodies and the ground.
+
+Each control period the world also counts robot-robot contacts (one whole-world
+``getContactPoints``, robot pairs with contact distance <= 0, sampled at the end of the
+period: a pair touching now but not in the previous period is one contact onset), detects
+tipped robots (body z axis more than ``tip_angle`` from vertical) and stuck robots (moved
+less than ``stuck_fraction`` of the commanded distance over ``stuck_window`` periods), and
+stops with :class:`~robots.errors.SimulationError` when the state is not finite or a body is
+thrown far away (a physics blow-up). Counters are in :attr:`PyBulletWorld.stats`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pybullet as pb
+
+from pssim.config import ScenarioConfig
+from pssim.world import Observation, World, as_seed_sequence, initial_state, target_at
+
+from .drive import SATURATION_MODES, wheel_speeds
+from .errors import RobotError, SimulationError
+from .prepare import PreparedURDF, prepare_urdf
+from .spec import RobotSpec, inspect_urdf, load_robot, resolve_robot, shipped_robots
+from .urdf_io import load_urdf
+
+log = logging.getLogger(__name__)
+
+_GROUND, _BODY, _WHEEL = 1, 2, 4
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Physics settings of the PyBullet world (defaults: physics.md's e-puck settings).
+
+    Attributes:
+        timestep: physics timestep, s (1/240 = 240 Hz); the control period must be a multiple.
+        solver_iterations: constraint solver iterations per physics step (10-50 are faithful).
+        motor_force: wheel motor torque limit, N m; None = the robot's effort limit.
+        wheel_friction: lateral friction of the wheels (Bullet multiplies by the ground's 1.0).
+        caster_friction: friction of casters (0: they must not steal traction).
+        saturation: "curvature" (scale both wheels, keep the path's curvature) or "clip"
+            (clip each wheel); see :mod:`robots.drive`.
+        collision_filter: wheels and casters touch only the ground (-19% time, physics.md).
+        engine_substeps: run the physics steps of a period as one stepSimulation with
+            numSubSteps (-7% time) instead of one call per step.
+        count_contacts: count robot-robot contacts every period.
+        tip_angle: degrees from vertical beyond which a robot counts as tipped over.
+        stuck_window: control periods over which stuck robots are judged.
+        stuck_fraction: a robot that moved less than this fraction of v * T * window is stuck.
+        blowup_distance: metres from the origin beyond which the physics has blown up.
+    """
+
+    timestep: float = 1.0 / 240.0
+    solver_iterations: int = 10
+    motor_force: float | None = None
+    wheel_friction: float = 1.0
+    caster_friction: float = 0.0
+    saturation: str = "curvature"
+    collision_filter: bool = True
+    engine_substeps: bool = True
+    count_contacts: bool = True
+    tip_angle: float = 30.0
+    stuck_window: int = 20
+    stuck_fraction: float = 0.1
+    blowup_distance: float = 1.0e4
+
+    def __post_init__(self) -> None:
+        def check(ok: bool, msg: str) -> None:
+            if not ok:
+                raise RobotError(f"physics.{msg}")
+        check(0 < self.timestep <= 0.1, f"timestep must be in (0, 0.1] s, got {self.timestep!r}")
+        check(isinstance(self.solver_iterations, int) and 1 <= self.solver_iterations <= 1000,
+              f"solver_iterations must be an integer in [1, 1000], got {self.solver_iterations!r}")
+        check(self.motor_force is None or (math.isfinite(self.motor_force) and self.motor_force > 0),
+              f"motor_force must be > 0 N m, got {self.motor_force!r}")
+        check(self.wheel_friction >= 0 and self.caster_friction >= 0, "frictions must be >= 0")
+        check(self.saturation in SATURATION_MODES, f"saturation must be one of {SATURATION_MODES}, got {self.saturation!r}")
+        check(0 < self.tip_angle < 90, f"tip_angle must be in (0, 90) degrees, got {self.tip_angle!r}")
+        check(isinstance(self.stuck_window, int) and self.stuck_window >= 1, "stuck_window must be an integer >= 1")
+        check(0 <= self.stuck_fraction < 1, "stuck_fraction must be in [0, 1)")
+        check(self.blowup_distance > 0, "blowup_distance must be > 0")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "PhysicsConfig":
+        """Build from a dict; unknown keys are errors."""
+        names = {f.name for f in fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise RobotError(f"physics: unknown key(s) {sorted(unknown)}; known: {sorted(names)}")
+        return cls(**data)
+
+
+@dataclass
+class PhysicsStats:
+    """Counters of one run (reset by :meth:`PyBulletWorld.reset`).
+
+    Turn sums are over commands with a non-zero turn, signed along the command (so a turn
+    the wrong way counts negative): achieved / commanded is the share of the commanded
+    heading change the robots really made.
+    """
+
+    periods: int = 0
+    commands: int = 0
+    saturated: int = 0
+    turn_commands: int = 0
+    commanded_turn: float = 0.0          # sum |commanded|, rad
+    planned_turn: float = 0.0            # sum of the saturated (kinematic) turns along the command
+    achieved_turn: float = 0.0           # sum of the simulated turns along the command
+    feasible_commanded_turn: float = 0.0  # the same three over commands within the wheel limit
+    feasible_achieved_turn: float = 0.0
+    contact_onsets: int = 0
+    contact_pair_periods: int = 0
+    tipped: set = field(default_factory=set)
+    stuck: set = field(default_factory=set)
+    stuck_robot_periods: int = 0
+
+    def summary(self, n: int, T: float) -> dict[str, Any]:
+        minutes = self.periods * T / 60.0
+        def ratio(a, b):
+            return float(a / b) if b > 0 else None
+        return {
+            "periods": self.periods,
+            "saturated_fraction": ratio(self.saturated, self.commands),
+            "turn_achieved_over_commanded": ratio(self.achieved_turn, self.commanded_turn),
+            "turn_planned_over_commanded": ratio(self.planned_turn, self.commanded_turn),
+            "turn_achieved_over_planned": ratio(self.achieved_turn, self.planned_turn),
+            "feasible_turn_achieved_over_commanded": ratio(self.feasible_achieved_turn, self.feasible_commanded_turn),
+            "contact_onsets": self.contact_onsets,
+            # each contact involves two robots
+            "contacts_per_robot_minute": ratio(2 * self.contact_onsets, n * minutes),
+            "contact_pair_periods": self.contact_pair_periods,
+            "tipped_robots": len(self.tipped),
+            "stuck_robots": len(self.stuck),
+            "stuck_robot_periods": self.stuck_robot_periods,
+        }
+
+
+def _quat_to_axes(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Body x axes and z axes (N, 3) of quaternions (N, 4) in PyBullet's (x, y, z, w) order."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    xa = np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
+    za = np.column_stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+    return xa, za
+
+
+def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate one vector v (3,) by quaternions q (N, 4)."""
+    u = q[:, :3]
+    w = q[:, 3:4]
+    t = 2.0 * np.cross(u, v[None, :])
+    return v[None, :] + w * t + np.cross(u, t)
+
+
+class PyBulletWorld(World):
+    """Differential-drive robots in PyBullet (DIRECT mode), one client per world.
+
+    Args:
+        scenario: the task in metres and seconds (``dt`` = control period T, ``v`` in m/s).
+        robot: a shipped robot's name, a path to any URDF, or a :class:`RobotSpec`.
+        physics: :class:`PhysicsConfig`.
+        robot_overrides: ``inspect_urdf`` overrides (wheel_radius, track, max_wheel_speed,
+            max_effort, left_joint, right_joint).
+
+    Attributes:
+        client: the PyBullet client id (pass it as ``physicsClientId`` on every call).
+        body_ids: the robots' body ids, in agent order (valid after :meth:`reset`).
+        ground_id: the ground body id.
+        spec: the :class:`RobotSpec` of the (prepared) URDF.
+        prepared: the :class:`~robots.prepare.PreparedURDF` actually loaded (its ``changes``).
+        stats: :class:`PhysicsStats` of the current run.
+        substeps: physics steps per control period.
+
+    Raises:
+        RobotError: the robot cannot drive this scenario (speed above its limit, start
+            spacing smaller than its footprint, a period that is not a multiple of the timestep).
+    """
+
+    def __init__(self, scenario: ScenarioConfig, robot: str | Path | RobotSpec = "epuck",
+                 physics: PhysicsConfig | None = None, *, robot_overrides: dict[str, Any] | None = None):
+        self.scenario = scenario
+        self.physics = physics or PhysicsConfig()
+        overrides = dict(robot_overrides or {})
+        if isinstance(robot, RobotSpec):
+            for key in robot.overrides:
+                overrides.setdefault(key, robot.left_joints[0] if key == "left_joint" else
+                                     robot.right_joints[0] if key == "right_joint" else getattr(robot, key))
+            src, name = Path(robot.urdf), robot.name
+        else:
+            src = resolve_robot(robot)
+            name = str(robot) if str(robot) in shipped_robots() else None
+        self.prepared: PreparedURDF = prepare_urdf(src)
+        self.client = -1
+        try:
+            self.spec: RobotSpec = inspect_urdf(self.prepared.path, name=name, **overrides)
+            self._check_scenario()
+            self.client = pb.connect(pb.DIRECT)
+        except BaseException:
+            self.prepared.cleanup()
+            raise
+        self.body_ids: list[int] = []
+        self.ground_id = -1
+        self.stats = PhysicsStats()
+        self.t = 0
+        self._n = scenario.N
+        self._turn_cmd = np.zeros(self._n)
+        self._planned = np.zeros(self._n)
+        self._saturated = np.zeros(self._n, dtype=bool)
+        self._prev_pairs: set = set()
+        self._hist: np.ndarray | None = None
+        self._obs: Observation | None = None
+
+    # -- setup ------------------------------------------------------------------------------
+    def _check_scenario(self) -> None:
+        sc, sp, ph = self.scenario, self.spec, self.physics
+        if sc.v > sp.max_speed:
+            raise RobotError(f"robot {sp.name!r} cannot drive at v = {sc.v:g} m/s: its top speed is "
+                             f"{sp.max_speed:.4g} m/s ({sp.max_wheel_speed:.4g} rad/s x {sp.wheel_radius:.4g} m)")
+        n_sub = sc.dt / ph.timestep
+        if abs(n_sub - round(n_sub)) > 1e-6 or round(n_sub) < 1:
+            raise RobotError(f"control period dt = {sc.dt:g} s is not a whole number of physics steps of "
+                             f"{ph.timestep:.6g} s ({n_sub:.3f})")
+        self.substeps = int(round(n_sub))
+        if sc.min_separation < 2 * sp.footprint_radius:
+            raise RobotError(f"scenario min_separation = {sc.min_separation:g} m is smaller than the robot's diameter "
+                             f"{2 * sp.footprint_radius:.3g} m: robots would start inside each other")
+        turn = math.degrees(sp.max_turn_per_period(sc.v, sc.dt))
+        if turn < 1.0:
+            log.warning("robot %s at v = %g m/s can turn only %.2f deg per %.3g s period", sp.name, sc.v, turn, sc.dt)
+
+    def _classify_links(self, body: int) -> tuple[list[int], list[int], list[int], list[int]]:
+        """(left wheel joint indices, right ones, caster link indices, other link indices)."""
+        cid = self.client
+        by_name = {}
+        for i in range(pb.getNumJoints(body, physicsClientId=cid)):
+            info = pb.getJointInfo(body, i, physicsClientId=cid)
+            by_name[info[1].decode()] = i
+        left = [by_name[j] for j in self.spec.left_joints]
+        right = [by_name[j] for j in self.spec.right_joints]
+        wheels = set(left + right)
+        urdf = load_urdf(self.prepared.path)
+        caster_links = {l.name for l in urdf.robot.links
+                        if l.collisions and all(c.geometry is not None and c.geometry.sphere is not None
+                                                for c in l.collisions)}
+        casters, others = [], [-1]
+        for i in range(pb.getNumJoints(body, physicsClientId=cid)):
+            if i in wheels:
+                continue
+            link_name = pb.getJointInfo(body, i, physicsClientId=cid)[12].decode()
+            (casters if link_name in caster_links else others).append(i)
+        return left, right, casters, others
+
+    def _build(self, pos: np.ndarray, heads: np.ndarray) -> None:
+        cid, ph, sp = self.client, self.physics, self.spec
+        pb.resetSimulation(physicsClientId=cid)
+        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
+        if ph.engine_substeps:
+            pb.setPhysicsEngineParameter(fixedTimeStep=self.scenario.dt, numSubSteps=self.substeps,
+                                         numSolverIterations=ph.solver_iterations, enableConeFriction=0,
+                                         deterministicOverlappingPairs=1, physicsClientId=cid)
+        else:
+            pb.setPhysicsEngineParameter(fixedTimeStep=ph.timestep, numSubSteps=0,
+                                         numSolverIterations=ph.solver_iterations, enableConeFriction=0,
+                                         deterministicOverlappingPairs=1, physicsClientId=cid)
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
+        self.ground_id = pb.createMultiBody(0, plane, physicsClientId=cid)
+        pb.changeDynamics(self.ground_id, -1, lateralFriction=1.0, physicsClientId=cid)
+        if ph.collision_filter:
+            pb.setCollisionFilterGroupMask(self.ground_id, -1, _GROUND, _GROUND | _BODY | _WHEEL, physicsClientId=cid)
+        z0 = sp.wheel_radius - sp.axle_height + 1e-4
+        flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
+        self.body_ids = []
+        for i in range(self._n):
+            yaw = math.atan2(heads[i, 1], heads[i, 0])
+            q = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
+            try:
+                b = pb.loadURDF(str(self.prepared.path), [pos[i, 0], pos[i, 1], z0], q, flags=flags,
+                                physicsClientId=cid)
+            except pb.error as exc:
+                raise RobotError(f"PyBullet cannot load {self.spec.urdf}: {exc}") from None
+            self.body_ids.append(b)
+        self._left, self._right, casters, others = self._classify_links(self.body_ids[0])
+        self._joints = self._left + self._right
+        force = ph.motor_force if ph.motor_force is not None else sp.max_effort
+        self._forces = [force] * len(self._joints)
+        nl = len(self._left)
+        self._signs = np.array(list(sp.left_signs) + list(sp.right_signs), dtype=float)
+        self._nl = nl
+        for b in self.body_ids:
+            for j in self._joints:
+                pb.changeDynamics(b, j, lateralFriction=ph.wheel_friction, physicsClientId=cid)
+            for c in casters:
+                pb.changeDynamics(b, c, lateralFriction=ph.caster_friction, spinningFriction=0.0,
+                                  rollingFriction=0.0, physicsClientId=cid)
+            if ph.collision_filter:
+                for l in others:
+                    pb.setCollisionFilterGroupMask(b, l, _BODY, _GROUND | _BODY, physicsClientId=cid)
+                for l in self._joints + casters:
+                    pb.setCollisionFilterGroupMask(b, l, _WHEEL, _GROUND, physicsClientId=cid)
+        info = pb.getDynamicsInfo(self.body_ids[0], -1, physicsClientId=cid)
+        self._local_pos = np.array(info[3], dtype=float)
+        lq = np.array(info[4], dtype=float)
+        self._local_orn_identity = bool(np.allclose(lq, [0, 0, 0, 1]) or np.allclose(lq, [0, 0, 0, -1]))
+        self._local_orn_inv = np.array([-lq[0], -lq[1], -lq[2], lq[3]])
+        self._body_index = {b: i for i, b in enumerate(self.body_ids)}
+
+    # -- World interface --------------------------------------------------------------------
+    def reset(self, seed) -> Observation:
+        rng = np.random.default_rng(as_seed_sequence(seed))
+        pos, heads = initial_state(self.scenario, rng)
+        self._build(pos, heads)
+        self.t = 0
+        self.stats = PhysicsStats()
+        self._turn_cmd = np.zeros(self._n)
+        self._planned = np.zeros(self._n)
+        self._saturated = np.zeros(self._n, dtype=bool)
+        self._prev_pairs = set()
+        self._obs = self._read()
+        self._hist = np.repeat(self._obs.positions[None], self.physics.stuck_window + 1, axis=0)
+        # start with the wheels turning at the cruise speed command of a straight line
+        self.apply_turns(np.zeros(self._n), _count=False)
+        return self._obs
+
+    def observe(self) -> Observation:
+        if self._obs is None:
+            raise RuntimeError("observe() before reset()")
+        o = self._obs
+        return Observation(o.t, o.positions.copy(), o.headings.copy(), o.speeds.copy(), o.target.copy())
+
+    def apply_turns(self, turns: np.ndarray, _count: bool = True) -> None:
+        turns = np.asarray(turns, dtype=np.float64)
+        if turns.shape != (self._n,):
+            raise ValueError(f"expected {self._n} turns, got shape {turns.shape}")
+        sp, sc = self.spec, self.scenario
+        wl, wr, sat, planned = wheel_speeds(sc.v, turns, sc.dt, sp.wheel_radius, sp.track, sp.max_wheel_speed,
+                                            self.physics.saturation)
+        self._turn_cmd, self._planned, self._saturated = turns, planned, sat
+        self._counting = _count
+        nl = self._nl
+        cid = self.client
+        for i, b in enumerate(self.body_ids):
+            targets = [wl[i]] * nl + [wr[i]] * nl
+            pb.setJointMotorControlArray(b, self._joints, pb.VELOCITY_CONTROL,
+                                         targetVelocities=list(self._signs * targets), forces=self._forces,
+                                         physicsClientId=cid)
+
+    def step(self) -> Observation:
+        cid = self.client
+        if self.physics.engine_substeps:
+            pb.stepSimulation(physicsClientId=cid)
+        else:
+            for _ in range(self.substeps):
+                pb.stepSimulation(physicsClientId=cid)
+        prev = self._obs
+        self.t += 1
+        obs = self._read()
+        self._account(prev, obs)
+        self._obs = obs
+        return self.observe()
+
+    def close(self) -> None:
+        if self.client >= 0:
+            try:
+                pb.disconnect(physicsClientId=self.client)
+            except pb.error:
+                pass
+            self.client = -1
+        self.prepared.cleanup()
+
+    def __del__(self):  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # -- internals --------------------------------------------------------------------------
+    def _read(self) -> Observation:
+        cid = self.client
+        n = self._n
+        com = np.empty((n, 3))
+        quat = np.empty((n, 4))
+        vel = np.empty((n, 3))
+        for i, b in enumerate(self.body_ids):
+            p, q = pb.getBasePositionAndOrientation(b, physicsClientId=cid)
+            com[i] = p
+            quat[i] = q
+            vel[i] = pb.getBaseVelocity(b, physicsClientId=cid)[0]
+        if not (np.all(np.isfinite(com)) and np.all(np.isfinite(quat)) and np.all(np.isfinite(vel))):
+            bad = int(np.argwhere(~(np.isfinite(com).all(1) & np.isfinite(quat).all(1) & np.isfinite(vel).all(1)))[0, 0])
+            raise SimulationError(f"physics blew up at step {self.t}: robot {bad} has a non-finite state")
+        far = np.abs(com).max(axis=1) > self.physics.blowup_distance
+        if np.any(far):
+            bad = int(np.argmax(far))
+            raise SimulationError(f"physics blew up at step {self.t}: robot {bad} was thrown to {com[bad].round(2).tolist()}")
+        if not self._local_orn_identity:
+            # link frame = inertial frame * inverse(local inertial rotation)
+            a, bq = quat, self._local_orn_inv
+            x1, y1, z1, w1 = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+            x2, y2, z2, w2 = bq
+            quat = np.column_stack([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                                    w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
+        origin = com - _quat_rotate(quat, self._local_pos) if np.any(self._local_pos) else com
+        xa, za = _quat_to_axes(quat)
+        self._up = za[:, 2]
+        h = xa[:, :2]
+        norm = np.hypot(h[:, 0], h[:, 1])
+        norm[norm < 1e-12] = 1.0
+        h = h / norm[:, None]
+        speeds = np.einsum("ij,ij->i", vel[:, :2], h)
+        return Observation(self.t, origin[:, :2].copy(), h, speeds, target_at(self.scenario, self.t))
+
+    def _account(self, prev: Observation, obs: Observation) -> None:
+        st = self.stats
+        st.periods += 1
+        if self._counting:
+            cmd = self._turn_cmd
+            h0, h1 = prev.headings, obs.headings
+            achieved = np.arctan2(h0[:, 0] * h1[:, 1] - h0[:, 1] * h1[:, 0], np.einsum("ij,ij->i", h0, h1))
+            sign = np.sign(cmd)
+            turning = sign != 0
+            st.commands += self._n
+            st.saturated += int(self._saturated.sum())
+            st.turn_commands += int(turning.sum())
+            st.commanded_turn += float(np.abs(cmd).sum())
+            st.planned_turn += float((self._planned * sign).sum())
+            st.achieved_turn += float((achieved * sign).sum())
+            ok = turning & ~self._saturated
+            st.feasible_commanded_turn += float(np.abs(cmd[ok]).sum())
+            st.feasible_achieved_turn += float((achieved * sign)[ok].sum())
+        tipped = np.nonzero(self._up < math.cos(math.radians(self.physics.tip_angle)))[0]
+        for i in tipped:
+            if int(i) not in st.tipped:
+                log.warning("robot %d tipped over at step %d", i, self.t)
+            st.tipped.add(int(i))
+        # stuck: moved less than a fraction of the commanded distance over the window
+        self._hist = np.roll(self._hist, -1, axis=0)
+        self._hist[-1] = obs.positions
+        w = self.physics.stuck_window
+        if self.t >= w:
+            moved = np.hypot(*(self._hist[-1] - self._hist[0]).T)
+            stuck = np.nonzero(moved < self.physics.stuck_fraction * self.scenario.v * self.scenario.dt * w)[0]
+            st.stuck_robot_periods += int(stuck.size)
+            st.stuck.update(int(i) for i in stuck)
+        if self.physics.count_contacts:
+            pairs = self.robot_contacts()
+            st.contact_pair_periods += len(pairs)
+            st.contact_onsets += len(pairs - self._prev_pairs)
+            self._prev_pairs = pairs
+
+    def robot_contacts(self) -> set[tuple[int, int]]:
+        """Pairs (i, j), i < j, of robots (agent indices) touching now (contact distance <= 0)."""
+        idx = self._body_index
+        pairs = set()
+        for c in pb.getContactPoints(physicsClientId=self.client):
+            a, b = c[1], c[2]
+            if a != b and c[8] <= 0.0 and a in idx and b in idx:
+                i, j = idx[a], idx[b]
+                pairs.add((i, j) if i < j else (j, i))
+        return pairs
+
+    @property
+    def footprint_radius(self) -> float:
+        """The robot's footprint radius, metres (for overlays)."""
+        return self.spec.footprint_radius
+
+    def physics_summary(self) -> dict[str, Any]:
+        """:meth:`PhysicsStats.summary` of the current run."""
+        return self.stats.summary(self._n, self.scenario.dt)
+
+
+def robot_scenario(spec: RobotSpec, n: int = 20, *, v: float | None = None, dt: float = 0.1, steps: int = 3000,
+                   target: tuple[float, float] = (3.0, 3.0), R0: float | None = None,
+                   arrival_radius: float | None = None, min_separation: float | None = None) -> ScenarioConfig:
+    """A scenario in metres and seconds sized for a robot (the default for ``pssim validate``).
+
+    Defaults: v = min(0.1 m/s, 0.78 x top speed) (e-puck: 0.1 m/s, below its 0.129 limit);
+    T = dt = 0.1 s; min_separation = 1.2 x the body diameter; R0 so that the robots fill about
+    15% of the start disc, rounded up to 5 cm (20 e-pucks: 0.5 m); target (3, 3) m, 4.24 m from
+    the centre, reached in about 430 steps at 0.1 m/s so that 3000 steps (300 s) include
+    arrival and circling; arrival radius = 3 body diameters (at least 0.1 m).
+    """
+    diam = 2 * spec.footprint_radius
+    if v is None:
+        v = round(min(0.1, 0.78 * spec.max_speed), 4)
+    sep = 1.2 * diam if min_separation is None else min_separation
+    if R0 is None:
+        R0 = math.ceil(math.sqrt(n * (sep / 2) ** 2 / 0.15) / 0.05) * 0.05
+    if arrival_radius is None:
+        arrival_radius = max(0.1, 3 * diam)
+    return ScenarioConfig(N=n, R0=R0, target=tuple(target), v=v, dt=dt, steps=steps,
+                          arrival_radius=arrival_radius, min_separation=sep)
+
+
+_ = (dataclasses, load_robot)
