@@ -16,7 +16,7 @@ from . import __version__
 from .errors import PssimError
 
 # modules that contribute subcommands; a missing optional dependency hides only its own
-_COMMAND_MODULES = ("pssim.cli_core", "pssim.cli_robots", "pssim.cli_render")
+_COMMAND_MODULES = ("pssim.cli_core", "pssim.cli_experiments", "pssim.cli_robots", "pssim.cli_render")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -89,6 +89,27 @@ class RolloutResult:
         return out
 
 
+class PSController:
+    """Turns from a frozen PS policy: percept states, then actions sampled from H.
+
+    Any object with ``m`` and ``decide(obs, act_rng, noise) -> (turns, states, actions)`` can
+    stand in for it in :func:`rollout` (the weighted Vicsek baseline does).
+    """
+
+    def __init__(self, policy: Policy):
+        self.policy = policy
+        self.H = policy.H.copy()
+        self.m = policy.m
+        self.k = policy.k
+        self.turns = policy.turns_rad
+        self.theta_th = np.radians(policy.theta_th)
+
+    def decide(self, obs: Observation, act_rng: np.random.Generator, noise: np.ndarray | None):
+        states = observe_states(obs, self.k, self.theta_th, noise)
+        actions = sample_actions(self.H, states, act_rng.random(obs.n))
+        return self.turns[actions], states, actions
+
+
 def _call(observers: Iterable, name: str, *args) -> None:
     for ob in observers:
         fn = getattr(ob, name, None)
@@ -96,14 +117,15 @@ def _call(observers: Iterable, name: str, *args) -> None:
             fn(*args)
 
 
-def rollout(world: World, policy: Policy, steps: int | None = None, seed: int | np.random.SeedSequence = 0, *,
+def rollout(world: World, policy, steps: int | None = None, seed: int | np.random.SeedSequence = 0, *,
             sigma_deg: float = 0.0, observers: Iterable = (), record_positions_every: int = 0,
             align_step: int = 100, progress=None) -> RolloutResult:
     """Run a frozen policy for ``steps`` control steps and measure the group every step.
 
     Args:
         world: any World; it is reset with the first of :func:`rollout_seeds` (seed).
-        policy: frozen H (never modified).
+        policy: a frozen :class:`Policy` (never modified) or a controller (see
+            :class:`PSController`).
         steps: control steps (default: the world's scenario.steps).
         seed: rollout seed; the same seed gives the same run in the same world.
         sigma_deg: sensory noise on both perceived angles, degrees.
@@ -119,9 +141,7 @@ def rollout(world: World, policy: Policy, steps: int | None = None, seed: int | 
     noise_rng = np.random.default_rng(noise_ss)
     sigma = np.radians(sigma_deg)
     n = world.n_agents
-    H = policy.H.copy()
-    turns = policy.turns_rad
-    theta_th = np.radians(policy.theta_th)
+    ctrl = PSController(policy) if isinstance(policy, Policy) else policy
     arrival_r2 = world.scenario.arrival_radius ** 2
 
     pol = np.empty(steps + 1)
@@ -130,7 +150,7 @@ def rollout(world: World, policy: Policy, steps: int | None = None, seed: int | 
     arrival = np.full(n, -1, dtype=np.int64)
     path = np.zeros(n)
     scount = np.zeros(9, dtype=np.int64)
-    acount = np.zeros(policy.m, dtype=np.int64)
+    acount = np.zeros(ctrl.m, dtype=np.int64)
     rec_pos, rec_head, rec_t = [], [], []
 
     obs = world.reset(init_ss)
@@ -157,11 +177,10 @@ def rollout(world: World, policy: Policy, steps: int | None = None, seed: int | 
     try:
         for i in range(1, steps + 1):
             noise = noise_for(noise_rng, sigma, n)
-            states = observe_states(obs, policy.k, theta_th, noise)
-            actions = sample_actions(H, states, act_rng.random(n))
+            turns, states, actions = ctrl.decide(obs, act_rng, noise)
             scount += np.bincount(states, minlength=9)
-            acount += np.bincount(actions, minlength=policy.m)
-            world.apply_turns(turns[actions])
+            acount += np.bincount(actions, minlength=ctrl.m)
+            world.apply_turns(turns)
             new = world.step()
             path += np.hypot(*(new.positions - obs.positions).T)
             obs = new
