@@ -13,7 +13,7 @@ friction 1.0, casters (non-wheel links with a sphere collision) with friction 0,
 filter so that wheels and casters touch only the ground and bodies touch bodies and the ground.
 
 Each control period the world also counts robot-robot contacts (one whole-world
-``getContactPoints``, robot pairs with contact distance <= 0, sampled at the end of the
+``getContactPoints``, robot pairs with contact distance <= ``contact_distance`` (0.1 mm), sampled at the end of the
 period: a pair touching now but not in the previous period is one contact onset), detects
 tipped robots (body z axis more than ``tip_angle`` from vertical) and stuck robots (moved
 less than ``stuck_fraction`` of the commanded distance over ``stuck_window`` periods), and
@@ -67,6 +67,9 @@ class PhysicsConfig:
         stuck_window: control periods over which stuck robots are judged.
         stuck_fraction: a robot that moved less than this fraction of v * T * window is stuck.
         blowup_distance: metres from the origin beyond which the physics has blown up.
+        blowup_speed: a robot faster than this many times its top speed has blown up.
+        contact_distance: contact points with a distance (m) up to this count as touching
+            (resting contacts settle at +0.0 to a few micrometres, not strictly below 0).
     """
 
     timestep: float = 1.0 / 240.0
@@ -82,6 +85,8 @@ class PhysicsConfig:
     stuck_window: int = 20
     stuck_fraction: float = 0.1
     blowup_distance: float = 1.0e4
+    blowup_speed: float = 50.0
+    contact_distance: float = 1.0e-4
 
     def __post_init__(self) -> None:
         def check(ok: bool, msg: str) -> None:
@@ -97,7 +102,8 @@ class PhysicsConfig:
         check(0 < self.tip_angle < 90, f"tip_angle must be in (0, 90) degrees, got {self.tip_angle!r}")
         check(isinstance(self.stuck_window, int) and self.stuck_window >= 1, "stuck_window must be an integer >= 1")
         check(0 <= self.stuck_fraction < 1, "stuck_fraction must be in [0, 1)")
-        check(self.blowup_distance > 0, "blowup_distance must be > 0")
+        check(self.blowup_distance > 0 and self.blowup_speed > 1, "blowup_distance must be > 0, blowup_speed > 1")
+        check(0 <= self.contact_distance < 0.01, "contact_distance must be in [0, 0.01) m")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "PhysicsConfig":
@@ -410,6 +416,11 @@ class PyBulletWorld(World):
         if np.any(far):
             bad = int(np.argmax(far))
             raise SimulationError(f"physics blew up at step {self.t}: robot {bad} was thrown to {com[bad].round(2).tolist()}")
+        fast = np.sqrt(np.einsum("ij,ij->i", vel, vel)) > self.physics.blowup_speed * self.spec.max_speed
+        if np.any(fast):
+            bad = int(np.argmax(fast))
+            raise SimulationError(f"physics blew up at step {self.t}: robot {bad} moves at "
+                                  f"{np.linalg.norm(vel[bad]):.3g} m/s (top speed {self.spec.max_speed:.3g} m/s)")
         if not self._local_orn_identity:
             # link frame = inertial frame * inverse(local inertial rotation)
             a, bq = quat, self._local_orn_inv
@@ -466,12 +477,13 @@ class PyBulletWorld(World):
             self._prev_pairs = pairs
 
     def robot_contacts(self) -> set[tuple[int, int]]:
-        """Pairs (i, j), i < j, of robots (agent indices) touching now (contact distance <= 0)."""
+        """Pairs (i, j), i < j, of robots (agent indices) touching now (contact distance <= contact_distance)."""
         idx = self._body_index
+        tol = self.physics.contact_distance
         pairs = set()
         for c in pb.getContactPoints(physicsClientId=self.client):
             a, b = c[1], c[2]
-            if a != b and c[8] <= 0.0 and a in idx and b in idx:
+            if a != b and c[8] <= tol and a in idx and b in idx:
                 i, j = idx[a], idx[b]
                 pairs.add((i, j) if i < j else (j, i))
         return pairs

@@ -1,0 +1,55 @@
+"""Steering-to-wheels maths."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robots.drive import body_motion, wheel_speeds
+
+R, B, WMAX = 0.0205, 0.053, 2 * math.pi
+
+
+def test_straight_line_gives_equal_wheels():
+    wl, wr, sat, planned = wheel_speeds(0.1, np.zeros(3), 0.1, R, B, WMAX)
+    assert np.allclose(wl, 0.1 / R) and np.array_equal(wl, wr)
+    assert not sat.any() and np.allclose(planned, 0)
+
+
+def test_turning_in_place_gives_opposite_wheels():
+    wl, wr, sat, planned = wheel_speeds(0.0, np.array([0.05]), 0.1, R, B, WMAX)
+    assert wl[0] == pytest.approx(-wr[0]) and wr[0] > 0
+    assert planned[0] == pytest.approx(0.05)
+
+
+def test_left_turn_speeds_up_the_right_wheel():
+    # the policy's convention: + = left (counter-clockwise)
+    wl, wr, _, _ = wheel_speeds(0.1, np.array([0.05, -0.05]), 0.1, R, B, WMAX)
+    assert wr[0] > wl[0] and wr[1] < wl[1]
+    v, omega = body_motion(wl, wr, R, B)
+    assert np.allclose(v, 0.1) and np.allclose(omega, [0.5, -0.5])
+
+
+def test_feasible_command_is_exact():
+    d = math.radians(5)
+    wl, wr, sat, planned = wheel_speeds(0.1, np.array([d]), 0.1, R, B, WMAX)
+    assert not sat[0] and planned[0] == pytest.approx(d)
+
+
+@pytest.mark.parametrize("mode", ["curvature", "clip"])
+def test_saturation_keeps_the_wheel_limit(mode):
+    d = np.radians([35.0, -35.0, 2.0])
+    wl, wr, sat, planned = wheel_speeds(0.1, d, 0.1, R, B, WMAX, mode)
+    assert list(sat) == [True, True, False]
+    assert np.all(np.maximum(abs(wl), abs(wr)) <= WMAX + 1e-12)
+    assert np.all(np.abs(planned[:2]) < np.abs(d[:2])) and np.all(np.sign(planned) == np.sign(d))
+    if mode == "curvature":  # same curvature omega / v as commanded
+        v, omega = body_motion(wl, wr, R, B)
+        assert np.allclose(omega[:2] / v[:2], d[:2] / 0.1 / 0.1)
+    else:  # the inner wheel keeps its commanded speed
+        assert wl[0] == pytest.approx((0.1 - d[0] / 0.1 * B / 2) / R)
+
+
+def test_unknown_mode_is_refused():
+    with pytest.raises(ValueError, match="saturation"):
+        wheel_speeds(0.1, np.zeros(1), 0.1, R, B, WMAX, "magic")
