@@ -1,0 +1,1 @@
+"""Evaluation on top of the core: validation on physics, rendering and video, the demo."""

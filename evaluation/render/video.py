@@ -1,0 +1,223 @@
+"""Video files: codec choice, validation up front, and atomic writing.
+
+A :class:`VideoWriter` checks everything that can go wrong before the first frame is
+rendered (size, frame rate, codec, output folder, an existing file), writes into a hidden
+temporary sibling with the same extension (OpenCV picks the container from it) and renames it
+onto the requested path only when :meth:`VideoWriter.close` is called after success; on an
+error (or :meth:`VideoWriter.abort`) the temporary file is removed, so no partial video is
+ever left behind.
+
+Codecs measured with opencv-python-headless on the development machine
+(``shared/spec/physics.md``): mp4v in .mp4 (the default), MJPG and XVID in .avi, FFV1
+(lossless) in .mkv. avc1/H.264 is known but does not open here; asking for it gives a clear
+error rather than a silent fallback.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pssim.errors import PssimError
+
+from ._deps import quiet_fds, require_cv2
+
+log = logging.getLogger(__name__)
+
+
+class VideoError(PssimError, ValueError):
+    """A video option or output path is unusable (one-line message)."""
+
+
+@dataclass(frozen=True)
+class Codec:
+    """A FourCC and the containers (file extensions) it is written into."""
+
+    fourcc: str
+    extensions: tuple[str, ...]
+    note: str
+
+
+#: Known codecs by lower-case name. The first extension is the one used when none is given.
+CODECS: dict[str, Codec] = {
+    "mp4v": Codec("mp4v", (".mp4", ".mov", ".avi"), "MPEG-4 part 2; default, small files"),
+    "mjpg": Codec("MJPG", (".avi",), "motion JPEG; large files, every frame a keyframe"),
+    "xvid": Codec("XVID", (".avi",), "MPEG-4 part 2 in AVI"),
+    "ffv1": Codec("FFV1", (".mkv", ".avi"), "lossless; large, slow to write"),
+    "avc1": Codec("avc1", (".mp4", ".mov"), "H.264; needs an FFmpeg build with an H.264 encoder"),
+    "h264": Codec("H264", (".mp4", ".mkv", ".avi"), "H.264; needs an FFmpeg build with an H.264 encoder"),
+}
+DEFAULT_CODEC = "mp4v"
+_BY_EXTENSION = {".mp4": "mp4v", ".mov": "mp4v", ".avi": "mjpg", ".mkv": "ffv1"}
+
+
+def resolve_codec(path: str | Path, codec: str | None) -> Codec:
+    """The codec for ``path``: the one asked for (checked against the extension), else by extension."""
+    ext = Path(path).suffix.lower()
+    if codec is None:
+        if ext not in _BY_EXTENSION:
+            raise VideoError(f"{path}: unknown video extension {ext or '(none)'!r}; "
+                             f"use one of {', '.join(sorted(_BY_EXTENSION))}")
+        return CODECS[_BY_EXTENSION[ext]]
+    key = str(codec).lower()
+    if key not in CODECS:
+        raise VideoError(f"unknown codec {codec!r}; known: {', '.join(CODECS)}")
+    c = CODECS[key]
+    if ext not in c.extensions:
+        raise VideoError(f"codec {key} writes {'/'.join(c.extensions)} files, not {ext or 'a file without extension'}"
+                         f" ({path})")
+    return c
+
+
+def check_size(width: int, height: int) -> tuple[int, int]:
+    """Validate a frame size; codecs want even sides, so odd ones are refused with the reason."""
+    for name, val in (("width", width), ("height", height)):
+        if not isinstance(val, (int, np.integer)) or isinstance(val, bool):
+            raise VideoError(f"video {name} must be an integer, got {val!r}")
+        if val <= 0:
+            raise VideoError(f"video {name} must be positive, got {val}")
+        if val % 2:
+            raise VideoError(f"video {name} must be even (the video codecs need it), got {val}")
+        if val > 8192:
+            raise VideoError(f"video {name} {val} is too large (at most 8192)")
+    return int(width), int(height)
+
+
+def check_output_path(path: str | Path, *, overwrite: bool = False) -> Path:
+    """Refuse an existing file (unless ``overwrite``), a folder, or a missing/unwritable parent."""
+    path = Path(path)
+    if path.is_dir():
+        raise VideoError(f"output {path} is a folder, not a video file name")
+    if path.exists() and not overwrite:
+        raise VideoError(f"output {path} exists; pass --force to overwrite it")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise VideoError(f"cannot write {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise VideoError(f"cannot write {path}: folder {parent} is not writable")
+    return path
+
+
+class VideoWriter:
+    """Write BGR uint8 frames of a fixed size into a video file, atomically.
+
+    Args:
+        path: output file; its extension picks the container (.mp4, .avi, .mkv, .mov).
+        size: (width, height) in pixels, both positive and even.
+        fps: frames per second of the file.
+        codec: a key of :data:`CODECS`; None picks one from the extension (mp4v for .mp4).
+        overwrite: replace an existing file (the CLI's ``--force``).
+
+    Raises:
+        VideoError: for any of the problems above, or a codec that cannot be opened here.
+
+    Use as a context manager: leaving the block normally keeps the file, an exception drops it.
+    ``write_seconds`` accumulates the time spent encoding, for the benchmark's write share.
+    """
+
+    def __init__(self, path: str | Path, size: tuple[int, int], fps: float = 30.0,
+                 codec: str | None = None, *, overwrite: bool = False):
+        self.codec = resolve_codec(path, codec)
+        self.width, self.height = check_size(*size)
+        if not (isinstance(fps, (int, float)) and np.isfinite(fps) and 0 < fps <= 240):
+            raise VideoError(f"frame rate must be in (0, 240] frames per second, got {fps!r}")
+        self.path = check_output_path(path, overwrite=overwrite)
+        self.fps = float(fps)
+        self.frames = 0
+        self.write_seconds = 0.0
+        self._tmp = self.path.with_name(f".{self.path.stem}.part{os.getpid()}{self.path.suffix}")
+        cv2 = require_cv2()
+        fourcc = cv2.VideoWriter_fourcc(*self.codec.fourcc)
+        with quiet_fds(2):  # FFmpeg reports a missing encoder on stderr from C
+            self._writer = cv2.VideoWriter(str(self._tmp), fourcc, self.fps, (self.width, self.height))
+        if not self._writer.isOpened():
+            self._writer.release()
+            self._remove_tmp()
+            working = ", ".join(k for k in ("mp4v", "mjpg", "xvid", "ffv1") if k != self.codec.fourcc.lower())
+            raise VideoError(f"codec {self.codec.fourcc} cannot be opened for {self.path.suffix} files by this OpenCV "
+                             f"build; codecs that work here: {working}")
+        log.info("writing %s (%s, %dx%d, %g fps)", self.path, self.codec.fourcc, self.width, self.height, self.fps)
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return self.width, self.height
+
+    def write(self, frame: np.ndarray) -> None:
+        """Append one (height, width, 3) uint8 BGR frame."""
+        if self._writer is None:
+            raise RuntimeError("video writer is closed")
+        if frame.shape != (self.height, self.width, 3) or frame.dtype != np.uint8:
+            raise ValueError(f"frame of shape {frame.shape} {frame.dtype}, expected "
+                             f"({self.height}, {self.width}, 3) uint8")
+        t0 = time.perf_counter()
+        self._writer.write(frame)
+        self.write_seconds += time.perf_counter() - t0
+        self.frames += 1
+
+    def close(self) -> Path:
+        """Finish the file and move it onto ``path``. A video with no frames is an error."""
+        if self._writer is None:
+            return self.path
+        t0 = time.perf_counter()
+        self._writer.release()
+        self.write_seconds += time.perf_counter() - t0
+        self._writer = None
+        if self.frames == 0:
+            self._remove_tmp()
+            raise VideoError(f"no frames were rendered for {self.path}")
+        os.replace(self._tmp, self.path)
+        log.info("wrote %s: %d frames", self.path, self.frames)
+        return self.path
+
+    def abort(self) -> None:
+        """Drop the partial file."""
+        if self._writer is not None:
+            self._writer.release()
+            self._writer = None
+        self._remove_tmp()
+
+    def _remove_tmp(self) -> None:
+        try:
+            self._tmp.unlink()
+        except FileNotFoundError:
+            pass
+
+    def __enter__(self) -> "VideoWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def __del__(self):  # a writer dropped without close() must not leave a .part file
+        try:
+            if getattr(self, "_writer", None) is not None:
+                self.abort()
+        except Exception:  # pragma: no cover - interpreter shutdown
+            pass
+
+
+def read_video(path: str | Path, max_frames: int | None = None) -> tuple[list[np.ndarray], float]:
+    """Decode a video back into BGR frames (for tests and checks); returns (frames, fps)."""
+    cv2 = require_cv2()
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise VideoError(f"cannot open video {path}")
+    fps = float(cap.get(cv2.CAP_PROP_FPS))
+    frames = []
+    try:
+        while max_frames is None or len(frames) < max_frames:
+            ok, frame = cap.read()
+            if not ok:
+                break
+            frames.append(frame)
+    finally:
+        cap.release()
+    return frames, fps
