@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pybullet as pb
+from ._pb import pb
 
 from pssim.config import ScenarioConfig
 from pssim.world import Observation, World, as_seed_sequence, initial_state, target_at

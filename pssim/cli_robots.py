@@ -1,0 +1,218 @@
+"""``pssim robots list``, ``pssim robots inspect FILE`` and ``pssim validate``.
+
+The only module of the robots features that prints (the library logs). Imported by
+:mod:`pssim.cli`; a build without pybullet/yourdfpy shows a one-line error for these commands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from .errors import PssimError
+
+
+class _MissingDependency(PssimError):
+    pass
+
+
+def _need_physics():
+    try:
+        import lxml  # noqa: F401
+        import yourdfpy  # noqa: F401
+        from robots._pb import pb  # noqa: F401  (pybullet, without its banner)
+    except ImportError as exc:
+        raise _MissingDependency(f"this command needs the physics extra ({exc.name} is missing): "
+                                 "pip install 'pssim[physics]'") from None
+
+
+def _add_overrides(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("robot overrides (for values the URDF lacks or states wrongly)")
+    g.add_argument("--wheel-radius", type=float, metavar="M", help="wheel radius, metres (mesh wheels)")
+    g.add_argument("--track", type=float, metavar="M", help="distance between the wheels, metres")
+    g.add_argument("--max-wheel-speed", type=float, metavar="RAD_S", help="wheel speed limit, rad/s")
+    g.add_argument("--max-effort", type=float, metavar="NM", help="wheel motor torque limit, N m")
+    g.add_argument("--left-joint", metavar="NAME", help="left wheel joint (with --right-joint)")
+    g.add_argument("--right-joint", metavar="NAME", help="right wheel joint (with --left-joint)")
+
+
+def _overrides(args) -> dict:
+    keys = ("wheel_radius", "track", "max_wheel_speed", "max_effort", "left_joint", "right_joint")
+    out = {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
+    for k in ("wheel_radius", "track", "max_wheel_speed", "max_effort"):
+        if k in out and not (math.isfinite(out[k]) and out[k] > 0):
+            raise PssimError(f"--{k.replace('_', '-')} must be a positive number, got {out[k]!r}")
+    return out
+
+
+def _default_v(spec) -> float:
+    return round(min(0.1, 0.78 * spec.max_speed), 4)
+
+
+def _cmd_list(args) -> int:
+    _need_physics()
+    from robots.spec import load_robot, shipped_robots
+
+    rows = []
+    for name in shipped_robots():
+        s = load_robot(name)
+        v = _default_v(s)
+        rows.append({"name": name, "wheel_radius_mm": s.wheel_radius * 1000, "track_mm": s.track * 1000,
+                     "diameter_mm": 2 * s.footprint_radius * 1000, "mass_kg": s.mass, "max_speed": s.max_speed,
+                     "v": v, "max_turn_deg": math.degrees(s.max_turn_per_period(v, args.dt))})
+    if args.json:
+        print(json.dumps(rows))
+        return 0
+    print(f"{'robot':<9} {'wheel r':>8} {'track':>7} {'diam.':>7} {'mass':>7} {'top speed':>10} "
+          f"{'largest turn per ' + format(args.dt, 'g') + ' s':>28}")
+    for r in rows:
+        print(f"{r['name']:<9} {r['wheel_radius_mm']:6.1f}mm {r['track_mm']:5.0f}mm {r['diameter_mm']:5.0f}mm "
+              f"{r['mass_kg']:5.3f}kg {r['max_speed']:7.3f}m/s {r['max_turn_deg']:15.2f} deg at {r['v']:g} m/s")
+    return 0
+
+
+def _cmd_inspect(args) -> int:
+    _need_physics()
+    from robots.prepare import prepare_urdf
+    from robots.spec import load_robot, resolve_robot
+
+    spec = load_robot(args.file, **_overrides(args))
+    prep = prepare_urdf(resolve_robot(args.file))
+    prep.cleanup()
+    v = args.v if args.v is not None else _default_v(spec)
+    if v <= 0:
+        raise PssimError(f"--speed must be > 0, got {v}")
+    turn = spec.max_turn_per_period(v, args.dt)
+    info = spec.to_dict()
+    info.update({"v": v, "dt": args.dt, "max_turn_rate_rad_s": spec.max_turn_rate(v),
+                 "max_turn_per_period_deg": math.degrees(turn), "prepared_changes": prep.changes})
+    if args.json:
+        print(json.dumps(info))
+        return 0
+    sides = "skid steer, two wheels per side" if spec.skid_steer else "two wheels"
+    print(f"robot {spec.name!r} from {spec.urdf}")
+    print(f"  root link       {spec.root_link}")
+    print(f"  drive           differential, {sides}")
+    print(f"  left wheel(s)   {', '.join(spec.left_joints)}   right wheel(s) {', '.join(spec.right_joints)}")
+    print(f"  wheel radius    {spec.wheel_radius * 1000:.2f} mm")
+    print(f"  track           {spec.track * 1000:.2f} mm")
+    print(f"  wheel limit     {spec.max_wheel_speed:.4g} rad/s (top speed {spec.max_speed:.4g} m/s)")
+    print(f"  motor effort    {spec.max_effort:.4g} N m")
+    print(f"  footprint       radius {spec.footprint_radius * 1000:.1f} mm (diameter {2 * spec.footprint_radius * 1000:.1f} mm)")
+    print(f"  mass            {spec.mass:.4g} kg" + (f"; links without inertial: {', '.join(spec.massless_links)}"
+                                                   if spec.massless_links else ""))
+    if spec.overrides:
+        print(f"  overridden      {', '.join(spec.overrides)}")
+    if turn > 0:
+        print(f"  largest turn    {math.degrees(turn):.2f} deg per {args.dt:g} s period at {v:g} m/s "
+              f"({math.degrees(spec.max_turn_rate(v)):.1f} deg/s)")
+    else:
+        print(f"  largest turn    none: {v:g} m/s is above the top speed {spec.max_speed:.4g} m/s")
+    for c in prep.changes:
+        print(f"  for PyBullet    {c}")
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    _need_physics()
+    from evaluation.validate import validate
+    from robots.pybullet_world import PhysicsConfig
+
+    from .policy import load_policy
+
+    policy = load_policy(args.policy)
+    if args.hz <= 0:
+        raise PssimError(f"--hz must be > 0, got {args.hz}")
+    physics = PhysicsConfig(timestep=1.0 / args.hz, solver_iterations=args.solver_iterations,
+                            saturation=args.saturation, motor_force=args.motor_force)
+    tol = {"polarization": args.tol_polarization, "elongation": args.tol_elongation, "arrival": args.tol_arrival,
+           "success": args.tol_success, "path": args.tol_path, "tipped": args.tol_tipped}
+    report = validate(policy, args.robot, n=args.n, seeds=args.seeds, steps=args.steps, out_dir=args.out,
+                      v=args.v, dt=args.dt, R0=args.r0, target=tuple(args.target), arrival_radius=args.arrival_radius,
+                      min_separation=args.min_separation, physics=physics, robot_overrides=_overrides(args),
+                      sigma_deg=args.sigma, tolerances=tol, progress=not (args.no_progress or args.json),
+                      workers=args.workers, force=args.force)
+    if args.json:
+        agg = report["aggregate"]
+        print(json.dumps({"passed": report["passed"], "out": args.out, "files": report["files"],
+                          "robot": report["robot"]["name"], "seeds": report["seeds"], "steps": report["steps"],
+                          "verdicts": [{k: v[k] for k in ("check", "twin", "pybullet", "difference", "tolerance",
+                                                            "passed")} for v in report["verdicts"]],
+                          "kinematic": {k: s["mean"] for k, s in agg["kinematic"].items()},
+                          "pybullet": {k: s["mean"] for k, s in agg["pybullet"].items()}}))
+    else:
+        for v in report["verdicts"]:
+            print(v["line"])
+        print(f"{'PASSED' if report['passed'] else 'FAILED'}: report in {args.out}/validation.md")
+    return 1 if (args.strict and not report["passed"]) else 0
+
+
+def _positive_int(name):
+    def conv(text):
+        try:
+            val = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if val < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {val}")
+        return val
+    return conv
+
+
+def register(subparsers) -> None:
+    """Add ``robots list``, ``robots inspect`` and ``validate`` to the pssim command line."""
+    p = subparsers.add_parser("robots", help="list the shipped robots or inspect any differential-drive URDF")
+    rsub = p.add_subparsers(dest="robots_command", metavar="SUBCOMMAND", parser_class=type(p))
+    pl = rsub.add_parser("list", help="the shipped robots and their limits")
+    pl.add_argument("--dt", type=float, default=0.1, help="control period for the turn limit, s (default 0.1)")
+    pl.add_argument("--json", action="store_true", help="one JSON line")
+    pl.set_defaults(func=_cmd_list)
+    pi = rsub.add_parser("inspect", help="what a URDF says: wheels, radius, track, limits, footprint, turn limit")
+    pi.add_argument("file", metavar="FILE", help="a URDF file or a shipped robot's name")
+    pi.add_argument("--speed", dest="v", type=float, help="speed for the turn limit, m/s (default min(0.1, 0.78 x top speed))")
+    pi.add_argument("--dt", type=float, default=0.1, help="control period, s (default 0.1)")
+    pi.add_argument("--json", action="store_true", help="one JSON line")
+    _add_overrides(pi)
+    pi.set_defaults(func=_cmd_inspect)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+    pv = subparsers.add_parser("validate", help="run one policy in the point-agent twin and in PyBullet, side by side")
+    pv.add_argument("--policy", help="policy file (default: the shipped policy)")
+    pv.add_argument("--robot", default="epuck", help="shipped robot name or URDF path (default epuck)")
+    pv.add_argument("--n", type=_positive_int("--n"), default=20, help="robots (default 20)")
+    pv.add_argument("--seeds", type=_positive_int("--seeds"), default=5, help="seeds 0..S-1 (default 5)")
+    pv.add_argument("--steps", type=_positive_int("--steps"), default=3000, help="control steps (default 3000)")
+    pv.add_argument("--out", required=True, help="output folder (must be empty unless --force)")
+    pv.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+    pv.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes")
+    pv.add_argument("--json", action="store_true", help="print one machine-readable summary on stdout")
+    pv.add_argument("--strict", action="store_true", help="exit with status 1 when a verdict fails")
+    pv.add_argument("--no-progress", action="store_true")
+    g = pv.add_argument_group("scenario in metres and seconds")
+    g.add_argument("--speed", dest="v", type=float, help="speed, m/s (default min(0.1, 0.78 x top speed); e-puck 0.1)")
+    g.add_argument("--dt", type=float, default=0.1, help="control period T, s (default 0.1)")
+    g.add_argument("--r0", type=float, help="start disc radius, m (default: robots fill 15%% of it)")
+    g.add_argument("--target", type=float, nargs=2, default=(3.0, 3.0), metavar=("X", "Y"), help="target, m")
+    g.add_argument("--arrival-radius", type=float, help="m (default 3 body diameters)")
+    g.add_argument("--min-separation", type=float, help="start spacing, m (default 1.2 body diameters)")
+    g.add_argument("--sigma", type=float, default=0.0, help="sensory noise, degrees")
+    g = pv.add_argument_group("physics")
+    g.add_argument("--hz", type=float, default=240.0, help="physics rate (default 240)")
+    g.add_argument("--solver-iterations", type=int, default=10)
+    g.add_argument("--saturation", choices=["curvature", "clip"], default="curvature",
+                   help="at the wheel limit: keep the commanded curvature (slow down) or clip each wheel")
+    g.add_argument("--motor-force", type=float, help="wheel torque limit, N m (default: the URDF's effort)")
+    g = pv.add_argument_group("verdict tolerances")
+    g.add_argument("--tol-polarization", type=float, help="absolute (default 0.05)")
+    g.add_argument("--tol-elongation", type=float, help="relative, steady-window median (default 0.25)")
+    g.add_argument("--tol-arrival", type=float, help="relative, first arrival (default 0.2)")
+    g.add_argument("--tol-success", type=float, help="absolute, success rate (default 0.2)")
+    g.add_argument("--tol-path", type=float, help="relative, path length (default 0.15)")
+    g.add_argument("--tol-tipped", type=int, help="tipped robots allowed (default 0)")
+    _add_overrides(pv)
+    pv.set_defaults(func=_cmd_validate)
+
+
+_ = sys
