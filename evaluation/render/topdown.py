@@ -68,7 +68,7 @@ class TopDownRenderer:
         self.up = np.array([0.0, 1.0])  # world direction drawn upwards
 
     # -- view ------------------------------------------------------------------------------
-    def _update_view(self, obs: Observation) -> None:
+    def _update_view(self, obs: Observation, extra_points: np.ndarray | None = None) -> None:
         half_px = min(self.width, self.height) / 2
         if self.view == "fixed":
             if self._fixed is None:
@@ -78,7 +78,9 @@ class TopDownRenderer:
                 self._fixed = ((lo + hi) / 2, half_px / (self.margin * r))
             self.center, self.scale = self._fixed
             return
-        self.tracker.update(obs.t, obs.positions, obs.headings)
+        pts = obs.positions if extra_points is None or not len(extra_points) else np.vstack([obs.positions,
+                                                                                             extra_points])
+        self.tracker.update(obs.t, pts, obs.headings)
         self.center = self.tracker.center
         self.scale = half_px / (self.margin * max(self.tracker.radius, 1e-9))
         self.up = self.tracker.heading if self.view == "chase" else np.array([0.0, 1.0])
@@ -137,10 +139,10 @@ class TopDownRenderer:
     def render(self, obs: Observation, *, ghosts: np.ndarray | None = None, extra_lines: tuple[str, ...] = (),
                update_view: bool = True) -> np.ndarray:
         """One frame. ``ghosts`` (M, 2) are extra positions drawn as rings (e.g. the robots
-        of the physical run over their point-agent twin)."""
+        of the physical run over their point-agent twin); the view frames them too."""
         cv2 = self.cv2
         if update_view:
-            self._update_view(obs)
+            self._update_view(obs, None if ghosts is None else np.asarray(ghosts, float))
         frame = np.empty((self.height, self.width, 3), np.uint8)
         frame[:] = self.background
         self._draw_grid(frame)

@@ -1,0 +1,230 @@
+"""The jobs behind ``pssim render`` and the demo: a rollout with video recorders around it.
+
+:func:`render_run` checks every option and output path first (before any world is built or a
+frame rendered), opens the video writers (temporary files), runs the rollout(s) with the
+recorders as observers and only then renames the videos into place. With ``side_by_side`` it
+first runs the point-agent twin (same scenario, same seed) and keeps its states every k steps,
+then runs the PyBullet world and writes, per frame, the twin's panel at the same control step
+next to the PyBullet frame.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pssim.config import ScenarioConfig
+from pssim.errors import PssimError
+from pssim.kinematic import KinematicWorld
+from pssim.policy import Policy
+from pssim.rollout import rollout
+
+from ._deps import quiet_fds, require_cv2
+from .camera import check_view
+from .overlay import Overlay
+from .pybullet_camera import BACKENDS, PyBulletRenderer, RendererError
+from .recorder import RenderRecorder, SideBySideSink, StateRecorder, VideoSink
+from .topdown import TopDownRenderer
+from .video import VideoError, VideoWriter, check_output_path, check_size, resolve_codec
+
+log = logging.getLogger(__name__)
+
+WORLDS = ("kinematic", "pybullet")
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """Video options shared by ``pssim render`` and ``pssim demo``.
+
+    Attributes:
+        width, height: frame size of one view, pixels (a side-by-side video is twice as wide).
+        fps: frames per second of the files.
+        every: render every k-th control step.
+        view: camera view (``follow``, ``fixed``, ``topdown``, ``chase``).
+        codec: a codec name of :data:`~evaluation.render.video.CODECS`, or None (by extension).
+        backend: PyBullet renderer: ``auto``, ``egl`` or ``tiny``.
+        trail: trail length in frames (0 = none).
+        overwrite: replace existing files (``--force``).
+    """
+
+    width: int = 640
+    height: int = 480
+    fps: float = 30.0
+    every: int = 1
+    view: str = "follow"
+    codec: str | None = None
+    backend: str = "auto"
+    trail: int = 30
+    overwrite: bool = False
+
+    def __post_init__(self) -> None:
+        check_size(self.width, self.height)
+        check_view(self.view)
+        if self.backend not in BACKENDS:
+            raise RendererError(f"unknown renderer {self.backend!r}; choose one of {', '.join(BACKENDS)}")
+        if not isinstance(self.every, int) or self.every < 1:
+            raise VideoError(f"--every must be a positive integer, got {self.every!r}")
+        if self.trail < 0:
+            raise VideoError(f"--trail must be >= 0, got {self.trail}")
+        if not (0 < self.fps <= 240):
+            raise VideoError(f"frame rate must be in (0, 240], got {self.fps!r}")
+
+
+def _check_paths(opts: RenderOptions, *paths: Path | None) -> None:
+    seen = set()
+    for p in paths:
+        if p is None:
+            continue
+        resolve_codec(p, opts.codec)
+        check_output_path(p, overwrite=opts.overwrite)
+        key = Path(p).resolve()
+        if key in seen:
+            raise VideoError(f"two videos would be written to the same file {p}")
+        seen.add(key)
+
+
+def _progress(total: int, desc: str, enabled: bool):
+    if not enabled:
+        return contextlib.nullcontext(None)
+    from tqdm import tqdm  # noqa: PLC0415 - a core dependency, imported where used
+
+    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True)
+
+
+def _twin_overlay(scenario: ScenarioConfig, opts: RenderOptions, steps: int, label: str, unit: str) -> Overlay:
+    return Overlay(trail_length=opts.trail, arrival_radius=scenario.arrival_radius, dt=scenario.dt, time_unit=unit,
+                   label=label, steps=steps)
+
+
+def topdown_renderer(scenario: ScenarioConfig, opts: RenderOptions, steps: int, *, label: str,
+                     agent_radius: float = 0.0, unit: str = "", view: str | None = None) -> TopDownRenderer:
+    """The 2D renderer with the standard overlay for a scenario."""
+    return TopDownRenderer(opts.width, opts.height, view=view or opts.view, agent_radius=agent_radius,
+                           min_radius=scenario.R0 * 0.5, length_unit=unit,
+                           overlay=_twin_overlay(scenario, opts, steps, label, "s" if unit == "m" else ""))
+
+
+def render_kinematic(policy: Policy, scenario: ScenarioConfig, out: str | Path, *, steps: int | None = None,
+                     seed: int = 0, opts: RenderOptions = RenderOptions(), progress: bool = False,
+                     length_unit: str = "") -> dict[str, Any]:
+    """Video of the point-agent world, drawn by the top-down 2D renderer."""
+    out = Path(out)
+    _check_paths(opts, out)
+    steps = scenario.steps if steps is None else int(steps)
+    require_cv2()
+    world = KinematicWorld(scenario)
+    t0 = time.perf_counter()
+    renderer = topdown_renderer(scenario, opts, steps, label=f"point agents  N = {scenario.N}", unit=length_unit)
+    with VideoWriter(out, (opts.width, opts.height), opts.fps, opts.codec, overwrite=opts.overwrite) as writer:
+        rec = RenderRecorder(lambda w, o: renderer, [VideoSink(writer)], every=opts.every)
+        with _progress(steps, "render kinematic", progress) as bar:
+            res = rollout(world, policy, steps, seed, observers=[rec], progress=bar.update if bar else None)
+    wall = time.perf_counter() - t0
+    return {
+        "world": "kinematic", "video": str(out), "frames": writer.frames, "size": [opts.width, opts.height],
+        "fps": opts.fps, "codec": writer.codec.fourcc, "renderer": "opencv-2d", "view": opts.view,
+        "every": opts.every, "steps": steps, "seed": seed, "N": scenario.N,
+        "render_seconds": round(rec.render_seconds, 3), "write_seconds": round(writer.write_seconds, 3),
+        "write_share": round(writer.write_seconds / max(rec.render_seconds, 1e-9), 4),
+        "wall_seconds": round(wall, 2), "summary": res.summary(),
+    }
+
+
+def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | None, *, robot: str = "epuck",
+                    steps: int | None = None, seed: int = 0, opts: RenderOptions = RenderOptions(),
+                    side_by_side: str | Path | None = None, progress: bool = False,
+                    physics: Any = None) -> dict[str, Any]:
+    """Video of the PyBullet world (and optionally the side-by-side video with its twin).
+
+    Returns a summary: paths, frames, renderer chosen and why, timings and both runs' metrics.
+    """
+    from robots.pybullet_world import PyBulletWorld  # noqa: PLC0415 - evaluation may import robots
+
+    out = None if out is None else Path(out)
+    sbs = None if side_by_side is None else Path(side_by_side)
+    if out is None and sbs is None:
+        raise VideoError("nothing to write: give an output video or a side-by-side video")
+    _check_paths(opts, out, sbs)
+    steps = scenario.steps if steps is None else int(steps)
+    require_cv2()
+    t0 = time.perf_counter()
+    world = PyBulletWorld(scenario, robot, physics)
+    radius = world.spec.footprint_radius
+    robot_name = world.spec.name
+    info: dict[str, Any] = {"world": "pybullet", "robot": robot_name, "N": scenario.N, "steps": steps,
+                            "seed": seed, "size": [opts.width, opts.height], "fps": opts.fps, "view": opts.view,
+                            "every": opts.every}
+    try:
+        twin = None
+        if sbs is not None:
+            twin = StateRecorder(every=opts.every)
+            with _progress(steps, "point-agent twin", progress) as bar:
+                twin_res = rollout(KinematicWorld(scenario), policy, steps, seed, observers=[twin],
+                                   progress=bar.update if bar else None)
+            info["twin_summary"] = twin_res.summary()
+        with contextlib.ExitStack() as stack:
+            sinks = []
+            writers = {}
+            if out is not None:
+                writers["video"] = stack.enter_context(
+                    VideoWriter(out, (opts.width, opts.height), opts.fps, opts.codec, overwrite=opts.overwrite))
+                sinks.append(VideoSink(writers["video"]))
+            sbs_sink = None
+            if sbs is not None:
+                writers["side_by_side"] = stack.enter_context(
+                    VideoWriter(sbs, (2 * opts.width, opts.height), opts.fps, opts.codec, overwrite=opts.overwrite))
+                twin_r = topdown_renderer(scenario, opts, steps, label="point-agent twin (rings: robots)",
+                                          agent_radius=radius, unit="m", view="follow")
+                sbs_sink = SideBySideSink(writers["side_by_side"], twin, twin_r)
+                sinks.append(sbs_sink)
+            label = f"PyBullet  {scenario.N} x {robot_name}"
+
+            def make(w, o):
+                ov = Overlay(trail_length=opts.trail, arrival_radius=scenario.arrival_radius, dt=scenario.dt,
+                             time_unit="s", label=label, steps=steps)
+                r = PyBulletRenderer(w.client, opts.width, opts.height, camera=opts.view, backend=opts.backend,
+                                     overlay=ov, ground_tile=_tile(scenario), look_height=radius * 0.7,
+                                     min_radius=max(6 * radius, 0.5 * scenario.R0))
+                info["renderer"], info["renderer_reason"] = r.backend, r.backend_reason
+                return r
+
+            rec = RenderRecorder(make, sinks, every=opts.every)
+            with _progress(steps, f"PyBullet {scenario.N} x {robot_name}", progress) as bar:
+                res = rollout(world, policy, steps, seed, observers=[rec], progress=bar.update if bar else None)
+        info["summary"] = res.summary()
+        try:
+            info["physics"] = world.physics_summary()
+        except Exception:  # pragma: no cover - informative only
+            pass
+    finally:
+        with quiet_fds(1):
+            world.close()
+    write_s = sum(w.write_seconds for w in writers.values())
+    render_s = rec.render_seconds + (sbs_sink.render_seconds if sbs_sink else 0.0)
+    info.update({
+        "frames": rec.frames,
+        "codec": next(iter(writers.values())).codec.fourcc,
+        "render_seconds": round(render_s, 3), "write_seconds": round(write_s, 3),
+        "write_share": round(write_s / max(render_s, 1e-9), 4),
+        "wall_seconds": round(time.perf_counter() - t0, 2),
+    })
+    for key, w in writers.items():
+        info[key] = str(w.path)
+    return info
+
+
+def _tile(scenario: ScenarioConfig) -> float:
+    """Ground checker squares about a fifth of the start radius (a 'nice' length)."""
+    import math  # noqa: PLC0415
+
+    x = max(scenario.R0 / 5, 1e-3)
+    e = 10 ** math.floor(math.log10(x))
+    return min(m * e for m in (1, 2, 5, 10) if m * e >= x)
+
+
+__all__ = ["RenderOptions", "WORLDS", "render_kinematic", "render_pybullet", "topdown_renderer", "PssimError"]
