@@ -353,7 +353,6 @@ def granularity_sweep(out: str | Path, m_values: Sequence[int] = (3, 5, 9, 15, 2
                       N: int | None = None, workers: int = 1, progress: bool = True, force: bool = False,
                       figures: bool = True) -> dict[str, Any]:
     """Train PS at each m with theta_max = (m-1)/2 * dtheta fixed, then evaluate (paper Table 3)."""
-    out = prepare_out(out, force)
     m_values = _check_nonempty("m_values", m_values)
     if not (0 < theta_max <= 180):
         raise ExperimentError(f"theta_max must be in (0, 180] degrees, got {theta_max}")
@@ -363,6 +362,7 @@ def granularity_sweep(out: str | Path, m_values: Sequence[int] = (3, 5, 9, 15, 2
             raise ExperimentError(f"m must be an odd integer >= 3 (theta_max fixed), got {m!r}")
         dtheta = theta_max / ((m - 1) / 2)
         settings.append(({"m": int(m), "dtheta": dtheta}, {"m": int(m), "dtheta": dtheta}, f"m{int(m):02d}"))
+    out = prepare_out(out, force)
     return _train_and_evaluate("granularity", settings, out, cfg=cfg, runs=runs, episodes=episodes,
                                train_steps=train_steps, train_n=train_n, train_seed=train_seed, backend=backend,
                                seeds=seeds, first_seed=first_seed, steps=steps, N=N, workers=workers,
@@ -381,7 +381,6 @@ def reward_weight_sweep(out: str | Path, pairs: Sequence[tuple[float, float]] = 
                         N: int | None = None, workers: int = 1, progress: bool = True, force: bool = False,
                         figures: bool = True) -> dict[str, Any]:
     """Train PS for each (w_d, w_o) and evaluate (paper Table 4 / Fig 17)."""
-    out = prepare_out(out, force)
     pairs = _check_nonempty("pairs", pairs)
     settings = []
     for p in pairs:
@@ -393,6 +392,7 @@ def reward_weight_sweep(out: str | Path, pairs: Sequence[tuple[float, float]] = 
             raise ExperimentError(f"reward weights must be finite, got {p!r}")
         label = f"wd{wd:g}_wo{wo:g}"
         settings.append(({"w_d": wd, "w_o": wo, "weights": f"{wd:g}/{wo:g}"}, {"w_d": wd, "w_o": wo}, label))
+    out = prepare_out(out, force)
     return _train_and_evaluate("weights", settings, out, cfg=cfg, runs=runs, episodes=episodes,
                                train_steps=train_steps, train_n=train_n, train_seed=train_seed, backend=backend,
                                seeds=seeds, first_seed=first_seed, steps=steps, N=N, workers=workers,
@@ -430,7 +430,6 @@ def noise_robustness(out: str | Path, sigmas: Sequence[float] = (0, 5, 10, 20, 3
                      steps: int = 6000, N: int | None = None, workers: int = 1, progress: bool = True,
                      force: bool = False, figures: bool = True) -> dict[str, Any]:
     """Frozen policy under Gaussian sensory noise sigma (degrees) on both perceived angles (Fig 18)."""
-    out = prepare_out(out, force)
     pol = _policy(policy)
     base = _base_config(cfg)
     scen = _eval_scenario(base, N)
@@ -441,6 +440,7 @@ def noise_robustness(out: str | Path, sigmas: Sequence[float] = (0, 5, 10, 20, 3
         if not (math.isfinite(s) and s >= 0):
             raise ExperimentError(f"sigma must be >= 0 degrees, got {s!r}")
         cases.append(({"sigma_deg": float(s)}, pol, scen, float(s), f"sigma {s:g} deg"))
+    out = prepare_out(out, force)
     summary = {"policy": pol.provenance.get("source"), "policy_stats": _policy_stats(pol),
                "scale": {"N": scen.N}, "notes": []}
     return _frozen_sweep("noise", out, cases, seeds=seeds, first_seed=first_seed, steps=steps, workers=workers,
@@ -461,7 +461,6 @@ def target_generalization(out: str | Path, *, policy=None, cfg: Config | None = 
     (0.2, -0.2) (speed 0.28 v, across the line of approach) keeps the target reachable and
     turns its bearing continuously.
     """
-    out = prepare_out(out, force)
     pol = _policy(policy)
     base = _base_config(cfg)
     vx, vy = (float(x) for x in moving_velocity)
@@ -481,6 +480,7 @@ def target_generalization(out: str | Path, *, policy=None, cfg: Config | None = 
         _check_policy_fits(pol, scen.N)
         cases.append(({"case": label, "target_x": tgt[0], "target_y": tgt[1], "vx": vel[0], "vy": vel[1]},
                       pol, scen, 0.0, label))
+    out = prepare_out(out, force)
     summary = {"policy": pol.provenance.get("source"), "policy_stats": _policy_stats(pol),
                "scale": {"N": cases[0][2].N}, "notes": []}
     return _frozen_sweep("targets", out, cases, seeds=seeds, first_seed=first_seed, steps=steps, workers=workers,
@@ -493,7 +493,6 @@ def group_size_scaling(out: str | Path, sizes: Sequence[int] = (50, 100, 200), *
                        force: bool = False, figures: bool = True) -> dict[str, Any]:
     """Frozen policy at larger N (Fig 23). ``scale_radius`` grows R0 as sqrt(N/50) (constant density);
     the paper does not say, so the default keeps R0 = 300."""
-    out = prepare_out(out, force)
     pol = _policy(policy)
     base = _base_config(cfg)
     sizes = _check_nonempty("sizes", sizes)
@@ -505,6 +504,7 @@ def group_size_scaling(out: str | Path, sizes: Sequence[int] = (50, 100, 200), *
         over = {"R0": base.scenario.R0 * math.sqrt(n / 50)} if scale_radius else {}
         scen = _eval_scenario(base, int(n), **over)
         cases.append(({"N": int(n), "R0": scen.R0}, pol, scen, 0.0, f"N = {n}"))
+    out = prepare_out(out, force)
     summary = {"policy": pol.provenance.get("source"), "policy_stats": _policy_stats(pol),
                "scale": {"scale_radius": scale_radius}, "notes": []}
     return _frozen_sweep("scale", out, cases, seeds=seeds, first_seed=first_seed, steps=steps, workers=workers,
@@ -520,7 +520,6 @@ def vicsek_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.
     """The weighted Vicsek baseline over target weights w, against the PS policy (Figs 12-13)."""
     from pssim.baselines.vicsek import VicsekController
 
-    out = prepare_out(out, force)
     base = _base_config(cfg)
     scen = _eval_scenario(base, N)
     w_values = _check_nonempty("w_values", w_values)
@@ -537,6 +536,7 @@ def vicsek_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.
         cases.append(({"model": "vicsek", "w": float(w)}, ctrl, scen, sigma_deg, f"Vicsek w = {w:g}"))
     if k >= scen.N:
         raise ExperimentError(f"k = {k} neighbours needs N > {k}")
+    out = prepare_out(out, force)
     all_cases = ([ps_row] if ps_row else []) + cases
     summary = {"policy": all_cases[0][1].provenance.get("source") if include_ps else None,
                "vicsek": {"eta_deg": eta_deg, "theta_max_deg": theta_max_deg, "form": form, "k": k},
@@ -590,11 +590,19 @@ def dqn_comparison(out: str | Path, *, policy=None, cfg: Config | None = None, e
 
     from pssim.baselines.dqn import DQNConfig, train_dqn
 
-    out = prepare_out(out, force)
     base = _base_config(cfg)
     notes: list[str] = []
     tscen = _eval_scenario(base, train_n)
     dcfg = DQNConfig(episodes=int(episodes), steps=int(train_steps), seed=int(train_seed)).replace(**(dqn_options or {}))
+    if mode not in ("greedy", "softmax"):
+        raise ExperimentError(f"mode must be 'greedy' or 'softmax', got {mode!r}")
+    given = _policy(policy) if (policy is not None or _default_policy_exists()) else None
+    escen = _eval_scenario(base, N if N is not None else tscen.N)
+    if given is not None:
+        _check_policy_fits(given, escen.N)
+    if base.agent.k >= tscen.N:
+        raise ExperimentError(f"k = {base.agent.k} neighbours needs a training group larger than {tscen.N}")
+    out = prepare_out(out, force)
     import time
 
     t0 = time.perf_counter()
@@ -608,7 +616,6 @@ def dqn_comparison(out: str | Path, *, policy=None, cfg: Config | None = None, e
         ctrl = DQNController(ctrl.net, ctrl.k, ctrl.dtheta, ctrl.theta_th_deg, mode=mode, provenance=ctrl.provenance)
     ctrl.save(out / "dqn.json")
     dqn_stats = _policy_stats(ctrl.as_policy())
-    escen = _eval_scenario(base, N if N is not None else tscen.N)
     cases = [({"model": "DQN"}, ctrl, escen, 0.0, f"DQN ({mode})")]
     ps_log, ps_secs, ps_stats = None, None, None
     if train_ps:
@@ -623,11 +630,9 @@ def dqn_comparison(out: str | Path, *, policy=None, cfg: Config | None = None, e
         ps_log = out / "train" / "ps_same_budget" / "run_000" / "log.csv"
         cases.append(({"model": "PS (same budget)"}, pol_b, escen, 0.0, "PS, same budget"))
     ps_policy_source = None
-    if policy is not None or _default_policy_exists():
-        pol = _policy(policy)
-        _check_policy_fits(pol, escen.N)
-        ps_policy_source = pol.provenance.get("source")
-        cases.append(({"model": "PS (given policy)"}, pol, escen, 0.0, "PS, given policy"))
+    if given is not None:
+        ps_policy_source = given.provenance.get("source")
+        cases.append(({"model": "PS (given policy)"}, given, escen, 0.0, "PS, given policy"))
     else:
         notes.append("no PS policy given and no shipped default policy: compared with the same-budget PS only")
     summary = {"dqn": {"n_params": ctrl.net.n_params, "sizes": list(ctrl.net.sizes), "config": dcfg.__dict__,

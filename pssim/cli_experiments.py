@@ -1,0 +1,228 @@
+"""``pssim experiment NAME``: the paper's experiments and baselines (evaluation/experiments.py).
+
+    pssim experiment granularity --m 3 5 9 15 25 35 --runs 2 --episodes 100 --out DIR
+    pssim experiment weights --pairs 1:0 0.5:0.5 0:1 --out DIR
+    pssim experiment noise --sigmas 0 5 10 20 30 [--policy P] --out DIR
+    pssim experiment targets [--moving-velocity 0.2 -0.2] --out DIR
+    pssim experiment scale --sizes 50 100 200 --out DIR
+    pssim experiment vicsek --w 0 0.25 0.5 1 [--eta 10] [--clip-turn 35] [--no-ps] --out DIR
+    pssim experiment dqn --episodes 20 --train-steps 1000 --out DIR
+
+Every experiment writes per_seed.csv, table.csv, summary.json and PNG figures into --out,
+which must be empty or new unless --force. ``--json`` prints the summary (without the
+per-seed rows) on stdout. Scales are small by default; the options reach the paper's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from .config import ConfigError, load_preset
+from .errors import PssimError
+
+
+def _parse_pair(text: str) -> tuple[float, float]:
+    try:
+        a, b = text.split(":")
+        return float(a), float(b)
+    except ValueError:
+        raise ConfigError(f"--pairs takes W_D:W_O pairs such as 0.5:0.5, got {text!r}") from None
+
+
+def _emit(summary: dict[str, Any], args) -> None:
+    from .cli_core import _json_default
+
+    if args.json:
+        brief = {k: v for k, v in summary.items() if k not in ("per_seed", "base_config")}
+        brief["out"] = str(args.out)
+        print(json.dumps(brief, default=_json_default))
+        return
+    print(f"experiment {summary['experiment']} -> {args.out}")
+    table = summary["table"]
+    keys = [k for k in table[0] if not k.endswith("_std") and k not in ("n",)] if table else []
+    setting_keys = [k for k in keys if k not in _METRIC_COLUMNS]
+    show = setting_keys + [k for k in _SHOW if k in keys]
+    head = "  ".join(f"{_SHORT.get(k, k):>11s}" for k in show)
+    print("  " + head)
+    for t in table:
+        cells = []
+        for k in show:
+            v = t.get(k)
+            cells.append(f"{'-':>11s}" if v is None else f"{v:11.3f}" if isinstance(v, float) else f"{str(v):>11s}")
+        print("  " + "  ".join(cells))
+    for note in summary.get("notes", []):
+        print(f"  note: {note}")
+    if "dqn" in summary:
+        d = summary["dqn"]
+        print(f"  DQN parameters {d['n_params']} vs PS {summary['ps']['n_params']}; DQN trained in "
+              f"{d['train_seconds']:.1f} s; greedy conflict states: 2 -> {d['greedy_table']['conflict_2']}, "
+              f"6 -> {d['greedy_table']['conflict_6']}")
+    print(f"  files: {', '.join(summary['files'].values())}")
+
+
+_SHOW = ["polarization_t100", "polarization_steady_mean", "elongation_steady", "elongation_peak", "first_arrival",
+         "success", "entropy", "certainty", "target_priority_fraction"]
+_SHORT = {"polarization_t100": "pol@100", "polarization_steady_mean": "pol steady", "elongation_steady": "elo steady",
+          "elongation_peak": "elo peak", "first_arrival": "1st arrive", "success": "success",
+          "entropy": "entropy", "certainty": "certainty", "target_priority_fraction": "tgt-prio"}
+_METRIC_COLUMNS = set(_SHOW) | {"polarization_final", "last_arrival", "arrived_fraction", "deterministic_rows"}
+
+
+def _common(args) -> dict[str, Any]:
+    cfg = load_preset(args.preset)
+    return {"cfg": cfg, "seeds": args.seeds, "first_seed": args.first_seed, "steps": args.steps,
+            "workers": args.workers, "progress": not args.no_progress, "force": args.force}
+
+
+def _training(args) -> dict[str, Any]:
+    return {"runs": args.runs, "episodes": args.episodes, "train_steps": args.train_steps, "train_n": args.train_n,
+            "train_seed": args.train_seed, "backend": args.backend}
+
+
+def _policy_kw(args) -> dict[str, Any]:
+    from .cli_core import _policy_arg
+
+    return {"policy": _policy_arg(args.policy)}
+
+
+def cmd_experiment(args) -> int:
+    from evaluation import experiments as E
+
+    name = args.experiment
+    kw = _common(args)
+    if name in ("granularity", "weights", "noise", "targets", "vicsek", "dqn"):
+        kw["N"] = args.n
+    if name == "granularity":
+        res = E.granularity_sweep(args.out, args.m, args.theta_max, **kw, **_training(args))
+    elif name == "weights":
+        res = E.reward_weight_sweep(args.out, [_parse_pair(p) for p in args.pairs], **kw, **_training(args))
+    elif name == "noise":
+        res = E.noise_robustness(args.out, args.sigmas, **kw, **_policy_kw(args))
+    elif name == "targets":
+        res = E.target_generalization(args.out, moving_velocity=tuple(args.moving_velocity), distance=args.distance,
+                                      **kw, **_policy_kw(args))
+    elif name == "scale":
+        res = E.group_size_scaling(args.out, args.sizes, scale_radius=args.scale_radius, **kw, **_policy_kw(args))
+    elif name == "vicsek":
+        pol = {} if args.no_ps else _policy_kw(args)
+        res = E.vicsek_comparison(args.out, args.w, include_ps=not args.no_ps, eta_deg=args.eta,
+                                  theta_max_deg=args.clip_turn, form=args.form, sigma_deg=args.sigma, **kw, **pol)
+    elif name == "dqn":
+        pol = _policy_kw(args) if args.policy else {}
+        opts = {k: v for k, v in (("lr", args.lr), ("discount", args.discount), ("target_sync", args.target_sync),
+                                  ("batch_size", args.batch_size)) if v is not None}
+        res = E.dqn_comparison(args.out, episodes=args.episodes, train_steps=args.train_steps, train_n=args.train_n,
+                               train_seed=args.train_seed, dqn_options=opts, mode=args.mode,
+                               train_ps=not args.no_ps_train, backend=args.backend, **kw, **pol)
+    else:  # pragma: no cover - argparse restricts the names
+        raise PssimError(f"unknown experiment {name!r}")
+    _emit(res, args)
+    return 0
+
+
+def _pos_int(name: str):
+    def conv(text: str) -> int:
+        try:
+            val = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if val < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {val}")
+        return val
+    return conv
+
+
+def _nonneg_float(name: str):
+    def conv(text: str) -> float:
+        try:
+            val = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not val >= 0 or val == float("inf"):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text}")
+        return val
+    return conv
+
+
+def register(sub) -> None:
+    p = sub.add_parser("experiment", help="run one of the paper's experiments (granularity, weights, noise, "
+                                          "targets, scale, vicsek, dqn)")
+    esub = p.add_subparsers(dest="experiment", metavar="NAME", parser_class=type(p))
+    esub.required = True
+
+    common = argparse.ArgumentParser(add_help=False)
+    g = common.add_argument_group("evaluation and output")
+    g.add_argument("--out", required=True, help="output folder (new or empty, unless --force)")
+    g.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+    g.add_argument("--preset", default="paper", help="base config: preset name or TOML path (default: paper)")
+    g.add_argument("--seeds", type=_pos_int("--seeds"), default=3, help="evaluation seeds per setting (default 3)")
+    g.add_argument("--first-seed", type=int, default=1000, help="first evaluation seed (default 1000)")
+    g.add_argument("--steps", type=_pos_int("--steps"), default=6000, help="evaluation steps (default 6000)")
+    g.add_argument("--workers", type=_pos_int("--workers"), default=1, help="parallel processes")
+    g.add_argument("--no-progress", action="store_true")
+    g.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+
+    with_n = argparse.ArgumentParser(add_help=False)
+    with_n.add_argument("--n", type=_pos_int("--n"), help="evaluation group size N (default: the preset's)")
+
+    pol = argparse.ArgumentParser(add_help=False)
+    pol.add_argument("--policy", help="PS policy JSON (default: the shipped policy)")
+
+    tr = argparse.ArgumentParser(add_help=False)
+    t = tr.add_argument_group("training scale (small by default; the paper: 30 runs x 5000 episodes x 10000 steps)")
+    t.add_argument("--runs", type=_pos_int("--runs"), default=2)
+    t.add_argument("--episodes", type=_pos_int("--episodes"), default=100)
+    t.add_argument("--train-steps", type=_pos_int("--train-steps"), default=2000, help="steps per training episode")
+    t.add_argument("--train-n", type=_pos_int("--train-n"), help="training group size (default: the preset's)")
+    t.add_argument("--train-seed", type=int, default=0)
+    t.add_argument("--backend", choices=["kernel", "interface"], default="kernel")
+
+    e = esub.add_parser("granularity", parents=[common, with_n, tr], help="Table 3: train and evaluate over m")
+    e.add_argument("--m", type=int, nargs="+", default=[3, 5, 9, 15, 25, 35], help="action counts (odd, >= 3)")
+    e.add_argument("--theta-max", type=float, default=35.0, help="fixed largest turn, degrees (default 35)")
+
+    e = esub.add_parser("weights", parents=[common, with_n, tr], help="Table 4: train and evaluate over (w_d, w_o)")
+    e.add_argument("--pairs", nargs="+", default=["1:0", "0.9:0.1", "0.7:0.3", "0.5:0.5", "0.3:0.7", "0:1"],
+                   help="W_D:W_O pairs")
+
+    e = esub.add_parser("noise", parents=[common, with_n, pol], help="Fig 18: frozen policy under sensory noise")
+    e.add_argument("--sigmas", type=_nonneg_float("--sigmas"), nargs="+", default=[0, 5, 10, 20, 30],
+                   help="noise standard deviations, degrees")
+
+    e = esub.add_parser("targets", parents=[common, with_n, pol], help="Figs 20-22: rotated and moving targets")
+    e.add_argument("--moving-velocity", type=float, nargs=2, default=[0.2, -0.2], metavar=("VX", "VY"))
+    e.add_argument("--distance", type=float, default=4243.0, help="target distance from the origin")
+
+    e = esub.add_parser("scale", parents=[common, pol], help="Fig 23: frozen policy at larger N")
+    e.add_argument("--sizes", type=_pos_int("--sizes"), nargs="+", default=[50, 100, 200])
+    e.add_argument("--scale-radius", action="store_true", help="grow the start radius as sqrt(N / 50)")
+
+    e = esub.add_parser("vicsek", parents=[common, with_n, pol], help="Figs 12-13: weighted Vicsek over w vs PS")
+    e.add_argument("--w", type=float, nargs="+", default=[0.0, 0.1, 0.25, 0.5, 0.75, 1.0], help="target weights")
+    e.add_argument("--eta", type=_nonneg_float("--eta"), default=10.0, help="uniform noise width, degrees (default 10)")
+    e.add_argument("--clip-turn", type=float, help="clip the Vicsek turn to +- this many degrees (default: unbounded)")
+    e.add_argument("--form", choices=["convex", "additive"], default="convex",
+                   help="convex: (1-w) n + w t (default); additive: n + w t")
+    e.add_argument("--sigma", type=_nonneg_float("--sigma"), default=0.0, help="sensory noise, degrees")
+    e.add_argument("--no-ps", action="store_true", help="Vicsek only (no PS policy needed)")
+
+    e = esub.add_parser("dqn", parents=[common, with_n, pol], help="Table 2 / Fig 14: DQN vs PS")
+    e.add_argument("--episodes", type=_pos_int("--episodes"), default=20, help="training episodes (DQN and PS)")
+    e.add_argument("--train-steps", type=_pos_int("--train-steps"), default=1000)
+    e.add_argument("--train-n", type=_pos_int("--train-n"))
+    e.add_argument("--train-seed", type=int, default=0)
+    e.add_argument("--backend", choices=["kernel", "interface"], default="kernel")
+    e.add_argument("--lr", type=float)
+    e.add_argument("--discount", type=float)
+    e.add_argument("--target-sync", type=_pos_int("--target-sync"))
+    e.add_argument("--batch-size", type=_pos_int("--batch-size"))
+    e.add_argument("--mode", choices=["greedy", "softmax"], default="greedy")
+    e.add_argument("--no-ps-train", action="store_true", help="skip PS training with the same budget")
+
+    for name in ("granularity", "weights", "noise", "targets", "scale", "vicsek", "dqn"):
+        esub.choices[name].set_defaults(func=cmd_experiment)
+
+
+__all__ = ["register"]
