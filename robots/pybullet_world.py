@@ -361,12 +361,11 @@ class PyBulletWorld(World):
         self._turn_cmd, self._planned, self._saturated = turns, planned, sat
         self._counting = _count
         nl = self._nl
-        cid = self.client
-        for i, b in enumerate(self.body_ids):
-            targets = [wl[i]] * nl + [wr[i]] * nl
-            pb.setJointMotorControlArray(b, self._joints, pb.VELOCITY_CONTROL,
-                                         targetVelocities=list(self._signs * targets), forces=self._forces,
-                                         physicsClientId=cid)
+        cid, joints, forces, mode = self.client, self._joints, self._forces, pb.VELOCITY_CONTROL
+        targets = (np.repeat(np.column_stack([wl, wr]), nl, axis=1) * self._signs).tolist()
+        set_motors = pb.setJointMotorControlArray
+        for b, tv in zip(self.body_ids, targets):
+            set_motors(b, joints, mode, targetVelocities=tv, forces=forces, physicsClientId=cid)
 
     def step(self) -> Observation:
         cid = self.client
@@ -400,27 +399,25 @@ class PyBulletWorld(World):
     # -- internals --------------------------------------------------------------------------
     def _read(self) -> Observation:
         cid = self.client
-        n = self._n
-        com = np.empty((n, 3))
-        quat = np.empty((n, 4))
-        vel = np.empty((n, 3))
-        for i, b in enumerate(self.body_ids):
-            p, q = pb.getBasePositionAndOrientation(b, physicsClientId=cid)
-            com[i] = p
-            quat[i] = q
-            vel[i] = pb.getBaseVelocity(b, physicsClientId=cid)[0]
-        if not (np.all(np.isfinite(com)) and np.all(np.isfinite(quat)) and np.all(np.isfinite(vel))):
-            bad = int(np.argwhere(~(np.isfinite(com).all(1) & np.isfinite(quat).all(1) & np.isfinite(vel).all(1)))[0, 0])
+        gp, gv = pb.getBasePositionAndOrientation, pb.getBaseVelocity
+        rows = []
+        for b in self.body_ids:
+            pos, orn = gp(b, physicsClientId=cid)
+            rows.append(pos + orn + gv(b, physicsClientId=cid)[0])
+        st = np.array(rows, dtype=np.float64)  # (N, 10): position 3, quaternion 4, linear velocity 3
+        com, quat, vel = st[:, 0:3], st[:, 3:7], st[:, 7:10]
+        ph = self.physics
+        if not np.isfinite(st.sum()):
+            bad = int(np.argmax(~np.isfinite(st).all(axis=1)))
             raise SimulationError(f"physics blew up at step {self.t}: robot {bad} has a non-finite state")
-        far = np.abs(com).max(axis=1) > self.physics.blowup_distance
-        if np.any(far):
-            bad = int(np.argmax(far))
+        if np.abs(com).max() > ph.blowup_distance:
+            bad = int(np.argmax(np.abs(com).max(axis=1)))
             raise SimulationError(f"physics blew up at step {self.t}: robot {bad} was thrown to {com[bad].round(2).tolist()}")
-        fast = np.sqrt(np.einsum("ij,ij->i", vel, vel)) > self.physics.blowup_speed * self.spec.max_speed
-        if np.any(fast):
-            bad = int(np.argmax(fast))
+        v2 = vel[:, 0] ** 2 + vel[:, 1] ** 2 + vel[:, 2] ** 2
+        if v2.max() > (ph.blowup_speed * self.spec.max_speed) ** 2:
+            bad = int(np.argmax(v2))
             raise SimulationError(f"physics blew up at step {self.t}: robot {bad} moves at "
-                                  f"{np.linalg.norm(vel[bad]):.3g} m/s (top speed {self.spec.max_speed:.3g} m/s)")
+                                  f"{math.sqrt(v2[bad]):.3g} m/s (top speed {self.spec.max_speed:.3g} m/s)")
         if not self._local_orn_identity:
             # link frame = inertial frame * inverse(local inertial rotation)
             a, bq = quat, self._local_orn_inv
@@ -428,14 +425,20 @@ class PyBulletWorld(World):
             x2, y2, z2, w2 = bq
             quat = np.column_stack([w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
                                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2])
-        origin = com - _quat_rotate(quat, self._local_pos) if np.any(self._local_pos) else com
         xa, za = _quat_to_axes(quat)
+        lp = self._local_pos
+        if np.any(lp):  # the root link's origin = centre of mass - R @ local inertial position
+            origin = com - xa * lp[0] - za * lp[2]
+            if lp[1]:
+                origin -= _quat_rotate(quat, np.array([0.0, lp[1], 0.0]))
+        else:
+            origin = com
         self._up = za[:, 2]
         h = xa[:, :2]
-        norm = np.hypot(h[:, 0], h[:, 1])
+        norm = np.sqrt(h[:, 0] ** 2 + h[:, 1] ** 2)
         norm[norm < 1e-12] = 1.0
         h = h / norm[:, None]
-        speeds = np.einsum("ij,ij->i", vel[:, :2], h)
+        speeds = vel[:, 0] * h[:, 0] + vel[:, 1] * h[:, 1]
         return Observation(self.t, origin[:, :2].copy(), h, speeds, target_at(self.scenario, self.t))
 
     def _account(self, prev: Observation, obs: Observation) -> None:
@@ -462,11 +465,12 @@ class PyBulletWorld(World):
                 log.warning("robot %d tipped over at step %d", i, self.t)
             st.tipped.add(int(i))
         # stuck: moved less than a fraction of the commanded distance over the window
-        self._hist = np.roll(self._hist, -1, axis=0)
-        self._hist[-1] = obs.positions
         w = self.physics.stuck_window
+        slot = self.t % (w + 1)
+        self._hist[slot] = obs.positions  # ring buffer: slot (t - w) is the next one to be overwritten
         if self.t >= w:
-            moved = np.hypot(*(self._hist[-1] - self._hist[0]).T)
+            d = obs.positions - self._hist[(self.t + 1) % (w + 1)]
+            moved = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
             stuck = np.nonzero(moved < self.physics.stuck_fraction * self.scenario.v * self.scenario.dt * w)[0]
             st.stuck_robot_periods += int(stuck.size)
             st.stuck.update(int(i) for i in stuck)

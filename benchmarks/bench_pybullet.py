@@ -1,0 +1,138 @@
+"""PyBullet world throughput (a benchmark, not a test).
+
+    python benchmarks/bench_pybullet.py [--sizes 20 50 200] [--periods 40] [--parallel-seeds 2]
+
+1. Microseconds per robot-step (one robot for one 240 Hz physics step) for N e-pucks, and the
+   overhead that our control, percept and metrics add over bare ``stepSimulation`` in the same
+   scene, measured in the same run: blocks of full control periods (percept, policy, wheel
+   commands, physics, pose read-out, contacts, tipped/stuck checks, polarization and
+   elongation) alternate with blocks of the same number of bare periods (stepSimulation only,
+   the wheels keep their last command); the best block of each is compared. Goal: <= 5%.
+2. Real-time factor of the full loop (simulated seconds per wall second) at N = 50, one core.
+   Goal: >= 3x.
+3. Two processes each running a short validation seed versus one process running them one after
+   the other: throughput ratio. Goal: >= 1.8x (needs two free cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from pssim.metrics import elongation, polarization  # noqa: E402
+from pssim.policy import Policy  # noqa: E402
+from pssim.rollout import PSController, rollout  # noqa: E402
+from robots._pb import pb  # noqa: E402
+from robots.pybullet_world import PyBulletWorld, robot_scenario  # noqa: E402
+from robots.spec import load_robot  # noqa: E402
+
+
+def target_seeker() -> Policy:
+    m, c = 15, 7
+    H = np.full((9, m), 1e-3)
+    for s in range(9):
+        sn, st = divmod(s, 3)
+        H[s, {0: c - 1, 2: c + 1}.get(st, {0: c - 1, 1: c, 2: c + 1}[sn])] = 1.0
+    return Policy(H)
+
+
+def bench_size(n: int, periods: int, blocks: int = 5) -> dict:
+    spec = load_robot("epuck")
+    sc = robot_scenario(spec, n, steps=periods * blocks * 2)
+    world = PyBulletWorld(sc, "epuck")
+    ctrl = PSController(target_seeker())
+    rng = np.random.default_rng(0)
+    obs = world.reset(0)
+    for _ in range(5):  # get the wheels going
+        world.apply_turns(np.zeros(n))
+        obs = world.step()
+    full, bare = [], []
+    prev_c = obs.positions.mean(axis=0)
+    for _ in range(blocks):
+        t0 = time.perf_counter()
+        for _ in range(periods):
+            turns, _, _ = ctrl.decide(obs, rng, None)
+            world.apply_turns(turns)
+            obs = world.step()
+            c = obs.positions.mean(axis=0)
+            polarization(obs.headings)
+            elongation(obs.positions, c - prev_c)
+            prev_c = c
+        full.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        for _ in range(periods):
+            pb.stepSimulation(physicsClientId=world.client)
+        bare.append(time.perf_counter() - t0)
+    world.close()
+    robot_steps = n * periods * world.substeps
+    f, b = min(full), min(bare)
+    return {"n": n, "periods_per_block": periods, "blocks": blocks, "physics_hz": round(1 / world.physics.timestep),
+            "us_per_robot_step_full": 1e6 * f / robot_steps, "us_per_robot_step_bare": 1e6 * b / robot_steps,
+            "overhead_pct": 100 * (f - b) / b, "real_time_factor_full": periods * sc.dt / f}
+
+
+def _one_seed(args) -> float:
+    n, steps, seed = args
+    spec = load_robot("epuck")
+    sc = robot_scenario(spec, n, steps=steps)
+    t0 = time.perf_counter()
+    with PyBulletWorld(sc, "epuck") as w:
+        rollout(w, target_seeker(), steps, seed)
+    return time.perf_counter() - t0
+
+
+def bench_parallel(n: int, steps: int, procs: int) -> dict:
+    jobs = [(n, steps, s) for s in range(procs)]
+    t0 = time.perf_counter()
+    for j in jobs:
+        _one_seed(j)
+    serial = time.perf_counter() - t0
+    ctx = mp.get_context("fork")
+    t0 = time.perf_counter()
+    with ctx.Pool(procs) as pool:
+        pool.map(_one_seed, jobs)
+    parallel = time.perf_counter() - t0
+    return {"n": n, "steps": steps, "processes": procs, "serial_s": serial, "parallel_s": parallel,
+            "throughput_ratio": serial / parallel, "cpus": os.cpu_count()}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="*", default=[20, 50, 200])
+    ap.add_argument("--periods", type=int, default=40, help="control periods per timed block")
+    ap.add_argument("--parallel-seeds", type=int, default=2, help="processes for the parallel test (0 = skip)")
+    ap.add_argument("--parallel-n", type=int, default=20)
+    ap.add_argument("--parallel-steps", type=int, default=200)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    results = {"sizes": [], "parallel": None}
+    for n in args.sizes:
+        periods = max(8, args.periods * 50 // max(n, 50))
+        r = bench_size(n, periods)
+        results["sizes"].append(r)
+        if not args.json:
+            print(f"N={n:4d}: {r['us_per_robot_step_full']:6.1f} us/robot-step full, {r['us_per_robot_step_bare']:6.1f} "
+                  f"bare stepSimulation, overhead {r['overhead_pct']:+5.1f}%, real-time factor "
+                  f"{r['real_time_factor_full']:5.2f}x ({periods} periods x {r['blocks']} blocks)", flush=True)
+    if args.parallel_seeds > 1:
+        r = bench_parallel(args.parallel_n, args.parallel_steps, args.parallel_seeds)
+        results["parallel"] = r
+        if not args.json:
+            print(f"{r['processes']} processes x 1 seed (N={r['n']}, {r['steps']} steps): serial {r['serial_s']:.2f} s, "
+                  f"parallel {r['parallel_s']:.2f} s, throughput x{r['throughput_ratio']:.2f} ({r['cpus']} CPUs)")
+    if args.json:
+        print(json.dumps(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
