@@ -1,0 +1,89 @@
+"""Rendering speed: frames per second at a frame size for each renderer, and the video-write share.
+
+    python benchmarks/bench_render.py                 # 640x480, 20 and 100 robots, egl + tiny + 2D
+    python benchmarks/bench_render.py --frames 10 --n 20
+
+For each (renderer, N): the PyBullet world with N e-pucks (robot_scenario), stepped between
+frames (untimed); timed are the frame (mirror sync + getCameraImage + overlays) and, apart,
+writing it to an mp4v file. The 2D renderer draws the point-agent world with the same
+overlays. Prints a Markdown table; --json prints the rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from evaluation.render.overlay import Overlay
+from evaluation.render.pybullet_camera import PyBulletRenderer
+from evaluation.render.topdown import TopDownRenderer
+from evaluation.render.video import VideoWriter
+from pssim.kinematic import KinematicWorld
+from robots.pybullet_world import PyBulletWorld, robot_scenario
+from robots.spec import load_robot
+
+
+def bench(renderer: str, n: int, frames: int, size: tuple[int, int], steps_between: int = 3) -> dict:
+    w, h = size
+    sc = robot_scenario(load_robot("epuck"), n, steps=10_000)
+    world = KinematicWorld(sc) if renderer == "2d" else PyBulletWorld(sc, "epuck")
+    obs = world.reset(0)
+    ov = Overlay(trail_length=30, arrival_radius=sc.arrival_radius, dt=sc.dt, time_unit="s", label="bench")
+    if renderer == "2d":
+        r = TopDownRenderer(w, h, agent_radius=0.035, overlay=ov, length_unit="m")
+    else:
+        r = PyBulletRenderer(world.client, w, h, backend=renderer, overlay=ov, min_radius=0.3, look_height=0.025)
+    rng = np.random.default_rng(0)
+    render_s = 0.0
+    with tempfile.TemporaryDirectory() as d:
+        with VideoWriter(Path(d) / "b.mp4", (w, h), 30) as vw:
+            r.render(obs)  # warm-up (plugin start, first frame)
+            for _ in range(frames):
+                for _ in range(steps_between):
+                    world.apply_turns(rng.normal(0, 0.05, n))
+                    obs = world.step()
+                    ov.observe(obs)
+                t0 = time.perf_counter()
+                frame = r.render(obs)
+                render_s += time.perf_counter() - t0
+                vw.write(frame)
+        write_s = vw.write_seconds
+    backend = getattr(r, "backend", "opencv-2d")
+    sync_s = getattr(r, "sync_seconds", 0.0)
+    if hasattr(r, "close"):
+        r.close()
+    world.close()
+    return {"renderer": backend, "asked": renderer, "n": n, "size": f"{w}x{h}", "frames": frames,
+            "fps": round(frames / render_s, 2), "ms_per_frame": round(1000 * render_s / frames, 2),
+            "write_ms_per_frame": round(1000 * write_s / frames, 2),
+            "mirror_sync_ms_per_frame": round(1000 * sync_s / (frames + 1), 2),
+            "write_share": round(write_s / render_s, 4)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=20)
+    ap.add_argument("--n", type=int, nargs="+", default=[20, 100])
+    ap.add_argument("--size", default="640x480")
+    ap.add_argument("--renderers", nargs="+", default=["egl", "tiny", "2d"])
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    size = tuple(int(x) for x in args.size.split("x"))
+    rows = [bench(r, n, args.frames, size) for r in args.renderers for n in args.n]
+    if args.json:
+        print(json.dumps(rows))
+        return
+    print("| renderer | robots | size | frames/s | ms/frame | of which mirror sync | write ms/frame | write share |")
+    print("|---|---|---|---|---|---|---|---|")
+    for x in rows:
+        print(f"| {x['renderer']} | {x['n']} | {x['size']} | {x['fps']} | {x['ms_per_frame']} | "
+              f"{x['mirror_sync_ms_per_frame']} | {x['write_ms_per_frame']} | {100 * x['write_share']:.1f}% |")
+
+
+if __name__ == "__main__":
+    main()
