@@ -42,9 +42,16 @@ def signed_angle(h: np.ndarray, r: np.ndarray) -> np.ndarray:
 def knn_indices(positions: np.ndarray, k: int) -> np.ndarray:
     """(N, k) indices of each agent's k nearest other agents, sorted by ascending index.
 
-    Ties in distance go to the lower index. Brute force O(N^2); the numba kernels provide
-    a spatial index for large N with the same neighbour sets.
+    Ties in distance go to the lower index. Computed by :func:`pssim.kernels.knn`: brute
+    force for small N, a uniform grid above ``kernels.GRID_THRESHOLD`` agents (same sets).
     """
+    from . import kernels
+
+    return kernels.knn(positions, k)
+
+
+def knn_indices_numpy(positions: np.ndarray, k: int) -> np.ndarray:
+    """The numpy reference of :func:`knn_indices` (O(N^2) memory), kept for tests."""
     p = np.asarray(positions, dtype=np.float64)
     n = p.shape[0]
     dx = p[:, 0][None, :] - p[:, 0][:, None]
@@ -91,9 +98,20 @@ def percept_states(positions: np.ndarray, headings: np.ndarray, target: np.ndarr
         theta_th_rad: threshold in radians.
         noise: optional (N, 2) angle noise in radians (column 0 neighbours, 1 target).
     """
+    from . import kernels
+
+    # the numba kernel shared with the fused training loop (bit-identical paths; numpy's
+    # SIMD arctan2 differs from libm's in the last bit, so the noisy path must be shared)
+    return kernels.percept_states(positions, headings, target, k, theta_th_rad, noise)
+
+
+def percept_states_numpy(positions: np.ndarray, headings: np.ndarray, target: np.ndarray, k: int,
+                         theta_th_rad: float, noise: np.ndarray | None = None) -> np.ndarray:
+    """The numpy reference of :func:`percept_states`, kept for tests (same bins without noise;
+    with noise numpy's arctan2 may differ from the kernel's in the last bit)."""
     p = np.asarray(positions, dtype=np.float64)
     h = np.asarray(headings, dtype=np.float64)
-    nbrs = knn_indices(p, k)
+    nbrs = knn_indices_numpy(p, k)
     u = neighbour_sum(h, nbrs)
     w = np.asarray(target, dtype=np.float64)[None, :] - p
     if noise is None:
