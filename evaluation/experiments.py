@@ -455,9 +455,9 @@ def target_generalization(out: str | Path, *, policy=None, cfg: Config | None = 
                           figures: bool = True) -> dict[str, Any]:
     """Frozen policy with the training target, rotated targets and a moving target (Figs 20-22).
 
-    Cases: the diagonal target (3000, 3000) (the training geometry), (distance, 0) and
-    (0, distance) (rotations at the same distance), and the diagonal target moving at a
-    constant ``moving_velocity`` per step. The paper's velocity was lost; the default
+    Cases: "training", the config's target (the paper's diagonal (3000, 3000)); "x_axis"
+    (distance, 0) and "y_axis" (0, distance), rotations at the paper's distance 4243; and
+    "moving", the training target moving at a constant ``moving_velocity`` per step. The paper's velocity was lost; the default
     (0.2, -0.2) (speed 0.28 v, across the line of approach) keeps the target reachable and
     turns its bearing continuously.
     """
@@ -471,9 +471,9 @@ def target_generalization(out: str | Path, *, policy=None, cfg: Config | None = 
                               f"({base.scenario.v:g}), or it is never reached")
     if not distance > 0:
         raise ExperimentError(f"distance must be > 0, got {distance}")
-    diag = distance / math.sqrt(2)
-    specs = [("diagonal", (diag, diag), (0.0, 0.0)), ("x_axis", (distance, 0.0), (0.0, 0.0)),
-             ("y_axis", (0.0, distance), (0.0, 0.0)), ("moving", (diag, diag), (vx, vy))]
+    train_target = tuple(base.scenario.target)
+    specs = [("training", train_target, (0.0, 0.0)), ("x_axis", (distance, 0.0), (0.0, 0.0)),
+             ("y_axis", (0.0, distance), (0.0, 0.0)), ("moving", train_target, (vx, vy))]
     cases = []
     for label, tgt, vel in specs:
         scen = _eval_scenario(base, N, target=tgt, target_velocity=vel)

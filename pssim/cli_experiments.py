@@ -44,14 +44,13 @@ def _emit(summary: dict[str, Any], args) -> None:
     keys = [k for k in table[0] if not k.endswith("_std") and k not in ("n",)] if table else []
     setting_keys = [k for k in keys if k not in _METRIC_COLUMNS]
     show = setting_keys + [k for k in _SHOW if k in keys]
-    head = "  ".join(f"{_SHORT.get(k, k):>11s}" for k in show)
-    print("  " + head)
+    def cell(v) -> str:
+        return "-" if v is None else f"{v:.3f}" if isinstance(v, float) else str(v)
+
+    width = {k: max([11, len(_SHORT.get(k, k))] + [len(cell(t.get(k))) for t in table]) for k in show}
+    print("  " + "  ".join(f"{_SHORT.get(k, k):>{width[k]}s}" for k in show))
     for t in table:
-        cells = []
-        for k in show:
-            v = t.get(k)
-            cells.append(f"{'-':>11s}" if v is None else f"{v:11.3f}" if isinstance(v, float) else f"{str(v):>11s}")
-        print("  " + "  ".join(cells))
+        print("  " + "  ".join(f"{cell(t.get(k)):>{width[k]}s}" for k in show))
     for note in summary.get("notes", []):
         print(f"  note: {note}")
     if "dqn" in summary:

@@ -58,7 +58,7 @@ def test_frozen_experiments(tmp_path, toy_cfg, toy_policy):
     r = E.noise_robustness(tmp_path / "n", [0, 20], policy=toy_policy, cfg=toy_cfg, **TOY)
     assert [t["sigma_deg"] for t in r["table"]] == [0.0, 20.0]
     r = E.target_generalization(tmp_path / "t", policy=toy_policy, cfg=toy_cfg, **TOY)
-    assert [t["case"] for t in r["table"]] == ["diagonal", "x_axis", "y_axis", "moving"]
+    assert [t["case"] for t in r["table"]] == ["training", "x_axis", "y_axis", "moving"]
     r = E.group_size_scaling(tmp_path / "s", [8, 16], policy=toy_policy, cfg=toy_cfg, **TOY)
     assert [t["N"] for t in r["table"]] == [8, 16]
     r = E.vicsek_comparison(tmp_path / "v", [0.0, 1.0], policy=toy_policy, cfg=toy_cfg, **TOY)
