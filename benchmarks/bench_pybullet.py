@@ -4,10 +4,10 @@
 
 1. Microseconds per robot-step (one robot for one 240 Hz physics step) for N e-pucks, and the
    overhead that our control, percept and metrics add over bare ``stepSimulation`` in the same
-   scene, measured in the same run: blocks of full control periods (percept, policy, wheel
-   commands, physics, pose read-out, contacts, tipped/stuck checks, polarization and
-   elongation) alternate with blocks of the same number of bare periods (stepSimulation only,
-   the wheels keep their last command); the best block of each is compared. Goal: <= 5%.
+   scene, measured in the same run: full control periods (percept, policy, wheel commands,
+   physics, pose read-out, contacts, tipped/stuck checks, polarization and elongation)
+   alternate one by one with bare periods (one stepSimulation of a whole period, the wheels
+   keep their last command); the medians of the per-period times are compared. Goal: <= 5%.
 2. Real-time factor of the full loop (simulated seconds per wall second) at N = 50, one core.
    Goal: >= 3x.
 3. Two processes each running a short validation seed versus one process running them one after
@@ -57,27 +57,30 @@ def bench_size(n: int, periods: int, blocks: int = 5) -> dict:
         obs = world.step()
     full, bare = [], []
     prev_c = obs.positions.mean(axis=0)
-    for _ in range(blocks):
-        t0 = time.perf_counter()
-        for _ in range(periods):
-            turns, _, _ = ctrl.decide(obs, rng, None)
-            world.apply_turns(turns)
-            obs = world.step()
-            c = obs.positions.mean(axis=0)
-            polarization(obs.headings)
-            elongation(obs.positions, c - prev_c)
-            prev_c = c
-        full.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        for _ in range(periods):
-            pb.stepSimulation(physicsClientId=world.client)
-        bare.append(time.perf_counter() - t0)
+    clock = time.perf_counter
+    # alternate one full period and one bare period, so that load from other processes hits
+    # both alike; compare the medians of the per-period times
+    for _ in range(periods * blocks):
+        t0 = clock()
+        turns, _, _ = ctrl.decide(obs, rng, None)
+        world.apply_turns(turns)
+        obs = world.step()
+        c = obs.positions.mean(axis=0)
+        polarization(obs.headings)
+        elongation(obs.positions, c - prev_c)
+        prev_c = c
+        t1 = clock()
+        pb.stepSimulation(physicsClientId=world.client)
+        t2 = clock()
+        full.append(t1 - t0)
+        bare.append(t2 - t1)
     world.close()
-    robot_steps = n * periods * world.substeps
-    f, b = min(full), min(bare)
+    robot_steps = n * world.substeps
+    f, b = float(np.median(full)), float(np.median(bare))
     return {"n": n, "periods_per_block": periods, "blocks": blocks, "physics_hz": round(1 / world.physics.timestep),
             "us_per_robot_step_full": 1e6 * f / robot_steps, "us_per_robot_step_bare": 1e6 * b / robot_steps,
-            "overhead_pct": 100 * (f - b) / b, "real_time_factor_full": periods * sc.dt / f}
+            "overhead_pct": 100 * (f - b) / b, "real_time_factor_full": sc.dt / f,
+            "real_time_factor_full_mean": sc.dt / float(np.mean(full))}
 
 
 def _one_seed(args) -> float:
@@ -122,7 +125,7 @@ def main(argv=None) -> int:
         if not args.json:
             print(f"N={n:4d}: {r['us_per_robot_step_full']:6.1f} us/robot-step full, {r['us_per_robot_step_bare']:6.1f} "
                   f"bare stepSimulation, overhead {r['overhead_pct']:+5.1f}%, real-time factor "
-                  f"{r['real_time_factor_full']:5.2f}x ({periods} periods x {r['blocks']} blocks)", flush=True)
+                  f"{r['real_time_factor_full']:5.2f}x (median of {periods * r['blocks']} periods each)", flush=True)
     if args.parallel_seeds > 1:
         r = bench_parallel(args.parallel_n, args.parallel_steps, args.parallel_seeds)
         results["parallel"] = r

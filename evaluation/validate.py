@@ -39,7 +39,6 @@ from pssim.errors import PssimError
 from pssim.kinematic import KinematicWorld
 from pssim.policy import Policy, atomic_write_text, utc_now
 from pssim.rollout import rollout
-from robots.errors import RobotError
 from robots.pybullet_world import PhysicsConfig, PyBulletWorld, robot_scenario
 from robots.spec import RobotSpec, load_robot
 
@@ -426,4 +425,3 @@ def _write_png(path: Path, series: dict, dt: float, name: str) -> None:
 
 
 __all__ = ["validate", "markdown_report", "DEFAULT_TOLERANCES", "ValidationError"]
-_ = RobotError

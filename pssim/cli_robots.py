@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 
 from .errors import PssimError
 
@@ -214,5 +213,3 @@ def register(subparsers) -> None:
     _add_overrides(pv)
     pv.set_defaults(func=_cmd_validate)
 
-
-_ = sys

@@ -23,7 +23,6 @@ thrown far away (a physics blow-up). Counters are in :attr:`PyBulletWorld.stats`
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field, fields
@@ -39,7 +38,7 @@ from pssim.world import Observation, World, as_seed_sequence, initial_state, tar
 from .drive import SATURATION_MODES, wheel_speeds
 from .errors import RobotError, SimulationError
 from .prepare import PreparedURDF, prepare_urdf
-from .spec import RobotSpec, inspect_urdf, load_robot, resolve_robot, shipped_robots
+from .spec import RobotSpec, inspect_urdf, resolve_robot, shipped_robots
 from .urdf_io import load_urdf
 
 log = logging.getLogger(__name__)
@@ -524,5 +523,3 @@ def robot_scenario(spec: RobotSpec, n: int = 20, *, v: float | None = None, dt: 
     return ScenarioConfig(N=n, R0=R0, target=tuple(target), v=v, dt=dt, steps=steps,
                           arrival_radius=arrival_radius, min_separation=sep)
 
-
-_ = (dataclasses, load_robot)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -348,5 +348,3 @@ def load_robot(name_or_path: str | Path, **overrides) -> RobotSpec:
     name = overrides.pop("name", None) or (str(name_or_path) if str(name_or_path) in ships else None)
     return inspect_urdf(path, name=name, **overrides)
 
-
-_ = field
