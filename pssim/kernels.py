@@ -146,12 +146,12 @@ def knn_brute(px, py, k, out):
 
 
 @njit(cache=True)
-def _build_grid(px, py, per_cell, cell_of, items, start_buf):
+def _build_grid(px, py, per_cell, cell_of, items, start_buf, xs, ys):
     """Uniform grid over the bounding box with about ``per_cell`` agents per cell.
 
     Returns (xmin, ymin, inv_cs, cs, nx, ny, start); ``start`` (nx*ny+1) indexes ``items``
-    (N), whose entries per cell are in ascending agent index. ``start_buf`` is reused when
-    large enough.
+    (N), whose entries per cell are in ascending agent index, and xs/ys (N), the coordinates
+    in the same order. ``start_buf`` is reused when large enough.
     """
     n = px.shape[0]
     xmin = px[0]
@@ -197,8 +197,11 @@ def _build_grid(px, py, per_cell, cell_of, items, start_buf):
     # fill (uses start[c] as cursor, then shifts back)
     for i in range(n):
         c = cell_of[i]
-        items[start[c]] = i
-        start[c] += 1
+        q = start[c]
+        items[q] = i
+        xs[q] = px[i]
+        ys[q] = py[i]
+        start[c] = q + 1
     for c in range(ncell, 0, -1):
         start[c] = start[c - 1]
     start[0] = 0
@@ -206,7 +209,7 @@ def _build_grid(px, py, per_cell, cell_of, items, start_buf):
 
 
 @njit(cache=True)
-def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, start_buf):
+def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys):
     """Grid kNN of every agent (the same sets as :func:`_knn_brute_all`); nbrs in place.
 
     Bound on the k-th distance: last step's set (``have_prev``) or the k nearest inside the
@@ -215,8 +218,9 @@ def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, st
     (distance, index)-smallest k are kept.
     """
     n = px.shape[0]
-    xmin, ymin, inv, cs, nx, ny, start = _build_grid(px, py, 2.0, cell_of, items, start_buf)
-    for i in range(n):
+    xmin, ymin, inv, cs, nx, ny, start = _build_grid(px, py, 2.0, cell_of, items, start_buf, xs, ys)
+    for qi in range(n):  # agents in cell order: neighbouring queries share cells in cache
+        i = items[qi]
         xi = px[i]
         yi = py[i]
         if have_prev:
@@ -246,11 +250,10 @@ def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, st
                 bd[s] = np.inf
             for yy in range(y0, y1 + 1):
                 for q in range(start[yy * nx + x0], start[yy * nx + x1 + 1]):
-                    j = items[q]
-                    if j == i:
+                    if items[q] == i:
                         continue
-                    dx = px[j] - xi
-                    dy = py[j] - yi
+                    dx = xs[q] - xi
+                    dy = ys[q] - yi
                     d = dx * dx + dy * dy
                     if d < bd[k - 1]:
                         s = k - 1
@@ -271,8 +274,8 @@ def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, st
         for cy in range(cy0, cy1 + 1):
             for q in range(start[cy * nx + cx0], start[cy * nx + cx1 + 1]):
                 j = items[q]
-                dx = px[j] - xi
-                dy = py[j] - yi
+                dx = xs[q] - xi
+                dy = ys[q] - yi
                 d = dx * dx + dy * dy
                 # lexicographic (distance, index) insertion: cells are not in index order
                 if (d < bd[k - 1] or (d == bd[k - 1] and j < bi[k - 1])) and j != i:
@@ -300,7 +303,7 @@ def knn_grid(px, py, k, out):
     n = px.shape[0]
     _knn_grid_all(px, py, k, out, False, np.empty(n + 1), np.empty(n + 1, dtype=np.int64), np.empty(k),
                   np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
-                  np.empty(4 * n + 17, dtype=np.int64))
+                  np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))
 
 
 def knn(positions: np.ndarray, k: int, method: str = "auto") -> np.ndarray:
@@ -551,6 +554,8 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
     cell_of = ws_i[n + 1 + k:2 * n + 1 + k]
     items = ws_i[2 * n + 1 + k:3 * n + 1 + k]
     start_buf = np.empty(4 * n + 17, dtype=np.int64)
+    xs = np.empty(n)
+    ys = np.empty(n)
     states = np.empty(n, dtype=np.int64)
     cum = np.empty(nsm)
     Hf = H.reshape(nsm)
@@ -578,7 +583,7 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
         ty1 = ty + vy * dt * (t + 1)
         # 1. percept from the current state
         if use_grid:
-            _knn_grid_all(px, py, k, nbrs, state_i[0] != 0, cd, ci, bd, bi, cell_of, items, start_buf)
+            _knn_grid_all(px, py, k, nbrs, state_i[0] != 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
         else:
             _knn_brute_all(px, py, k, nbrs, state_i[0] != 0, row, cd, ci, bd, bi)
         state_i[0] = 1

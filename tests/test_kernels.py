@@ -75,7 +75,7 @@ def test_warm_knn_equals_cold_along_a_trajectory():
         K._knn_brute_all(px, py, k, nb, t > 0, *ws)
         K._knn_grid_all(px, py, k, nbg, t > 0, np.empty(n + 1), np.empty(n + 1, np.int64), np.empty(k),
                         np.empty(k, np.int64), np.empty(n, np.int64), np.empty(n, np.int64),
-                        np.empty(4 * n + 17, np.int64))
+                        np.empty(4 * n + 17, np.int64), np.empty(n), np.empty(n))
         ref = knn_indices_numpy(np.column_stack([px, py]), k)
         assert np.array_equal(nb, ref)
         assert np.array_equal(nbg, ref)
