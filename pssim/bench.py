@@ -232,6 +232,33 @@ def run_bench(quick: bool = False) -> dict:
     return result
 
 
+def format_bench(res: dict) -> str:
+    """The bench result as a readable table (the CLI prints this; ``--json`` prints the dict)."""
+    lines = [f"pssim bench ({'quick' if res['quick'] else 'full'}; {res['note']})", "",
+             "agent-steps/s, m = 15, paper scenario (episodes include circling the target)",
+             f"{'':28s}{'N=20':>14s}{'N=50':>14s}"]
+    k20, k50 = res["kernel"]
+    r20, r50 = res["reference"]
+    lines.append(f"{'kernel, learning':28s}{k20['train_agent_steps_per_s']:14,.0f}{k50['train_agent_steps_per_s']:14,.0f}")
+    lines.append(f"{'kernel, frozen H':28s}{k20['frozen_agent_steps_per_s']:14,.0f}{k50['frozen_agent_steps_per_s']:14,.0f}")
+    lines.append(f"{'plain reference, learning':28s}{r20['agent_steps_per_s']:14,.0f}{r50['agent_steps_per_s']:14,.0f}")
+    lines.append(f"{'kernel / reference':28s}{r20['kernel_train_over_reference']:14.0f}{r50['kernel_train_over_reference']:14.0f}")
+    lines += ["", "frozen H at large N (agent-steps/s; grid index vs brute force)"]
+    for row in res["scaling"]:
+        b = row.get("brute_agent_steps_per_s")
+        lines.append(f"  N={row['N']:<7d} grid {row['grid_agent_steps_per_s']:12,.0f}   "
+                     f"steps/s {row['grid_steps_per_s']:10,.1f}" + (f"   brute {b:12,.0f}" if b else ""))
+    mem = res["memory"]
+    if "peak_rss_mib_process" in mem:
+        lines += ["", f"memory: one N=50 training episode peaks at {mem['peak_rss_mib_process']:.0f} MiB resident "
+                      f"({mem['rss_mib_after_imports']:.0f} MiB after imports)"]
+    pr = res["protocol"]
+    lines.append(f"paper protocol ({pr['runs']} runs x {pr['episodes']} episodes x {pr['steps']} steps, N={pr['N']}) "
+                 f"on {pr['cores']} cores: {pr['extrapolated_wall_hours']:.2f} h (extrapolated)")
+    lines.append(f"bench took {res['bench_seconds']:.0f} s")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     import argparse
 
