@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pssim.fileio import prepare_output_dir
 from pssim.errors import PssimError
 from pssim.policy import Policy, atomic_write_text, load_policy
 
@@ -59,17 +60,8 @@ class DemoSettings:
 
 
 def prepare_folder(out: Path, force: bool) -> None:
-    """The output folder must not exist (or pass ``force``); its parent must."""
-    if out.exists() and not out.is_dir():
-        raise DemoError(f"output {out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not force:
-        raise DemoError(f"output folder {out} exists and is not empty; pass --force to overwrite it")
-    if not out.parent.is_dir():
-        raise DemoError(f"cannot create {out}: folder {out.parent} does not exist")
-    try:
-        out.mkdir(exist_ok=True)
-    except OSError as exc:
-        raise DemoError(f"cannot create output folder {out}: {exc.strerror}") from None
+    """The output folder must be empty or new (or pass ``force``)."""
+    prepare_output_dir(out, force, DemoError)
 
 
 def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSettings = DemoSettings(),

@@ -34,6 +34,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from pssim.fileio import json_default, prepare_output_dir
 from pssim.config import Config, ScenarioConfig, load_preset
 from pssim.errors import PssimError
 from pssim.interpret import inspect_policy
@@ -56,16 +57,7 @@ class ExperimentError(PssimError, ValueError):
 # -- helpers ------------------------------------------------------------------------------
 def prepare_out(out: str | Path, force: bool = False) -> Path:
     """Create ``out``; refuse a non-empty folder unless ``force`` (then files are overwritten)."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ExperimentError(f"output path {out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not force:
-        raise ExperimentError(f"output folder {out} exists and is not empty; choose another or use --force")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ExperimentError(f"cannot create output folder {out}: {exc.strerror}") from None
-    return out
+    return prepare_output_dir(out, force, ExperimentError)
 
 
 def _base_config(cfg: Config | None) -> Config:
@@ -176,18 +168,6 @@ def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
             w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in keys})
 
 
-def _json_default(o):
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
 def _finish(out: Path, name: str, summary: dict[str, Any], rows: list[dict], table: list[dict],
             groups: list[list[RolloutResult]] | None, labels: list[str] | None, x_key: str | None,
             x_label: str = "", figures: bool = True, log_x: bool = False,
@@ -211,7 +191,7 @@ def _finish(out: Path, name: str, summary: dict[str, Any], rows: list[dict], tab
             if extra_plot is not None:
                 extra_plot(out)
     summary.update({"experiment": name, "table": table, "files": {**files, **summary.get("files", {})}})
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=_json_default) + "\n")
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=json_default) + "\n")
     return summary
 
 
@@ -570,7 +550,7 @@ def _vicsek_figures(out: Path, summary: dict[str, Any]) -> None:
     fig.savefig(out / "vicsek_sweep.png", dpi=110)
     plt.close(fig)
     summary["files"]["sweep_png"] = "vicsek_sweep.png"
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=_json_default) + "\n")
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=json_default) + "\n")
 
 
 # -- DQN ------------------------------------------------------------------------------------

@@ -34,6 +34,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from pssim.fileio import json_default
 from pssim.config import ScenarioConfig
 from pssim.errors import PssimError
 from pssim.kinematic import KinematicWorld
@@ -305,20 +306,8 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
             log.warning("matplotlib is not installed: no validation.png")
             report["files"].pop("png")
         atomic_write_text(files["markdown"], markdown_report(report))
-        atomic_write_text(files["json"], json.dumps(report, indent=1, default=_json_default) + "\n")
+        atomic_write_text(files["json"], json.dumps(report, indent=1, default=json_default) + "\n")
     return report
-
-
-def _json_default(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, set):
-        return sorted(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 class _NoBar:

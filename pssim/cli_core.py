@@ -2,53 +2,24 @@
 
 from __future__ import annotations
 
-import json
 import shlex
 import sys
 from pathlib import Path
 from typing import Any
 
 from .config import Config, ConfigError, load_preset, preset_names
+from .cli_common import emit_json as _emit_json, positive_int as _positive_int
 from .errors import PssimError
+from .fileio import prepare_output_dir
 from .policy import Policy, default_policy_path, load_policy
 
 
 class OutputExistsError(PssimError):
-    pass
+    """An output file exists (and --force was not given) or cannot be written."""
 
 
 def _command_line() -> str:
     return "pssim " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-
-
-def _emit_json(obj: Any) -> None:
-    print(json.dumps(obj, indent=None, default=_json_default))
-
-
-def _json_default(o):
-    import numpy as np
-
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def _positive_int(name: str):
-    def conv(text: str) -> int:
-        try:
-            val = int(text)
-        except ValueError:
-            raise ConfigError(f"{name} must be an integer, got {text!r}") from None
-        if val < 1:
-            raise ConfigError(f"{name} must be >= 1, got {val}")
-        return val
-    return conv
 
 
 def add_scenario_overrides(p) -> None:
@@ -125,17 +96,6 @@ def cmd_train(args) -> int:
 
 
 # -- evaluate -----------------------------------------------------------------------------
-def _check_out_dir(out: Path, force: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise OutputExistsError(f"output path {out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not force:
-        raise OutputExistsError(f"output folder {out} exists and is not empty; choose another or use --force")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputExistsError(f"cannot create output folder {out}: {exc.strerror}") from None
-
-
 def _policy_arg(path: str | None) -> Policy:
     pol = load_policy(path)
     pol.provenance.setdefault("source", str(path) if path else f"shipped default ({default_policy_path().name})")
@@ -154,7 +114,7 @@ def cmd_evaluate(args) -> int:
     if policy.k >= cfg.scenario.N:
         raise ConfigError(f"the policy uses k = {policy.k} neighbours, more than N - 1 = {cfg.scenario.N - 1}")
     out = Path(args.out)
-    _check_out_dir(out, args.force)
+    prepare_output_dir(out, args.force)
     sigma = args.sigma if args.sigma is not None else cfg.agent.sigma
     summary = evaluate_policy(policy, cfg.scenario, args.seeds, steps, out, sigma_deg=sigma, workers=args.workers,
                               first_seed=args.first_seed, progress=not args.no_progress)

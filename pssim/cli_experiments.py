@@ -16,9 +16,9 @@ per-seed rows) on stdout. Scales are small by default; the options reach the pap
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
 
+from .cli_common import emit_json, nonneg_float as _nonneg_float, positive_int as _pos_int
 from .config import ConfigError, load_preset
 from .errors import PssimError
 
@@ -32,12 +32,10 @@ def _parse_pair(text: str) -> tuple[float, float]:
 
 
 def _emit(summary: dict[str, Any], args) -> None:
-    from .cli_core import _json_default
-
     if args.json:
         brief = {k: v for k, v in summary.items() if k not in ("per_seed", "base_config")}
         brief["out"] = str(args.out)
-        print(json.dumps(brief, default=_json_default))
+        emit_json(brief)
         return
     print(f"experiment {summary['experiment']} -> {args.out}")
     table = summary["table"]
@@ -119,30 +117,6 @@ def cmd_experiment(args) -> int:
         raise PssimError(f"unknown experiment {name!r}")
     _emit(res, args)
     return 0
-
-
-def _pos_int(name: str):
-    def conv(text: str) -> int:
-        try:
-            val = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if val < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {val}")
-        return val
-    return conv
-
-
-def _nonneg_float(name: str):
-    def conv(text: str) -> float:
-        try:
-            val = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not val >= 0 or val == float("inf"):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text}")
-        return val
-    return conv
 
 
 def register(sub) -> None:

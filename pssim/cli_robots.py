@@ -10,6 +10,7 @@ import argparse
 import json
 import math
 
+from .cli_common import positive_int as _positive_int
 from .errors import PssimError
 
 
@@ -146,18 +147,6 @@ def _cmd_validate(args) -> int:
             print(v["line"])
         print(f"{'PASSED' if report['passed'] else 'FAILED'}: report in {args.out}/validation.md")
     return 1 if (args.strict and not report["passed"]) else 0
-
-
-def _positive_int(name):
-    def conv(text):
-        try:
-            val = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if val < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {val}")
-        return val
-    return conv
 
 
 def register(subparsers) -> None:

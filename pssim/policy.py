@@ -24,7 +24,6 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import math
-import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -33,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from .errors import PssimError
+from .fileio import atomic_write_text  # noqa: F401  (re-exported)
 
 FORMAT = "pssim-policy"
 VERSION = 1
@@ -203,17 +203,6 @@ def default_policy_path() -> Path:
 def load_policy(path: str | Path | None = None) -> Policy:
     """Load a policy file, or the shipped default policy when ``path`` is None."""
     return Policy.load(default_policy_path() if path is None else path)
-
-
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write a file via a temporary sibling and ``os.replace``, so readers never see half a file."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def utc_now() -> str:
