@@ -122,3 +122,75 @@ def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
         w.writeheader()
         for r in rows:
             w.writerow(r)
+
+
+def training_policies(train_dir: str | Path) -> list[Path]:
+    """Every snapshot and final policy of a training folder, in run and episode order."""
+    train_dir = Path(train_dir)
+    out: list[Path] = []
+    for rdir in sorted(train_dir.glob("run_*")):
+        out += sorted((rdir / "snapshots").glob("policy_ep*.json"))
+        if (rdir / "policy.json").exists():
+            out.append(rdir / "policy.json")
+    return out
+
+
+RANK_RULE = ("success rate 1.0 first, then both conflict states following the target, then the highest "
+             "steady-window median elongation (ties: higher polarization at t=100)")
+
+
+def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps: int, out: str | Path, *,
+                  workers: int = 1, progress: bool = True, base: Path | None = None) -> dict[str, Any]:
+    """Evaluate several policies on the same seeds and rank them by :data:`RANK_RULE`.
+
+    Writes ``ranking.csv`` and ``ranking.json`` into ``out``; returns the ranking dict.
+    """
+    from tqdm import tqdm
+
+    from pssim.interpret import inspect_policy
+
+    out = Path(out)
+    scen_kw = {f: getattr(scenario, f) for f in scenario.__dataclass_fields__}
+    rows = []
+    policies = [Policy.load(p) for p in paths]
+    jobs = [(pol.to_dict(), scen_kw, steps, s, 0.0, 0) for pol in policies for s in range(seeds)]
+    results: list[RolloutResult] = []
+    with tqdm(total=len(jobs), unit="rollout", desc="rank", disable=not progress) as bar:
+        if workers > 1:
+            with mp.get_context("spawn").Pool(workers) as pool:
+                for r in pool.imap(_one, jobs):
+                    results.append(r)
+                    bar.update(1)
+        else:
+            for j in jobs:
+                results.append(_one(j))
+                bar.update(1)
+    for i, (path, pol) in enumerate(zip(paths, policies)):
+        agg = aggregate(results[i * seeds:(i + 1) * seeds])
+        info = inspect_policy(pol)
+        rows.append({
+            "policy": str(path.relative_to(base)) if base else str(path),
+            "episodes": pol.provenance.get("episodes"), "run": pol.provenance.get("run"),
+            "entropy": info["average_entropy"], "certainty": info["average_certainty"],
+            "deterministic_states": len(info["deterministic_states"]),
+            "conflict_2": info["conflicts"]["2"], "conflict_6": info["conflicts"]["6"],
+            "success_rate": agg["success_rate"],
+            "polarization_t100": agg["polarization_t100"]["mean"],
+            "polarization_steady": agg["polarization_steady_mean"]["mean"],
+            "elongation_steady": agg["elongation_steady"]["mean"],
+            "elongation_peak": agg["elongation_peak"]["mean"],
+            "first_arrival": agg["first_arrival"]["mean"], "last_arrival": agg["last_arrival"]["mean"],
+        })
+
+    def key(r):
+        target_first = r["conflict_2"] == "target" and r["conflict_6"] == "target"
+        return (r["success_rate"], target_first, r["elongation_steady"] or 0.0, r["polarization_t100"] or 0.0)
+
+    rows.sort(key=key, reverse=True)
+    for rank, r in enumerate(rows, 1):
+        r["rank"] = rank
+    out.mkdir(parents=True, exist_ok=True)
+    _write_rows(out / "ranking.csv", rows)
+    ranking = {"rule": RANK_RULE, "seeds": seeds, "steps": steps, "scenario": scen_kw, "ranking": rows}
+    atomic_write_text(out / "ranking.json", json.dumps(ranking, indent=1) + "\n")
+    return ranking

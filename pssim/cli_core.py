@@ -140,6 +140,37 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+# -- rank ---------------------------------------------------------------------------------
+def cmd_rank(args) -> int:
+    from evaluation.evaluate import rank_policies, training_policies
+
+    src = Path(args.train_dir)
+    if not (src / "manifest.json").exists():
+        raise PssimError(f"{src} is not a pssim training folder (no manifest.json)")
+    paths = training_policies(src)
+    if not paths:
+        raise PssimError(f"{src} holds no snapshots or policies yet")
+    cfg = load_preset(args.preset)
+    cfg = apply_overrides(cfg, args)
+    out = Path(args.out)
+    prepare_output_dir(out, args.force)
+    res = rank_policies(paths, cfg.scenario, args.seeds, cfg.scenario.steps, out, workers=args.workers,
+                        progress=not args.no_progress, base=src)
+    if args.json:
+        _emit_json({**res, "out": str(out)})
+        return 0
+    print(f"ranked {len(paths)} policies of {src} on {args.seeds} seed(s) x {cfg.scenario.steps} steps -> {out}")
+    print(f"rule: {res['rule']}")
+    print(f"{'rank':>4s}  {'policy':40s} {'success':>7s} {'pol100':>7s} {'elo_st':>7s} {'elo_pk':>7s} "
+          f"{'entropy':>7s}  conflicts 2/6")
+    for r in res["ranking"]:
+        f = lambda v: "   n/a" if v is None else f"{v:7.3f}"  # noqa: E731
+        print(f"{r['rank']:4d}  {r['policy']:40s} {r['success_rate']:7.2f} {f(r['polarization_t100'])} "
+              f"{f(r['elongation_steady'])} {f(r['elongation_peak'])} {r['entropy']:7.3f}  "
+              f"{r['conflict_2']}/{r['conflict_6']}")
+    return 0
+
+
 # -- inspect ------------------------------------------------------------------------------
 def cmd_inspect(args) -> int:
     from .interpret import format_table, inspect_policy
@@ -248,6 +279,18 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true")
     add_scenario_overrides(p)
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("rank", help="evaluate every snapshot of a training folder on the same seeds and rank them")
+    p.add_argument("train_dir", help="a folder written by pssim train")
+    p.add_argument("--preset", default="paper")
+    p.add_argument("--seeds", type=_positive_int("--seeds"), default=3)
+    p.add_argument("--workers", type=_positive_int("--workers"), default=1)
+    p.add_argument("--out", required=True)
+    p.add_argument("--force", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--json", action="store_true")
+    add_scenario_overrides(p)
+    p.set_defaults(func=cmd_rank)
 
     p = sub.add_parser("inspect", help="print the ECM table, entropy, certainty and decision rules of a policy")
     p.add_argument("policy", nargs="?", help="policy JSON (default: the shipped policy)")

@@ -81,3 +81,16 @@ def test_bad_policy_file(tmp_path):
     good = Policy.uniform().save(tmp_path / "good.json")
     assert_clean_error(run("evaluate", "--policy", str(good), "--out", str(out)), "not empty")
     assert (out / "keep.txt").read_text() == "mine"
+
+
+def test_rank_training_snapshots(tmp_path):
+    out = tmp_path / "tr"
+    assert main(["train", "--runs", "1", "--episodes", "2", "--snapshots", "1", "--n", "10", "--steps", "60",
+                 "--out", str(out), "--no-progress"]) == 0
+    rk = tmp_path / "rk"
+    assert main(["rank", str(out), "--seeds", "1", "--n", "10", "--steps", "60", "--out", str(rk),
+                 "--no-progress", "--json"]) == 0
+    res = json.loads((rk / "ranking.json").read_text())
+    assert [r["rank"] for r in res["ranking"]] == [1, 2]
+    assert {r["policy"] for r in res["ranking"]} == {"run_000/snapshots/policy_ep000001.json", "run_000/policy.json"}
+    assert_clean_error(run("rank", str(tmp_path), "--out", str(tmp_path / "x")), "not a pssim training folder")
