@@ -135,8 +135,10 @@ def training_policies(train_dir: str | Path) -> list[Path]:
     return out
 
 
-RANK_RULE = ("success rate 1.0 first, then both conflict states following the target, then the highest "
-             "steady-window median elongation (ties: higher polarization at t=100)")
+ALIGNED_AT_100 = 0.95
+RANK_RULE = ("success rate first, then aligned (mean polarization at t=100 >= 0.95, the paper's rapid alignment), "
+             "then both conflict states following the target, then the highest steady-window median elongation "
+             "(ties: higher polarization at t=100)")
 
 
 def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps: int, out: str | Path, *,
@@ -184,7 +186,8 @@ def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps
 
     def key(r):
         target_first = r["conflict_2"] == "target" and r["conflict_6"] == "target"
-        return (r["success_rate"], target_first, r["elongation_steady"] or 0.0, r["polarization_t100"] or 0.0)
+        aligned = (r["polarization_t100"] or 0.0) >= ALIGNED_AT_100
+        return (r["success_rate"], aligned, target_first, r["elongation_steady"] or 0.0, r["polarization_t100"] or 0.0)
 
     rows.sort(key=key, reverse=True)
     for rank, r in enumerate(rows, 1):

@@ -4,7 +4,9 @@ The paper's "target-priority mechanism" concerns the two conflict states, where 
 neighbours and the target lie on opposite sides: state 2 (neighbours right / target left)
 and state 6 (neighbours left / target right). A state "follows the target" when its most
 likely action turns towards the target, "follows the neighbours" when it turns towards
-the neighbours, and is "straight" when the most likely action is the straight one.
+the neighbours, and is "straight" when the most likely action is the straight one. A row whose largest
+probability is below ``2 / m`` (close to uniform: a state the agents rarely visited) has
+no rule: it is "undecided", whatever its argmax happens to be.
 """
 
 from __future__ import annotations
@@ -37,7 +39,9 @@ def decision_rules(policy: Policy, threshold: float = DETERMINISTIC_P) -> list[d
         sn, st = divmod(s, 3)
         n_side, t_side = ("right", "aligned", "left")[sn], ("right", "aligned", "left")[st]
         follows = []
-        if side != "straight":
+        if P[s, a] < 2.0 / policy.m:
+            follows.append("undecided")
+        elif side != "straight":
             if side == t_side:
                 follows.append("target")
             if side == n_side:
@@ -55,7 +59,9 @@ def decision_rules(policy: Policy, threshold: float = DETERMINISTIC_P) -> list[d
 
 
 def conflict_verdict(rule: dict[str, Any]) -> str:
-    """'target', 'neighbours', 'straight' or 'neither' for a conflict-state rule."""
+    """'target', 'neighbours', 'straight', 'undecided' or 'neither' for a conflict-state rule."""
+    if rule["follows"] == "undecided":
+        return "undecided"
     if rule["turn_deg"] == 0:
         return "straight"
     return rule["follows"] if rule["follows"] in ("target", "neighbours") else "neither"

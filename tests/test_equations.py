@@ -144,3 +144,18 @@ def test_entropy_and_certainty():
     assert average_entropy(D) == pytest.approx(0.0, abs=1e-12)
     assert average_certainty(D) == pytest.approx(1.0)
     assert row_entropies(H).shape == (9,)
+
+
+def test_rules_of_hand_set_and_near_uniform_rows():
+    from pssim.interpret import inspect_policy
+    from pssim.policy import Policy
+
+    H = np.ones((9, 15))
+    H[2, 14] = 1e6   # conflict state 2: hard left = towards the target
+    H[6, 13] = 1e6   # conflict state 6: left = towards the neighbours
+    H[1, 7] = 1e6
+    info = inspect_policy(Policy(H))
+    assert info["conflicts"] == {"2": "target", "6": "neighbours"}
+    assert info["rules"][1]["follows"] == "aligned cue" and info["rules"][1]["deterministic"]
+    assert info["rules"][4]["follows"] == "undecided"  # a uniform row has no rule
+    assert info["deterministic_states"] == [1, 2, 6]
