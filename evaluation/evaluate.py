@@ -43,7 +43,8 @@ def aggregate(results: list[RolloutResult]) -> dict[str, Any]:
     """Aggregate per-seed summaries: means, spreads, success rate."""
     sums = [r.summary() for r in results]
     keys = ["polarization_t100", "polarization_steady_mean", "polarization_final", "elongation_steady",
-            "elongation_peak", "first_arrival", "last_arrival", "arrived_fraction", "mean_path_length"]
+            "elongation_peak", "first_arrival", "last_arrival", "arrived_fraction", "mean_path_length",
+            "mean_path_to_arrival"]
     agg: dict[str, Any] = {"seeds": [s["seed"] for s in sums], "n_seeds": len(sums),
                            "success_rate": float(np.mean([s["success"] for s in sums]))}
     for k in keys:

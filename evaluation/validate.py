@@ -107,7 +107,8 @@ _COMPARED = (  # (key in summaries, label, unit)
     ("last_arrival_s", "last arrival (all arrived)", "s"),
     ("arrived_fraction", "arrived fraction", ""),
     ("success", "success rate", ""),
-    ("mean_path_length", "mean path length", "m"),
+    ("mean_path_to_arrival", "mean path until arrival", "m"),
+    ("mean_path_length", "mean path length, whole run", "m"),
     ("final_centroid_distance", "final centroid distance to target", "m"),
 )
 _PHYSICS = (
@@ -147,7 +148,9 @@ def _verdicts(agg: dict, tol: dict) -> list[dict]:
     add("elongation", "elongation_steady", "relative")
     add("arrival", "first_arrival_s", "relative")
     add("success", "success", "absolute")
-    add("path", "mean_path_length", "relative")
+    # the path until arrival: after arriving, point agents circle the target freely while
+    # robots jam there, so the whole-run path length compares two different phases
+    add("path", "mean_path_to_arrival", "relative")
     tipped = sum(v for v in p.get("tipped_robots", {}).get("values", []) if v is not None)
     ok = tipped <= tol["tipped"]
     out.append({"check": "tipped_robots", "twin": 0, "pybullet": tipped, "difference": tipped,

@@ -43,13 +43,14 @@ class RolloutResult:
     elongation: np.ndarray
     centroid_distance: np.ndarray
     arrival_step: np.ndarray  # (N,), -1 = never arrived
-    path_length: np.ndarray  # (N,)
+    path_length: np.ndarray  # (N,) over the whole run
     state_counts: np.ndarray  # (9,)
     action_counts: np.ndarray  # (m,)
     positions: np.ndarray | None = None  # (K, N, 2) every record_positions_every steps
     headings: np.ndarray | None = None
     position_steps: np.ndarray | None = None
     align_step: int = 100
+    path_to_arrival: np.ndarray | None = None  # (N,) path walked until arriving, nan if never
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -84,6 +85,8 @@ class RolloutResult:
             "success": bool(arrived.all()),
             "final_centroid_distance": float(self.centroid_distance[-1]),
             "mean_path_length": float(self.path_length.mean()),
+            "mean_path_to_arrival": (float(np.nanmean(self.path_to_arrival))
+                                     if self.path_to_arrival is not None and arrived.any() else None),
         }
         out.update(self.extra)
         return out
@@ -149,6 +152,7 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
     cdist = np.empty(steps + 1)
     arrival = np.full(n, -1, dtype=np.int64)
     path = np.zeros(n)
+    path_at_arrival = np.full(n, np.nan)
     scount = np.zeros(9, dtype=np.int64)
     acount = np.zeros(ctrl.m, dtype=np.int64)
     rec_pos, rec_head, rec_t = [], [], []
@@ -167,6 +171,7 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
         w = o.positions - o.target[None, :]
         inside = (w[:, 0] ** 2 + w[:, 1] ** 2 <= arrival_r2) & (arrival < 0)
         arrival[inside] = i
+        path_at_arrival[inside] = path[inside]
         if record_positions_every and i % record_positions_every == 0:
             rec_pos.append(o.positions.copy())
             rec_head.append(o.headings.copy())
@@ -194,7 +199,7 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
         seed=None if isinstance(seed, np.random.SeedSequence) else int(seed),
         t=np.arange(steps + 1), polarization=pol, elongation=elo, centroid_distance=cdist,
         arrival_step=arrival, path_length=path, state_counts=scount, action_counts=acount,
-        align_step=align_step,
+        align_step=align_step, path_to_arrival=path_at_arrival,
     )
     if record_positions_every:
         res.positions = np.array(rec_pos)

@@ -36,3 +36,13 @@ def test_noise_and_moving_target(seeking_policy):
     sc = ScenarioConfig(N=20, R0=100.0, target=(600.0, 0.0), target_velocity=(0.0, 0.3), steps=1500)
     s = rollout(KinematicWorld(sc), seeking_policy, seed=1, sigma_deg=5.0).summary()
     assert s["success"]
+
+
+def test_path_until_arrival(seeking_policy):
+    sc = ScenarioConfig(N=10, R0=50.0, target=(400.0, 0.0), steps=800)
+    res = rollout(KinematicWorld(sc), seeking_policy, seed=2)
+    assert np.all(res.arrival_step > 0)
+    # a straight-ish path: at least the start distance minus the radii, well below the whole run
+    assert np.all(res.path_to_arrival >= 400 - 50 - sc.arrival_radius - 1e-9)
+    assert np.all(res.path_to_arrival < 0.8 * res.path_length)
+    assert res.summary()["mean_path_to_arrival"] == np.mean(res.path_to_arrival)
