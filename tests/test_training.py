@@ -84,3 +84,39 @@ def test_existing_folder_protected(tmp_path):
     with pytest.raises(TrainingDirError, match="different"):
         train(cfg.replace(agent={"eta": 0.1}), out, backend="interface", progress=False, resume=True)
     train(cfg, out, backend="interface", progress=False, force=True)
+
+
+def test_resume_after_a_real_kill(tmp_path):
+    """SIGKILL a training process mid-run, resume it, and get the uninterrupted H bit for bit."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    args = ["train", "--runs", "1", "--episodes", "8", "--n", "12", "--steps", "20000", "--r0", "60",
+            "--target", "300", "300", "--seed", "3", "--checkpoint-every", "1", "--snapshots", "4", "--no-progress"]
+    full, killed = tmp_path / "full", tmp_path / "killed"
+    subprocess.run([sys.executable, "-m", "pssim", *args, "--out", str(full)], check=True, timeout=300,
+                   capture_output=True)
+    proc = subprocess.Popen([sys.executable, "-m", "pssim", *args, "--out", str(killed)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ckpt = killed / "run_000" / "checkpoint.json"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        try:
+            if json.loads(ckpt.read_text())["episodes_done"] >= 2:
+                break
+        except (FileNotFoundError, ValueError):
+            pass
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    done = json.loads(ckpt.read_text())["episodes_done"]
+    assert 2 <= done, done
+    if done < 8:  # interrupted as planned (a very fast machine may have finished)
+        assert not (killed / "run_000" / "policy.json").exists()
+    subprocess.run([sys.executable, "-m", "pssim", *args, "--out", str(killed), "--resume"], check=True,
+                   timeout=300, capture_output=True)
+    assert np.array_equal(_H(full / "run_000" / "policy.json"), _H(killed / "run_000" / "policy.json"))
+    assert np.array_equal(_H(full / "run_000" / "snapshots" / "policy_ep000004.json"),
+                          _H(killed / "run_000" / "snapshots" / "policy_ep000004.json"))
