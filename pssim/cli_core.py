@@ -84,6 +84,14 @@ def cmd_train(args) -> int:
     cfg = cfg.replace(training=tr)
     summary = train(cfg, args.out, workers=args.workers, resume=args.resume, force=args.force,
                     backend=args.backend, command=_command_line(), progress=not args.no_progress)
+    try:  # learning curves of every run, where matplotlib is installed
+        from evaluation.figures import plot_training
+    except ImportError:
+        pass
+    else:
+        out = Path(args.out)
+        plot_training(sorted(out.glob("run_*/log.csv")), out / "training.png")
+        summary["training_png"] = str(out / "training.png")
     if args.json:
         _emit_json(summary)
     else:

@@ -50,6 +50,7 @@ def test_train_cli(tmp_path):
     assert proc.returncode == 0, proc.stderr
     s = json.loads(proc.stdout)
     assert s["runs"] == 1 and (out / "run_000" / "policy.json").exists()
+    assert (out / "training.png").stat().st_size > 1000
     assert_clean_error(run("train", "--runs", "1", "--episodes", "2", "--n", "10", "--steps", "50", "--out", str(out)),
                        "exists and is not empty")
 
