@@ -545,10 +545,12 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
     k = nbrs.shape[1]
     ns, m = H.shape
     nsm = ns * m
+    nsmp = G.shape[1]  # glow rows padded to a multiple of 8 (>= nsm; the padding stays 0)
     row = ws_f[:n]
     cd = ws_f[n:2 * n + 1]
     bd = ws_f[2 * n + 1:2 * n + 1 + k]
-    upd = np.empty(nsm)
+    upd = np.empty(nsmp)
+    Rb = np.empty(n)
     ci = ws_i[:n + 1]
     bi = ws_i[n + 1:n + 1 + k]
     cell_of = ws_i[n + 1 + k:2 * n + 1 + k]
@@ -592,8 +594,6 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
             if lazy:
                 c = c / q
                 ic = ic * q
-            for e in range(nsm):
-                upd[e] = 0.0
         # 2.-6. per agent: action, turn, move, reward, glow
         for i in range(n):
             s = states[i]
@@ -623,27 +623,48 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
             if learn:
                 r = _reward(dprev[i], d_now, nhx * wx + nhy * wy, w_d, w_o, step)
                 racc += r
+                Rb[i] = r
                 idx = base + a
                 if lazy:
                     G[i, idx] += c
-                    for e in range(nsm):
-                        upd[e] += r * G[i, e]
                 else:
-                    for e in range(nsm):
+                    for e in range(nsmp):
                         G[i, e] = q * G[i, e]
                     G[i, idx] += 1.0
-                    for e in range(nsm):
-                        upd[e] += r * G[i, e]
             dprev[i] = d_now
         if learn:
-            # 7. H update, then the running row sums for the next step's sampling
+            # 7. upd = sum_i R_i G_i, added in agent order i = 0, 1, ... from 0.0 as in the
+            # reference. Done after the agent loop (agent i's glow is final once it has
+            # moved) and four agents per pass over the entries: the running sum of each
+            # entry stays in a register for four of its additions, which is the same
+            # sequence of roundings and a third of the loads/stores of one pass per agent.
+            # Rows are padded to nsmp (a multiple of 8) so the entry loop has no scalar tail.
+            for e in range(nsmp):
+                upd[e] = 0.0
+            i = 0
+            while i + 4 <= n:
+                r0 = Rb[i]
+                r1 = Rb[i + 1]
+                r2 = Rb[i + 2]
+                r3 = Rb[i + 3]
+                for e in range(nsmp):
+                    upd[e] = (((upd[e] + r0 * G[i, e]) + r1 * G[i + 1, e]) + r2 * G[i + 2, e]) + r3 * G[i + 3, e]
+                i += 4
+            while i < n:
+                r0 = Rb[i]
+                for e in range(nsmp):
+                    upd[e] += r0 * G[i, e]
+                i += 1
+            # H update, then the running row sums for the next step's sampling; one loop per
+            # case so that each is a branch-free, vectorisable pass
+            if lazy:
+                for e in range(nsm):
+                    upd[e] = upd[e] * ic
+            if mean:
+                for e in range(nsm):
+                    upd[e] = upd[e] / n
             for e in range(nsm):
-                u = upd[e]
-                if lazy:
-                    u = u * ic
-                if mean:
-                    u = u / n
-                h = (Hf[e] - gamma * (Hf[e] - 1.0)) + u
+                h = (Hf[e] - gamma * (Hf[e] - 1.0)) + upd[e]
                 Hf[e] = h if h > h_min else h_min
             for s in range(ns):
                 racc9[s] = 0.0
@@ -653,7 +674,7 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
                     cum[s * m + a] = racc9[s]
             if lazy and c > 2.0 ** RENORM_EXP:
                 for i in range(n):
-                    for e in range(nsm):
+                    for e in range(nsmp):
                         G[i, e] = G[i, e] * ic
                 c = 1.0
                 ic = 1.0
@@ -742,7 +763,7 @@ def _run_episode(H, agent, scenario, seed_seq, steps, learn, knn_method, trace, 
     py = np.ascontiguousarray(pos[:, 1])
     hx = np.ascontiguousarray(head[:, 0])
     hy = np.ascontiguousarray(head[:, 1])
-    G = np.zeros((n, 9 * m)) if learn else np.zeros((1, 1))
+    G = np.zeros((n, (9 * m + 7) // 8 * 8)) if learn else np.zeros((1, 1))
     nbrs = np.zeros((n, k), dtype=np.int64)
     state_i = np.zeros(1, dtype=np.int64)
     ws_f = np.empty(3 * n + 2 + 2 * k)
