@@ -41,6 +41,15 @@ TWO_PI = 2 * np.pi  # the same constant as numpy's ``2 * np.pi`` in pssim.percep
 PI = np.pi
 #: renormalise the lazily scaled glow when its scale exceeds 2**RENORM_EXP
 RENORM_EXP = 512
+#: at a renormalisation, lazily scaled glow below 2**FLUSH_EXP becomes 0. Such an entry has not
+#: been used by its agent for ~960 steps; otherwise it would go subnormal at the next
+#: renormalisations, and every multiply or add touching a subnormal costs a ~100-cycle microcode
+#: assist (a few such entries per step made the H update 3x slower). Its contribution to H,
+#: R_i * G_i < 2**-950, is absorbed when it is added to any partial sum above ~2**-900 and is
+#: far below the half-ulp of h >= h_min (~2**-63) at which H could change: H stays bitwise the
+#: same, by the same argument that makes the lazy glow equal to the dense one (whose own
+#: subnormal glow values are rounded differently). The dense path is untouched.
+FLUSH_EXP = -960
 #: grid kNN above this many agents in "auto" mode
 GRID_THRESHOLD = 400
 #: steps of random numbers drawn per numpy call in the wrappers
@@ -673,9 +682,12 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
                     racc9[s] += Hf[s * m + a]
                     cum[s * m + a] = racc9[s]
             if lazy and c > 2.0 ** RENORM_EXP:
+                # renormalise; glow left below 2**FLUSH_EXP (unused for ~1000 steps) is set to
+                # 0: see FLUSH_EXP for why this leaves H unchanged and why it matters for speed
                 for i in range(n):
                     for e in range(nsmp):
-                        G[i, e] = G[i, e] * ic
+                        g = G[i, e] * ic
+                        G[i, e] = g if g >= 2.0 ** FLUSH_EXP else 0.0
                 c = 1.0
                 ic = 1.0
         if do_trace:
