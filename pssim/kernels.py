@@ -570,14 +570,12 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
     states = np.empty(n, dtype=np.int64)
     cum = np.empty(nsm)
     Hf = H.reshape(nsm)
-    racc9 = np.zeros(ns)
-    # cum[s, a] = H[s, 0] + ... + H[s, a] left to right; the 9 rows are summed side by side
+    # cum[s, a] = H[s, 0] + ... + H[s, a] left to right
     for s in range(ns):
-        racc9[s] = 0.0
-    for a in range(m):
-        for s in range(ns):
-            racc9[s] += Hf[s * m + a]
-            cum[s * m + a] = racc9[s]
+        run = 0.0
+        for a in range(m):
+            run += Hf[s * m + a]
+            cum[s * m + a] = run
     c = scale[0]
     ic = scale[1]
     racc = acc[0]
@@ -672,15 +670,17 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
             if mean:
                 for e in range(nsm):
                     upd[e] = upd[e] / n
-            for e in range(nsm):
-                h = (Hf[e] - gamma * (Hf[e] - 1.0)) + upd[e]
-                Hf[e] = h if h > h_min else h_min
+            # H and the running row sums in one pass; the sum of a row is a register chain
+            # (a running sum through memory cost a store-to-load round trip per addition)
             for s in range(ns):
-                racc9[s] = 0.0
-            for a in range(m):
-                for s in range(ns):
-                    racc9[s] += Hf[s * m + a]
-                    cum[s * m + a] = racc9[s]
+                run = 0.0
+                for a in range(m):
+                    e = s * m + a
+                    h = (Hf[e] - gamma * (Hf[e] - 1.0)) + upd[e]
+                    h = h if h > h_min else h_min
+                    Hf[e] = h
+                    run += h
+                    cum[e] = run
             if lazy and c > 2.0 ** RENORM_EXP:
                 # renormalise; glow left below 2**FLUSH_EXP (unused for ~1000 steps) is set to
                 # 0: see FLUSH_EXP for why this leaves H unchanged and why it matters for speed
