@@ -63,8 +63,10 @@ CHUNK_STEPS = 512
 # which costs more than the work in these loops: every per-agent loop below is written out
 # in one function body, with helpers taking scalars only.
 # ----------------------------------------------------------------------------------------
-#: drop the farthest candidates one at a time (O(drop * cnt), branch-free) up to this many
-DROP_MAX = 6
+#: rank-select among at most this many candidates (O(cnt^2) vectorised compares); above it,
+#: insertion selection (O(cnt * k), branchy); only the first step or a forced brute force at
+#: large N has more
+RANK_MAX = 48
 
 
 @njit(cache=True)
@@ -73,10 +75,11 @@ def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi):
 
     With ``have_prev`` the rows of nbrs hold last step's sets: the largest current squared
     distance to them bounds the k-th smallest distance from above, so only agents within it
-    are candidates (exact). Ties go to the lower index: candidates are scanned in ascending
-    index order and only a strictly smaller distance displaces an earlier one.
+    are candidates (exact). Ties go to the lower index. Workspace: row (N,), cd (N + 1,; with
+    N + 16 no scratch is allocated), ci (N + 1,), bd (k,), bi (k,).
     """
     n = px.shape[0]
+    cdp = cd if cd.shape[0] >= n + 16 else np.empty(n + 16)
     for i in range(n):
         xi = px[i]
         yi = py[i]
@@ -85,48 +88,71 @@ def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi):
             dy = py[j] - yi
             row[j] = dx * dx + dy * dy
         row[i] = np.inf
-        cnt = n
         if have_prev:
             thr = row[nbrs[i, 0]]
             for s in range(1, k):
                 v = row[nbrs[i, s]]
                 thr = v if v > thr else thr
+            # last step's k neighbours are all within thr: if nothing else is, the set is
+            # unchanged (most agents while the group navigates). A vectorised count.
             cnt = 0
             for j in range(n):
-                v = row[j]
-                ci[cnt] = j
-                cd[cnt] = v
-                cnt += v <= thr
-            drop = cnt - k
-            if drop <= DROP_MAX:
-                # drop the (distance, index)-largest candidates one by one (distances are
-                # >= 0, so -1 marks a dropped one); ties: the later (higher) index is larger
-                for _ in range(drop):
-                    best = -1.0
-                    bc = 0
-                    for c in range(cnt):
-                        v = cd[c]
-                        ge = v >= best
-                        best = v if ge else best
-                        bc = c if ge else bc
-                    cd[bc] = -1.0
-                nk = 0
-                for c in range(cnt):  # in-place compaction (nk <= c)
-                    ci[nk] = ci[c]
-                    nk += cd[c] >= 0.0
-                for s in range(k):
-                    nbrs[i, s] = ci[s]
+                cnt += row[j] <= thr
+            if cnt == k:
                 continue
         else:
-            for j in range(n):
-                ci[j] = j
-                cd[j] = row[j]
+            thr = np.inf
+        # candidates (distance <= thr, not i) compacted in ascending index, branch-free
+        cnt = 0
+        for j in range(n):
+            v = row[j]
+            ci[cnt] = j
+            cdp[cnt] = v
+            cnt += (v <= thr) & (j != i)
+        if cnt <= RANK_MAX:
+            # rank select: keep the candidates with fewer than k strictly closer ones
+            # (compacted in place, nk <= c). The count runs over the candidates padded with
+            # +inf to a multiple of 16, which keeps LLVM's vectorised loop (it leaves short
+            # or ragged trip counts to a scalar one). Exactly k kept means no tie straddles
+            # the k-th distance, so the index tie-break cannot matter.
+            cntp = (cnt + 15) & ~15
+            for c in range(cnt, cntp):
+                cdp[c] = np.inf
+            nk = 0
+            for c in range(cnt):
+                d = cdp[c]
+                r = 0
+                for c2 in range(cntp):
+                    r += cdp[c2] < d
+                ci[nk] = ci[c]
+                nk += r < k
+            if nk != k:
+                # a tie at the k-th distance (rare): candidates again, ranked by (distance,
+                # index), lower index first
+                cnt = 0
+                for j in range(n):
+                    v = row[j]
+                    ci[cnt] = j
+                    cdp[cnt] = v
+                    cnt += (v <= thr) & (j != i)
+                nk = 0
+                for c in range(cnt):
+                    d = cdp[c]
+                    r = 0
+                    for c2 in range(cnt):
+                        v = cdp[c2]
+                        r += (v < d) | ((v == d) & (c2 < c))
+                    ci[nk] = ci[c]
+                    nk += r < k
+            for s in range(k):
+                nbrs[i, s] = ci[s]
+            continue
         # insertion selection over candidates in ascending index order
         for s in range(k):
             bd[s] = np.inf
             bi[s] = n
         for c in range(cnt):
-            d = cd[c]
+            d = cdp[c]
             if d < bd[k - 1]:
                 s = k - 1
                 while s > 0 and d < bd[s - 1]:
@@ -150,7 +176,7 @@ def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi):
 def knn_brute(px, py, k, out):
     """k nearest other agents of every agent by brute force; out (N, k) int64, ascending index."""
     n = px.shape[0]
-    _knn_brute_all(px, py, k, out, False, np.empty(n), np.empty(n + 1), np.empty(n + 1, dtype=np.int64),
+    _knn_brute_all(px, py, k, out, False, np.empty(n), np.empty(n + 16), np.empty(n + 1, dtype=np.int64),
                    np.empty(k), np.empty(k, dtype=np.int64))
 
 
@@ -548,7 +574,7 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
     the lazy glow (G holds G_true * c); acc: float64[1] = [sum of rewards]; dprev (N,):
     distance to target(t) at the current positions (computed here when t0 == 0).
     U: (nsteps, N) uniforms; NZ: (nsteps, N, 2) noise (read only if use_noise).
-    ws_f: float64 workspace (3N + 2 + 2k); ws_i: int64 workspace (4N + 2k + 20).
+    ws_f: float64 workspace (2N + 16 + k); ws_i: int64 workspace (3N + 1 + k).
     """
     n = px.shape[0]
     k = nbrs.shape[1]
@@ -556,8 +582,8 @@ def _episode_loop(H, px, py, hx, hy, G, nbrs, state_i, U, NZ, use_noise, cos_a, 
     nsm = ns * m
     nsmp = G.shape[1]  # glow rows padded to a multiple of 8 (>= nsm; the padding stays 0)
     row = ws_f[:n]
-    cd = ws_f[n:2 * n + 1]
-    bd = ws_f[2 * n + 1:2 * n + 1 + k]
+    cd = ws_f[n:2 * n + 16]
+    bd = ws_f[2 * n + 16:2 * n + 16 + k]
     upd = np.empty(nsmp)
     Rb = np.empty(n)
     ci = ws_i[:n + 1]
@@ -778,8 +804,8 @@ def _run_episode(H, agent, scenario, seed_seq, steps, learn, knn_method, trace, 
     G = np.zeros((n, (9 * m + 7) // 8 * 8)) if learn else np.zeros((1, 1))
     nbrs = np.zeros((n, k), dtype=np.int64)
     state_i = np.zeros(1, dtype=np.int64)
-    ws_f = np.empty(3 * n + 2 + 2 * k)
-    ws_i = np.empty(4 * n + 2 * k + 20, dtype=np.int64)
+    ws_f = np.empty(2 * n + 16 + k)
+    ws_i = np.empty(3 * n + 1 + k, dtype=np.int64)
     scale = np.ones(2)
     acc = np.zeros(1)
     dprev = np.empty(n)
