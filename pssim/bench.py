@@ -142,6 +142,54 @@ def kernel_rates(N: int, steps: int, reps: int, agent: AgentConfig | None = None
             "frozen_agent_steps_per_s": N * steps / t_eval, "frozen_policy": "learned in one episode"}
 
 
+def load_kernel_module(path: str, name: str = "pssim.kernels_baseline"):
+    """Import another copy of the kernels (e.g. an older ``kernels.py``) as ``name``, a module
+    of the pssim package so that its relative imports work; its numba cache sits beside it."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def compare_kernels(baseline, N: int, steps: int, reps: int, agent: AgentConfig | None = None) -> dict:
+    """Training and frozen agent-steps/s of this kernel and of ``baseline`` (a kernels module),
+    timed alternately in one process on the same episodes.
+
+    H is first trained for one episode from H = 1 (so the agents arrive and bunch around the
+    target), then each repetition times one further training episode and one frozen episode
+    from that H with each kernel; best of ``reps``. Also checks that both give the same H.
+    """
+    ag = agent or AgentConfig()
+    sc = ScenarioConfig(N=N, steps=steps)
+    for mod in (K, baseline):
+        mod.train_episode(np.ones((9, ag.m)), ag, sc, np.random.SeedSequence(0), steps=min(steps, 50))
+    H0 = np.ones((9, ag.m))
+    K.train_episode(H0, ag, sc, np.random.SeedSequence([1, 0, 0]))
+    best = {name: [math.inf, math.inf] for name in ("kernel", "baseline")}
+    same_h = True
+    for r in range(reps):
+        hs = []
+        for name, mod in (("kernel", K), ("baseline", baseline)):
+            H = H0.copy()
+            t = time.perf_counter()
+            mod.train_episode(H, ag, sc, np.random.SeedSequence([1, 0, 1 + r]))
+            best[name][0] = min(best[name][0], time.perf_counter() - t)
+            hs.append(H)
+            t = time.perf_counter()
+            mod.evaluate_episode(H0, ag, sc, np.random.SeedSequence(2 + r))
+            best[name][1] = min(best[name][1], time.perf_counter() - t)
+        same_h = same_h and bool(np.array_equal(hs[0], hs[1]))
+    rate = {name: (N * steps / b[0], N * steps / b[1]) for name, b in best.items()}
+    return {"N": N, "steps": steps,
+            "train_agent_steps_per_s": rate["kernel"][0], "baseline_train_agent_steps_per_s": rate["baseline"][0],
+            "train_ratio": rate["kernel"][0] / rate["baseline"][0],
+            "frozen_agent_steps_per_s": rate["kernel"][1], "baseline_frozen_agent_steps_per_s": rate["baseline"][1],
+            "frozen_ratio": rate["kernel"][1] / rate["baseline"][1], "same_H": same_h}
+
+
 def scaling_rates(sizes, steps_for, reps: int, brute_up_to: int = 1000) -> list[dict]:
     """Frozen-H agent-steps/s for large N with the grid (and brute force up to brute_up_to)."""
     ag = AgentConfig()
@@ -193,8 +241,12 @@ def memory_figures(steps: int) -> dict:
     return out
 
 
-def run_bench(quick: bool = False) -> dict:
-    """Measure everything listed in the module docstring; ``quick`` keeps it under ~30 s."""
+def run_bench(quick: bool = False, baseline: str | None = None) -> dict:
+    """Measure everything listed in the module docstring; ``quick`` keeps it under ~30 s.
+
+    ``baseline``: path of another ``kernels.py`` to time against this one in the same run
+    (:func:`compare_kernels`, result key ``baseline``).
+    """
     t_start = time.perf_counter()
     K.warmup()
     steps = 2000 if quick else PAPER_STEPS
@@ -207,6 +259,11 @@ def run_bench(quick: bool = False) -> dict:
     }
     kern = [kernel_rates(N, steps, reps) for N in (20, 50)]
     result["kernel"] = kern
+    if baseline:
+        base_mod = load_kernel_module(baseline)
+        base_mod.warmup()
+        result["baseline"] = {"path": baseline,
+                              "rows": [compare_kernels(base_mod, N, steps, reps + 2) for N in (20, 50)]}
     ref_steps = 20 if quick else 100
     ref = {N: plain_reference_rate(N, ref_steps) for N in (20, 50)}
     result["reference"] = [
@@ -243,6 +300,13 @@ def format_bench(res: dict) -> str:
     lines.append(f"{'kernel, frozen H':28s}{k20['frozen_agent_steps_per_s']:14,.0f}{k50['frozen_agent_steps_per_s']:14,.0f}")
     lines.append(f"{'plain reference, learning':28s}{r20['agent_steps_per_s']:14,.0f}{r50['agent_steps_per_s']:14,.0f}")
     lines.append(f"{'kernel / reference':28s}{r20['kernel_train_over_reference']:14.0f}{r50['kernel_train_over_reference']:14.0f}")
+    if "baseline" in res:
+        lines += ["", f"against {res['baseline']['path']} (same run, alternating, H trained one episode first)"]
+        for row in res["baseline"]["rows"]:
+            lines.append(f"  N={row['N']:<3d} training {row['train_agent_steps_per_s']:12,.0f} vs "
+                         f"{row['baseline_train_agent_steps_per_s']:12,.0f}  x{row['train_ratio']:.2f}   frozen "
+                         f"{row['frozen_agent_steps_per_s']:12,.0f} vs {row['baseline_frozen_agent_steps_per_s']:12,.0f}"
+                         f"  x{row['frozen_ratio']:.2f}   same H: {row['same_H']}")
     lines += ["", "frozen H at large N (agent-steps/s; grid index vs brute force)"]
     for row in res["scaling"]:
         b = row.get("brute_agent_steps_per_s")
@@ -264,8 +328,11 @@ def main(argv=None) -> int:
 
     p = argparse.ArgumentParser(prog="python -m pssim.bench", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--baseline", metavar="KERNELS_PY", help="another kernels.py to time against in the same run")
+    p.add_argument("--table", action="store_true", help="print the readable table instead of JSON")
     args = p.parse_args(argv)
-    print(json.dumps(run_bench(args.quick), indent=2))
+    res = run_bench(args.quick, args.baseline)
+    print(format_bench(res) if args.table else json.dumps(res, indent=2))
     return 0
 
 
