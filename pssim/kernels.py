@@ -23,11 +23,17 @@ exactly as the interface path does, a chunk of steps at a time):
 
 - neighbour search reuses the previous step's neighbour set: the largest current distance
   to last step's k neighbours bounds the k-th distance from above, so only agents within that
-  radius are candidates (an exact method, not an approximation);
+  radius are candidates (an exact method, not an approximation); when exactly k agents are
+  within it the set is unchanged, otherwise the candidates are rank-selected with
+  vectorised counts (no data-dependent branches);
 - headings are unit vectors rotated by per-action cos/sin computed once with numpy;
 - glow is stored lazily scaled (``G_i / (1-eta)^n``) when ``1 - eta`` is a power of two
   (eta = 0.5 in the paper), which makes the H update one pass per agent instead of two and
-  bitwise identical to the dense update; any other eta uses the dense update.
+  bitwise identical to the dense update; any other eta uses the dense update. Lazily
+  scaled glow that falls below 2**FLUSH_EXP is set to 0 at a renormalisation (subnormal
+  arithmetic is ~100x slower; H is unaffected, see FLUSH_EXP);
+- sum_i R_i G_i is formed after the agent loop, four agents per pass over glow rows padded
+  to a multiple of 8, in agent order as in the reference.
 """
 
 from __future__ import annotations
