@@ -324,16 +324,10 @@ def format_bench(res: dict) -> str:
 
 
 def main(argv=None) -> int:
-    import argparse
+    """``python -m pssim.bench [--quick] [--baseline F] [--json]`` is ``pssim bench``."""
+    from .cli import main as cli_main
 
-    p = argparse.ArgumentParser(prog="python -m pssim.bench", description=__doc__.splitlines()[0])
-    p.add_argument("--quick", action="store_true")
-    p.add_argument("--baseline", metavar="KERNELS_PY", help="another kernels.py to time against in the same run")
-    p.add_argument("--table", action="store_true", help="print the readable table instead of JSON")
-    args = p.parse_args(argv)
-    res = run_bench(args.quick, args.baseline)
-    print(format_bench(res) if args.table else json.dumps(res, indent=2))
-    return 0
+    return cli_main(["bench", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

@@ -236,7 +236,9 @@ def cmd_inspect(args) -> int:
 def cmd_bench(args) -> int:
     from .bench import format_bench, run_bench
 
-    res = run_bench(quick=args.quick)
+    if args.baseline and not Path(args.baseline).is_file():
+        raise PssimError(f"--baseline {args.baseline}: no such kernels.py file")
+    res = run_bench(quick=args.quick, baseline=args.baseline)
     if args.json:
         _emit_json(res)
     else:
@@ -309,6 +311,8 @@ def register(sub) -> None:
 
     p = sub.add_parser("bench", help="measure agent-steps per second of the kernels against a plain reference")
     p.add_argument("--quick", action="store_true", help="a short run (seconds)")
+    p.add_argument("--baseline", metavar="KERNELS_PY",
+                   help="another kernels.py (an older version, say) to time against this one in the same run")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

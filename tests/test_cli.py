@@ -95,3 +95,13 @@ def test_rank_training_snapshots(tmp_path):
     assert [r["rank"] for r in res["ranking"]] == [1, 2]
     assert {r["policy"] for r in res["ranking"]} == {"run_000/snapshots/policy_ep000001.json", "run_000/policy.json"}
     assert_clean_error(run("rank", str(tmp_path), "--out", str(tmp_path / "x")), "not a pssim training folder")
+
+
+def test_bench_quick_json():
+    proc = run("bench", "--quick", "--json")
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)
+    assert [k["N"] for k in res["kernel"]] == [20, 50]
+    assert all(k["train_agent_steps_per_s"] > 0 for k in res["kernel"])
+    assert res["reference"][0]["kernel_train_over_reference"] > 1
+    assert [r["N"] for r in res["scaling"]] == [100, 1000, 10_000]
