@@ -13,7 +13,6 @@ from __future__ import annotations
 import csv
 import json
 import logging
-import multiprocessing as mp
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +22,8 @@ from pssim.config import ScenarioConfig
 from pssim.kinematic import KinematicWorld
 from pssim.policy import Policy, atomic_write_text
 from pssim.rollout import RolloutResult, rollout
+
+from .parallel import pmap
 
 log = logging.getLogger(__name__)
 
@@ -59,23 +60,11 @@ def evaluate_policy(policy: Policy, scenario: ScenarioConfig, seeds: int | list[
                     *, sigma_deg: float = 0.0, workers: int = 1, first_seed: int = 0, figures: bool = True,
                     progress: bool = True, record_every: int = 10) -> dict[str, Any]:
     """Run ``seeds`` frozen rollouts and write the time series, summaries and figures."""
-    from tqdm import tqdm
-
     out = Path(out)
     seed_list = list(range(first_seed, first_seed + seeds)) if isinstance(seeds, int) else list(seeds)
     scen_kw = {f: getattr(scenario, f) for f in scenario.__dataclass_fields__}
     jobs = [(policy.to_dict(), scen_kw, steps, s, sigma_deg, record_every) for s in seed_list]
-    results: list[RolloutResult] = []
-    with tqdm(total=len(jobs), unit="seed", desc="evaluate", disable=not progress) as bar:
-        if workers > 1 and len(jobs) > 1:
-            with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
-                for r in pool.imap(_one, jobs):
-                    results.append(r)
-                    bar.update(1)
-        else:
-            for j in jobs:
-                results.append(_one(j))
-                bar.update(1)
+    results: list[RolloutResult] = pmap(_one, jobs, workers=workers, desc="evaluate", unit="seed", progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     write_timeseries(results, out / "timeseries.csv")
     per_seed = [r.summary() for r in results]
@@ -148,8 +137,6 @@ def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps
 
     Writes ``ranking.csv`` and ``ranking.json`` into ``out``; returns the ranking dict.
     """
-    from tqdm import tqdm
-
     from pssim.interpret import inspect_policy
 
     out = Path(out)
@@ -157,17 +144,7 @@ def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps
     rows = []
     policies = [Policy.load(p) for p in paths]
     jobs = [(pol.to_dict(), scen_kw, steps, s, 0.0, 0) for pol in policies for s in range(seeds)]
-    results: list[RolloutResult] = []
-    with tqdm(total=len(jobs), unit="rollout", desc="rank", disable=not progress) as bar:
-        if workers > 1:
-            with mp.get_context("spawn").Pool(workers) as pool:
-                for r in pool.imap(_one, jobs):
-                    results.append(r)
-                    bar.update(1)
-        else:
-            for j in jobs:
-                results.append(_one(j))
-                bar.update(1)
+    results: list[RolloutResult] = pmap(_one, jobs, workers=workers, desc="rank", unit="rollout", progress=progress)
     for i, (path, pol) in enumerate(zip(paths, policies)):
         agg = aggregate(results[i * seeds:(i + 1) * seeds])
         info = inspect_policy(pol)

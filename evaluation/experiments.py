@@ -28,7 +28,6 @@ import csv
 import json
 import logging
 import math
-import multiprocessing as mp
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -41,6 +40,8 @@ from pssim.interpret import inspect_policy
 from pssim.kinematic import KinematicWorld
 from pssim.policy import Policy, atomic_write_text, load_policy
 from pssim.rollout import RolloutResult, rollout
+
+from .parallel import pmap
 
 log = logging.getLogger(__name__)
 
@@ -108,21 +109,8 @@ def _scen_kw(scenario: ScenarioConfig) -> dict[str, Any]:
 
 def run_rollouts(jobs: list[tuple], workers: int = 1, progress: bool = True, desc: str = "rollouts") -> list[RolloutResult]:
     """Run (controller, scenario, steps, seed, sigma_deg) jobs, in parallel processes if workers > 1."""
-    from tqdm import tqdm
-
     packed = [(c, _scen_kw(s), st, seed, sig) for c, s, st, seed, sig in jobs]
-    results: list[RolloutResult] = []
-    with tqdm(total=len(packed), unit="rollout", desc=desc, disable=not progress, dynamic_ncols=True) as bar:
-        if workers > 1 and len(packed) > 1:
-            with mp.get_context("spawn").Pool(min(workers, len(packed))) as pool:
-                for r in pool.imap(_job, packed):
-                    results.append(r)
-                    bar.update(1)
-        else:
-            for j in packed:
-                results.append(_job(j))
-                bar.update(1)
-    return results
+    return pmap(_job, packed, workers=workers, desc=desc, unit="rollout", progress=progress)
 
 
 def _row(setting: dict[str, Any], res: RolloutResult, extra: dict[str, Any] | None = None) -> dict[str, Any]:

@@ -22,7 +22,6 @@ kernels are compiled (the first use compiles them, a few seconds, cached on disk
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
