@@ -22,6 +22,12 @@ def _command_line() -> str:
     return "pssim " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
+def add_scheduler_option(p) -> None:
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on a dask.distributed cluster: 'local' or a scheduler address such as "
+                        "tcp://host:8786 (needs pssim[cluster]; workers need pssim and a shared --out)")
+
+
 def add_scenario_overrides(p) -> None:
     g = p.add_argument_group("scenario and agent overrides")
     g.add_argument("--n", type=int, help="group size N")
@@ -82,8 +88,15 @@ def cmd_train(args) -> int:
     if args.snapshots is not None:
         tr["snapshots"] = args.snapshots
     cfg = cfg.replace(training=tr)
+    executor = None
+    if args.scheduler:
+        from functools import partial
+
+        from evaluation.parallel import dask_map
+        executor = partial(dask_map, address=args.scheduler, workers=args.workers)
     summary = train(cfg, args.out, workers=args.workers, resume=args.resume, force=args.force,
-                    backend=args.backend, command=_command_line(), progress=not args.no_progress)
+                    backend=args.backend, command=_command_line(), progress=not args.no_progress,
+                    executor=executor)
     try:  # learning curves of every run, where matplotlib is installed
         from evaluation.figures import plot_training
     except ImportError:
@@ -124,8 +137,11 @@ def cmd_evaluate(args) -> int:
     out = Path(args.out)
     prepare_output_dir(out, args.force)
     sigma = args.sigma if args.sigma is not None else cfg.agent.sigma
-    summary = evaluate_policy(policy, cfg.scenario, args.seeds, steps, out, sigma_deg=sigma, workers=args.workers,
-                              first_seed=args.first_seed, progress=not args.no_progress)
+    from evaluation.parallel import use_scheduler
+
+    with use_scheduler(args.scheduler):
+        summary = evaluate_policy(policy, cfg.scenario, args.seeds, steps, out, sigma_deg=sigma,
+                                  workers=args.workers, first_seed=args.first_seed, progress=not args.no_progress)
     if args.json:
         brief = {k: v for k, v in summary.items() if k != "per_seed"}
         brief["out"] = str(out)
@@ -162,8 +178,11 @@ def cmd_rank(args) -> int:
     cfg = apply_overrides(cfg, args)
     out = Path(args.out)
     prepare_output_dir(out, args.force)
-    res = rank_policies(paths, cfg.scenario, args.seeds, cfg.scenario.steps, out, workers=args.workers,
-                        progress=not args.no_progress, base=src)
+    from evaluation.parallel import use_scheduler
+
+    with use_scheduler(args.scheduler):
+        res = rank_policies(paths, cfg.scenario, args.seeds, cfg.scenario.steps, out, workers=args.workers,
+                            progress=not args.no_progress, base=src)
     if args.json:
         _emit_json({**res, "out": str(out)})
         return 0
@@ -275,6 +294,7 @@ def register(sub) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     add_scenario_overrides(p)
+    add_scheduler_option(p)
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("evaluate", help="evaluate a frozen policy over seeds in the point-agent world")
@@ -288,6 +308,7 @@ def register(sub) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
     add_scenario_overrides(p)
+    add_scheduler_option(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("rank", help="evaluate every snapshot of a training folder on the same seeds and rank them")
@@ -300,6 +321,7 @@ def register(sub) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
     add_scenario_overrides(p)
+    add_scheduler_option(p)
     p.set_defaults(func=cmd_rank)
 
     p = sub.add_parser("inspect", help="print the ECM table, entropy, certainty and decision rules of a policy")

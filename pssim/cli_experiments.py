@@ -85,6 +85,13 @@ def _policy_kw(args) -> dict[str, Any]:
 
 
 def cmd_experiment(args) -> int:
+    from evaluation.parallel import use_scheduler
+
+    with use_scheduler(args.scheduler):  # the experiments' rollouts go through evaluation.parallel.pmap
+        return _run_experiment(args)
+
+
+def _run_experiment(args) -> int:
     from evaluation import experiments as E
 
     name = args.experiment
@@ -134,6 +141,8 @@ def register(sub) -> None:
     g.add_argument("--first-seed", type=int, default=1000, help="first evaluation seed (default 1000)")
     g.add_argument("--steps", type=_pos_int("--steps"), default=6000, help="evaluation steps (default 6000)")
     g.add_argument("--workers", type=_pos_int("--workers"), default=1, help="parallel processes")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the rollouts on a dask.distributed cluster: 'local' or tcp://host:8786 (pssim[cluster])")
     g.add_argument("--no-progress", action="store_true")
     g.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
 

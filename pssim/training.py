@@ -194,9 +194,20 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
     return cfg
 
 
+def _train_run_job(args: tuple) -> dict[str, Any]:
+    """:func:`train_run` on one tuple of arguments (for executors that map one-argument functions)."""
+    return train_run(*args)
+
+
 def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = False, force: bool = False,
-          backend: str = "kernel", command: str | None = None, progress: bool = True) -> dict[str, Any]:
-    """Train ``cfg.training.runs`` independent runs in parallel processes; returns the summary."""
+          backend: str = "kernel", command: str | None = None, progress: bool = True,
+          executor: Callable | None = None) -> dict[str, Any]:
+    """Train ``cfg.training.runs`` independent runs in parallel processes; returns the summary.
+
+    ``executor(fn, jobs, on_done=...)``, when given, runs the runs instead of local processes
+    (the CLI passes a dask.distributed map for ``--scheduler``; the folder must then be on a
+    file system every worker sees). Progress then advances by whole runs.
+    """
     out = Path(out)
     cfg = prepare_out_dir(out, cfg, resume=resume, force=force, command=command)
     runs = cfg.training.runs
@@ -206,7 +217,10 @@ def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = Fals
     results: list[dict[str, Any]] = []
     bar = _progress_bar(total, progress)
     try:
-        if workers == 1:
+        if executor is not None:
+            jobs = [(str(out), cfg.to_dict(), r, backend, command, None) for r in range(runs)]
+            results = list(executor(_train_run_job, jobs, on_done=lambda: bar.update(cfg.training.episodes)))
+        elif workers == 1:
             class _Q:
                 def put(self, n):
                     bar.update(n)

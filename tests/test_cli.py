@@ -105,3 +105,17 @@ def test_bench_quick_json():
     assert all(k["train_agent_steps_per_s"] > 0 for k in res["kernel"])
     assert res["reference"][0]["kernel_train_over_reference"] > 1
     assert [r["N"] for r in res["scaling"]] == [100, 1000, 10_000]
+
+
+def test_evaluate_on_a_local_dask_cluster(tmp_path, seeking_policy):
+    pytest.importorskip("distributed")
+    p = seeking_policy.save(tmp_path / "p.json")
+    outs = []
+    for name, extra in (("serial", []), ("dask", ["--scheduler", "local", "--workers", "2"])):
+        out = tmp_path / name
+        assert main(["evaluate", "--policy", str(p), "--seeds", "2", "--steps", "200", "--n", "10",
+                     "--out", str(out), "--no-progress", *extra]) == 0
+        outs.append((out / "timeseries.csv").read_text())
+    assert outs[0] == outs[1]
+    assert_clean_error(run("evaluate", "--policy", str(p), "--seeds", "1", "--steps", "10", "--n", "10",
+                           "--out", str(tmp_path / "x"), "--scheduler", "tcp://127.0.0.1:1"), "dask scheduler")

@@ -120,3 +120,18 @@ def test_resume_after_a_real_kill(tmp_path):
     assert np.array_equal(_H(full / "run_000" / "policy.json"), _H(killed / "run_000" / "policy.json"))
     assert np.array_equal(_H(full / "run_000" / "snapshots" / "policy_ep000004.json"),
                           _H(killed / "run_000" / "snapshots" / "policy_ep000004.json"))
+
+
+def test_dask_executor_matches_local_processes(tmp_path):
+    pytest.importorskip("distributed")
+    from functools import partial
+
+    from evaluation.parallel import dask_map
+
+    cfg = small_cfg(episodes=2, runs=2)
+    train(cfg, tmp_path / "local", backend="kernel", progress=False)
+    train(cfg, tmp_path / "dask", backend="kernel", progress=False,
+          executor=partial(dask_map, address="local", workers=2))
+    for r in range(2):
+        assert np.array_equal(_H(tmp_path / "local" / f"run_{r:03d}" / "policy.json"),
+                              _H(tmp_path / "dask" / f"run_{r:03d}" / "policy.json"))
