@@ -5,7 +5,8 @@
 1. Microseconds per robot-step (one robot for one 240 Hz physics step) for N e-pucks, and the
    overhead that our control, percept and metrics add over bare ``stepSimulation`` in the same
    scene, measured in the same run: full control periods (percept, policy, wheel commands,
-   physics, pose read-out, contacts, tipped/stuck checks, polarization and elongation)
+   physics, pose read-out, contacts, tipped/stuck checks, and rollout's per-step metrics:
+   path length, polarization, elongation, centroid distance, arrivals)
    alternate one by one with bare periods (one stepSimulation of a whole period, the wheels
    keep their last command); the medians of the per-period times are compared. Goal: <= 5%.
 2. Real-time factor of the full loop (simulated seconds per wall second) at N = 50, one core.
@@ -28,9 +29,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pssim.metrics import elongation, polarization  # noqa: E402
 from pssim.policy import Policy  # noqa: E402
-from pssim.rollout import PSController, rollout  # noqa: E402
+from pssim.rollout import PSController, _Measure, rollout  # noqa: E402
 from robots._pb import pb  # noqa: E402
 from robots.pybullet_world import PyBulletWorld, robot_scenario  # noqa: E402
 from robots.spec import load_robot  # noqa: E402
@@ -56,19 +56,19 @@ def bench_size(n: int, periods: int, blocks: int = 5) -> dict:
         world.apply_turns(np.zeros(n))
         obs = world.step()
     full, bare = [], []
-    prev_c = obs.positions.mean(axis=0)
+    meas = _Measure(periods * blocks, n, sc.arrival_radius)  # what rollout() measures every step
+    prev_c = meas(0, obs, None)
     clock = time.perf_counter
     # alternate one full period and one bare period, so that load from other processes hits
     # both alike; compare the medians of the per-period times
-    for _ in range(periods * blocks):
+    for i in range(1, periods * blocks + 1):
         t0 = clock()
         turns, _, _ = ctrl.decide(obs, rng, None)
         world.apply_turns(turns)
-        obs = world.step()
-        c = obs.positions.mean(axis=0)
-        polarization(obs.headings)
-        elongation(obs.positions, c - prev_c)
-        prev_c = c
+        new = world.step()
+        meas.path += np.hypot(*(new.positions - obs.positions).T)
+        obs = new
+        prev_c = meas(i, obs, prev_c)
         t1 = clock()
         pb.stepSimulation(physicsClientId=world.client)
         t2 = clock()

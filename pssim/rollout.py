@@ -15,11 +15,14 @@ a steady navigation window is reported as well):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
 import numpy as np
+from numba import njit
 
+from .kernels import sample_actions_kernel
 from .learning import noise_for, sample_actions
 from .metrics import elongation, polarization
 from .percept import observe_states
@@ -109,8 +112,123 @@ class PSController:
 
     def decide(self, obs: Observation, act_rng: np.random.Generator, noise: np.ndarray | None):
         states = observe_states(obs, self.k, self.theta_th, noise)
-        actions = sample_actions(self.H, states, act_rng.random(obs.n))
+        u = act_rng.random(obs.n)
+        if states.dtype == np.int64 and states.ndim == 1 and self.H.dtype == np.float64:
+            # the numba twin of sample_actions (same sequential row sums, same picks)
+            actions = np.empty(states.shape[0], dtype=np.int64)
+            sample_actions_kernel(self.H, states, u, actions)
+        else:
+            actions = sample_actions(self.H, states, u)
         return self.turns[actions], states, actions
+
+
+@njit(cache=True)
+def _measure_kernel(p, h, target, prev_c, has_prev, arrival, path, path_at_arrival, i, arrival_r2, out):
+    """The elementwise part of rollout's per-step metrics, bit-identical to the numpy code
+    (C-contiguous (N, 2) p and h): out[0:2] = centroid (p.mean(axis=0): sequential column
+    sums / N), out[2:4] = the motion direction d (centroid step, or the mean heading when
+    there is no previous centroid or the step is zero), out[4:6] = polarization's mean unit
+    heading, out[6:8] = target - centroid; marks arrivals."""
+    n = p.shape[0]
+    sx = 0.0
+    sy = 0.0
+    hx = 0.0
+    hy = 0.0
+    ux = 0.0
+    uy = 0.0
+    for j in range(n):
+        sx += p[j, 0]
+        sy += p[j, 1]
+        a = h[j, 0]
+        b = h[j, 1]
+        hx += a
+        hy += b
+        norm = math.sqrt(a * a + b * b)
+        if norm == 0:
+            norm = 1.0
+        ux += a / norm
+        uy += b / norm
+        wx = p[j, 0] - target[0]
+        wy = p[j, 1] - target[1]
+        if wx * wx + wy * wy <= arrival_r2 and arrival[j] < 0:
+            arrival[j] = i
+            path_at_arrival[j] = path[j]
+    cx = sx / n
+    cy = sy / n
+    out[0] = cx
+    out[1] = cy
+    if has_prev:
+        dx = cx - prev_c[0]
+        dy = cy - prev_c[1]
+    else:
+        dx = hx / n
+        dy = hy / n
+    if not (dx != 0 or dy != 0):  # not np.any(d) (NaN counts as non-zero)
+        dx = hx / n
+        dy = hy / n
+    out[2] = dx
+    out[3] = dy
+    out[4] = ux / n
+    out[5] = uy / n
+    out[6] = target[0] - cx
+    out[7] = target[1] - cy
+
+
+def _elongation(p: np.ndarray, d: np.ndarray, eps: float = 1e-9) -> float:
+    """:func:`pssim.metrics.elongation` without the box corners (the same operations)."""
+    nd = float(np.hypot(d[0], d[1]))
+    d = np.array([1.0, 0.0]) if nd == 0 else d / nd
+    perp = np.array([-d[1], d[0]])
+    a = p @ d
+    b = p @ perp
+    return float(a.max() - a.min()) / max(float(b.max() - b.min()), eps)
+
+
+class _Measure:
+    """Rollout's per-step group metrics into preallocated arrays (see :func:`rollout`)."""
+
+    def __init__(self, steps: int, n: int, arrival_radius: float):
+        self.arrival_r2 = arrival_radius ** 2
+        self.pol = np.empty(steps + 1)
+        self.elo = np.empty(steps + 1)
+        self.cdist = np.empty(steps + 1)
+        self.arrival = np.full(n, -1, dtype=np.int64)
+        self.path = np.zeros(n)
+        self.path_at_arrival = np.full(n, np.nan)
+        self._out = np.empty(8)
+
+    def __call__(self, i: int, o: Observation, prev_centroid: np.ndarray | None) -> np.ndarray:
+        """Metrics of step i; returns the centroid (pass it back as prev_centroid next step)."""
+        p, h, tg = o.positions, o.headings, o.target
+        if (isinstance(p, np.ndarray) and isinstance(h, np.ndarray) and isinstance(tg, np.ndarray)
+                and p.dtype == h.dtype == tg.dtype == np.float64 and p.ndim == h.ndim == 2
+                and p.shape[1] == h.shape[1] == 2 and p.shape[0] == h.shape[0] > 0 and tg.shape == (2,)
+                and p.flags.c_contiguous and h.flags.c_contiguous):
+            out = self._out
+            has_prev = prev_centroid is not None
+            _measure_kernel(p, h, tg, prev_centroid if has_prev else out, has_prev, self.arrival, self.path,
+                            self.path_at_arrival, i, self.arrival_r2, out)
+            m = out[4:6].copy()
+            self.pol[i] = float(np.sqrt(m @ m))
+            self.elo[i] = _elongation(p, out[2:4].copy())
+            self.cdist[i] = float(np.hypot(out[6], out[7]))
+            return out[0:2].copy()
+        return self._numpy(i, o, prev_centroid)
+
+    def _numpy(self, i: int, o: Observation, prev_centroid: np.ndarray | None) -> np.ndarray:
+        """The numpy reference of :meth:`__call__` (any array layout)."""
+        c = o.positions.mean(axis=0)
+        d = o.headings.mean(axis=0) if prev_centroid is None else c - prev_centroid
+        if not np.any(d):
+            d = o.headings.mean(axis=0)
+        self.pol[i] = polarization(o.headings)
+        self.elo[i] = elongation(o.positions, d)
+        self.cdist[i] = float(np.hypot(*(o.target - c)))
+        w = o.positions - o.target[None, :]
+        inside = (w[:, 0] ** 2 + w[:, 1] ** 2 <= self.arrival_r2) & (self.arrival < 0)
+        self.arrival[inside] = i
+        self.path_at_arrival[inside] = self.path[inside]
+        return c
 
 
 def _call(observers: Iterable, name: str, *args) -> None:
@@ -145,14 +263,9 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
     sigma = np.radians(sigma_deg)
     n = world.n_agents
     ctrl = PSController(policy) if isinstance(policy, Policy) else policy
-    arrival_r2 = world.scenario.arrival_radius ** 2
-
-    pol = np.empty(steps + 1)
-    elo = np.empty(steps + 1)
-    cdist = np.empty(steps + 1)
-    arrival = np.full(n, -1, dtype=np.int64)
-    path = np.zeros(n)
-    path_at_arrival = np.full(n, np.nan)
+    meas = _Measure(steps, n, world.scenario.arrival_radius)
+    pol, elo, cdist = meas.pol, meas.elo, meas.cdist
+    arrival, path, path_at_arrival = meas.arrival, meas.path, meas.path_at_arrival
     scount = np.zeros(9, dtype=np.int64)
     acount = np.zeros(ctrl.m, dtype=np.int64)
     rec_pos, rec_head, rec_t = [], [], []
@@ -161,17 +274,7 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
     _call(observers, "on_reset", world, obs)
 
     def measure(i: int, o: Observation, prev_centroid: np.ndarray | None) -> np.ndarray:
-        c = o.positions.mean(axis=0)
-        d = o.headings.mean(axis=0) if prev_centroid is None else c - prev_centroid
-        if not np.any(d):
-            d = o.headings.mean(axis=0)
-        pol[i] = polarization(o.headings)
-        elo[i] = elongation(o.positions, d)
-        cdist[i] = float(np.hypot(*(o.target - c)))
-        w = o.positions - o.target[None, :]
-        inside = (w[:, 0] ** 2 + w[:, 1] ** 2 <= arrival_r2) & (arrival < 0)
-        arrival[inside] = i
-        path_at_arrival[inside] = path[inside]
+        c = meas(i, o, prev_centroid)
         if record_positions_every and i % record_positions_every == 0:
             rec_pos.append(o.positions.copy())
             rec_head.append(o.headings.copy())

@@ -21,8 +21,45 @@ and by how much commands were infeasible.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 SATURATION_MODES = ("curvature", "clip")
+
+
+@njit(cache=True)
+def _wheel_speeds_into(v, dtheta, T, wheel_radius, track, max_wheel_speed, clip, wl, wr, saturated, planned):
+    """The numpy formulas of :func:`wheel_speeds` element by element (same operations in the
+    same order, so bit-identical), written into preallocated (N,) arrays; scalar ``v``."""
+    n = dtheta.shape[0]
+    limit = max_wheel_speed * (1 + 1e-12)
+    any_sat = False
+    for i in range(n):
+        omega = dtheta[i] / T
+        half = 0.5 * omega * track
+        a = (v - half) / wheel_radius
+        b = (v + half) / wheel_radius
+        aa = abs(a)
+        ab = abs(b)
+        peak = aa if (aa > ab or aa != aa) else ab  # np.maximum: NaN propagates
+        s = peak > limit
+        saturated[i] = s
+        any_sat |= s
+        wl[i] = a
+        wr[i] = b
+        if s and not clip:
+            scale = max_wheel_speed / (peak if peak > 0 else 1.0)
+            wl[i] = a * scale
+            wr[i] = b * scale
+    if any_sat and clip:  # np.clip applies to every wheel once any is saturated
+        lo = -max_wheel_speed
+        for i in range(n):
+            a = wl[i]
+            b = wr[i]
+            wl[i] = lo if a < lo else (max_wheel_speed if a > max_wheel_speed else a)
+            wr[i] = lo if b < lo else (max_wheel_speed if b > max_wheel_speed else b)
+    for i in range(n):
+        planned[i] = (wr[i] - wl[i]) * wheel_radius / track * T
+    return any_sat
 
 
 def wheel_speeds(v: float | np.ndarray, dtheta: np.ndarray, T: float, wheel_radius: float, track: float,
@@ -46,6 +83,13 @@ def wheel_speeds(v: float | np.ndarray, dtheta: np.ndarray, T: float, wheel_radi
     if mode not in SATURATION_MODES:
         raise ValueError(f"saturation mode must be one of {SATURATION_MODES}, got {mode!r}")
     dtheta = np.asarray(dtheta, dtype=np.float64)
+    if dtheta.ndim == 1 and np.ndim(v) == 0:
+        n = dtheta.shape[0]
+        wl, wr, planned = np.empty(n), np.empty(n), np.empty(n)
+        saturated = np.empty(n, dtype=np.bool_)
+        _wheel_speeds_into(float(v), dtheta, float(T), float(wheel_radius), float(track), float(max_wheel_speed),
+                           mode == "clip", wl, wr, saturated, planned)
+        return wl, wr, saturated, planned
     omega = dtheta / T
     half = 0.5 * omega * track
     wl = (v - half) / wheel_radius

@@ -30,12 +30,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
+
 from ._pb import pb
 
 from pssim.config import ScenarioConfig
 from pssim.world import Observation, World, as_seed_sequence, initial_state, target_at
 
-from .drive import SATURATION_MODES, wheel_speeds
+from .drive import SATURATION_MODES, _wheel_speeds_into, wheel_speeds
 from .errors import RobotError, SimulationError
 from .prepare import PreparedURDF, prepare_urdf
 from .spec import RobotSpec, inspect_urdf, resolve_robot, shipped_robots
@@ -173,6 +175,203 @@ def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     w = q[:, 3:4]
     t = 2.0 * np.cross(u, v[None, :])
     return v[None, :] + w * t + np.cross(u, t)
+
+
+# -- fused per-period kernels -----------------------------------------------------------------
+# The per-period numpy work on (N,) arrays costs more in call overhead than in arithmetic, so
+# it runs in a few numba kernels. They use the numpy code's formulas operation by operation
+# (no fastmath, no reassociation), so every float is bit-identical to the numpy version;
+# np.arctan2 stays in numpy (its SIMD atan2 may differ from libm's in the last bit), and sums
+# follow numpy's pairwise summation exactly (:func:`_np_sum`).
+
+@njit(cache=True)
+def _pairwise_block(a, lo, n):
+    """numpy's ``pairwise_sum`` (loops_utils.h.src) of a[lo:lo + n] for n <= 128 (PW_BLOCKSIZE):
+    sequential below 8 elements, else 8 accumulators combined as a tree, then the rest."""
+    if n < 8:
+        res = -0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    end = n - n % 8
+    while i < end:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _pairwise(a, n):
+    """numpy's ``pairwise_sum`` of a[:n]: above 128 elements split in two halves (the first a
+    multiple of 8 long) and add their sums; the recursion runs on an explicit stack (numba
+    cannot cache recursive functions)."""
+    if n <= 128:
+        return _pairwise_block(a, 0, n)
+    los = np.empty(200, dtype=np.int64)
+    ns = np.empty(200, dtype=np.int64)
+    phase = np.empty(200, dtype=np.int64)
+    vals = np.empty(100)
+    sp = 1
+    los[0], ns[0], phase[0] = 0, n, 0
+    vp = 0
+    while sp > 0:
+        sp -= 1
+        lo, m, ph = los[sp], ns[sp], phase[sp]
+        if m <= 128:
+            vals[vp] = _pairwise_block(a, lo, m)
+            vp += 1
+        elif ph == 0:
+            m2 = m // 2
+            m2 -= m2 % 8
+            los[sp], ns[sp], phase[sp] = lo, m, 1  # add the two halves after both are done
+            los[sp + 1], ns[sp + 1], phase[sp + 1] = lo + m2, m - m2, 0
+            los[sp + 2], ns[sp + 2], phase[sp + 2] = lo, m2, 0  # first half first
+            sp += 3
+        else:
+            vals[vp - 2] = vals[vp - 2] + vals[vp - 1]
+            vp -= 1
+    return vals[0]
+
+
+@njit(cache=True)
+def _np_sum(a, n):
+    """``float(a[:n].sum())`` of a contiguous float64 array, bit for bit (identity 0.0 + pairwise)."""
+    return 0.0 + _pairwise(a, n)
+
+
+@njit(cache=True)
+def _read_kernel(st, lp0, lp2, shift, lim_d, lim_v2, h0, pos, head, speeds, up, cross, dot):
+    """Poses from the (N, 10) state rows [com 3, quaternion 4, linear velocity 3] of
+    :meth:`PyBulletWorld._read` (identity local inertial rotation, no y offset), plus the
+    cross and dot products of the previous headings h0 with the new ones (for the turn
+    accounting). Returns False, with the outputs incomplete, when any value is not finite or
+    beyond 1e300, a body is beyond ``lim_d`` or faster than sqrt(lim_v2): the caller then
+    reruns the numpy code, which raises the blow-up error."""
+    n = st.shape[0]
+    for i in range(n):
+        for j in range(10):
+            if not abs(st[i, j]) <= 1e300:
+                return False
+        if abs(st[i, 0]) > lim_d or abs(st[i, 1]) > lim_d or abs(st[i, 2]) > lim_d:
+            return False
+        vx, vy, vz = st[i, 7], st[i, 8], st[i, 9]
+        if vx * vx + vy * vy + vz * vz > lim_v2:
+            return False
+    for i in range(n):
+        x, y, z, w = st[i, 3], st[i, 4], st[i, 5], st[i, 6]
+        xa0 = 1 - 2 * (y * y + z * z)
+        xa1 = 2 * (x * y + w * z)
+        if shift:
+            za0 = 2 * (x * z + w * y)
+            za1 = 2 * (y * z - w * x)
+            pos[i, 0] = st[i, 0] - xa0 * lp0 - za0 * lp2
+            pos[i, 1] = st[i, 1] - xa1 * lp0 - za1 * lp2
+        else:
+            pos[i, 0] = st[i, 0]
+            pos[i, 1] = st[i, 1]
+        up[i] = 1 - 2 * (x * x + y * y)
+        norm = math.sqrt(xa0 * xa0 + xa1 * xa1)
+        if norm < 1e-12:
+            norm = 1.0
+        hx = xa0 / norm
+        hy = xa1 / norm
+        head[i, 0] = hx
+        head[i, 1] = hy
+        speeds[i] = st[i, 7] * hx + st[i, 8] * hy
+        # achieved turn inputs: h0 x h1 and np.einsum("ij,ij->i", h0, h1) (= 0.0 + h0.h1)
+        cross[i] = h0[i, 0] * hy - h0[i, 1] * hx
+        dot[i] = (0.0 + h0[i, 0] * hx) + h0[i, 1] * hy
+    return True
+
+
+@njit(cache=True)
+def _turn_kernel(cmd, planned, saturated, achieved, sums, scratch):
+    """The turn sums of :meth:`PyBulletWorld._account` into sums[0:5] (commanded, planned,
+    achieved, feasible commanded, feasible achieved), each as numpy sums it; returns
+    (saturated count, turning count)."""
+    n = cmd.shape[0]
+    a_cmd = scratch[0]
+    p_s = scratch[1]
+    a_s = scratch[2]
+    f_cmd = scratch[3]
+    f_a = scratch[4]
+    nsat = 0
+    nturn = 0
+    nok = 0
+    for i in range(n):
+        c = cmd[i]
+        sign = 1.0 if c > 0 else (-1.0 if c < 0 else (0.0 if c == 0 else c))  # np.sign
+        turning = sign != 0
+        sat = saturated[i]
+        nsat += sat
+        nturn += turning
+        a_cmd[i] = abs(c)
+        p_s[i] = planned[i] * sign
+        a_s[i] = achieved[i] * sign
+        if turning and not sat:
+            f_cmd[nok] = abs(c)
+            f_a[nok] = a_s[i]
+            nok += 1
+    sums[0] = _np_sum(a_cmd, n)
+    sums[1] = _np_sum(p_s, n)
+    sums[2] = _np_sum(a_s, n)
+    sums[3] = _np_sum(f_cmd, nok)
+    sums[4] = _np_sum(f_a, nok)
+    return nsat, nturn
+
+
+@njit(cache=True)
+def _stuck_kernel(up, cos_tip, hist, slot, older, pos, check, thresh, stuck_idx):
+    """Ring buffer write hist[slot] = pos, the stuck robots (moved less than thresh since
+    hist[older], when check) into stuck_idx; returns (tipped count, stuck count)."""
+    n = pos.shape[0]
+    ntip = 0
+    for i in range(n):
+        ntip += up[i] < cos_tip
+        hist[slot, i, 0] = pos[i, 0]
+        hist[slot, i, 1] = pos[i, 1]
+    nstuck = 0
+    if check:
+        for i in range(n):
+            dx = pos[i, 0] - hist[older, i, 0]
+            dy = pos[i, 1] - hist[older, i, 1]
+            if math.sqrt(dx * dx + dy * dy) < thresh:
+                stuck_idx[nstuck] = i
+                nstuck += 1
+    return ntip, nstuck
+
+
+@njit(cache=True)
+def _drive_kernel(v, turns, T, wheel_radius, track, max_wheel_speed, clip, signs, nl):
+    """:func:`robots.drive.wheel_speeds` plus the per-joint motor targets (N, 2 nl):
+    left wheel speeds times the left joints' signs, then the right ones."""
+    n = turns.shape[0]
+    wl = np.empty(n)
+    wr = np.empty(n)
+    planned = np.empty(n)
+    saturated = np.empty(n, dtype=np.bool_)
+    _wheel_speeds_into(v, turns, T, wheel_radius, track, max_wheel_speed, clip, wl, wr, saturated, planned)
+    targets = np.empty((n, 2 * nl))
+    for i in range(n):
+        for j in range(nl):
+            targets[i, j] = wl[i] * signs[j]
+            targets[i, nl + j] = wr[i] * signs[nl + j]
+    return saturated, planned, targets
 
 
 class PyBulletWorld(World):
@@ -326,6 +525,16 @@ class PyBulletWorld(World):
         self._local_orn_identity = bool(np.allclose(lq, [0, 0, 0, 1]) or np.allclose(lq, [0, 0, 0, -1]))
         self._local_orn_inv = np.array([-lq[0], -lq[1], -lq[2], lq[3]])
         self._body_index = {b: i for i, b in enumerate(self.body_ids)}
+        lp = self._local_pos
+        # the fused read kernel covers the usual frames (no local inertial rotation, no y offset)
+        self._fast_read = self._local_orn_identity and not lp[1]
+        self._lp0, self._lp2, self._shift = float(lp[0]), float(lp[2]), bool(np.any(lp))
+        self._lim_d = float(ph.blowup_distance)
+        self._lim_v2 = float((ph.blowup_speed * self.spec.max_speed) ** 2)
+        self._sums = np.zeros(5)
+        self._scratch = np.zeros((5, self._n))
+        self._stuck_idx = np.zeros(self._n, dtype=np.int64)
+        self._cross_dot = None
 
     # -- World interface --------------------------------------------------------------------
     def reset(self, seed) -> Observation:
@@ -355,13 +564,19 @@ class PyBulletWorld(World):
         if turns.shape != (self._n,):
             raise ValueError(f"expected {self._n} turns, got shape {turns.shape}")
         sp, sc = self.spec, self.scenario
-        wl, wr, sat, planned = wheel_speeds(sc.v, turns, sc.dt, sp.wheel_radius, sp.track, sp.max_wheel_speed,
-                                            self.physics.saturation)
+        nl = self._nl
+        if np.ndim(sc.v) == 0:
+            sat, planned, targets = _drive_kernel(float(sc.v), turns, float(sc.dt), float(sp.wheel_radius),
+                                                  float(sp.track), float(sp.max_wheel_speed),
+                                                  self.physics.saturation == "clip", self._signs, nl)
+            targets = targets.tolist()
+        else:
+            wl, wr, sat, planned = wheel_speeds(sc.v, turns, sc.dt, sp.wheel_radius, sp.track, sp.max_wheel_speed,
+                                                self.physics.saturation)
+            targets = (np.repeat(np.column_stack([wl, wr]), nl, axis=1) * self._signs).tolist()
         self._turn_cmd, self._planned, self._saturated = turns, planned, sat
         self._counting = _count
-        nl = self._nl
         cid, joints, forces, mode = self.client, self._joints, self._forces, pb.VELOCITY_CONTROL
-        targets = (np.repeat(np.column_stack([wl, wr]), nl, axis=1) * self._signs).tolist()
         set_motors = pb.setJointMotorControlArray
         for b, tv in zip(self.body_ids, targets):
             set_motors(b, joints, mode, targetVelocities=tv, forces=forces, physicsClientId=cid)
@@ -375,7 +590,7 @@ class PyBulletWorld(World):
                 pb.stepSimulation(physicsClientId=cid)
         prev = self._obs
         self.t += 1
-        obs = self._read()
+        obs = self._read(prev.headings)
         self._account(prev, obs)
         self._obs = obs
         return self.observe()
@@ -396,14 +611,35 @@ class PyBulletWorld(World):
             pass
 
     # -- internals --------------------------------------------------------------------------
-    def _read(self) -> Observation:
+    def _read(self, prev_headings: np.ndarray | None = None) -> Observation:
+        """The observation now; with ``prev_headings`` also the cross and dot products of the
+        previous headings with the new ones for :meth:`_account` (in ``self._cross_dot``)."""
         cid = self.client
         gp, gv = pb.getBasePositionAndOrientation, pb.getBaseVelocity
-        rows = []
+        flat: list[float] = []
         for b in self.body_ids:
             pos, orn = gp(b, physicsClientId=cid)
-            rows.append(pos + orn + gv(b, physicsClientId=cid)[0])
-        st = np.array(rows, dtype=np.float64)  # (N, 10): position 3, quaternion 4, linear velocity 3
+            flat += pos
+            flat += orn
+            flat += gv(b, physicsClientId=cid)[0]
+        # (N, 10): position 3, quaternion 4, linear velocity 3
+        st = np.array(flat, dtype=np.float64).reshape(len(self.body_ids), 10)
+        self._cross_dot = None
+        if self._fast_read:
+            n = self._n
+            pos, head, speeds, up = np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n)
+            cross, dot = np.empty(n), np.empty(n)
+            h0 = head if prev_headings is None else prev_headings
+            if _read_kernel(st, self._lp0, self._lp2, self._shift, self._lim_d, self._lim_v2, h0,
+                            pos, head, speeds, up, cross, dot):
+                self._up = up
+                if prev_headings is not None:
+                    self._cross_dot = (cross, dot)
+                return Observation(self.t, pos, head, speeds, target_at(self.scenario, self.t))
+        return self._read_numpy(st)
+
+    def _read_numpy(self, st: np.ndarray) -> Observation:
+        """The numpy reference of :meth:`_read` from the state rows (raises on a blow-up)."""
         com, quat, vel = st[:, 0:3], st[:, 3:7], st[:, 7:10]
         ph = self.physics
         if not np.isfinite(st.sum()):
@@ -443,7 +679,21 @@ class PyBulletWorld(World):
     def _account(self, prev: Observation, obs: Observation) -> None:
         st = self.stats
         st.periods += 1
-        if self._counting:
+        fast = self._cross_dot is not None and self._turn_cmd.dtype == np.float64
+        if self._counting and fast:
+            cross, dot = self._cross_dot
+            achieved = np.arctan2(cross, dot)
+            sums = self._sums
+            nsat, nturn = _turn_kernel(self._turn_cmd, self._planned, self._saturated, achieved, sums, self._scratch)
+            st.commands += self._n
+            st.saturated += int(nsat)
+            st.turn_commands += int(nturn)
+            st.commanded_turn += float(sums[0])
+            st.planned_turn += float(sums[1])
+            st.achieved_turn += float(sums[2])
+            st.feasible_commanded_turn += float(sums[3])
+            st.feasible_achieved_turn += float(sums[4])
+        elif self._counting:
             cmd = self._turn_cmd
             h0, h1 = prev.headings, obs.headings
             achieved = np.arctan2(h0[:, 0] * h1[:, 1] - h0[:, 1] * h1[:, 0], np.einsum("ij,ij->i", h0, h1))
@@ -458,14 +708,39 @@ class PyBulletWorld(World):
             ok = turning & ~self._saturated
             st.feasible_commanded_turn += float(np.abs(cmd[ok]).sum())
             st.feasible_achieved_turn += float((achieved * sign)[ok].sum())
-        tipped = np.nonzero(self._up < math.cos(math.radians(self.physics.tip_angle)))[0]
+        cos_tip = math.cos(math.radians(self.physics.tip_angle))
+        w = self.physics.stuck_window
+        slot = self.t % (w + 1)
+        if fast:
+            ntip, nstuck = _stuck_kernel(self._up, cos_tip, self._hist, slot, (self.t + 1) % (w + 1), obs.positions,
+                                         self.t >= w,
+                                         self.physics.stuck_fraction * self.scenario.v * self.scenario.dt * w,
+                                         self._stuck_idx)
+            if ntip:
+                self._log_tipped(np.nonzero(self._up < cos_tip)[0])
+            if self.t >= w:
+                st.stuck_robot_periods += int(nstuck)
+                if nstuck:
+                    st.stuck.update(self._stuck_idx[:nstuck].tolist())
+        else:
+            self._log_tipped(np.nonzero(self._up < cos_tip)[0])
+            self._stuck_numpy(obs, w, slot)
+        if self.physics.count_contacts:
+            pairs = self.robot_contacts()
+            st.contact_pair_periods += len(pairs)
+            st.contact_onsets += len(pairs - self._prev_pairs)
+            self._prev_pairs = pairs
+
+    def _log_tipped(self, tipped: np.ndarray) -> None:
+        st = self.stats
         for i in tipped:
             if int(i) not in st.tipped:
                 log.warning("robot %d tipped over at step %d", i, self.t)
             st.tipped.add(int(i))
-        # stuck: moved less than a fraction of the commanded distance over the window
-        w = self.physics.stuck_window
-        slot = self.t % (w + 1)
+
+    def _stuck_numpy(self, obs: Observation, w: int, slot: int) -> None:
+        """Stuck robots: moved less than a fraction of the commanded distance over the window."""
+        st = self.stats
         self._hist[slot] = obs.positions  # ring buffer: slot (t - w) is the next one to be overwritten
         if self.t >= w:
             d = obs.positions - self._hist[(self.t + 1) % (w + 1)]
@@ -473,20 +748,17 @@ class PyBulletWorld(World):
             stuck = np.nonzero(moved < self.physics.stuck_fraction * self.scenario.v * self.scenario.dt * w)[0]
             st.stuck_robot_periods += int(stuck.size)
             st.stuck.update(int(i) for i in stuck)
-        if self.physics.count_contacts:
-            pairs = self.robot_contacts()
-            st.contact_pair_periods += len(pairs)
-            st.contact_onsets += len(pairs - self._prev_pairs)
-            self._prev_pairs = pairs
 
     def robot_contacts(self) -> set[tuple[int, int]]:
         """Pairs (i, j), i < j, of robots (agent indices) touching now (contact distance <= contact_distance)."""
         idx = self._body_index
         tol = self.physics.contact_distance
         pairs = set()
+        ground = self.ground_id
         for c in pb.getContactPoints(physicsClientId=self.client):
             a, b = c[1], c[2]
-            if a != b and c[8] <= tol and a in idx and b in idx:
+            # most contact points are wheels and casters on the ground: reject those first
+            if a != ground and b != ground and a != b and c[8] <= tol and a in idx and b in idx:
                 i, j = idx[a], idx[b]
                 pairs.add((i, j) if i < j else (j, i))
         return pairs
