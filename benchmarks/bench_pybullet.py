@@ -66,9 +66,8 @@ def bench_size(n: int, periods: int, blocks: int = 5) -> dict:
         turns, _, _ = ctrl.decide(obs, rng, None)
         world.apply_turns(turns)
         new = world.step()
-        meas.path += np.hypot(*(new.positions - obs.positions).T)
+        prev_c = meas(i, new, prev_c, obs.positions)
         obs = new
-        prev_c = meas(i, obs, prev_c)
         t1 = clock()
         pb.stepSimulation(physicsClientId=world.client)
         t2 = clock()

@@ -122,13 +122,19 @@ class PSController:
         return self.turns[actions], states, actions
 
 
-@njit(cache=True)
-def _measure_kernel(p, h, target, prev_c, has_prev, arrival, path, path_at_arrival, i, arrival_r2, out):
+_MEASURE_SIG = ("void(float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], boolean, float64[:, ::1], "
+                "boolean, int64[::1], float64[::1], float64[::1], int64, float64, float64[::1])")
+
+
+@njit(_MEASURE_SIG, cache=True)
+def _measure_kernel(p, h, target, prev_c, has_prev, prev_p, has_prev_p, arrival, path, path_at_arrival, i,
+                    arrival_r2, out):
     """The elementwise part of rollout's per-step metrics, bit-identical to the numpy code
-    (C-contiguous (N, 2) p and h): out[0:2] = centroid (p.mean(axis=0): sequential column
-    sums / N), out[2:4] = the motion direction d (centroid step, or the mean heading when
-    there is no previous centroid or the step is zero), out[4:6] = polarization's mean unit
-    heading, out[6:8] = target - centroid; marks arrivals."""
+    (:meth:`_Measure._numpy`) for C-contiguous (N, 2) p and h: path += hypot(p - prev_p)
+    (math.hypot and np.hypot are both libm's hypot), out[0:2] = centroid (p.mean(axis=0):
+    sequential column sums / N), out[2:4] = the motion direction d (centroid step, or the mean
+    heading when there is no previous centroid or the step is zero), out[4:6] = polarization's
+    mean unit heading, out[6] = |target - centroid| (hypot); marks arrivals."""
     n = p.shape[0]
     sx = 0.0
     sy = 0.0
@@ -137,6 +143,8 @@ def _measure_kernel(p, h, target, prev_c, has_prev, arrival, path, path_at_arriv
     ux = 0.0
     uy = 0.0
     for j in range(n):
+        if has_prev_p:
+            path[j] += math.hypot(p[j, 0] - prev_p[j, 0], p[j, 1] - prev_p[j, 1])
         sx += p[j, 0]
         sy += p[j, 1]
         a = h[j, 0]
@@ -170,18 +178,55 @@ def _measure_kernel(p, h, target, prev_c, has_prev, arrival, path, path_at_arriv
     out[3] = dy
     out[4] = ux / n
     out[5] = uy / n
-    out[6] = target[0] - cx
-    out[7] = target[1] - cy
+    out[6] = math.hypot(target[0] - cx, target[1] - cy)
 
 
-def _elongation(p: np.ndarray, d: np.ndarray, eps: float = 1e-9) -> float:
-    """:func:`pssim.metrics.elongation` without the box corners (the same operations)."""
-    nd = float(np.hypot(d[0], d[1]))
-    d = np.array([1.0, 0.0]) if nd == 0 else d / nd
-    perp = np.array([-d[1], d[0]])
+@njit("float64(float64[::1], float64[::1], float64)", cache=True)
+def _box_ratio(a, b, eps):
+    """(a.max() - a.min()) / max(b.max() - b.min(), eps) with numpy's NaN propagation; NaN
+    flags a zero length (a.max() == a.min() == 0), whose sign the caller takes from numpy."""
+    amax = amin = a[0]
+    bmax = bmin = b[0]
+    nan_a = amax != amax
+    nan_b = bmax != bmax
+    for j in range(1, a.shape[0]):
+        x = a[j]
+        y = b[j]
+        nan_a |= x != x
+        nan_b |= y != y
+        if x > amax:
+            amax = x
+        if x < amin:
+            amin = x
+        if y > bmax:
+            bmax = y
+        if y < bmin:
+            bmin = y
+    if nan_a or nan_b:
+        return amax - amin + bmax - bmin + math.nan  # NaN, as numpy gives
+    if amax == 0.0 and amin == 0.0:
+        return math.nan
+    width = bmax - bmin  # its sign of zero does not matter: max(+-0, eps) = eps
+    return (amax - amin) / (width if width > eps else eps)
+
+
+def _elongation(p: np.ndarray, d0: float, d1: float, eps: float = 1e-9) -> float:
+    """:func:`pssim.metrics.elongation` along (d0, d1) without the box corners (same numbers)."""
+    nd = float(np.hypot(d0, d1))
+    if nd == 0:
+        d, perp = _E0, _E1
+    else:
+        u0, u1 = d0 / nd, d1 / nd
+        d, perp = np.array([u0, u1]), np.array([-u1, u0])
     a = p @ d
     b = p @ perp
-    return float(a.max() - a.min()) / max(float(b.max() - b.min()), eps)
+    r = _box_ratio(a, b, eps)
+    if r != r and not (np.isnan(a).any() or np.isnan(b).any()):
+        return float(a.max() - a.min()) / max(float(b.max() - b.min()), eps)
+    return r
+
+
+_E0, _E1 = np.array([1.0, 0.0]), np.array([-0.0, 1.0])
 
 
 class _Measure:
@@ -197,23 +242,28 @@ class _Measure:
         self.path_at_arrival = np.full(n, np.nan)
         self._out = np.empty(8)
 
-    def __call__(self, i: int, o: Observation, prev_centroid: np.ndarray | None) -> np.ndarray:
-        """Metrics of step i; returns the centroid (pass it back as prev_centroid next step)."""
+    def __call__(self, i: int, o: Observation, prev_centroid: np.ndarray | None,
+                 prev_positions: np.ndarray | None = None) -> np.ndarray:
+        """Metrics of step i (first adding the path walked since ``prev_positions``); returns
+        the centroid (pass it back as prev_centroid next step)."""
         p, h, tg = o.positions, o.headings, o.target
-        if (isinstance(p, np.ndarray) and isinstance(h, np.ndarray) and isinstance(tg, np.ndarray)
-                and p.dtype == h.dtype == tg.dtype == np.float64 and p.ndim == h.ndim == 2
-                and p.shape[1] == h.shape[1] == 2 and p.shape[0] == h.shape[0] > 0 and tg.shape == (2,)
-                and p.flags.c_contiguous and h.flags.c_contiguous):
+        try:
+            if not (p.shape == h.shape and p.shape[1] == 2 and p.shape[0] > 0 and tg.shape == (2,)
+                    and (prev_positions is None or prev_positions.shape == p.shape)):
+                raise TypeError
             out = self._out
-            has_prev = prev_centroid is not None
-            _measure_kernel(p, h, tg, prev_centroid if has_prev else out, has_prev, self.arrival, self.path,
-                            self.path_at_arrival, i, self.arrival_r2, out)
-            m = out[4:6].copy()
-            self.pol[i] = float(np.sqrt(m @ m))
-            self.elo[i] = _elongation(p, out[2:4].copy())
-            self.cdist[i] = float(np.hypot(out[6], out[7]))
-            return out[0:2].copy()
-        return self._numpy(i, o, prev_centroid)
+            _measure_kernel(p, h, tg, out if prev_centroid is None else prev_centroid, prev_centroid is not None,
+                            p if prev_positions is None else prev_positions, prev_positions is not None,
+                            self.arrival, self.path, self.path_at_arrival, i, self.arrival_r2, out)
+        except (TypeError, AttributeError, IndexError):  # another dtype or layout: the numpy code
+            if prev_positions is not None:
+                self.path += np.hypot(*(p - prev_positions).T)
+            return self._numpy(i, o, prev_centroid)
+        m = out[4:6].copy()
+        self.pol[i] = float(np.sqrt(m @ m))
+        self.elo[i] = _elongation(p, out[2], out[3])
+        self.cdist[i] = out[6]
+        return out[0:2].copy()
 
     def _numpy(self, i: int, o: Observation, prev_centroid: np.ndarray | None) -> np.ndarray:
         """The numpy reference of :meth:`__call__` (any array layout)."""
@@ -273,8 +323,9 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
     obs = world.reset(init_ss)
     _call(observers, "on_reset", world, obs)
 
-    def measure(i: int, o: Observation, prev_centroid: np.ndarray | None) -> np.ndarray:
-        c = meas(i, o, prev_centroid)
+    def measure(i: int, o: Observation, prev_centroid: np.ndarray | None,
+                prev_positions: np.ndarray | None = None) -> np.ndarray:
+        c = meas(i, o, prev_centroid, prev_positions)
         if record_positions_every and i % record_positions_every == 0:
             rec_pos.append(o.positions.copy())
             rec_head.append(o.headings.copy())
@@ -290,9 +341,8 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
             acount += np.bincount(actions, minlength=ctrl.m)
             world.apply_turns(turns)
             new = world.step()
-            path += np.hypot(*(new.positions - obs.positions).T)
+            centroid = measure(i, new, centroid, obs.positions)  # path += |new - old| first
             obs = new
-            centroid = measure(i, obs, centroid)
             _call(observers, "on_step", world, obs, states, actions)
             if progress is not None:
                 progress(1)
