@@ -217,7 +217,7 @@ from pssim.config import AgentConfig, ScenarioConfig
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 K.train_episode(np.ones((9, 15)), AgentConfig(), ScenarioConfig(N=50, steps=int(sys.argv[1])), np.random.SeedSequence(0))
 after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-sys.stdout.write(f"{before} {after}\n")
+sys.stdout.write(str(before) + " " + str(after))
 """
 
 

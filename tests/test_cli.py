@@ -105,6 +105,7 @@ def test_bench_quick_json():
     assert all(k["train_agent_steps_per_s"] > 0 for k in res["kernel"])
     assert res["reference"][0]["kernel_train_over_reference"] > 1
     assert [r["N"] for r in res["scaling"]] == [100, 1000, 10_000]
+    assert 0 < res["memory"]["peak_rss_mib_process"] < 1000
 
 
 def test_evaluate_on_a_local_dask_cluster(tmp_path, seeking_policy):
