@@ -66,6 +66,24 @@ class ValidationError(PssimError, ValueError):
     """Bad validation arguments (one-line message)."""
 
 
+class _NavigationSnapshot:
+    """Observer: the world's physics figures at the first arrival, i.e. over the navigation phase.
+
+    After arrival robots crowd the target, so whole-run feasibility, turn and stuck figures
+    mostly describe the jam; this snapshot keeps the navigation phase apart.
+    """
+
+    def __init__(self, arrival_radius: float):
+        self.r2 = arrival_radius ** 2
+        self.figures: dict | None = None
+
+    def on_step(self, world, obs, states, actions) -> None:
+        if self.figures is None:
+            d = obs.positions - obs.target[None, :]
+            if np.any(d[:, 0] ** 2 + d[:, 1] ** 2 <= self.r2):
+                self.figures = world.physics_summary()
+
+
 def _job(kind: str, seed: int, scenario: dict, policy: dict, robot: dict, physics: dict, steps: int,
          sigma_deg: float, progress_q=None) -> dict:
     """One rollout in a worker (plain data in and out; each process has its own PyBullet client)."""
@@ -78,10 +96,14 @@ def _job(kind: str, seed: int, scenario: dict, policy: dict, robot: dict, physic
         world = PyBulletWorld(sc, robot["path"], PhysicsConfig(**physics), robot_overrides=robot["overrides"])
     try:
         prog = (lambda k: progress_q(k)) if callable(progress_q) else None
-        res = rollout(world, pol, steps, seed, sigma_deg=sigma_deg, progress=prog)
+        snap = _NavigationSnapshot(sc.arrival_radius) if kind == "pybullet" else None
+        res = rollout(world, pol, steps, seed, sigma_deg=sigma_deg, progress=prog,
+                      observers=[snap] if snap else [])
         summary = res.summary()
         if kind == "pybullet":
             summary.update(world.physics_summary())
+            nav = snap.figures if snap.figures is not None else world.physics_summary()
+            summary.update({f"nav_{k}": v for k, v in nav.items()})
             summary["prepared_changes"] = list(world.prepared.changes)
     finally:
         world.close()
@@ -282,6 +304,7 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         agg[w]["wall_s"] = _stat([s.get("wall_s") for s in runs[w]])
     for key, _ in _PHYSICS:
         agg["pybullet"][key] = _stat([s.get(key) for s in runs["pybullet"]])
+        agg["pybullet"][f"nav_{key}"] = _stat([s.get(f"nav_{key}") for s in runs["pybullet"]])
     verdicts = _verdicts(agg, tol)
     report = {
         "format": FORMAT, "version": VERSION, "created": utc_now(),
@@ -360,9 +383,13 @@ def markdown_report(report: dict) -> str:
     ]
     for key, label, unit in _COMPARED:
         lines.append(f"| {label} | {_fmt(agg['kinematic'].get(key), unit)} | {_fmt(agg['pybullet'].get(key), unit)} |")
-    lines += ["", "## Physics only", "", "| metric | PyBullet |", "|---|---|"]
+    lines += ["", "## Physics only", "",
+              "| metric | PyBullet, navigation (until the first arrival) | PyBullet, whole run |", "|---|---|---|"]
     for key, label in _PHYSICS:
-        lines.append(f"| {label} | {_fmt(agg['pybullet'].get(key))} |")
+        if key == "wall_s":
+            continue
+        lines.append(f"| {label} | {_fmt(agg['pybullet'].get('nav_' + key))} | {_fmt(agg['pybullet'].get(key))} |")
+    lines.append(f"| wall time per seed, s | | {_fmt(agg['pybullet'].get('wall_s'))} |")
     lines += ["", "## Verdicts", ""]
     lines += [f"- {v['line']}" for v in report["verdicts"]]
     lines += ["", f"**{'PASSED' if report['passed'] else 'FAILED'}** (tolerances: "

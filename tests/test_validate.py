@@ -38,6 +38,11 @@ def test_report_compares_both_worlds(report):
                 "tipped_robots", "stuck_robots"):
         assert p[key]["n"] == 1
     assert report["scenario"]["v"] == 0.1 and report["scenario"]["dt"] == 0.1
+    # the navigation phase (until the first arrival) is reported apart from the whole run
+    run = report["runs"]["pybullet"][0]
+    assert p["nav_saturated_fraction"]["n"] == 1
+    assert run["nav_stuck_robots"] <= run["stuck_robots"]
+    assert run["nav_contacts_per_robot_minute"] is not None
     assert {v["check"] for v in report["verdicts"]} >= {"polarization_t100", "elongation_steady", "success"}
 
 
