@@ -4,9 +4,14 @@
     python benchmarks/bench_render.py --frames 10 --n 20
 
 For each (renderer, N): the PyBullet world with N e-pucks (robot_scenario), stepped between
-frames (untimed); timed are the frame (mirror sync + getCameraImage + overlays) and, apart,
-writing it to an mp4v file. The 2D renderer draws the point-agent world with the same
-overlays. Prints a Markdown table; --json prints the rows.
+frames (untimed); timed are the frame (mirror sync + getCameraImage + overlays) and, apart, the
+caller's time in writing it to an mp4v file. The 2D renderer draws the point-agent world with
+the same overlays. Each case runs twice with the same frames: encoding in the caller's thread
+(``threaded=False``, as before) and in the writer thread (the default), where the write time is
+the time blocked on a full queue plus the final flush at close. "frames/s with writing" is
+frames / (render + write time) of each run; the untimed stepping between frames also leaves
+the writer thread time to encode, as it does in a real render. Prints a Markdown table; --json
+prints the rows.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from robots.pybullet_world import PyBulletWorld, robot_scenario
 from robots.spec import load_robot
 
 
-def bench(renderer: str, n: int, frames: int, size: tuple[int, int], steps_between: int = 3) -> dict:
+def _run(renderer: str, n: int, frames: int, size: tuple[int, int], steps_between: int, threaded: bool) -> dict:
     w, h = size
     sc = robot_scenario(load_robot("epuck"), n, steps=10_000)
     world = KinematicWorld(sc) if renderer == "2d" else PyBulletWorld(sc, "epuck")
@@ -41,7 +46,7 @@ def bench(renderer: str, n: int, frames: int, size: tuple[int, int], steps_betwe
     rng = np.random.default_rng(0)
     render_s = 0.0
     with tempfile.TemporaryDirectory() as d:
-        with VideoWriter(Path(d) / "b.mp4", (w, h), 30) as vw:
+        with VideoWriter(Path(d) / "b.mp4", (w, h), 30, threaded=threaded) as vw:
             r.render(obs)  # warm-up (plugin start, first frame)
             for _ in range(frames):
                 for _ in range(steps_between):
@@ -52,17 +57,26 @@ def bench(renderer: str, n: int, frames: int, size: tuple[int, int], steps_betwe
                 frame = r.render(obs)
                 render_s += time.perf_counter() - t0
                 vw.write(frame)
-        write_s = vw.write_seconds
-    backend = getattr(r, "backend", "opencv-2d")
-    sync_s = getattr(r, "sync_seconds", 0.0)
+    out = {"backend": getattr(r, "backend", "opencv-2d"), "render_s": render_s, "write_s": vw.write_seconds,
+           "encode_s": vw.encode_seconds, "sync_s": getattr(r, "sync_seconds", 0.0)}
     if hasattr(r, "close"):
         r.close()
     world.close()
-    return {"renderer": backend, "asked": renderer, "n": n, "size": f"{w}x{h}", "frames": frames,
-            "fps": round(frames / render_s, 2), "ms_per_frame": round(1000 * render_s / frames, 2),
-            "write_ms_per_frame": round(1000 * write_s / frames, 2),
-            "mirror_sync_ms_per_frame": round(1000 * sync_s / (frames + 1), 2),
-            "write_share": round(write_s / render_s, 4)}
+    return out
+
+
+def bench(renderer: str, n: int, frames: int, size: tuple[int, int], steps_between: int = 3) -> dict:
+    plain = _run(renderer, n, frames, size, steps_between, threaded=False)
+    thr = _run(renderer, n, frames, size, steps_between, threaded=True)
+    return {"renderer": plain["backend"], "asked": renderer, "n": n, "size": f"{size[0]}x{size[1]}", "frames": frames,
+            "fps": round(frames / plain["render_s"], 2), "ms_per_frame": round(1000 * plain["render_s"] / frames, 2),
+            "mirror_sync_ms_per_frame": round(1000 * plain["sync_s"] / (frames + 1), 2),
+            "encode_ms_per_frame": round(1000 * plain["encode_s"] / frames, 2),
+            "write_share_unthreaded": round(plain["write_s"] / plain["render_s"], 4),
+            "write_ms_per_frame": round(1000 * thr["write_s"] / frames, 2),
+            "write_share": round(thr["write_s"] / thr["render_s"], 4),
+            "fps_with_writing_unthreaded": round(frames / (plain["render_s"] + plain["write_s"]), 2),
+            "fps_with_writing": round(frames / (thr["render_s"] + thr["write_s"]), 2)}
 
 
 def main() -> None:
@@ -78,12 +92,15 @@ def main() -> None:
     if args.json:
         print(json.dumps(rows))
         return
-    print("| renderer | robots | size | frames/s | ms/frame | of which mirror sync | write ms/frame | write share |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| renderer | robots | size | frames/s | ms/frame | of which mirror sync | encode ms/frame | "
+          "write share, unthreaded | blocked in write ms/frame, threaded | write share, threaded | "
+          "frames/s with writing, unthreaded | frames/s with writing, threaded |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for x in rows:
         print(f"| {x['renderer']} | {x['n']} | {x['size']} | {x['fps']} | {x['ms_per_frame']} | "
-              f"{x['mirror_sync_ms_per_frame']} | {x['write_ms_per_frame']} | {100 * x['write_share']:.1f}% |")
-
+              f"{x['mirror_sync_ms_per_frame']} | {x['encode_ms_per_frame']} | {100 * x['write_share_unthreaded']:.1f}% | "
+              f"{x['write_ms_per_frame']} | {100 * x['write_share']:.1f}% | {x['fps_with_writing_unthreaded']} | "
+              f"{x['fps_with_writing']} |")
 
 if __name__ == "__main__":
     main()

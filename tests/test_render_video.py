@@ -1,8 +1,12 @@
 """Video writer: decodes back with the expected frames and size, codecs, atomic writes, bad input."""
+import hashlib
 import os
+import threading
 
 import numpy as np
 import pytest
+
+cv2 = pytest.importorskip("cv2")
 
 from evaluation.render.video import VideoError, VideoWriter, read_video, resolve_codec
 
@@ -73,3 +77,69 @@ def test_unwritable_folder(tmp_path):
             VideoWriter(d / "a.mp4", (64, 48))
     finally:
         d.chmod(0o700)
+
+
+def _write(path, frames, **kw):
+    with VideoWriter(path, (64, 48), 10, **kw) as w:
+        for f in frames:
+            w.write(f)
+            f[:] = 0  # the caller reusing its buffer must not change what is written
+    return path.read_bytes()
+
+
+def _numbered_frames(n=30):
+    frames = [np.full((48, 64, 3), (7 * i) % 256, np.uint8) for i in range(n)]  # order is visible
+    for i, f in enumerate(frames):
+        f[: i + 1, : 2 * i + 2] = (40, 200, 90)
+    return frames
+
+
+@pytest.mark.parametrize("name,codec", [("a.mp4", None), ("a.avi", "mjpg")])
+def test_threaded_writer_gives_the_same_file(tmp_path, name, codec):
+    frames = _numbered_frames()
+    plain = _write(tmp_path / ("plain_" + name), [f.copy() for f in frames], codec=codec, threaded=False)
+    threaded = _write(tmp_path / ("threaded_" + name), [f.copy() for f in frames], codec=codec, queue_frames=2)
+    assert hashlib.sha256(threaded).hexdigest() == hashlib.sha256(plain).hexdigest()
+
+
+def test_threaded_writer_keeps_frames_and_order(tmp_path):
+    # FFV1 is lossless, so the frames come back as written (Matroska files differ run to run by
+    # their segment id, so no hash here)
+    frames = _numbered_frames()
+    _write(tmp_path / "a.mkv", [f.copy() for f in frames], codec="ffv1", queue_frames=2)
+    got, _ = read_video(tmp_path / "a.mkv")
+    assert len(got) == len(frames) and all(np.array_equal(g, f) for g, f in zip(got, frames))
+
+
+class _FailingAt:
+    """An OpenCV writer whose write fails at one frame."""
+
+    def __init__(self, real, bad):
+        self.real, self.bad, self.n = real, bad, 0
+
+    def write(self, frame):
+        if self.n == self.bad:
+            raise cv2.error("OpenCV(4.x) video.cpp:1: error: (-2:Unspecified error)\n  encoder failed\n")
+        self.n += 1
+        self.real.write(frame)
+
+    def isOpened(self):
+        return self.real.isOpened()
+
+    def release(self):
+        self.real.release()
+
+
+@pytest.mark.parametrize("threaded", [False, True])
+@pytest.mark.parametrize("bad", [3, 11])  # in the middle, and among the last frames (raised by close)
+def test_writer_error_is_one_line_and_leaves_no_file(tmp_path, monkeypatch, threaded, bad):
+    real = cv2.VideoWriter
+    monkeypatch.setattr(cv2, "VideoWriter", lambda *a: _FailingAt(real(*a), bad))
+    with pytest.raises(VideoError) as info:
+        with VideoWriter(tmp_path / "run.mp4", (64, 48), 10, threaded=threaded) as w:
+            for f in _frames(12):
+                w.write(f)
+    assert str(info.value) == f"writing frame {bad} of {tmp_path / 'run.mp4'} failed: " \
+                              "OpenCV(4.x) video.cpp:1: error: (-2:Unspecified error) encoder failed"
+    assert list(tmp_path.iterdir()) == []
+    assert not any(t.name.startswith("video writer") for t in threading.enumerate())

@@ -7,6 +7,12 @@ onto the requested path only when :meth:`VideoWriter.close` is called after succ
 error (or :meth:`VideoWriter.abort`) the temporary file is removed, so no partial video is
 ever left behind.
 
+Encoding runs in a writer thread by default: :meth:`VideoWriter.write` copies the frame into a
+bounded queue and returns, and one thread feeds the frames, in order, to OpenCV (which
+releases the GIL while encoding), so drawing the next frame overlaps encoding the previous one.
+An encoding error in that thread is raised in the caller at the next ``write`` or ``close``;
+``threaded=False`` encodes in the caller's thread. Both give the same file.
+
 Codecs measured with opencv-python-headless on the development machine
 (``shared/spec/physics.md``): mp4v in .mp4 (the default), MJPG and XVID in .avi, FFV1
 (lossless) in .mkv. avc1/H.264 is known but does not open here; asking for it gives a clear
@@ -17,6 +23,8 @@ from __future__ import annotations
 
 import logging
 import os
+import queue
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -103,6 +111,59 @@ def check_output_path(path: str | Path, *, overwrite: bool = False) -> Path:
     return path
 
 
+class _Encoder:
+    """Feeds frames to an OpenCV writer in order: directly, or from a queue in its own thread.
+
+    Holds no reference to the :class:`VideoWriter`, so a writer dropped without ``close()``
+    is still collected (and its ``__del__`` removes the temporary file).
+    """
+
+    def __init__(self, cv_writer, path: Path, queue_frames: int | None):
+        self.cv_writer = cv_writer
+        self.path = path
+        self.frames = 0  # frames encoded
+        self.seconds = 0.0  # time spent in OpenCV's write, whichever thread
+        self.error: VideoError | None = None
+        self._discard = False
+        self._queue: queue.Queue | None = None
+        self._thread: threading.Thread | None = None
+        if queue_frames is not None:
+            self._queue = queue.Queue(maxsize=queue_frames)
+            self._thread = threading.Thread(target=self._run, name=f"video writer {path.name}", daemon=True)
+            self._thread.start()
+
+    def submit(self, frame: np.ndarray) -> None:
+        if self._queue is None:
+            self.encode(frame)
+        else:
+            self._queue.put(frame.copy())  # the caller may reuse or change its array afterwards
+
+    def encode(self, frame: np.ndarray) -> None:
+        if self.error is not None or self._discard:
+            return
+        t0 = time.perf_counter()
+        try:
+            self.cv_writer.write(frame)
+        except Exception as exc:  # noqa: BLE001 - reported to the caller as one line
+            msg = " ".join(str(exc).split()) or type(exc).__name__
+            self.error = VideoError(f"writing frame {self.frames} of {self.path} failed: {msg}")
+        else:
+            self.frames += 1
+        self.seconds += time.perf_counter() - t0
+
+    def finish(self, discard: bool = False) -> None:
+        """Encode what is queued (or drop it, with ``discard``) and end the thread."""
+        self._discard = self._discard or discard
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._thread = None
+
+    def _run(self) -> None:
+        while (frame := self._queue.get()) is not None:
+            self.encode(frame)
+
+
 class VideoWriter:
     """Write BGR uint8 frames of a fixed size into a video file, atomically.
 
@@ -112,16 +173,23 @@ class VideoWriter:
         fps: frames per second of the file.
         codec: a key of :data:`CODECS`; None picks one from the extension (mp4v for .mp4).
         overwrite: replace an existing file (the CLI's ``--force``).
+        threaded: encode in a writer thread (the default) rather than in the caller's.
+        queue_frames: most frames waiting for the writer thread; ``write`` blocks when full.
 
     Raises:
         VideoError: for any of the problems above, or a codec that cannot be opened here.
 
     Use as a context manager: leaving the block normally keeps the file, an exception drops it.
-    ``write_seconds`` accumulates the time spent encoding, for the benchmark's write share.
+    ``write_seconds`` accumulates the caller's time in ``write`` and ``close`` (encoding, or with
+    the thread: waiting for room in the queue and for the last frames at ``close``), for the
+    write share; ``encode_seconds`` is the time OpenCV spent encoding, in whichever thread.
+    An encoding error is a :class:`VideoError` (one line) from the next ``write`` or ``close``;
+    the temporary file is removed then.
     """
 
     def __init__(self, path: str | Path, size: tuple[int, int], fps: float = 30.0,
-                 codec: str | None = None, *, overwrite: bool = False):
+                 codec: str | None = None, *, overwrite: bool = False, threaded: bool = True,
+                 queue_frames: int = 8):
         self.codec = resolve_codec(path, codec)
         self.width, self.height = check_size(*size)
         if not (isinstance(fps, (int, float)) and np.isfinite(fps) and 0 < fps <= 240):
@@ -137,15 +205,27 @@ class VideoWriter:
             self._writer = cv2.VideoWriter(str(self._tmp), fourcc, self.fps, (self.width, self.height))
         if not self._writer.isOpened():
             self._writer.release()
+            self._writer = None
             self._remove_tmp()
             working = ", ".join(k for k in ("mp4v", "mjpg", "xvid", "ffv1") if k != self.codec.fourcc.lower())
             raise VideoError(f"codec {self.codec.fourcc} cannot be opened for {self.path.suffix} files by this OpenCV "
                              f"build; codecs that work here: {working}")
+        self._encoder = _Encoder(self._writer, self.path, max(int(queue_frames), 1) if threaded else None)
         log.info("writing %s (%s, %dx%d, %g fps)", self.path, self.codec.fourcc, self.width, self.height, self.fps)
 
     @property
     def size(self) -> tuple[int, int]:
         return self.width, self.height
+
+    @property
+    def encode_seconds(self) -> float:
+        return self._encoder.seconds
+
+    def _raise_if_failed(self) -> None:
+        if self._encoder.error is not None:
+            error = self._encoder.error
+            self.abort()
+            raise error
 
     def write(self, frame: np.ndarray) -> None:
         """Append one (height, width, 3) uint8 BGR frame."""
@@ -154,16 +234,20 @@ class VideoWriter:
         if frame.shape != (self.height, self.width, 3) or frame.dtype != np.uint8:
             raise ValueError(f"frame of shape {frame.shape} {frame.dtype}, expected "
                              f"({self.height}, {self.width}, 3) uint8")
+        self._raise_if_failed()
         t0 = time.perf_counter()
-        self._writer.write(frame)
+        self._encoder.submit(frame)
         self.write_seconds += time.perf_counter() - t0
         self.frames += 1
+        self._raise_if_failed()
 
     def close(self) -> Path:
         """Finish the file and move it onto ``path``. A video with no frames is an error."""
         if self._writer is None:
             return self.path
         t0 = time.perf_counter()
+        self._encoder.finish()
+        self._raise_if_failed()
         self._writer.release()
         self.write_seconds += time.perf_counter() - t0
         self._writer = None
@@ -177,6 +261,7 @@ class VideoWriter:
     def abort(self) -> None:
         """Drop the partial file."""
         if self._writer is not None:
+            self._encoder.finish(discard=True)
             self._writer.release()
             self._writer = None
         self._remove_tmp()
