@@ -22,7 +22,8 @@ from typing import Any, Iterable
 import numpy as np
 from numba import njit
 
-from .kernels import sample_actions_kernel
+from .kernels import (GRID_THRESHOLD, _knn_brute_all, _knn_grid_all, percept_from_neighbours,
+                      sample_actions_kernel)
 from .learning import noise_for, sample_actions
 from .metrics import elongation, polarization
 from .percept import observe_states
@@ -111,7 +112,23 @@ class PSController:
         self.theta_th = np.radians(policy.theta_th)
 
     def decide(self, obs: Observation, act_rng: np.random.Generator, noise: np.ndarray | None):
-        states = observe_states(obs, self.k, self.theta_th, noise)
+        p, h, tg, k, tab = obs.positions, obs.headings, obs.target, self.k, self.turns
+        n = p.shape[0]
+        if (_fast_arrays(p, h, tg, tab, self.H) and h.shape == p.shape and p.shape[1] == 2 and tg.shape == (2,)
+                and type(k) is int and 1 <= k < n and tab.ndim == 1 and self.H.ndim == 2
+                and (noise is None or (type(noise) is np.ndarray and noise.dtype == np.float64
+                                       and noise.shape == (n, 2) and noise.flags.c_contiguous))):
+            # the same kernels as observe_states and sample_actions, fused into one call
+            th = self.theta_th
+            u = act_rng.random(n)
+            states = np.empty(n, dtype=np.int64)
+            actions = np.empty(n, dtype=np.int64)
+            turns = np.empty(n)
+            _decide_kernel(p, h, float(tg[0]), float(tg[1]), k, math.cos(th), float(th),
+                           _NO_NOISE if noise is None else noise, noise is not None, n > GRID_THRESHOLD,
+                           self.H, u, tab, states, actions, turns)
+            return turns, states, actions
+        states = observe_states(obs, k, self.theta_th, noise)
         u = act_rng.random(obs.n)
         if states.dtype == np.int64 and states.ndim == 1 and self.H.dtype == np.float64:
             # the numba twin of sample_actions (same sequential row sums, same picks)
@@ -120,6 +137,47 @@ class PSController:
         else:
             actions = sample_actions(self.H, states, u)
         return self.turns[actions], states, actions
+
+
+def _fast_arrays(*arrays) -> bool:
+    """All plain C-contiguous float64 numpy arrays (the fused decide kernel's inputs)."""
+    for a in arrays:
+        if type(a) is not np.ndarray or a.dtype != np.float64 or not a.flags.c_contiguous:
+            return False
+    return True
+
+
+_NO_NOISE = np.zeros((1, 2))
+
+
+@njit(cache=True)
+def _decide_kernel(p, h, tx, ty, k, cos_th, theta_th, noise, use_noise, use_grid, H, u, tab, states, actions,
+                   turns):
+    """:func:`pssim.kernels.percept_states` (kNN: brute force, or the grid above
+    ``GRID_THRESHOLD`` agents) then :func:`pssim.kernels.sample_actions_kernel` and the turns
+    ``tab[actions]``: the same kernels on the same numbers, so the same states and actions."""
+    n = p.shape[0]
+    px = np.empty(n)
+    py = np.empty(n)
+    hx = np.empty(n)
+    hy = np.empty(n)
+    for i in range(n):
+        px[i] = p[i, 0]
+        py[i] = p[i, 1]
+        hx[i] = h[i, 0]
+        hy[i] = h[i, 1]
+    nbrs = np.empty((n, k), dtype=np.int64)
+    if use_grid:
+        _knn_grid_all(px, py, k, nbrs, False, np.empty(n + 1), np.empty(n + 1, dtype=np.int64), np.empty(k),
+                      np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+                      np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))
+    else:
+        _knn_brute_all(px, py, k, nbrs, False, np.empty(n), np.empty(n + 16), np.empty(n + 1, dtype=np.int64),
+                       np.empty(k), np.empty(k, dtype=np.int64))
+    percept_from_neighbours(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
+    sample_actions_kernel(H, states, u, actions)
+    for i in range(n):
+        turns[i] = tab[actions[i]]
 
 
 _MEASURE_SIG = ("void(float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], boolean, float64[:, ::1], "

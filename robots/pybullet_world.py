@@ -357,21 +357,31 @@ def _stuck_kernel(up, cos_tip, hist, slot, older, pos, check, thresh, stuck_idx)
 
 
 @njit(cache=True)
-def _drive_kernel(v, turns, T, wheel_radius, track, max_wheel_speed, clip, signs, nl):
+def _drive_kernel(v, turns, T, wheel_radius, track, max_wheel_speed, clip, signs, nl, sent, changed):
     """:func:`robots.drive.wheel_speeds` plus the per-joint motor targets (N, 2 nl):
-    left wheel speeds times the left joints' signs, then the right ones."""
+    left wheel speeds times the left joints' signs, then the right ones. The targets are
+    written into ``sent`` (the last targets sent, (N, 2 nl)); ``changed`` (N,) gets the
+    robots whose targets are not bit for bit the previous ones (NaN counts as changed);
+    returns their count."""
     n = turns.shape[0]
     wl = np.empty(n)
     wr = np.empty(n)
     planned = np.empty(n)
     saturated = np.empty(n, dtype=np.bool_)
     _wheel_speeds_into(v, turns, T, wheel_radius, track, max_wheel_speed, clip, wl, wr, saturated, planned)
-    targets = np.empty((n, 2 * nl))
+    nch = 0
     for i in range(n):
-        for j in range(nl):
-            targets[i, j] = wl[i] * signs[j]
-            targets[i, nl + j] = wr[i] * signs[nl + j]
-    return saturated, planned, targets
+        same = True
+        for j in range(2 * nl):
+            x = (wl[i] if j < nl else wr[i]) * signs[j]
+            y = sent[i, j]
+            if not (x == y and math.copysign(1.0, x) == math.copysign(1.0, y)):
+                same = False
+            sent[i, j] = x
+        if not same:
+            changed[nch] = i
+            nch += 1
+    return saturated, planned, nch
 
 
 class PyBulletWorld(World):
@@ -535,6 +545,9 @@ class PyBulletWorld(World):
         self._scratch = np.zeros((5, self._n))
         self._stuck_idx = np.zeros(self._n, dtype=np.int64)
         self._cross_dot = None
+        # the wheel targets last sent (NaN: none yet, so that every robot gets its first command)
+        self._sent = np.full((self._n, 2 * nl), np.nan)
+        self._changed = np.zeros(self._n, dtype=np.int64)
 
     # -- World interface --------------------------------------------------------------------
     def reset(self, seed) -> Observation:
@@ -565,21 +578,26 @@ class PyBulletWorld(World):
             raise ValueError(f"expected {self._n} turns, got shape {turns.shape}")
         sp, sc = self.spec, self.scenario
         nl = self._nl
+        sent = self._sent
         if np.ndim(sc.v) == 0:
-            sat, planned, targets = _drive_kernel(float(sc.v), turns, float(sc.dt), float(sp.wheel_radius),
-                                                  float(sp.track), float(sp.max_wheel_speed),
-                                                  self.physics.saturation == "clip", self._signs, nl)
-            targets = targets.tolist()
+            # only robots whose targets changed get a new command: re-sending the same velocity
+            # motor command (same targets, same forces) sets the same motor state in Bullet
+            sat, planned, nch = _drive_kernel(float(sc.v), turns, float(sc.dt), float(sp.wheel_radius),
+                                              float(sp.track), float(sp.max_wheel_speed),
+                                              self.physics.saturation == "clip", self._signs, nl, sent,
+                                              self._changed)
+            rows = self._changed[:nch].tolist()
         else:
             wl, wr, sat, planned = wheel_speeds(sc.v, turns, sc.dt, sp.wheel_radius, sp.track, sp.max_wheel_speed,
                                                 self.physics.saturation)
-            targets = (np.repeat(np.column_stack([wl, wr]), nl, axis=1) * self._signs).tolist()
+            sent[:] = np.repeat(np.column_stack([wl, wr]), nl, axis=1) * self._signs
+            rows = range(self._n)
         self._turn_cmd, self._planned, self._saturated = turns, planned, sat
         self._counting = _count
         cid, joints, forces, mode = self.client, self._joints, self._forces, pb.VELOCITY_CONTROL
-        set_motors = pb.setJointMotorControlArray
-        for b, tv in zip(self.body_ids, targets):
-            set_motors(b, joints, mode, targetVelocities=tv, forces=forces, physicsClientId=cid)
+        set_motors, bodies = pb.setJointMotorControlArray, self.body_ids
+        for i in rows:
+            set_motors(bodies[i], joints, mode, targetVelocities=sent[i].tolist(), forces=forces, physicsClientId=cid)
 
     def step(self) -> Observation:
         cid = self.client
@@ -617,11 +635,11 @@ class PyBulletWorld(World):
         cid = self.client
         gp, gv = pb.getBasePositionAndOrientation, pb.getBaseVelocity
         flat: list[float] = []
-        for b in self.body_ids:
-            pos, orn = gp(b, physicsClientId=cid)
+        for b in self.body_ids:  # physicsClientId passed positionally (a little less argument parsing)
+            pos, orn = gp(b, cid)
             flat += pos
             flat += orn
-            flat += gv(b, physicsClientId=cid)[0]
+            flat += gv(b, cid)[0]
         # (N, 10): position 3, quaternion 4, linear velocity 3
         st = np.array(flat, dtype=np.float64).reshape(len(self.body_ids), 10)
         self._cross_dot = None
