@@ -29,7 +29,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pssim.policy import Policy  # noqa: E402
+from pssim.policy import Policy, target_seeking_H  # noqa: E402
 from pssim.rollout import PSController, _Measure, rollout  # noqa: E402
 from robots._pb import pb  # noqa: E402
 from robots.pybullet_world import PyBulletWorld, robot_scenario  # noqa: E402
@@ -37,12 +37,9 @@ from robots.spec import load_robot  # noqa: E402
 
 
 def target_seeker() -> Policy:
-    m, c = 15, 7
-    H = np.full((9, m), 1e-3)
-    for s in range(9):
-        sn, st = divmod(s, 3)
-        H[s, {0: c - 1, 2: c + 1}.get(st, {0: c - 1, 1: c, 2: c + 1}[sn])] = 1.0
-    return Policy(H)
+    """Turn 5 degrees towards the target; when it is ahead, follow the neighbours."""
+    return Policy(target_seeking_H(15, turn=1, follow_neighbours_when_ahead=True),
+                  provenance={"source": "hand-set target seeker"})
 
 
 def bench_size(n: int, periods: int, blocks: int = 5) -> dict:

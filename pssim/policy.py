@@ -195,6 +195,24 @@ def _validate_h(H: np.ndarray, source: str, exc: type[Exception] = ValueError) -
         raise exc(f"{source}: H[{r}][{c}] = {H[r, c]!r} is not positive (edge weights must be > 0)")
 
 
+def target_seeking_H(m: int = 15, turn: int | None = None, follow_neighbours_when_ahead: bool = False,
+                     eps: float = 1e-3) -> np.ndarray:
+    """A hand-set H (9, m): turn ``turn`` action steps towards the target (default: the largest turn).
+
+    When the target is ahead the agent goes straight, or, with ``follow_neighbours_when_ahead``,
+    turns the same amount towards the neighbours. Every other action keeps weight ``eps``.
+    A reference controller for tests, benchmarks and sanity checks, not a learned policy.
+    """
+    c = (m - 1) // 2
+    turn = c if turn is None else int(turn)
+    H = np.full((9, m), eps)
+    for s in range(9):
+        sn, st = divmod(s, 3)
+        side = sn if (st == 1 and follow_neighbours_when_ahead) else st
+        H[s, c + (side - 1) * turn] = 1.0
+    return H
+
+
 def default_policy_path() -> Path:
     """Path of the shipped default policy (trained by ``pssim train``; see its provenance)."""
     return Path(str(resources.files("pssim.data") / "default_policy.json"))

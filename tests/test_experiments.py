@@ -8,16 +8,8 @@ import pytest
 from evaluation import experiments as E
 from pssim.cli import main
 from pssim.config import load_preset
-from pssim.policy import Policy
+from pssim.policy import Policy, target_seeking_H
 
-
-
-def target_seeking_H(m: int = 15, eps: float = 1e-3) -> np.ndarray:
-    """As tests/conftest.py: turn hardest towards the target, straight when it is ahead."""
-    H = np.full((9, m), eps)
-    for s in range(9):
-        H[s, {0: 0, 1: (m - 1) // 2, 2: m - 1}[s % 3]] = 1.0
-    return H
 
 
 TOY = dict(seeds=1, steps=40, progress=False)

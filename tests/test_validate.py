@@ -2,24 +2,19 @@
 
 import json
 
-import numpy as np
 import pytest
 
 pytest.importorskip("pybullet")
 
 from evaluation.validate import ValidationError, validate
 from pssim.cli import main
-from pssim.policy import Policy
+from pssim.policy import Policy, target_seeking_H
 
 
 def target_seeker() -> Policy:
     """Turn 5 degrees towards the target; when it is ahead, follow the neighbours."""
-    m, c = 15, 7
-    H = np.full((9, m), 1e-3)
-    for s in range(9):
-        sn, st = divmod(s, 3)
-        H[s, {0: c - 1, 2: c + 1}.get(st, {0: c - 1, 1: c, 2: c + 1}[sn])] = 1.0
-    return Policy(H, provenance={"source": "hand-set target seeker"})
+    return Policy(target_seeking_H(15, turn=1, follow_neighbours_when_ahead=True),
+                  provenance={"source": "hand-set target seeker"})
 
 
 @pytest.fixture(scope="module")
