@@ -369,6 +369,21 @@ def reward_weight_sweep(out: str | Path, pairs: Sequence[tuple[float, float]] = 
 
 
 # -- frozen-policy sweeps -------------------------------------------------------------------
+def _evaluate_cases(name: str, cases: list[tuple], seed_list: list[int], steps: int, workers: int,
+                    progress: bool) -> tuple[list[dict], list[list[RolloutResult]], list[str]]:
+    """Roll out every (row fields, controller, scenario, sigma_deg, label) case on the same seeds.
+
+    Returns the per-seed rows, the results grouped by case, and the case labels.
+    """
+    rows, groups, labels = [], [], []
+    for fields_, ctrl, scen, sigma, label in cases:
+        res = run_rollouts([(ctrl, scen, steps, s, sigma) for s in seed_list], workers, progress, desc=f"{name} {label}")
+        rows.extend(_row(fields_, r) for r in res)
+        groups.append(res)
+        labels.append(label)
+    return rows, groups, labels
+
+
 def _frozen_sweep(name: str, out: Path, cases: list[tuple[dict[str, Any], Any, ScenarioConfig, float, str]], *,
                   seeds, first_seed: int, steps: int, workers: int, progress: bool, figures: bool,
                   x_key: str | None, x_label: str, summary: dict[str, Any], log_x: bool = False,
@@ -376,12 +391,7 @@ def _frozen_sweep(name: str, out: Path, cases: list[tuple[dict[str, Any], Any, S
     """cases: (row fields, controller or policy, scenario, sigma_deg, label)."""
     seed_list = _seed_list(seeds, first_seed)
     steps = _check_steps(steps)
-    rows, groups, labels = [], [], []
-    for fields_, ctrl, scen, sigma, label in cases:
-        res = run_rollouts([(ctrl, scen, steps, s, sigma) for s in seed_list], workers, progress, desc=f"{name} {label}")
-        rows.extend(_row(fields_, r) for r in res)
-        groups.append(res)
-        labels.append(label)
+    rows, groups, labels = _evaluate_cases(name, cases, seed_list, steps, workers, progress)
     keys = list(cases[0][0].keys())
     table = aggregate_rows(rows, keys, METRICS + list(extra_metrics))
     summary.setdefault("scale", {}).update({"eval_seeds": seed_list, "eval_steps": steps})
@@ -632,12 +642,7 @@ def dqn_comparison(out: str | Path, *, policy=None, cfg: Config | None = None, e
     summary["files"] = {"dqn_weights": "dqn.json", "dqn_log": "dqn_log.csv"}
     seed_list = _seed_list(seeds, first_seed)
     steps = _check_steps(steps)
-    rows, groups, labels = [], [], []
-    for fields_, c, scen, sigma, label in cases:
-        res = run_rollouts([(c, scen, steps, s, sigma) for s in seed_list], workers, progress, desc=f"dqn {label}")
-        rows.extend(_row(fields_, r) for r in res)
-        groups.append(res)
-        labels.append(label)
+    rows, groups, labels = _evaluate_cases("dqn", cases, seed_list, steps, workers, progress)
     table = aggregate_rows(rows, ["model"], METRICS)
     summary["scale"].update({"eval_seeds": seed_list, "eval_steps": steps})
     return _finish(out, "dqn", summary, rows, table, groups, labels, "model", "model", figures,
