@@ -129,8 +129,6 @@ def cmd_evaluate(args) -> int:
     policy = _policy_arg(args.policy)
     cfg = load_preset(args.preset)
     cfg = apply_overrides(cfg, args)
-    if policy.m != cfg.agent.m:
-        pass  # the policy defines its own actions; the agent section is not used in evaluation
     steps = args.steps or cfg.scenario.steps
     if policy.k >= cfg.scenario.N:
         raise ConfigError(f"the policy uses k = {policy.k} neighbours, more than N - 1 = {cfg.scenario.N - 1}")

@@ -14,7 +14,6 @@ and files (the paper's unit); the ``*_rad`` properties give radians.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field, fields
@@ -227,9 +226,6 @@ def _section_dict(obj: Any) -> dict[str, Any]:
     return out
 
 
-_FLOAT_OK_AS_INT = True
-
-
 def _build(cls: type, data: Any, source: str):
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a table")
@@ -314,4 +310,3 @@ def _toml_value(val: Any) -> str:
 
 __all__ = ["AgentConfig", "ScenarioConfig", "TrainingConfig", "Config", "ConfigError",
            "load_preset", "preset_names", "dumps_toml"]
-_ = dataclasses
