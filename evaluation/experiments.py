@@ -329,7 +329,7 @@ def granularity_sweep(out: str | Path, m_values: Sequence[int] = (3, 5, 9, 15, 2
         if not isinstance(m, (int, np.integer)) or m < 3 or m % 2 == 0:
             raise ExperimentError(f"m must be an odd integer >= 3 (theta_max fixed), got {m!r}")
         dtheta = theta_max / ((m - 1) / 2)
-        settings.append(({"m": int(m), "dtheta": dtheta}, {"m": int(m), "dtheta": dtheta}, f"m{int(m):02d}"))
+        settings.append(({"m": int(m), "dtheta_deg": dtheta}, {"m": int(m), "dtheta_deg": dtheta}, f"m{int(m):02d}"))
     out = prepare_out(out, force)
     return _train_and_evaluate("granularity", settings, out, cfg=cfg, runs=runs, episodes=episodes,
                                train_steps=train_steps, train_n=train_n, train_seed=train_seed, backend=backend,
@@ -490,7 +490,7 @@ def group_size_scaling(out: str | Path, sizes: Sequence[int] = (50, 100, 200), *
 
 
 def vicsek_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.25, 0.5, 0.75, 1.0), *,
-                      policy=None, include_ps: bool = True, eta_deg: float = 10.0,
+                      policy=None, include_ps: bool = True, noise_width_deg: float = 10.0,
                       theta_max_deg: float | None = None, form: str = "convex", cfg: Config | None = None,
                       seeds: int | Sequence[int] = 3, first_seed: int = 1000, steps: int = 6000,
                       N: int | None = None, sigma_deg: float = 0.0, workers: int = 1, progress: bool = True,
@@ -510,14 +510,14 @@ def vicsek_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.
         k = pol.k
         ps_row = ({"model": "PS", "w": None}, pol, scen, sigma_deg, "PS")
     for w in w_values:
-        ctrl = VicsekController(w=float(w), k=k, eta_deg=eta_deg, theta_max_deg=theta_max_deg, form=form)
+        ctrl = VicsekController(w=float(w), k=k, noise_width_deg=noise_width_deg, theta_max_deg=theta_max_deg, form=form)
         cases.append(({"model": "vicsek", "w": float(w)}, ctrl, scen, sigma_deg, f"Vicsek w = {w:g}"))
     if k >= scen.N:
         raise ExperimentError(f"k = {k} neighbours needs N > {k}")
     out = prepare_out(out, force)
     all_cases = ([ps_row] if ps_row else []) + cases
     summary = {"policy": all_cases[0][1].provenance.get("source") if include_ps else None,
-               "vicsek": {"eta_deg": eta_deg, "theta_max_deg": theta_max_deg, "form": form, "k": k},
+               "vicsek": {"noise_width_deg": noise_width_deg, "theta_max_deg": theta_max_deg, "form": form, "k": k},
                "scale": {"N": scen.N, "sigma_deg": sigma_deg}, "notes": []}
     res = _frozen_sweep("vicsek", out, all_cases, seeds=seeds, first_seed=first_seed, steps=steps, workers=workers,
                         progress=progress, figures=figures, x_key=None, x_label="", summary=summary)

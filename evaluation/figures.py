@@ -74,7 +74,7 @@ def plot_trajectories(result, scenario, path: Path, max_agents: int = 200) -> Pa
 def plot_heatmap(policy: Policy, path: Path, title: str = "") -> Path:
     """The ECM probability table as a heatmap, rows named after states, columns by turn."""
     P = policy.probabilities()
-    turns = action_turns_deg(policy.m, policy.dtheta)
+    turns = action_turns_deg(policy.m, policy.dtheta_deg)
     fig, ax = plt.subplots(figsize=(max(6, 0.45 * policy.m + 3.5), 4.2))
     im = ax.imshow(P, cmap="magma", vmin=0, vmax=1, aspect="auto")
     ax.set_yticks(range(9), [f"{s}: {state_name(s)}" for s in range(9)], fontsize=7)

@@ -51,9 +51,9 @@ def add_scenario_overrides(p) -> None:
 def apply_overrides(cfg: Config, args) -> Config:
     agent: dict[str, Any] = {}
     scen: dict[str, Any] = {}
-    for opt, key in (("k", "k"), ("m", "m"), ("dtheta", "dtheta"), ("theta_th", "theta_th"), ("eta", "eta"),
+    for opt, key in (("k", "k"), ("m", "m"), ("dtheta", "dtheta_deg"), ("theta_th", "theta_th_deg"), ("eta", "eta"),
                      ("gamma", "gamma"), ("w_d", "w_d"), ("w_o", "w_o"),
-                     ("reward_aggregation", "reward_aggregation"), ("sigma", "sigma")):
+                     ("reward_aggregation", "reward_aggregation"), ("sigma", "sigma_deg")):
         val = getattr(args, opt, None)
         if val is not None:
             agent[key] = val
@@ -61,7 +61,7 @@ def apply_overrides(cfg: Config, args) -> Config:
         m = agent.get("m", cfg.agent.m)
         if m < 3:
             raise ConfigError("--theta-max needs m >= 3")
-        agent["dtheta"] = args.theta_max / ((m - 1) / 2)
+        agent["dtheta_deg"] = args.theta_max / ((m - 1) / 2)
     for opt, key in (("n", "N"), ("steps", "steps"), ("r0", "R0")):
         val = getattr(args, opt, None)
         if val is not None:
@@ -134,7 +134,7 @@ def cmd_evaluate(args) -> int:
         raise ConfigError(f"the policy uses k = {policy.k} neighbours, more than N - 1 = {cfg.scenario.N - 1}")
     out = Path(args.out)
     prepare_output_dir(out, args.force)
-    sigma = args.sigma if args.sigma is not None else cfg.agent.sigma
+    sigma = args.sigma if args.sigma is not None else cfg.agent.sigma_deg
     from evaluation.parallel import use_scheduler
 
     with use_scheduler(args.scheduler):
@@ -224,8 +224,8 @@ def cmd_inspect(args) -> int:
     if prov.get("command"):
         print(f"  trained by: {prov.get('command')}  (run {prov.get('run')}, {prov.get('episodes')} episodes, "
               f"pssim {prov.get('pssim_version')})")
-    print(f"  m = {policy.m} actions of {policy.dtheta:g} deg (max turn {(policy.m - 1) / 2 * policy.dtheta:g} deg), "
-          f"k = {policy.k}, theta_th = {policy.theta_th:g} deg")
+    print(f"  m = {policy.m} actions of {policy.dtheta_deg:g} deg (max turn {(policy.m - 1) / 2 * policy.dtheta_deg:g} deg), "
+          f"k = {policy.k}, theta_th = {policy.theta_th_deg:g} deg")
     print()
     print(format_table(policy))
     print()

@@ -5,7 +5,7 @@
     pssim experiment noise --sigmas 0 5 10 20 30 [--policy P] --out DIR
     pssim experiment targets [--moving-velocity 0.2 -0.2] --out DIR
     pssim experiment scale --sizes 50 100 200 --out DIR
-    pssim experiment vicsek --w 0 0.25 0.5 1 [--eta 10] [--clip-turn 35] [--no-ps] --out DIR
+    pssim experiment vicsek --w 0 0.25 0.5 1 [--noise-width 10] [--clip-turn 35] [--no-ps] --out DIR
     pssim experiment dqn --episodes 20 --train-steps 1000 --out DIR
 
 Every experiment writes per_seed.csv, table.csv, summary.json and PNG figures into --out,
@@ -111,7 +111,7 @@ def _run_experiment(args) -> int:
         res = E.group_size_scaling(args.out, args.sizes, scale_radius=args.scale_radius, **kw, **_policy_kw(args))
     elif name == "vicsek":
         pol = {} if args.no_ps else _policy_kw(args)
-        res = E.vicsek_comparison(args.out, args.w, include_ps=not args.no_ps, eta_deg=args.eta,
+        res = E.vicsek_comparison(args.out, args.w, include_ps=not args.no_ps, noise_width_deg=args.noise_width,
                                   theta_max_deg=args.clip_turn, form=args.form, sigma_deg=args.sigma, **kw, **pol)
     elif name == "dqn":
         pol = _policy_kw(args) if args.policy else {}
@@ -183,7 +183,7 @@ def register(sub) -> None:
 
     e = esub.add_parser("vicsek", parents=[common, with_n, pol], help="Figs 12-13: weighted Vicsek over w vs PS")
     e.add_argument("--w", type=float, nargs="+", default=[0.0, 0.1, 0.25, 0.5, 0.75, 1.0], help="target weights")
-    e.add_argument("--eta", type=_nonneg_float("--eta"), default=10.0, help="uniform noise width, degrees (default 10)")
+    e.add_argument("--noise-width", type=_nonneg_float("--noise-width"), default=10.0, help="Vicsek uniform direction-noise width eta_v, degrees (default 10)")
     e.add_argument("--clip-turn", type=float, help="clip the Vicsek turn to +- this many degrees (default: unbounded)")
     e.add_argument("--form", choices=["convex", "additive"], default="convex",
                    help="convex: (1-w) n + w t (default); additive: n + w t")

@@ -41,8 +41,8 @@ class AgentConfig:
     Attributes:
         k: number of topological neighbours (the k nearest other agents).
         m: number of steering actions, odd so that one action goes straight.
-        dtheta: basic steering unit, degrees; action a turns by (a - (m-1)/2) * dtheta.
-        theta_th: percept threshold, degrees; |theta| <= theta_th is "aligned".
+        dtheta_deg: basic steering unit, degrees; action a turns by (a - (m-1)/2) * dtheta.
+        theta_th_deg: percept threshold, degrees; |theta| <= theta_th is "aligned".
         eta: glow damping; g <- (1 - eta) g, then g[s, a] += 1 for the pair just used.
         gamma: forgetting (damping) of H towards 1 per step: h <- h - gamma (h - 1) + ...
         h_min: floor on h after each update (rewards can be negative).
@@ -50,37 +50,37 @@ class AgentConfig:
         w_o: weight of the orientation reward, w_o * cos(heading, direction to target).
         reward_aggregation: "sum" adds R_i g_i over agents (learning rate grows with N);
             "mean" divides that sum by N. The paper does not say which; "sum" is default.
-        sigma: sensory noise, degrees; Gaussian noise of this standard deviation is added
+        sigma_deg: sensory noise, degrees; Gaussian noise of this standard deviation is added
             to both perceived angles (theta_n and theta_t) before binning. 0 = none.
     """
 
     k: int = 7
     m: int = 15
-    dtheta: float = 5.0
-    theta_th: float = 10.0
+    dtheta_deg: float = 5.0
+    theta_th_deg: float = 10.0
     eta: float = 0.5
     gamma: float = 1e-4
     h_min: float = 1e-3
     w_d: float = 0.5
     w_o: float = 0.5
     reward_aggregation: str = "sum"
-    sigma: float = 0.0
+    sigma_deg: float = 0.0
 
     def __post_init__(self) -> None:
         _check(isinstance(self.k, int) and self.k >= 1, f"agent.k must be an integer >= 1, got {self.k!r}")
         _check(isinstance(self.m, int) and self.m >= 1 and self.m % 2 == 1,
                f"agent.m must be a positive odd integer (one action goes straight), got {self.m!r}")
-        _check(0.0 < self.dtheta <= 180.0, f"agent.dtheta must be in (0, 180] degrees, got {self.dtheta!r}")
-        _check((self.m - 1) / 2 * self.dtheta <= 180.0,
-               f"agent: the largest turn (m-1)/2*dtheta = {(self.m - 1) / 2 * self.dtheta:g} deg exceeds 180 deg")
-        _check(0.0 <= self.theta_th < 180.0, f"agent.theta_th must be in [0, 180) degrees, got {self.theta_th!r}")
+        _check(0.0 < self.dtheta_deg <= 180.0, f"agent.dtheta_deg must be in (0, 180] degrees, got {self.dtheta_deg!r}")
+        _check((self.m - 1) / 2 * self.dtheta_deg <= 180.0,
+               f"agent: the largest turn (m-1)/2*dtheta = {(self.m - 1) / 2 * self.dtheta_deg:g} deg exceeds 180 deg")
+        _check(0.0 <= self.theta_th_deg < 180.0, f"agent.theta_th_deg must be in [0, 180) degrees, got {self.theta_th_deg!r}")
         _check(0.0 < self.eta <= 1.0, f"agent.eta must be in (0, 1], got {self.eta!r}")
         _check(0.0 <= self.gamma < 1.0, f"agent.gamma must be in [0, 1), got {self.gamma!r}")
         _check(0.0 < self.h_min <= 1.0, f"agent.h_min must be in (0, 1], got {self.h_min!r}")
         _check(math.isfinite(self.w_d) and math.isfinite(self.w_o), "agent.w_d and agent.w_o must be finite")
         _check(self.reward_aggregation in ("sum", "mean"),
                f"agent.reward_aggregation must be 'sum' or 'mean', got {self.reward_aggregation!r}")
-        _check(self.sigma >= 0.0 and math.isfinite(self.sigma), f"agent.sigma must be >= 0 degrees, got {self.sigma!r}")
+        _check(self.sigma_deg >= 0.0 and math.isfinite(self.sigma_deg), f"agent.sigma_deg must be >= 0 degrees, got {self.sigma_deg!r}")
 
     @property
     def n_states(self) -> int:
@@ -88,20 +88,20 @@ class AgentConfig:
 
     @property
     def dtheta_rad(self) -> float:
-        return math.radians(self.dtheta)
+        return math.radians(self.dtheta_deg)
 
     @property
     def theta_th_rad(self) -> float:
-        return math.radians(self.theta_th)
+        return math.radians(self.theta_th_deg)
 
     @property
     def sigma_rad(self) -> float:
-        return math.radians(self.sigma)
+        return math.radians(self.sigma_deg)
 
     @property
-    def theta_max(self) -> float:
+    def theta_max_deg(self) -> float:
         """Largest turn, degrees: (m - 1) / 2 * dtheta."""
-        return (self.m - 1) / 2 * self.dtheta
+        return (self.m - 1) / 2 * self.dtheta_deg
 
 
 @dataclass(frozen=True)
@@ -226,10 +226,18 @@ def _section_dict(obj: Any) -> dict[str, Any]:
     return out
 
 
+#: keys renamed to carry their unit, still read from older config files and training folders
+_RENAMED = {"AgentConfig": {"dtheta": "dtheta_deg", "theta_th": "theta_th_deg", "sigma": "sigma_deg"}}
+
+
 def _build(cls: type, data: Any, source: str):
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a table")
     names = {f.name: f for f in fields(cls)}
+    renamed = _RENAMED.get(cls.__name__, {})
+    for old, new in renamed.items():  # files written before the unit suffixes (pssim 0.1)
+        if old in data and new not in data:
+            data = {(new if k == old else k): v for k, v in data.items()}
     unknown = set(data) - set(names)
     if unknown:
         raise ConfigError(f"{source}: unknown key(s) {sorted(unknown)}; known: {sorted(names)}")

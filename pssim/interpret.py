@@ -29,7 +29,7 @@ def _side_of_turn(turn: float) -> str:
 def decision_rules(policy: Policy, threshold: float = DETERMINISTIC_P) -> list[dict[str, Any]]:
     """One rule per state: the most likely action, its turn, probability and what it follows."""
     P = policy.probabilities()
-    turns = action_turns_deg(policy.m, policy.dtheta)
+    turns = action_turns_deg(policy.m, policy.dtheta_deg)
     ent = row_entropies(policy.H)
     rules = []
     for s in range(9):
@@ -72,8 +72,8 @@ def inspect_policy(policy: Policy) -> dict[str, Any]:
     rules = decision_rules(policy)
     P = probability_table(policy.H)
     return {
-        "m": policy.m, "k": policy.k, "dtheta_deg": policy.dtheta, "theta_th_deg": policy.theta_th,
-        "actions_turn_deg": [float(x) for x in action_turns_deg(policy.m, policy.dtheta)],
+        "m": policy.m, "k": policy.k, "dtheta_deg": policy.dtheta_deg, "theta_th_deg": policy.theta_th_deg,
+        "actions_turn_deg": [float(x) for x in action_turns_deg(policy.m, policy.dtheta_deg)],
         "probabilities": P.round(6).tolist(),
         "average_entropy": average_entropy(policy.H),
         "max_entropy": float(np.log(policy.m)),
@@ -88,7 +88,7 @@ def inspect_policy(policy: Policy) -> dict[str, Any]:
 def format_table(policy: Policy, width: int = 5) -> str:
     """The 9 x m probability table as text, rows named after the states."""
     P = policy.probabilities()
-    turns = action_turns_deg(policy.m, policy.dtheta)
+    turns = action_turns_deg(policy.m, policy.dtheta_deg)
     name_w = max(len(state_name(s)) for s in range(9)) + 6
     head = " " * name_w + "".join(f"{t:>{width + 1}.0f}" for t in turns)
     lines = ["p(action | state); columns: turn in degrees (+ = left)", head]

@@ -783,7 +783,7 @@ def _run_episode(H, agent, scenario, seed_seq, steps, learn, knn_method, trace, 
     noise_rng = np.random.default_rng(noise_ss)
     sigma = agent.sigma_rad
     use_noise = sigma > 0
-    cos_a, sin_a = action_cos_sin(m, agent.dtheta)
+    cos_a, sin_a = action_cos_sin(m, agent.dtheta_deg)
     q = 1.0 - agent.eta
     if glow == "auto":
         lazy = _is_power_of_two(q)
@@ -913,7 +913,7 @@ def warmup() -> None:
     sc = ScenarioConfig(N=8, steps=3)
     H = np.ones((9, 5))
     train_episode(H, ag, sc, np.random.SeedSequence(0))
-    train_episode(H, AgentConfig(k=3, m=5, eta=0.3, sigma=2.0, reward_aggregation="mean"), sc,
+    train_episode(H, AgentConfig(k=3, m=5, eta=0.3, sigma_deg=2.0, reward_aggregation="mean"), sc,
                   np.random.SeedSequence(0))
     evaluate_episode(H, ag, sc, np.random.SeedSequence(0), knn_method="grid")
     knn(np.random.default_rng(0).random((10, 2)), 3, "grid")

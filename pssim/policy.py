@@ -61,15 +61,15 @@ class Policy:
     Attributes:
         H: (9, m) positive float64 edge weights; mutable while learning.
         k: neighbours in the percept.
-        dtheta: basic steering unit, degrees.
-        theta_th: percept threshold, degrees.
+        dtheta_deg: basic steering unit, degrees.
+        theta_th_deg: percept threshold, degrees.
         provenance: where the H came from (free-form, JSON-serialisable).
     """
 
     H: np.ndarray
     k: int = 7
-    dtheta: float = 5.0
-    theta_th: float = 10.0
+    dtheta_deg: float = 5.0
+    theta_th_deg: float = 10.0
     provenance: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -77,14 +77,14 @@ class Policy:
         _validate_h(self.H, "policy")
 
     @classmethod
-    def uniform(cls, m: int = 15, k: int = 7, dtheta: float = 5.0, theta_th: float = 10.0) -> "Policy":
+    def uniform(cls, m: int = 15, k: int = 7, dtheta_deg: float = 5.0, theta_th_deg: float = 10.0) -> "Policy":
         """The untrained policy: H all ones."""
-        return cls(np.ones((9, m)), k=k, dtheta=dtheta, theta_th=theta_th)
+        return cls(np.ones((9, m)), k=k, dtheta_deg=dtheta_deg, theta_th_deg=theta_th_deg)
 
     @classmethod
     def from_agent_config(cls, agent, H: np.ndarray | None = None, provenance=None) -> "Policy":
         H = np.ones((9, agent.m)) if H is None else H
-        return cls(H, k=agent.k, dtheta=agent.dtheta, theta_th=agent.theta_th, provenance=provenance or {})
+        return cls(H, k=agent.k, dtheta_deg=agent.dtheta_deg, theta_th_deg=agent.theta_th_deg, provenance=provenance or {})
 
     @property
     def m(self) -> int:
@@ -93,7 +93,7 @@ class Policy:
     @property
     def turns_rad(self) -> np.ndarray:
         """(m,) turn of each action in radians."""
-        return np.radians(action_turns_deg(self.m, self.dtheta))
+        return np.radians(action_turns_deg(self.m, self.dtheta_deg))
 
     def probabilities(self) -> np.ndarray:
         """The ECM probability table, (9, m): p(a|s) = h[s,a] / sum_b h[s,b]."""
@@ -101,14 +101,14 @@ class Policy:
 
     # -- file format -----------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        turns = action_turns_deg(self.m, self.dtheta)
+        turns = action_turns_deg(self.m, self.dtheta_deg)
         return {
             "format": FORMAT,
             "version": VERSION,
             "k": int(self.k),
             "m": int(self.m),
-            "dtheta_deg": float(self.dtheta),
-            "theta_th_deg": float(self.theta_th),
+            "dtheta_deg": float(self.dtheta_deg),
+            "theta_th_deg": float(self.theta_th_deg),
             "states": [
                 {"index": s, "neighbours": SIDES[s // 3], "target": SIDES[s % 3], "name": state_name(s)}
                 for s in range(9)
@@ -165,7 +165,7 @@ class Policy:
         prov = data.get("provenance", {})
         if not isinstance(prov, dict):
             raise PolicyFileError(f"{source}: provenance must be an object")
-        return cls(arr, k=k, dtheta=float(dtheta), theta_th=float(theta_th), provenance=prov)
+        return cls(arr, k=k, dtheta_deg=float(dtheta), theta_th_deg=float(theta_th), provenance=prov)
 
     @classmethod
     def load(cls, path: str | Path) -> "Policy":

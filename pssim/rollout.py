@@ -109,7 +109,7 @@ class PSController:
         self.m = policy.m
         self.k = policy.k
         self.turns = policy.turns_rad
-        self.theta_th = np.radians(policy.theta_th)
+        self.theta_th_rad = np.radians(policy.theta_th_deg)
 
     def decide(self, obs: Observation, act_rng: np.random.Generator, noise: np.ndarray | None):
         p, h, tg, k, tab = obs.positions, obs.headings, obs.target, self.k, self.turns
@@ -119,7 +119,7 @@ class PSController:
                 and (noise is None or (type(noise) is np.ndarray and noise.dtype == np.float64
                                        and noise.shape == (n, 2) and noise.flags.c_contiguous))):
             # the same kernels as observe_states and sample_actions, fused into one call
-            th = self.theta_th
+            th = self.theta_th_rad
             u = act_rng.random(n)
             states = np.empty(n, dtype=np.int64)
             actions = np.empty(n, dtype=np.int64)
@@ -128,7 +128,7 @@ class PSController:
                            _NO_NOISE if noise is None else noise, noise is not None, n > GRID_THRESHOLD,
                            self.H, u, tab, states, actions, turns)
             return turns, states, actions
-        states = observe_states(obs, k, self.theta_th, noise)
+        states = observe_states(obs, k, self.theta_th_rad, noise)
         u = act_rng.random(obs.n)
         if states.dtype == np.int64 and states.ndim == 1 and self.H.dtype == np.float64:
             # the numba twin of sample_actions (same sequential row sums, same picks)

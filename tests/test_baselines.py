@@ -23,7 +23,7 @@ def test_vicsek_pure_target_heads_straight_to_target():
     scen = _scenario()
     world = KinematicWorld(scen)
     obs = world.reset(3)
-    ctrl = VicsekController(w=1.0, k=3, eta_deg=0.0)
+    ctrl = VicsekController(w=1.0, k=3, noise_width_deg=0.0)
     rng = np.random.default_rng(0)
     d0 = np.hypot(*(obs.target[None, :] - obs.positions).T)
     for t in range(5):
@@ -39,7 +39,7 @@ def test_vicsek_pure_target_heads_straight_to_target():
 
 def test_vicsek_pure_alignment_polarizes():
     scen = ScenarioConfig(N=20, R0=30.0)
-    res = rollout(KinematicWorld(scen), VicsekController(w=0.0, k=7, eta_deg=0.0), 100, 1)
+    res = rollout(KinematicWorld(scen), VicsekController(w=0.0, k=7, noise_width_deg=0.0), 100, 1)
     assert res.polarization[0] < 0.5
     assert res.polarization[-1] > 0.95
 
@@ -47,18 +47,18 @@ def test_vicsek_pure_alignment_polarizes():
 def test_vicsek_clipped_turn_and_noise_seeded():
     scen = _scenario()
     obs = KinematicWorld(scen).reset(0)
-    ctrl = VicsekController(w=0.5, k=3, eta_deg=20.0, theta_max_deg=35.0)
+    ctrl = VicsekController(w=0.5, k=3, noise_width_deg=20.0, theta_max_deg=35.0)
     t1, _, _ = ctrl.decide(obs, np.random.default_rng(5), None)
     t2, _, _ = ctrl.decide(obs, np.random.default_rng(5), None)
     assert np.array_equal(t1, t2)
     assert np.all(np.abs(t1) <= math.radians(35.0) + 1e-12)
-    free, _, _ = VicsekController(w=0.5, k=3, eta_deg=0.0).decide(obs, None, None)
+    free, _, _ = VicsekController(w=0.5, k=3, noise_width_deg=0.0).decide(obs, None, None)
     assert np.abs(free).max() > math.radians(35.0)  # random start headings need big turns
 
 
 def test_vicsek_additive_form_and_validation():
     VicsekController(w=2.0, form="additive")
-    for kw in ({"w": 2.0}, {"w": -0.1}, {"form": "x"}, {"eta_deg": -1}, {"theta_max_deg": 0}, {"k": 0}):
+    for kw in ({"w": 2.0}, {"w": -0.1}, {"form": "x"}, {"noise_width_deg": -1}, {"theta_max_deg": 0}, {"k": 0}):
         with pytest.raises(VicsekConfigError):
             VicsekController(**kw)
 

@@ -6,17 +6,17 @@ from pssim.config import AgentConfig, Config, ConfigError, ScenarioConfig, dumps
 def test_paper_preset_matches_model_defaults():
     cfg = load_preset("paper")
     a, s, t = cfg.agent, cfg.scenario, cfg.training
-    assert (a.k, a.m, a.dtheta, a.theta_th, a.eta, a.gamma, a.h_min, a.w_d, a.w_o) == (
+    assert (a.k, a.m, a.dtheta_deg, a.theta_th_deg, a.eta, a.gamma, a.h_min, a.w_d, a.w_o) == (
         7, 15, 5.0, 10.0, 0.5, 1e-4, 1e-3, 0.5, 0.5)
     assert (s.N, s.R0, s.target, s.v, s.steps) == (50, 300.0, (3000.0, 3000.0), 1.0, 10_000)
     assert (t.episodes, t.runs) == (5000, 30)
-    assert a.theta_max == 35.0
+    assert a.theta_max_deg == 35.0
     assert "paper" in preset_names()
 
 
 @pytest.mark.parametrize("kw", [{"m": 14}, {"m": 0}, {"m": -3}, {"k": 0}, {"eta": 0}, {"eta": 1.5},
-                                {"gamma": 1.0}, {"h_min": 0}, {"reward_aggregation": "max"}, {"sigma": -1},
-                                {"dtheta": 0}, {"m": 41, "dtheta": 10.0}])
+                                {"gamma": 1.0}, {"h_min": 0}, {"reward_aggregation": "max"}, {"sigma_deg": -1},
+                                {"dtheta_deg": 0}, {"m": 41, "dtheta_deg": 10.0}])
 def test_invalid_agent(kw):
     with pytest.raises(ConfigError):
         AgentConfig(**kw)

@@ -24,7 +24,7 @@ STEPS = 300
     (0.3, 0.0, "mean"),
 ])
 def test_training_episode_identical(eta, sigma, agg):
-    ag = AgentConfig(eta=eta, sigma=sigma, reward_aggregation=agg)
+    ag = AgentConfig(eta=eta, sigma_deg=sigma, reward_aggregation=agg)
     sc = ScenarioConfig(N=20, steps=STEPS)
     H0 = np.random.default_rng(1).uniform(0.5, 2.0, (9, ag.m))  # a non-uniform start
     H1 = H0.copy()
@@ -53,7 +53,7 @@ def test_seed_sequence_form_equals_tuple_form():
 
 @pytest.mark.parametrize("sigma", [0.0, 4.0])
 def test_frozen_evaluation_identical_to_rollout(sigma):
-    ag = AgentConfig(sigma=sigma)
+    ag = AgentConfig(sigma_deg=sigma)
     sc = ScenarioConfig(N=20, steps=200)
     H = np.random.default_rng(2).uniform(0.1, 3.0, (9, 15))
     e = K.evaluate_episode(H, ag, sc, np.random.SeedSequence(7), trace=True)

@@ -299,7 +299,7 @@ class DQNLearner:
 class DQNController:
     """A frozen Q-network as a rollout controller (greedy, or softmax with a temperature)."""
 
-    def __init__(self, net: MLP, k: int = 7, dtheta: float = 5.0, theta_th: float = 10.0, mode: str = "greedy",
+    def __init__(self, net: MLP, k: int = 7, dtheta_deg: float = 5.0, theta_th_deg: float = 10.0, mode: str = "greedy",
                  temperature: float = 0.1, provenance: dict | None = None):
         if mode not in ("greedy", "softmax"):
             raise DQNError(f"dqn: mode must be 'greedy' or 'softmax', got {mode!r}")
@@ -307,9 +307,9 @@ class DQNController:
             raise DQNError(f"dqn: temperature must be > 0, got {temperature!r}")
         self.net = net
         self.m = net.sizes[-1]
-        self.k, self.dtheta, self.theta_th_deg = int(k), float(dtheta), float(theta_th)
-        self.theta_th = math.radians(theta_th)
-        self.turns = np.radians(action_turns_deg(self.m, self.dtheta))
+        self.k, self.dtheta_deg, self.theta_th_deg = int(k), float(dtheta_deg), float(theta_th_deg)
+        self.theta_th_rad = math.radians(theta_th_deg)
+        self.turns = np.radians(action_turns_deg(self.m, self.dtheta_deg))
         self.mode, self.temperature = mode, float(temperature)
         self.provenance = provenance or {}
         self.Q = net.forward(np.eye(N_STATES))  # the network only ever sees 9 inputs
@@ -334,11 +334,11 @@ class DQNController:
     def as_policy(self, floor: float = 1e-9) -> Policy:
         """The controller's action table as a PS :class:`Policy` (for inspection and comparison)."""
         P = self._probs()
-        return Policy(np.maximum(P, floor), k=self.k, dtheta=self.dtheta, theta_th=self.theta_th_deg,
+        return Policy(np.maximum(P, floor), k=self.k, dtheta_deg=self.dtheta_deg, theta_th_deg=self.theta_th_deg,
                       provenance={"source": "dqn", "mode": self.mode})
 
     def decide(self, obs, act_rng: np.random.Generator, noise: np.ndarray | None):
-        states = observe_states(obs, self.k, self.theta_th, noise)
+        states = observe_states(obs, self.k, self.theta_th_rad, noise)
         if self.mode == "greedy":
             actions = np.argmax(self.Q[states], axis=1)
         else:
@@ -349,7 +349,7 @@ class DQNController:
 
     # files
     def to_dict(self) -> dict[str, Any]:
-        return {"format": FORMAT, "version": 1, "k": self.k, "m": self.m, "dtheta_deg": self.dtheta,
+        return {"format": FORMAT, "version": 1, "k": self.k, "m": self.m, "dtheta_deg": self.dtheta_deg,
                 "theta_th_deg": self.theta_th_deg, "n_params": self.net.n_params, "network": self.net.to_dict(),
                 "provenance": self.provenance}
 
@@ -405,7 +405,7 @@ def train_dqn(scenario: ScenarioConfig, agent: AgentConfig, cfg: DQNConfig = DQN
     buffer = ReplayBuffer(cfg.buffer_size)
     world = KinematicWorld(scenario)
     n, m = scenario.N, agent.m
-    turns = np.radians(action_turns_deg(m, agent.dtheta))
+    turns = np.radians(action_turns_deg(m, agent.dtheta_deg))
     step_length = scenario.v * scenario.dt
     total = cfg.episodes * cfg.steps
     gstep = 0
@@ -444,7 +444,7 @@ def train_dqn(scenario: ScenarioConfig, agent: AgentConfig, cfg: DQNConfig = DQN
         log.append(row)
         if log_path is not None:
             _write_log(Path(log_path), log)
-    ctrl = DQNController(learner.net.copy(), agent.k, agent.dtheta, agent.theta_th,
+    ctrl = DQNController(learner.net.copy(), agent.k, agent.dtheta_deg, agent.theta_th_deg,
                          provenance={"dqn_config": _jsonable(asdict(cfg)), "agent": asdict(agent),
                                      "scenario": _jsonable(asdict(scenario)), "n_params": learner.net.n_params})
     return ctrl, log

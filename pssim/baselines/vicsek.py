@@ -13,9 +13,9 @@ direction to the target, rotated by uniform noise::
 - The paper lost the formula's exact form; "convex" (w in [0, 1]) is the brief's reading and
   ``w = 0`` is the classic Vicsek rule with k-nearest neighbours (without the agent itself).
   "additive" keeps the alignment term at weight 1 and lets w grow beyond 1.
-- eta_v (``eta_deg``): the width of the uniform noise. The paper does not give it; the
+- the noise width eta_v (``noise_width_deg``): the width of the uniform noise. The paper does not give it; the
   default 10 degrees (xi in [-5, +5] degrees) is small against theta_max = 35 degrees and
-  gives a polarised group. ``eta_deg = 0`` turns the noise off.
+  gives a polarised group. ``noise_width_deg = 0`` turns the noise off.
 - The turn is the signed angle from the current heading to the new direction, so by default
   the direction is set directly, as in the classic Vicsek model (unbounded turn, up to 180
   degrees per step). ``theta_max_deg`` clips the turn to +-theta_max (35 degrees in the
@@ -62,7 +62,7 @@ class VicsekController:
     Args:
         w: target weight (convex form: 0 = pure alignment, 1 = pure target seeking).
         k: number of nearest neighbours (the PS default 7).
-        eta_deg: width eta_v of the uniform direction noise, degrees (xi in [-eta/2, eta/2]).
+        noise_width_deg: width eta_v of the uniform direction noise, degrees (xi in [-eta/2, eta/2]).
         theta_max_deg: clip the turn to +-this (None = unbounded, the classic model).
         form: "convex" ((1 - w) n + w t) or "additive" (n + w t).
         theta_th_deg: threshold used only to report PS percept states.
@@ -70,7 +70,7 @@ class VicsekController:
 
     m = 1
 
-    def __init__(self, w: float = 0.5, k: int = 7, eta_deg: float = 10.0, theta_max_deg: float | None = None,
+    def __init__(self, w: float = 0.5, k: int = 7, noise_width_deg: float = 10.0, theta_max_deg: float | None = None,
                  form: str = "convex", theta_th_deg: float = 10.0):
         if not math.isfinite(w):
             raise VicsekConfigError(f"vicsek: w must be finite, got {w!r}")
@@ -83,13 +83,13 @@ class VicsekController:
             raise VicsekConfigError(f"vicsek: w must be >= 0, got {w!r}")
         if not isinstance(k, (int, np.integer)) or k < 1:
             raise VicsekConfigError(f"vicsek: k must be an integer >= 1, got {k!r}")
-        if not (0.0 <= eta_deg <= 360.0):
-            raise VicsekConfigError(f"vicsek: eta_deg must be in [0, 360], got {eta_deg!r}")
+        if not (0.0 <= noise_width_deg <= 360.0):
+            raise VicsekConfigError(f"vicsek: noise_width_deg must be in [0, 360], got {noise_width_deg!r}")
         if theta_max_deg is not None and not (0.0 < theta_max_deg <= 180.0):
             raise VicsekConfigError(f"vicsek: theta_max_deg must be in (0, 180], got {theta_max_deg!r}")
         self.w = float(w)
         self.k = int(k)
-        self.eta_deg = float(eta_deg)
+        self.noise_width_deg = float(noise_width_deg)
         self.theta_max_deg = None if theta_max_deg is None else float(theta_max_deg)
         self.form = form
         self.theta_th = math.radians(theta_th_deg)
@@ -99,7 +99,7 @@ class VicsekController:
             self.a_n, self.a_t = 1.0, self.w
 
     def describe(self) -> dict:
-        return {"model": "weighted_vicsek", "w": self.w, "k": self.k, "eta_deg": self.eta_deg,
+        return {"model": "weighted_vicsek", "w": self.w, "k": self.k, "noise_width_deg": self.noise_width_deg,
                 "theta_max_deg": self.theta_max_deg, "form": self.form}
 
     def directions(self, obs, act_rng: np.random.Generator | None = None, noise: np.ndarray | None = None):
@@ -114,10 +114,10 @@ class VicsekController:
             t = _rotate(t, noise[:, 1])
         states = 3 * bin_angle(signed_angle(h, u), self.theta_th) + bin_angle(signed_angle(h, t), self.theta_th)
         d = _unit(self.a_n * u + self.a_t * t, h)
-        if self.eta_deg > 0:
+        if self.noise_width_deg > 0:
             if act_rng is None:
                 raise ValueError("a Generator is needed for the direction noise")
-            half = math.radians(self.eta_deg) / 2
+            half = math.radians(self.noise_width_deg) / 2
             d = _rotate(d, act_rng.uniform(-half, half, n))
         return d, states
 
