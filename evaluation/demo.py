@@ -111,7 +111,7 @@ def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSet
 
 
 def _key_figures(s: dict[str, Any], dt: float) -> dict[str, Any]:
-    keys = ("polarization_t100", "polarization_steady_mean", "elongation_steady", "elongation_peak",
+    keys = ("polarization_aligned", "polarization_steady_mean", "elongation_steady", "elongation_peak",
             "arrived_fraction", "final_centroid_distance")
     out = {k: (round(s[k], 3) if isinstance(s.get(k), float) else s.get(k)) for k in keys if k in s}
     fa = s.get("first_arrival")
@@ -131,7 +131,7 @@ def format_summary(s: dict[str, Any]) -> str:
     for run, label in (("video_run", "PyBullet"), ("twin_run", "point-agent twin")):
         f = s[run]
         if f:
-            lines.append(f"  {label:20s} polarization@t100 {f.get('polarization_t100', float('nan')):.3f}  "
+            lines.append(f"  {label:20s} polarization@t100 {f.get('polarization_aligned', float('nan')):.3f}  "
                          f"elongation (steady) {_fmt(f.get('elongation_steady'))}  "
                          f"arrived {_fmt(f.get('arrived_fraction'))}  first arrival {_fmt(f.get('first_arrival_s'))} s")
     v = s["validation"]

@@ -43,7 +43,7 @@ def _nanstat(values: list, fn) -> float | None:
 def aggregate(results: list[RolloutResult]) -> dict[str, Any]:
     """Aggregate per-seed summaries: means, spreads, success rate."""
     sums = [r.summary() for r in results]
-    keys = ["polarization_t100", "polarization_steady_mean", "polarization_final", "elongation_steady",
+    keys = ["polarization_aligned", "polarization_steady_mean", "polarization_final", "elongation_steady",
             "elongation_peak", "first_arrival", "last_arrival", "arrived_fraction", "mean_path_length",
             "mean_path_to_arrival"]
     agg: dict[str, Any] = {"seeds": [s["seed"] for s in sums], "n_seeds": len(sums),
@@ -155,7 +155,7 @@ def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps
             "deterministic_states": len(info["deterministic_states"]),
             "conflict_2": info["conflicts"]["2"], "conflict_6": info["conflicts"]["6"],
             "success_rate": agg["success_rate"],
-            "polarization_t100": agg["polarization_t100"]["mean"],
+            "polarization_aligned": agg["polarization_aligned"]["mean"],
             "polarization_steady": agg["polarization_steady_mean"]["mean"],
             "elongation_steady": agg["elongation_steady"]["mean"],
             "elongation_peak": agg["elongation_peak"]["mean"],
@@ -164,8 +164,8 @@ def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps
 
     def key(r):
         target_first = r["conflict_2"] == "target" and r["conflict_6"] == "target"
-        aligned = (r["polarization_t100"] or 0.0) >= ALIGNED_AT_100
-        return (r["success_rate"], aligned, target_first, r["elongation_steady"] or 0.0, r["polarization_t100"] or 0.0)
+        aligned = (r["polarization_aligned"] or 0.0) >= ALIGNED_AT_100
+        return (r["success_rate"], aligned, target_first, r["elongation_steady"] or 0.0, r["polarization_aligned"] or 0.0)
 
     rows.sort(key=key, reverse=True)
     for rank, r in enumerate(rows, 1):

@@ -45,7 +45,7 @@ from .parallel import pmap
 
 log = logging.getLogger(__name__)
 
-METRICS = ["polarization_t100", "polarization_steady_mean", "polarization_final", "elongation_steady",
+METRICS = ["polarization_aligned", "polarization_steady_mean", "polarization_final", "elongation_steady",
            "elongation_peak", "first_arrival", "last_arrival", "arrived_fraction", "success"]
 POLICY_METRICS = ["entropy", "certainty", "deterministic_rows"]
 EXPERIMENTS = ("granularity", "weights", "noise", "targets", "scale", "vicsek", "dqn")

@@ -121,7 +121,7 @@ def _stat(values: list) -> dict:
 
 
 _COMPARED = (  # (key in summaries, label, unit)
-    ("polarization_t100", "polarization at t=100", ""),
+    ("polarization_aligned", "polarization at t=100", ""),
     ("polarization_steady_mean", "polarization, steady window mean", ""),
     ("elongation_steady", "elongation, steady-window median", ""),
     ("elongation_peak", "elongation, peak before first arrival", ""),
@@ -165,7 +165,7 @@ def _verdicts(agg: dict, tol: dict) -> list[dict]:
                     "line": f"{'PASS' if ok else 'FAIL'} {key}: twin {a:.4g}, PyBullet {b:.4g} "
                             f"({what} {diff:.3g} {'<=' if ok else '>'} {t:g})"})
 
-    add("polarization", "polarization_t100", "absolute")
+    add("polarization", "polarization_aligned", "absolute")
     add("polarization", "polarization_steady_mean", "absolute")
     add("elongation", "elongation_steady", "relative")
     add("arrival", "first_arrival_s", "relative")

@@ -6,7 +6,8 @@ logs) are observers with optional methods ``on_reset(world, obs)``,
 
 Windows used in summaries (see model.md: the peak elongation comes just before arrival, so
 a steady navigation window is reported as well):
-- alignment time: polarization is read at ``align_step`` (100 by default, the paper's t=100);
+- alignment time: polarization is read at ``align_step`` (100 by default, the paper's t=100)
+  and reported as ``polarization_aligned`` (with ``align_step`` beside it);
 - steady window: from ``align_step`` to 80% of the first arrival (to the end if nobody
   arrives); its median elongation is ``elongation_steady``;
 - navigation phase: from ``align_step`` to the first arrival; its maximum is
@@ -76,7 +77,8 @@ class RolloutResult:
             "seed": self.seed,
             "steps": self.steps,
             "polarization_t0": float(self.polarization[0]),
-            f"polarization_t{self.align_step}": float(self.polarization[a]),
+            "align_step": a,
+            "polarization_aligned": float(self.polarization[a]),
             "polarization_steady_mean": float(pol_steady.mean()) if pol_steady.size else None,
             "polarization_final": float(self.polarization[-1]),
             "elongation_steady": float(np.median(steady)) if steady.size else None,

@@ -12,7 +12,7 @@ def test_target_seeking_policy_reaches_target(seeking_policy):
     res = rollout(KinematicWorld(sc), seeking_policy, seed=3)
     s = res.summary()
     assert s["success"], s
-    assert s["polarization_t100"] > 0.9
+    assert s["polarization_aligned"] > 0.9
     assert s["final_centroid_distance"] < 50
 
 
@@ -20,7 +20,7 @@ def test_uniform_policy_does_not(seeking_policy):
     sc = ScenarioConfig(N=20, R0=100.0, target=(600.0, 600.0), steps=1200)
     s = rollout(KinematicWorld(sc), Policy.uniform(), seed=3).summary()
     assert not s["success"]
-    assert s["polarization_t100"] < 0.6
+    assert s["polarization_aligned"] < 0.6
 
 
 def test_rollout_deterministic(seeking_policy):

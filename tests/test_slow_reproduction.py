@@ -23,7 +23,7 @@ def test_paper_preset_learns_alignment_and_target_priority(tmp_path):
     results = [rollout(KinematicWorld(cfg.scenario), pol, 6000, seed=s) for s in range(2)]
     agg = aggregate(results)
     assert agg["success_rate"] == 1.0
-    assert agg["polarization_t100"]["mean"] > 0.9
+    assert agg["polarization_aligned"]["mean"] > 0.9
     # target priority in at least one conflict state; both states followed the target in only some
     # runs after 250 episodes (docs/default_policy_ranking.csv), so that is not asserted
     assert "target" in info["conflicts"].values(), info["conflicts"]

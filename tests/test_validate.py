@@ -27,7 +27,7 @@ def report(tmp_path_factory):
 def test_report_compares_both_worlds(report):
     assert set(report["runs"]) == {"kinematic", "pybullet"}
     k, p = report["aggregate"]["kinematic"], report["aggregate"]["pybullet"]
-    assert k["polarization_t100"]["n"] == 1 and p["polarization_t100"]["n"] == 1
+    assert k["polarization_aligned"]["n"] == 1 and p["polarization_aligned"]["n"] == 1
     assert k["success"]["mean"] == 1.0 and p["success"]["mean"] == 1.0
     for key in ("contacts_per_robot_minute", "saturated_fraction", "turn_achieved_over_commanded",
                 "tipped_robots", "stuck_robots"):
@@ -38,7 +38,7 @@ def test_report_compares_both_worlds(report):
     assert p["nav_saturated_fraction"]["n"] == 1
     assert run["nav_stuck_robots"] <= run["stuck_robots"]
     assert run["nav_contacts_per_robot_minute"] is not None
-    assert {v["check"] for v in report["verdicts"]} >= {"polarization_t100", "elongation_steady", "success"}
+    assert {v["check"] for v in report["verdicts"]} >= {"polarization_aligned", "elongation_steady", "success"}
 
 
 def test_files_are_written(report):

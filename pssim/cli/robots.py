@@ -10,8 +10,8 @@ import argparse
 import json
 import math
 
-from .cli_common import positive_int as _positive_int
-from .errors import PssimError
+from .common import positive_int as _positive_int
+from ..errors import PssimError
 
 
 class _MissingDependency(PssimError):
@@ -120,7 +120,7 @@ def _cmd_validate(args) -> int:
     from evaluation.validate import validate
     from robots.pybullet_world import PhysicsConfig
 
-    from .policy import load_policy
+    from ..policy import load_policy
 
     policy = load_policy(args.policy)
     if args.hz <= 0:

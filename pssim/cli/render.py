@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import sys
 
-from .errors import PssimError
+from ..errors import PssimError
 
 VIEWS = ("follow", "fixed", "topdown", "chase")
 
@@ -77,7 +77,7 @@ def _add_video_options(p) -> None:
 
 
 def _load_policy(path):
-    from .policy import load_policy
+    from ..policy import load_policy
 
     return load_policy(path)
 
@@ -123,7 +123,7 @@ def cmd_render(args) -> int:
     print(f"  rendering {info['render_seconds']:.1f} s, video writing {info['write_seconds']:.1f} s "
           f"({100 * info['write_share']:.1f}% of rendering), total {info['wall_seconds']:.1f} s")
     if s:
-        pol = s.get("polarization_t100", s.get("polarization_final"))
+        pol = s.get("polarization_aligned", s.get("polarization_final"))
         print(f"  polarization@t100 {pol:.3f}, elongation (steady) {s.get('elongation_steady') or float('nan'):.2f}, "
               f"arrived {s.get('arrived_fraction', 0):.2f}")
     return 0

@@ -7,11 +7,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .config import Config, ConfigError, load_preset, preset_names
-from .cli_common import emit_json as _emit_json, positive_int as _positive_int
-from .errors import PssimError
-from .fileio import prepare_output_dir
-from .policy import Policy, default_policy_path, load_policy
+from ..config import Config, ConfigError, load_preset, preset_names
+from .common import emit_json as _emit_json, positive_int as _positive_int
+from ..errors import PssimError
+from ..fileio import prepare_output_dir
+from ..policy import Policy, default_policy_path, load_policy
 
 
 class OutputExistsError(PssimError):
@@ -75,7 +75,7 @@ def apply_overrides(cfg: Config, args) -> Config:
 
 # -- train --------------------------------------------------------------------------------
 def cmd_train(args) -> int:
-    from .training import train
+    from ..training import train
 
     cfg = load_preset(args.preset)
     cfg = apply_overrides(cfg, args)
@@ -147,7 +147,7 @@ def cmd_evaluate(args) -> int:
     else:
         s = summary
         print(f"evaluated {s['n_seeds']} seed(s) x {steps} steps (N = {cfg.scenario.N}) -> {out}")
-        for key, label in (("polarization_t100", "polarization at t=100"),
+        for key, label in (("polarization_aligned", "polarization at t=100"),
                            ("polarization_steady_mean", "polarization, steady window"),
                            ("elongation_steady", "elongation, steady-window median"),
                            ("elongation_peak", "elongation, peak before arrival"),
@@ -190,7 +190,7 @@ def cmd_rank(args) -> int:
           f"{'entropy':>7s}  conflicts 2/6")
     for r in res["ranking"]:
         f = lambda v: "   n/a" if v is None else f"{v:7.3f}"  # noqa: E731
-        print(f"{r['rank']:4d}  {r['policy']:40s} {r['success_rate']:7.2f} {f(r['polarization_t100'])} "
+        print(f"{r['rank']:4d}  {r['policy']:40s} {r['success_rate']:7.2f} {f(r['polarization_aligned'])} "
               f"{f(r['elongation_steady'])} {f(r['elongation_peak'])} {r['entropy']:7.3f}  "
               f"{r['conflict_2']}/{r['conflict_6']}")
     return 0
@@ -198,7 +198,7 @@ def cmd_rank(args) -> int:
 
 # -- inspect ------------------------------------------------------------------------------
 def cmd_inspect(args) -> int:
-    from .interpret import format_table, inspect_policy
+    from ..interpret import format_table, inspect_policy
 
     policy = _policy_arg(args.policy)
     info = inspect_policy(policy)
@@ -251,7 +251,7 @@ def cmd_inspect(args) -> int:
 
 # -- bench --------------------------------------------------------------------------------
 def cmd_bench(args) -> int:
-    from .bench import format_bench, run_bench
+    from ..bench import format_bench, run_bench
 
     if args.baseline and not Path(args.baseline).is_file():
         raise PssimError(f"--baseline {args.baseline}: no such kernels.py file")
@@ -264,7 +264,7 @@ def cmd_bench(args) -> int:
 
 
 def cmd_presets(args) -> int:
-    from .config import dumps_toml
+    from ..config import dumps_toml
 
     if args.name:
         cfg = load_preset(args.name)

@@ -18,9 +18,9 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from .cli_common import emit_json, nonneg_float as _nonneg_float, positive_int as _pos_int
-from .config import ConfigError, load_preset
-from .errors import PssimError
+from .common import emit_json, nonneg_float as _nonneg_float, positive_int as _pos_int
+from ..config import ConfigError, load_preset
+from ..errors import PssimError
 
 
 def _parse_pair(text: str) -> tuple[float, float]:
@@ -59,9 +59,9 @@ def _emit(summary: dict[str, Any], args) -> None:
     print(f"  files: {', '.join(summary['files'].values())}")
 
 
-_SHOW = ["polarization_t100", "polarization_steady_mean", "elongation_steady", "elongation_peak", "first_arrival",
+_SHOW = ["polarization_aligned", "polarization_steady_mean", "elongation_steady", "elongation_peak", "first_arrival",
          "success", "entropy", "certainty", "target_priority_fraction"]
-_SHORT = {"polarization_t100": "pol@100", "polarization_steady_mean": "pol steady", "elongation_steady": "elo steady",
+_SHORT = {"polarization_aligned": "pol@100", "polarization_steady_mean": "pol steady", "elongation_steady": "elo steady",
           "elongation_peak": "elo peak", "first_arrival": "1st arrive", "success": "success",
           "entropy": "entropy", "certainty": "certainty", "target_priority_fraction": "tgt-prio"}
 _METRIC_COLUMNS = set(_SHOW) | {"polarization_final", "last_arrival", "arrived_fraction", "deterministic_rows"}
@@ -79,7 +79,7 @@ def _training(args) -> dict[str, Any]:
 
 
 def _policy_kw(args) -> dict[str, Any]:
-    from .cli_core import _policy_arg
+    from .core import _policy_arg
 
     return {"policy": _policy_arg(args.policy)}
 

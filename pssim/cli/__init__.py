@@ -12,11 +12,11 @@ import importlib
 import logging
 import sys
 
-from . import __version__
-from .errors import PssimError
+from .. import __version__
+from ..errors import PssimError
 
 # modules that contribute subcommands; a missing optional dependency hides only its own
-_COMMAND_MODULES = ("pssim.cli_core", "pssim.cli_experiments", "pssim.cli_robots", "pssim.cli_render")
+_COMMAND_MODULES = ("pssim.cli.core", "pssim.cli.experiments", "pssim.cli.robots", "pssim.cli.render")
 
 
 class _Parser(argparse.ArgumentParser):

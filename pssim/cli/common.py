@@ -6,7 +6,7 @@ import argparse
 import json
 from typing import Any
 
-from .fileio import json_default
+from ..fileio import json_default
 
 
 def positive_int(name: str):
