@@ -99,7 +99,7 @@ def cmd_render(args) -> int:
     if args.world == "kinematic":
         if args.side_by_side:
             raise RenderOptionError("--side-by-side pairs a PyBullet run with its twin: use --world pybullet")
-        from .config import load_preset
+        from ..config import load_preset
 
         cfg = load_preset(args.preset).replace(scenario={"N": args.n, "steps": args.steps})
         info = render_kinematic(policy, cfg.scenario, args.out, steps=args.steps, seed=args.seed, opts=opts,
