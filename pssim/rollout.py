@@ -1,8 +1,9 @@
 """Frozen-policy rollouts through the World interface, with per-step metrics and observers.
 
 The same function runs the point-agent world and the PyBullet world; recorders (video,
-logs) are observers with optional methods ``on_reset(world, obs)``,
-``on_step(world, obs, states, actions)`` and ``on_close(world)``.
+logs, physics monitors) are observers with optional methods ``on_reset(world, obs)``,
+``on_step(world, obs, states, actions)``, ``on_close(world)`` and ``result() -> dict``, whose
+items are merged into :attr:`RolloutResult.extra` (and so into its summary) at the end.
 
 Windows used in summaries (see model.md: the peak elongation comes just before arrival, so
 a steady navigation window is reported as well):
@@ -414,6 +415,10 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
         arrival_step=arrival, path_length=path, state_counts=scount, action_counts=acount,
         align_step=align_step, path_to_arrival=path_at_arrival,
     )
+    for ob in observers:  # monitors report their figures into the result
+        fn = getattr(ob, "result", None)
+        if fn is not None:
+            res.extra.update(fn())
     if record_positions_every:
         res.positions = np.array(rec_pos)
         res.headings = np.array(rec_head)
