@@ -1,0 +1,252 @@
+"""One way to run independent jobs in parallel, with one progress bar (train, evaluate, rank,
+experiment and validate all use it).
+
+API (stable; other modules code against it)::
+
+    from pssim.runner import run_jobs, ClusterError
+
+    results = run_jobs(fn, jobs, workers=1, scheduler=None, desc="", unit="job",
+                       progress=True, total=None, report=False)
+
+- ``fn`` must be a module-level function and every job plain picklable data (dicts, lists,
+  numbers, strings: use ``Config.to_dict()`` / ``ScenarioConfig.to_dict()`` /
+  ``Policy.to_dict()`` for configs and policies). Results come back **in job order**.
+- ``workers``: up to this many spawned local processes (``spawn`` context). With
+  ``workers=1`` or a single job, jobs run in this process, one after the other.
+- ``scheduler``: ``None`` (local processes), ``"local"`` (a dask.distributed cluster of
+  ``workers`` processes on this machine) or a scheduler address such as
+  ``"tcp://10.0.0.5:8786"`` (workers need pssim installed at the same version, and the
+  file system of any folder a job writes). dask is imported only when a scheduler is given;
+  an unreachable scheduler or a missing dask raises :class:`ClusterError` before any job runs.
+- Progress: one tqdm bar on stderr (``progress=False`` hides it) of ``total`` units
+  (default ``len(jobs)``), labelled ``desc`` and ``unit``. Without ``report`` the bar
+  advances by one per finished job. With ``report=True`` the job function is called as
+  ``fn(job, progress)`` where ``progress(n=1)`` advances the bar by ``n`` units (an episode,
+  a step); it works in-process and across local processes (a queue to the parent). On a
+  dask cluster a job's reports are counted where it runs and the bar advances by that count
+  when the job finishes.
+- Errors: a :class:`pssim.errors.PssimError` raised in a job is raised again in the parent
+  as the same class with the same one-line message (no remote traceback attached); the
+  other jobs are stopped. Any other exception is a bug and propagates with its traceback.
+- Ctrl-C (``KeyboardInterrupt``) in the parent stops every worker process (workers ignore
+  SIGINT themselves, so they print nothing) and re-raises ``KeyboardInterrupt``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import queue as queue_mod
+import signal
+from typing import Any, Callable, Sequence
+
+from .errors import PssimError
+
+__all__ = ["run_jobs", "ClusterError", "dask_client"]
+
+
+class ClusterError(PssimError):
+    """dask.distributed is missing or its scheduler cannot be reached."""
+
+
+# -- what runs in a worker ----------------------------------------------------------------
+_QUEUE = None  # the progress queue of a local worker process (set by _init_worker)
+
+
+def _init_worker(q) -> None:
+    global _QUEUE
+    _QUEUE = q
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+
+
+class _Failed:
+    """A PssimError raised by a job, sent back as plain data (class and message)."""
+
+    def __init__(self, exc: PssimError):
+        self.cls = type(exc)
+        self.args = exc.args
+        self.message = str(exc)
+
+    def reraise(self):
+        try:
+            exc = self.cls(*self.args)
+        except Exception:  # noqa: BLE001 - an odd constructor: keep the message
+            exc = PssimError(self.message)
+        raise exc from None
+
+
+class _Reporter:
+    """``progress(n)`` in a local worker: counts, and streams (job index, n) to the parent's bar."""
+
+    def __init__(self, index: int):
+        self.index = index
+        self.n = 0
+
+    def __call__(self, n: int = 1) -> None:
+        n = int(n)
+        if n:
+            self.n += n
+            if _QUEUE is not None:
+                _QUEUE.put((self.index, n))
+
+
+def _local_call(fn, job, report: bool, index: int):
+    rep = _Reporter(index)
+    try:
+        res = fn(job, rep) if report else fn(job)
+    except PssimError as exc:
+        res = _Failed(exc)
+    return res, rep.n  # the exact count: queued reports may still be in flight
+
+
+class _Counter:
+    def __init__(self):
+        self.n = 0
+
+    def __call__(self, n: int = 1) -> None:
+        self.n += int(n)
+
+
+def _dask_call(fn, job, report: bool):
+    counter = _Counter()
+    try:
+        res = fn(job, counter) if report else fn(job)
+    except PssimError as exc:
+        return _Failed(exc), counter.n
+    return res, counter.n
+
+
+# -- the parent ---------------------------------------------------------------------------
+def _bar(total: int, desc: str, unit: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc or None, unit=unit, disable=not enabled, dynamic_ncols=True,
+                smoothing=0.1, mininterval=0.5)
+
+
+def run_jobs(fn: Callable[..., Any], jobs: Sequence[Any], *, workers: int = 1, scheduler: str | None = None,
+             desc: str = "", unit: str = "job", progress: bool = True, total: int | None = None,
+             report: bool = False) -> list[Any]:
+    """``[fn(job) for job in jobs]`` (or ``fn(job, progress)`` with ``report``), in parallel, in job order.
+
+    See the module docstring for processes, dask, progress, errors and Ctrl-C.
+    """
+    jobs = list(jobs)
+    workers = int(workers)
+    if workers < 1:
+        raise PssimError(f"workers must be >= 1, got {workers}")
+    total = len(jobs) if total is None else int(total)
+    if scheduler:  # connect first, so that an unreachable scheduler fails before any progress output
+        with dask_client(scheduler, workers) as client:
+            with _bar(total, desc, unit, progress) as bar:
+                return _dask_map(client, fn, jobs, report, bar)
+    with _bar(total, desc, unit, progress) as bar:
+        if workers == 1 or len(jobs) <= 1:
+            out = []
+            for job in jobs:
+                out.append(fn(job, bar.update) if report else fn(job))
+                if not report:
+                    bar.update(1)
+            return out
+        return _local_map(fn, jobs, min(workers, len(jobs)), report, bar)
+
+
+def _local_map(fn, jobs, workers: int, report: bool, bar) -> list[Any]:
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = mp.get_context("spawn")
+    q = ctx.Queue() if report else None
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(q,))
+    out: list[Any] = [None] * len(jobs)
+    ok = False
+    try:
+        futures = {ex.submit(_local_call, fn, job, report, i): i for i, job in enumerate(jobs)}
+        seen = [0] * len(jobs)  # units shown per job; None once finished
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            _drain(q, bar, seen)
+            for f in done:
+                res, n = f.result()
+                if isinstance(res, _Failed):
+                    res.reraise()
+                i = futures[f]
+                out[i] = res
+                bar.update(n - seen[i] if report else 1)
+                seen[i] = None
+        ok = True
+        return out
+    finally:
+        if ok:
+            ex.shutdown(wait=True)
+        else:  # an error or Ctrl-C: stop the workers now, do not wait for their jobs
+            procs = list((getattr(ex, "_processes", None) or {}).values())
+            ex.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                with contextlib.suppress(Exception):
+                    p.terminate()
+            for p in procs:
+                with contextlib.suppress(Exception):
+                    p.join(timeout=5)
+        if q is not None:
+            q.close()
+            q.cancel_join_thread()
+
+
+def _drain(q, bar, seen: list) -> None:
+    if q is None:
+        return
+    n = 0
+    try:
+        while True:
+            i, k = q.get_nowait()
+            if seen[i] is not None:  # a finished job's late reports are already counted
+                seen[i] += k
+                n += k
+    except (queue_mod.Empty, EOFError, OSError):
+        pass
+    if n:
+        bar.update(n)
+
+
+def _dask_map(client, fn, jobs, report: bool, bar) -> list[Any]:
+    from distributed import as_completed
+
+    futures = [client.submit(_dask_call, fn, job, report, pure=False) for job in jobs]
+    index = {f.key: i for i, f in enumerate(futures)}
+    out: list[Any] = [None] * len(jobs)
+    try:
+        for fut in as_completed(futures):
+            res, n = fut.result()
+            if isinstance(res, _Failed):
+                res.reraise()
+            out[index[fut.key]] = res
+            bar.update(n if report else 1)
+    except BaseException:
+        with contextlib.suppress(Exception):
+            client.cancel(futures, force=True)
+        raise
+    return out
+
+
+@contextlib.contextmanager
+def dask_client(address: str, workers: int = 1):
+    """A dask.distributed Client: a local cluster of ``workers`` processes, or the scheduler at ``address``."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ClusterError("--scheduler needs dask.distributed: pip install 'pssim[cluster]'") from None
+    try:
+        if address == "local":
+            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, dashboard_address=None)
+            client = Client(cluster)
+        else:
+            cluster, client = None, Client(address, timeout="5s")
+    except OSError as exc:
+        raise ClusterError(f"cannot reach the dask scheduler at {address}: {exc}") from None
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

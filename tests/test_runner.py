@@ -1,0 +1,113 @@
+"""pssim.runner.run_jobs: job order, sub-progress across processes, one-line errors, Ctrl-C."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from pssim.config import ConfigError
+from pssim.errors import PssimError
+from pssim.runner import ClusterError, run_jobs
+
+
+def square(x):
+    time.sleep(0.05 * (3 - x % 3))  # finish out of order
+    return x * x
+
+
+def reporting(job, progress):
+    for _ in range(job):
+        progress(1)
+    return job
+
+
+def failing(x):
+    if x == 2:
+        raise ConfigError(f"agent.m must be odd, got {x}")
+    return x
+
+
+class _Bar:
+    def __init__(self):
+        self.n = 0
+
+    def update(self, n=1):
+        self.n += n
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_results_in_job_order(workers):
+    assert run_jobs(square, range(6), workers=workers, progress=False) == [x * x for x in range(6)]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_sub_progress_reaches_the_parent(workers, monkeypatch):
+    import pssim.runner as R
+
+    bars = []
+
+    def spy(total, desc, unit, enabled):
+        bars.append(_Bar())
+        return bars[-1]
+
+    monkeypatch.setattr(R, "_bar", spy)
+    assert run_jobs(reporting, [3, 5, 7], workers=workers, report=True, total=15) == [3, 5, 7]
+    assert bars[0].n == 15  # every progress(1) of every job, also from other processes
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_job_error_is_the_same_one_line_error(workers):
+    with pytest.raises(ConfigError) as info:
+        run_jobs(failing, range(4), workers=workers, progress=False)
+    assert str(info.value) == "agent.m must be odd, got 2"
+    assert "\n" not in str(info.value)
+    if workers > 1:  # no pickled remote traceback attached
+        assert info.value.__cause__ is None and info.value.__suppress_context__
+
+
+def test_unreachable_scheduler_is_one_line():
+    pytest.importorskip("distributed")
+    with pytest.raises(ClusterError, match="cannot reach the dask scheduler"):
+        run_jobs(square, [1], scheduler="tcp://127.0.0.1:1", progress=False)
+    assert issubclass(ClusterError, PssimError)
+
+
+def test_ctrl_c_stops_the_workers(tmp_path):
+    """SIGINT to the parent: it exits promptly with KeyboardInterrupt and no worker outlives it."""
+    script = tmp_path / "long.py"
+    script.write_text(textwrap.dedent("""
+        import os, sys, time
+        from pssim.runner import run_jobs
+
+        def sleeper(x):
+            print(os.getpid(), flush=True)
+            time.sleep(60)
+
+        if __name__ == "__main__":
+            try:
+                run_jobs(sleeper, range(2), workers=2, progress=False)
+            except KeyboardInterrupt:
+                print("interrupted", flush=True)
+                sys.exit(130)
+    """))
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    pids = [int(proc.stdout.readline()) for _ in range(2)]
+    t0 = time.time()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "interrupted" in out, err
+    assert time.time() - t0 < 15
+    assert "Traceback" not in err, err
+    time.sleep(0.5)
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
