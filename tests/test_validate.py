@@ -4,9 +4,7 @@ import json
 
 import pytest
 
-pytest.importorskip("pybullet")
-
-from evaluation.validate import ValidationError, validate
+from evaluation.validate import DEFAULT_TOLERANCES, ValidationError, _verdicts, validate
 from pssim.cli import main
 from pssim.policy import Policy, target_seeking_H
 
@@ -105,3 +103,92 @@ def test_validate_json_on_stdout(tmp_path, capsys):
                "--n", "8", "--workers", "2", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["seeds"] == [0, 1] and "pybullet" in out
+
+
+# -- each verdict, just within and just beyond its tolerance -----------------------------------
+TWIN = {"polarization_aligned": 0.90, "polarization_steady_mean": 0.80, "elongation_steady": 2.0,
+        "first_arrival_s": 40.0, "success": 1.0, "mean_path_to_arrival": 5.0}
+
+
+def _agg(pyb=None, twin=None, tipped=(0, 0)):
+    """Aggregated figures of both worlds as validate() builds them; the PyBullet side equals the twin unless given."""
+    k = {**TWIN, **(twin or {})}
+    p = {**k, **(pyb or {})}
+    return {"kinematic": {key: {"mean": v} for key, v in k.items()},
+            "pybullet": {**{key: {"mean": v} for key, v in p.items()}, "tipped_robots": {"values": list(tipped)}}}
+
+
+def _by_check(verdicts):
+    return {v["check"]: v["passed"] for v in verdicts}
+
+
+def test_identical_worlds_pass_every_verdict():
+    got = _by_check(_verdicts(_agg(), DEFAULT_TOLERANCES))
+    assert got == {"polarization_aligned": True, "polarization_steady_mean": True, "elongation_steady": True,
+                   "first_arrival_s": True, "success": True, "mean_path_to_arrival": True, "tipped_robots": True}
+
+
+# (check, PyBullet value just within, just beyond), with DEFAULT_TOLERANCES and the TWIN figures:
+# absolute checks differ by tolerance -/+ 0.001, relative checks by (tolerance -/+ 0.005) x twin,
+# on both sides of the twin value.
+CASES = [
+    ("polarization_aligned", 0.90 - 0.049, 0.90 - 0.051),  # polarization 0.05, absolute
+    ("polarization_aligned", 0.90 + 0.049, 0.90 + 0.051),
+    ("polarization_steady_mean", 0.80 - 0.049, 0.80 - 0.051),
+    ("polarization_steady_mean", 0.80 + 0.049, 0.80 + 0.051),
+    ("elongation_steady", 2.0 * 1.245, 2.0 * 1.255),  # elongation 0.25, relative to the twin
+    ("elongation_steady", 2.0 * 0.755, 2.0 * 0.745),
+    ("first_arrival_s", 40.0 * 1.195, 40.0 * 1.205),  # arrival 0.20, relative
+    ("first_arrival_s", 40.0 * 0.805, 40.0 * 0.795),
+    ("success", 1.0 - 0.199, 1.0 - 0.201),  # success 0.20, absolute (share of seeds)
+    ("mean_path_to_arrival", 5.0 * 1.145, 5.0 * 1.155),  # path 0.15, relative
+    ("mean_path_to_arrival", 5.0 * 0.855, 5.0 * 0.845),
+]
+
+
+@pytest.mark.parametrize("check, within, beyond", CASES)
+def test_each_verdict_fails_just_beyond_its_tolerance(check, within, beyond):
+    ok = _by_check(_verdicts(_agg({check: within}), DEFAULT_TOLERANCES))
+    assert all(ok.values()), ok
+    bad = _by_check(_verdicts(_agg({check: beyond}), DEFAULT_TOLERANCES))
+    assert bad.pop(check) is False
+    assert all(bad.values()), f"only {check} may fail: {bad}"
+
+
+def test_relative_checks_are_relative_to_the_twin():
+    # a difference of 0.3 is 15% of 2.0 (passes the 0.25 elongation tolerance) but 30% of 1.0
+    assert _by_check(_verdicts(_agg({"elongation_steady": 2.3}), DEFAULT_TOLERANCES))["elongation_steady"]
+    assert not _by_check(_verdicts(_agg({"elongation_steady": 1.3}, twin={"elongation_steady": 1.0}),
+                                   DEFAULT_TOLERANCES))["elongation_steady"]
+
+
+def test_the_tolerance_itself_passes():
+    # exactly representable numbers: a difference equal to the tolerance passes (<=)
+    tol = {**DEFAULT_TOLERANCES, "polarization": 0.0625}
+    v = _by_check(_verdicts(_agg({"polarization_aligned": 0.5625}, twin={"polarization_aligned": 0.5}), tol))
+    assert v["polarization_aligned"]
+
+
+def test_a_given_tolerance_is_the_one_used():
+    tol = {**DEFAULT_TOLERANCES, "success": 0.5}
+    assert _by_check(_verdicts(_agg({"success": 0.6}), tol))["success"]
+    assert not _by_check(_verdicts(_agg({"success": 0.4}), tol))["success"]
+
+
+def test_a_figure_missing_in_one_world_fails_and_missing_in_both_passes():
+    one = _by_check(_verdicts(_agg({"first_arrival_s": None}), DEFAULT_TOLERANCES))
+    assert one["first_arrival_s"] is False
+    both = _by_check(_verdicts(_agg({"first_arrival_s": None}, twin={"first_arrival_s": None}), DEFAULT_TOLERANCES))
+    assert both["first_arrival_s"] is True
+
+
+@pytest.mark.parametrize("tipped, allowed, passed", [
+    ((0, 0), 0, True), ((0, 1), 0, False), ((1, None), 0, False), ((1, 1), 2, True), ((2, 1), 2, False)])
+def test_tipped_robots_are_counted_over_all_seeds(tipped, allowed, passed):
+    v = _by_check(_verdicts(_agg(tipped=tipped), {**DEFAULT_TOLERANCES, "tipped": allowed}))
+    assert v["tipped_robots"] is passed
+
+
+def test_verdict_lines_say_pass_or_fail():
+    lines = {v["check"]: v["line"] for v in _verdicts(_agg({"success": 0.5}), DEFAULT_TOLERANCES)}
+    assert lines["success"].startswith("FAIL success") and lines["polarization_aligned"].startswith("PASS")
