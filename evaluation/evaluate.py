@@ -131,6 +131,19 @@ RANK_RULE = ("success rate first, then aligned (mean polarization at t=100 >= 0.
              "(ties: higher polarization at t=100)")
 
 
+def rank_key(row: dict[str, Any]) -> tuple:
+    """The sort key of :data:`RANK_RULE` for one candidate's figures (larger ranks first)."""
+    target_first = row["conflict_2"] == "target" and row["conflict_6"] == "target"
+    aligned = (row["polarization_aligned"] or 0.0) >= ALIGNED_AT_100
+    return (row["success_rate"], aligned, target_first, row["elongation_steady"] or 0.0,
+            row["polarization_aligned"] or 0.0)
+
+
+def order_candidates(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The candidates best first by :data:`RANK_RULE` (a new list; equal keys keep their order)."""
+    return sorted(rows, key=rank_key, reverse=True)
+
+
 def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps: int, out: str | Path, *,
                   workers: int = 1, progress: bool = True, base: Path | None = None) -> dict[str, Any]:
     """Evaluate several policies on the same seeds and rank them by :data:`RANK_RULE`.
@@ -162,12 +175,7 @@ def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps
             "first_arrival": agg["first_arrival"]["mean"], "last_arrival": agg["last_arrival"]["mean"],
         })
 
-    def key(r):
-        target_first = r["conflict_2"] == "target" and r["conflict_6"] == "target"
-        aligned = (r["polarization_aligned"] or 0.0) >= ALIGNED_AT_100
-        return (r["success_rate"], aligned, target_first, r["elongation_steady"] or 0.0, r["polarization_aligned"] or 0.0)
-
-    rows.sort(key=key, reverse=True)
+    rows = order_candidates(rows)
     for rank, r in enumerate(rows, 1):
         r["rank"] = rank
     out.mkdir(parents=True, exist_ok=True)
