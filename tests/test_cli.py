@@ -109,7 +109,6 @@ def test_bench_quick_json():
 
 
 def test_evaluate_on_a_local_dask_cluster(tmp_path, seeking_policy):
-    pytest.importorskip("distributed")
     p = seeking_policy.save(tmp_path / "p.json")
     outs = []
     for name, extra in (("serial", []), ("dask", ["--scheduler", "local", "--workers", "2"])):

@@ -3,10 +3,9 @@ import hashlib
 import os
 import threading
 
+import cv2
 import numpy as np
 import pytest
-
-cv2 = pytest.importorskip("cv2")
 
 from evaluation.render.video import VideoError, VideoWriter, read_video, resolve_codec
 

@@ -35,7 +35,7 @@ def test_prepare_resolves_drops_and_reroots(vendor, tmp_path):
 
 
 def test_prepared_vendor_file_loads_in_pybullet_with_its_mass(vendor):
-    pb = pytest.importorskip("pybullet")
+    import pybullet as pb
     prep = prepare_urdf(vendor)
     try:
         cid = pb.connect(pb.DIRECT)
