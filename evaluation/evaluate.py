@@ -6,11 +6,14 @@ Writes into the output folder:
     per_seed.csv     one summary row per seed
     summary.json     the aggregate (success rate, arrivals, steady and peak elongation...)
     polarization_elongation.png, trajectories.png   (with matplotlib installed)
+
+``pssim rank`` (:func:`rank_training`, :func:`rank_policies`) writes ranking.csv and
+ranking.json. Both prepare their folder with :func:`pssim.fileio.prepare_output_dir` and run
+their rollouts with :func:`pssim.runner.run_jobs`.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import logging
 from pathlib import Path
@@ -19,19 +22,29 @@ from typing import Any
 import numpy as np
 
 from pssim.config import ScenarioConfig
+from pssim.errors import PssimError
+from pssim.fileio import prepare_output_dir, write_csv
 from pssim.kinematic import KinematicWorld
 from pssim.policy import Policy, atomic_write_text
 from pssim.rollout import RolloutResult, rollout
-
-from .parallel import pmap
+from pssim.runner import run_jobs
 
 log = logging.getLogger(__name__)
 
 
+class EvaluationError(PssimError, ValueError):
+    """Bad evaluation or ranking input, or an output folder in the way (one-line message)."""
+
+
+#: what evaluate and rank write into their folders (``--force`` removes these and nothing else)
+EVALUATE_FILES = ("timeseries.csv", "per_seed.csv", "summary.json", "polarization_elongation.png", "trajectories.png")
+RANK_FILES = ("ranking.csv", "ranking.json")
+
+
 def _one(args) -> RolloutResult:
-    policy_dict, scenario_kw, steps, seed, sigma, every = args
+    policy_dict, scenario_dict, steps, seed, sigma, every = args
     policy = Policy.from_dict(policy_dict)
-    world = KinematicWorld(ScenarioConfig(**scenario_kw))
+    world = KinematicWorld(ScenarioConfig.from_dict(scenario_dict))
     return rollout(world, policy, steps, seed, sigma_deg=sigma, record_positions_every=every)
 
 
@@ -56,21 +69,32 @@ def aggregate(results: list[RolloutResult]) -> dict[str, Any]:
     return agg
 
 
+def _check_fits(policy: Policy, scenario: ScenarioConfig) -> None:
+    if policy.k >= scenario.N:
+        raise EvaluationError(f"the policy uses k = {policy.k} neighbours, more than N - 1 = {scenario.N - 1}")
+
+
 def evaluate_policy(policy: Policy, scenario: ScenarioConfig, seeds: int | list[int], steps: int, out: str | Path,
                     *, sigma_deg: float = 0.0, workers: int = 1, first_seed: int = 0, figures: bool = True,
-                    progress: bool = True, record_every: int = 10) -> dict[str, Any]:
-    """Run ``seeds`` frozen rollouts and write the time series, summaries and figures."""
-    out = Path(out)
+                    progress: bool = True, record_every: int = 10, scheduler: str | None = None,
+                    force: bool = False) -> dict[str, Any]:
+    """Run ``seeds`` frozen rollouts and write the time series, summaries and figures into ``out``.
+
+    ``out`` must be new or empty, or a pssim output folder with ``force``
+    (:func:`pssim.fileio.prepare_output_dir`); ``scheduler`` as in :func:`pssim.runner.run_jobs`.
+    """
+    _check_fits(policy, scenario)
     seed_list = list(range(first_seed, first_seed + seeds)) if isinstance(seeds, int) else list(seeds)
-    scen_kw = {f: getattr(scenario, f) for f in scenario.__dataclass_fields__}
-    jobs = [(policy.to_dict(), scen_kw, steps, s, sigma_deg, record_every) for s in seed_list]
-    results: list[RolloutResult] = pmap(_one, jobs, workers=workers, desc="evaluate", unit="seed", progress=progress)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_output_dir(out, force, EvaluationError, command="evaluate", owned=EVALUATE_FILES)
+    scen = scenario.to_dict()
+    jobs = [(policy.to_dict(), scen, steps, s, sigma_deg, record_every) for s in seed_list]
+    results: list[RolloutResult] = run_jobs(_one, jobs, workers=workers, scheduler=scheduler, desc="evaluate",
+                                            unit="seed", progress=progress)
     write_timeseries(results, out / "timeseries.csv")
     per_seed = [r.summary() for r in results]
-    _write_rows(out / "per_seed.csv", per_seed)
+    write_csv(out / "per_seed.csv", per_seed)
     agg = aggregate(results)
-    summary = {"policy": policy.provenance.get("source", None), "scenario": scen_kw, "steps": steps,
+    summary = {"policy": policy.provenance.get("source", None), "scenario": scen, "steps": steps,
                "sigma_deg": sigma_deg, **agg, "per_seed": per_seed, "files": {}}
     summary["files"] = {"timeseries": "timeseries.csv", "per_seed": "per_seed.csv"}
     if figures:
@@ -92,26 +116,16 @@ def write_timeseries(results: list[RolloutResult], path: Path) -> None:
     cols = {"polarization": np.array([r.polarization[:steps] for r in results]),
             "elongation": np.array([r.elongation[:steps] for r in results]),
             "centroid_distance": np.array([r.centroid_distance[:steps] for r in results])}
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        header = ["step"]
-        for name in cols:
-            header += [f"{name}_mean", f"{name}_min", f"{name}_max"]
-        w.writerow(header)
-        for i in range(steps):
-            row = [i]
-            for arr in cols.values():
-                row += [f"{arr[:, i].mean():.6g}", f"{arr[:, i].min():.6g}", f"{arr[:, i].max():.6g}"]
-            w.writerow(row)
-
-
-def _write_rows(path: Path, rows: list[dict[str, Any]]) -> None:
-    keys = [k for k in rows[0] if not isinstance(rows[0][k], (list, dict))]
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow(r)
+    header = ["step"]
+    for name in cols:
+        header += [f"{name}_mean", f"{name}_min", f"{name}_max"]
+    rows = []
+    for i in range(steps):
+        row = [i]
+        for arr in cols.values():
+            row += [f"{arr[:, i].mean():.6g}", f"{arr[:, i].min():.6g}", f"{arr[:, i].max():.6g}"]
+        rows.append(row)
+    write_csv(path, rows, header)
 
 
 def training_policies(train_dir: str | Path) -> list[Path]:
@@ -144,20 +158,39 @@ def order_candidates(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return sorted(rows, key=rank_key, reverse=True)
 
 
+def rank_training(train_dir: str | Path, scenario: ScenarioConfig, seeds: int, steps: int, out: str | Path, *,
+                  sigma_deg: float = 0.0, workers: int = 1, progress: bool = True, scheduler: str | None = None,
+                  force: bool = False) -> dict[str, Any]:
+    """:func:`rank_policies` on every snapshot and final policy of a training folder (``pssim rank``)."""
+    src = Path(train_dir)
+    if not (src / "manifest.json").exists():
+        raise EvaluationError(f"{src} is not a pssim training folder (no manifest.json)")
+    paths = training_policies(src)
+    if not paths:
+        raise EvaluationError(f"{src} holds no snapshots or policies yet")
+    return rank_policies(paths, scenario, seeds, steps, out, sigma_deg=sigma_deg, workers=workers, progress=progress,
+                         base=src, scheduler=scheduler, force=force)
+
+
 def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps: int, out: str | Path, *,
-                  workers: int = 1, progress: bool = True, base: Path | None = None) -> dict[str, Any]:
-    """Evaluate several policies on the same seeds and rank them by :data:`RANK_RULE`.
+                  workers: int = 1, progress: bool = True, base: Path | None = None, sigma_deg: float = 0.0,
+                  scheduler: str | None = None, force: bool = False) -> dict[str, Any]:
+    """Evaluate several policies on the same seeds (and sensory noise ``sigma_deg``) and rank
+    them by :data:`RANK_RULE`.
 
     Writes ``ranking.csv`` and ``ranking.json`` into ``out``; returns the ranking dict.
     """
     from pssim.interpret import inspect_policy
 
-    out = Path(out)
-    scen_kw = {f: getattr(scenario, f) for f in scenario.__dataclass_fields__}
-    rows = []
     policies = [Policy.load(p) for p in paths]
-    jobs = [(pol.to_dict(), scen_kw, steps, s, 0.0, 0) for pol in policies for s in range(seeds)]
-    results: list[RolloutResult] = pmap(_one, jobs, workers=workers, desc="rank", unit="rollout", progress=progress)
+    for pol in policies:
+        _check_fits(pol, scenario)
+    out = prepare_output_dir(out, force, EvaluationError, command="rank", owned=RANK_FILES)
+    scen = scenario.to_dict()
+    rows = []
+    jobs = [(pol.to_dict(), scen, steps, s, sigma_deg, 0) for pol in policies for s in range(seeds)]
+    results: list[RolloutResult] = run_jobs(_one, jobs, workers=workers, scheduler=scheduler, desc="rank",
+                                            unit="rollout", progress=progress)
     for i, (path, pol) in enumerate(zip(paths, policies)):
         agg = aggregate(results[i * seeds:(i + 1) * seeds])
         info = inspect_policy(pol)
@@ -178,8 +211,8 @@ def rank_policies(paths: list[Path], scenario: ScenarioConfig, seeds: int, steps
     rows = order_candidates(rows)
     for rank, r in enumerate(rows, 1):
         r["rank"] = rank
-    out.mkdir(parents=True, exist_ok=True)
-    _write_rows(out / "ranking.csv", rows)
-    ranking = {"rule": RANK_RULE, "seeds": seeds, "steps": steps, "scenario": scen_kw, "ranking": rows}
+    write_csv(out / "ranking.csv", rows)
+    ranking = {"rule": RANK_RULE, "seeds": seeds, "steps": steps, "sigma_deg": sigma_deg, "scenario": scen,
+               "ranking": rows}
     atomic_write_text(out / "ranking.json", json.dumps(ranking, indent=1) + "\n")
     return ranking

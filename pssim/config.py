@@ -7,7 +7,13 @@ Three sections, each a frozen dataclass:
 - :class:`TrainingConfig`: the training protocol (episodes, runs, seed, snapshots).
 
 Presets are TOML files with the sections ``[agent]``, ``[scenario]`` and ``[training]``
-(see ``pssim/presets/paper.toml``). Unknown keys, wrong types and out-of-range values raise
+(see ``pssim/presets/paper.toml``), and optionally ``[robot]`` and ``[physics]`` for the
+PyBullet validation (``pssim/presets/validate_epuck.toml``). The core does not know robots:
+those two sections are kept as plain, frozen tables (:class:`Table`) of scalars and lists
+and are validated by the robots layer when used (``pssim validate --preset``).
+
+Configs cross process boundaries one way only: ``to_dict()`` (plain JSON/TOML data) and
+``from_dict()`` (validated) on :class:`Config` and on every section class. Unknown keys, wrong types and out-of-range values raise
 :class:`ConfigError` with one line naming the problem. Angles are given in degrees in configs
 and files (the paper's unit); the ``*_rad`` properties give radians.
 """
@@ -16,10 +22,11 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 
 from .errors import PssimError
@@ -34,8 +41,74 @@ def _check(cond: bool, msg: str) -> None:
         raise ConfigError(msg)
 
 
+class _Section:
+    """``to_dict()`` / ``from_dict()`` of a section dataclass (tuples become lists and back)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return _section_dict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, source: str | None = None):
+        return _build(cls, data, source or f"[{_SECTION_NAMES.get(cls.__name__, cls.__name__)}]")
+
+
+class Table(Mapping):
+    """A frozen table of plain values (str, int, float, bool, None-free lists of those).
+
+    Holds the ``[robot]`` and ``[physics]`` sections for the layer that validates them.
+    """
+
+    __slots__ = ("_items",)
+
+    def __init__(self, data: Mapping[str, Any] | None = None, *, source: str = "table"):
+        items = {}
+        for key, val in dict(data or {}).items():
+            if not isinstance(key, str):
+                raise ConfigError(f"{source}: keys must be strings, got {key!r}")
+            items[key] = _plain(val, f"{source}: {key}")
+        object.__setattr__(self, "_items", tuple(items.items()))  # in the file's order
+
+    def __setattr__(self, name, value):  # frozen
+        raise AttributeError("Table is frozen")
+
+    def __getitem__(self, key: str) -> Any:
+        for k, v in self._items:
+            if k == key:
+                return list(v) if isinstance(v, tuple) else v
+        raise KeyError(key)
+
+    def __iter__(self) -> Iterator[str]:
+        return (k for k, _ in self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Mapping) and dict(self) == dict(other)
+
+    def __hash__(self) -> int:
+        return hash(tuple(sorted(self._items)))
+
+    def __reduce__(self):
+        return (Table, (self.to_dict(),))
+
+    def __repr__(self) -> str:
+        return f"Table({self.to_dict()!r})"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self._items}
+
+
+def _plain(val: Any, where: str) -> Any:
+    if isinstance(val, (bool, int, float, str)):
+        return val
+    if isinstance(val, (list, tuple)) and all(isinstance(v, (bool, int, float, str)) for v in val):
+        return tuple(val)
+    raise ConfigError(f"{where} must be a number, string, boolean or a list of those, got {val!r}")
+
+
 @dataclass(frozen=True)
-class AgentConfig:
+class AgentConfig(_Section):
     """The PS agent shared by every individual (one H-matrix for the whole group).
 
     Attributes:
@@ -105,7 +178,7 @@ class AgentConfig:
 
 
 @dataclass(frozen=True)
-class ScenarioConfig:
+class ScenarioConfig(_Section):
     """The navigation task. Units are the paper's (v = 1 per step) or metres for robots.
 
     Attributes:
@@ -152,7 +225,7 @@ class ScenarioConfig:
 
 
 @dataclass(frozen=True)
-class TrainingConfig:
+class TrainingConfig(_Section):
     """The training protocol.
 
     Attributes:
@@ -180,41 +253,64 @@ class TrainingConfig:
                f"training.checkpoint_every must be >= 1, got {self.checkpoint_every!r}")
 
 
+_SECTION_NAMES = {"AgentConfig": "agent", "ScenarioConfig": "scenario", "TrainingConfig": "training"}
+SECTIONS = ("agent", "scenario", "training", "robot", "physics")
+
+
 @dataclass(frozen=True)
 class Config:
-    """A whole experiment: agent, scenario and training sections."""
+    """A whole experiment: agent, scenario and training sections, and the robot and physics
+    tables of a PyBullet validation (empty unless a preset gives them)."""
 
     agent: AgentConfig = field(default_factory=AgentConfig)
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     training: TrainingConfig = field(default_factory=TrainingConfig)
+    robot: Table = field(default_factory=Table)
+    physics: Table = field(default_factory=Table)
 
     def __post_init__(self) -> None:
         _check(self.agent.k < self.scenario.N,
                f"agent.k = {self.agent.k} must be smaller than scenario.N = {self.scenario.N}")
+        for name in ("robot", "physics"):
+            val = getattr(self, name)
+            if not isinstance(val, Table):
+                object.__setattr__(self, name, Table(val, source=f"[{name}]"))
 
     def to_dict(self) -> dict[str, Any]:
-        return {name: _section_dict(getattr(self, name)) for name in ("agent", "scenario", "training")}
+        """Plain data (lists, numbers, strings); ``[robot]``/``[physics]`` only when not empty."""
+        out = {name: getattr(self, name).to_dict() for name in ("agent", "scenario", "training")}
+        for name in ("robot", "physics"):
+            if len(getattr(self, name)):
+                out[name] = getattr(self, name).to_dict()
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str = "config") -> "Config":
         if not isinstance(data, dict):
             raise ConfigError(f"{source}: expected a table of sections")
-        unknown = set(data) - {"agent", "scenario", "training", "name", "description"}
+        unknown = set(data) - set(SECTIONS) - {"name", "description"}
         if unknown:
-            raise ConfigError(f"{source}: unknown section(s) {sorted(unknown)}; expected agent, scenario, training")
+            raise ConfigError(f"{source}: unknown section(s) {sorted(unknown)}; expected {', '.join(SECTIONS)}")
+        tables = {}
+        for name in ("robot", "physics"):
+            val = data.get(name, {})
+            if not isinstance(val, Mapping):
+                raise ConfigError(f"{source} [{name}]: expected a table")
+            tables[name] = Table(val, source=f"{source} [{name}]")
         return cls(
-            agent=_build(AgentConfig, data.get("agent", {}), f"{source} [agent]"),
-            scenario=_build(ScenarioConfig, data.get("scenario", {}), f"{source} [scenario]"),
-            training=_build(TrainingConfig, data.get("training", {}), f"{source} [training]"),
+            agent=AgentConfig.from_dict(data.get("agent", {}), source=f"{source} [agent]"),
+            scenario=ScenarioConfig.from_dict(data.get("scenario", {}), source=f"{source} [scenario]"),
+            training=TrainingConfig.from_dict(data.get("training", {}), source=f"{source} [training]"),
+            **tables,
         )
 
     def replace(self, **sections: dict[str, Any]) -> "Config":
         """Return a copy with fields overridden, e.g. ``cfg.replace(scenario={"N": 20})``."""
         data = self.to_dict()
         for sec, over in sections.items():
-            if sec not in data:
+            if sec not in SECTIONS:
                 raise ConfigError(f"unknown section {sec!r}")
-            data[sec].update(over)
+            data.setdefault(sec, {}).update(over)
         return Config.from_dict(data, source="override")
 
 
@@ -316,5 +412,5 @@ def _toml_value(val: Any) -> str:
     return str(val)
 
 
-__all__ = ["AgentConfig", "ScenarioConfig", "TrainingConfig", "Config", "ConfigError",
+__all__ = ["AgentConfig", "ScenarioConfig", "TrainingConfig", "Config", "ConfigError", "Table",
            "load_preset", "preset_names", "dumps_toml"]

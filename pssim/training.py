@@ -9,20 +9,21 @@ Layout of a training folder::
     DIR/run_000/snapshots/policy_ep000500.json
     DIR/run_000/policy.json      H after the last episode
     DIR/summary.json             per-run final metrics, written at the end
+    DIR/.pssim-output.json       pssim's output-folder marker (:mod:`pssim.fileio`)
 
 Episode e of run r draws all its randomness from SeedSequence([seed, r, e]); glow restarts at
 every episode and H is checkpointed exactly (JSON floats round-trip), so a resumed run gives
-the bit-identical H of an uninterrupted one.
+the bit-identical H of an uninterrupted one. A resumed training continues the folder's own
+config (:func:`resume_config`); only the numbers of episodes and runs may grow.
+
+Runs are jobs of :func:`pssim.runner.run_jobs` (local processes or a dask cluster); the
+progress bar counts episodes, reported from inside each run.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import logging
-import multiprocessing as mp
-import queue as queue_mod
-import shutil
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -32,13 +33,21 @@ import numpy as np
 from . import __version__
 from .config import Config, ConfigError, dumps_toml
 from .errors import PssimError
+from .fileio import prepare_output_dir, write_csv
 from .metrics import average_certainty, average_entropy
 from .policy import Policy, atomic_write_text, utc_now
+from .runner import run_jobs
 
 log = logging.getLogger(__name__)
 
 LOG_FIELDS = ["episode", "mean_reward", "entropy", "certainty", "final_polarization",
               "final_mean_distance", "seconds"]
+
+#: what a training writes into its folder (``--force`` removes these and nothing else)
+OWNED = ("run_*", "manifest.json", "config.toml", "summary.json", "training.png")
+
+#: training options that may grow on resume (more episodes, more runs); every other must match
+GROWABLE = ("episodes", "runs")
 
 
 class TrainingDirError(PssimError):
@@ -108,46 +117,51 @@ def _truncate_log(path: Path, rows: int) -> None:
 
 
 def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel", command: str | None = None,
-              progress_queue=None) -> dict[str, Any]:
-    """Train (or resume) one run in ``out/run_XXX``; returns its final summary."""
+              progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+    """Train (or resume) one run in ``out/run_XXX``; returns its final summary.
+
+    ``progress(n)`` is called with the episodes already done (on resume) and then with 1
+    after every episode.
+    """
     cfg = Config.from_dict(cfg_dict)
     out = Path(out)
     rdir = _run_dir(out, run)
     (rdir / "snapshots").mkdir(parents=True, exist_ok=True)
     episodes = cfg.training.episodes
     done, H = _read_checkpoint(rdir, cfg.agent.m)
+    if done > episodes:  # the policy's provenance must not claim fewer episodes than H holds
+        raise TrainingDirError(f"{rdir / 'checkpoint.json'} holds {done} episodes, more than the {episodes} "
+                               f"asked for; resume with --episodes {done} or more")
     if H is None:
         H = np.ones((9, cfg.agent.m))
         done = 0
     log_path = rdir / "log.csv"
     if done == 0 or not log_path.exists():
-        atomic_write_text(log_path, ",".join(LOG_FIELDS) + "\n")
+        write_csv(log_path, [], LOG_FIELDS)
     else:
         _truncate_log(log_path, done)
-    if progress_queue is not None and done:
-        progress_queue.put(done)
+    if progress is not None and done:
+        progress(done)
     fn = episode_function(backend)
     snapshots = set(s for s in cfg.training.snapshots if s <= episodes)
     every = cfg.training.checkpoint_every
-    with open(log_path, "a", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
-        for ep in range(done, episodes):
-            t0 = time.perf_counter()
-            stats = fn(H, cfg, run, ep)
-            secs = time.perf_counter() - t0
-            writer.writerow([ep + 1, repr(float(stats["mean_reward"])), repr(average_entropy(H)),
-                             repr(average_certainty(H)), repr(float(stats["final_polarization"])),
-                             repr(float(stats.get("final_mean_distance", float("nan")))), f"{secs:.4f}"])
-            fh.flush()
-            n_done = ep + 1
-            if n_done in snapshots:
-                Policy.from_agent_config(cfg.agent, H.copy(), _provenance(cfg, run, n_done, command, backend)).save(
-                    rdir / "snapshots" / f"policy_ep{n_done:06d}.json")
-            if n_done % every == 0 or n_done == episodes:
-                atomic_write_text(rdir / "checkpoint.json",
-                                  json.dumps({"episodes_done": n_done, "H": H.tolist()}) + "\n")
-            if progress_queue is not None:
-                progress_queue.put(1)
+    for ep in range(done, episodes):
+        t0 = time.perf_counter()
+        stats = fn(H, cfg, run, ep)
+        secs = time.perf_counter() - t0
+        write_csv(log_path, [[ep + 1, repr(float(stats["mean_reward"])), repr(average_entropy(H)),
+                              repr(average_certainty(H)), repr(float(stats["final_polarization"])),
+                              repr(float(stats.get("final_mean_distance", float("nan")))), f"{secs:.4f}"]],
+                  LOG_FIELDS, append=True)
+        n_done = ep + 1
+        if n_done in snapshots:
+            Policy.from_agent_config(cfg.agent, H.copy(), _provenance(cfg, run, n_done, command, backend)).save(
+                rdir / "snapshots" / f"policy_ep{n_done:06d}.json")
+        if n_done % every == 0 or n_done == episodes:
+            atomic_write_text(rdir / "checkpoint.json",
+                              json.dumps({"episodes_done": n_done, "H": H.tolist()}) + "\n")
+        if progress is not None:
+            progress(1)
     pol = Policy.from_agent_config(cfg.agent, H.copy(), _provenance(cfg, run, episodes, command, backend))
     pol.save(rdir / "policy.json")
     return {"run": run, "episodes": episodes, "entropy": average_entropy(H), "certainty": average_certainty(H),
@@ -155,25 +169,76 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
             "policy": str((rdir / "policy.json").relative_to(out))}
 
 
+def read_training_config(out: str | Path) -> Config:
+    """The config a training folder was trained with (its manifest.json)."""
+    out = Path(out)
+    manifest = out / "manifest.json"
+    if not manifest.exists():
+        raise TrainingDirError(f"{out}: nothing to resume (no manifest.json)")
+    try:
+        return Config.from_dict(json.loads(manifest.read_text(encoding="utf-8"))["config"], source=str(manifest))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise TrainingDirError(f"{manifest}: unreadable ({exc})") from None
+
+
+def _fmt(val: Any) -> str:
+    if isinstance(val, (list, tuple)):
+        return " ".join(_fmt(v) for v in val)
+    return f"{val:g}" if isinstance(val, float) else str(val)
+
+
+def resume_config(out: str | Path, overrides: list[tuple[str, str, str, Any]] = ()) -> Config:
+    """The config to resume the training in ``out`` with: the folder's own (its manifest,
+    also written as ``config.toml``), changed only where ``overrides`` may grow it.
+
+    ``overrides``: ``(label, section, key, value)`` for every option the user gave, e.g.
+    ``("--m 9", "agent", "m", 9)``. A value that differs from the folder's is an error naming
+    the label (``--m 9 contradicts D/config.toml (m = 15)``), except ``training.episodes``
+    and ``training.runs``, which may increase (never decrease: the checkpoints and logs hold
+    more than a smaller number would say).
+    """
+    out = Path(out)
+    old = read_training_config(out)
+    data = old.to_dict()
+    where = out / "config.toml"
+    for label, sec, key, val in overrides:
+        have = data.get(sec, {}).get(key)
+        want = list(val) if isinstance(val, tuple) else val
+        if sec == "training" and key in GROWABLE:
+            if want < have:
+                raise TrainingDirError(f"{label} is fewer than the {have} {key} in {where}; a resumed training "
+                                       f"cannot shrink (start a new --out, or use --{key} {have} or more)")
+            data[sec][key] = want
+        elif want != have and not (isinstance(have, float) and isinstance(want, (int, float))
+                                   and float(want) == have):
+            raise TrainingDirError(f"{label} contradicts {where} ({key} = {_fmt(have)})")
+    return Config.from_dict(data, source=str(where))
+
+
 def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, command: str | None) -> Config:
     """Check or create the training folder; returns the config to train with.
 
-    A fresh folder gets a manifest. ``resume`` continues the folder's own config (only the
-    number of episodes and runs may grow). An existing folder is never touched without
-    ``resume`` or ``force``; ``force`` removes only a previous training's files.
+    A fresh folder gets a manifest. ``resume`` continues the folder's own config: agent,
+    scenario and training settings must match it, and only the numbers of episodes and runs
+    may grow (:func:`resume_config` builds such a config from command-line options). An
+    existing folder is never touched without ``resume`` or ``force``; ``force`` removes only a
+    previous training's files (:func:`pssim.fileio.prepare_output_dir` on a folder with a
+    training manifest).
     """
     manifest = out / "manifest.json"
     if resume:
-        if not manifest.exists():
-            raise TrainingDirError(f"{out}: nothing to resume (no manifest.json)")
-        try:
-            old = Config.from_dict(json.loads(manifest.read_text(encoding="utf-8"))["config"], source=str(manifest))
-        except (ValueError, KeyError) as exc:
-            raise TrainingDirError(f"{manifest}: unreadable ({exc})") from None
+        old = read_training_config(out)
         if old.agent != cfg.agent or old.scenario != cfg.scenario or old.training.seed != cfg.training.seed:
             raise TrainingDirError(f"{out} was trained with a different agent/scenario/seed; "
                                    "resume with the same options (see its config.toml)")
-        cfg = Config(agent=old.agent, scenario=old.scenario, training=cfg.training)
+        for key in GROWABLE:
+            if getattr(cfg.training, key) < getattr(old.training, key):
+                raise TrainingDirError(f"{out} holds {getattr(old.training, key)} {key}; a resumed training "
+                                       f"cannot shrink to {getattr(cfg.training, key)} (use a new folder)")
+        cfg = Config(agent=old.agent, scenario=old.scenario, training=cfg.training, robot=old.robot,
+                     physics=old.physics)
+    elif out.exists() and not out.is_dir():
+        raise TrainingDirError(f"output path {out} exists and is not a folder")
     elif out.exists() and any(out.iterdir()):
         if not force:
             raise TrainingDirError(f"output folder {out} exists and is not empty; use --resume to continue it "
@@ -181,12 +246,8 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
         if not manifest.exists():
             raise TrainingDirError(f"output folder {out} is not a pssim training folder; refusing to delete it "
                                    "even with --force")
-        for child in out.iterdir():
-            if child.is_dir() and child.name.startswith("run_"):
-                shutil.rmtree(child)
-            elif child.name in ("manifest.json", "config.toml", "summary.json"):
-                child.unlink()
-    out.mkdir(parents=True, exist_ok=True)
+    if not resume:
+        prepare_output_dir(out, force, TrainingDirError, command="train", owned=OWNED, known_pssim=manifest.exists())
     atomic_write_text(manifest, json.dumps({"format": "pssim-training", "pssim_version": __version__,
                                             "command": command, "created": utc_now(),
                                             "config": cfg.to_dict()}, indent=1) + "\n")
@@ -194,58 +255,29 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
     return cfg
 
 
-def _train_run_job(args: tuple) -> dict[str, Any]:
-    """:func:`train_run` on one tuple of arguments (for executors that map one-argument functions)."""
-    return train_run(*args)
+def _train_run_job(job: dict, progress) -> dict[str, Any]:
+    """:func:`train_run` on one job of :func:`pssim.runner.run_jobs` (plain data)."""
+    return train_run(job["out"], job["config"], job["run"], job["backend"], job["command"], progress)
 
 
 def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = False, force: bool = False,
           backend: str = "kernel", command: str | None = None, progress: bool = True,
-          executor: Callable | None = None) -> dict[str, Any]:
-    """Train ``cfg.training.runs`` independent runs in parallel processes; returns the summary.
+          scheduler: str | None = None) -> dict[str, Any]:
+    """Train ``cfg.training.runs`` independent runs, in parallel processes; returns the summary.
 
-    ``executor(fn, jobs, on_done=...)``, when given, runs the runs instead of local processes
-    (the CLI passes a dask.distributed map for ``--scheduler``; the folder must then be on a
-    file system every worker sees). Progress then advances by whole runs.
+    ``scheduler`` (``"local"`` or ``"tcp://HOST:8786"``) runs the runs on a dask.distributed
+    cluster (the folder must then be on a file system every worker sees); progress then
+    advances when a run finishes. Results are the same either way.
     """
     out = Path(out)
     cfg = prepare_out_dir(out, cfg, resume=resume, force=force, command=command)
     runs = cfg.training.runs
-    total = runs * cfg.training.episodes
     workers = max(1, min(int(workers), runs))
     t0 = time.perf_counter()
-    results: list[dict[str, Any]] = []
-    bar = _progress_bar(total, progress)
-    try:
-        if executor is not None:
-            jobs = [(str(out), cfg.to_dict(), r, backend, command, None) for r in range(runs)]
-            results = list(executor(_train_run_job, jobs, on_done=lambda: bar.update(cfg.training.episodes)))
-        elif workers == 1:
-            class _Q:
-                def put(self, n):
-                    bar.update(n)
-            for r in range(runs):
-                results.append(train_run(out, cfg.to_dict(), r, backend, command, _Q()))
-        else:
-            ctx = mp.get_context("spawn")
-            with ctx.Manager() as manager:
-                q = manager.Queue()
-                with ctx.Pool(workers) as pool:
-                    pending = [pool.apply_async(train_run, (str(out), cfg.to_dict(), r, backend, command, q))
-                               for r in range(runs)]
-                    while pending:
-                        _drain(q, bar, timeout=0.2)
-                        still = []
-                        for p in pending:
-                            if p.ready():
-                                results.append(p.get())
-                            else:
-                                still.append(p)
-                        pending = still
-                    _drain(q, bar, timeout=0)
-    finally:
-        bar.close()
-    results.sort(key=lambda d: d["run"])
+    jobs = [{"out": str(out), "config": cfg.to_dict(), "run": r, "backend": backend, "command": command}
+            for r in range(runs)]
+    results = run_jobs(_train_run_job, jobs, workers=workers, scheduler=scheduler, desc="training", unit="ep",
+                       progress=progress, total=runs * cfg.training.episodes, report=True)
     summary = {"out": str(out), "runs": runs, "episodes": cfg.training.episodes,
                "steps_per_episode": cfg.scenario.steps, "N": cfg.scenario.N, "backend": backend,
                "wall_seconds": time.perf_counter() - t0, "workers": workers, "per_run": results,
@@ -253,19 +285,3 @@ def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = Fals
                "certainty_mean": float(np.mean([r["certainty"] for r in results]))}
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     return summary
-
-
-def _drain(q, bar, timeout: float) -> None:
-    try:
-        n = q.get(timeout=timeout) if timeout else q.get_nowait()
-        bar.update(n)
-        while True:
-            bar.update(q.get_nowait())
-    except (queue_mod.Empty, EOFError, OSError):
-        pass
-
-
-def _progress_bar(total: int, enabled: bool):
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="ep", desc="training", disable=not enabled, dynamic_ncols=True)

@@ -122,16 +122,51 @@ def test_resume_after_a_real_kill(tmp_path):
                           _H(killed / "run_000" / "snapshots" / "policy_ep000004.json"))
 
 
-def test_dask_executor_matches_local_processes(tmp_path):
+def test_dask_scheduler_matches_local_processes(tmp_path):
     pytest.importorskip("distributed")
-    from functools import partial
-
-    from evaluation.parallel import dask_map
-
     cfg = small_cfg(episodes=2, runs=2)
     train(cfg, tmp_path / "local", backend="kernel", progress=False)
-    train(cfg, tmp_path / "dask", backend="kernel", progress=False,
-          executor=partial(dask_map, address="local", workers=2))
+    train(cfg, tmp_path / "dask", backend="kernel", progress=False, scheduler="local", workers=2)
     for r in range(2):
         assert np.array_equal(_H(tmp_path / "local" / f"run_{r:03d}" / "policy.json"),
                               _H(tmp_path / "dask" / f"run_{r:03d}" / "policy.json"))
+
+
+def test_resume_with_fewer_episodes_is_refused(tmp_path):
+    """The policy's provenance must not say fewer episodes than its checkpoint and log hold."""
+    out = tmp_path / "o"
+    train(small_cfg(episodes=4, runs=1), out, backend="kernel", progress=False)
+    before = (out / "run_000" / "policy.json").read_text()
+    with pytest.raises(TrainingDirError, match="cannot shrink"):
+        train(small_cfg(episodes=2, runs=1), out, backend="kernel", progress=False, resume=True)
+    assert (out / "run_000" / "policy.json").read_text() == before
+    prov = json.loads(before)["provenance"]
+    assert prov["episodes"] == 4 == json.loads((out / "run_000" / "checkpoint.json").read_text())["episodes_done"]
+
+
+def test_resume_config_reads_the_folder(tmp_path):
+    from pssim.training import resume_config
+
+    out = tmp_path / "o"
+    cfg = small_cfg(episodes=2, runs=1)
+    train(cfg, out, backend="kernel", progress=False)
+    assert resume_config(out) == cfg
+    grown = resume_config(out, [("--episodes 5", "training", "episodes", 5), ("--n 12", "scenario", "N", 12)])
+    assert grown.training.episodes == 5 and grown.agent == cfg.agent and grown.scenario == cfg.scenario
+    with pytest.raises(TrainingDirError, match=r"--m 9 contradicts .*config.toml \(m = 15\)"):
+        resume_config(out, [("--m 9", "agent", "m", 9)])
+    with pytest.raises(TrainingDirError, match="--runs 0 is fewer"):
+        resume_config(out, [("--runs 0", "training", "runs", 0)])
+    with pytest.raises(TrainingDirError, match="nothing to resume"):
+        resume_config(tmp_path / "none")
+
+
+def test_a_job_error_in_a_worker_is_one_line(tmp_path):
+    """A bad checkpoint found inside a worker process comes back as the same one-line error."""
+    out = tmp_path / "o"
+    cfg = small_cfg(episodes=2, runs=2)
+    train(cfg, out, backend="kernel", progress=False)
+    (out / "run_001" / "checkpoint.json").write_text("{not json")
+    with pytest.raises(TrainingDirError, match="unreadable checkpoint") as info:
+        train(small_cfg(episodes=3, runs=2), out, backend="kernel", progress=False, resume=True, workers=2)
+    assert "\n" not in str(info.value) and info.value.__cause__ is None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import shlex
 import sys
 from pathlib import Path
@@ -10,7 +11,6 @@ from typing import Any
 from ..config import Config, ConfigError, load_preset, preset_names
 from .common import emit_json as _emit_json, positive_int as _positive_int
 from ..errors import PssimError
-from ..fileio import prepare_output_dir
 from ..policy import Policy, default_policy_path, load_policy
 
 
@@ -28,9 +28,23 @@ def add_scheduler_option(p) -> None:
                         "tcp://host:8786 (needs pssim[cluster]; workers need pssim and a shared --out)")
 
 
-def add_scenario_overrides(p) -> None:
-    g = p.add_argument_group("scenario and agent overrides")
-    g.add_argument("--n", type=int, help="group size N")
+#: (option, dest, section, key): the options that set one config field each
+_AGENT_OPTIONS = (("--k", "k", "agent", "k"), ("--m", "m", "agent", "m"), ("--dtheta", "dtheta", "agent", "dtheta_deg"),
+                  ("--theta-th", "theta_th", "agent", "theta_th_deg"), ("--eta", "eta", "agent", "eta"),
+                  ("--gamma", "gamma", "agent", "gamma"), ("--w-d", "w_d", "agent", "w_d"),
+                  ("--w-o", "w_o", "agent", "w_o"),
+                  ("--reward-aggregation", "reward_aggregation", "agent", "reward_aggregation"))
+_SCENARIO_OPTIONS = (("--sigma", "sigma", "agent", "sigma_deg"), ("--n", "n", "scenario", "N"),
+                     ("--steps", "steps", "scenario", "steps"), ("--r0", "r0", "scenario", "R0"),
+                     ("--target", "target", "scenario", "target"),
+                     ("--target-velocity", "target_velocity", "scenario", "target_velocity"))
+_TRAINING_OPTIONS = (("--runs", "runs", "training", "runs"), ("--episodes", "episodes", "training", "episodes"),
+                     ("--seed", "seed", "training", "seed"), ("--snapshots", "snapshots", "training", "snapshots"),
+                     ("--checkpoint-every", "checkpoint_every", "training", "checkpoint_every"))
+
+
+def add_agent_options(p) -> None:
+    g = p.add_argument_group("agent overrides")
     g.add_argument("--k", type=int, help="neighbours k")
     g.add_argument("--m", type=int, help="number of actions m (odd)")
     g.add_argument("--dtheta", type=float, help="steering unit, degrees")
@@ -41,6 +55,11 @@ def add_scenario_overrides(p) -> None:
     g.add_argument("--w-d", type=float, help="distance reward weight")
     g.add_argument("--w-o", type=float, help="orientation reward weight")
     g.add_argument("--reward-aggregation", choices=["sum", "mean"], help="sum or mean of R_i g_i over agents")
+
+
+def add_scenario_options(p) -> None:
+    g = p.add_argument_group("scenario overrides")
+    g.add_argument("--n", type=int, help="group size N")
     g.add_argument("--sigma", type=float, help="sensory noise, degrees")
     g.add_argument("--steps", type=int, help="steps per episode / rollout")
     g.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), help="target position")
@@ -48,55 +67,89 @@ def add_scenario_overrides(p) -> None:
     g.add_argument("--r0", type=float, help="start disc radius")
 
 
-def apply_overrides(cfg: Config, args) -> Config:
-    agent: dict[str, Any] = {}
-    scen: dict[str, Any] = {}
-    for opt, key in (("k", "k"), ("m", "m"), ("dtheta", "dtheta_deg"), ("theta_th", "theta_th_deg"), ("eta", "eta"),
-                     ("gamma", "gamma"), ("w_d", "w_d"), ("w_o", "w_o"),
-                     ("reward_aggregation", "reward_aggregation"), ("sigma", "sigma_deg")):
-        val = getattr(args, opt, None)
+def add_scenario_overrides(p) -> None:
+    """Every agent and scenario override (``pssim train``)."""
+    add_agent_options(p)
+    add_scenario_options(p)
+
+
+class _NotApplicable(argparse.Action):
+    """An agent option given to a command that runs a frozen policy: one line, exit 2."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        parser.error(f"{option_string} does not apply to {parser.prog.split()[-1]}: the policy file fixes k, m, "
+                     "dtheta and theta_th, and a frozen policy does not learn (eta, gamma, w_d, w_o, "
+                     "reward aggregation); set the scenario with --n --steps --target --target-velocity --r0 --sigma")
+
+
+def add_frozen_policy_options(p) -> None:
+    """Scenario overrides for a frozen-policy command, and agent options refused with one line."""
+    add_scenario_options(p)
+    for opt in [o for o, *_ in _AGENT_OPTIONS] + ["--theta-max"]:
+        p.add_argument(opt, action=_NotApplicable, nargs="?", help=argparse.SUPPRESS)
+
+
+def _shown(val: Any) -> str:
+    if isinstance(val, (list, tuple)):
+        return " ".join(_shown(v) for v in val)
+    return f"{val:g}" if isinstance(val, float) else str(val)
+
+
+def given_overrides(args) -> list[tuple[str, str, str, Any]]:
+    """``(label, section, key, value)`` for every config option on the command line, e.g. ``("--m 9", "agent", "m", 9)``."""
+    out = []
+    for opt, dest, sec, key in _AGENT_OPTIONS + _SCENARIO_OPTIONS + _TRAINING_OPTIONS:
+        val = getattr(args, dest, None)
         if val is not None:
-            agent[key] = val
+            out.append((f"{opt} {_shown(val)}", sec, key, list(val) if isinstance(val, (list, tuple)) else val))
     if getattr(args, "theta_max", None) is not None:
-        m = agent.get("m", cfg.agent.m)
-        if m < 3:
-            raise ConfigError("--theta-max needs m >= 3")
-        agent["dtheta_deg"] = args.theta_max / ((m - 1) / 2)
-    for opt, key in (("n", "N"), ("steps", "steps"), ("r0", "R0")):
-        val = getattr(args, opt, None)
-        if val is not None:
-            scen[key] = val
-    if getattr(args, "target", None):
-        scen["target"] = list(args.target)
-    if getattr(args, "target_velocity", None):
-        scen["target_velocity"] = list(args.target_velocity)
-    return cfg.replace(agent=agent, scenario=scen)
+        m = getattr(args, "m", None)
+        out.append((f"--theta-max {_shown(args.theta_max)}", "agent", "dtheta_deg", ("theta_max", args.theta_max, m)))
+    return out
+
+
+def _resolve(overrides, cfg: Config) -> list[tuple[str, str, str, Any]]:
+    """--theta-max needs m: from --m, else from ``cfg``."""
+    out = []
+    for label, sec, key, val in overrides:
+        if isinstance(val, tuple) and val and val[0] == "theta_max":
+            m = val[2] if val[2] is not None else cfg.agent.m
+            if m < 3:
+                raise ConfigError("--theta-max needs m >= 3")
+            val = val[1] / ((m - 1) / 2)
+        out.append((label, sec, key, val))
+    return out
+
+
+def apply_overrides(cfg: Config, args) -> Config:
+    sections: dict[str, dict[str, Any]] = {}
+    for _, sec, key, val in _resolve(given_overrides(args), cfg):
+        sections.setdefault(sec, {})[key] = val
+    return cfg.replace(**sections)
 
 
 # -- train --------------------------------------------------------------------------------
 def cmd_train(args) -> int:
-    from ..training import train
+    from ..training import resume_config, train
 
-    cfg = load_preset(args.preset)
-    cfg = apply_overrides(cfg, args)
-    tr: dict[str, Any] = {}
-    for opt, key in (("runs", "runs"), ("episodes", "episodes"), ("seed", "seed"),
-                     ("checkpoint_every", "checkpoint_every")):
-        val = getattr(args, opt)
-        if val is not None:
-            tr[key] = val
-    if args.snapshots is not None:
-        tr["snapshots"] = args.snapshots
-    cfg = cfg.replace(training=tr)
-    executor = None
-    if args.scheduler:
-        from functools import partial
+    if args.resume:  # the folder's own config; options may only repeat it (or grow episodes and runs)
+        from ..training import read_training_config
 
-        from evaluation.parallel import dask_map
-        executor = partial(dask_map, address=args.scheduler, workers=args.workers)
+        base = read_training_config(Path(args.out))
+        given = _resolve(given_overrides(args), base)
+        if args.preset is not None:
+            preset = load_preset(args.preset)
+            explicit = {(sec, key) for _, sec, key, _ in given}
+            pdata = preset.to_dict()
+            given = [(f"--preset {args.preset} ({sec}.{key} = {_shown(val)})", sec, key, val)
+                     for sec in ("agent", "scenario", "training") for key, val in pdata[sec].items()
+                     if (sec, key) not in explicit and not (sec == "training" and key in ("episodes", "runs"))] + given
+        cfg = resume_config(args.out, given)
+    else:
+        cfg = apply_overrides(load_preset(args.preset or "paper"), args)
     summary = train(cfg, args.out, workers=args.workers, resume=args.resume, force=args.force,
                     backend=args.backend, command=_command_line(), progress=not args.no_progress,
-                    executor=executor)
+                    scheduler=args.scheduler)
     try:  # learning curves of every run, where matplotlib is installed
         from evaluation.figures import plot_training
     except ImportError:
@@ -127,26 +180,18 @@ def cmd_evaluate(args) -> int:
     from evaluation.evaluate import evaluate_policy
 
     policy = _policy_arg(args.policy)
-    cfg = load_preset(args.preset)
-    cfg = apply_overrides(cfg, args)
-    steps = args.steps or cfg.scenario.steps
-    if policy.k >= cfg.scenario.N:
-        raise ConfigError(f"the policy uses k = {policy.k} neighbours, more than N - 1 = {cfg.scenario.N - 1}")
+    cfg = apply_overrides(load_preset(args.preset), args)
     out = Path(args.out)
-    prepare_output_dir(out, args.force)
-    sigma = args.sigma if args.sigma is not None else cfg.agent.sigma_deg
-    from evaluation.parallel import use_scheduler
-
-    with use_scheduler(args.scheduler):
-        summary = evaluate_policy(policy, cfg.scenario, args.seeds, steps, out, sigma_deg=sigma,
-                                  workers=args.workers, first_seed=args.first_seed, progress=not args.no_progress)
+    summary = evaluate_policy(policy, cfg.scenario, args.seeds, cfg.scenario.steps, out,
+                              sigma_deg=cfg.agent.sigma_deg, workers=args.workers, first_seed=args.first_seed,
+                              progress=not args.no_progress, scheduler=args.scheduler, force=args.force)
     if args.json:
         brief = {k: v for k, v in summary.items() if k != "per_seed"}
         brief["out"] = str(out)
         _emit_json(brief)
     else:
         s = summary
-        print(f"evaluated {s['n_seeds']} seed(s) x {steps} steps (N = {cfg.scenario.N}) -> {out}")
+        print(f"evaluated {s['n_seeds']} seed(s) x {s['steps']} steps (N = {cfg.scenario.N}) -> {out}")
         for key, label in (("polarization_aligned", "polarization at t=100"),
                            ("polarization_steady_mean", "polarization, steady window"),
                            ("elongation_steady", "elongation, steady-window median"),
@@ -164,27 +209,18 @@ def cmd_evaluate(args) -> int:
 
 # -- rank ---------------------------------------------------------------------------------
 def cmd_rank(args) -> int:
-    from evaluation.evaluate import rank_policies, training_policies
+    from evaluation.evaluate import rank_training
 
-    src = Path(args.train_dir)
-    if not (src / "manifest.json").exists():
-        raise PssimError(f"{src} is not a pssim training folder (no manifest.json)")
-    paths = training_policies(src)
-    if not paths:
-        raise PssimError(f"{src} holds no snapshots or policies yet")
-    cfg = load_preset(args.preset)
-    cfg = apply_overrides(cfg, args)
+    cfg = apply_overrides(load_preset(args.preset), args)
     out = Path(args.out)
-    prepare_output_dir(out, args.force)
-    from evaluation.parallel import use_scheduler
-
-    with use_scheduler(args.scheduler):
-        res = rank_policies(paths, cfg.scenario, args.seeds, cfg.scenario.steps, out, workers=args.workers,
-                            progress=not args.no_progress, base=src)
+    res = rank_training(args.train_dir, cfg.scenario, args.seeds, cfg.scenario.steps, out,
+                        sigma_deg=cfg.agent.sigma_deg, workers=args.workers, progress=not args.no_progress,
+                        scheduler=args.scheduler, force=args.force)
     if args.json:
         _emit_json({**res, "out": str(out)})
         return 0
-    print(f"ranked {len(paths)} policies of {src} on {args.seeds} seed(s) x {cfg.scenario.steps} steps -> {out}")
+    print(f"ranked {len(res['ranking'])} policies of {args.train_dir} on {args.seeds} seed(s) x {res['steps']} steps "
+          f"-> {out}")
     print(f"rule: {res['rule']}")
     print(f"{'rank':>4s}  {'policy':40s} {'success':>7s} {'pol100':>7s} {'elo_st':>7s} {'elo_pk':>7s} "
           f"{'entropy':>7s}  conflicts 2/6")
@@ -277,7 +313,8 @@ def cmd_presets(args) -> int:
 
 def register(sub) -> None:
     p = sub.add_parser("train", help="train independent PS runs in the point-agent world")
-    p.add_argument("--preset", default="paper", help="preset name or TOML path (default: paper)")
+    p.add_argument("--preset", help="preset name or TOML path (default: paper; with --resume: the folder's "
+                                    "config.toml, and a given preset must agree with it)")
     p.add_argument("--runs", type=_positive_int("--runs"), help="independent runs")
     p.add_argument("--episodes", type=_positive_int("--episodes"), help="episodes per run")
     p.add_argument("--seed", type=int, help="root seed")
@@ -285,7 +322,9 @@ def register(sub) -> None:
     p.add_argument("--checkpoint-every", type=_positive_int("--checkpoint-every"), help="episodes between checkpoints")
     p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--resume", action="store_true", help="continue the training in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the training in --out with its own config (options may only repeat it; "
+                        "--episodes and --runs may grow)")
     p.add_argument("--force", action="store_true", help="replace an earlier training in --out")
     p.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
                    help="fused numba kernel (fast) or the World-interface path (reference)")
@@ -305,7 +344,7 @@ def register(sub) -> None:
     p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
-    add_scenario_overrides(p)
+    add_frozen_policy_options(p)
     add_scheduler_option(p)
     p.set_defaults(func=cmd_evaluate)
 
@@ -318,7 +357,7 @@ def register(sub) -> None:
     p.add_argument("--force", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
-    add_scenario_overrides(p)
+    add_frozen_policy_options(p)
     add_scheduler_option(p)
     p.set_defaults(func=cmd_rank)
 
