@@ -86,7 +86,8 @@ def is_pssim_output(out: str | Path) -> bool:
 
 
 def prepare_output_dir(out: str | Path, force: bool = False, error: type[PssimError] = OutputDirError, *,
-                       command: str = "output", owned: Sequence[str] | None = None) -> Path:
+                       command: str = "output", owned: Sequence[str] | None = None,
+                       known_pssim: bool = False) -> Path:
     """Create or check the output folder ``out`` (rules in the module docstring); returns it as a Path.
 
     ``owned``: names (``fnmatch`` patterns) of the files and folders this command writes into
@@ -100,7 +101,7 @@ def prepare_output_dir(out: str | Path, force: bool = False, error: type[PssimEr
         if not force:
             raise error(f"output folder {out} exists and is not empty; choose another or use --force")
         mine = [p for p in entries if any(fnmatch.fnmatchcase(p.name, pat) for pat in (owned or ()))]
-        if not is_pssim_output(out):
+        if not (known_pssim or is_pssim_output(out)):
             if mine:
                 raise error(f"output folder {out} holds {mine[0].name}, which pssim did not write; refusing to "
                             "overwrite it even with --force")
