@@ -1,13 +1,15 @@
-"""``pssim bench``: throughput of the fused kernels against a plain per-agent Python reference.
+"""``pssim bench``: throughput of the fast path (:mod:`pssim.fast`) against the reference model.
 
 :func:`run_bench` returns a JSON-serialisable dict (the CLI prints it):
 
 - ``training`` / ``frozen``: agent-steps per second of the fused kernel at N = 20 and 50,
   m = 15, paper defaults otherwise (one core, float64, the whole episode: navigation and
   circling the target);
-- ``reference``: the same figure for a plain Python/numpy implementation in the style of
-  the public PS agent (one Python object per agent, ``deliberate_and_learn`` per agent-step),
-  measured on a short run in the same process, and the ratio kernel / reference;
+- ``reference``: the same figure for the reference model (:func:`pssim.model.run_episode`,
+  numpy vectorised over agents, through the point-agent World), measured on a short run in
+  the same process, and the ratio fast path / reference;
+- ``baseline`` (with ``--baseline TREE``): this tree against another checkout, alternating
+  in fresh processes on the same episodes;
 - ``scaling``: frozen-H agent-steps per second at N = 100, 1000, 10,000 with the grid
   (and brute force at 100 and 1000), at the paper's start density;
 - ``memory``: peak resident memory of a fresh process that runs one N = 50 training
@@ -22,6 +24,7 @@ kernels are compiled (the first use compiles them, a few seconds, cached on disk
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import platform
@@ -29,11 +32,14 @@ import subprocess
 import sys
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 
-from . import kernels as K
 from .config import AgentConfig, ScenarioConfig
+from .episode import episode_seeds, evaluate_episode, train_episode, warmup
+from .kinematic import KinematicWorld
+from .model import StreamRandom, run_episode
 
 PAPER_RUNS, PAPER_EPISODES, PAPER_STEPS, PAPER_N = 30, 5000, 10_000, 50
 
@@ -47,146 +53,92 @@ def _best_time(fn, reps: int) -> float:
     return best
 
 
-# -- the plain reference ---------------------------------------------------------------------
-class PlainPSAgent:
-    """A PS agent in the style of the public reference implementation: one Python object per
-    agent with its own glow, ``deliberate_and_learn(percept, reward)`` per step. The H-matrix
-    object is shared by all agents (the paper's one-H setting), so every agent applies its own
-    update in turn; the arithmetic per agent-step is the same as the kernel's."""
-
-    def __init__(self, H: np.ndarray, eta: float, gamma: float, h_min: float, rng: np.random.Generator):
-        self.H = H
-        self.eta = eta
-        self.gamma = gamma
-        self.h_min = h_min
-        self.g = np.zeros_like(H)
-        self.rng = rng
-        self.m = H.shape[1]
-
-    def deliberate_and_learn(self, percept: int, reward: float | None) -> int:
-        if reward is not None:
-            self.H += -self.gamma * (self.H - 1.0) + reward * self.g
-            np.maximum(self.H, self.h_min, out=self.H)
-        self.g *= 1.0 - self.eta
-        p = self.H[percept] / self.H[percept].sum()
-        a = int(self.rng.choice(self.m, p=p))
-        self.g[percept, a] += 1.0
-        return a
-
-
-def plain_reference_rate(N: int, steps: int, agent: AgentConfig | None = None, seed: int = 0) -> float:
-    """Agent-steps per second of the plain per-agent Python loop (learning on)."""
+# -- the reference model ----------------------------------------------------------------------
+def reference_rate(N: int, steps: int, agent: AgentConfig | None = None, seed: int = 0) -> float:
+    """Agent-steps per second of the reference model (:func:`pssim.model.run_episode`, numpy,
+    vectorised over agents, through the point-agent World), learning on."""
     ag = agent or AgentConfig()
-    rng = np.random.default_rng(seed)
-    sc = ScenarioConfig(N=N)
-    from .world import initial_state
-
-    pos, head = initial_state(sc, rng)
+    sc = ScenarioConfig(N=N, steps=steps)
     H = np.ones((9, ag.m))
-    agents = [PlainPSAgent(H, ag.eta, ag.gamma, ag.h_min, rng) for _ in range(N)]
-    turns = np.radians((np.arange(ag.m) - (ag.m - 1) / 2) * ag.dtheta_deg)
-    cos_th = math.cos(ag.theta_th_rad)
-    tgt = np.array(sc.target)
-    rewards = [None] * N
-
-    def side(h, r):
-        norm = math.hypot(r[0], r[1])
-        d = h[0] * r[0] + h[1] * r[1]
-        if norm == 0 or d >= cos_th * norm:
-            return 1
-        return 2 if h[0] * r[1] - h[1] * r[0] > 0 else 0
-
+    random = StreamRandom(episode_seeds(seed, 0, 0), N, ag.sigma_rad)
     t0 = time.perf_counter()
-    for _ in range(steps):
-        new_pos = pos.copy()
-        new_head = head.copy()
-        for i, agent_i in enumerate(agents):
-            d2 = np.sum((pos - pos[i]) ** 2, axis=1)
-            d2[i] = np.inf
-            nb = np.sort(np.argsort(d2, kind="stable")[:ag.k])
-            u = head[nb].sum(axis=0)
-            s = 3 * side(head[i], u) + side(head[i], tgt - pos[i])
-            a = agent_i.deliberate_and_learn(s, rewards[i])
-            c, sn = math.cos(turns[a]), math.sin(turns[a])
-            h = np.array([c * head[i, 0] - sn * head[i, 1], sn * head[i, 0] + c * head[i, 1]])
-            new_head[i] = h
-            new_pos[i] = pos[i] + sc.v * sc.dt * h
-            d_prev = math.hypot(*(tgt - pos[i]))
-            w = tgt - new_pos[i]
-            d_now = math.hypot(*w)
-            o = (h @ w) / d_now if d_now else 0.0
-            rewards[i] = ag.w_d * (d_prev - d_now) / (sc.v * sc.dt) + ag.w_o * o
-        pos, head = new_pos, new_head
+    run_episode(KinematicWorld(sc), H, ag, random)
     return N * steps / (time.perf_counter() - t0)
 
 
 # -- kernel figures --------------------------------------------------------------------------
 def kernel_rates(N: int, steps: int, reps: int, agent: AgentConfig | None = None) -> dict:
-    """Training and frozen agent-steps/s of the fused kernel at N (episodes of ``steps``)."""
+    """Training and frozen agent-steps/s of the fast path at N (episodes of ``steps``)."""
     ag = agent or AgentConfig()
     sc = ScenarioConfig(N=N, steps=steps)
-    H = np.ones((9, ag.m))
-    K.train_episode(H.copy(), ag, sc, np.random.SeedSequence(0), steps=min(steps, 50))  # compile
+    train_episode(np.ones((9, ag.m)), ag, sc, 0, steps=min(steps, 50))  # compile
     Hs = []
 
     def train():
         Ht = np.ones((9, ag.m))
-        K.train_episode(Ht, ag, sc, np.random.SeedSequence([1, 0, len(Hs)]))
+        train_episode(Ht, ag, sc, np.random.SeedSequence([1, 0, len(Hs)]))
         Hs.append(Ht)
 
     t_train = _best_time(train, reps)
     Hl = Hs[-1]
-    t_eval = _best_time(lambda: K.evaluate_episode(Hl, ag, sc, np.random.SeedSequence(2)), reps)
+    t_eval = _best_time(lambda: evaluate_episode(Hl, ag, sc, np.random.SeedSequence(2)), reps)
     return {"N": N, "steps": steps, "train_agent_steps_per_s": N * steps / t_train,
             "frozen_agent_steps_per_s": N * steps / t_eval, "frozen_policy": "learned in one episode"}
 
 
-def load_kernel_module(path: str, name: str = "pssim.kernels_baseline"):
-    """Import another copy of the kernels (e.g. an older ``kernels.py``) as ``name``, a module
-    of the pssim package so that its relative imports work; its numba cache sits beside it."""
-    import importlib.util
+#: times one training and one frozen episode of a source tree (this one or a baseline) in a
+#: fresh process; works with this layout (pssim.episode) and the older one (pssim.kernels)
+_TREE_SCRIPT = """
+import hashlib, json, sys, time, numpy as np
+N, steps, rep = (int(x) for x in sys.argv[1:4])
+try:
+    from pssim.episode import train_episode, evaluate_episode
+except ImportError:
+    from pssim.kernels import train_episode, evaluate_episode
+from pssim.config import AgentConfig, ScenarioConfig
+ag, sc = AgentConfig(), ScenarioConfig(N=N, steps=steps)
+train_episode(np.ones((9, ag.m)), ag, sc, np.random.SeedSequence(0), steps=50)
+H0 = np.ones((9, ag.m))
+train_episode(H0, ag, sc, np.random.SeedSequence([1, 0, 0]))
+H = H0.copy()
+t = time.perf_counter(); train_episode(H, ag, sc, np.random.SeedSequence([1, 0, 1 + rep])); tt = time.perf_counter() - t
+t = time.perf_counter(); evaluate_episode(H0, ag, sc, np.random.SeedSequence(2 + rep)); te = time.perf_counter() - t
+sys.stdout.write(json.dumps({"train_s": tt, "frozen_s": te, "H": hashlib.sha256(H.tobytes()).hexdigest()}))
+"""
 
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+
+def _time_tree(tree: str, N: int, steps: int, rep: int) -> dict:
+    env = {**os.environ, "PYTHONPATH": tree}
+    res = subprocess.run([sys.executable, "-c", _TREE_SCRIPT, str(N), str(steps), str(rep)], capture_output=True,
+                         text=True, timeout=1800, env=env, cwd=tree)
+    if res.returncode != 0:
+        last = (res.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RuntimeError(f"timing {tree} failed: {last}")
+    return json.loads(res.stdout)
 
 
-def compare_kernels(baseline, N: int, steps: int, reps: int, agent: AgentConfig | None = None) -> dict:
-    """Training and frozen agent-steps/s of this kernel and of ``baseline`` (a kernels module),
-    timed alternately in one process on the same episodes.
-
-    H is first trained for one episode from H = 1 (so the agents arrive and bunch around the
-    target), then each repetition times one further training episode and one frozen episode
-    from that H with each kernel; best of ``reps``. Also checks that both give the same H.
-    """
-    ag = agent or AgentConfig()
-    sc = ScenarioConfig(N=N, steps=steps)
-    for mod in (K, baseline):
-        mod.train_episode(np.ones((9, ag.m)), ag, sc, np.random.SeedSequence(0), steps=min(steps, 50))
-    H0 = np.ones((9, ag.m))
-    K.train_episode(H0, ag, sc, np.random.SeedSequence([1, 0, 0]))
-    best = {name: [math.inf, math.inf] for name in ("kernel", "baseline")}
+def compare_trees(baseline: str, N: int, steps: int, reps: int) -> dict:
+    """Training and frozen agent-steps/s of this source tree and of ``baseline`` (another
+    checkout's root, e.g. a git worktree of an older commit), timed alternately in fresh
+    processes on the same episodes (H first trained one episode from ones); best of ``reps``.
+    ``same_H``: both trees trained the same H bit for bit."""
+    here = str(Path(__file__).resolve().parents[1])
+    best = {"this": [math.inf, math.inf], "baseline": [math.inf, math.inf]}
     same_h = True
     for r in range(reps):
-        hs = []
-        for name, mod in (("kernel", K), ("baseline", baseline)):
-            H = H0.copy()
-            t = time.perf_counter()
-            mod.train_episode(H, ag, sc, np.random.SeedSequence([1, 0, 1 + r]))
-            best[name][0] = min(best[name][0], time.perf_counter() - t)
-            hs.append(H)
-            t = time.perf_counter()
-            mod.evaluate_episode(H0, ag, sc, np.random.SeedSequence(2 + r))
-            best[name][1] = min(best[name][1], time.perf_counter() - t)
-        same_h = same_h and bool(np.array_equal(hs[0], hs[1]))
+        hashes = []
+        for name, tree in (("this", here), ("baseline", baseline)):
+            t = _time_tree(tree, N, steps, r)
+            best[name][0] = min(best[name][0], t["train_s"])
+            best[name][1] = min(best[name][1], t["frozen_s"])
+            hashes.append(t["H"])
+        same_h = same_h and hashes[0] == hashes[1]
     rate = {name: (N * steps / b[0], N * steps / b[1]) for name, b in best.items()}
     return {"N": N, "steps": steps,
-            "train_agent_steps_per_s": rate["kernel"][0], "baseline_train_agent_steps_per_s": rate["baseline"][0],
-            "train_ratio": rate["kernel"][0] / rate["baseline"][0],
-            "frozen_agent_steps_per_s": rate["kernel"][1], "baseline_frozen_agent_steps_per_s": rate["baseline"][1],
-            "frozen_ratio": rate["kernel"][1] / rate["baseline"][1], "same_H": same_h}
+            "train_agent_steps_per_s": rate["this"][0], "baseline_train_agent_steps_per_s": rate["baseline"][0],
+            "train_ratio": rate["this"][0] / rate["baseline"][0],
+            "frozen_agent_steps_per_s": rate["this"][1], "baseline_frozen_agent_steps_per_s": rate["baseline"][1],
+            "frozen_ratio": rate["this"][1] / rate["baseline"][1], "same_H": same_h}
 
 
 def scaling_rates(sizes, steps_for, reps: int, brute_up_to: int = 1000) -> list[dict]:
@@ -201,9 +153,8 @@ def scaling_rates(sizes, steps_for, reps: int, brute_up_to: int = 1000) -> list[
         for method in ("grid", "brute"):
             if method == "brute" and N > brute_up_to:
                 continue
-            K.evaluate_episode(H, ag, sc, np.random.SeedSequence(0), steps=2, knn_method=method)
-            t = _best_time(lambda: K.evaluate_episode(H, ag, sc, np.random.SeedSequence(3),
-                                                       knn_method=method), reps)
+            evaluate_episode(H, ag, sc, np.random.SeedSequence(0), steps=2, knn_method=method)
+            t = _best_time(lambda: evaluate_episode(H, ag, sc, np.random.SeedSequence(3), knn_method=method), reps)
             row[f"{method}_agent_steps_per_s"] = N * steps / t
             row[f"{method}_steps_per_s"] = steps / t
         out.append(row)
@@ -212,10 +163,10 @@ def scaling_rates(sizes, steps_for, reps: int, brute_up_to: int = 1000) -> list[
 
 _MEM_SCRIPT = """
 import resource, sys, numpy as np
-from pssim import kernels as K
+from pssim.episode import train_episode
 from pssim.config import AgentConfig, ScenarioConfig
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-K.train_episode(np.ones((9, 15)), AgentConfig(), ScenarioConfig(N=50, steps=int(sys.argv[1])), np.random.SeedSequence(0))
+train_episode(np.ones((9, 15)), AgentConfig(), ScenarioConfig(N=50, steps=int(sys.argv[1])), np.random.SeedSequence(0))
 after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 sys.stdout.write(str(before) + " " + str(after))
 """
@@ -233,7 +184,7 @@ def memory_figures(steps: int) -> dict:
     except Exception as exc:  # pragma: no cover - environment dependent
         out["peak_rss_error"] = str(exc)
     tracemalloc.start()
-    K.train_episode(np.ones((9, 15)), AgentConfig(), ScenarioConfig(N=50, steps=steps), np.random.SeedSequence(0))
+    train_episode(np.ones((9, 15)), AgentConfig(), ScenarioConfig(N=50, steps=steps), np.random.SeedSequence(0))
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     out["tracemalloc_peak_mib_episode"] = peak / 2 ** 20
@@ -243,11 +194,11 @@ def memory_figures(steps: int) -> dict:
 def run_bench(quick: bool = False, baseline: str | None = None) -> dict:
     """Measure everything listed in the module docstring; ``quick`` keeps it under ~30 s.
 
-    ``baseline``: path of another ``kernels.py`` to time against this one in the same run
-    (:func:`compare_kernels`, result key ``baseline``).
+    ``baseline``: the root of another source tree (a checkout of an older commit) to time
+    against this one in the same run (:func:`compare_trees`, result key ``baseline``).
     """
     t_start = time.perf_counter()
-    K.warmup()
+    warmup()
     steps = 2000 if quick else PAPER_STEPS
     reps = 1 if quick else 3
     result: dict = {
@@ -259,12 +210,10 @@ def run_bench(quick: bool = False, baseline: str | None = None) -> dict:
     kern = [kernel_rates(N, steps, reps) for N in (20, 50)]
     result["kernel"] = kern
     if baseline:
-        base_mod = load_kernel_module(baseline)
-        base_mod.warmup()
         result["baseline"] = {"path": baseline,
-                              "rows": [compare_kernels(base_mod, N, steps, reps + 2) for N in (20, 50)]}
+                              "rows": [compare_trees(baseline, N, steps, reps + 2) for N in (20, 50)]}
     ref_steps = 20 if quick else 100
-    ref = {N: plain_reference_rate(N, ref_steps) for N in (20, 50)}
+    ref = {N: reference_rate(N, ref_steps) for N in (20, 50)}
     result["reference"] = [
         {"N": N, "steps": ref_steps, "agent_steps_per_s": ref[N],
          "kernel_train_over_reference": kr["train_agent_steps_per_s"] / ref[N]}
@@ -297,7 +246,7 @@ def format_bench(res: dict) -> str:
     r20, r50 = res["reference"]
     lines.append(f"{'kernel, learning':28s}{k20['train_agent_steps_per_s']:14,.0f}{k50['train_agent_steps_per_s']:14,.0f}")
     lines.append(f"{'kernel, frozen H':28s}{k20['frozen_agent_steps_per_s']:14,.0f}{k50['frozen_agent_steps_per_s']:14,.0f}")
-    lines.append(f"{'plain reference, learning':28s}{r20['agent_steps_per_s']:14,.0f}{r50['agent_steps_per_s']:14,.0f}")
+    lines.append(f"{'reference model, learning':28s}{r20['agent_steps_per_s']:14,.0f}{r50['agent_steps_per_s']:14,.0f}")
     lines.append(f"{'kernel / reference':28s}{r20['kernel_train_over_reference']:14.0f}{r50['kernel_train_over_reference']:14.0f}")
     if "baseline" in res:
         lines += ["", f"against {res['baseline']['path']} (same run, alternating, H trained one episode first)"]

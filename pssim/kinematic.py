@@ -1,8 +1,9 @@
-"""The paper's point-agent world: constant speed, a heading turned by the chosen action, then a move.
+"""The paper's point-agent world: constant speed, the heading turned by the chosen action, then a move.
 
 Units are whatever the scenario uses: the paper's (v = 1 per step) or metres and seconds
 (one step = the control period dt, an agent moves v * dt per step), so it doubles as the
-kinematic twin of a physical run.
+kinematic twin of a physical run. The move is :func:`pssim.model.move` (docs/model.md,
+section 3).
 """
 
 from __future__ import annotations
@@ -10,13 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from .config import ScenarioConfig
-from .world import Observation, World, as_seed_sequence, initial_state, target_at
-
-
-def rotate(headings: np.ndarray, cos_t: np.ndarray, sin_t: np.ndarray) -> np.ndarray:
-    """Rotate unit vectors by per-agent angles given as cos/sin (counter-clockwise positive)."""
-    hx, hy = headings[:, 0], headings[:, 1]
-    return np.column_stack([cos_t * hx - sin_t * hy, sin_t * hx + cos_t * hy])
+from .model.motion import initial_state, move, target_at
+from .world import Observation, World, as_seed_sequence
 
 
 class KinematicWorld(World):
@@ -27,15 +23,13 @@ class KinematicWorld(World):
         self._pos = np.zeros((scenario.N, 2))
         self._head = np.tile([1.0, 0.0], (scenario.N, 1))
         self._speeds = np.full(scenario.N, scenario.v)
-        self._turn_cos = np.ones(scenario.N)
-        self._turn_sin = np.zeros(scenario.N)
+        self._turns = np.zeros(scenario.N)
         self.t = 0
 
     def reset(self, seed) -> Observation:
         rng = np.random.default_rng(as_seed_sequence(seed))
         self._pos, self._head = initial_state(self.scenario, rng)
-        self._turn_cos[:] = 1.0
-        self._turn_sin[:] = 0.0
+        self._turns = np.zeros(self.scenario.N)
         self.t = 0
         return self.observe()
 
@@ -47,13 +41,10 @@ class KinematicWorld(World):
         turns = np.asarray(turns, dtype=np.float64)
         if turns.shape != (self.scenario.N,):
             raise ValueError(f"expected {self.scenario.N} turns, got shape {turns.shape}")
-        self._turn_cos = np.cos(turns)
-        self._turn_sin = np.sin(turns)
+        self._turns = turns.copy()
 
     def step(self) -> Observation:
-        self._head = rotate(self._head, self._turn_cos, self._turn_sin)
-        self._pos = self._pos + (self.scenario.v * self.scenario.dt) * self._head
-        self._turn_cos = np.ones(self.scenario.N)
-        self._turn_sin = np.zeros(self.scenario.N)
+        self._pos, self._head = move(self._pos, self._head, self._turns, self.scenario.v * self.scenario.dt)
+        self._turns = np.zeros(self.scenario.N)
         self.t += 1
         return self.observe()

@@ -33,6 +33,7 @@ import numpy as np
 
 from .errors import PssimError
 from .fileio import atomic_write_text  # noqa: F401  (re-exported)
+from .model.motion import action_turns_deg, action_turns_rad
 
 FORMAT = "pssim-policy"
 VERSION = 1
@@ -47,11 +48,6 @@ def state_name(s: int) -> str:
     """Readable name of percept state s, e.g. state 2 -> 'neighbours right / target left'."""
     sn, st = divmod(int(s), 3)
     return f"neighbours {SIDES[sn]} / target {SIDES[st]}"
-
-
-def action_turns_deg(m: int, dtheta_deg: float) -> np.ndarray:
-    """Turn of each action in degrees, (a - (m-1)/2) * dtheta."""
-    return (np.arange(m) - (m - 1) / 2) * dtheta_deg
 
 
 @dataclass
@@ -93,7 +89,7 @@ class Policy:
     @property
     def turns_rad(self) -> np.ndarray:
         """(m,) turn of each action in radians."""
-        return np.radians(action_turns_deg(self.m, self.dtheta_deg))
+        return action_turns_rad(self.m, self.dtheta_deg)
 
     def probabilities(self) -> np.ndarray:
         """The ECM probability table, (9, m): p(a|s) = h[s,a] / sum_b h[s,b]."""

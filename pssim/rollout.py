@@ -22,21 +22,16 @@ from dataclasses import dataclass, field
 from typing import Any, Iterable
 
 import numpy as np
-from numba import njit
 
-from .kernels import (GRID_THRESHOLD, _knn_brute_all, _knn_grid_all, percept_from_neighbours,
-                      sample_actions_kernel)
-from .learning import noise_for, sample_actions
-from .metrics import elongation, polarization
-from .percept import observe_states
+from .episode import rollout_seeds
+from .fast.decide import decide
+from .fast.knn import GRID_THRESHOLD, knn_workspace
+from .fast.measure import measure_step
 from .policy import Policy
 from .world import Observation, World
 
-
-def rollout_seeds(seed: int | np.random.SeedSequence) -> tuple[np.random.SeedSequence, ...]:
-    """(init, actions, noise) seed sequences of an evaluation rollout."""
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(int(seed))
-    return tuple(ss.spawn(3))
+#: the width floor of the elongation ratio (pssim.model.elongation's eps)
+ELONGATION_EPS = 1e-9
 
 
 @dataclass
@@ -102,244 +97,77 @@ class RolloutResult:
 class PSController:
     """Turns from a frozen PS policy: percept states, then actions sampled from H.
 
-    Any object with ``m`` and ``decide(obs, act_rng, noise) -> (turns, states, actions)`` can
-    stand in for it in :func:`rollout` (the weighted Vicsek baseline does).
+    The decision is :func:`pssim.fast.decide.decide` (the fast path's kNN, percept and action
+    draw, as in training). Any object with ``m`` and ``decide(obs, act_rng, noise) ->
+    (turns, states, actions)`` can stand in for it in :func:`rollout` (the weighted Vicsek
+    baseline does).
     """
 
     def __init__(self, policy: Policy):
         self.policy = policy
-        self.H = policy.H.copy()
+        self.H = np.ascontiguousarray(policy.H, dtype=np.float64).copy()
         self.m = policy.m
-        self.k = policy.k
-        self.turns = policy.turns_rad
-        self.theta_th_rad = np.radians(policy.theta_th_deg)
+        self.k = int(policy.k)
+        self.turns = np.ascontiguousarray(policy.turns_rad)
+        self.theta_th_rad = math.radians(policy.theta_th_deg)
+        self._ws: tuple | None = None
 
     def decide(self, obs: Observation, act_rng: np.random.Generator, noise: np.ndarray | None):
-        p, h, tg, k, tab = obs.positions, obs.headings, obs.target, self.k, self.turns
+        p = np.asarray(obs.positions, dtype=np.float64)
+        h = np.asarray(obs.headings, dtype=np.float64)
         n = p.shape[0]
-        if (_fast_arrays(p, h, tg, tab, self.H) and h.shape == p.shape and p.shape[1] == 2 and tg.shape == (2,)
-                and type(k) is int and 1 <= k < n and tab.ndim == 1 and self.H.ndim == 2
-                and (noise is None or (type(noise) is np.ndarray and noise.dtype == np.float64
-                                       and noise.shape == (n, 2) and noise.flags.c_contiguous))):
-            # the same kernels as observe_states and sample_actions, fused into one call
-            th = self.theta_th_rad
-            u = act_rng.random(n)
-            states = np.empty(n, dtype=np.int64)
-            actions = np.empty(n, dtype=np.int64)
-            turns = np.empty(n)
-            _decide_kernel(p, h, float(tg[0]), float(tg[1]), k, math.cos(th), float(th),
-                           _NO_NOISE if noise is None else noise, noise is not None, n > GRID_THRESHOLD,
-                           self.H, u, tab, states, actions, turns)
-            return turns, states, actions
-        states = observe_states(obs, k, self.theta_th_rad, noise)
-        u = act_rng.random(obs.n)
-        if states.dtype == np.int64 and states.ndim == 1 and self.H.dtype == np.float64:
-            # the numba twin of sample_actions (same sequential row sums, same picks)
-            actions = np.empty(states.shape[0], dtype=np.int64)
-            sample_actions_kernel(self.H, states, u, actions)
-        else:
-            actions = sample_actions(self.H, states, u)
-        return self.turns[actions], states, actions
-
-
-def _fast_arrays(*arrays) -> bool:
-    """All plain C-contiguous float64 numpy arrays (the fused decide kernel's inputs)."""
-    for a in arrays:
-        if type(a) is not np.ndarray or a.dtype != np.float64 or not a.flags.c_contiguous:
-            return False
-    return True
+        if p.shape != (n, 2) or h.shape != (n, 2) or not 1 <= self.k < n:
+            raise ValueError(f"observation of {n} agents does not fit a policy with k = {self.k}")
+        if self._ws is None or self._ws[0].shape[0] != n:
+            self._ws = (np.empty((n, self.k), dtype=np.int64), knn_workspace(n, self.k))
+        nbrs, kws = self._ws
+        u = act_rng.random(n)
+        states = np.empty(n, dtype=np.int64)
+        actions = np.empty(n, dtype=np.int64)
+        turns = np.empty(n)
+        use_noise = noise is not None
+        nz = np.ascontiguousarray(noise, dtype=np.float64) if use_noise else _NO_NOISE
+        decide(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), np.ascontiguousarray(h[:, 0]),
+               np.ascontiguousarray(h[:, 1]), float(obs.target[0]), float(obs.target[1]), nbrs, n > GRID_THRESHOLD,
+               math.cos(self.theta_th_rad), self.theta_th_rad, nz, use_noise, self.H, u, self.turns,
+               states, actions, turns, kws)
+        return turns, states, actions
 
 
 _NO_NOISE = np.zeros((1, 2))
 
 
-@njit(cache=True)
-def _decide_kernel(p, h, tx, ty, k, cos_th, theta_th, noise, use_noise, use_grid, H, u, tab, states, actions,
-                   turns):
-    """:func:`pssim.kernels.percept_states` (kNN: brute force, or the grid above
-    ``GRID_THRESHOLD`` agents) then :func:`pssim.kernels.sample_actions_kernel` and the turns
-    ``tab[actions]``: the same kernels on the same numbers, so the same states and actions."""
-    n = p.shape[0]
-    px = np.empty(n)
-    py = np.empty(n)
-    hx = np.empty(n)
-    hy = np.empty(n)
-    for i in range(n):
-        px[i] = p[i, 0]
-        py[i] = p[i, 1]
-        hx[i] = h[i, 0]
-        hy[i] = h[i, 1]
-    nbrs = np.empty((n, k), dtype=np.int64)
-    if use_grid:
-        _knn_grid_all(px, py, k, nbrs, False, np.empty(n + 1), np.empty(n + 1, dtype=np.int64), np.empty(k),
-                      np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
-                      np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))
-    else:
-        _knn_brute_all(px, py, k, nbrs, False, np.empty(n), np.empty(n + 16), np.empty(n + 1, dtype=np.int64),
-                       np.empty(k), np.empty(k, dtype=np.int64))
-    percept_from_neighbours(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
-    sample_actions_kernel(H, states, u, actions)
-    for i in range(n):
-        turns[i] = tab[actions[i]]
-
-
-_MEASURE_SIG = ("void(float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], boolean, float64[:, ::1], "
-                "boolean, int64[::1], float64[::1], float64[::1], int64, float64, float64[::1])")
-
-
-@njit(_MEASURE_SIG, cache=True)
-def _measure_kernel(p, h, target, prev_c, has_prev, prev_p, has_prev_p, arrival, path, path_at_arrival, i,
-                    arrival_r2, out):
-    """The elementwise part of rollout's per-step metrics, bit-identical to the numpy code
-    (:meth:`_Measure._numpy`) for C-contiguous (N, 2) p and h: path += hypot(p - prev_p)
-    (math.hypot and np.hypot are both libm's hypot), out[0:2] = centroid (p.mean(axis=0):
-    sequential column sums / N), out[2:4] = the motion direction d (centroid step, or the mean
-    heading when there is no previous centroid or the step is zero), out[4:6] = polarization's
-    mean unit heading, out[6] = |target - centroid| (hypot); marks arrivals."""
-    n = p.shape[0]
-    sx = 0.0
-    sy = 0.0
-    hx = 0.0
-    hy = 0.0
-    ux = 0.0
-    uy = 0.0
-    for j in range(n):
-        if has_prev_p:
-            path[j] += math.hypot(p[j, 0] - prev_p[j, 0], p[j, 1] - prev_p[j, 1])
-        sx += p[j, 0]
-        sy += p[j, 1]
-        a = h[j, 0]
-        b = h[j, 1]
-        hx += a
-        hy += b
-        norm = math.sqrt(a * a + b * b)
-        if norm == 0:
-            norm = 1.0
-        ux += a / norm
-        uy += b / norm
-        wx = p[j, 0] - target[0]
-        wy = p[j, 1] - target[1]
-        if wx * wx + wy * wy <= arrival_r2 and arrival[j] < 0:
-            arrival[j] = i
-            path_at_arrival[j] = path[j]
-    cx = sx / n
-    cy = sy / n
-    out[0] = cx
-    out[1] = cy
-    if has_prev:
-        dx = cx - prev_c[0]
-        dy = cy - prev_c[1]
-    else:
-        dx = hx / n
-        dy = hy / n
-    if not (dx != 0 or dy != 0):  # not np.any(d) (NaN counts as non-zero)
-        dx = hx / n
-        dy = hy / n
-    out[2] = dx
-    out[3] = dy
-    out[4] = ux / n
-    out[5] = uy / n
-    out[6] = math.hypot(target[0] - cx, target[1] - cy)
-
-
-@njit("float64(float64[::1], float64[::1], float64)", cache=True)
-def _box_ratio(a, b, eps):
-    """(a.max() - a.min()) / max(b.max() - b.min(), eps) with numpy's NaN propagation; NaN
-    flags a zero length (a.max() == a.min() == 0), whose sign the caller takes from numpy."""
-    amax = amin = a[0]
-    bmax = bmin = b[0]
-    nan_a = amax != amax
-    nan_b = bmax != bmax
-    for j in range(1, a.shape[0]):
-        x = a[j]
-        y = b[j]
-        nan_a |= x != x
-        nan_b |= y != y
-        if x > amax:
-            amax = x
-        if x < amin:
-            amin = x
-        if y > bmax:
-            bmax = y
-        if y < bmin:
-            bmin = y
-    if nan_a or nan_b:
-        return amax - amin + bmax - bmin + math.nan  # NaN, as numpy gives
-    if amax == 0.0 and amin == 0.0:
-        return math.nan
-    width = bmax - bmin  # its sign of zero does not matter: max(+-0, eps) = eps
-    return (amax - amin) / (width if width > eps else eps)
-
-
-def _elongation(p: np.ndarray, d0: float, d1: float, eps: float = 1e-9) -> float:
-    """:func:`pssim.metrics.elongation` along (d0, d1) without the box corners (same numbers)."""
-    nd = float(np.hypot(d0, d1))
-    if nd == 0:
-        d, perp = _E0, _E1
-    else:
-        u0, u1 = d0 / nd, d1 / nd
-        d, perp = np.array([u0, u1]), np.array([-u1, u0])
-    a = p @ d
-    b = p @ perp
-    r = _box_ratio(a, b, eps)
-    if r != r and not (np.isnan(a).any() or np.isnan(b).any()):
-        return float(a.max() - a.min()) / max(float(b.max() - b.min()), eps)
-    return r
-
-
-_E0, _E1 = np.array([1.0, 0.0]), np.array([-0.0, 1.0])
-
-
 class _Measure:
-    """Rollout's per-step group metrics into preallocated arrays (see :func:`rollout`)."""
+    """Rollout's per-step group metrics into preallocated arrays (:func:`pssim.fast.measure.measure_step`)."""
 
     def __init__(self, steps: int, n: int, arrival_radius: float):
-        self.arrival_r2 = arrival_radius ** 2
+        self.arrival_r2 = float(arrival_radius) ** 2
         self.pol = np.empty(steps + 1)
         self.elo = np.empty(steps + 1)
         self.cdist = np.empty(steps + 1)
         self.arrival = np.full(n, -1, dtype=np.int64)
         self.path = np.zeros(n)
         self.path_at_arrival = np.full(n, np.nan)
-        self._out = np.empty(8)
+        self._out = np.empty(5)
 
     def __call__(self, i: int, o: Observation, prev_centroid: np.ndarray | None,
                  prev_positions: np.ndarray | None = None) -> np.ndarray:
         """Metrics of step i (first adding the path walked since ``prev_positions``); returns
         the centroid (pass it back as prev_centroid next step)."""
-        p, h, tg = o.positions, o.headings, o.target
-        try:
-            if not (p.shape == h.shape and p.shape[1] == 2 and p.shape[0] > 0 and tg.shape == (2,)
-                    and (prev_positions is None or prev_positions.shape == p.shape)):
-                raise TypeError
-            out = self._out
-            _measure_kernel(p, h, tg, out if prev_centroid is None else prev_centroid, prev_centroid is not None,
-                            p if prev_positions is None else prev_positions, prev_positions is not None,
-                            self.arrival, self.path, self.path_at_arrival, i, self.arrival_r2, out)
-        except (TypeError, AttributeError, IndexError):  # another dtype or layout: the numpy code
-            if prev_positions is not None:
-                self.path += np.hypot(*(p - prev_positions).T)
-            return self._numpy(i, o, prev_centroid)
-        m = out[4:6].copy()
-        self.pol[i] = float(np.sqrt(m @ m))
-        self.elo[i] = _elongation(p, out[2], out[3])
-        self.cdist[i] = out[6]
+        p = np.ascontiguousarray(o.positions, dtype=np.float64)
+        h = np.ascontiguousarray(o.headings, dtype=np.float64)
+        pp = p if prev_positions is None else np.ascontiguousarray(prev_positions, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 2 or h.shape != p.shape or pp.shape != p.shape or p.shape[0] == 0:
+            raise ValueError(f"observation arrays must be (N, 2) alike, got {p.shape}, {h.shape}, {pp.shape}")
+        has_prev = prev_centroid is not None
+        cx, cy = (float(prev_centroid[0]), float(prev_centroid[1])) if has_prev else (0.0, 0.0)
+        out = self._out
+        measure_step(p, h, float(o.target[0]), float(o.target[1]), cx, cy, has_prev, pp, prev_positions is not None,
+                     self.arrival, self.path, self.path_at_arrival, i, self.arrival_r2, ELONGATION_EPS, out)
+        self.pol[i] = out[2]
+        self.elo[i] = out[3]
+        self.cdist[i] = out[4]
         return out[0:2].copy()
-
-    def _numpy(self, i: int, o: Observation, prev_centroid: np.ndarray | None) -> np.ndarray:
-        """The numpy reference of :meth:`__call__` (any array layout)."""
-        c = o.positions.mean(axis=0)
-        d = o.headings.mean(axis=0) if prev_centroid is None else c - prev_centroid
-        if not np.any(d):
-            d = o.headings.mean(axis=0)
-        self.pol[i] = polarization(o.headings)
-        self.elo[i] = elongation(o.positions, d)
-        self.cdist[i] = float(np.hypot(*(o.target - c)))
-        w = o.positions - o.target[None, :]
-        inside = (w[:, 0] ** 2 + w[:, 1] ** 2 <= self.arrival_r2) & (self.arrival < 0)
-        self.arrival[inside] = i
-        self.path_at_arrival[inside] = self.path[inside]
-        return c
 
 
 def _call(observers: Iterable, name: str, *args) -> None:
@@ -371,7 +199,7 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
     init_ss, act_ss, noise_ss = rollout_seeds(seed)
     act_rng = np.random.default_rng(act_ss)
     noise_rng = np.random.default_rng(noise_ss)
-    sigma = np.radians(sigma_deg)
+    sigma = math.radians(sigma_deg)
     n = world.n_agents
     ctrl = PSController(policy) if isinstance(policy, Policy) else policy
     meas = _Measure(steps, n, world.scenario.arrival_radius)
@@ -396,7 +224,7 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
     centroid = measure(0, obs, None)
     try:
         for i in range(1, steps + 1):
-            noise = noise_for(noise_rng, sigma, n)
+            noise = noise_rng.normal(0.0, sigma, size=(n, 2)) if sigma > 0 else None
             turns, states, actions = ctrl.decide(obs, act_rng, noise)
             scount += np.bincount(states, minlength=9)
             acount += np.bincount(actions, minlength=ctrl.m)

@@ -55,31 +55,37 @@ class TrainingDirError(PssimError):
 
 
 def episode_function(backend: str) -> Callable[[np.ndarray, Config, int, int], dict[str, float]]:
-    """Return f(H, cfg, run, episode) -> stats that trains one episode in place on H."""
+    """Return f(H, cfg, run, episode) -> stats that trains one episode in place on H.
+
+    ``kernel``: the fast path (:func:`pssim.episode.train_episode`); ``interface``: the
+    reference model (:func:`pssim.model.run_episode`) through the World interface of the
+    point-agent world. Both draw episode e of run r from SeedSequence([seed, r, e]).
+    """
     if backend == "kernel":
-        from .kernels import train_episode  # numba
+        from .episode import episode_seeds, train_episode
 
         def run_kernel(H, cfg, run, episode):
-            ss = np.random.SeedSequence([cfg.training.seed, run, episode])
-            return dict(train_episode(H, cfg.agent, cfg.scenario, ss))
+            rec = train_episode(H, cfg.agent, cfg.scenario, episode_seeds(cfg.training.seed, run, episode))
+            return _episode_stats(rec)
         return run_kernel
     if backend == "interface":
+        from .episode import episode_seeds
         from .kinematic import KinematicWorld
-        from .learning import GlowLearner, episode_seeds, interface_train_episode
+        from .model import StreamRandom, run_episode
 
         cache: dict[str, Any] = {}
 
         def run_interface(H, cfg, run, episode):
-            if "world" not in cache:
-                cache["world"] = KinematicWorld(cfg.scenario)
-                cache["learner"] = GlowLearner(cfg.agent, cfg.scenario.N)
-            pol = Policy.from_agent_config(cfg.agent, H)
-            pol.H = H  # share memory: learn in place
-            st = interface_train_episode(cache["world"], pol, cfg.agent, episode_seeds(cfg.training.seed, run, episode),
-                                         learner=cache["learner"])
-            return st.as_dict()
+            world = cache.setdefault("world", KinematicWorld(cfg.scenario))
+            random = StreamRandom(episode_seeds(cfg.training.seed, run, episode), cfg.scenario.N, cfg.agent.sigma_rad)
+            return _episode_stats(run_episode(world, H, cfg.agent, random))
         return run_interface
     raise ConfigError(f"unknown training backend {backend!r}; use 'kernel' or 'interface'")
+
+
+def _episode_stats(rec) -> dict[str, float]:
+    return {"mean_reward": rec.mean_reward, "final_polarization": rec.final_polarization,
+            "final_mean_distance": rec.final_mean_distance}
 
 
 def _run_dir(out: Path, run: int) -> Path:

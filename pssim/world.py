@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import ScenarioConfig
+from .model.motion import initial_state, target_at  # noqa: F401  (the start state and target of every world)
 
 
 @dataclass(frozen=True)
@@ -87,50 +88,9 @@ class World(abc.ABC):
 
 
 def as_seed_sequence(seed: int | np.random.SeedSequence) -> np.random.SeedSequence:
+    """A world's reset seed as a SeedSequence (a non-negative int is wrapped)."""
     if isinstance(seed, np.random.SeedSequence):
         return seed
     if isinstance(seed, (int, np.integer)) and seed >= 0:
         return np.random.SeedSequence(int(seed))
     raise ValueError(f"seed must be a non-negative integer or a SeedSequence, got {seed!r}")
-
-
-def initial_state(scenario: ScenarioConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Start positions uniform in area in the disc of radius R0 and headings uniform in (-pi, pi].
-
-    With ``scenario.min_separation > 0`` positions are drawn by rejection so that no two are
-    closer than that (robots must not start inside each other). Both worlds call this, so
-    the same scenario and seed start from the same state.
-
-    Returns:
-        positions (N, 2) and unit heading vectors (N, 2), float64.
-    """
-    n, r0, sep = scenario.N, scenario.R0, scenario.min_separation
-    if sep <= 0:
-        r = r0 * np.sqrt(rng.random(n))
-        phi = rng.uniform(-np.pi, np.pi, n)
-        pos = np.column_stack([r * np.cos(phi), r * np.sin(phi)])
-    else:
-        pos = np.empty((n, 2))
-        placed = 0
-        tries = 0
-        while placed < n:
-            tries += 1
-            if tries > 1000 * n:
-                raise ValueError(f"could not place {n} agents {sep:g} apart in radius {r0:g}")
-            r = r0 * np.sqrt(rng.random())
-            phi = rng.uniform(-np.pi, np.pi)
-            p = np.array([r * np.cos(phi), r * np.sin(phi)])
-            if placed and np.min(np.sum((pos[:placed] - p) ** 2, axis=1)) < sep * sep:
-                continue
-            pos[placed] = p
-            placed += 1
-    ang = np.pi - rng.uniform(0.0, 2 * np.pi, n)  # in (-pi, pi]
-    heads = np.column_stack([np.cos(ang), np.sin(ang)])
-    return pos, heads
-
-
-def target_at(scenario: ScenarioConfig, t: int) -> np.ndarray:
-    """Target position after t control steps (moves at target_velocity)."""
-    tx, ty = scenario.target
-    vx, vy = scenario.target_velocity
-    return np.array([tx + vx * scenario.dt * t, ty + vy * scenario.dt * t])

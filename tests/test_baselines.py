@@ -10,7 +10,7 @@ from pssim.baselines.dqn import (MLP, DQNConfig, DQNController, DQNError, DQNLea
 from pssim.baselines.vicsek import VicsekConfigError, VicsekController
 from pssim.config import AgentConfig, ScenarioConfig
 from pssim.kinematic import KinematicWorld
-from pssim.percept import signed_angle
+from pssim.model import signed_angle
 from pssim.rollout import rollout
 
 

@@ -1,4 +1,4 @@
-"""Each equation of the model against hand-computed cases."""
+"""Each equation of the reference model (pssim.model, docs/model.md) against hand-computed cases."""
 import math
 
 import numpy as np
@@ -6,11 +6,9 @@ import pytest
 
 from pssim.config import AgentConfig, ScenarioConfig
 from pssim.kinematic import KinematicWorld
-from pssim.learning import GlowLearner, rewards, sample_actions
-from pssim.metrics import (aligned_box, average_certainty, average_entropy, elongation, polarization,
-                           row_entropies)
-from pssim.percept import bin_angle, knn_indices, percept_states, wrap_angle
-from pssim.world import Observation
+from pssim.model import (aligned_box, average_certainty, average_entropy, bin_angle, bin_vectors, elongation,
+                         glow_update, h_update, knn_indices, percept_states, polarization, rewards, row_entropies,
+                         sample_actions, wrap_angle)
 
 TH = math.radians(10.0)
 
@@ -69,42 +67,69 @@ def test_sampling_cumulative():
     assert sample_actions(H, s, u).tolist() == [0, 0, 1, 1, 2, 2]
 
 
+def _learn(G, H, s, act, R, eta=0.5, gamma=0.1, h_min=1e-3, agg="sum"):
+    G = glow_update(G, s, act, eta)
+    return G, h_update(H, G, R, gamma, h_min, agg)
+
+
 def test_glow_decay_and_h_update():
-    a = AgentConfig(m=3, eta=0.5, gamma=0.1, h_min=1e-3)
-    learner = GlowLearner(a, 2, 3)
     H = np.ones((9, 3))
+    G = np.zeros((2, 9, 3))
     s = np.array([0, 0])
     act = np.array([1, 2])
-    learner.update(H, s, act, np.array([1.0, -0.5]))
+    G, H = _learn(G, H, s, act, np.array([1.0, -0.5]))
     # glow: agent 0 has g[0,1]=1, agent 1 has g[0,2]=1; damping of ones is zero
     assert H[0].tolist() == [1.0, 2.0, 0.5]
-    learner.update(H, s, act, np.array([0.0, 0.0]))
+    G, H = _learn(G, H, s, act, np.array([0.0, 0.0]))
     # H <- H - 0.1 (H - 1): 2 -> 1.9, 0.5 -> 0.55 ; glow now 0.5 + 1 on the same entries (no reward)
     assert np.allclose(H[0], [1.0, 1.9, 0.55])
-    assert np.allclose(learner.G[0, 0], [0, 1.5, 0]) and np.allclose(learner.G[1, 0], [0, 0, 1.5])
+    assert np.allclose(G[0, 0], [0, 1.5, 0]) and np.allclose(G[1, 0], [0, 0, 1.5])
+    # the reward weights the whole glow: 0.5 * 1.5 = 0.75 on top of the damped 1.9
+    G2, H2 = _learn(G, H, s, act, np.array([0.5, 0.0]))
+    assert H2[0, 1] == pytest.approx(1.9 - 0.1 * 0.9 + 0.5 * (0.5 * 1.5 + 1))
     # a large negative reward hits the floor
-    learner.update(H, s, act, np.array([-100.0, 0.0]))
+    G, H = _learn(G, H, s, act, np.array([-100.0, 0.0]))
     assert H[0, 1] == pytest.approx(1e-3)
 
 
 def test_mean_aggregation_divides_by_n():
     for agg, expect in (("sum", 3.0), ("mean", 2.0)):
-        a = AgentConfig(m=3, gamma=0.0, reward_aggregation=agg)
-        learner = GlowLearner(a, 2, 3)
-        H = np.ones((9, 3))
-        learner.update(H, np.array([0, 0]), np.array([1, 1]), np.array([1.0, 1.0]))
+        _, H = _learn(np.zeros((2, 9, 3)), np.ones((9, 3)), np.array([0, 0]), np.array([1, 1]), np.array([1.0, 1.0]),
+                      gamma=0.0, agg=agg)
         assert H[0, 1] == expect
+    with pytest.raises(ValueError):
+        h_update(np.ones((9, 3)), np.zeros((2, 9, 3)), np.zeros(2), 0.0, 1e-3, "max")
 
 
 def test_reward_components():
-    sc = ScenarioConfig(N=2, target=(10.0, 0.0))
     tgt = np.array([10.0, 0.0])
-    prev = Observation(0, np.array([[0.0, 0.0], [0.0, 0.0]]), np.array([[1.0, 0.0], [0.0, 1.0]]), np.ones(2), tgt)
-    new = Observation(1, np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([[1.0, 0.0], [0.0, 1.0]]), np.ones(2), tgt)
-    R = rewards(prev, new, 0.5, 0.5, sc.v * sc.dt)
+    prev_p = np.array([[0.0, 0.0], [0.0, 0.0]])
+    new_p = np.array([[1.0, 0.0], [0.0, 1.0]])
+    heads = np.array([[1.0, 0.0], [0.0, 1.0]])
+    R = rewards(prev_p, tgt, new_p, heads, tgt, 0.5, 0.5, 1.0)
     assert R[0] == pytest.approx(0.5 * 1.0 + 0.5 * 1.0)
     d1 = math.hypot(10, 1)
     assert R[1] == pytest.approx(0.5 * (10 - d1) + 0.5 * (-1 * 1 / d1))
+    # the distance term is per step length; on the target the cosine term is 0
+    R = rewards(np.array([[0.0, -1.0]]), np.array([0.0, 1.0]), np.array([[0.0, 1.0]]), np.array([[0.0, 1.0]]),
+                np.array([0.0, 1.0]), 0.0, 1.0, 2.0)
+    assert R[0] == 0.0
+    R = rewards(np.array([[0.0, 0.0]]), np.array([0.0, 10.0]), np.array([[0.0, 2.0]]), np.array([[0.0, 1.0]]),
+                np.array([0.0, 10.0]), 0.5, 0.5, 2.0)
+    assert R[0] == pytest.approx(0.5 * 2 / 2 + 0.5 * 1)
+    # a moving target: d_prev uses the target before the step, d_now the target after it
+    R = rewards(np.array([[0.0, 0.0]]), np.array([10.0, 0.0]), np.array([[1.0, 0.0]]), np.array([[1.0, 0.0]]),
+                np.array([12.0, 0.0]), 1.0, 0.0, 1.0)
+    assert R[0] == pytest.approx(10.0 - 11.0)
+
+
+def test_bin_vectors_at_the_threshold():
+    # r = (3, 4): |r| = 5 exactly, dot = 3: aligned iff 3 >= cos_th * 5
+    h = np.array([[1.0, 0.0]])
+    th = math.acos(0.6)
+    assert bin_vectors(h, np.array([[3.0, 4.0]]), th).tolist() == [int(0.6 * 5 <= 3)]
+    assert bin_vectors(h, np.array([[0.0, 0.0]]), th).tolist() == [1]  # a zero vector is aligned
+    assert bin_vectors(h, np.array([[-1.0, 0.0]]), th).tolist() == [0]  # behind: right (cross is 0)
 
 
 def test_action_turn_sign_in_world():

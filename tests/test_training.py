@@ -39,7 +39,10 @@ def test_kernel_and_interface_backends_agree(tmp_path):
     cfg = small_cfg(episodes=2, runs=1)
     train(cfg, tmp_path / "i", backend="interface", progress=False)
     train(cfg, tmp_path / "k", backend="kernel", progress=False)
-    assert np.array_equal(_H(tmp_path / "i" / "run_000" / "policy.json"), _H(tmp_path / "k" / "run_000" / "policy.json"))
+    # the reference model (through the World interface) and the fast path: equal to rounding
+    # (test_fast_equivalence.py checks the decisions step by step)
+    Hi, Hk = _H(tmp_path / "i" / "run_000" / "policy.json"), _H(tmp_path / "k" / "run_000" / "policy.json")
+    assert np.allclose(Hi, Hk, rtol=1e-12, atol=0) and not np.allclose(Hk, 1.0)
 
 
 def test_resume_is_bit_identical(tmp_path):

@@ -5,8 +5,8 @@ Network: 9 one-hot percept states -> 64 ReLU -> 64 ReLU -> m Q-values (m = 15 in
 shared by all agents and learns from every agent's transitions, as the PS H-matrix does.
 
 Training (:func:`train_dqn`) runs in the point-agent world through the World interface with
-the PS percept (:func:`pssim.percept.observe_states`), the PS reward
-(:func:`pssim.learning.rewards`) and the PS action set (turn (a - (m-1)/2) * dtheta):
+the PS percept (:func:`pssim.model.percept_states`), the PS reward
+(:func:`pssim.model.rewards`) and the PS action set (turn (a - (m-1)/2) * dtheta):
 
 - transition of agent i at step t: (s_i(t), a_i(t), R_i(t), s_i(t+1)); episodes are truncated
   (no terminal states), so targets always bootstrap: y = R + gamma_q * max_a' Q_target(s', a');
@@ -41,9 +41,8 @@ import numpy as np
 
 from ..config import AgentConfig, ScenarioConfig
 from ..errors import PssimError
-from ..learning import episode_seeds, noise_for, rewards
-from ..metrics import polarization
-from ..percept import observe_states
+from ..episode import episode_seeds
+from ..model import percept_states, polarization, rewards
 from ..policy import Policy, action_turns_deg, atomic_write_text
 
 FORMAT = "pssim-dqn"
@@ -338,7 +337,7 @@ class DQNController:
                       provenance={"source": "dqn", "mode": self.mode})
 
     def decide(self, obs, act_rng: np.random.Generator, noise: np.ndarray | None):
-        states = observe_states(obs, self.k, self.theta_th_rad, noise)
+        states = percept_states(obs.positions, obs.headings, obs.target, self.k, self.theta_th_rad, noise)
         if self.mode == "greedy":
             actions = np.argmax(self.Q[states], axis=1)
         else:
@@ -391,7 +390,7 @@ def train_dqn(scenario: ScenarioConfig, agent: AgentConfig, cfg: DQNConfig = DQN
     """Train one shared DQN in the point-agent world; returns (controller, per-episode log).
 
     Episode e starts from the same initial state as PS training episode e of run 0 with the
-    same root seed (:func:`pssim.learning.episode_seeds`). ``scenario.steps`` is ignored in
+    same root seed (:func:`pssim.episode.episode_seeds`). ``scenario.steps`` is ignored in
     favour of ``cfg.steps``. The log has one dict per episode: mean reward per agent-step,
     mean TD loss, epsilon at the end, final polarization, seconds.
     """
@@ -415,7 +414,11 @@ def train_dqn(scenario: ScenarioConfig, agent: AgentConfig, cfg: DQNConfig = DQN
         init_ss, _act_ss, noise_ss = episode_seeds(cfg.seed, 0, ep)
         noise_rng = np.random.default_rng(noise_ss)
         obs = world.reset(init_ss)
-        states = observe_states(obs, agent.k, agent.theta_th_rad, noise_for(noise_rng, agent.sigma_rad, n))
+        def percept(o):
+            noise = noise_rng.normal(0.0, agent.sigma_rad, size=(n, 2)) if agent.sigma_rad > 0 else None
+            return percept_states(o.positions, o.headings, o.target, agent.k, agent.theta_th_rad, noise)
+
+        states = percept(obs)
         r_sum, losses = 0.0, []
         eps = cfg.eps_start
         for _ in range(cfg.steps):
@@ -426,8 +429,9 @@ def train_dqn(scenario: ScenarioConfig, agent: AgentConfig, cfg: DQNConfig = DQN
             actions = np.where(explore, rand_a, greedy)
             world.apply_turns(turns[actions])
             new = world.step()
-            R = rewards(obs, new, agent.w_d, agent.w_o, step_length)
-            states2 = observe_states(new, agent.k, agent.theta_th_rad, noise_for(noise_rng, agent.sigma_rad, n))
+            R = rewards(obs.positions, obs.target, new.positions, new.headings, new.target, agent.w_d, agent.w_o,
+                        step_length)
+            states2 = percept(new)
             buffer.add(states, actions, R, states2)
             r_sum += float(R.sum())
             gstep += 1

@@ -8,7 +8,7 @@ direction to the target, rotated by uniform noise::
     heading_i(t+1) = R(xi_i) d_i,   xi_i ~ U[-eta_v/2, eta_v/2]
 
 - n_i: the normalised sum of the heading unit vectors of the k nearest other agents (the same
-  topological neighbours as the PS percept, :func:`pssim.percept.knn_indices`);
+  topological neighbours as the PS percept, :func:`pssim.model.knn_indices`, computed by :func:`pssim.fast.knn.knn`);
 - t_i: the unit vector towards the target; w: the target weight.
 - The paper lost the formula's exact form; "convex" (w in [0, 1]) is the brief's reading and
   ``w = 0`` is the classic Vicsek rule with k-nearest neighbours (without the agent itself).
@@ -36,7 +36,8 @@ import math
 import numpy as np
 
 from ..errors import PssimError
-from ..percept import bin_angle, knn_indices, neighbour_sum, signed_angle, wrap_angle
+from ..fast.knn import knn
+from ..model.percept import bin_angle, neighbour_sum, signed_angle, wrap_angle
 
 
 class VicsekConfigError(PssimError, ValueError):
@@ -92,7 +93,7 @@ class VicsekController:
         self.noise_width_deg = float(noise_width_deg)
         self.theta_max_deg = None if theta_max_deg is None else float(theta_max_deg)
         self.form = form
-        self.theta_th = math.radians(theta_th_deg)
+        self.theta_th_rad = math.radians(theta_th_deg)
         if form == "convex":
             self.a_n, self.a_t = 1.0 - self.w, self.w
         else:
@@ -106,13 +107,13 @@ class VicsekController:
         """New unit directions (N, 2) and the PS percept states (N,) for an observation."""
         p, h = obs.positions, obs.headings
         n = p.shape[0]
-        nbrs = knn_indices(p, self.k)
+        nbrs = knn(p, self.k)
         u = _unit(neighbour_sum(h, nbrs), h)
         t = _unit(obs.target[None, :] - p, h)
         if noise is not None:  # perceived directions rotated by the sensory noise
             u = _rotate(u, noise[:, 0])
             t = _rotate(t, noise[:, 1])
-        states = 3 * bin_angle(signed_angle(h, u), self.theta_th) + bin_angle(signed_angle(h, t), self.theta_th)
+        states = 3 * bin_angle(signed_angle(h, u), self.theta_th_rad) + bin_angle(signed_angle(h, t), self.theta_th_rad)
         d = _unit(self.a_n * u + self.a_t * t, h)
         if self.noise_width_deg > 0:
             if act_rng is None:

@@ -289,8 +289,8 @@ def cmd_inspect(args) -> int:
 def cmd_bench(args) -> int:
     from ..bench import format_bench, run_bench
 
-    if args.baseline and not Path(args.baseline).is_file():
-        raise PssimError(f"--baseline {args.baseline}: no such kernels.py file")
+    if args.baseline and not (Path(args.baseline) / "pssim" / "__init__.py").is_file():
+        raise PssimError(f"--baseline {args.baseline}: not the root of a pssim source tree (no pssim/__init__.py)")
     res = run_bench(quick=args.quick, baseline=args.baseline)
     if args.json:
         _emit_json(res)
@@ -368,10 +368,10 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_inspect)
 
-    p = sub.add_parser("bench", help="measure agent-steps per second of the kernels against a plain reference")
+    p = sub.add_parser("bench", help="measure agent-steps per second of the fast path against the reference model")
     p.add_argument("--quick", action="store_true", help="a short run (seconds)")
-    p.add_argument("--baseline", metavar="KERNELS_PY",
-                   help="another kernels.py (an older version, say) to time against this one in the same run")
+    p.add_argument("--baseline", metavar="TREE",
+                   help="root of another pssim checkout (an older commit's git worktree, say) to time against this one in the same run")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

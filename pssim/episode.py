@@ -1,0 +1,170 @@
+"""One point-agent episode on the fast path: seeds, random numbers, the fused loop, the record.
+
+:func:`train_episode` (learning) and :func:`evaluate_episode` (frozen H) draw the start
+state and the random numbers exactly as the reference (:func:`pssim.model.run_episode` with
+:class:`pssim.model.StreamRandom`) and the World-interface rollout do: the start state from
+the first of three seed sequences, one uniform per agent and step from the second, the
+sensory noise (only when sigma > 0) from the third; numpy draws them a chunk of steps at a
+time, which gives the same numbers as drawing them step by step. Then
+:func:`pssim.fast.episode.episode_loop` runs the chunk.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .fast.episode import episode_loop
+from .fast.knn import GRID_THRESHOLD, knn_workspace
+from .model import EpisodeRecord, action_turns_rad, initial_state, polarization, target_at
+
+#: steps of random numbers drawn per numpy call
+CHUNK_STEPS = 512
+
+
+def episode_seeds(seed: int, run: int = 0, episode: int = 0) -> tuple[np.random.SeedSequence, ...]:
+    """(init, actions, noise) seed sequences of training episode ``episode`` of run ``run``."""
+    return tuple(np.random.SeedSequence([int(seed), int(run), int(episode)]).spawn(3))
+
+
+def rollout_seeds(seed: int | np.random.SeedSequence) -> tuple[np.random.SeedSequence, ...]:
+    """(init, actions, noise) seed sequences of an evaluation rollout with this seed."""
+    if isinstance(seed, np.random.SeedSequence):
+        return tuple(seed.spawn(3))
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0:
+        return tuple(np.random.SeedSequence(int(seed)).spawn(3))
+    raise ValueError(f"seed must be a non-negative integer or a SeedSequence, got {seed!r}")
+
+
+def split_seeds(seed) -> tuple:
+    """(init, actions, noise) from a SeedSequence or int (spawned into 3) or a tuple of three."""
+    if isinstance(seed, (tuple, list)) and len(seed) == 3:
+        return tuple(seed)
+    if isinstance(seed, (np.random.SeedSequence, int, np.integer)):
+        return rollout_seeds(seed)
+    raise TypeError("seed must be a SeedSequence (spawned into 3), a tuple of 3 seeds, or an int")
+
+
+def _is_power_of_two(q: float) -> bool:
+    if not (q > 0.0) or not math.isfinite(q):
+        return False
+    mant, _ = math.frexp(q)
+    return mant == 0.5
+
+
+def _glow_mode(glow: str, eta: float) -> bool:
+    q = 1.0 - eta
+    if glow == "auto":
+        return _is_power_of_two(q)
+    if glow == "lazy":
+        if not _is_power_of_two(q):
+            raise ValueError(f"lazy glow is exact only when 1 - eta is a power of two (eta = {eta})")
+        return True
+    if glow == "dense":
+        return False
+    raise ValueError(f"unknown glow mode {glow!r}")
+
+
+def _use_grid(knn_method: str, n: int) -> bool:
+    if knn_method == "auto":
+        return n > GRID_THRESHOLD
+    if knn_method in ("brute", "grid"):
+        return knn_method == "grid"
+    raise ValueError(f"unknown kNN method {knn_method!r}")
+
+
+def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None = None, learn: bool = True,
+                     knn_method: str = "auto", trace: bool = False, glow: str = "auto", init_state=None,
+                     random_numbers: tuple[np.ndarray, np.ndarray | None] | None = None) -> EpisodeRecord:
+    """One episode in the fused loop; with ``learn`` ``H`` (9, m) float64 is updated in place.
+
+    Args:
+        seed: SeedSequence or int (spawned into init, actions, noise) or the tuple of
+            :func:`episode_seeds`.
+        init_state: (positions, headings) instead of drawing them from the seed.
+        random_numbers: (U (steps, N), NZ (steps, N, 2) radians or None) instead of drawing
+            them: the fixed random numbers of the equivalence tests.
+        trace: record positions, headings, states and actions after every step.
+    """
+    n, k, m = scenario.N, agent.k, agent.m
+    if not 1 <= k < n:
+        raise ValueError(f"agent.k = {k} must be in [1, N-1] with N = {n}")
+    if H.shape != (9, m):
+        raise ValueError(f"H has shape {H.shape}, expected (9, {m})")
+    if not (H.dtype == np.float64 and H.flags.c_contiguous):
+        raise ValueError("H must be a C-contiguous float64 array (it is updated in place)")
+    steps = scenario.steps if steps is None else int(steps)
+    init_ss, act_ss, noise_ss = split_seeds(seed)
+    if init_state is None:
+        pos, head = initial_state(scenario, np.random.default_rng(init_ss))
+    else:
+        pos, head = (np.array(a, dtype=np.float64) for a in init_state)
+    sigma = agent.sigma_rad
+    use_noise = sigma > 0 if random_numbers is None else random_numbers[1] is not None
+    lazy = learn and _glow_mode(glow, agent.eta)
+    turns = action_turns_rad(m, agent.dtheta_deg)
+    cos_a, sin_a = np.cos(turns), np.sin(turns)
+    px, py = np.ascontiguousarray(pos[:, 0]), np.ascontiguousarray(pos[:, 1])
+    hx, hy = np.ascontiguousarray(head[:, 0]), np.ascontiguousarray(head[:, 1])
+    G = np.zeros((n, (9 * m + 7) // 8 * 8)) if learn else np.zeros((1, 1))
+    nbrs = np.zeros((n, k), dtype=np.int64)
+    have_nbrs = np.zeros(1, dtype=np.int64)
+    kws = knn_workspace(n, k)
+    scale, acc, dprev = np.ones(2), np.zeros(1), np.empty(n)
+    scount, acount = np.zeros(9, dtype=np.int64), np.zeros(m, dtype=np.int64)
+    tx, ty = scenario.target
+    vx, vy = scenario.target_velocity
+    chunk = max(1, min(CHUNK_STEPS, steps, (1 << 21) // n))
+    act_rng, noise_rng = np.random.default_rng(act_ss), np.random.default_rng(noise_ss)
+    if trace:
+        tp, th, tsa = np.empty((steps, n, 2)), np.empty((steps, n, 2)), np.empty((steps, n, 2), dtype=np.int64)
+    no_noise, no_trace, no_trace_i = np.zeros((chunk, 1, 2)), np.zeros((1, 1, 2)), np.zeros((1, 1, 2), dtype=np.int64)
+    t = 0
+    while t < steps:
+        c = min(chunk, steps - t)
+        if random_numbers is None:
+            nz = noise_rng.normal(0.0, sigma, size=(c, n, 2)) if use_noise else no_noise
+            U = act_rng.random((c, n))
+        else:
+            U = np.ascontiguousarray(random_numbers[0][t:t + c], dtype=np.float64)
+            nz = np.ascontiguousarray(random_numbers[1][t:t + c], dtype=np.float64) if use_noise else no_noise
+        episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, nz, use_noise, cos_a, sin_a,
+                     float(tx), float(ty), float(vx), float(vy), float(scenario.dt), float(scenario.v * scenario.dt),
+                     t, c, math.cos(agent.theta_th_rad), float(agent.theta_th_rad), learn,
+                     1.0 - agent.eta, lazy, float(agent.gamma), float(agent.h_min),
+                     float(n) if agent.reward_aggregation == "mean" else 1.0, float(agent.w_d), float(agent.w_o),
+                     _use_grid(knn_method, n), scale, acc, dprev, scount, acount, trace,
+                     tp[t:t + c] if trace else no_trace, th[t:t + c] if trace else no_trace,
+                     tsa[t:t + c] if trace else no_trace_i, kws)
+        t += c
+    pos, head = np.column_stack([px, py]), np.column_stack([hx, hy])
+    dist = np.hypot(*(target_at(scenario, steps)[None, :] - pos).T)
+    return EpisodeRecord(
+        steps=steps, mean_reward=float(acc[0]) / (n * steps) if learn else None,
+        final_polarization=polarization(head), final_mean_distance=float(dist.mean()),
+        state_counts=scount, action_counts=acount, positions=pos, headings=head,
+        trace={"positions": tp, "headings": th, "states": tsa[:, :, 0], "actions": tsa[:, :, 1]} if trace else {},
+    )
+
+
+def train_episode(H: np.ndarray, agent, scenario, seed, **kw) -> EpisodeRecord:
+    """One learning episode on the fast path; ``H`` is updated in place (see :func:`run_fast_episode`)."""
+    return run_fast_episode(H, agent, scenario, seed, learn=True, **kw)
+
+
+def evaluate_episode(H: np.ndarray, agent, scenario, seed, **kw) -> EpisodeRecord:
+    """One frozen-H episode on the fast path (H is not changed): the same trajectory as
+    :func:`pssim.rollout.rollout` in the point-agent world with the same seed."""
+    return run_fast_episode(np.array(H, dtype=np.float64, order="C"), agent, scenario, seed, learn=False, **kw)
+
+
+def warmup() -> None:
+    """Compile (or load from the on-disk cache) every kernel with a tiny run."""
+    from .config import AgentConfig, ScenarioConfig
+
+    sc = ScenarioConfig(N=8, steps=3)
+    H = np.ones((9, 5))
+    train_episode(H, AgentConfig(k=3, m=5), sc, 0)
+    train_episode(H, AgentConfig(k=3, m=5, eta=0.3, sigma_deg=2.0, reward_aggregation="mean"), sc, 0)
+    evaluate_episode(H, AgentConfig(k=3, m=5), sc, 0, knn_method="grid")

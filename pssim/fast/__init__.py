@@ -1,0 +1,13 @@
+"""The fast path (numba): the equations of :mod:`pssim.model` compiled, for training and rollouts.
+
+- :mod:`pssim.fast.knn` - k nearest neighbours (brute force and grid, the same sets);
+- :mod:`pssim.fast.step` - per-step primitives: percept, action draw, turn and move, reward,
+  glow, H update;
+- :mod:`pssim.fast.episode` - the fused episode loop (learning or frozen);
+- :mod:`pssim.fast.decide` - one frozen decision for all agents (World-interface rollouts);
+- :mod:`pssim.fast.measure` - the rollout's per-step group metrics.
+
+Only compiled kernels live here; seeding, random numbers and result records are in
+:mod:`pssim.episode` and :mod:`pssim.rollout`. Tested against :mod:`pssim.model` in
+``tests/test_fast_equivalence.py``.
+"""

@@ -1,0 +1,36 @@
+"""One frozen-policy decision for every agent (numba): the World-interface rollout's hot path.
+
+The same primitives as the fused episode (:mod:`pssim.fast.episode`): neighbour sets,
+percept states, the action draw; so a rollout through the World interface and a fused
+frozen episode make the same decisions on the same numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .knn import knn_step
+from .step import percept_all, pick_action, row_cumsums
+
+
+@njit(cache=True)
+def decide(px, py, hx, hy, tx, ty, nbrs, use_grid, cos_th, theta_th, noise, use_noise, H, u, tab,
+           states, actions, turns, kws):
+    """States, actions and turns ``tab[actions]`` of N agents (all (N,) outputs, in place).
+
+    px, py, hx, hy: (N,) positions and headings; nbrs (N, k) scratch; u (N,) uniforms;
+    noise (N, 2) radians (read if use_noise); kws from :func:`pssim.fast.knn.knn_workspace`.
+    """
+    n = px.shape[0]
+    k = nbrs.shape[1]
+    ns, m = H.shape
+    row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = kws
+    knn_step(px, py, k, nbrs, False, use_grid, row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+    percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
+    cum = np.empty(ns * m)
+    row_cumsums(H.reshape(ns * m), cum, ns, m)
+    for i in range(n):
+        a = pick_action(cum, states[i] * m, m, u[i])
+        actions[i] = a
+        turns[i] = tab[a]

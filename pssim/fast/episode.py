@@ -1,0 +1,116 @@
+"""The fused episode loop (numba): training and frozen evaluation of the point-agent model.
+
+:func:`episode_loop` runs ``nsteps`` steps of docs/model.md sections 1-7 in one compiled
+call, built from the primitives of :mod:`pssim.fast.knn` and :mod:`pssim.fast.step` (the
+same ones the frozen World-interface rollout uses through :mod:`pssim.fast.decide`). Seeding,
+drawing the random numbers and the result record are the caller's (:mod:`pssim.episode`).
+
+Per step: neighbour sets, percept states, then per agent: action, turn and move, reward and
+glow; then the H update (learning only). Headings are rotated by per-action cos/sin
+computed once with numpy from :func:`pssim.model.action_turns_rad`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .knn import knn_step
+from .step import RENORM_EXP, glow_mark, h_update, percept_all, pick_action, renormalise_glow, reward, turn_move
+from .step import row_cumsums
+
+
+@njit(cache=True)
+def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a, sin_a,
+                 tx, ty, vx, vy, dt, step, t0, nsteps, cos_th, theta_th, learn,
+                 q, lazy, gamma, h_min, div_n, w_d, w_o, use_grid, scale, acc, dprev, scount, acount,
+                 do_trace, trace_p, trace_h, trace_sa, kws):
+    """``nsteps`` steps from step t0; every array is updated in place (state persists across calls).
+
+    Args:
+        H: (9, m) shared edge weights (updated when ``learn``).
+        px, py, hx, hy: (N,) positions and heading vectors.
+        G: (N, P) glow, rows padded to P >= 9m (a multiple of 8) with zeros; (1, 1) if not learning.
+        nbrs: (N, k) neighbour sets; have_nbrs: int64[1], 1 once nbrs holds last step's sets.
+        U: (nsteps, N) uniforms; NZ: (nsteps, N, 2) angle noise, radians (read if use_noise).
+        cos_a, sin_a: (m,) cos and sin of each action's turn.
+        tx, ty, vx, vy, dt: target at t = 0, its velocity and the control period.
+        step: step length v * dt.  cos_th, theta_th: the percept threshold.
+        q: 1 - eta; lazy: lazily scaled glow (q a power of two); div_n: N for "mean", else 1.
+        scale: float64[2] = [c, 1/c] of the lazy glow.  acc: float64[1], the sum of rewards.
+        dprev: (N,) distance to the target at the current positions (set here when t0 == 0).
+        scount, acount: (9,), (m,) state and action counts.
+        trace_p, trace_h: (nsteps, N, 2) positions/headings after each step; trace_sa:
+            (nsteps, N, 2) int64 states and actions (written if do_trace).
+        kws: the tuple from :func:`pssim.fast.knn.knn_workspace`.
+    """
+    n = px.shape[0]
+    k = nbrs.shape[1]
+    ns, m = H.shape
+    nsm = ns * m
+    row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = kws
+    upd = np.empty(G.shape[1])
+    R = np.empty(n)
+    states = np.empty(n, dtype=np.int64)
+    cum = np.empty(nsm)
+    Hf = H.reshape(nsm)
+    row_cumsums(Hf, cum, ns, m)
+    c = scale[0]
+    ic = scale[1]
+    racc = acc[0]
+    if t0 == 0:
+        for i in range(n):
+            ax = tx - px[i]
+            ay = ty - py[i]
+            dprev[i] = math.sqrt(ax * ax + ay * ay)
+    for ls in range(nsteps):
+        t = t0 + ls
+        tx0 = tx + vx * dt * t
+        ty0 = ty + vy * dt * t
+        tx1 = tx + vx * dt * (t + 1)
+        ty1 = ty + vy * dt * (t + 1)
+        knn_step(px, py, k, nbrs, have_nbrs[0] != 0, use_grid, row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+        have_nbrs[0] = 1
+        percept_all(px, py, hx, hy, nbrs, tx0, ty0, cos_th, theta_th, NZ[ls], use_noise, states)
+        if learn and lazy:
+            c = c / q
+            ic = ic * q
+        for i in range(n):
+            s = states[i]
+            a = pick_action(cum, s * m, m, U[ls, i])
+            scount[s] += 1
+            acount[a] += 1
+            npx, npy, nhx, nhy = turn_move(px[i], py[i], hx[i], hy[i], cos_a[a], sin_a[a], step)
+            px[i] = npx
+            py[i] = npy
+            hx[i] = nhx
+            hy[i] = nhy
+            wx = tx1 - npx
+            wy = ty1 - npy
+            d_now = math.sqrt(wx * wx + wy * wy)
+            if learn:
+                r = reward(dprev[i], d_now, nhx * wx + nhy * wy, w_d, w_o, step)
+                racc += r
+                R[i] = r
+                glow_mark(G, i, s * m + a, q, c, lazy)
+            dprev[i] = d_now
+            if do_trace:
+                trace_sa[ls, i, 0] = s
+                trace_sa[ls, i, 1] = a
+        if learn:
+            h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else 1.0)
+            if lazy and c > 2.0 ** RENORM_EXP:
+                renormalise_glow(G, ic)
+                c = 1.0
+                ic = 1.0
+        if do_trace:
+            for i in range(n):
+                trace_p[ls, i, 0] = px[i]
+                trace_p[ls, i, 1] = py[i]
+                trace_h[ls, i, 0] = hx[i]
+                trace_h[ls, i, 1] = hy[i]
+    scale[0] = c
+    scale[1] = ic
+    acc[0] = racc

@@ -1,0 +1,354 @@
+"""k nearest neighbours for the fast path (numba): the same sets as :func:`pssim.model.knn_indices`.
+
+The k nearest *other* agents by squared distance ``dx*dx + dy*dy``, ties to the lower index,
+each set sorted by ascending index. Two methods give identical sets: brute force
+(:func:`_knn_brute_all`, O(N^2) per step, fastest for the paper's N = 50) and a uniform grid
+(:func:`_knn_grid_all`, about two agents per cell, O(N) per step at a fixed density) used
+above ``GRID_THRESHOLD`` agents.
+
+Inside an episode both reuse the previous step's neighbour sets: the largest current
+distance to last step's k neighbours bounds the k-th distance from above, so only agents
+within it are candidates (exact, not an approximation). When exactly k agents are within
+it the set is unchanged; otherwise the candidates are rank-selected with vectorised counts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: grid kNN above this many agents in "auto" mode
+GRID_THRESHOLD = 400
+
+# ----------------------------------------------------------------------------------------
+# k nearest neighbours
+#
+# Numba passes arrays to a non-inlined call with reference counting (atomic increments),
+# which costs more than the work in these loops: every per-agent loop below is written out
+# in one function body, with helpers taking scalars only.
+# ----------------------------------------------------------------------------------------
+#: rank-select among at most this many candidates (O(cnt^2) vectorised compares); above it,
+#: insertion selection (O(cnt * k), branchy); only the first step or a forced brute force at
+#: large N has more
+RANK_MAX = 48
+
+
+@njit(cache=True)
+def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi):
+    """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place.
+
+    With ``have_prev`` the rows of nbrs hold last step's sets: the largest current squared
+    distance to them bounds the k-th smallest distance from above, so only agents within it
+    are candidates (exact). Ties go to the lower index. Workspace: row (N,), cd (N + 1,; with
+    N + 16 no scratch is allocated), ci (N + 1,), bd (k,), bi (k,).
+    """
+    n = px.shape[0]
+    cdp = cd if cd.shape[0] >= n + 16 else np.empty(n + 16)
+    for i in range(n):
+        xi = px[i]
+        yi = py[i]
+        for j in range(n):
+            dx = px[j] - xi
+            dy = py[j] - yi
+            row[j] = dx * dx + dy * dy
+        row[i] = np.inf
+        if have_prev:
+            thr = row[nbrs[i, 0]]
+            for s in range(1, k):
+                v = row[nbrs[i, s]]
+                thr = v if v > thr else thr
+            # last step's k neighbours are all within thr: if nothing else is, the set is
+            # unchanged (most agents while the group navigates). A vectorised count.
+            cnt = 0
+            for j in range(n):
+                cnt += row[j] <= thr
+            if cnt == k:
+                continue
+        else:
+            thr = np.inf
+        # candidates (distance <= thr, not i) compacted in ascending index, branch-free
+        cnt = 0
+        for j in range(n):
+            v = row[j]
+            ci[cnt] = j
+            cdp[cnt] = v
+            cnt += (v <= thr) & (j != i)
+        if cnt <= RANK_MAX:
+            # rank select: keep the candidates with fewer than k strictly closer ones
+            # (compacted in place, nk <= c). The count runs over the candidates padded with
+            # +inf to a multiple of 16, which keeps LLVM's vectorised loop (it leaves short
+            # or ragged trip counts to a scalar one). Exactly k kept means no tie straddles
+            # the k-th distance, so the index tie-break cannot matter.
+            cntp = (cnt + 15) & ~15
+            for c in range(cnt, cntp):
+                cdp[c] = np.inf
+            nk = 0
+            for c in range(cnt):
+                d = cdp[c]
+                r = 0
+                for c2 in range(cntp):
+                    r += cdp[c2] < d
+                ci[nk] = ci[c]
+                nk += r < k
+            if nk != k:
+                # a tie at the k-th distance (rare): candidates again, ranked by (distance,
+                # index), lower index first
+                cnt = 0
+                for j in range(n):
+                    v = row[j]
+                    ci[cnt] = j
+                    cdp[cnt] = v
+                    cnt += (v <= thr) & (j != i)
+                nk = 0
+                for c in range(cnt):
+                    d = cdp[c]
+                    r = 0
+                    for c2 in range(cnt):
+                        v = cdp[c2]
+                        r += (v < d) | ((v == d) & (c2 < c))
+                    ci[nk] = ci[c]
+                    nk += r < k
+            for s in range(k):
+                nbrs[i, s] = ci[s]
+            continue
+        # insertion selection over candidates in ascending index order
+        for s in range(k):
+            bd[s] = np.inf
+            bi[s] = n
+        for c in range(cnt):
+            d = cdp[c]
+            if d < bd[k - 1]:
+                s = k - 1
+                while s > 0 and d < bd[s - 1]:
+                    bd[s] = bd[s - 1]
+                    bi[s] = bi[s - 1]
+                    s -= 1
+                bd[s] = d
+                bi[s] = ci[c]
+        for s in range(1, k):
+            v = bi[s]
+            t = s
+            while t > 0 and bi[t - 1] > v:
+                bi[t] = bi[t - 1]
+                t -= 1
+            bi[t] = v
+        for s in range(k):
+            nbrs[i, s] = bi[s]
+
+
+@njit(cache=True)
+def knn_brute(px, py, k, out):
+    """k nearest other agents of every agent by brute force; out (N, k) int64, ascending index."""
+    n = px.shape[0]
+    _knn_brute_all(px, py, k, out, False, np.empty(n), np.empty(n + 16), np.empty(n + 1, dtype=np.int64),
+                   np.empty(k), np.empty(k, dtype=np.int64))
+
+
+@njit(cache=True)
+def _build_grid(px, py, per_cell, cell_of, items, start_buf, xs, ys):
+    """Uniform grid over the bounding box with about ``per_cell`` agents per cell.
+
+    Returns (xmin, ymin, inv_cs, cs, nx, ny, start); ``start`` (nx*ny+1) indexes ``items``
+    (N), whose entries per cell are in ascending agent index, and xs/ys (N), the coordinates
+    in the same order. ``start_buf`` is reused when large enough.
+    """
+    n = px.shape[0]
+    xmin = px[0]
+    xmax = px[0]
+    ymin = py[0]
+    ymax = py[0]
+    for i in range(1, n):
+        x = px[i]
+        y = py[i]
+        xmin = x if x < xmin else xmin
+        xmax = x if x > xmax else xmax
+        ymin = y if y < ymin else ymin
+        ymax = y if y > ymax else ymax
+    wx = xmax - xmin
+    wy = ymax - ymin
+    big = wx if wx > wy else wy
+    if big <= 0.0:
+        big = 1.0
+    area = max(wx, big * 1e-3) * max(wy, big * 1e-3)
+    cs = math.sqrt(area * per_cell / n)
+    max_cells = 4 * n + 16
+    while True:
+        nx = int(wx / cs) + 1
+        ny = int(wy / cs) + 1
+        if nx * ny <= max_cells:
+            break
+        cs *= 1.25
+    inv = 1.0 / cs
+    ncell = nx * ny
+    start = start_buf if start_buf.shape[0] >= ncell + 1 else np.empty(ncell + 1, dtype=np.int64)
+    for c in range(ncell + 1):
+        start[c] = 0
+    for i in range(n):
+        cx = int((px[i] - xmin) * inv)
+        cy = int((py[i] - ymin) * inv)
+        cx = min(max(cx, 0), nx - 1)
+        cy = min(max(cy, 0), ny - 1)
+        c = cy * nx + cx
+        cell_of[i] = c
+        start[c + 1] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    # fill (uses start[c] as cursor, then shifts back)
+    for i in range(n):
+        c = cell_of[i]
+        q = start[c]
+        items[q] = i
+        xs[q] = px[i]
+        ys[q] = py[i]
+        start[c] = q + 1
+    for c in range(ncell, 0, -1):
+        start[c] = start[c - 1]
+    start[0] = 0
+    return xmin, ymin, inv, cs, nx, ny, start
+
+
+@njit(cache=True)
+def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys):
+    """Grid kNN of every agent (the same sets as :func:`_knn_brute_all`); nbrs in place.
+
+    Bound on the k-th distance: last step's set (``have_prev``) or the k nearest inside the
+    smallest block of cells around the agent holding k others. Then every agent within the
+    bound (cells covering the disc, with a margin for rounding) is a candidate, and the
+    (distance, index)-smallest k are kept.
+    """
+    n = px.shape[0]
+    xmin, ymin, inv, cs, nx, ny, start = _build_grid(px, py, 2.0, cell_of, items, start_buf, xs, ys)
+    for qi in range(n):  # agents in cell order: neighbouring queries share cells in cache
+        i = items[qi]
+        xi = px[i]
+        yi = py[i]
+        if have_prev:
+            thr = 0.0
+            for s in range(k):
+                j = nbrs[i, s]
+                dx = px[j] - xi
+                dy = py[j] - yi
+                v = dx * dx + dy * dy
+                thr = v if v > thr else thr
+        else:
+            cx = min(max(int((xi - xmin) * inv), 0), nx - 1)
+            cy = min(max(int((yi - ymin) * inv), 0), ny - 1)
+            rad = 0
+            while True:
+                x0 = max(cx - rad, 0)
+                x1 = min(cx + rad, nx - 1)
+                y0 = max(cy - rad, 0)
+                y1 = min(cy + rad, ny - 1)
+                tot = 0
+                for yy in range(y0, y1 + 1):
+                    tot += start[yy * nx + x1 + 1] - start[yy * nx + x0]
+                if tot - 1 >= k or (x0 == 0 and y0 == 0 and x1 == nx - 1 and y1 == ny - 1):
+                    break
+                rad += 1
+            for s in range(k):
+                bd[s] = np.inf
+            for yy in range(y0, y1 + 1):
+                for q in range(start[yy * nx + x0], start[yy * nx + x1 + 1]):
+                    if items[q] == i:
+                        continue
+                    dx = xs[q] - xi
+                    dy = ys[q] - yi
+                    d = dx * dx + dy * dy
+                    if d < bd[k - 1]:
+                        s = k - 1
+                        while s > 0 and d < bd[s - 1]:
+                            bd[s] = bd[s - 1]
+                            s -= 1
+                        bd[s] = d
+            thr = bd[k - 1]
+        # all candidates within the bound
+        r = math.sqrt(thr) * (1.0 + 1e-9) + 1e-9 * (abs(xi) + abs(yi) + cs)
+        cx0 = min(max(int(math.floor((xi - r - xmin) * inv)), 0), nx - 1)
+        cx1 = min(max(int(math.floor((xi + r - xmin) * inv)), 0), nx - 1)
+        cy0 = min(max(int(math.floor((yi - r - ymin) * inv)), 0), ny - 1)
+        cy1 = min(max(int(math.floor((yi + r - ymin) * inv)), 0), ny - 1)
+        for s in range(k):
+            bd[s] = np.inf
+            bi[s] = n
+        for cy in range(cy0, cy1 + 1):
+            for q in range(start[cy * nx + cx0], start[cy * nx + cx1 + 1]):
+                j = items[q]
+                dx = xs[q] - xi
+                dy = ys[q] - yi
+                d = dx * dx + dy * dy
+                # lexicographic (distance, index) insertion: cells are not in index order
+                if (d < bd[k - 1] or (d == bd[k - 1] and j < bi[k - 1])) and j != i:
+                    s = k - 1
+                    while s > 0 and (d < bd[s - 1] or (d == bd[s - 1] and j < bi[s - 1])):
+                        bd[s] = bd[s - 1]
+                        bi[s] = bi[s - 1]
+                        s -= 1
+                    bd[s] = d
+                    bi[s] = j
+        for s in range(1, k):
+            v = bi[s]
+            t = s
+            while t > 0 and bi[t - 1] > v:
+                bi[t] = bi[t - 1]
+                t -= 1
+            bi[t] = v
+        for s in range(k):
+            nbrs[i, s] = bi[s]
+
+
+@njit(cache=True)
+def knn_grid(px, py, k, out):
+    """k nearest other agents via a uniform grid; out (N, k) int64, ascending index (== knn_brute)."""
+    n = px.shape[0]
+    _knn_grid_all(px, py, k, out, False, np.empty(n + 1), np.empty(n + 1, dtype=np.int64), np.empty(k),
+                  np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+                  np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))
+
+
+def knn(positions: np.ndarray, k: int, method: str = "auto") -> np.ndarray:
+    """(N, k) int64 indices of each agent's k nearest other agents, ascending index.
+
+    Args:
+        positions: (N, 2) float64.
+        k: neighbours, 1 <= k < N.
+        method: "brute", "grid" or "auto" (grid above ``GRID_THRESHOLD`` agents).
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    n = p.shape[0]
+    if not 1 <= k < n:
+        raise ValueError(f"k must be in [1, N-1], got k={k} with N={n}")
+    px = np.ascontiguousarray(p[:, 0])
+    py = np.ascontiguousarray(p[:, 1])
+    out = np.empty((n, k), dtype=np.int64)
+    if method == "auto":
+        method = "grid" if n > GRID_THRESHOLD else "brute"
+    if method == "brute":
+        knn_brute(px, py, k, out)
+    elif method == "grid":
+        knn_grid(px, py, k, out)
+    else:
+        raise ValueError(f"unknown kNN method {method!r}")
+    return out
+
+
+
+def knn_workspace(n: int, k: int) -> tuple[np.ndarray, ...]:
+    """Scratch arrays for :func:`knn_step` at N agents and k neighbours (allocated once per episode)."""
+    return (np.empty(n), np.empty(n + 16), np.empty(n + 1, dtype=np.int64), np.empty(k), np.empty(k, dtype=np.int64),
+            np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(4 * n + 17, dtype=np.int64),
+            np.empty(n), np.empty(n))
+
+
+@njit(cache=True)
+def knn_step(px, py, k, nbrs, have_prev, use_grid, row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys):
+    """One step's neighbour sets into nbrs (N, k), by the grid or brute force (same sets).
+
+    With ``have_prev`` the rows of nbrs hold the previous step's sets (a bound, see above).
+    The scratch arrays come from :func:`knn_workspace`.
+    """
+    if use_grid:
+        _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+    else:
+        _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi)

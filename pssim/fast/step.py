@@ -1,0 +1,196 @@
+"""The per-step primitives of the fast path (numba), shared by training and frozen rollouts.
+
+Each is the compiled form of one equation of :mod:`pssim.model` (docs/model.md):
+
+- :func:`percept_all` - the 9-state percept (section 2), trig-free without noise;
+- :func:`row_cumsums`, :func:`pick_action` - action sampling (section 4);
+- :func:`turn_move` - the action turn and the move (section 3);
+- :func:`reward` - the composite reward (section 7);
+- :func:`glow_mark` - the glow (section 5), dense or lazily scaled;
+- :func:`h_update` - the H update from every agent's glow (section 6).
+
+Scalar helpers are ``inline="always"`` (a non-inlined call passing arrays costs atomic
+reference counting, more than the work in a per-agent loop); per-step helpers take arrays
+and are called once per step. Everything is float64 without ``fastmath``.
+
+Lazily scaled glow (used when 1 - eta is a power of two, as at the paper's eta = 0.5): each
+agent's glow is stored as G_i * c with c = (1-eta)^-t, so the per-step damping of all N*9*m
+entries becomes one division of c; marking adds c instead of 1 and the H update multiplies
+the reward-weighted sum by 1/c. Because c is a power of two these scalings are exact. When c
+exceeds 2**RENORM_EXP the glow is renormalised, and entries below 2**FLUSH_EXP (unused for
+about 960 steps, contributing under 2**-950 to an H entry near h_min = 1e-3) become 0:
+subnormal arithmetic costs a ~100-cycle microcode assist per operation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+TWO_PI = 2 * np.pi
+PI = np.pi
+#: renormalise the lazily scaled glow when its scale exceeds 2**RENORM_EXP
+RENORM_EXP = 512
+#: at a renormalisation, lazily scaled glow below 2**FLUSH_EXP becomes 0
+FLUSH_EXP = -960
+
+
+@njit(cache=True, inline="always")
+def wrap_angle(theta):
+    """Into (-pi, pi], as :func:`pssim.model.wrap_angle` (np.mod(theta + pi, 2 pi) - pi, -pi -> pi)."""
+    x = theta + PI
+    mod = np.fmod(x, TWO_PI)
+    if mod != 0.0:
+        if mod < 0.0:
+            mod += TWO_PI
+    else:
+        mod = 0.0
+    out = mod - PI
+    if out == -PI:
+        out = PI
+    return out
+
+
+@njit(cache=True, inline="always")
+def bin_noisy(hx, hy, rx, ry, noise, theta_th):
+    """Bin of the noisy signed angle atan2(h x r, h . r) + noise: 0 right, 1 aligned, 2 left."""
+    th = wrap_angle(math.atan2(hx * ry - hy * rx, hx * rx + hy * ry) + noise)
+    if th > theta_th:
+        return 2
+    if th < -theta_th:
+        return 0
+    return 1
+
+
+@njit(cache=True)
+def percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, out):
+    """Percept states (N,) into out from the neighbour sets nbrs (N, k), ascending index.
+
+    noise: (N, 2) radians (column 0 neighbours, 1 target), read only if use_noise.
+    """
+    n = px.shape[0]
+    k = nbrs.shape[1]
+    for i in range(n):
+        ux = 0.0
+        uy = 0.0
+        for s in range(k):
+            j = nbrs[i, s]
+            ux += hx[j]
+            uy += hy[j]
+        wx = tx - px[i]
+        wy = ty - py[i]
+        if use_noise:
+            bn = bin_noisy(hx[i], hy[i], ux, uy, noise[i, 0], theta_th)
+            bt = bin_noisy(hx[i], hy[i], wx, wy, noise[i, 1], theta_th)
+        else:
+            # aligned iff h.r >= cos(theta_th)|r| or r = 0, else left iff h x r > 0 (branch-free:
+            # the bins are unpredictable)
+            h0 = hx[i]
+            h1 = hy[i]
+            nn = math.sqrt(ux * ux + uy * uy)
+            nt = math.sqrt(wx * wx + wy * wy)
+            aln = np.int64((h0 * ux + h1 * uy >= cos_th * nn) | (nn == 0.0))
+            alt = np.int64((h0 * wx + h1 * wy >= cos_th * nt) | (nt == 0.0))
+            bn = aln + (1 - aln) * 2 * np.int64(h0 * uy - h1 * ux > 0)
+            bt = alt + (1 - alt) * 2 * np.int64(h0 * wy - h1 * wx > 0)
+        out[i] = 3 * bn + bt
+
+
+@njit(cache=True)
+def row_cumsums(Hf, cum, ns, m):
+    """cum[s*m + a] = h[s,0] + ... + h[s,a], added left to right (Hf, cum: flat (ns*m,))."""
+    for s in range(ns):
+        run = 0.0
+        for a in range(m):
+            run += Hf[s * m + a]
+            cum[s * m + a] = run
+
+
+@njit(cache=True, inline="always")
+def pick_action(cum, base, m, u):
+    """The smallest a with cum[base + a] > u * (row total), else m - 1 (a branch-free count)."""
+    x = u * cum[base + m - 1]
+    cnt = 0
+    for a in range(m):
+        cnt += cum[base + a] <= x
+    return cnt if cnt < m else m - 1
+
+
+@njit(cache=True, inline="always")
+def turn_move(px, py, hx, hy, c, s, step):
+    """Heading rotated by the turn (cos c, sin s; not renormalised), then a move of ``step``."""
+    nhx = c * hx - s * hy
+    nhy = s * hx + c * hy
+    return px + step * nhx, py + step * nhy, nhx, nhy
+
+
+@njit(cache=True, inline="always")
+def reward(d_prev, d_now, dot, w_d, w_o, step):
+    """w_d (d_prev - d_now) / step + w_o cos, with cos = dot / d_now (0 on the target)."""
+    o = dot / d_now if d_now != 0.0 else 0.0
+    return w_d * (d_prev - d_now) / step + w_o * o
+
+
+@njit(cache=True, inline="always")
+def glow_mark(G, i, idx, q, c, lazy):
+    """Agent i's glow after one step: damped by q = 1 - eta and its pair idx = s*m + a marked.
+
+    Lazy: G holds G_true * c, damping is in c (the caller divides c by q each step), the mark
+    adds c. Dense: every entry times q, then + 1.
+    """
+    if lazy:
+        G[i, idx] += c
+    else:
+        for e in range(G.shape[1]):
+            G[i, e] = q * G[i, e]
+        G[i, idx] += 1.0
+
+
+@njit(cache=True)
+def h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
+    """H <- max(H - gamma (H - 1) + (inv_c * sum_i R_i G_i) / div_n, h_min), then the row sums.
+
+    G (N, P) holds each agent's glow (rows padded to P, a multiple of 8, with zeros); the
+    sum is added in agent order i = 0, 1, ... from 0.0, four agents per pass over the
+    entries (the same roundings as one agent per pass, a third of the loads and stores).
+    inv_c = 1/c for lazily scaled glow (a power of two: exact), else 1; div_n = N for
+    "mean" aggregation, else 1. ``cum`` receives the new row sums for the next draw.
+    """
+    n = G.shape[0]
+    nsmp = G.shape[1]
+    for e in range(nsmp):
+        upd[e] = 0.0
+    i = 0
+    while i + 4 <= n:
+        r0 = R[i]
+        r1 = R[i + 1]
+        r2 = R[i + 2]
+        r3 = R[i + 3]
+        for e in range(nsmp):
+            upd[e] = (((upd[e] + r0 * G[i, e]) + r1 * G[i + 1, e]) + r2 * G[i + 2, e]) + r3 * G[i + 3, e]
+        i += 4
+    while i < n:
+        r0 = R[i]
+        for e in range(nsmp):
+            upd[e] += r0 * G[i, e]
+        i += 1
+    for s in range(ns):
+        run = 0.0
+        for a in range(m):
+            e = s * m + a
+            h = (Hf[e] - gamma * (Hf[e] - 1.0)) + (upd[e] * inv_c) / div_n
+            h = h if h > h_min else h_min
+            Hf[e] = h
+            run += h
+            cum[e] = run
+
+
+@njit(cache=True)
+def renormalise_glow(G, inv_c):
+    """Lazily scaled glow back to scale 1; entries below 2**FLUSH_EXP become 0."""
+    for i in range(G.shape[0]):
+        for e in range(G.shape[1]):
+            g = G[i, e] * inv_c
+            G[i, e] = g if g >= 2.0 ** FLUSH_EXP else 0.0

@@ -1,0 +1,125 @@
+"""One episode of the model, written as the equations read (docs/model.md, sections 1-7).
+
+:func:`run_episode` steps any :class:`pssim.world.World` (the point-agent world for the
+paper) and applies the reference equations of this package in order: percept, action,
+turn and move (by the world), reward, glow, H update. It is the specification the fast path
+is tested against, the ``reference`` training backend, and the plain baseline of
+``pssim bench``.
+
+Random numbers come from a source with ``init`` (the world's reset seed), ``uniforms(t)``
+((N,) in [0, 1), one per agent for the action draw) and ``noise(t)`` ((N, 2) radians, or
+None): :class:`StreamRandom` draws them from three seed sequences, in the same order as the
+fast path; :class:`FixedRandom` replays given arrays, so two implementations can be fed the
+very same numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .learning import glow_update, h_update, rewards
+from .metrics import polarization
+from .motion import action_turns_rad, sample_actions
+from .percept import percept_states
+
+
+class StreamRandom:
+    """Random numbers of one episode from (init, actions, noise) seed sequences."""
+
+    def __init__(self, seeds, n: int, sigma_rad: float):
+        self.init, act_ss, noise_ss = seeds
+        self.n = n
+        self.sigma_rad = float(sigma_rad)
+        self._act = np.random.default_rng(act_ss)
+        self._noise = np.random.default_rng(noise_ss)
+
+    def uniforms(self, t: int) -> np.ndarray:
+        return self._act.random(self.n)
+
+    def noise(self, t: int) -> np.ndarray | None:
+        if self.sigma_rad <= 0:
+            return None  # no draws: a noise-free run leaves the noise stream untouched
+        return self._noise.normal(0.0, self.sigma_rad, size=(self.n, 2))
+
+
+@dataclass
+class FixedRandom:
+    """Given random numbers: U (steps, N) uniforms and NZ (steps, N, 2) noise or None."""
+
+    init: object
+    U: np.ndarray
+    NZ: np.ndarray | None = None
+
+    def uniforms(self, t: int) -> np.ndarray:
+        return self.U[t]
+
+    def noise(self, t: int) -> np.ndarray | None:
+        return None if self.NZ is None else self.NZ[t]
+
+
+@dataclass
+class EpisodeRecord:
+    """What one episode did: means, counts, the final state and (with ``trace``) every step."""
+
+    steps: int
+    mean_reward: float | None
+    final_polarization: float
+    final_mean_distance: float
+    state_counts: np.ndarray
+    action_counts: np.ndarray
+    positions: np.ndarray
+    headings: np.ndarray
+    trace: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def run_episode(world, H: np.ndarray, agent, random, steps: int | None = None, *, learn: bool = True,
+                trace: bool = False) -> EpisodeRecord:
+    """One episode of ``steps`` control steps; with ``learn`` the shared ``H`` is updated in place.
+
+    Args:
+        world: a World whose scenario sets N, the target and the step length v * dt.
+        H: (9, m) float64, the shared edge weights.
+        agent: :class:`pssim.config.AgentConfig` (k, dtheta_deg, theta_th_deg, eta, gamma,
+            h_min, w_d, w_o, reward_aggregation).
+        random: a :class:`StreamRandom` or :class:`FixedRandom`.
+        trace: keep per-step positions, headings (after the move), states and actions.
+    """
+    scenario = world.scenario
+    steps = scenario.steps if steps is None else int(steps)
+    n, m = world.n_agents, H.shape[1]
+    turns = action_turns_rad(m, agent.dtheta_deg)
+    step_length = scenario.v * scenario.dt
+    G = np.zeros((n, 9, m))
+    obs = world.reset(random.init)
+    total_reward = 0.0
+    state_counts = np.zeros(9, dtype=np.int64)
+    action_counts = np.zeros(m, dtype=np.int64)
+    rec: dict[str, list] = {"positions": [], "headings": [], "states": [], "actions": []}
+    for t in range(steps):
+        states = percept_states(obs.positions, obs.headings, obs.target, agent.k, agent.theta_th_rad,
+                                random.noise(t))
+        actions = sample_actions(H, states, random.uniforms(t))
+        world.apply_turns(turns[actions])
+        new = world.step()
+        if learn:
+            R = rewards(obs.positions, obs.target, new.positions, new.headings, new.target,
+                        agent.w_d, agent.w_o, step_length)
+            G = glow_update(G, states, actions, agent.eta)
+            H[...] = h_update(H, G, R, agent.gamma, agent.h_min, agent.reward_aggregation)
+            total_reward += float(R.sum())
+        state_counts += np.bincount(states, minlength=9)
+        action_counts += np.bincount(actions, minlength=m)
+        if trace:
+            for key, val in (("positions", new.positions), ("headings", new.headings), ("states", states),
+                             ("actions", actions)):
+                rec[key].append(val)
+        obs = new
+    dist = np.hypot(*(obs.target[None, :] - obs.positions).T)
+    return EpisodeRecord(
+        steps=steps, mean_reward=total_reward / (n * steps) if learn else None,
+        final_polarization=polarization(obs.headings), final_mean_distance=float(dist.mean()),
+        state_counts=state_counts, action_counts=action_counts, positions=obs.positions, headings=obs.headings,
+        trace={key: np.array(v) for key, v in rec.items()} if trace else {},
+    )
