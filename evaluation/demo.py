@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import logging
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -59,9 +58,13 @@ class DemoSettings:
         return cls(**base)
 
 
+#: what the demo writes into its folder (``force`` removes these and nothing else)
+FILES = ("pybullet.mp4", "side_by_side.mp4", "validation", "demo.json")
+
+
 def prepare_folder(out: Path, force: bool) -> None:
-    """The output folder must be empty or new (or pass ``force``)."""
-    prepare_output_dir(out, force, DemoError)
+    """The output folder must be empty or new, or pssim's with ``force`` (:func:`pssim.fileio.prepare_output_dir`)."""
+    prepare_output_dir(out, force, DemoError, command="demo", owned=FILES)
 
 
 def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSettings = DemoSettings(),
@@ -85,8 +88,6 @@ def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSet
     scenario = robot_scenario(spec, settings.n, steps=settings.steps)
     prepare_folder(out, force)
     video, sbs, val_dir = out / "pybullet.mp4", out / "side_by_side.mp4", out / "validation"
-    if force and val_dir.exists():
-        shutil.rmtree(val_dir)
     render = render_pybullet(policy, scenario, video, robot=settings.robot, steps=settings.steps, seed=seed,
                              opts=opts, side_by_side=sbs, progress=progress)
     report = validate(policy, settings.robot, settings.n, settings.seeds, settings.steps, val_dir,

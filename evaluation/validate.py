@@ -16,30 +16,33 @@ and ``timeseries.csv`` (the per-step means over seeds).
 The twin runs the same scenario in metres: one step = the control period T, an agent moves
 v * T per step, the policy's turns are applied exactly. In PyBullet the same turns are wheel
 commands, saturated at the robot's wheel limit (see :mod:`robots.drive`).
+
+Seeds and worlds are jobs of :func:`pssim.runner.run_jobs` (spawned processes, each with its
+own PyBullet client); the progress bar counts control steps. The output folder follows
+:func:`pssim.fileio.prepare_output_dir` (``--force`` replaces only the files listed in
+:data:`FILES`).
 """
 
 from __future__ import annotations
 
-import csv
+import dataclasses
 import json
 import logging
 import math
-import multiprocessing as mp
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from pssim.fileio import json_default
+from pssim.fileio import json_default, prepare_output_dir, write_csv
 from pssim.config import ScenarioConfig
 from pssim.errors import PssimError
 from pssim.kinematic import KinematicWorld
 from pssim.policy import Policy, atomic_write_text, utc_now
 from pssim.rollout import rollout
+from pssim.runner import run_jobs
 from robots.pybullet_world import PhysicsConfig, PyBulletWorld, robot_scenario
 from robots.spec import RobotSpec, load_robot
 
@@ -59,6 +62,8 @@ DEFAULT_TOLERANCES = {
 }
 
 WORLDS = ("kinematic", "pybullet")
+#: what validate writes into its folder (``force`` removes these and nothing else)
+FILES = ("validation.json", "validation.md", "validation.png", "timeseries.csv")
 _SERIES = ("polarization", "elongation", "centroid_distance")
 
 
@@ -84,20 +89,24 @@ class _NavigationSnapshot:
                 self.figures = world.physics_summary()
 
 
-def _job(kind: str, seed: int, scenario: dict, policy: dict, robot: dict, physics: dict, steps: int,
-         sigma_deg: float, progress_q=None) -> dict:
-    """One rollout in a worker (plain data in and out; each process has its own PyBullet client)."""
-    sc = ScenarioConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in scenario.items()})
-    pol = Policy.from_dict(policy, source="policy")
+def _job(job: dict, progress=None) -> dict:
+    """One rollout in a worker (plain data in and out; each process has its own PyBullet client).
+
+    ``job``: kind, seed, scenario, policy, robot ({path, overrides}), physics (dicts), steps,
+    sigma_deg. ``progress(1)`` after every control step.
+    """
+    kind, seed, steps, sigma_deg, robot = job["kind"], job["seed"], job["steps"], job["sigma_deg"], job["robot"]
+    sc = ScenarioConfig.from_dict(job["scenario"])
+    pol = Policy.from_dict(job["policy"], source="policy")
     t0 = time.perf_counter()
     if kind == "kinematic":
         world = KinematicWorld(sc)
     else:
-        world = PyBulletWorld(sc, robot["path"], PhysicsConfig(**physics), robot_overrides=robot["overrides"])
+        world = PyBulletWorld(sc, robot["path"], PhysicsConfig.from_dict(job["physics"]),
+                              robot_overrides=robot["overrides"])
     try:
-        prog = (lambda k: progress_q(k)) if callable(progress_q) else None
         snap = _NavigationSnapshot(sc.arrival_radius) if kind == "pybullet" else None
-        res = rollout(world, pol, steps, seed, sigma_deg=sigma_deg, progress=prog,
+        res = rollout(world, pol, steps, seed, sigma_deg=sigma_deg, progress=progress,
                       observers=[snap] if snap else [])
         summary = res.summary()
         if kind == "pybullet":
@@ -181,15 +190,6 @@ def _verdicts(agg: dict, tol: dict) -> list[dict]:
     return out
 
 
-def _prepare_out(out_dir: Path, force: bool) -> None:
-    if out_dir.exists():
-        if not out_dir.is_dir():
-            raise ValidationError(f"output {out_dir} exists and is not a folder")
-        if any(out_dir.iterdir()) and not force:
-            raise ValidationError(f"output folder {out_dir} is not empty; use --force to overwrite")
-    out_dir.mkdir(parents=True, exist_ok=True)
-
-
 def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 20, seeds: int | Sequence[int] = 5,
              steps: int = 3000, out_dir: str | Path | None = None, *, v: float | None = None, dt: float = 0.1,
              R0: float | None = None, target: tuple[float, float] = (3.0, 3.0), arrival_radius: float | None = None,
@@ -214,7 +214,8 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         tolerances: overrides of :data:`DEFAULT_TOLERANCES` (unknown keys are errors).
         progress: show a progress bar on stderr.
         workers: processes (each with its own PyBullet client); seeds and worlds run in parallel.
-        force: allow writing into a non-empty out_dir.
+        force: allow a non-empty out_dir: a pssim folder's validation files are replaced; in a
+            folder of yours pssim writes beside your files and refuses if one has a name it writes.
 
     Returns:
         The report: ``format``, ``version``, ``created``, ``robot`` (RobotSpec dict),
@@ -262,30 +263,18 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
     prepared_changes = list(probe.prepared.changes)
     world_spec = probe.spec
     probe.close()
-    out = Path(out_dir) if out_dir is not None else None
-    if out is not None:
-        _prepare_out(out, force)
+    out = None
+    if out_dir is not None:
+        out = prepare_output_dir(out_dir, force, ValidationError, command="validate", owned=FILES)
 
-    sc_dict = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(scenario).items()}
-    ph_dict = asdict(physics)
+    sc_dict = scenario.to_dict()
+    ph_dict = dataclasses.asdict(physics)
     pol_dict = policy.to_dict()
     rob = {"path": robot_path, "overrides": overrides}
-    jobs = [(kind, s) for s in seed_list for kind in ("pybullet", "kinematic")]
-    results: list[dict] = []
-    bar = _progress_bar(len(jobs) * steps, progress, f"validate {world_spec.name}")
-    try:
-        if workers == 1:
-            for kind, s in jobs:
-                results.append(_job(kind, s, sc_dict, pol_dict, rob, ph_dict, steps, sigma_deg, bar.update))
-        else:
-            ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-            with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as ex:
-                futs = [ex.submit(_job, kind, s, sc_dict, pol_dict, rob, ph_dict, steps, sigma_deg) for kind, s in jobs]
-                for f in as_completed(futs):
-                    results.append(f.result())
-                    bar.update(steps)
-    finally:
-        bar.close()
+    jobs = [{"kind": kind, "seed": s, "scenario": sc_dict, "policy": pol_dict, "robot": rob, "physics": ph_dict,
+             "steps": steps, "sigma_deg": sigma_deg} for s in seed_list for kind in ("pybullet", "kinematic")]
+    results: list[dict] = run_jobs(_job, jobs, workers=workers, desc=f"validate {world_spec.name}", unit="step",
+                                   progress=progress, total=len(jobs) * steps, report=True)
 
     runs = {w: [] for w in WORLDS}
     series = {w: {k: [] for k in _SERIES} for w in WORLDS}
@@ -334,24 +323,6 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         atomic_write_text(files["markdown"], markdown_report(report))
         atomic_write_text(files["json"], json.dumps(report, indent=1, default=json_default) + "\n")
     return report
-
-
-class _NoBar:
-    def update(self, n=1):
-        pass
-
-    def close(self):
-        pass
-
-
-def _progress_bar(total: int, enabled: bool, desc: str):
-    if not enabled:
-        return _NoBar()
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return _NoBar()
-    return tqdm(total=total, desc=desc, unit="step", smoothing=0.1, mininterval=0.5)
 
 
 def _fmt(st: dict, unit: str = "") -> str:
@@ -406,13 +377,9 @@ def markdown_report(report: dict) -> str:
 
 def _write_csv(path: Path, means: dict, dt: float) -> None:
     n = len(means["kinematic"]["polarization"])
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["step", "time_s"] + [f"{wld}_{k}" for wld in WORLDS for k in _SERIES])
-        for i in range(n):
-            w.writerow([i, f"{i * dt:.6g}"] + [f"{means[wld][k][i]:.6g}" for wld in WORLDS for k in _SERIES])
-    os.replace(tmp, path)
+    write_csv(path, ([i, f"{i * dt:.6g}"] + [f"{means[wld][k][i]:.6g}" for wld in WORLDS for k in _SERIES]
+                     for i in range(n)),
+              ["step", "time_s"] + [f"{wld}_{k}" for wld in WORLDS for k in _SERIES])
 
 
 def _write_png(path: Path, series: dict, dt: float, name: str) -> None:

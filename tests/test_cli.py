@@ -119,3 +119,77 @@ def test_evaluate_on_a_local_dask_cluster(tmp_path, seeking_policy):
     assert outs[0] == outs[1]
     assert_clean_error(run("evaluate", "--policy", str(p), "--seeds", "1", "--steps", "10", "--n", "10",
                            "--out", str(tmp_path / "x"), "--scheduler", "tcp://127.0.0.1:1"), "dask scheduler")
+
+
+TINY_TRAIN = ["--runs", "1", "--episodes", "2", "--n", "10", "--steps", "50", "--seed", "4", "--snapshots", "1"]
+
+
+def test_resume_reads_the_folders_own_config(tmp_path):
+    """`pssim train --resume --out D` continues D's config, not the paper preset's."""
+    out = tmp_path / "tr"
+    assert main(["train", *TINY_TRAIN, "--out", str(out), "--no-progress"]) == 0
+    proc = run("train", "--resume", "--out", str(out), "--no-progress", "--json")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert (s["runs"], s["episodes"], s["N"], s["steps_per_episode"]) == (1, 2, 10, 50)
+    proc = run("train", "--resume", "--episodes", "3", "--out", str(out), "--no-progress", "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((out / "run_000" / "policy.json").read_text())["provenance"]["episodes"] == 3
+    assert json.loads((out / "run_000" / "checkpoint.json").read_text())["episodes_done"] == 3
+    # the original command repeated with --resume is fine too
+    assert main(["train", *TINY_TRAIN, "--episodes", "3", "--out", str(out), "--no-progress", "--resume"]) == 0
+    assert_clean_error(run("train", "--resume", "--m", "9", "--out", str(out)),
+                       f"--m 9 contradicts {out / 'config.toml'} (m = 15)")
+    assert_clean_error(run("train", "--resume", "--preset", "quick", "--out", str(out)), "--preset quick")
+    assert_clean_error(run("train", "--resume", "--episodes", "1", "--out", str(out)), "--episodes 1 is fewer")
+    assert json.loads((out / "run_000" / "policy.json").read_text())["provenance"]["episodes"] == 3
+
+
+@pytest.mark.parametrize("cmd", ["evaluate", "rank"])
+@pytest.mark.parametrize("opt", [["--m", "9"], ["--k", "3"], ["--dtheta", "2"], ["--eta", "0.1"], ["--gamma", "0.1"],
+                                 ["--w-d", "1"], ["--w-o", "0"], ["--theta-max", "20"], ["--theta-th", "5"],
+                                 ["--reward-aggregation", "mean"]])
+def test_frozen_policy_commands_refuse_agent_options(tmp_path, cmd, opt):
+    first = ["--policy", str(Policy.uniform().save(tmp_path / "p.json"))] if cmd == "evaluate" else [str(tmp_path)]
+    assert_clean_error(run(cmd, *first, *opt, "--out", str(tmp_path / "x")), f"{opt[0]} does not apply to {cmd}")
+    assert not (tmp_path / "x").exists()
+
+
+def test_rank_applies_sigma(tmp_path):
+    out = tmp_path / "tr"
+    assert main(["train", *TINY_TRAIN, "--out", str(out), "--no-progress"]) == 0
+    res = {}
+    for sigma in ("0", "40"):
+        rk = tmp_path / f"rk{sigma}"
+        assert main(["rank", str(out), "--seeds", "1", "--n", "10", "--steps", "300", "--sigma", sigma,
+                     "--out", str(rk), "--no-progress", "--json"]) == 0
+        res[sigma] = json.loads((rk / "ranking.json").read_text())
+    assert res["40"]["sigma_deg"] == 40.0 and res["0"]["sigma_deg"] == 0.0
+    fig = lambda r: sorted((x["policy"], x["polarization_steady"]) for x in r["ranking"])  # noqa: E731
+    assert fig(res["0"]) != fig(res["40"])
+
+
+def test_presets_list_and_print_validate_epuck():
+    proc = run("presets")
+    assert proc.returncode == 0 and "validate_epuck" in proc.stdout.split()
+    text = run("presets", "validate_epuck").stdout
+    assert "[robot]" in text and 'name = "epuck"' in text and "[physics]" in text and "N = 20" in text
+
+
+def test_validate_preset_runs_and_bad_keys_fail(tmp_path):
+    pytest.importorskip("pybullet")
+    out = tmp_path / "val"
+    proc = run("validate", "--preset", "validate_epuck", "--n", "8", "--steps", "20", "--seeds", "1",
+               "--target", "0.6", "0.6", "--out", str(out), "--no-progress", "--json")
+    assert proc.returncode == 0, proc.stderr
+    rep = json.loads((out / "validation.json").read_text())
+    assert rep["robot"]["name"] == "epuck" and rep["scenario"]["N"] == 8 and rep["steps"] == 20
+    assert abs(rep["physics"]["timestep"] - 1 / 240) < 1e-15 and rep["scenario"]["R0"] == 0.5
+    from pssim.config import load_preset
+    text = (load_preset.__globals__["resources"].files("pssim.presets") / "validate_epuck.toml").read_text()
+    for section, bad in (("[physics]", "bogus_gravity = 1.0"), ("[robot]", 'colour = "red"')):
+        f = tmp_path / f"bad_{bad.split()[0]}.toml"
+        f.write_text(text.replace(section, f"{section}\n{bad}", 1))
+        assert_clean_error(run("validate", "--preset", str(f), "--n", "8", "--steps", "5", "--seeds", "1",
+                               "--out", str(tmp_path / "x")), bad.split()[0])
+    assert not (tmp_path / "x").exists()

@@ -63,3 +63,32 @@ def test_frozen():
     cfg = AgentConfig()
     with pytest.raises(Exception):
         cfg.m = 3
+
+
+def test_sections_round_trip_through_plain_data():
+    import json
+    import pickle
+
+    cfg = load_preset("validate_epuck")
+    for sec in (cfg.agent, cfg.scenario, cfg.training):
+        data = json.loads(json.dumps(sec.to_dict()))  # plain data, as it crosses a process boundary
+        assert type(sec).from_dict(data) == sec
+    assert Config.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+    assert pickle.loads(pickle.dumps(cfg)) == cfg
+    assert cfg.robot["name"] == "epuck" and cfg.physics["solver_iterations"] == 10
+    with pytest.raises(ConfigError, match=r"\[scenario\].*unknown key"):
+        ScenarioConfig.from_dict({"NN": 3})
+
+
+def test_robot_and_physics_tables(tmp_path):
+    cfg = load_preset("validate_epuck")
+    path = tmp_path / "v.toml"
+    path.write_text(dumps_toml(cfg))
+    assert load_preset(path) == cfg
+    assert "robot" not in load_preset("paper").to_dict()  # absent unless given
+    with pytest.raises(ConfigError, match=r"\[robot\]: overrides must be a number"):
+        Config.from_dict({"robot": {"overrides": {"track": 0.05}}})
+    with pytest.raises(Exception):
+        cfg.robot._items = ()
+    with pytest.raises(ConfigError, match="unknown section.*robot, physics"):
+        Config.from_dict({"robots": {}})

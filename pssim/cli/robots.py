@@ -115,24 +115,68 @@ def _cmd_inspect(args) -> int:
     return 0
 
 
+#: today's validate defaults, used where neither the command line nor --preset gives a value
+_VALIDATE_DEFAULTS = {"robot": "epuck", "n": 20, "steps": 3000, "dt": 0.1, "target": (3.0, 3.0), "sigma": 0.0}
+_ROBOT_KEYS = ("name", "wheel_radius", "track", "max_wheel_speed", "max_effort", "left_joint", "right_joint")
+
+
+def _validate_settings(args) -> dict:
+    """Command line > ``--preset`` ([scenario], [agent] sigma_deg, [robot], [physics]) > defaults."""
+    from robots.pybullet_world import PhysicsConfig
+
+    from ..config import load_preset
+
+    scen, robot, physics, sigma = {}, {}, {}, None
+    if args.preset:
+        cfg = load_preset(args.preset)
+        sc = cfg.scenario
+        if any(sc.target_velocity):
+            raise PssimError(f"{args.preset}: [scenario] target_velocity: validate runs a static target")
+        scen = {"n": sc.N, "steps": sc.steps, "v": sc.v, "dt": sc.dt, "r0": sc.R0, "target": sc.target,
+                "arrival_radius": sc.arrival_radius, "min_separation": sc.min_separation}
+        sigma = cfg.agent.sigma_deg
+        robot = cfg.robot.to_dict()
+        unknown = [k for k in robot if k not in _ROBOT_KEYS]
+        if unknown:
+            raise PssimError(f"{args.preset}: [robot] unknown key {unknown[0]!r}; known: {', '.join(_ROBOT_KEYS)}")
+        physics = cfg.physics.to_dict()
+    out = {}
+    for key in ("n", "steps", "v", "dt", "r0", "target", "arrival_radius", "min_separation"):
+        val = getattr(args, key)
+        out[key] = val if val is not None else scen.get(key, _VALIDATE_DEFAULTS.get(key))
+    out["sigma"] = args.sigma if args.sigma is not None else (sigma if sigma is not None else 0.0)
+    out["robot"] = args.robot or robot.pop("name", None) or _VALIDATE_DEFAULTS["robot"]
+    robot.pop("name", None)
+    out["overrides"] = {**robot, **_overrides(args)}
+    if args.hz is not None:
+        if args.hz <= 0:
+            raise PssimError(f"--hz must be > 0, got {args.hz}")
+        physics["timestep"] = 1.0 / args.hz
+    for key in ("solver_iterations", "saturation", "motor_force"):
+        if getattr(args, key) is not None:
+            physics[key] = getattr(args, key)
+    try:
+        out["physics"] = PhysicsConfig.from_dict(physics)
+    except PssimError as exc:
+        raise PssimError(f"{args.preset}: {exc}" if args.preset else str(exc)) from None
+    return out
+
+
 def _cmd_validate(args) -> int:
     _need_physics()
     from evaluation.validate import validate
-    from robots.pybullet_world import PhysicsConfig
 
     from ..policy import load_policy
 
     policy = load_policy(args.policy)
-    if args.hz <= 0:
-        raise PssimError(f"--hz must be > 0, got {args.hz}")
-    physics = PhysicsConfig(timestep=1.0 / args.hz, solver_iterations=args.solver_iterations,
-                            saturation=args.saturation, motor_force=args.motor_force)
+    st = _validate_settings(args)
     tol = {"polarization": args.tol_polarization, "elongation": args.tol_elongation, "arrival": args.tol_arrival,
            "success": args.tol_success, "path": args.tol_path, "tipped": args.tol_tipped}
-    report = validate(policy, args.robot, n=args.n, seeds=args.seeds, steps=args.steps, out_dir=args.out,
-                      v=args.v, dt=args.dt, R0=args.r0, target=tuple(args.target), arrival_radius=args.arrival_radius,
-                      min_separation=args.min_separation, physics=physics, robot_overrides=_overrides(args),
-                      sigma_deg=args.sigma, tolerances=tol, progress=not (args.no_progress or args.json),
+    report = validate(policy, st["robot"], n=st["n"], seeds=args.seeds, steps=st["steps"], out_dir=args.out,
+                      v=st["v"], dt=st["dt"], R0=st["r0"], target=tuple(st["target"]),
+                      arrival_radius=st["arrival_radius"], min_separation=st["min_separation"],
+                      physics=st["physics"], robot_overrides=st["overrides"],
+                      sigma_deg=st["sigma"], tolerances=tol, progress=not (args.no_progress or args.json),
                       workers=args.workers, force=args.force)
     if args.json:
         agg = report["aggregate"]
@@ -168,10 +212,13 @@ def register(subparsers) -> None:
 
     pv = subparsers.add_parser("validate", help="run one policy in the point-agent twin and in PyBullet, side by side")
     pv.add_argument("--policy", help="policy file (default: the shipped policy)")
-    pv.add_argument("--robot", default="epuck", help="shipped robot name or URDF path (default epuck)")
-    pv.add_argument("--n", type=_positive_int("--n"), default=20, help="robots (default 20)")
+    pv.add_argument("--preset", metavar="FILE.toml",
+                    help="a validation scenario as a preset (name or TOML file with [scenario], [robot], [physics], "
+                         "e.g. validate_epuck); options given here win over it")
+    pv.add_argument("--robot", help="shipped robot name or URDF path (default epuck)")
+    pv.add_argument("--n", type=_positive_int("--n"), help="robots (default 20)")
     pv.add_argument("--seeds", type=_positive_int("--seeds"), default=5, help="seeds 0..S-1 (default 5)")
-    pv.add_argument("--steps", type=_positive_int("--steps"), default=3000, help="control steps (default 3000)")
+    pv.add_argument("--steps", type=_positive_int("--steps"), help="control steps (default 3000)")
     pv.add_argument("--out", required=True, help="output folder (must be empty unless --force)")
     pv.add_argument("--force", action="store_true", help="write into a non-empty output folder")
     pv.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes")
@@ -180,16 +227,16 @@ def register(subparsers) -> None:
     pv.add_argument("--no-progress", action="store_true")
     g = pv.add_argument_group("scenario in metres and seconds")
     g.add_argument("--speed", dest="v", type=float, help="speed, m/s (default min(0.1, 0.78 x top speed); e-puck 0.1)")
-    g.add_argument("--dt", type=float, default=0.1, help="control period T, s (default 0.1)")
+    g.add_argument("--dt", type=float, help="control period T, s (default 0.1)")
     g.add_argument("--r0", type=float, help="start disc radius, m (default: robots fill 15%% of it)")
-    g.add_argument("--target", type=float, nargs=2, default=(3.0, 3.0), metavar=("X", "Y"), help="target, m")
+    g.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), help="target, m (default 3 3)")
     g.add_argument("--arrival-radius", type=float, help="m (default 3 body diameters)")
     g.add_argument("--min-separation", type=float, help="start spacing, m (default 1.2 body diameters)")
-    g.add_argument("--sigma", type=float, default=0.0, help="sensory noise, degrees")
+    g.add_argument("--sigma", type=float, help="sensory noise, degrees (default 0)")
     g = pv.add_argument_group("physics")
-    g.add_argument("--hz", type=float, default=240.0, help="physics rate (default 240)")
-    g.add_argument("--solver-iterations", type=int, default=10)
-    g.add_argument("--saturation", choices=["curvature", "clip"], default="curvature",
+    g.add_argument("--hz", type=float, help="physics rate (default 240)")
+    g.add_argument("--solver-iterations", type=int, help="(default 10)")
+    g.add_argument("--saturation", choices=["curvature", "clip"],
                    help="at the wheel limit: keep the commanded curvature (slow down) or clip each wheel")
     g.add_argument("--motor-force", type=float, help="wheel torque limit, N m (default: the URDF's effort)")
     g = pv.add_argument_group("verdict tolerances")
