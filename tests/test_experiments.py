@@ -1,4 +1,5 @@
-"""Each experiment end to end at toy size, and the experiment CLI's error handling."""
+"""Each experiment end to end at toy size, the sweep runner (rows, median and 95% interval, parallel =
+serial, controllers as plain data), and the experiment CLI's error handling."""
 
 import json
 
@@ -37,7 +38,7 @@ def test_granularity_sweep(tmp_path, toy_cfg):
     assert all(t["entropy"] is not None for t in res["table"])
     _files(tmp_path / "g", "per_seed.csv", "table.csv", "summary.json", "policies.csv",
            "granularity_sweep.png", "granularity_timeseries.png")
-    assert json.loads((tmp_path / "g" / "summary.json").read_text())["scale"]["theta_max"] == 35.0
+    assert json.loads((tmp_path / "g" / "summary.json").read_text())["scale"]["theta_max_deg"] == 35.0
 
 
 def test_reward_weight_sweep(tmp_path, toy_cfg):
@@ -84,6 +85,10 @@ def test_cli_runs_and_prints_json(tmp_path, capsys):
     assert rc == 0
     data = json.loads(capsys.readouterr().out)
     assert data["experiment"] == "vicsek" and len(data["table"]) == 2
+    rc = main(["experiment", "vicsek", "--no-ps", "--w", "0.5", "--n", "8", "--seeds", "2", "--steps", "20",
+               "--no-progress", "--out", str(tmp_path / "t")])
+    text = capsys.readouterr().out
+    assert rc == 0 and text.startswith("experiment vicsek -> ") and "vicsek_sweep.png" in text
 
 
 @pytest.mark.parametrize("argv", [
@@ -109,7 +114,115 @@ def test_cli_bad_input_exits_2_with_one_line(argv, tmp_path, capsys):
     assert not (tmp_path / "X").exists()  # nothing created on bad input
 
 
-def test_aggregate_rows_skips_missing():
-    rows = [{"a": 1, "x": 1.0}, {"a": 1, "x": None}, {"a": 2, "x": 3.0}, {"a": 2, "x": 5.0}]
+def test_aggregate_rows_median_and_95_interval_not_mean_or_best():
+    rows = [{"a": 1, "x": v} for v in (1.0, 2.0, 3.0, 100.0)] + [{"a": 1, "x": None}, {"a": 1, "x": float("nan")}]
+    rows += [{"a": 2, "x": 3.0}, {"a": 2, "x": 5.0}]
     t = E.aggregate_rows(rows, ["a"], ["x"])
-    assert t[0]["x"] == 1.0 and t[0]["n"] == 2 and t[1]["x"] == 4.0 and np.isclose(t[1]["x_std"], 1.0)
+    assert [r["a"] for r in t] == [1, 2] and t[0]["n"] == 6 and t[1]["n"] == 2
+    assert t[0]["x"] == 2.5  # the median: not the mean (26.5), not the best run
+    lo, hi = np.percentile([1.0, 2.0, 3.0, 100.0], [2.5, 97.5])
+    assert (t[0]["x_lo"], t[0]["x_hi"]) == (lo, hi) and 1.0 < lo < 2.0 and 3.0 < hi < 100.0
+    assert t[1]["x"] == 4.0 and t[1]["x_lo"] == pytest.approx(3.05) and t[1]["x_hi"] == pytest.approx(4.95)
+
+
+def test_aggregate_rows_rates_and_missing_metrics():
+    rows = [{"k": "a", "ok": True, "y": None}, {"k": "a", "ok": False, "y": None}, {"k": "a", "ok": True, "y": None}]
+    t = E.aggregate_rows(rows, ["k"], ["ok", "y"])[0]
+    assert t["ok_rate"] == pytest.approx(2 / 3) and t["ok"] == 1.0
+    assert t["y"] is None and t["y_lo"] is None and "y_rate" not in t
+
+
+def test_batch_run_rows_are_the_rollouts_of_each_case_and_seed(toy_cfg, toy_policy):
+    from evaluation.experiments.sweep import Case
+    from pssim.kinematic import KinematicWorld
+    from pssim.rollout import rollout
+
+    scen = toy_cfg.scenario
+    cases = [Case({"sigma_deg": 0.0}, toy_policy, scen, 0.0, "a"), Case({"sigma_deg": 20.0}, toy_policy, scen, 20.0, "b")]
+    rows, groups = E.batch_run(cases, [5, 6], 30, progress=False)
+    assert [(r["sigma_deg"], r["seed"]) for r in rows] == [(0.0, 5), (0.0, 6), (20.0, 5), (20.0, 6)]
+    assert [len(g) for g in groups] == [2, 2]
+    direct = rollout(KinematicWorld(scen), toy_policy, 30, 6, sigma_deg=20.0).summary()
+    assert all(rows[3][k] == direct[k] for k in E.METRICS)
+    assert rows[0]["elongation_steady"] != rows[2]["elongation_steady"]  # noise reached the rollout
+
+
+def test_controllers_cross_processes_as_plain_data(toy_cfg, toy_policy):
+    import pickle
+
+    from evaluation.experiments.sweep import build_controller, controller_spec
+    from pssim.baselines.dqn import MLP, DQNController
+    from pssim.baselines.vicsek import VicsekController
+    from pssim.kinematic import KinematicWorld
+
+    obs = KinematicWorld(toy_cfg.scenario).reset(3)
+    ctrls = [toy_policy, VicsekController(w=0.3, k=3, noise_width_deg=15.0, theta_max_deg=20.0, form="additive"),
+             DQNController(MLP((9, 8, 15), np.random.default_rng(0)), k=3, mode="softmax", temperature=0.5)]
+    for c in ctrls:
+        spec = controller_spec(c)
+        back = build_controller(json.loads(json.dumps(spec)))  # plain JSON data, no pickled objects
+        assert pickle.loads(pickle.dumps(spec)) == spec
+        if isinstance(c, Policy):
+            assert np.array_equal(back.H, c.H) and back.k == c.k
+            continue
+        t1, s1, a1 = c.decide(obs, np.random.default_rng(1), None)
+        t2, s2, a2 = back.decide(obs, np.random.default_rng(1), None)
+        assert np.array_equal(t1, t2) and np.array_equal(s1, s2) and np.array_equal(a1, a2)
+
+
+def test_parallel_workers_give_the_serial_results(tmp_path, toy_cfg, toy_policy):
+    kw = dict(policy=toy_policy, cfg=toy_cfg, seeds=2, steps=40, progress=False, figures=False)
+    serial = E.noise_robustness(tmp_path / "s", [0, 20], workers=1, **kw)
+    par = E.noise_robustness(tmp_path / "p", [0, 20], workers=2, **kw)
+    assert (tmp_path / "s" / "per_seed.csv").read_text() == (tmp_path / "p" / "per_seed.csv").read_text()
+    assert serial["table"] == par["table"]
+
+
+def test_table_is_the_distribution_over_seeds(tmp_path, toy_cfg, toy_policy):
+    import csv
+
+    res = E.noise_robustness(tmp_path / "n", [0, 30], policy=toy_policy, cfg=toy_cfg, seeds=3, steps=60,
+                             progress=False, figures=False)
+    with open(tmp_path / "n" / "per_seed.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 6 and [int(r["seed"]) for r in rows] == [1000, 1001, 1002] * 2
+    for t in res["table"]:
+        vals = [float(r["elongation_steady"]) for r in rows if float(r["sigma_deg"]) == t["sigma_deg"]]
+        assert t["n"] == 3 and t["elongation_steady"] == pytest.approx(np.median(vals))
+        assert min(vals) <= t["elongation_steady_lo"] <= t["elongation_steady"] <= t["elongation_steady_hi"] <= max(vals)
+    with open(tmp_path / "n" / "table.csv", newline="") as fh:
+        header = next(csv.reader(fh))
+    assert {"elongation_steady", "elongation_steady_lo", "elongation_steady_hi", "success_rate"} <= set(header)
+    summary = json.loads((tmp_path / "n" / "summary.json").read_text())
+    assert "median" in summary["statistic"] and summary["scale"]["eval_seeds"] == [1000, 1001, 1002]
+    text = E.format_summary(summary, "OUT")
+    assert text.startswith("experiment noise -> OUT") and "elo steady" in text and "[" in text
+
+
+def test_force_reruns_into_its_own_folder(tmp_path, toy_cfg, toy_policy):
+    kw = dict(policy=toy_policy, cfg=toy_cfg, progress=False, **{k: v for k, v in TOY.items() if k != "progress"})
+    E.noise_robustness(tmp_path / "o", [0, 10], **kw)
+    with pytest.raises(E.ExperimentError, match="not empty"):
+        E.noise_robustness(tmp_path / "o", [0], **kw)
+    res = E.noise_robustness(tmp_path / "o", [0], force=True, **kw)
+    assert len(res["table"]) == 1
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["table"] == res["table"]
+
+
+def test_cli_passes_the_scheduler_to_the_runner(tmp_path, monkeypatch, capsys):
+    from evaluation.experiments import sweep
+    from pssim import runner
+
+    seen = []
+
+    def spy(fn, jobs, **kw):
+        seen.append(kw.get("scheduler"))
+        return runner.run_jobs(fn, jobs, **{**kw, "scheduler": None})
+
+    monkeypatch.setattr(sweep, "run_jobs", spy)
+    rc = main(["experiment", "vicsek", "--no-ps", "--w", "0", "--noise-width", "25", "--n", "8", "--seeds", "1",
+               "--steps", "10", "--no-progress", "--json", "--scheduler", "tcp://example:8786",
+               "--out", str(tmp_path / "v")])
+    assert rc == 0 and seen == ["tcp://example:8786"]
+    data = json.loads(capsys.readouterr().out)
+    assert data["vicsek"]["noise_width_deg"] == 25.0

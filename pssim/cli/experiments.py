@@ -1,4 +1,4 @@
-"""``pssim experiment NAME``: the paper's experiments and baselines (evaluation/experiments.py).
+"""``pssim experiment NAME``: the paper's experiments and baselines (evaluation/experiments/).
 
     pssim experiment granularity --m 3 5 9 15 25 35 --runs 2 --episodes 100 --out DIR
     pssim experiment weights --pairs 1:0 0.5:0.5 0:1 --out DIR
@@ -8,9 +8,10 @@
     pssim experiment vicsek --w 0 0.25 0.5 1 [--noise-width 10] [--clip-turn 35] [--no-ps] --out DIR
     pssim experiment dqn --episodes 20 --train-steps 1000 --out DIR
 
-Every experiment writes per_seed.csv, table.csv, summary.json and PNG figures into --out,
-which must be empty or new unless --force. ``--json`` prints the summary (without the
-per-seed rows) on stdout. Scales are small by default; the options reach the paper's.
+Every experiment writes per_seed.csv, table.csv (median and 95% interval over seeds),
+summary.json and PNG figures into --out, which must be empty or new unless --force.
+``--json`` prints the summary on stdout. Scales are small by default; the options reach
+the paper's. This module only parses, calls evaluation.experiments and prints.
 """
 
 from __future__ import annotations
@@ -32,45 +33,20 @@ def _parse_pair(text: str) -> tuple[float, float]:
 
 
 def _emit(summary: dict[str, Any], args) -> None:
+    from evaluation.experiments import format_summary
+
     if args.json:
         brief = {k: v for k, v in summary.items() if k not in ("per_seed", "base_config")}
         brief["out"] = str(args.out)
         emit_json(brief)
-        return
-    print(f"experiment {summary['experiment']} -> {args.out}")
-    table = summary["table"]
-    keys = [k for k in table[0] if not k.endswith("_std") and k not in ("n",)] if table else []
-    setting_keys = [k for k in keys if k not in _METRIC_COLUMNS]
-    show = setting_keys + [k for k in _SHOW if k in keys]
-    def cell(v) -> str:
-        return "-" if v is None else f"{v:.3f}" if isinstance(v, float) else str(v)
-
-    width = {k: max([11, len(_SHORT.get(k, k))] + [len(cell(t.get(k))) for t in table]) for k in show}
-    print("  " + "  ".join(f"{_SHORT.get(k, k):>{width[k]}s}" for k in show))
-    for t in table:
-        print("  " + "  ".join(f"{cell(t.get(k)):>{width[k]}s}" for k in show))
-    for note in summary.get("notes", []):
-        print(f"  note: {note}")
-    if "dqn" in summary:
-        d = summary["dqn"]
-        print(f"  DQN parameters {d['n_params']} vs PS {summary['ps']['n_params']}; DQN trained in "
-              f"{d['train_seconds']:.1f} s; greedy conflict states: 2 -> {d['greedy_table']['conflict_2']}, "
-              f"6 -> {d['greedy_table']['conflict_6']}")
-    print(f"  files: {', '.join(summary['files'].values())}")
-
-
-_SHOW = ["polarization_aligned", "polarization_steady_mean", "elongation_steady", "elongation_peak", "first_arrival",
-         "success", "entropy", "certainty", "target_priority_fraction"]
-_SHORT = {"polarization_aligned": "pol@100", "polarization_steady_mean": "pol steady", "elongation_steady": "elo steady",
-          "elongation_peak": "elo peak", "first_arrival": "1st arrive", "success": "success",
-          "entropy": "entropy", "certainty": "certainty", "target_priority_fraction": "tgt-prio"}
-_METRIC_COLUMNS = set(_SHOW) | {"polarization_final", "last_arrival", "arrived_fraction", "deterministic_rows"}
+    else:
+        print(format_summary(summary, str(args.out)))
 
 
 def _common(args) -> dict[str, Any]:
-    cfg = load_preset(args.preset)
-    return {"cfg": cfg, "seeds": args.seeds, "first_seed": args.first_seed, "steps": args.steps,
-            "workers": args.workers, "progress": not args.no_progress, "force": args.force}
+    return {"cfg": load_preset(args.preset), "seeds": args.seeds, "first_seed": args.first_seed, "steps": args.steps,
+            "workers": args.workers, "scheduler": args.scheduler, "progress": not args.no_progress,
+            "force": args.force}
 
 
 def _training(args) -> dict[str, Any]:
@@ -85,18 +61,11 @@ def _policy_kw(args) -> dict[str, Any]:
 
 
 def cmd_experiment(args) -> int:
-    from evaluation.parallel import use_scheduler
-
-    with use_scheduler(args.scheduler):  # the experiments' rollouts go through evaluation.parallel.pmap
-        return _run_experiment(args)
-
-
-def _run_experiment(args) -> int:
     from evaluation import experiments as E
 
     name = args.experiment
     kw = _common(args)
-    if name in ("granularity", "weights", "noise", "targets", "vicsek", "dqn"):
+    if name != "scale":
         kw["N"] = args.n
     if name == "granularity":
         res = E.granularity_sweep(args.out, args.m, args.theta_max, **kw, **_training(args))
@@ -163,7 +132,7 @@ def register(sub) -> None:
 
     e = esub.add_parser("granularity", parents=[common, with_n, tr], help="Table 3: train and evaluate over m")
     e.add_argument("--m", type=int, nargs="+", default=[3, 5, 9, 15, 25, 35], help="action counts (odd, >= 3)")
-    e.add_argument("--theta-max", type=float, default=35.0, help="fixed largest turn, degrees (default 35)")
+    e.add_argument("--theta-max", type=float, default=35.0, help="fixed largest turn theta_max_deg, degrees (default 35)")
 
     e = esub.add_parser("weights", parents=[common, with_n, tr], help="Table 4: train and evaluate over (w_d, w_o)")
     e.add_argument("--pairs", nargs="+", default=["1:0", "0.9:0.1", "0.7:0.3", "0.5:0.5", "0.3:0.7", "0:1"],

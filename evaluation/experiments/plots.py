@@ -1,0 +1,78 @@
+"""The experiments' sweep figure: each figure's median and 95% interval against the swept setting."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+PANELS = [("polarization_aligned", "polarization at t = 100"), ("elongation_steady", "elongation, steady median"),
+          ("elongation_peak", "elongation, peak"), ("success_rate", "success rate")]
+
+
+def _yerr(rows: list[dict], key: str) -> tuple[list[float], np.ndarray]:
+    ys = [np.nan if t.get(key) is None else t[key] for t in rows]
+    lo = [y if t.get(key + "_lo") is None else t[key + "_lo"] for y, t in zip(ys, rows)]
+    hi = [y if t.get(key + "_hi") is None else t[key + "_hi"] for y, t in zip(ys, rows)]
+    return ys, np.array([np.subtract(ys, lo), np.subtract(hi, ys)])
+
+
+def plot_sweep(table: list[dict[str, Any]], x_key: str, path: Path, x_label: str, title: str = "",
+               log_x: bool = False) -> Path:
+    """Polarization, steady and peak elongation, success (and entropy when present) against ``x_key``.
+
+    Rows whose ``x_key`` is None (a reference such as the PS policy beside Vicsek's w sweep) are
+    drawn as a horizontal line with their interval as a band. Error bars: the 95% interval.
+    """
+    import matplotlib.pyplot as plt
+
+    panels = list(PANELS)
+    if any(t.get("entropy") is not None for t in table):
+        panels.append(("entropy", "average entropy"))
+    swept = [t for t in table if t.get(x_key) is not None]
+    refs = [t for t in table if t.get(x_key) is None]
+    numeric = all(isinstance(t[x_key], (int, float)) and not isinstance(t[x_key], bool) for t in swept)
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels), 3.2))
+    for ax, (key, lab) in zip(np.atleast_1d(axes), panels):
+        xs = [t[x_key] for t in swept]
+        pos = xs if numeric else list(range(len(xs)))
+        ys, err = _yerr(swept, key)
+        ax.errorbar(pos, ys, yerr=err, marker="o", capsize=3, lw=1, label="median, 95% interval")
+        if not numeric:
+            ax.set_xticks(pos, [str(x) for x in xs], rotation=30, fontsize=7)
+        for t in refs:
+            y = t.get(key)
+            if y is None:
+                continue
+            name = str(t.get("model") or t.get("case") or "reference")
+            line = ax.axhline(y, ls="--", lw=1, color="crimson", label=name)
+            if t.get(key + "_lo") is not None:
+                ax.axhspan(t[key + "_lo"], t[key + "_hi"], color=line.get_color(), alpha=0.12)
+        ax.set_xlabel(x_label, fontsize=8)
+        ax.set_ylabel(lab, fontsize=8)
+        if log_x and numeric:
+            ax.set_xscale("log")
+        if refs:
+            ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_learning_curves(curves: dict[str, tuple[list[int], list[float]]], path: Path) -> Path:
+    """Mean reward per agent-step over training episodes, one line per learner."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    for name, (ep, r) in curves.items():
+        ax.plot(ep, r, marker=".", label=name)
+    ax.set_xlabel("episode")
+    ax.set_ylabel("mean reward per agent-step")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
