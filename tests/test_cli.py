@@ -177,7 +177,6 @@ def test_presets_list_and_print_validate_epuck():
 
 
 def test_validate_preset_runs_and_bad_keys_fail(tmp_path):
-    pytest.importorskip("pybullet")
     out = tmp_path / "val"
     proc = run("validate", "--preset", "validate_epuck", "--n", "8", "--steps", "20", "--seeds", "1",
                "--target", "0.6", "0.6", "--out", str(out), "--no-progress", "--json")

@@ -75,7 +75,6 @@ def test_a_job_error_is_the_same_one_line_error(workers):
 
 
 def test_unreachable_scheduler_is_one_line():
-    pytest.importorskip("distributed")
     with pytest.raises(ClusterError, match="cannot reach the dask scheduler"):
         run_jobs(square, [1], scheduler="tcp://127.0.0.1:1", progress=False)
     assert issubclass(ClusterError, PssimError)

@@ -126,7 +126,6 @@ def test_resume_after_a_real_kill(tmp_path):
 
 
 def test_dask_scheduler_matches_local_processes(tmp_path):
-    pytest.importorskip("distributed")
     cfg = small_cfg(episodes=2, runs=2)
     train(cfg, tmp_path / "local", backend="kernel", progress=False)
     train(cfg, tmp_path / "dask", backend="kernel", progress=False, scheduler="local", workers=2)
