@@ -53,3 +53,23 @@ def test_saturation_keeps_the_wheel_limit(mode):
 def test_unknown_mode_is_refused():
     with pytest.raises(ValueError, match="saturation"):
         wheel_speeds(0.1, np.zeros(1), 0.1, R, B, WMAX, "magic")
+
+
+def test_per_robot_speeds_and_any_shape():
+    turn_rad = np.radians([[2.0, -3.0], [35.0, 0.0]])
+    v = np.array([[0.1, 0.05], [0.1, 0.0]])
+    wl, wr, sat, planned = wheel_speeds(v, turn_rad, 0.1, R, B, WMAX)
+    assert wl.shape == wr.shape == sat.shape == planned.shape == (2, 2)
+    for i in range(2):
+        for j in range(2):  # the same as one command at a time
+            one = wheel_speeds(v[i, j], turn_rad[i:i + 1, j], 0.1, R, B, WMAX)
+            assert (wl[i, j], wr[i, j], sat[i, j], planned[i, j]) == tuple(x[0] for x in one)
+    assert sat.tolist() == [[False, False], [True, False]]
+
+
+def test_clip_leaves_feasible_wheels_alone():
+    d = np.radians([35.0, 2.0])
+    wl, wr, sat, _ = wheel_speeds(0.1, d, 0.1, R, B, WMAX, "clip")
+    ref_l, ref_r, _, _ = wheel_speeds(0.1, d[1:], 0.1, R, B, WMAX, "curvature")
+    assert sat.tolist() == [True, False]
+    assert wr[0] == WMAX and (wl[1], wr[1]) == (ref_l[0], ref_r[0])
