@@ -5,7 +5,8 @@
 1. Microseconds per robot-step (one robot for one 240 Hz physics step) for N e-pucks, and the
    overhead that our control, percept and metrics add over bare ``stepSimulation`` in the same
    scene, measured in the same run: full control periods (percept, policy, wheel commands,
-   physics, pose read-out, contacts, tipped/stuck checks, and rollout's per-step metrics:
+   physics, pose read-out, the world's monitors: contacts, tipped/stuck robots, wheel
+   saturation (``--no-monitors``: a world without them), and rollout's per-step metrics:
    path length, polarization, elongation, centroid distance, arrivals)
    alternate one by one with bare periods (one stepSimulation of a whole period, the wheels
    keep their last command); the medians of the per-period times are compared. Goal: <= 5%.
@@ -32,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from pssim.policy import Policy, target_seeking_H  # noqa: E402
 from pssim.rollout import PSController, _Measure, rollout  # noqa: E402
 from robots._pb import pb  # noqa: E402
-from robots.pybullet_world import PyBulletWorld, robot_scenario  # noqa: E402
+from robots.world import PyBulletWorld, robot_scenario  # noqa: E402
 from robots.spec import load_robot  # noqa: E402
 
 
@@ -42,10 +43,10 @@ def target_seeker() -> Policy:
                   provenance={"source": "hand-set target seeker"})
 
 
-def bench_size(n: int, periods: int, blocks: int = 5) -> dict:
+def bench_size(n: int, periods: int, blocks: int = 5, monitors: bool = True) -> dict:
     spec = load_robot("epuck")
     sc = robot_scenario(spec, n, steps=periods * blocks * 2)
-    world = PyBulletWorld(sc, "epuck")
+    world = PyBulletWorld(sc, "epuck") if monitors else PyBulletWorld(sc, "epuck", monitors=())
     ctrl = PSController(target_seeker())
     rng = np.random.default_rng(0)
     obs = world.reset(0)
@@ -73,7 +74,8 @@ def bench_size(n: int, periods: int, blocks: int = 5) -> dict:
     world.close()
     robot_steps = n * world.substeps
     f, b = float(np.median(full)), float(np.median(bare))
-    return {"n": n, "periods_per_block": periods, "blocks": blocks, "physics_hz": round(1 / world.physics.timestep),
+    return {"n": n, "monitors": monitors, "periods_per_block": periods, "blocks": blocks,
+            "physics_hz": round(1 / world.physics.timestep),
             "us_per_robot_step_full": 1e6 * f / robot_steps, "us_per_robot_step_bare": 1e6 * b / robot_steps,
             "overhead_pct": 100 * (f - b) / b, "real_time_factor_full": sc.dt / f,
             "real_time_factor_full_mean": sc.dt / float(np.mean(full))}
@@ -111,17 +113,19 @@ def main(argv=None) -> int:
     ap.add_argument("--parallel-seeds", type=int, default=2, help="processes for the parallel test (0 = skip)")
     ap.add_argument("--parallel-n", type=int, default=20)
     ap.add_argument("--parallel-steps", type=int, default=200)
+    ap.add_argument("--no-monitors", action="store_true", help="time a world without its monitors")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     results = {"sizes": [], "parallel": None}
     for n in args.sizes:
         periods = max(8, args.periods * 50 // max(n, 50))
-        r = bench_size(n, periods)
+        r = bench_size(n, periods, monitors=not args.no_monitors)
         results["sizes"].append(r)
         if not args.json:
             print(f"N={n:4d}: {r['us_per_robot_step_full']:6.1f} us/robot-step full, {r['us_per_robot_step_bare']:6.1f} "
                   f"bare stepSimulation, overhead {r['overhead_pct']:+5.1f}%, real-time factor "
-                  f"{r['real_time_factor_full']:5.2f}x (median of {periods * r['blocks']} periods each)", flush=True)
+                  f"{r['real_time_factor_full']:5.2f}x (median of {periods * r['blocks']} periods each"
+                  f"{'' if r['monitors'] else ', no monitors'})", flush=True)
     if args.parallel_seeds > 1:
         r = bench_parallel(args.parallel_n, args.parallel_steps, args.parallel_seeds)
         results["parallel"] = r

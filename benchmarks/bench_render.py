@@ -29,7 +29,7 @@ from evaluation.render.pybullet_camera import PyBulletRenderer
 from evaluation.render.topdown import TopDownRenderer
 from evaluation.render.video import VideoWriter
 from pssim.kinematic import KinematicWorld
-from robots.pybullet_world import PyBulletWorld, robot_scenario
+from robots.world import PyBulletWorld, robot_scenario
 from robots.spec import load_robot
 
 

@@ -70,7 +70,7 @@ def prepare_folder(out: Path, force: bool) -> None:
 def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSettings = DemoSettings(),
              force: bool = False, progress: bool = True, seed: int = 0) -> dict[str, Any]:
     """Run the demo into folder ``out`` and return its summary (also written as demo.json)."""
-    from robots.pybullet_world import robot_scenario  # noqa: PLC0415
+    from robots.world import robot_scenario  # noqa: PLC0415
     from robots.spec import load_robot  # noqa: PLC0415
 
     from .validate import validate  # noqa: PLC0415

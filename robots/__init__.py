@@ -7,8 +7,10 @@
   honest saturation at the robot's wheel limit.
 - :mod:`robots.prepare`: vendor URDFs made loadable by PyBullet (missing meshes, massless links),
   written as a copy; the user's file is never edited.
-- :mod:`robots.pybullet_world`: :class:`PyBulletWorld`, the ``World`` of physical robots
-  (imports pybullet; import it explicitly).
+- :mod:`robots.physics`: :class:`PhysicsConfig`, the physics settings (and monitor thresholds).
+- :mod:`robots.monitors`: contacts, stuck and tipped robots, wheel saturation: rollout observers.
+- :mod:`robots.world`: :class:`PyBulletWorld`, the ``World`` of physical robots, and
+  ``robot_scenario`` (imports pybullet; import it explicitly).
 
 This package may import the core (``pssim``); the core never imports it.
 """

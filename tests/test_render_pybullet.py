@@ -11,7 +11,7 @@ from evaluation.render.pybullet_camera import EGL_PLUGIN_ENV, PyBulletRenderer, 
 from evaluation.render.runs import RenderOptions, render_pybullet
 from evaluation.render.video import read_video
 from pssim.policy import Policy
-from robots.pybullet_world import PyBulletWorld, robot_scenario
+from robots.world import PyBulletWorld, robot_scenario
 from robots.spec import load_robot
 
 SC = robot_scenario(load_robot("epuck"), 8, steps=30)

@@ -9,7 +9,7 @@ pb = pytest.importorskip("pybullet")
 
 from pssim.config import ScenarioConfig
 from robots.errors import RobotError, SimulationError
-from robots.pybullet_world import PhysicsConfig, PyBulletWorld, robot_scenario
+from robots.world import PhysicsConfig, PyBulletWorld, robot_scenario
 from robots.spec import load_robot
 from robot_urdfs import vendor_style, write
 
@@ -76,7 +76,7 @@ def test_same_seed_same_trajectory(epuck):
 def test_head_on_collision_is_counted(epuck):
     sc = ScenarioConfig(N=2, R0=0.5, target=(3.0, 0.0), v=0.1, dt=0.1, steps=40, arrival_radius=0.2,
                         min_separation=0.08)
-    with PyBulletWorld(sc, "epuck", PhysicsConfig(stuck_window=10)) as w:
+    with PyBulletWorld(sc, "epuck", PhysicsConfig(stuck_window_periods=10)) as w:
         w.reset(0)
         for i, (x, yaw) in enumerate(((-0.1, 0.0), (0.1, math.pi))):
             pb.resetBasePositionAndOrientation(w.body_ids[i], [x, 0, 0.0001],
@@ -132,3 +132,63 @@ def test_vendor_file_drives(tmp_path):
             w.apply_turns(np.zeros(2))
             o = w.step()
     assert o.speeds == pytest.approx(np.full(2, 0.08), rel=0.05)
+
+
+def _offset_inertia_robot(tmp_path):
+    """A diff-drive robot whose base inertial frame is rotated and shifted off the link frame
+    (x, y and z), so the pose read-out must undo both."""
+    from robot_urdfs import robot, wheel
+    text = robot(wheel("left_wheel", 0.03), wheel("right_wheel", -0.03), base_inertial=False)
+    i = 1e-4
+    inert = (f'<inertial><origin xyz="0.006 0.004 0.02" rpy="0.3 -0.2 0.7"/><mass value="0.1"/>'
+             f'<inertia ixx="{i:g}" ixy="0" ixz="0" iyy="{i:g}" iyz="0" izz="{i:g}"/></inertial>')
+    text = text.replace('<link name="base_link">', f'<link name="base_link">{inert}', 1)
+    return write(tmp_path, "offset_inertia.urdf", text)
+
+
+def test_pose_is_the_link_frame_for_an_offset_rotated_inertial(tmp_path):
+    p = _offset_inertia_robot(tmp_path)
+    spec = load_robot(p)
+    sc = robot_scenario(spec, n=3, steps=10, v=0.05)
+    with PyBulletWorld(sc, p) as w:
+        w.reset(4)
+        for _ in range(5):
+            w.apply_turns(np.full(3, 0.05))
+            o = w.step()
+        info = pb.getDynamicsInfo(w.body_ids[0], -1, physicsClientId=w.client)
+        assert np.abs(info[3][:2]).min() > 1e-3 and abs(info[4][3]) < 0.999  # the case is really exercised
+        inv = pb.invertTransform(info[3], info[4])
+        for i, b in enumerate(w.body_ids):
+            com, orn = pb.getBasePositionAndOrientation(b, physicsClientId=w.client)
+            link_pos, link_orn = pb.multiplyTransforms(com, orn, *inv)
+            x_axis = np.array(pb.getMatrixFromQuaternion(link_orn)).reshape(3, 3)[:, 0]
+            assert o.positions[i] == pytest.approx(link_pos[:2], abs=1e-6)  # pybullet maths in float32
+            assert o.headings[i] == pytest.approx(x_axis[:2] / np.hypot(*x_axis[:2]), abs=1e-6)
+
+
+@pytest.mark.parametrize("kind, message", [("thrown", "thrown to"), ("nan", "non-finite")])
+def test_blow_up_kinds_are_named(epuck, kind, message):
+    sc = robot_scenario(epuck, n=3)
+    with PyBulletWorld(sc, "epuck") as w:
+        w.reset(0)
+        if kind == "thrown":
+            pb.resetBasePositionAndOrientation(w.body_ids[2], [2e4, 0, 0.03], [0, 0, 0, 1], physicsClientId=w.client)
+        else:
+            pb.resetBaseVelocity(w.body_ids[2], [math.nan, 0, 0], physicsClientId=w.client)
+        # a NaN spreads through the solver: any robot may be the first one found
+        with pytest.raises(SimulationError, match="robot 2 was thrown to" if kind == "thrown" else "has a non-finite"):
+            w.step()
+
+
+def test_non_finite_turns_are_refused(epuck):
+    sc = robot_scenario(epuck, n=2)
+    with PyBulletWorld(sc, "epuck") as w:
+        w.reset(0)
+        with pytest.raises(ValueError, match="finite"):
+            w.apply_turns(np.array([0.0, math.nan]))
+
+
+def test_physics_must_be_a_config(epuck):
+    sc = robot_scenario(epuck, n=2)
+    with pytest.raises(RobotError, match="PhysicsConfig"):
+        PyBulletWorld(sc, "epuck", {"timestep": 0.01})

@@ -12,13 +12,14 @@ def test_kinematic_world_conforms():
     check_world(lambda: KinematicWorld(sc))
 
 
-def test_pybullet_world_conforms():
+@pytest.mark.parametrize("monitors", [None, ()], ids=["own-monitors", "no-monitors"])
+def test_pybullet_world_conforms(monitors):
     pytest.importorskip("pybullet")
-    from robots.pybullet_world import PyBulletWorld, robot_scenario
+    from robots.world import PyBulletWorld, robot_scenario
     from robots.spec import load_robot
 
     sc = robot_scenario(load_robot("epuck"), n=4, steps=10)
-    check_world(lambda: PyBulletWorld(sc, "epuck"), steps=4)
+    check_world(lambda: PyBulletWorld(sc, "epuck", monitors=monitors), steps=4)
 
 
 def test_checker_catches_a_wrong_turn_sign():

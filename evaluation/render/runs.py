@@ -143,7 +143,7 @@ def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | 
 
     Returns a summary: paths, frames, renderer chosen and why, timings and both runs' metrics.
     """
-    from robots.pybullet_world import PyBulletWorld  # noqa: PLC0415 - evaluation may import robots
+    from robots.world import PyBulletWorld  # noqa: PLC0415 - evaluation may import robots
 
     out = None if out is None else Path(out)
     sbs = None if side_by_side is None else Path(side_by_side)

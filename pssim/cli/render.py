@@ -105,7 +105,7 @@ def cmd_render(args) -> int:
         info = render_kinematic(policy, cfg.scenario, args.out, steps=args.steps, seed=args.seed, opts=opts,
                                 progress=progress)
     else:
-        from robots.pybullet_world import robot_scenario
+        from robots.world import robot_scenario
         from robots.spec import load_robot
 
         scenario = robot_scenario(load_robot(args.robot), args.n, steps=args.steps)

@@ -122,7 +122,7 @@ _ROBOT_KEYS = ("name", "wheel_radius", "track", "max_wheel_speed", "max_effort",
 
 def _validate_settings(args) -> dict:
     """Command line > ``--preset`` ([scenario], [agent] sigma_deg, [robot], [physics]) > defaults."""
-    from robots.pybullet_world import PhysicsConfig
+    from robots.physics import PhysicsConfig
 
     from ..config import load_preset
 

@@ -1,0 +1,271 @@
+"""Safety and fidelity monitors of a PyBullet run, as rollout observers.
+
+Each monitor has ``on_reset(world, obs)``, ``on_step(world, obs, states, actions)`` and
+``result() -> dict``, the observer protocol of :func:`pssim.rollout.rollout` (which merges
+``result()`` into :attr:`~pssim.rollout.RolloutResult.extra`). They read the world, never
+change it, so attaching them leaves the trajectory as it is.
+
+- :class:`TurnMonitor`: wheel-command saturation and planned vs achieved heading change.
+- :class:`ContactMonitor`: robot-robot contact onsets per robot-minute.
+- :class:`TippedMonitor`: robots whose body z axis leans beyond a tip angle.
+- :class:`StuckMonitor`: robots that moved less than a fraction of the commanded distance.
+
+A :class:`~robots.world.PyBulletWorld` runs :func:`default_monitors` itself (its
+``physics_summary()`` reports them); a world built with ``monitors=()`` leaves them to the
+caller: ``rollout(world, policy, observers=default_monitors(world))`` gives the same figures.
+The blow-up stop (non-finite state, a body thrown away) is not a monitor: it stays in the
+world, since a run must end there whether anyone watches or not.
+
+What a monitor reads from the world: ``world.command`` (the last :class:`DriveCommand`, None
+before the first ``apply_turns`` after reset), ``world.up_z`` (the z component of each body's
+z axis, cos of its tilt), ``world.robot_contacts(max_distance)``, ``world.scenario``,
+``world.n_agents``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+from numba import njit
+
+log = logging.getLogger(__name__)
+
+#: every key of :meth:`PyBulletWorld.physics_summary`, in its order
+SUMMARY_KEYS = ("periods", "saturated_fraction", "turn_achieved_over_commanded", "turn_planned_over_commanded",
+                "turn_achieved_over_planned", "feasible_turn_achieved_over_commanded", "contact_onsets",
+                "contacts_per_robot_minute", "contact_pair_periods", "tipped_robots", "stuck_robots",
+                "stuck_robot_periods")
+
+
+class DriveCommand(NamedTuple):
+    """The wheel command of one control period (what :meth:`PyBulletWorld.apply_turns` sent).
+
+    Attributes:
+        turn_rad: (N,) commanded heading changes, radians, + = left.
+        planned_turn_rad: (N,) the heading changes the saturated wheel speeds give (ideal kinematics).
+        saturated: (N,) bool, the commands beyond the wheel limit.
+    """
+
+    turn_rad: np.ndarray
+    planned_turn_rad: np.ndarray
+    saturated: np.ndarray
+
+
+def _ratio(a: float, b: float) -> float | None:
+    return float(a / b) if b > 0 else None
+
+
+class Monitor:
+    """Base class: counts the control periods it saw (``periods`` in its result)."""
+
+    def __init__(self) -> None:
+        self.periods = 0
+
+    def on_reset(self, world, obs) -> None:
+        self.periods = 0
+
+    def on_step(self, world, obs, states=None, actions=None) -> None:
+        self.periods += 1
+
+    def result(self) -> dict[str, Any]:
+        return {"periods": self.periods}
+
+
+@njit(cache=True)
+def _turn_sums(cmd, planned, saturated, h0, h1, sums, counts):
+    """Adds one period's turn figures: sums += (commanded |turn|, planned turn along the command,
+    achieved turn along it, then commanded and achieved over the feasible turning commands);
+    counts += (saturated commands, turning commands). The achieved turn of robot i is the
+    signed angle from heading h0[i] to h1[i]."""
+    for i in range(cmd.shape[0]):
+        c = cmd[i]
+        sign = 1.0 if c > 0 else (-1.0 if c < 0 else 0.0)
+        achieved = math.atan2(h0[i, 0] * h1[i, 1] - h0[i, 1] * h1[i, 0], h0[i, 0] * h1[i, 0] + h0[i, 1] * h1[i, 1])
+        sums[0] += abs(c)
+        sums[1] += planned[i] * sign
+        sums[2] += achieved * sign
+        if saturated[i]:
+            counts[0] += 1
+        if sign != 0:
+            counts[1] += 1
+            if not saturated[i]:
+                sums[3] += abs(c)
+                sums[4] += achieved * sign
+
+
+class TurnMonitor(Monitor):
+    """Wheel-command saturation and turn fidelity.
+
+    Per period with a command: the share of commands beyond the wheel limit, and the heading
+    change commanded, planned (after saturation, ideal kinematics) and achieved (simulated),
+    summed over turning commands along the command's sign (a turn the wrong way counts
+    negative). Figures: ``saturated_fraction``, ``turn_achieved_over_commanded``,
+    ``turn_planned_over_commanded``, ``turn_achieved_over_planned`` and
+    ``feasible_turn_achieved_over_commanded`` (commands within the limit only); None when
+    there is nothing to divide by. Periods without a command (a step right after reset) are
+    not counted.
+    """
+
+    def on_reset(self, world, obs) -> None:
+        super().on_reset(world, obs)
+        self._h = obs.headings
+        self.commands = 0
+        self.sums = np.zeros(5)  # commanded, planned, achieved, feasible commanded, feasible achieved (rad)
+        self.counts = np.zeros(2, dtype=np.int64)  # saturated, turning
+
+    def on_step(self, world, obs, states=None, actions=None) -> None:
+        super().on_step(world, obs)
+        cmd = world.command
+        if cmd is not None:
+            _turn_sums(cmd.turn_rad, cmd.planned_turn_rad, cmd.saturated, self._h, obs.headings, self.sums,
+                       self.counts)
+            self.commands += cmd.turn_rad.shape[0]
+        self._h = obs.headings
+
+    def result(self) -> dict[str, Any]:
+        c, p, a, fc, fa = (float(x) for x in self.sums)
+        return {**super().result(),
+                "saturated_fraction": _ratio(int(self.counts[0]), self.commands),
+                "turn_achieved_over_commanded": _ratio(a, c),
+                "turn_planned_over_commanded": _ratio(p, c),
+                "turn_achieved_over_planned": _ratio(a, p),
+                "feasible_turn_achieved_over_commanded": _ratio(fa, fc)}
+
+
+class ContactMonitor(Monitor):
+    """Robot-robot contacts, sampled at the end of every control period.
+
+    One whole-world ``getContactPoints`` per period (:meth:`PyBulletWorld.robot_contacts`):
+    robot pairs with a contact distance <= ``max_distance`` metres touch. A pair touching now
+    but not in the previous period is one contact onset. Figures: ``contact_onsets``,
+    ``contacts_per_robot_minute`` (2 x onsets / (N x simulated minutes): each contact
+    involves two robots) and ``contact_pair_periods`` (pairs touching, summed over periods).
+    """
+
+    def __init__(self, max_distance: float = 1.0e-4) -> None:
+        super().__init__()
+        self.max_distance = float(max_distance)
+        self.onsets = self.pair_periods = 0
+        self._n, self._dt = 1, 1.0
+
+    def on_reset(self, world, obs) -> None:
+        super().on_reset(world, obs)
+        self._n, self._dt = world.n_agents, float(world.scenario.dt)
+        self._prev: set = set()
+        self.onsets = self.pair_periods = 0
+
+    def on_step(self, world, obs, states=None, actions=None) -> None:
+        super().on_step(world, obs)
+        pairs = world.robot_contacts(self.max_distance)
+        self.pair_periods += len(pairs)
+        self.onsets += len(pairs - self._prev)
+        self._prev = pairs
+
+    def result(self) -> dict[str, Any]:
+        minutes = self.periods * self._dt / 60.0
+        return {**super().result(), "contact_onsets": self.onsets,
+                "contacts_per_robot_minute": _ratio(2 * self.onsets, self._n * minutes),
+                "contact_pair_periods": self.pair_periods}
+
+
+class TippedMonitor(Monitor):
+    """Robots whose body z axis leans more than ``tip_angle_deg`` from vertical at the end of
+    a period (logged once per robot). Figure: ``tipped_robots`` (how many ever tipped)."""
+
+    def __init__(self, tip_angle_deg: float = 30.0) -> None:
+        super().__init__()
+        self.cos_tip = math.cos(math.radians(tip_angle_deg))
+        self.tipped: set[int] = set()
+
+    def on_reset(self, world, obs) -> None:
+        super().on_reset(world, obs)
+        self.tipped = set()
+
+    def on_step(self, world, obs, states=None, actions=None) -> None:
+        super().on_step(world, obs)
+        tipped = np.flatnonzero(world.up_z < self.cos_tip)
+        for i in tipped.tolist():
+            if i not in self.tipped:
+                log.warning("robot %d tipped over at step %d", i, obs.t)
+                self.tipped.add(i)
+
+    def result(self) -> dict[str, Any]:
+        return {**super().result(), "tipped_robots": len(self.tipped)}
+
+
+@njit(cache=True)
+def _stuck_check(hist, slot, older, pos, check, thresh, stuck):
+    """hist[slot] = pos (a ring buffer of positions); when ``check``, stuck[i] = robot i moved
+    less than ``thresh`` since hist[older]; returns how many are stuck."""
+    nstuck = 0
+    for i in range(pos.shape[0]):
+        if check:
+            dx = pos[i, 0] - hist[older, i, 0]
+            dy = pos[i, 1] - hist[older, i, 1]
+            s = math.sqrt(dx * dx + dy * dy) < thresh
+            stuck[i] = s
+            nstuck += s
+        hist[slot, i, 0] = pos[i, 0]
+        hist[slot, i, 1] = pos[i, 1]
+    return nstuck
+
+
+class StuckMonitor(Monitor):
+    """Robots that moved less than ``fraction`` of the commanded distance v T w over the last
+    w = ``window_periods`` periods (judged from period w on). Figures: ``stuck_robots`` (how
+    many were ever stuck) and ``stuck_robot_periods`` (stuck robots summed over periods)."""
+
+    def __init__(self, window_periods: int = 20, fraction: float = 0.1) -> None:
+        super().__init__()
+        self.window = int(window_periods)
+        self.fraction = float(fraction)
+        self.stuck = np.zeros(0, dtype=bool)
+        self.robot_periods = 0
+
+    def on_reset(self, world, obs) -> None:
+        super().on_reset(world, obs)
+        w, n = self.window, world.n_agents
+        self._hist = np.repeat(np.ascontiguousarray(obs.positions, dtype=np.float64)[None], w + 1, axis=0)
+        self._thresh = self.fraction * float(world.scenario.v) * float(world.scenario.dt) * w
+        self._now = np.zeros(n, dtype=bool)
+        self.stuck = np.zeros(n, dtype=bool)  # ever stuck
+        self.robot_periods = 0
+
+    def on_step(self, world, obs, states=None, actions=None) -> None:
+        super().on_step(world, obs)
+        w, t = self.window, obs.t
+        # slot t % (w + 1) gets now; slot (t + 1) % (w + 1) holds step t - w
+        k = _stuck_check(self._hist, t % (w + 1), (t + 1) % (w + 1), obs.positions, t >= w, self._thresh, self._now)
+        if k:
+            self.robot_periods += k
+            self.stuck |= self._now
+
+    def result(self) -> dict[str, Any]:
+        return {**super().result(), "stuck_robots": int(self.stuck.sum()), "stuck_robot_periods": self.robot_periods}
+
+
+def default_monitors(physics) -> list[Monitor]:
+    """The monitors of ``physics_summary()``: turn, contacts (if ``count_contacts``), tipped, stuck.
+
+    Args:
+        physics: a :class:`~robots.physics.PhysicsConfig`, or a world with a ``physics`` one
+            (its thresholds: contact_distance, tip_angle_deg, stuck_window_periods, stuck_fraction).
+    """
+    ph = getattr(physics, "physics", physics)
+    mons: list[Monitor] = [TurnMonitor()]
+    if ph.count_contacts:
+        mons.append(ContactMonitor(ph.contact_distance))
+    mons += [TippedMonitor(ph.tip_angle_deg), StuckMonitor(ph.stuck_window_periods, ph.stuck_fraction)]
+    return mons
+
+
+def summarize(monitors, periods: int) -> dict[str, Any]:
+    """Every key of :data:`SUMMARY_KEYS` (None where no monitor measured it), then the monitors' figures."""
+    out: dict[str, Any] = dict.fromkeys(SUMMARY_KEYS)
+    out["periods"] = periods
+    for m in monitors:
+        out.update(m.result())
+    return out

@@ -1,0 +1,122 @@
+"""Physics settings of the PyBullet world (a frozen, validated dataclass).
+
+Defaults are ``shared/spec/physics.md``'s settings, measured for the e-puck. Units are SI
+unless the field name says otherwise (``*_deg``: degrees, ``*_periods``: control periods,
+``*_factor``: a multiple of something named in its docstring).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from .drive import SATURATION_MODES
+from .errors import RobotError
+
+# older spellings still read by from_dict (before the units were put into the names)
+_RENAMED = {"tip_angle": "tip_angle_deg", "stuck_window": "stuck_window_periods",
+            "blowup_speed": "blowup_speed_factor"}
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Physics settings of the PyBullet world, and the thresholds of its monitors.
+
+    Attributes:
+        timestep: physics timestep, s (1/240 = 240 Hz); the control period must be a multiple.
+        solver_iterations: constraint solver iterations per physics step (10-50 are faithful).
+        motor_force: wheel motor torque limit, N m (Bullet's "force" of a revolute joint);
+            None = the robot's effort limit.
+        wheel_friction: lateral friction coefficient of the wheels (Bullet multiplies it by
+            the ground's 1.0).
+        caster_friction: friction coefficient of casters (0: they must not steal traction).
+        saturation: "curvature" (scale both wheels, keep the path's curvature) or "clip"
+            (clip each wheel); see :mod:`robots.drive`.
+        collision_filter: wheels and casters touch only the ground (-19% time, physics.md).
+        engine_substeps: run the physics steps of a period as one stepSimulation with
+            numSubSteps (-7% time) instead of one call per step.
+        count_contacts: count robot-robot contacts every period (the contact monitor).
+        tip_angle_deg: a robot whose body z axis is more than this from vertical is tipped.
+        stuck_window_periods: control periods over which stuck robots are judged.
+        stuck_fraction: a robot that moved less than this fraction of v * T * window is stuck.
+        blowup_distance: m from the origin beyond which the physics has blown up.
+        blowup_speed_factor: a robot faster than this many times its top speed has blown up.
+        contact_distance: m; contact points with a distance up to this count as touching
+            (resting contacts settle at +0.0 to a few micrometres, not strictly below 0).
+    """
+
+    timestep: float = 1.0 / 240.0
+    solver_iterations: int = 10
+    motor_force: float | None = None
+    wheel_friction: float = 1.0
+    caster_friction: float = 0.0
+    saturation: str = "curvature"
+    collision_filter: bool = True
+    engine_substeps: bool = True
+    count_contacts: bool = True
+    tip_angle_deg: float = 30.0
+    stuck_window_periods: int = 20
+    stuck_fraction: float = 0.1
+    blowup_distance: float = 1.0e4
+    blowup_speed_factor: float = 50.0
+    contact_distance: float = 1.0e-4
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _check_type(f.name, getattr(self, f.name), f.default)
+        checks = (
+            (0 < self.timestep <= 0.1, f"timestep must be in (0, 0.1] s, got {self.timestep!r}"),
+            (1 <= self.solver_iterations <= 1000,
+             f"solver_iterations must be in [1, 1000], got {self.solver_iterations!r}"),
+            (self.motor_force is None or (math.isfinite(self.motor_force) and self.motor_force > 0),
+             f"motor_force must be > 0 N m, got {self.motor_force!r}"),
+            (self.wheel_friction >= 0 and self.caster_friction >= 0, "frictions must be >= 0"),
+            (self.saturation in SATURATION_MODES,
+             f"saturation must be one of {SATURATION_MODES}, got {self.saturation!r}"),
+            (0 < self.tip_angle_deg < 90, f"tip_angle_deg must be in (0, 90), got {self.tip_angle_deg!r}"),
+            (self.stuck_window_periods >= 1, f"stuck_window_periods must be >= 1, got {self.stuck_window_periods!r}"),
+            (0 <= self.stuck_fraction < 1, f"stuck_fraction must be in [0, 1), got {self.stuck_fraction!r}"),
+            (self.blowup_distance > 0, f"blowup_distance must be > 0 m, got {self.blowup_distance!r}"),
+            (self.blowup_speed_factor > 1, f"blowup_speed_factor must be > 1, got {self.blowup_speed_factor!r}"),
+            (0 <= self.contact_distance < 0.01, f"contact_distance must be in [0, 0.01) m, got {self.contact_distance!r}"),
+        )
+        for ok, msg in checks:
+            if not ok:
+                raise RobotError(f"physics.{msg}")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "PhysicsConfig":
+        """Build from a dict (older key spellings are read); unknown keys are errors."""
+        if not isinstance(data, dict):
+            raise RobotError(f"physics: expected a table of settings, got {type(data).__name__}")
+        data = {_RENAMED.get(k, k): v for k, v in data.items()}
+        names = {f.name for f in fields(cls)}
+        unknown = set(data) - names
+        if unknown:
+            raise RobotError(f"physics: unknown key(s) {sorted(unknown)}; known: {sorted(names)}")
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (``from_dict(to_dict())`` gives the same config)."""
+        return asdict(self)
+
+
+def _check_type(name: str, value: Any, default: Any) -> None:
+    """A field's value must have its default's type (int where an int is due; a float may be an int)."""
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+        want = "true or false"
+    elif isinstance(default, int):
+        ok = isinstance(value, numbers.Integral) and not isinstance(value, bool)
+        want = "an integer"
+    elif isinstance(default, str):
+        ok = isinstance(value, str)
+        want = "a string"
+    else:  # float, or None allowed (motor_force)
+        ok = (value is None and default is None) or (isinstance(value, numbers.Real) and not isinstance(value, bool)
+                                                    and not math.isnan(value))
+        want = "a number"
+    if not ok:
+        raise RobotError(f"physics.{name} must be {want}, got {value!r}")

@@ -1,0 +1,439 @@
+"""The PyBullet world: N differential-drive robots under physics behind the ``World`` interface.
+
+One control step (period T = ``scenario.dt``): the policy's heading change per robot is turned
+into wheel speeds (:mod:`robots.drive`, saturated at the robot's wheel limit), sent as velocity
+motor commands limited to the motor effort, and the physics runs T / timestep steps
+(240 Hz by default). Percepts come from the simulated poses and velocities: position = the
+root link's origin in the plane, heading = the root's forward (x) axis projected on the plane,
+speed = the base velocity along that heading.
+
+Settings follow ``shared/spec/physics.md`` (measured for the e-puck): DIRECT mode, the client id
+on every call, URDF_USE_INERTIA_FROM_FILE | URDF_USE_IMPLICIT_CYLINDER, wheels with lateral
+friction 1.0, casters (non-wheel links with a sphere collision) with friction 0, a collision
+filter so that wheels and casters touch only the ground and bodies touch bodies and the ground
+(:class:`~robots.physics.PhysicsConfig`).
+
+The world stops with :class:`~robots.errors.SimulationError` when the state is not finite or a
+body is thrown far away (a physics blow-up). Contacts, tipped and stuck robots and wheel
+saturation are counted by monitors (:mod:`robots.monitors`): the world runs
+:func:`~robots.monitors.default_monitors` itself unless built with ``monitors=()``, and
+:meth:`PyBulletWorld.physics_summary` reports them.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+from numba import njit
+
+from ._pb import pb
+
+from pssim.config import ScenarioConfig
+from pssim.world import Observation, World, as_seed_sequence, initial_state, target_at
+
+from .drive import _wheel_speeds_into
+from .errors import RobotError, SimulationError
+from .monitors import DriveCommand, Monitor, default_monitors, summarize
+from .physics import PhysicsConfig
+from .prepare import PreparedURDF, prepare_urdf
+from .spec import RobotSpec, inspect_urdf, resolve_robot, shipped_robots
+from .urdf_io import load_urdf
+
+__all__ = ["PhysicsConfig", "PyBulletWorld", "robot_scenario"]
+
+log = logging.getLogger(__name__)
+
+_GROUND, _BODY, _WHEEL = 1, 2, 4
+
+
+@njit(cache=True)
+def _read_poses(st, lp, lq_inv, rotate, lim_d, lim_v2, pos, head, speeds, up):
+    """Poses from the (N, 10) state rows [centre of mass 3, quaternion 4 (x, y, z, w), linear
+    velocity 3] of :meth:`PyBulletWorld._read`.
+
+    The root link's frame is the inertial frame times the inverse local inertial transform
+    (lp: local inertial position, lq_inv: the inverse of its rotation, applied when ``rotate``):
+    origin = com - R lp. Writes positions (N, 2), unit headings (N, 2: the body x axis in the
+    plane), speeds along them (N,) and up (N,: the z component of the body z axis).
+
+    Returns (0, -1) or, on a physics blow-up, (kind, robot): kind 1 = a non-finite value,
+    2 = a body beyond ``lim_d`` on some axis, 3 = faster than sqrt(lim_v2); the outputs are
+    then incomplete.
+    """
+    n = st.shape[0]
+    for i in range(n):
+        for j in range(10):
+            if not math.isfinite(st[i, j]):
+                return 1, i
+    for i in range(n):
+        if abs(st[i, 0]) > lim_d or abs(st[i, 1]) > lim_d or abs(st[i, 2]) > lim_d:
+            return 2, i
+    for i in range(n):
+        vx, vy, vz = st[i, 7], st[i, 8], st[i, 9]
+        if vx * vx + vy * vy + vz * vz > lim_v2:
+            return 3, i
+    for i in range(n):
+        x, y, z, w = st[i, 3], st[i, 4], st[i, 5], st[i, 6]
+        if rotate:  # link frame rotation = inertial rotation * inverse(local inertial rotation)
+            x2, y2, z2, w2 = lq_inv[0], lq_inv[1], lq_inv[2], lq_inv[3]
+            x, y, z, w = (w * x2 + x * w2 + y * z2 - z * y2, w * y2 - x * z2 + y * w2 + z * x2,
+                          w * z2 + x * y2 - y * x2 + z * w2, w * w2 - x * x2 - y * y2 - z * z2)
+        # the columns of the rotation matrix: body x, y and z axes
+        xa0 = 1 - 2 * (y * y + z * z)
+        xa1 = 2 * (x * y + w * z)
+        ya0 = 2 * (x * y - w * z)
+        ya1 = 1 - 2 * (x * x + z * z)
+        za0 = 2 * (x * z + w * y)
+        za1 = 2 * (y * z - w * x)
+        pos[i, 0] = st[i, 0] - xa0 * lp[0] - ya0 * lp[1] - za0 * lp[2]
+        pos[i, 1] = st[i, 1] - xa1 * lp[0] - ya1 * lp[1] - za1 * lp[2]
+        up[i] = 1 - 2 * (x * x + y * y)
+        norm = math.sqrt(xa0 * xa0 + xa1 * xa1)
+        if norm < 1e-12:
+            norm = 1.0
+        hx = xa0 / norm
+        hy = xa1 / norm
+        head[i, 0] = hx
+        head[i, 1] = hy
+        speeds[i] = st[i, 7] * hx + st[i, 8] * hy
+    return 0, -1
+
+
+@njit(cache=True)
+def _motor_targets(wl, wr, signs, nl, sent, changed):
+    """The per-joint motor targets (N, 2 nl): left wheel speeds times the left joints' signs,
+    then the right ones, written into ``sent`` (the targets last sent). ``changed`` gets the
+    robots whose targets differ bit for bit from the previous ones (NaN: none sent yet);
+    returns their count."""
+    nch = 0
+    for i in range(wl.shape[0]):
+        same = True
+        for j in range(2 * nl):
+            x = (wl[i] if j < nl else wr[i]) * signs[j]
+            y = sent[i, j]
+            if not (x == y and math.copysign(1.0, x) == math.copysign(1.0, y)):
+                same = False
+            sent[i, j] = x
+        if not same:
+            changed[nch] = i
+            nch += 1
+    return nch
+
+
+class PyBulletWorld(World):
+    """Differential-drive robots in PyBullet (DIRECT mode), one client per world.
+
+    Args:
+        scenario: the task in metres and seconds (``dt`` = control period T, ``v`` in m/s).
+        robot: a shipped robot's name, a path to any URDF, or a :class:`RobotSpec`.
+        physics: :class:`PhysicsConfig`.
+        robot_overrides: ``inspect_urdf`` overrides (wheel_radius, track, max_wheel_speed,
+            max_effort, left_joint, right_joint).
+        monitors: observers the world runs itself after reset and every step, reported by
+            :meth:`physics_summary`; None = :func:`~robots.monitors.default_monitors`,
+            ``()`` = none (attach them to a rollout instead).
+
+    Attributes:
+        client: the PyBullet client id (pass it as ``physicsClientId`` on every call).
+        body_ids: the robots' body ids, in agent order (valid after :meth:`reset`).
+        ground_id: the ground body id.
+        spec: the :class:`RobotSpec` of the (prepared) URDF.
+        prepared: the :class:`~robots.prepare.PreparedURDF` actually loaded (its ``changes``).
+        substeps: physics steps per control period.
+        monitors: the world's own monitors (a tuple).
+        command: the last :class:`~robots.monitors.DriveCommand` sent by :meth:`apply_turns`
+            (None after reset, until the first one).
+        up_z: (N,) the z component of each body's z axis at the last read (cos of its tilt).
+
+    Raises:
+        RobotError: the robot cannot drive this scenario (speed above its limit, start
+            spacing smaller than its footprint, a period that is not a multiple of the timestep).
+    """
+
+    def __init__(self, scenario: ScenarioConfig, robot: str | Path | RobotSpec = "epuck",
+                 physics: PhysicsConfig | None = None, *, robot_overrides: dict[str, Any] | None = None,
+                 monitors: Iterable[Monitor] | None = None):
+        self.scenario = scenario
+        self.physics = physics or PhysicsConfig()
+        if not isinstance(self.physics, PhysicsConfig):
+            raise RobotError(f"physics must be a PhysicsConfig, got {type(self.physics).__name__}")
+        overrides = dict(robot_overrides or {})
+        if isinstance(robot, RobotSpec):
+            for key in robot.overrides:
+                overrides.setdefault(key, robot.left_joints[0] if key == "left_joint" else
+                                     robot.right_joints[0] if key == "right_joint" else getattr(robot, key))
+            src, name = Path(robot.urdf), robot.name
+        else:
+            src = resolve_robot(robot)
+            name = str(robot) if str(robot) in shipped_robots() else None
+        self.prepared: PreparedURDF = prepare_urdf(src)
+        self.client = -1
+        try:
+            self.spec: RobotSpec = inspect_urdf(self.prepared.path, name=name, **overrides)
+            self._check_scenario()
+            self.client = pb.connect(pb.DIRECT)
+        except BaseException:
+            self.prepared.cleanup()
+            raise
+        self.monitors: tuple[Monitor, ...] = tuple(default_monitors(self.physics) if monitors is None else monitors)
+        self.body_ids: list[int] = []
+        self.ground_id = -1
+        self.t = 0
+        self._n = scenario.N
+        self.command: DriveCommand | None = None
+        self.up_z = np.ones(self._n)
+        self._obs: Observation | None = None
+
+    # -- setup ------------------------------------------------------------------------------
+    def _check_scenario(self) -> None:
+        sc, sp, ph = self.scenario, self.spec, self.physics
+        if sc.v > sp.max_speed:
+            raise RobotError(f"robot {sp.name!r} cannot drive at v = {sc.v:g} m/s: its top speed is "
+                             f"{sp.max_speed:.4g} m/s ({sp.max_wheel_speed:.4g} rad/s x {sp.wheel_radius:.4g} m)")
+        n_sub = sc.dt / ph.timestep
+        if abs(n_sub - round(n_sub)) > 1e-6 or round(n_sub) < 1:
+            raise RobotError(f"control period dt = {sc.dt:g} s is not a whole number of physics steps of "
+                             f"{ph.timestep:.6g} s ({n_sub:.3f})")
+        self.substeps = int(round(n_sub))
+        if sc.min_separation < 2 * sp.footprint_radius:
+            raise RobotError(f"scenario min_separation = {sc.min_separation:g} m is smaller than the robot's diameter "
+                             f"{2 * sp.footprint_radius:.3g} m: robots would start inside each other")
+        turn = math.degrees(sp.max_turn_per_period(sc.v, sc.dt))
+        if turn < 1.0:
+            log.warning("robot %s at v = %g m/s can turn only %.2f deg per %.3g s period", sp.name, sc.v, turn, sc.dt)
+
+    def _classify_links(self, body: int) -> tuple[list[int], list[int], list[int], list[int]]:
+        """(left wheel joint indices, right ones, caster link indices, other link indices)."""
+        cid = self.client
+        by_name = {}
+        for i in range(pb.getNumJoints(body, physicsClientId=cid)):
+            info = pb.getJointInfo(body, i, physicsClientId=cid)
+            by_name[info[1].decode()] = i
+        left = [by_name[j] for j in self.spec.left_joints]
+        right = [by_name[j] for j in self.spec.right_joints]
+        wheels = set(left + right)
+        urdf = load_urdf(self.prepared.path)
+        caster_links = {l.name for l in urdf.robot.links
+                        if l.collisions and all(c.geometry is not None and c.geometry.sphere is not None
+                                                for c in l.collisions)}
+        casters, others = [], [-1]
+        for i in range(pb.getNumJoints(body, physicsClientId=cid)):
+            if i in wheels:
+                continue
+            link_name = pb.getJointInfo(body, i, physicsClientId=cid)[12].decode()
+            (casters if link_name in caster_links else others).append(i)
+        return left, right, casters, others
+
+    def _build(self, pos: np.ndarray, heads: np.ndarray) -> None:
+        cid, ph, sp = self.client, self.physics, self.spec
+        pb.resetSimulation(physicsClientId=cid)
+        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
+        if ph.engine_substeps:
+            pb.setPhysicsEngineParameter(fixedTimeStep=self.scenario.dt, numSubSteps=self.substeps,
+                                         numSolverIterations=ph.solver_iterations, enableConeFriction=0,
+                                         deterministicOverlappingPairs=1, physicsClientId=cid)
+        else:
+            pb.setPhysicsEngineParameter(fixedTimeStep=ph.timestep, numSubSteps=0,
+                                         numSolverIterations=ph.solver_iterations, enableConeFriction=0,
+                                         deterministicOverlappingPairs=1, physicsClientId=cid)
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
+        self.ground_id = pb.createMultiBody(0, plane, physicsClientId=cid)
+        pb.changeDynamics(self.ground_id, -1, lateralFriction=1.0, physicsClientId=cid)
+        if ph.collision_filter:
+            pb.setCollisionFilterGroupMask(self.ground_id, -1, _GROUND, _GROUND | _BODY | _WHEEL, physicsClientId=cid)
+        z0 = sp.wheel_radius - sp.axle_height + 1e-4
+        flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
+        self.body_ids = []
+        for i in range(self._n):
+            yaw = math.atan2(heads[i, 1], heads[i, 0])
+            q = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
+            try:
+                b = pb.loadURDF(str(self.prepared.path), [pos[i, 0], pos[i, 1], z0], q, flags=flags,
+                                physicsClientId=cid)
+            except pb.error as exc:
+                raise RobotError(f"PyBullet cannot load {self.spec.urdf}: {exc}") from None
+            self.body_ids.append(b)
+        self._left, self._right, casters, others = self._classify_links(self.body_ids[0])
+        self._joints = self._left + self._right
+        force = ph.motor_force if ph.motor_force is not None else sp.max_effort
+        self._forces = [force] * len(self._joints)
+        nl = len(self._left)
+        self._signs = np.array(list(sp.left_signs) + list(sp.right_signs), dtype=float)
+        self._nl = nl
+        for b in self.body_ids:
+            for j in self._joints:
+                pb.changeDynamics(b, j, lateralFriction=ph.wheel_friction, physicsClientId=cid)
+            for c in casters:
+                pb.changeDynamics(b, c, lateralFriction=ph.caster_friction, spinningFriction=0.0,
+                                  rollingFriction=0.0, physicsClientId=cid)
+            if ph.collision_filter:
+                for l in others:
+                    pb.setCollisionFilterGroupMask(b, l, _BODY, _GROUND | _BODY, physicsClientId=cid)
+                for l in self._joints + casters:
+                    pb.setCollisionFilterGroupMask(b, l, _WHEEL, _GROUND, physicsClientId=cid)
+        info = pb.getDynamicsInfo(self.body_ids[0], -1, physicsClientId=cid)
+        self._local_pos = np.array(info[3], dtype=float)
+        lq = np.array(info[4], dtype=float)
+        self._rotate = not (np.allclose(lq, [0, 0, 0, 1]) or np.allclose(lq, [0, 0, 0, -1]))
+        self._local_orn_inv = np.array([-lq[0], -lq[1], -lq[2], lq[3]])
+        self._body_index = {b: i for i, b in enumerate(self.body_ids)}
+        self._lim_v2 = float((ph.blowup_speed_factor * self.spec.max_speed) ** 2)
+        # the wheel targets last sent (NaN: none yet, so that every robot gets its first command)
+        self._sent = np.full((self._n, 2 * nl), np.nan)
+        self._changed = np.zeros(self._n, dtype=np.int64)
+        self._v = np.full(self._n, float(self.scenario.v))
+
+    # -- World interface --------------------------------------------------------------------
+    def reset(self, seed) -> Observation:
+        rng = np.random.default_rng(as_seed_sequence(seed))
+        pos, heads = initial_state(self.scenario, rng)
+        self._build(pos, heads)
+        self.t = 0
+        self._obs = self._read()
+        # start with the wheels turning at the cruise speed command of a straight line
+        self.apply_turns(np.zeros(self._n))
+        self.command = None  # not a policy command: monitors do not count it
+        for m in self.monitors:
+            m.on_reset(self, self._obs)
+        return self.observe()
+
+    def observe(self) -> Observation:
+        if self._obs is None:
+            raise RuntimeError("observe() before reset()")
+        o = self._obs
+        return Observation(o.t, o.positions.copy(), o.headings.copy(), o.speeds.copy(), o.target.copy())
+
+    def apply_turns(self, turns: np.ndarray) -> None:
+        """Send one heading change per robot (radians over the next period, + = left) as wheel
+        speed commands, saturated at the wheel limit (``physics.saturation``)."""
+        turn_rad = np.array(turns, dtype=np.float64)  # a copy: the command is kept for the monitors
+        if turn_rad.shape != (self._n,):
+            raise ValueError(f"expected {self._n} turns, got shape {turn_rad.shape}")
+        if not np.isfinite(turn_rad).all():
+            raise ValueError(f"turns must be finite, got {turn_rad[~np.isfinite(turn_rad)][:3].tolist()}")
+        sp, n = self.spec, self._n
+        wl, wr, planned = np.empty(n), np.empty(n), np.empty(n)
+        saturated = np.empty(n, dtype=np.bool_)
+        _wheel_speeds_into(self._v, turn_rad, float(self.scenario.dt), float(sp.wheel_radius), float(sp.track),
+                           float(sp.max_wheel_speed), self.physics.saturation == "clip", wl, wr, saturated, planned)
+        self.command = DriveCommand(turn_rad, planned, saturated)
+        # only robots whose targets changed get a new command: re-sending the same velocity
+        # motor command (same targets, same forces) sets the same motor state in Bullet
+        sent = self._sent
+        nch = _motor_targets(wl, wr, self._signs, self._nl, sent, self._changed)
+        cid, joints, forces, mode = self.client, self._joints, self._forces, pb.VELOCITY_CONTROL
+        set_motors, bodies = pb.setJointMotorControlArray, self.body_ids
+        for i in self._changed[:nch].tolist():
+            set_motors(bodies[i], joints, mode, targetVelocities=sent[i].tolist(), forces=forces, physicsClientId=cid)
+
+    def step(self) -> Observation:
+        cid = self.client
+        if self.physics.engine_substeps:
+            pb.stepSimulation(physicsClientId=cid)
+        else:
+            for _ in range(self.substeps):
+                pb.stepSimulation(physicsClientId=cid)
+        self.t += 1
+        self._obs = obs = self._read()
+        for m in self.monitors:
+            m.on_step(self, obs)
+        return self.observe()
+
+    def close(self) -> None:
+        if self.client >= 0:
+            try:
+                pb.disconnect(physicsClientId=self.client)
+            except pb.error:
+                pass
+            self.client = -1
+        self.prepared.cleanup()
+
+    def __del__(self):  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # -- internals --------------------------------------------------------------------------
+    def _read(self) -> Observation:
+        """The observation now (and :attr:`up_z`); raises SimulationError on a physics blow-up."""
+        cid = self.client
+        gp, gv = pb.getBasePositionAndOrientation, pb.getBaseVelocity
+        flat: list[float] = []
+        for b in self.body_ids:  # physicsClientId passed positionally (a little less argument parsing)
+            pos, orn = gp(b, cid)
+            flat += pos
+            flat += orn
+            flat += gv(b, cid)[0]
+        n = self._n
+        st = np.array(flat, dtype=np.float64).reshape(n, 10)
+        pos, head, speeds, up = np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n)
+        kind, bad = _read_poses(st, self._local_pos, self._local_orn_inv, self._rotate,
+                                float(self.physics.blowup_distance), self._lim_v2, pos, head, speeds, up)
+        if kind:
+            raise self._blowup(kind, bad, st)
+        self.up_z = up
+        return Observation(self.t, pos, head, speeds, target_at(self.scenario, self.t))
+
+    def _blowup(self, kind: int, bad: int, st: np.ndarray) -> SimulationError:
+        where = f"physics blew up at step {self.t}: robot {bad}"
+        if kind == 1:
+            return SimulationError(f"{where} has a non-finite state")
+        if kind == 2:
+            return SimulationError(f"{where} was thrown to {st[bad, 0:3].round(2).tolist()}")
+        speed = float(np.sqrt(np.sum(st[bad, 7:10] ** 2)))
+        return SimulationError(f"{where} moves at {speed:.3g} m/s (top speed {self.spec.max_speed:.3g} m/s)")
+
+    def robot_contacts(self, max_distance: float | None = None) -> set[tuple[int, int]]:
+        """Pairs (i, j), i < j, of robots (agent indices) touching now: one whole-world
+        ``getContactPoints``, points with a contact distance <= ``max_distance`` metres
+        (default ``physics.contact_distance``)."""
+        idx = self._body_index
+        tol = self.physics.contact_distance if max_distance is None else max_distance
+        pairs = set()
+        ground = self.ground_id
+        for c in pb.getContactPoints(physicsClientId=self.client):
+            a, b = c[1], c[2]
+            # most contact points are wheels and casters on the ground: reject those first
+            if a != ground and b != ground and a != b and c[8] <= tol and a in idx and b in idx:
+                i, j = idx[a], idx[b]
+                pairs.add((i, j) if i < j else (j, i))
+        return pairs
+
+    @property
+    def footprint_radius(self) -> float:
+        """The robot's footprint radius, metres (for overlays)."""
+        return self.spec.footprint_radius
+
+    def physics_summary(self) -> dict[str, Any]:
+        """The figures of the world's monitors since reset (:data:`robots.monitors.SUMMARY_KEYS`,
+        None where no monitor measures it: contacts when ``count_contacts`` is off, say)."""
+        return summarize(self.monitors, self.t)
+
+
+def robot_scenario(spec: RobotSpec, n: int = 20, *, v: float | None = None, dt: float = 0.1, steps: int = 3000,
+                   target: tuple[float, float] = (3.0, 3.0), R0: float | None = None,
+                   arrival_radius: float | None = None, min_separation: float | None = None) -> ScenarioConfig:
+    """A scenario in metres and seconds sized for a robot (the default for ``pssim validate``).
+
+    Defaults: v = min(0.1 m/s, 0.78 x top speed) (e-puck: 0.1 m/s, below its 0.129 limit);
+    T = dt = 0.1 s; min_separation = 1.2 x the body diameter; R0 so that the robots fill about
+    15% of the start disc, rounded up to 5 cm (20 e-pucks: 0.5 m); target (3, 3) m, 4.24 m from
+    the centre, reached in about 430 steps at 0.1 m/s so that 3000 steps (300 s) include
+    arrival and circling; arrival radius = 3 body diameters (at least 0.1 m).
+    """
+    diam = 2 * spec.footprint_radius
+    if v is None:
+        v = round(min(0.1, 0.78 * spec.max_speed), 4)
+    sep = 1.2 * diam if min_separation is None else min_separation
+    if R0 is None:
+        R0 = math.ceil(math.sqrt(n * (sep / 2) ** 2 / 0.15) / 0.05) * 0.05
+    if arrival_radius is None:
+        arrival_radius = max(0.1, 3 * diam)
+    return ScenarioConfig(N=n, R0=R0, target=tuple(target), v=v, dt=dt, steps=steps,
+                          arrival_radius=arrival_radius, min_separation=sep)
+
