@@ -43,7 +43,7 @@ from pssim.kinematic import KinematicWorld
 from pssim.policy import Policy, atomic_write_text, utc_now
 from pssim.rollout import rollout
 from pssim.runner import run_jobs
-from robots.pybullet_world import PhysicsConfig, PyBulletWorld, robot_scenario
+from robots.world import PhysicsConfig, PyBulletWorld, robot_scenario
 from robots.spec import RobotSpec, load_robot
 
 log = logging.getLogger(__name__)
