@@ -30,11 +30,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pssim.policy import Policy, target_seeking_H  # noqa: E402
-from pssim.rollout import PSController, _Measure, rollout  # noqa: E402
-from robots._pb import pb  # noqa: E402
-from robots.world import PyBulletWorld, robot_scenario  # noqa: E402
-from robots.spec import load_robot  # noqa: E402
+from pssim.policy import Policy, target_seeking_H
+from pssim.rollout import PSController, _Measure, rollout
+from robots._pb import pb
+from robots.spec import load_robot
+from robots.world import PyBulletWorld, robot_scenario
 
 
 def target_seeker() -> Policy:
@@ -53,32 +53,37 @@ def bench_size(n: int, periods: int, blocks: int = 5, monitors: bool = True) -> 
     for _ in range(5):  # get the wheels going
         world.apply_turns(np.zeros(n))
         obs = world.step()
-    full, bare = [], []
+    full, bare, full_cpu, bare_cpu = [], [], [], []
     meas = _Measure(periods * blocks, n, sc.arrival_radius)  # what rollout() measures every step
     prev_c = meas(0, obs, None)
-    clock = time.perf_counter
+    clock, cpu = time.perf_counter, time.thread_time
     # alternate one full period and one bare period, so that load from other processes hits
-    # both alike; compare the medians of the per-period times
+    # both alike; compare the medians of the per-period times. The thread's CPU time beside
+    # the wall time: on a shared core it leaves out the time other processes held the core.
     for i in range(1, periods * blocks + 1):
-        t0 = clock()
+        c0, t0 = cpu(), clock()
         turns, _, _ = ctrl.decide(obs, rng, None)
         world.apply_turns(turns)
         new = world.step()
         prev_c = meas(i, new, prev_c, obs.positions)
         obs = new
-        t1 = clock()
+        c1, t1 = cpu(), clock()
         pb.stepSimulation(physicsClientId=world.client)
-        t2 = clock()
+        c2, t2 = cpu(), clock()
         full.append(t1 - t0)
         bare.append(t2 - t1)
+        full_cpu.append(c1 - c0)
+        bare_cpu.append(c2 - c1)
     world.close()
     robot_steps = n * world.substeps
     f, b = float(np.median(full)), float(np.median(bare))
+    fc, bc = float(np.median(full_cpu)), float(np.median(bare_cpu))
     return {"n": n, "monitors": monitors, "periods_per_block": periods, "blocks": blocks,
             "physics_hz": round(1 / world.physics.timestep),
             "us_per_robot_step_full": 1e6 * f / robot_steps, "us_per_robot_step_bare": 1e6 * b / robot_steps,
             "overhead_pct": 100 * (f - b) / b, "real_time_factor_full": sc.dt / f,
-            "real_time_factor_full_mean": sc.dt / float(np.mean(full))}
+            "real_time_factor_full_mean": sc.dt / float(np.mean(full)),
+            "overhead_pct_cpu": 100 * (fc - bc) / bc, "real_time_factor_full_cpu": sc.dt / fc}
 
 
 def _one_seed(args) -> float:
@@ -124,7 +129,8 @@ def main(argv=None) -> int:
         if not args.json:
             print(f"N={n:4d}: {r['us_per_robot_step_full']:6.1f} us/robot-step full, {r['us_per_robot_step_bare']:6.1f} "
                   f"bare stepSimulation, overhead {r['overhead_pct']:+5.1f}%, real-time factor "
-                  f"{r['real_time_factor_full']:5.2f}x (median of {periods * r['blocks']} periods each"
+                  f"{r['real_time_factor_full']:5.2f}x; thread CPU time: overhead {r['overhead_pct_cpu']:+5.1f}%, "
+                  f"real-time factor {r['real_time_factor_full_cpu']:5.2f}x (median of {periods * r['blocks']} periods each"
                   f"{'' if r['monitors'] else ', no monitors'})", flush=True)
     if args.parallel_seeds > 1:
         r = bench_parallel(args.parallel_n, args.parallel_steps, args.parallel_seeds)

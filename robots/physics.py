@@ -87,7 +87,7 @@ class PhysicsConfig:
                 raise RobotError(f"physics.{msg}")
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> "PhysicsConfig":
+    def from_dict(cls, data: dict[str, Any]) -> PhysicsConfig:
         """Build from a dict (older key spellings are read); unknown keys are errors."""
         if not isinstance(data, dict):
             raise RobotError(f"physics: expected a table of settings, got {type(data).__name__}")

@@ -24,17 +24,17 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 from numba import njit
 
-from ._pb import pb
-
 from pssim.config import ScenarioConfig
 from pssim.world import Observation, World, as_seed_sequence, initial_state, target_at
 
+from ._pb import pb
 from .drive import _wheel_speeds_into
 from .errors import RobotError, SimulationError
 from .monitors import DriveCommand, Monitor, default_monitors, summarize
@@ -198,7 +198,7 @@ class PyBulletWorld(World):
         if abs(n_sub - round(n_sub)) > 1e-6 or round(n_sub) < 1:
             raise RobotError(f"control period dt = {sc.dt:g} s is not a whole number of physics steps of "
                              f"{ph.timestep:.6g} s ({n_sub:.3f})")
-        self.substeps = int(round(n_sub))
+        self.substeps = round(n_sub)
         if sc.min_separation < 2 * sp.footprint_radius:
             raise RobotError(f"scenario min_separation = {sc.min_separation:g} m is smaller than the robot's diameter "
                              f"{2 * sp.footprint_radius:.3g} m: robots would start inside each other")

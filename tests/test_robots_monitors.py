@@ -7,14 +7,19 @@ import math
 import numpy as np
 import pytest
 
-pb = pytest.importorskip("pybullet")
-
 from pssim.config import ScenarioConfig
 from pssim.policy import Policy, target_seeking_H
 from pssim.rollout import rollout
+from robots._pb import pb
 from robots.drive import wheel_speeds
-from robots.monitors import (SUMMARY_KEYS, ContactMonitor, StuckMonitor, TippedMonitor, TurnMonitor,
-                             default_monitors)
+from robots.monitors import (
+    SUMMARY_KEYS,
+    ContactMonitor,
+    StuckMonitor,
+    TippedMonitor,
+    TurnMonitor,
+    default_monitors,
+)
 from robots.physics import PhysicsConfig
 from robots.spec import load_robot
 from robots.world import _BODY, _GROUND, PyBulletWorld, robot_scenario

@@ -1,10 +1,10 @@
 """Vendor URDFs prepared for PyBullet (meshes behind package://, massless links)."""
 
 import pytest
+from robot_urdfs import vendor_style, write
 
 from robots.prepare import prepare_urdf
 from robots.spec import inspect_urdf
-from robot_urdfs import vendor_style, write
 
 STL = b"solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0.01 0 0\nvertex 0 0.01 0\nendloop\nendfacet\nendsolid t\n"
 

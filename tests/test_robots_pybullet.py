@@ -4,14 +4,14 @@ import math
 
 import numpy as np
 import pytest
-
-pb = pytest.importorskip("pybullet")
+from robot_urdfs import vendor_style, write
 
 from pssim.config import ScenarioConfig
+from robots._pb import pb
 from robots.errors import RobotError, SimulationError
-from robots.world import PhysicsConfig, PyBulletWorld, robot_scenario
 from robots.spec import load_robot
-from robot_urdfs import vendor_style, write
+from robots.physics import PhysicsConfig
+from robots.world import PyBulletWorld, robot_scenario
 
 
 @pytest.fixture(scope="module")

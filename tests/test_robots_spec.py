@@ -3,10 +3,10 @@
 import math
 
 import pytest
+from robot_urdfs import diff_drive, robot, wheel, write
 
 from robots.errors import RobotError
 from robots.spec import inspect_urdf, load_robot, resolve_robot, shipped_robots
-from robot_urdfs import diff_drive, robot, wheel, write
 
 EXPECTED = {  # name: (wheel radius, track, top speed)
     "epuck": (0.0205, 0.053, 0.1288),

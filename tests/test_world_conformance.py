@@ -14,9 +14,8 @@ def test_kinematic_world_conforms():
 
 @pytest.mark.parametrize("monitors", [None, ()], ids=["own-monitors", "no-monitors"])
 def test_pybullet_world_conforms(monitors):
-    pytest.importorskip("pybullet")
-    from robots.world import PyBulletWorld, robot_scenario
     from robots.spec import load_robot
+    from robots.world import PyBulletWorld, robot_scenario
 
     sc = robot_scenario(load_robot("epuck"), n=4, steps=10)
     check_world(lambda: PyBulletWorld(sc, "epuck", monitors=monitors), steps=4)
