@@ -91,10 +91,11 @@ def kernel_rates(N: int, steps: int, reps: int, agent: AgentConfig | None = None
 _TREE_SCRIPT = """
 import hashlib, json, sys, time, numpy as np
 N, steps, rep = (int(x) for x in sys.argv[1:4])
-try:
-    from pssim.episode import train_episode, evaluate_episode
-except ImportError:
+import os, pssim
+if os.path.exists(os.path.join(os.path.dirname(pssim.__file__), "kernels.py")):  # the older layout
     from pssim.kernels import train_episode, evaluate_episode
+else:
+    from pssim.episode import train_episode, evaluate_episode
 from pssim.config import AgentConfig, ScenarioConfig
 ag, sc = AgentConfig(), ScenarioConfig(N=N, steps=steps)
 train_episode(np.ones((9, ag.m)), ag, sc, np.random.SeedSequence(0), steps=50)
@@ -244,10 +245,10 @@ def format_bench(res: dict) -> str:
              f"{'':28s}{'N=20':>14s}{'N=50':>14s}"]
     k20, k50 = res["kernel"]
     r20, r50 = res["reference"]
-    lines.append(f"{'kernel, learning':28s}{k20['train_agent_steps_per_s']:14,.0f}{k50['train_agent_steps_per_s']:14,.0f}")
-    lines.append(f"{'kernel, frozen H':28s}{k20['frozen_agent_steps_per_s']:14,.0f}{k50['frozen_agent_steps_per_s']:14,.0f}")
+    lines.append(f"{'fast path, learning':28s}{k20['train_agent_steps_per_s']:14,.0f}{k50['train_agent_steps_per_s']:14,.0f}")
+    lines.append(f"{'fast path, frozen H':28s}{k20['frozen_agent_steps_per_s']:14,.0f}{k50['frozen_agent_steps_per_s']:14,.0f}")
     lines.append(f"{'reference model, learning':28s}{r20['agent_steps_per_s']:14,.0f}{r50['agent_steps_per_s']:14,.0f}")
-    lines.append(f"{'kernel / reference':28s}{r20['kernel_train_over_reference']:14.0f}{r50['kernel_train_over_reference']:14.0f}")
+    lines.append(f"{'fast path / reference':28s}{r20['kernel_train_over_reference']:14.0f}{r50['kernel_train_over_reference']:14.0f}")
     if "baseline" in res:
         lines += ["", f"against {res['baseline']['path']} (same run, alternating, H trained one episode first)"]
         for row in res["baseline"]["rows"]:

@@ -13,7 +13,7 @@ import pytest
 
 from pssim.config import AgentConfig, ScenarioConfig
 from pssim.episode import evaluate_episode, train_episode
-from pssim.fast.knn import knn, knn_step, knn_workspace
+from pssim.fast.knn import _knn_brute_all, _knn_grid_all, knn, knn_workspace
 from pssim.fast.step import bin_noisy, h_update, percept_all, pick_action, row_cumsums, wrap_angle
 from pssim.model import glow_update, knn_indices, percept_states, sample_actions
 from pssim.model import h_update as model_h_update
@@ -67,8 +67,11 @@ def test_warm_knn_equals_the_model_along_a_trajectory():
     ws = {g: knn_workspace(n, k) for g in (False, True)}
     for t in range(60):
         ref = knn_indices(np.column_stack([px, py]), k)
+        row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
+        _knn_brute_all(px, py, k, nb[False], t > 0, row, cd, ci, bd, bi)
+        row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
+        _knn_grid_all(px, py, k, nb[True], t > 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
         for g in (False, True):
-            knn_step(px, py, k, nb[g], t > 0, g, *ws[g])
             assert np.array_equal(nb[g], ref)
         px = px + rng.normal(0, 0.7, n)
         py = py + rng.normal(0, 0.7, n)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .knn import knn_step
+from .knn import _knn_brute_all, _knn_grid_all
 from .step import percept_all, pick_action, row_cumsums
 
 
@@ -26,7 +26,10 @@ def decide(px, py, hx, hy, tx, ty, nbrs, use_grid, cos_th, theta_th, noise, use_
     k = nbrs.shape[1]
     ns, m = H.shape
     row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = kws
-    knn_step(px, py, k, nbrs, False, use_grid, row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+    if use_grid:
+        _knn_grid_all(px, py, k, nbrs, False, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+    else:
+        _knn_brute_all(px, py, k, nbrs, False, row, cd, ci, bd, bi)
     percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
     cum = np.empty(ns * m)
     row_cumsums(H.reshape(ns * m), cum, ns, m)

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .knn import knn_step
+from .knn import _knn_brute_all, _knn_grid_all
 from .step import RENORM_EXP, glow_mark, h_update, percept_all, pick_action, renormalise_glow, reward, turn_move
 from .step import row_cumsums
 
@@ -54,6 +54,7 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
     upd = np.empty(G.shape[1])
     R = np.empty(n)
     states = np.empty(n, dtype=np.int64)
+    acts = np.empty(n, dtype=np.int64)
     cum = np.empty(nsm)
     Hf = H.reshape(nsm)
     row_cumsums(Hf, cum, ns, m)
@@ -71,7 +72,12 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         ty0 = ty + vy * dt * t
         tx1 = tx + vx * dt * (t + 1)
         ty1 = ty + vy * dt * (t + 1)
-        knn_step(px, py, k, nbrs, have_nbrs[0] != 0, use_grid, row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+        # neighbour sets (a direct call per method: a dispatching helper in between, inlined or
+        # not, measured 3-10% slower at N = 20)
+        if use_grid:
+            _knn_grid_all(px, py, k, nbrs, have_nbrs[0] != 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+        else:
+            _knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, cd, ci, bd, bi)
         have_nbrs[0] = 1
         percept_all(px, py, hx, hy, nbrs, tx0, ty0, cos_th, theta_th, NZ[ls], use_noise, states)
         if learn and lazy:
@@ -96,9 +102,7 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
                 R[i] = r
                 glow_mark(G, i, s * m + a, q, c, lazy)
             dprev[i] = d_now
-            if do_trace:
-                trace_sa[ls, i, 0] = s
-                trace_sa[ls, i, 1] = a
+            acts[i] = a
         if learn:
             h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else 1.0)
             if lazy and c > 2.0 ** RENORM_EXP:
@@ -107,6 +111,8 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
                 ic = 1.0
         if do_trace:
             for i in range(n):
+                trace_sa[ls, i, 0] = states[i]
+                trace_sa[ls, i, 1] = acts[i]
                 trace_p[ls, i, 0] = px[i]
                 trace_p[ls, i, 1] = py[i]
                 trace_h[ls, i, 0] = hx[i]

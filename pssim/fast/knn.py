@@ -335,20 +335,9 @@ def knn(positions: np.ndarray, k: int, method: str = "auto") -> np.ndarray:
 
 
 def knn_workspace(n: int, k: int) -> tuple[np.ndarray, ...]:
-    """Scratch arrays for :func:`knn_step` at N agents and k neighbours (allocated once per episode)."""
+    """Scratch arrays at N agents and k neighbours, allocated once per episode: (row, cd, ci, bd,
+    bi) for :func:`_knn_brute_all`, (cd, ci, bd, bi, cell_of, items, start_buf, xs, ys) for
+    :func:`_knn_grid_all`."""
     return (np.empty(n), np.empty(n + 16), np.empty(n + 1, dtype=np.int64), np.empty(k), np.empty(k, dtype=np.int64),
             np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(4 * n + 17, dtype=np.int64),
             np.empty(n), np.empty(n))
-
-
-@njit(cache=True)
-def knn_step(px, py, k, nbrs, have_prev, use_grid, row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys):
-    """One step's neighbour sets into nbrs (N, k), by the grid or brute force (same sets).
-
-    With ``have_prev`` the rows of nbrs hold the previous step's sets (a bound, see above).
-    The scratch arrays come from :func:`knn_workspace`.
-    """
-    if use_grid:
-        _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
-    else:
-        _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi)

@@ -11,7 +11,8 @@ Each is the compiled form of one equation of :mod:`pssim.model` (docs/model.md):
 
 Scalar helpers are ``inline="always"`` (a non-inlined call passing arrays costs atomic
 reference counting, more than the work in a per-agent loop); per-step helpers take arrays
-and are called once per step. Everything is float64 without ``fastmath``.
+and are plain calls once per step (inlining :func:`h_update` measured about 10% slower at
+N = 20). Everything is float64 without ``fastmath``.
 
 Lazily scaled glow (used when 1 - eta is a power of two, as at the paper's eta = 0.5): each
 agent's glow is stored as G_i * c with c = (1-eta)^-t, so the per-step damping of all N*9*m
@@ -176,11 +177,17 @@ def h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
         for e in range(nsmp):
             upd[e] += r0 * G[i, e]
         i += 1
+    if inv_c != 1.0:  # one branch-free pass per case (a division per entry is not free)
+        for e in range(ns * m):
+            upd[e] = upd[e] * inv_c
+    if div_n != 1.0:
+        for e in range(ns * m):
+            upd[e] = upd[e] / div_n
     for s in range(ns):
         run = 0.0
         for a in range(m):
             e = s * m + a
-            h = (Hf[e] - gamma * (Hf[e] - 1.0)) + (upd[e] * inv_c) / div_n
+            h = (Hf[e] - gamma * (Hf[e] - 1.0)) + upd[e]
             h = h if h > h_min else h_min
             Hf[e] = h
             run += h
