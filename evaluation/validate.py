@@ -25,7 +25,6 @@ own PyBullet client); the progress bar counts control steps. The output folder f
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import math
@@ -43,7 +42,8 @@ from pssim.kinematic import KinematicWorld
 from pssim.policy import Policy, atomic_write_text, utc_now
 from pssim.rollout import rollout
 from pssim.runner import run_jobs
-from robots.world import PhysicsConfig, PyBulletWorld, robot_scenario
+from robots.physics import PhysicsConfig
+from robots.world import PyBulletWorld, robot_scenario
 from robots.spec import RobotSpec, load_robot
 
 log = logging.getLogger(__name__)
@@ -268,7 +268,7 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         out = prepare_output_dir(out_dir, force, ValidationError, command="validate", owned=FILES)
 
     sc_dict = scenario.to_dict()
-    ph_dict = dataclasses.asdict(physics)
+    ph_dict = physics.to_dict()
     pol_dict = policy.to_dict()
     rob = {"path": robot_path, "overrides": overrides}
     jobs = [{"kind": kind, "seed": s, "scenario": sc_dict, "policy": pol_dict, "robot": rob, "physics": ph_dict,

@@ -238,7 +238,7 @@ def dask_client(address: str, workers: int = 1):
         raise ClusterError("--scheduler needs dask.distributed: pip install 'pssim[cluster]'") from None
     try:
         if address == "local":
-            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, dashboard_address=None)
+            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, dashboard_address=":0")
             client = Client(cluster)
         else:
             cluster, client = None, Client(address, timeout="5s")
