@@ -65,10 +65,16 @@ class RolloutResult:
         last = int(arr.max()) if arrived.all() else None
         a = min(self.align_step, self.steps)
         end_nav = first if first is not None else self.steps
-        end_steady = max(a + 1, int(0.8 * end_nav)) if first is not None else self.steps
-        steady = self.elongation[a:end_steady + 1]
-        nav = self.elongation[a:end_nav + 1]
-        pol_steady = self.polarization[a:end_steady + 1]
+        # steady window [a, 80% of the first arrival], at least [a, a + 1] while that is still
+        # before the first arrival; the whole run if nobody arrives; empty (None) when the first
+        # arrival comes before the window could start
+        if first is None:
+            end_steady = self.steps
+        else:
+            end_steady = max(a + 1, int(0.8 * first)) if first > a + 1 else a - 1
+        steady = self.elongation[a:end_steady + 1] if end_steady >= a else self.elongation[:0]
+        nav = self.elongation[a:end_nav + 1] if end_nav >= a else self.elongation[:0]
+        pol_steady = self.polarization[a:end_steady + 1] if end_steady >= a else self.polarization[:0]
         out = {
             "seed": self.seed,
             "steps": self.steps,
@@ -80,7 +86,7 @@ class RolloutResult:
             "elongation_steady": float(np.median(steady)) if steady.size else None,
             "elongation_peak": float(nav.max()) if nav.size else None,
             "elongation_peak_step": int(a + np.argmax(nav)) if nav.size else None,
-            "steady_window": [a, int(end_steady)],
+            "steady_window": [a, int(end_steady)] if steady.size else None,
             "first_arrival": first,
             "last_arrival": last,
             "arrived_fraction": float(arrived.mean()),

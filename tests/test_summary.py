@@ -151,10 +151,7 @@ def test_extra_figures_are_merged():
     assert r.summary()["tipped_robots"] == 2
 
 
-@pytest.mark.xfail(strict=True, reason="first arrival before align_step: the peak window is empty (None) but the "
-                                       "steady window becomes [align_step, align_step + 1], after the arrival, and "
-                                       "reports a steady elongation (pssim/rollout.py, max(a + 1, ...))")
 def test_arrival_before_alignment_has_no_steady_window():
     s = make(arrivals=(5, 8), elong=ramp_inside(0, 100)).summary()
     assert s["elongation_peak"] is None
-    assert s["elongation_steady"] is None
+    assert s["elongation_steady"] is None and s["steady_window"] is None
