@@ -75,25 +75,35 @@ class Monitor:
 
 
 @njit(cache=True)
-def _turn_sums(cmd, planned, saturated, h0, h1, sums, counts):
-    """Adds one period's turn figures: sums += (commanded |turn|, planned turn along the command,
-    achieved turn along it, then commanded and achieved over the feasible turning commands);
-    counts += (saturated commands, turning commands). The achieved turn of robot i is the
-    signed angle from heading h0[i] to h1[i]."""
+def _turn_sums(cmd, planned, saturated, h0, h1, sums, comp, counts):
+    """Adds one period's turn figures to the run totals: sums += (commanded |turn|, planned turn
+    along the command, achieved turn along it, then commanded and achieved over the feasible
+    turning commands), counts += (saturated commands, turning commands). The achieved turn of
+    robot i is the signed angle from heading h0[i] to h1[i]. Each period's terms are summed in
+    turn, and the period sums added to the totals with Neumaier's compensation (``comp``), so
+    that a long run keeps its sums to a few ulps."""
+    part = np.zeros(5)
     for i in range(cmd.shape[0]):
         c = cmd[i]
         sign = 1.0 if c > 0 else (-1.0 if c < 0 else 0.0)
         achieved = math.atan2(h0[i, 0] * h1[i, 1] - h0[i, 1] * h1[i, 0], h0[i, 0] * h1[i, 0] + h0[i, 1] * h1[i, 1])
-        sums[0] += abs(c)
-        sums[1] += planned[i] * sign
-        sums[2] += achieved * sign
+        part[0] += abs(c)
+        part[1] += planned[i] * sign
+        part[2] += achieved * sign
         if saturated[i]:
             counts[0] += 1
         if sign != 0:
             counts[1] += 1
             if not saturated[i]:
-                sums[3] += abs(c)
-                sums[4] += achieved * sign
+                part[3] += abs(c)
+                part[4] += achieved * sign
+    for k in range(5):
+        t = sums[k] + part[k]
+        if abs(sums[k]) >= abs(part[k]):
+            comp[k] += (sums[k] - t) + part[k]
+        else:
+            comp[k] += (part[k] - t) + sums[k]
+        sums[k] = t
 
 
 class TurnMonitor(Monitor):
@@ -114,6 +124,7 @@ class TurnMonitor(Monitor):
         self._h = obs.headings
         self.commands = 0
         self.sums = np.zeros(5)  # commanded, planned, achieved, feasible commanded, feasible achieved (rad)
+        self.comp = np.zeros(5)  # their compensation terms: the totals are sums + comp
         self.counts = np.zeros(2, dtype=np.int64)  # saturated, turning
 
     def on_step(self, world, obs, states=None, actions=None) -> None:
@@ -121,12 +132,16 @@ class TurnMonitor(Monitor):
         cmd = world.command
         if cmd is not None:
             _turn_sums(cmd.turn_rad, cmd.planned_turn_rad, cmd.saturated, self._h, obs.headings, self.sums,
-                       self.counts)
+                       self.comp, self.counts)
             self.commands += cmd.turn_rad.shape[0]
         self._h = obs.headings
 
+    def totals(self) -> tuple[float, ...]:
+        """(commanded, planned, achieved, feasible commanded, feasible achieved) turn sums, rad."""
+        return tuple(float(x) for x in self.sums + self.comp)
+
     def result(self) -> dict[str, Any]:
-        c, p, a, fc, fa = (float(x) for x in self.sums)
+        c, p, a, fc, fa = self.totals()
         return {**super().result(),
                 "saturated_fraction": _ratio(int(self.counts[0]), self.commands),
                 "turn_achieved_over_commanded": _ratio(a, c),
