@@ -1,6 +1,6 @@
 """Validation of a shared H-matrix on physics: the same policy, scenario and seeds in the
 point-agent twin (:class:`pssim.kinematic.KinematicWorld`) and in PyBullet
-(:class:`robots.pybullet_world.PyBulletWorld`), reported side by side.
+(:class:`robots.world.PyBulletWorld`), reported side by side.
 
 Python use (stable API)::
 
@@ -207,7 +207,7 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         steps: control steps per run.
         out_dir: folder for validation.json/.md/.png and timeseries.csv; None = write nothing.
         v, dt, R0, target, arrival_radius, min_separation: scenario overrides in metres and
-            seconds (defaults: :func:`robots.pybullet_world.robot_scenario`).
+            seconds (defaults: :func:`robots.world.robot_scenario`).
         physics: :class:`PhysicsConfig` (default: 240 Hz, physics.md's settings).
         robot_overrides: ``inspect_urdf`` overrides (wheel_radius, track, max_wheel_speed, ...).
         sigma_deg: sensory noise on the perceived angles, degrees (both worlds).

@@ -1,7 +1,7 @@
 """The one ``World`` interface that the policy, the percept, the metrics and recorders see.
 
 Two implementations: :class:`pssim.kinematic.KinematicWorld` (the paper's point agents) and
-``robots.pybullet_world.PyBulletWorld`` (differential-drive robots under physics). "Validate
+``robots.world.PyBulletWorld`` (differential-drive robots under physics). "Validate
 on physics" is the same rollout with the other world.
 
 A control step is: ``obs = world.observe()``; the policy picks one turn per agent;

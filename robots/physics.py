@@ -1,6 +1,6 @@
 """Physics settings of the PyBullet world (a frozen, validated dataclass).
 
-Defaults are ``shared/spec/physics.md``'s settings, measured for the e-puck. Units are SI
+Defaults are ``docs/physics.md``'s settings, measured for the e-puck. Units are SI
 unless the field name says otherwise (``*_deg``: degrees, ``*_periods``: control periods,
 ``*_factor``: a multiple of something named in its docstring).
 """

@@ -7,7 +7,7 @@ motor commands limited to the motor effort, and the physics runs T / timestep st
 root link's origin in the plane, heading = the root's forward (x) axis projected on the plane,
 speed = the base velocity along that heading.
 
-Settings follow ``shared/spec/physics.md`` (measured for the e-puck): DIRECT mode, the client id
+Settings follow ``docs/physics.md`` (measured for the e-puck): DIRECT mode, the client id
 on every call, URDF_USE_INERTIA_FROM_FILE | URDF_USE_IMPLICIT_CYLINDER, wheels with lateral
 friction 1.0, casters (non-wheel links with a sphere collision) with friction 0, a collision
 filter so that wheels and casters touch only the ground and bodies touch bodies and the ground

@@ -2,7 +2,7 @@
 
 The eglRenderer plugin (shipped inside the pybullet wheel) loads on a machine without a GPU
 through Mesa's software rasteriser and on a GPU machine through the vendor driver; it is
-3-4x faster than TinyRenderer at 640x480 (``shared/spec/physics.md``). The choice is made
+3-4x faster than TinyRenderer at 640x480 (``docs/physics.md``). The choice is made
 once per physics client, logged, and kept in :attr:`PyBulletRenderer.backend` with the reason
 in :attr:`PyBulletRenderer.backend_reason`, so callers can report it.
 

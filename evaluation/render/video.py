@@ -14,7 +14,7 @@ An encoding error in that thread is raised in the caller at the next ``write`` o
 ``threaded=False`` encodes in the caller's thread. Both give the same file.
 
 Codecs measured with opencv-python-headless on the development machine
-(``shared/spec/physics.md``): mp4v in .mp4 (the default), MJPG and XVID in .avi, FFV1
+(``docs/physics.md``): mp4v in .mp4 (the default), MJPG and XVID in .avi, FFV1
 (lossless) in .mkv. avc1/H.264 is known but does not open here; asking for it gives a clear
 error rather than a silent fallback.
 """
