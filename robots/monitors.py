@@ -6,9 +6,14 @@ Each monitor has ``on_reset(world, obs)``, ``on_step(world, obs, states, actions
 change it, so attaching them leaves the trajectory as it is.
 
 - :class:`TurnMonitor`: wheel-command saturation and planned vs achieved heading change.
-- :class:`ContactMonitor`: robot-robot contact onsets per robot-minute.
+- :class:`ContactMonitor`: robot-robot contact onsets per robot-minute, and the relative speed
+  of the two bodies at each onset (impact speed).
 - :class:`TippedMonitor`: robots whose body z axis leans beyond a tip angle.
-- :class:`StuckMonitor`: robots that moved less than a fraction of the commanded distance.
+- :class:`StuckMonitor`: robots that moved less than a fraction of the commanded distance, and
+  the share of robot-periods spent so (stuck time share).
+- :class:`DistanceMonitor`: the smallest centre distance between any two robots, every period
+  (its distribution over the run). Reads positions only, so it runs on any world (the twin too).
+- :class:`SpeedMonitor`: the mean forward speed over robots and periods (any world).
 
 A :class:`~robots.world.PyBulletWorld` runs :func:`default_monitors` itself (its
 ``physics_summary()`` reports them); a world built with ``monitors=()`` leaves them to the
@@ -19,7 +24,8 @@ world, since a run must end there whether anyone watches or not.
 What a monitor reads from the world: ``world.command`` (the last :class:`DriveCommand`, None
 before the first ``apply_turns`` after reset), ``world.up_z`` (the z component of each body's
 z axis, cos of its tilt), ``world.robot_contacts(max_distance)``, ``world.scenario``,
-``world.n_agents``.
+``world.n_agents``; for impact speeds, the bodies' base velocities (``world.base_velocities()``
+when the world has it, else ``getBaseVelocity`` of ``world.body_ids`` in ``world.client``).
 """
 
 from __future__ import annotations
@@ -37,7 +43,9 @@ log = logging.getLogger(__name__)
 SUMMARY_KEYS = ("periods", "saturated_fraction", "turn_achieved_over_commanded", "turn_planned_over_commanded",
                 "turn_achieved_over_planned", "feasible_turn_achieved_over_commanded", "contact_onsets",
                 "contacts_per_robot_minute", "contact_pair_periods", "tipped_robots", "stuck_robots",
-                "stuck_robot_periods")
+                "stuck_robot_periods", "impact_speeds_m_s", "impact_speed_median_m_s", "impact_speed_p95_m_s",
+                "stuck_time_share", "min_centre_distance_min_m", "min_centre_distance_p5_m",
+                "min_centre_distance_median_m", "mean_speed_m_s")
 
 
 class DriveCommand(NamedTuple):
@@ -150,6 +158,23 @@ class TurnMonitor(Monitor):
                 "feasible_turn_achieved_over_commanded": _ratio(fa, fc)}
 
 
+def _base_velocities(world) -> np.ndarray | None:
+    """(N, 3) linear base velocities of the robots, m/s (None when the world has no bodies)."""
+    fn = getattr(world, "base_velocities", None)
+    if fn is not None:
+        return np.asarray(fn(), dtype=np.float64)
+    bodies = getattr(world, "body_ids", None)
+    if not bodies:
+        return None
+    from ._pb import pb  # noqa: PLC0415  (only worlds with PyBullet bodies get here)
+    cid = world.client
+    return np.array([pb.getBaseVelocity(b, physicsClientId=cid)[0] for b in bodies], dtype=np.float64)
+
+
+def _quantile(values, q: float) -> float | None:
+    return float(np.quantile(np.asarray(values, dtype=np.float64), q)) if len(values) else None
+
+
 class ContactMonitor(Monitor):
     """Robot-robot contacts, sampled at the end of every control period.
 
@@ -158,6 +183,12 @@ class ContactMonitor(Monitor):
     but not in the previous period is one contact onset. Figures: ``contact_onsets``,
     ``contacts_per_robot_minute`` (2 x onsets / (N x simulated minutes): each contact
     involves two robots) and ``contact_pair_periods`` (pairs touching, summed over periods).
+
+    Impact speed: at each onset, |v_i - v_j| of the two bodies' base (centre of mass) linear
+    velocities at the end of the previous period, i.e. the approach speed just before the
+    period in which they met (after the onset the contact has already slowed them). Figures:
+    ``impact_speeds_m_s`` (every onset's, in order), ``impact_speed_median_m_s`` and
+    ``impact_speed_p95_m_s`` (None without onsets).
     """
 
     def __init__(self, max_distance: float = 1.0e-4) -> None:
@@ -171,19 +202,30 @@ class ContactMonitor(Monitor):
         self._n, self._dt = world.n_agents, float(world.scenario.dt)
         self._prev: set = set()
         self.onsets = self.pair_periods = 0
+        self.impact_speeds: list[float] = []
+        self._vel = _base_velocities(world)
 
     def on_step(self, world, obs, states=None, actions=None) -> None:
         super().on_step(world, obs)
         pairs = world.robot_contacts(self.max_distance)
         self.pair_periods += len(pairs)
-        self.onsets += len(pairs - self._prev)
+        new = pairs - self._prev
+        self.onsets += len(new)
+        vel = self._vel
+        if new and vel is not None:
+            for i, j in sorted(new):
+                self.impact_speeds.append(float(np.linalg.norm(vel[i] - vel[j])))
         self._prev = pairs
+        self._vel = _base_velocities(world)
 
     def result(self) -> dict[str, Any]:
         minutes = self.periods * self._dt / 60.0
         return {**super().result(), "contact_onsets": self.onsets,
                 "contacts_per_robot_minute": _ratio(2 * self.onsets, self._n * minutes),
-                "contact_pair_periods": self.pair_periods}
+                "contact_pair_periods": self.pair_periods,
+                "impact_speeds_m_s": list(self.impact_speeds),
+                "impact_speed_median_m_s": _quantile(self.impact_speeds, 0.5),
+                "impact_speed_p95_m_s": _quantile(self.impact_speeds, 0.95)}
 
 
 class TippedMonitor(Monitor):
@@ -231,7 +273,9 @@ def _stuck_check(hist, slot, older, pos, check, thresh, stuck):
 class StuckMonitor(Monitor):
     """Robots that moved less than ``fraction`` of the commanded distance v T w over the last
     w = ``window_periods`` periods (judged from period w on). Figures: ``stuck_robots`` (how
-    many were ever stuck) and ``stuck_robot_periods`` (stuck robots summed over periods)."""
+    many were ever stuck), ``stuck_robot_periods`` (stuck robots summed over periods) and
+    ``stuck_time_share`` (stuck_robot_periods over N x the judged periods: the share of robot
+    time spent stuck; None before a whole window)."""
 
     def __init__(self, window_periods: int = 20, fraction: float = 0.1) -> None:
         super().__init__()
@@ -239,6 +283,7 @@ class StuckMonitor(Monitor):
         self.fraction = float(fraction)
         self.stuck = np.zeros(0, dtype=bool)
         self.robot_periods = 0
+        self.judged = 0
 
     def on_reset(self, world, obs) -> None:
         super().on_reset(world, obs)
@@ -248,22 +293,94 @@ class StuckMonitor(Monitor):
         self._now = np.zeros(n, dtype=bool)
         self.stuck = np.zeros(n, dtype=bool)  # ever stuck
         self.robot_periods = 0
+        self.judged = 0  # periods judged (t >= w)
 
     def on_step(self, world, obs, states=None, actions=None) -> None:
         super().on_step(world, obs)
         w, t = self.window, obs.t
         # slot t % (w + 1) gets now; slot (t + 1) % (w + 1) holds step t - w
         k = _stuck_check(self._hist, t % (w + 1), (t + 1) % (w + 1), obs.positions, t >= w, self._thresh, self._now)
+        if t >= w:
+            self.judged += 1
         if k:
             self.robot_periods += k
             self.stuck |= self._now
 
     def result(self) -> dict[str, Any]:
-        return {**super().result(), "stuck_robots": int(self.stuck.sum()), "stuck_robot_periods": self.robot_periods}
+        n = int(self.stuck.shape[0])
+        return {**super().result(), "stuck_robots": int(self.stuck.sum()), "stuck_robot_periods": self.robot_periods,
+                "stuck_time_share": _ratio(self.robot_periods, n * self.judged)}
+
+
+@njit(cache=True)
+def _min_pair_distance(pos):
+    """The smallest distance between two rows of pos (N, 2); inf for N < 2."""
+    best = np.inf
+    n = pos.shape[0]
+    for i in range(n):
+        xi, yi = pos[i, 0], pos[i, 1]
+        for j in range(i + 1, n):
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            d = dx * dx + dy * dy
+            if d < best:
+                best = d
+    return math.sqrt(best)
+
+
+class DistanceMonitor(Monitor):
+    """The smallest centre distance between any two robots (position = the root link's origin
+    in the plane), at the end of every period. Figures over the periods seen:
+    ``min_centre_distance_min_m``, ``min_centre_distance_p5_m`` (5th percentile) and
+    ``min_centre_distance_median_m``; :attr:`per_period` keeps the series. Runs on any world
+    (positions only): the twin's point agents may come closer than a body diameter, robots
+    may not without pressing into each other."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.per_period: list[float] = []
+
+    def on_reset(self, world, obs) -> None:
+        super().on_reset(world, obs)
+        self.per_period = []
+
+    def on_step(self, world, obs, states=None, actions=None) -> None:
+        super().on_step(world, obs)
+        if obs.positions.shape[0] >= 2:
+            self.per_period.append(float(_min_pair_distance(np.ascontiguousarray(obs.positions, dtype=np.float64))))
+
+    def result(self) -> dict[str, Any]:
+        d = self.per_period
+        return {**super().result(), "min_centre_distance_min_m": float(min(d)) if d else None,
+                "min_centre_distance_p5_m": _quantile(d, 0.05), "min_centre_distance_median_m": _quantile(d, 0.5)}
+
+
+class SpeedMonitor(Monitor):
+    """The mean forward speed (``obs.speeds``: the base velocity along the heading), over
+    robots and periods: ``mean_speed_m_s``. Any world (the twin's agents move at v)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._sum, self._count = 0.0, 0
+
+    def on_reset(self, world, obs) -> None:
+        super().on_reset(world, obs)
+        self._sum = 0.0
+        self._count = 0
+
+    def on_step(self, world, obs, states=None, actions=None) -> None:
+        super().on_step(world, obs)
+        sp = np.asarray(obs.speeds, dtype=np.float64)
+        self._sum += math.fsum(sp.tolist())
+        self._count += sp.shape[0]
+
+    def result(self) -> dict[str, Any]:
+        return {**super().result(), "mean_speed_m_s": _ratio(self._sum, self._count)}
 
 
 def default_monitors(physics) -> list[Monitor]:
-    """The monitors of ``physics_summary()``: turn, contacts (if ``count_contacts``), tipped, stuck.
+    """The monitors of ``physics_summary()``: turn, contacts (if ``count_contacts``), tipped, stuck,
+    centre distance and speed.
 
     Args:
         physics: a :class:`~robots.physics.PhysicsConfig`, or a world with a ``physics`` one
@@ -273,7 +390,8 @@ def default_monitors(physics) -> list[Monitor]:
     mons: list[Monitor] = [TurnMonitor()]
     if ph.count_contacts:
         mons.append(ContactMonitor(ph.contact_distance))
-    mons += [TippedMonitor(ph.tip_angle_deg), StuckMonitor(ph.stuck_window_periods, ph.stuck_fraction)]
+    mons += [TippedMonitor(ph.tip_angle_deg), StuckMonitor(ph.stuck_window_periods, ph.stuck_fraction),
+             DistanceMonitor(), SpeedMonitor()]
     return mons
 
 
