@@ -2,8 +2,9 @@
 
 A command is a heading change ``turn_rad`` (radians, + = left / counter-clockwise) over the
 control period ``T`` at forward speed ``v``: ``omega = turn_rad / T`` and the wheel angular
-speeds are ``w_left = (v - omega * b / 2) / r`` and ``w_right = (v + omega * b / 2) / r``
-(track b, wheel radius r). A left turn speeds up the right wheel.
+speeds are ``w_left = (v - omega * b / 2) / r_left`` and ``w_right = (v + omega * b / 2) / r_right``
+(track b, each side's own wheel radius: a robot whose wheels differ by 0.5 mm still drives
+straight when told to). A left turn speeds up the right wheel.
 
 Saturation at the wheel speed limit ``w_max`` is honest (the robot's real limit is kept) and
 comes in two documented modes:
@@ -27,17 +28,17 @@ SATURATION_MODES = ("curvature", "clip")
 
 
 @njit(cache=True)
-def _wheel_speeds_into(v, turn_rad, T, wheel_radius, track, max_wheel_speed, clip, wl, wr, saturated, planned):
-    """:func:`wheel_speeds` into preallocated (N,) arrays (v: (N,) speeds). The world calls it
-    every control period; a numba loop costs a few microseconds where a dozen numpy calls on
-    (N,) arrays cost about 15."""
+def _wheel_speeds_into(v, turn_rad, T, r_left, r_right, track, max_wheel_speed, clip, wl, wr, saturated, planned):
+    """:func:`wheel_speeds` into preallocated (N,) arrays (v: (N,) speeds; r_left, r_right: the
+    sides' wheel radii). The world calls it every control period; a numba loop costs a few
+    microseconds where a dozen numpy calls on (N,) arrays cost about 15."""
     n = turn_rad.shape[0]
     limit = max_wheel_speed * (1 + 1e-12)
     for i in range(n):
         omega = turn_rad[i] / T
         half = 0.5 * omega * track
-        a = (v[i] - half) / wheel_radius
-        b = (v[i] + half) / wheel_radius
+        a = (v[i] - half) / r_left
+        b = (v[i] + half) / r_right
         peak = max(abs(a), abs(b))
         s = peak > limit
         saturated[i] = s
@@ -50,10 +51,18 @@ def _wheel_speeds_into(v, turn_rad, T, wheel_radius, track, max_wheel_speed, cli
             b = b * scale
         wl[i] = a
         wr[i] = b
-        planned[i] = (b - a) * wheel_radius / track * T
+        planned[i] = (b * r_right - a * r_left) / track * T
 
 
-def wheel_speeds(v: float | np.ndarray, turn_rad: np.ndarray, T: float, wheel_radius: float, track: float,
+def _radii(wheel_radius) -> tuple[float, float]:
+    """(left, right) from one radius or a (left, right) pair."""
+    if np.ndim(wheel_radius) == 0:
+        return float(wheel_radius), float(wheel_radius)
+    left, right = wheel_radius
+    return float(left), float(right)
+
+
+def wheel_speeds(v: float | np.ndarray, turn_rad: np.ndarray, T: float, wheel_radius, track: float,
                  max_wheel_speed: float = np.inf, mode: str = "curvature"
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Wheel angular speeds for a heading change per period, saturated at the wheel limit.
@@ -62,7 +71,8 @@ def wheel_speeds(v: float | np.ndarray, turn_rad: np.ndarray, T: float, wheel_ra
         v: forward speed (m/s), scalar or one per command.
         turn_rad: heading changes over the period, radians, + = left (any shape).
         T: control period, s.
-        wheel_radius, track: metres.
+        wheel_radius: metres, one for both sides or a (left, right) pair (``spec.wheel_radii``).
+        track: metres (``spec.effective_track_m``).
         max_wheel_speed: rad/s (inf = no limit).
         mode: ``"curvature"`` or ``"clip"`` (see the module docstring).
 
@@ -81,14 +91,17 @@ def wheel_speeds(v: float | np.ndarray, turn_rad: np.ndarray, T: float, wheel_ra
     n = flat.shape[0]
     wl, wr, planned = np.empty(n), np.empty(n), np.empty(n)
     saturated = np.empty(n, dtype=np.bool_)
-    _wheel_speeds_into(speed, flat, float(T), float(wheel_radius), float(track), float(max_wheel_speed),
+    r_left, r_right = _radii(wheel_radius)
+    _wheel_speeds_into(speed, flat, float(T), r_left, r_right, float(track), float(max_wheel_speed),
                        mode == "clip", wl, wr, saturated, planned)
     return wl.reshape(shape), wr.reshape(shape), saturated.reshape(shape), planned.reshape(shape)
 
 
-def body_motion(w_left: np.ndarray, w_right: np.ndarray, wheel_radius: float, track: float
+def body_motion(w_left: np.ndarray, w_right: np.ndarray, wheel_radius, track: float
                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Forward speed (m/s) and yaw rate (rad/s) of ideal wheels: the inverse of the conversion."""
-    v = 0.5 * (w_left + w_right) * wheel_radius
-    omega = (w_right - w_left) * wheel_radius / track
+    """Forward speed (m/s) and yaw rate (rad/s) of ideal wheels: the inverse of the conversion
+    (``wheel_radius``: one radius or a (left, right) pair)."""
+    r_left, r_right = _radii(wheel_radius)
+    v = 0.5 * (w_left * r_left + w_right * r_right)
+    omega = (w_right * r_right - w_left * r_left) / track
     return v, omega

@@ -2,6 +2,9 @@
 
 What PyBullet gets wrong with description files as vendors publish them, and what is done:
 
+- ROS substitution args left by xacro (``$(optenv VAR default)``, ``$(arg ...)``,
+  ``$(find pkg)``) make PyBullet read zeros: they are expanded (:mod:`robots.urdf_io`).
+
 - ``package://pkg/...`` (and relative) mesh paths it cannot find make ``loadURDF`` fail. Each
   mesh is looked up (``ROS_PACKAGE_PATH``, then the folders above the URDF: a folder named
   ``pkg``, a sibling ``pkg/``, or one whose ``package.xml`` names ``pkg``); found ones are
@@ -18,7 +21,6 @@ from __future__ import annotations
 
 import copy
 import logging
-import os
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -27,7 +29,7 @@ from pathlib import Path
 from lxml import etree
 
 from .errors import RobotError
-from .urdf_io import parse_urdf_xml
+from .urdf_io import find_package, read_urdf, resolve_mesh  # noqa: F401 (re-exported)
 
 log = logging.getLogger(__name__)
 
@@ -52,46 +54,6 @@ class PreparedURDF:
         if self.tmpdir is not None:
             shutil.rmtree(self.tmpdir, ignore_errors=True)
             self.tmpdir = None
-
-
-def _package_xml_name(d: Path) -> str | None:
-    px = d / "package.xml"
-    if not px.is_file():
-        return None
-    try:
-        root = etree.fromstring(
-            px.read_bytes(), parser=etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False))
-    except etree.XMLSyntaxError:
-        return None
-    el = root.find("name")
-    return el.text.strip() if el is not None and el.text else None
-
-
-def resolve_mesh(filename: str, urdf_dir: Path) -> Path | None:
-    """Find the file behind a URDF mesh filename, or None."""
-    if filename.startswith("file://"):
-        p = Path(filename[7:])
-        return p if p.is_file() else None
-    if filename.startswith("package://"):
-        rest = filename[len("package://"):]
-        pkg, _, rel = rest.partition("/")
-        candidates = []
-        for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
-            if entry:
-                candidates += [Path(entry) / pkg, Path(entry)]
-        for anc in [urdf_dir, *urdf_dir.parents]:
-            candidates += [anc / pkg]
-            if anc.name == pkg or _package_xml_name(anc) == pkg:
-                candidates.append(anc)
-        for c in candidates:
-            p = c / rel
-            if p.is_file():
-                return p.resolve()
-        return None
-    p = Path(filename)
-    if not p.is_absolute():
-        p = urdf_dir / p
-    return p.resolve() if p.is_file() else None
 
 
 def _has_geometry(link) -> bool:
@@ -178,8 +140,9 @@ def prepare_urdf(path: str | Path, out_dir: str | Path | None = None) -> Prepare
         out_dir: where to write the copy; default a new temporary folder owned by the result.
     """
     path = Path(path)
-    tree = parse_urdf_xml(path)
+    tree, substitutions = read_urdf(path)
     prepared, changes = prepare_tree(tree, path.resolve().parent)
+    changes = substitutions + changes
     tmp = None
     if out_dir is None:
         tmp = Path(tempfile.mkdtemp(prefix="pssim-urdf-"))

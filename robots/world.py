@@ -163,9 +163,8 @@ class PyBulletWorld(World):
             raise RobotError(f"physics must be a PhysicsConfig, got {type(self.physics).__name__}")
         overrides = dict(robot_overrides or {})
         if isinstance(robot, RobotSpec):
-            for key in robot.overrides:
-                overrides.setdefault(key, robot.left_joints[0] if key == "left_joint" else
-                                     robot.right_joints[0] if key == "right_joint" else getattr(robot, key))
+            for key, val in robot.override_kwargs().items():
+                overrides.setdefault(key, val)
             src, name = Path(robot.urdf), robot.name
         else:
             src = resolve_robot(robot)
@@ -245,7 +244,7 @@ class PyBulletWorld(World):
         pb.changeDynamics(self.ground_id, -1, lateralFriction=1.0, physicsClientId=cid)
         if ph.collision_filter:
             pb.setCollisionFilterGroupMask(self.ground_id, -1, _GROUND, _GROUND | _BODY | _WHEEL, physicsClientId=cid)
-        z0 = sp.wheel_radius - sp.axle_height + 1e-4
+        z0 = -sp.contact_z_m + 1e-4  # the wheels' lowest point 0.1 mm above the ground
         flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
         self.body_ids = []
         for i in range(self._n):
@@ -318,8 +317,9 @@ class PyBulletWorld(World):
         sp, n = self.spec, self._n
         wl, wr, planned = np.empty(n), np.empty(n), np.empty(n)
         saturated = np.empty(n, dtype=np.bool_)
-        _wheel_speeds_into(self._v, turn_rad, float(self.scenario.dt), float(sp.wheel_radius), float(sp.track),
-                           float(sp.max_wheel_speed), self.physics.saturation == "clip", wl, wr, saturated, planned)
+        _wheel_speeds_into(self._v, turn_rad, float(self.scenario.dt), float(sp.wheel_radius_left_m),
+                           float(sp.wheel_radius_right_m), float(sp.effective_track_m), float(sp.max_wheel_speed),
+                           self.physics.saturation == "clip", wl, wr, saturated, planned)
         self.command = DriveCommand(turn_rad, planned, saturated)
         # only robots whose targets changed get a new command: re-sending the same velocity
         # motor command (same targets, same forces) sets the same motor state in Bullet
