@@ -115,6 +115,51 @@ def _cmd_inspect(args) -> int:
     return 0
 
 
+def _cmd_calibrate(args) -> int:
+    _need_physics()
+    from robots.calibrate import DEFAULT_TOLERANCES, calibrate
+    from robots.physics import PhysicsConfig
+
+    tol = {}
+    for item in args.tol or []:
+        key, sep, val = item.partition("=")
+        if not sep or key not in DEFAULT_TOLERANCES:
+            raise PssimError(f"--tol {item!r}: expected KEY=VALUE with KEY one of {', '.join(DEFAULT_TOLERANCES)}")
+        try:
+            tol[key] = float(val)
+        except ValueError:
+            raise PssimError(f"--tol {item!r}: {val!r} is not a number") from None
+    physics = {}
+    if args.solver_iterations is not None:
+        physics["solver_iterations"] = args.solver_iterations
+    if args.hz is not None:
+        if not args.hz > 0:
+            raise PssimError(f"--hz must be > 0, got {args.hz}")
+        physics["timestep"] = 1.0 / args.hz
+    result = calibrate(args.robot, PhysicsConfig(**physics), v=args.v, dt=args.dt, tolerances=tol,
+                       cache=not args.no_cache, robot_overrides=_overrides(args),
+                       compare_iterations=args.compare_iterations)
+    if args.json:
+        print(json.dumps(result.to_dict()))
+    else:
+        d = result.to_dict()
+        st = d["settings"]
+        print(f"calibration of {result.robot!r} ({result.urdf}) at {st['v']:g} m/s, period {st['dt']:g} s, "
+              f"{st['physics']['solver_iterations']} solver iterations" + (" (cached)" if result.cached else ""))
+        print(f"  {'':<28} {'file':>10} {'measured':>10}")
+        rows = [("wheel radius, mm", d["radius_m"], 1000), ("  left, mm", d["radius_left_m"], 1000),
+                ("  right, mm", d["radius_right_m"], 1000), ("track, mm", d["track_m"], 1000),
+                ("largest turn per period, deg", d["max_turn_per_period_deg"], 1)]
+        for label, fm, k in rows:
+            print(f"  {label:<28} {fm['file'] * k:>10.2f} {fm['measured'] * k:>10.2f}")
+        print(f"  yaw drift {d['drift_deg_per_min']:+.3f} deg/min, lateral drift {d['lateral_drift_m'] * 1000:+.1f} mm, "
+              f"speed ratio {d['speed_ratio']:.4f}, turn gain {d['turn_gain']:.4f}")
+        for line in result.lines:
+            print(line)
+        print(result.verdict)
+    return 1 if (args.strict and result.verdict == "FAIL") else 0
+
+
 #: today's validate defaults, used where neither the command line nor --preset gives a value
 _VALIDATE_DEFAULTS = {"robot": "epuck", "n": 20, "steps": 3000, "dt": 0.1, "target": (3.0, 3.0), "sigma": 0.0}
 _ROBOT_KEYS = ("name", "wheel_radius", "track", "max_wheel_speed", "max_effort", "left_joint", "right_joint")
@@ -208,6 +253,23 @@ def register(subparsers) -> None:
     pi.add_argument("--json", action="store_true", help="one JSON line")
     _add_overrides(pi)
     pi.set_defaults(func=_cmd_inspect)
+    pc = rsub.add_parser("calibrate", help="drive one robot alone in PyBullet: effective radius and track, drift, "
+                                           "speed ratio, turn gain, next to what the file says (PASS/WARN/FAIL)")
+    pc.add_argument("robot", metavar="ROBOT", help="a shipped robot's name or a URDF file")
+    pc.add_argument("--speed", dest="v", type=float, help="m/s (default min(0.1, 0.78 x top speed))")
+    pc.add_argument("--dt", type=float, default=0.1, help="control period, s (default 0.1)")
+    pc.add_argument("--solver-iterations", type=_positive_int("--solver-iterations"),
+                    help="physics solver iterations (default: PhysicsConfig's)")
+    pc.add_argument("--hz", type=float, help="physics rate (default 240)")
+    pc.add_argument("--compare-iterations", action="store_true",
+                    help="measure again at twice the solver iterations; WARN when radius, track or drift move")
+    pc.add_argument("--tol", action="append", metavar="KEY=VALUE",
+                    help="a tolerance, e.g. radius_pass_rel=0.02 or drift_pass_deg_per_min=0.5 (repeatable)")
+    pc.add_argument("--no-cache", action="store_true", help="measure even when a cached result exists (stores none)")
+    pc.add_argument("--strict", action="store_true", help="exit with status 1 when the verdict is FAIL")
+    pc.add_argument("--json", action="store_true", help="one JSON object")
+    _add_overrides(pc)
+    pc.set_defaults(func=_cmd_calibrate)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
     pv = subparsers.add_parser("validate", help="run one policy in the point-agent twin and in PyBullet, side by side")
