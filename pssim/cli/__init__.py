@@ -16,7 +16,8 @@ from .. import __version__
 from ..errors import PssimError
 
 # modules that contribute subcommands; a missing optional dependency hides only its own
-_COMMAND_MODULES = ("pssim.cli.core", "pssim.cli.experiments", "pssim.cli.robots", "pssim.cli.render")
+_COMMAND_MODULES = ("pssim.cli.core", "pssim.cli.experiments", "pssim.cli.robots", "pssim.cli.render",
+                    "pssim.cli.export")
 
 
 class _Parser(argparse.ArgumentParser):
