@@ -31,10 +31,19 @@ class PhysicsConfig:
             None = the robot's effort limit.
         wheel_friction: lateral friction coefficient of the wheels (Bullet multiplies it by
             the ground's 1.0).
-        caster_friction: friction coefficient of casters (0: they must not steal traction).
+        caster_friction: lateral friction coefficient of casters and skids: every non-wheel
+            link whose collision geometry (box, cylinder, sphere or mesh) reaches within
+            ``robots.spec.GROUND_TOLERANCE_M`` of the wheels' contact plane (``RobotSpec.ground_links``).
+            Default 0: a skid that drags steals traction and yaws the robot (a box skid at
+            PyBullet's default 0.5 veered 22 degrees in 60 s, issue 8); spinning and rolling
+            friction of those links are 0 as well.
         saturation: "curvature" (scale both wheels, keep the path's curvature) or "clip"
             (clip each wheel); see :mod:`robots.drive`.
-        collision_filter: wheels and casters touch only the ground (-19% time, physics.md).
+        collision_filter: kept so that older configs load; it no longer filters anything. Wheels
+            used to touch only the ground, so robots overlapped at protruding wheels without a
+            contact (issue 8); now every link collides with the ground and with other robots, and
+            only a robot's links among themselves are skipped (PyBullet's default without
+            self-collision), whatever this says.
         engine_substeps: run the physics steps of a period as one stepSimulation with
             numSubSteps (-7% time) instead of one call per step.
         count_contacts: count robot-robot contacts every period (the contact monitor).

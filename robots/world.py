@@ -9,9 +9,11 @@ speed = the base velocity along that heading.
 
 Settings follow ``docs/physics.md`` (measured for the e-puck): DIRECT mode, the client id
 on every call, URDF_USE_INERTIA_FROM_FILE | URDF_USE_IMPLICIT_CYLINDER, wheels with lateral
-friction 1.0, casters (non-wheel links with a sphere collision) with friction 0, a collision
-filter so that wheels and casters touch only the ground and bodies touch bodies and the ground
-(:class:`~robots.physics.PhysicsConfig`).
+friction 1.0, casters and skids (every non-wheel link whose collision geometry, of any shape,
+reaches the wheels' contact plane: ``RobotSpec.ground_links``) with ``caster_friction`` (default
+0), and no collision groups: wheels and bodies collide with the ground and with other robots'
+wheels and bodies; only a robot's links among themselves are skipped (PyBullet's default
+without self-collision) (:class:`~robots.physics.PhysicsConfig`).
 
 The world stops with :class:`~robots.errors.SimulationError` when the state is not finite or a
 body is thrown far away (a physics blow-up). Contacts, tipped and stuck robots and wheel
@@ -41,13 +43,10 @@ from .monitors import DriveCommand, Monitor, default_monitors, summarize
 from .physics import PhysicsConfig
 from .prepare import PreparedURDF, prepare_urdf
 from .spec import RobotSpec, inspect_urdf, resolve_robot, shipped_robots
-from .urdf_io import load_urdf
 
 __all__ = ["PhysicsConfig", "PyBulletWorld", "robot_scenario"]
 
 log = logging.getLogger(__name__)
-
-_GROUND, _BODY, _WHEEL = 1, 2, 4
 
 
 @njit(cache=True)
@@ -206,26 +205,28 @@ class PyBulletWorld(World):
             log.warning("robot %s at v = %g m/s can turn only %.2f deg per %.3g s period", sp.name, sc.v, turn, sc.dt)
 
     def _classify_links(self, body: int) -> tuple[list[int], list[int], list[int], list[int]]:
-        """(left wheel joint indices, right ones, caster link indices, other link indices)."""
+        """(left wheel joint indices, right ones, caster/skid link indices, other link indices).
+
+        Casters and skids are the spec's ``ground_links``: every non-wheel link, of any shape,
+        whose collision geometry comes within ``GROUND_TOLERANCE_M`` of the wheels' contact
+        plane (index -1 is the root link)."""
         cid = self.client
         by_name = {}
+        link_index = {self.spec.root_link: -1}
         for i in range(pb.getNumJoints(body, physicsClientId=cid)):
             info = pb.getJointInfo(body, i, physicsClientId=cid)
             by_name[info[1].decode()] = i
+            link_index[info[12].decode()] = i
         left = [by_name[j] for j in self.spec.left_joints]
         right = [by_name[j] for j in self.spec.right_joints]
         wheels = set(left + right)
-        urdf = load_urdf(self.prepared.path)
-        caster_links = {l.name for l in urdf.robot.links
-                        if l.collisions and all(c.geometry is not None and c.geometry.sphere is not None
-                                                for c in l.collisions)}
-        casters, others = [], [-1]
-        for i in range(pb.getNumJoints(body, physicsClientId=cid)):
+        ground = set(self.spec.ground_links)
+        casters, others = [], []
+        for name, i in link_index.items():
             if i in wheels:
                 continue
-            link_name = pb.getJointInfo(body, i, physicsClientId=cid)[12].decode()
-            (casters if link_name in caster_links else others).append(i)
-        return left, right, casters, others
+            (casters if name in ground else others).append(i)
+        return left, right, sorted(casters), sorted(others)
 
     def _build(self, pos: np.ndarray, heads: np.ndarray) -> None:
         cid, ph, sp = self.client, self.physics, self.spec
@@ -242,8 +243,6 @@ class PyBulletWorld(World):
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
         self.ground_id = pb.createMultiBody(0, plane, physicsClientId=cid)
         pb.changeDynamics(self.ground_id, -1, lateralFriction=1.0, physicsClientId=cid)
-        if ph.collision_filter:
-            pb.setCollisionFilterGroupMask(self.ground_id, -1, _GROUND, _GROUND | _BODY | _WHEEL, physicsClientId=cid)
         z0 = -sp.contact_z_m + 1e-4  # the wheels' lowest point 0.1 mm above the ground
         flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
         self.body_ids = []
@@ -269,11 +268,10 @@ class PyBulletWorld(World):
             for c in casters:
                 pb.changeDynamics(b, c, lateralFriction=ph.caster_friction, spinningFriction=0.0,
                                   rollingFriction=0.0, physicsClientId=cid)
-            if ph.collision_filter:
-                for l in others:
-                    pb.setCollisionFilterGroupMask(b, l, _BODY, _GROUND | _BODY, physicsClientId=cid)
-                for l in self._joints + casters:
-                    pb.setCollisionFilterGroupMask(b, l, _WHEEL, _GROUND, physicsClientId=cid)
+        # no collision groups: every link (wheels included) collides with the ground and with every
+        # link of the other robots; a robot's own links never collide with each other (the URDF is
+        # loaded without URDF_USE_SELF_COLLISION), which is the one filtering a wheel needs
+        self._casters = casters
         info = pb.getDynamicsInfo(self.body_ids[0], -1, physicsClientId=cid)
         self._local_pos = np.array(info[3], dtype=float)
         lq = np.array(info[4], dtype=float)

@@ -73,3 +73,37 @@ def test_clip_leaves_feasible_wheels_alone():
     ref_l, ref_r, _, _ = wheel_speeds(0.1, d[1:], 0.1, R, B, WMAX, "curvature")
     assert sat.tolist() == [True, False]
     assert wr[0] == WMAX and (wl[1], wr[1]) == (ref_l[0], ref_r[0])
+
+
+def test_per_side_radii_drive_straight():
+    # 30.0 and 30.5 mm wheels: each side gets v / r_side, so both contact points roll at v
+    r = (0.0300, 0.0305)
+    wl, wr, sat, planned = wheel_speeds(0.1, np.zeros(2), 0.1, r, B, 100.0)
+    assert wl == pytest.approx(0.1 / r[0]) and wr == pytest.approx(0.1 / r[1])
+    assert np.allclose(planned, 0.0, atol=1e-15)
+    v, omega = body_motion(wl, wr, r, B)
+    assert np.allclose(v, 0.1) and np.allclose(omega, 0.0, atol=1e-12)
+    # the mean radius on both sides would turn: the check above can fail
+    _, omega_mean = body_motion(*wheel_speeds(0.1, np.zeros(1), 0.1, 0.03025, B, 100.0)[:2], r, B)
+    assert abs(omega_mean[0]) > 0.01
+
+
+def test_per_side_radii_turns_are_exact():
+    r = (0.0300, 0.0305)
+    d = math.radians(3)
+    wl, wr, sat, planned = wheel_speeds(0.1, np.array([d, -d]), 0.1, r, B, 100.0)
+    v, omega = body_motion(wl, wr, r, B)
+    assert np.allclose(v, 0.1) and np.allclose(omega * 0.1, [d, -d]) and np.allclose(planned, [d, -d])
+    # one radius or an equal pair: the same numbers
+    one = wheel_speeds(0.1, np.array([d]), 0.1, R, B, WMAX)
+    pair = wheel_speeds(0.1, np.array([d]), 0.1, (R, R), B, WMAX)
+    assert all(np.array_equal(a, b) for a, b in zip(one, pair))
+
+
+def test_per_side_saturation_keeps_both_wheels_in_the_limit():
+    r = (0.0300, 0.0305)
+    wl, wr, sat, planned = wheel_speeds(0.1, np.radians([0.0, 30.0]), 0.1, r, B, 3.0)
+    assert sat.all() and np.all(np.maximum(abs(wl), abs(wr)) <= 3.0 + 1e-12)
+    # straight at the limit: the smaller wheel saturates, the curvature (0) is kept
+    v, omega = body_motion(wl, wr, r, B)
+    assert omega[0] == pytest.approx(0.0, abs=1e-12) and v[0] == pytest.approx(3.0 * r[0])

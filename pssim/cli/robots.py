@@ -96,8 +96,21 @@ def _cmd_inspect(args) -> int:
     print(f"  root link       {spec.root_link}")
     print(f"  drive           differential, {sides}")
     print(f"  left wheel(s)   {', '.join(spec.left_joints)}   right wheel(s) {', '.join(spec.right_joints)}")
-    print(f"  wheel radius    {spec.wheel_radius * 1000:.2f} mm")
-    print(f"  track           {spec.track * 1000:.2f} mm")
+    rl, rr = spec.wheel_radii
+    if rl == rr:
+        print(f"  wheel radius    {spec.wheel_radius * 1000:.2f} mm")
+    else:
+        print(f"  wheel radius    left {rl * 1000:.2f} mm, right {rr * 1000:.2f} mm (each side converted with its own)")
+    print(f"  track           {spec.track * 1000:.2f} mm between the wheels' ground contact points"
+          + (f" (joint origins: {spec.track_joints_m * 1000:.2f} mm)"
+             if abs(spec.track_joints_m - spec.track) > 1e-6 else ""))
+    if spec.skid_steer or spec.effective_track_m != spec.track:
+        print(f"  effective track {spec.effective_track_m * 1000:.2f} mm (what the drive uses"
+              + ("; set" if "effective_track" in spec.overrides else "; = geometric until calibrated") + ")")
+    if spec.ground_links:
+        clear = dict(spec.link_clearance_m)
+        print("  casters/skids   " + ", ".join(f"{n} ({clear[n] * 1000:+.1f} mm)" for n in spec.ground_links)
+              + ": friction physics.caster_friction (default 0)")
     print(f"  wheel limit     {spec.max_wheel_speed:.4g} rad/s (top speed {spec.max_speed:.4g} m/s)")
     print(f"  motor effort    {spec.max_effort:.4g} N m")
     print(f"  footprint       radius {spec.footprint_radius * 1000:.1f} mm (diameter {2 * spec.footprint_radius * 1000:.1f} mm)")
@@ -110,8 +123,13 @@ def _cmd_inspect(args) -> int:
               f"({math.degrees(spec.max_turn_rate(v)):.1f} deg/s)")
     else:
         print(f"  largest turn    none: {v:g} m/s is above the top speed {spec.max_speed:.4g} m/s")
+    for line in spec.substitutions:
+        print(f"  substitution    {line}")
     for c in prep.changes:
-        print(f"  for PyBullet    {c}")
+        if c not in spec.substitutions:
+            print(f"  for PyBullet    {c}")
+    for w in spec.warnings:
+        print(f"  WARNING         {w}")
     return 0
 
 
