@@ -1,0 +1,34 @@
+"""Reinforcement-learning environments over any pssim world (the ``rl`` extra: PettingZoo, Gymnasium).
+
+- :class:`SwarmParallelEnv`: a PettingZoo ``ParallelEnv``, every agent of the swarm acting
+  (observation: the 9-state percept, optionally with the raw angles; action: one of the m
+  turns; reward: the paper's, docs/model.md sections 2, 3 and 7).
+- :class:`SwarmGymEnv`: a Gymnasium ``Env``, one agent learning among agents that follow a
+  given H (default the shipped policy); registered as ``pssim/SwarmNav-v0``.
+- :class:`SwarmTask`: the numpy task both are built on (world, seeds, percept, reward).
+- :class:`DotRenderer`: the numpy-only frames of ``render_mode="rgb_array"``.
+
+Worlds: the point-agent world of a :class:`~pssim.config.ScenarioConfig` by default, or any
+:class:`~pssim.world.World` (or a callable returning one); PyBullet robots come from the robots
+layer, ``robots.envs.pybullet_parallel_env`` and ``robots.envs.pybullet_gym_env``.
+"""
+
+from ._deps import MissingExtraError, gymnasium
+from .parallel import SwarmParallelEnv
+from .render import DotRenderer
+from .single import SwarmGymEnv
+from .task import EnvError, Percept, SwarmTask
+
+GYM_ID = "pssim/SwarmNav-v0"
+
+if GYM_ID not in gymnasium.registry:
+    gymnasium.register(id=GYM_ID, entry_point="pssim.envs.single:SwarmGymEnv")
+
+
+def parallel_env(*args, **kwargs) -> SwarmParallelEnv:
+    """PettingZoo's customary constructor: ``SwarmParallelEnv(*args, **kwargs)``."""
+    return SwarmParallelEnv(*args, **kwargs)
+
+
+__all__ = ["DotRenderer", "EnvError", "GYM_ID", "MissingExtraError", "Percept", "SwarmGymEnv", "SwarmParallelEnv",
+           "SwarmTask", "parallel_env"]

@@ -1,0 +1,104 @@
+"""The PettingZoo ``ParallelEnv`` view: every agent of the swarm acts at every step."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..config import AgentConfig, ScenarioConfig
+from ._deps import ParallelEnv, spaces
+from ._shared import RENDER_MODES, Renderer, Rendering, agent_observation, observation_space
+from .task import EnvError, SwarmTask, WorldArg
+
+
+class SwarmParallelEnv(Rendering, ParallelEnv):
+    """N PS agents navigating to the target, as a PettingZoo parallel environment.
+
+    Agents are ``"agent_0" .. "agent_{N-1}"`` (agent i is the world's agent i). Each observes
+    its percept state, ``Discrete(9)`` (docs/model.md, section 2), or with ``angles=True`` a
+    ``Dict(state=Discrete(9), angles=Box(-pi, pi, (2,)))`` adding theta_n and theta_t in
+    radians; each acts with ``Discrete(m)`` (action a turns by (a - (m-1)/2) dtheta) and earns
+    the paper's reward (section 7). There is no terminal state: every agent is truncated after
+    ``scenario.steps`` steps and ``agents`` is then empty.
+
+    Args:
+        scenario: the task (default the paper's); with ``world`` given, the world's.
+        agent: :class:`AgentConfig` (k, m, dtheta_deg, theta_th_deg, sigma_deg, w_d, w_o).
+        world: a :class:`pssim.world.World`, a zero-argument callable returning one (then the
+            env closes it), or None for the point-agent world (``robots.envs`` builds PyBullet).
+        angles: add the raw angles to the observations.
+        render_mode: None or ``"rgb_array"``.
+        renderer: callable(observation) -> (H, W, 3) uint8 RGB; default :class:`DotRenderer`.
+
+    Attributes:
+        task: the :class:`SwarmTask` (its ``world``, ``observation``, ``percept``, ``t``).
+    """
+
+    metadata = {"name": "pssim_swarm_v0", "render_modes": list(RENDER_MODES), "render_fps": 30,
+                "is_parallelizable": True}
+
+    def __init__(self, scenario: ScenarioConfig | None = None, agent: AgentConfig | None = None, *,
+                 world: WorldArg = None, angles: bool = False, render_mode: str | None = None,
+                 renderer: Renderer | None = None):
+        self._init_render(render_mode, renderer)
+        self.task = SwarmTask(scenario, agent, world=world, angles=angles)
+        self.possible_agents = [f"agent_{i}" for i in range(self.task.n)]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        obs_space, act_space = observation_space(angles), spaces.Discrete(self.task.m)
+        self.observation_spaces = {a: obs_space for a in self.possible_agents}
+        self.action_spaces = {a: act_space for a in self.possible_agents}
+        self.agents: list[str] = []
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self.observation_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self.action_spaces[self._check_agent(agent)]
+
+    def _check_agent(self, agent: str) -> str:
+        if agent not in self._index:
+            raise EnvError(f"unknown agent {agent!r}; agents are agent_0 .. agent_{self.task.n - 1}")
+        return agent
+
+    def _observations(self) -> dict[str, Any]:
+        p = self.task.percept
+        return {a: agent_observation(p, i) for i, a in enumerate(self.possible_agents)}
+
+    def reset(self, seed: int | np.random.SeedSequence | None = None, options: dict | None = None):
+        self.task.reset(seed)
+        self.agents = list(self.possible_agents)
+        return self._observations(), {a: {} for a in self.agents}
+
+    def step(self, actions: dict[str, Any]):
+        if not self.agents:
+            raise EnvError("no live agents: call reset() first" if self.task.observation is None
+                           else "the episode is over (every agent was truncated); call reset()")
+        if not isinstance(actions, dict):
+            raise EnvError(f"actions must be a dict {{agent: action index}}, got {type(actions).__name__}")
+        missing = [a for a in self.agents if a not in actions]
+        extra = [a for a in actions if a not in self._index]
+        if missing or extra:
+            raise EnvError(f"actions must name every live agent once: missing {missing[:3]}"
+                           f"{'...' if len(missing) > 3 else ''}, unknown {extra[:3]}")
+        vals = []
+        for a in self.possible_agents:
+            v = np.asarray(actions[a])
+            if v.shape != () or not np.issubdtype(v.dtype, np.integer):
+                raise EnvError(f"action of {a} must be one integer index, got {actions[a]!r}")
+            vals.append(int(v))
+        _, R, truncated = self.task.step(np.array(vals, dtype=np.int64))
+        obs = self._observations()
+        rewards = {a: float(R[i]) for i, a in enumerate(self.possible_agents)}
+        terminations = {a: False for a in self.possible_agents}
+        truncations = {a: truncated for a in self.possible_agents}
+        infos = {a: {} for a in self.possible_agents}
+        if truncated:
+            self.agents = []
+        return obs, rewards, terminations, truncations, infos
+
+    def render(self) -> np.ndarray | None:
+        return self._frame(self.task)
+
+    def close(self) -> None:
+        self.task.close()

@@ -1,0 +1,299 @@
+"""pssim.envs: the PettingZoo and Gymnasium views over the point-agent and PyBullet worlds.
+
+The API checkers of both libraries, then what the checkers cannot see: the reward and the
+percept are the reference equations on the world's own positions, the seeds give the
+rollout's random numbers (an env stepped with the policy's draws is that rollout, step for
+step), bad input is one line, and the example trains.
+"""
+
+import math
+import runpy
+import warnings
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test
+
+from pssim.config import AgentConfig, ScenarioConfig
+from pssim.envs import GYM_ID, DotRenderer, EnvError, SwarmGymEnv, SwarmParallelEnv
+from pssim.episode import rollout_seeds
+from pssim.kinematic import KinematicWorld
+from pssim.model import action_turns_rad, bin_angle, percept_states, rewards, sample_actions, signed_angle
+from pssim.policy import Policy, load_policy, target_seeking_H
+from pssim.rollout import rollout
+
+ROOT = Path(__file__).resolve().parents[1]
+SC = ScenarioConfig(N=6, R0=30.0, target=(60.0, 40.0), steps=25)
+AG = AgentConfig(k=3)
+
+
+# -- the libraries' own checks ---------------------------------------------------------------
+@pytest.mark.parametrize("angles", [False, True])
+def test_parallel_api_test_point_agents(angles):
+    env = SwarmParallelEnv(SC, AG, angles=angles, render_mode="rgb_array")
+    parallel_api_test(env, num_cycles=40)  # runs past the 25-step truncation
+    assert env.agents == []
+    env.close()
+
+
+@pytest.mark.parametrize("angles", [False, True])
+def test_gymnasium_check_env_single_agent_view(angles):
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*alternative render modes.*")  # no spec without make
+        check_env(SwarmGymEnv(SC, AG, angles=angles, render_mode="rgb_array"))
+
+
+def test_registered_id_passes_check_env_with_its_spec():
+    # with a spec the checker also tests reset/step determinism and every declared render mode
+    env = gym.make(GYM_ID, scenario=SC, agent=AG)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    env.close()
+
+
+# -- reward, percept and seeds are the reference model's --------------------------------------
+def test_reward_and_percept_equal_the_reference_on_the_same_positions():
+    agent = AgentConfig(k=3, w_d=0.7, w_o=0.3, sigma_deg=15.0)
+    env = SwarmParallelEnv(SC, agent, angles=True)
+    obs, _ = env.reset(seed=11)
+    noise_rng = np.random.default_rng(rollout_seeds(11)[2])  # the noise stream of this seed
+    rng = np.random.default_rng(5)
+    turns = action_turns_rad(agent.m, agent.dtheta_deg)
+    for _ in range(10):
+        before = env.task.observation
+        noise = noise_rng.normal(0.0, agent.sigma_rad, size=(SC.N, 2))
+        states = percept_states(before.positions, before.headings, before.target, agent.k, agent.theta_th_rad, noise)
+        assert [int(obs[a]["state"]) for a in env.agents] == states.tolist()
+        # the raw angles bin to the same states (with noise the percept bins exactly these angles)
+        ang = np.array([obs[a]["angles"] for a in env.agents], dtype=np.float64)
+        assert np.all(np.abs(ang) <= np.pi + 1e-6)
+        assert bin_angle(ang[:, 0], agent.theta_th_rad).tolist() == (states // 3).tolist()
+        acts = rng.integers(0, agent.m, SC.N)
+        obs, rew, term, trunc, _ = env.step({a: int(acts[i]) for i, a in enumerate(env.agents)})
+        after = env.task.observation
+        # the turn was applied as the action says (point agents: heading rotated by turns[a])
+        got = signed_angle(before.headings, after.headings)
+        assert got == pytest.approx(turns[acts], abs=1e-12)
+        want = rewards(before.positions, before.target, after.positions, after.headings, after.target,
+                       agent.w_d, agent.w_o, SC.v * SC.dt)
+        assert np.array(list(rew.values())) == pytest.approx(want, abs=0, rel=0)
+        assert not any(term.values()) and not any(trunc.values())
+
+
+def test_noise_free_angles_are_the_signed_angles_to_neighbours_and_target():
+    env = SwarmParallelEnv(SC, AG, angles=True)
+    obs, _ = env.reset(seed=2)
+    o = env.task.observation
+    w = o.target[None, :] - o.positions
+    theta_t = np.array([obs[a]["angles"][1] for a in env.agents], dtype=np.float64)
+    assert theta_t == pytest.approx(signed_angle(o.headings, w), abs=1e-6)  # float32 observations
+    states = np.array([int(obs[a]["state"]) for a in env.agents])
+    assert states.tolist() == percept_states(o.positions, o.headings, o.target, AG.k, AG.theta_th_rad).tolist()
+
+
+def test_parallel_env_driven_by_the_policy_draws_is_the_rollout():
+    policy = load_policy()
+    sc = ScenarioConfig(N=8, R0=40.0, target=(100.0, -50.0), steps=60)
+    env = SwarmParallelEnv(sc, AgentConfig(k=policy.k))
+    act_rng = np.random.default_rng(rollout_seeds(7)[1])
+    obs, _ = env.reset(seed=7)
+    for _ in range(sc.steps):
+        states = np.array([int(obs[a]) for a in env.possible_agents])
+        acts = sample_actions(policy.H, states, act_rng.random(sc.N))
+        obs, *_ = env.step({a: int(acts[i]) for i, a in enumerate(env.possible_agents)})
+    ref = rollout(KinematicWorld(sc), policy, seed=7, record_positions_every=sc.steps)
+    assert env.task.observation.positions == pytest.approx(ref.positions[-1], abs=1e-9)
+    assert env.agents == []
+
+
+def test_gym_view_others_follow_h_with_the_rollout_stream():
+    policy = load_policy()
+    sc = ScenarioConfig(N=8, R0=40.0, target=(100.0, -50.0), steps=60)
+    env = SwarmGymEnv(sc, AgentConfig(k=policy.k), policy=policy, learner=3)
+    act_rng = np.random.default_rng(rollout_seeds(4)[1])
+    s, _ = env.reset(seed=4)
+    truncated = False
+    while not truncated:
+        u = act_rng.random(sc.N)  # the same draws the env makes: agent 3 picks what H would
+        a = int(sample_actions(policy.H, np.array([s]), u[3:4])[0])
+        s, r, terminated, truncated, info = env.step(a)
+        assert not terminated
+    ref = rollout(KinematicWorld(sc), policy, seed=4, record_positions_every=sc.steps)
+    assert env.task.observation.positions == pytest.approx(ref.positions[-1], abs=1e-9)
+    assert info["t"] == sc.steps
+
+
+def test_seeding_same_seed_same_episode_and_unseeded_resets_continue():
+    env = SwarmParallelEnv(SC, AgentConfig(k=3, sigma_deg=10.0))
+    env.reset(seed=3)
+    p0 = env.task.observation.positions
+    env.reset()
+    p1 = env.task.observation.positions
+    env.reset(seed=3)
+    assert np.array_equal(env.task.observation.positions, p0)
+    env.reset()
+    assert np.array_equal(env.task.observation.positions, p1)
+    assert not np.array_equal(p0, p1)
+    env.reset(seed=np.random.SeedSequence(3))  # a SeedSequence is the same root as its integer
+    assert np.array_equal(env.task.observation.positions, p0)
+
+
+def test_a_given_world_and_a_factory():
+    world = KinematicWorld(SC)
+    env = SwarmParallelEnv(agent=AG, world=world)
+    assert env.task.world is world and len(env.possible_agents) == SC.N
+    env.close()
+    built = []
+    env = SwarmParallelEnv(agent=AG, world=lambda: built.append(KinematicWorld(SC)) or built[-1])
+    assert env.task.world is built[0]
+
+
+# -- rendering ---------------------------------------------------------------------------------
+def test_dot_renderer_draws_agents_and_target():
+    env = SwarmParallelEnv(SC, AG, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (320, 320, 3) and frame.dtype == np.uint8
+    colours = {tuple(c) for c in frame.reshape(-1, 3)}
+    assert (20, 70, 150) in colours and (220, 40, 40) in colours
+    plain = SwarmParallelEnv(SC, AG)
+    plain.reset(seed=0)
+    assert plain.render() is None
+
+
+def test_the_evaluation_topdown_renderer_plugs_in():
+    from evaluation.render.topdown import TopDownRenderer
+
+    td = TopDownRenderer(160, 120, view="follow")
+    env = SwarmGymEnv(SC, AG, render_mode="rgb_array", renderer=lambda o: td.render(o)[:, :, ::-1])
+    env.reset(seed=1)
+    env.step(7)
+    frame = env.render()
+    assert frame.shape == (120, 160, 3) and frame.flags["C_CONTIGUOUS"]
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 3
+
+
+def test_dot_renderer_marks_a_far_target_on_the_edge():
+    from pssim.world import Observation
+
+    o = Observation(0, np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[1.0, 0.0], [0.0, 1.0]]), np.ones(2),
+                    np.array([1e6, 0.0]))
+    frame = DotRenderer(100, 80)(o)
+    red = np.argwhere(np.all(frame == (220, 40, 40), axis=2))
+    assert red.size and red[:, 1].max() >= 90  # at the right edge
+
+
+# -- bad input: one line ---------------------------------------------------------------------------
+@pytest.mark.parametrize("make, match", [
+    (lambda: SwarmParallelEnv(SC, AgentConfig(k=6)), "agent.k = 6 must be smaller"),
+    (lambda: SwarmParallelEnv(SC, AG, render_mode="human"), "render_mode must be None or one of rgb_array"),
+    (lambda: SwarmParallelEnv(SC, AG, world="kinematic"), "world must be a pssim.world.World"),
+    (lambda: SwarmParallelEnv(SC, AG, world=lambda: 3), "factory returned int"),
+    (lambda: SwarmParallelEnv(ScenarioConfig(N=7), AG, world=KinematicWorld(SC)), "scenario differs"),
+    (lambda: SwarmGymEnv(SC, AgentConfig(k=3, m=5)), "policy has m = 15 actions, the env agent.m = 5"),
+    (lambda: SwarmGymEnv(SC, AgentConfig(k=3, dtheta_deg=2.0)), "multiples of 5 deg"),
+    (lambda: SwarmGymEnv(SC, AG, policy=np.zeros((9, 15))), "positive numbers"),
+    (lambda: SwarmGymEnv(SC, AG, learner=6), r"learner must be an agent index in 0..5"),
+])
+def test_bad_options_are_one_line(make, match):
+    with pytest.raises(EnvError, match=match) as exc:
+        make()
+    assert "\n" not in str(exc.value)
+
+
+def test_bad_calls_are_one_line():
+    env = SwarmParallelEnv(SC, AG, render_mode="rgb_array")
+    for call, match in ((lambda: env.step({}), "call reset"), (lambda: env.render(), "call reset"),
+                        (lambda: env.reset(seed=-1), "non-negative integer"),
+                        (lambda: env.observation_space("agent_9"), "unknown agent 'agent_9'")):
+        with pytest.raises(EnvError, match=match):
+            call()
+    env.reset(seed=0)
+    acts = {a: 7 for a in env.agents}
+    with pytest.raises(EnvError, match=r"missing \['agent_5'\]"):
+        env.step({a: 7 for a in env.agents[:-1]})
+    with pytest.raises(EnvError, match="action 15 of agent 2 is outside 0..14"):
+        env.step({**acts, "agent_2": 15})
+    with pytest.raises(EnvError, match="one integer index"):
+        env.step({**acts, "agent_0": 1.5})
+    gym_env = SwarmGymEnv(SC, AG, render_mode="rgb_array", renderer=lambda o: np.zeros((4, 4)))
+    with pytest.raises(EnvError, match="non-negative integer or a numpy SeedSequence, got -2"):
+        gym_env.reset(seed=-2)
+    assert gym_env.reset(seed=np.int64(0))[0] == gym_env.reset(seed=0)[0]
+    with pytest.raises(EnvError, match=r"\(H, W, 3\) uint8"):
+        gym_env.render()
+    with pytest.raises(EnvError, match="one integer index in 0..14"):
+        gym_env.step(-1)
+    for _ in range(SC.steps):
+        gym_env.step(7)
+    with pytest.raises(EnvError, match="episode ended after 25 steps"):
+        gym_env.step(7)
+
+
+def test_a_target_seeking_learner_earns_more_than_a_turning_one():
+    """The reward has the paper's sign: heading for the target pays, circling away does not."""
+    H = target_seeking_H(15)
+    env = SwarmGymEnv(SC, AG, policy=Policy(H))
+    means = {}
+    for name, choose in (("seek", lambda s: int(np.argmax(H[s]))), ("circle", lambda s: 14)):
+        s, _ = env.reset(seed=9)
+        total = 0.0
+        for _ in range(SC.steps):
+            s, r, *_ = env.step(choose(int(s)))
+            total += r
+        means[name] = total / SC.steps
+    assert means["seek"] > 0.5 > means["circle"]
+
+
+# -- PyBullet ------------------------------------------------------------------------------------
+def test_pybullet_parallel_env_passes_the_api_test_and_rewards_the_robots_poses():
+    from robots.envs import pybullet_parallel_env
+    from robots.world import PyBulletWorld
+
+    env = pybullet_parallel_env("epuck", n=3, steps=6)
+    assert isinstance(env.task.world, PyBulletWorld) and env.task.agent.k == 2
+    parallel_api_test(env, num_cycles=8)
+    obs, _ = env.reset(seed=1)
+    before = env.task.observation
+    _, rew, _, _, _ = env.step({a: 10 for a in env.agents})
+    after = env.task.observation
+    sc = env.task.scenario
+    want = rewards(before.positions, before.target, after.positions, after.headings, after.target, 0.5, 0.5,
+                   sc.v * sc.dt)
+    assert np.array(list(rew.values())) == pytest.approx(want, abs=0, rel=0)
+    assert np.all(np.abs(after.positions - before.positions) > 0)  # the robots moved under physics
+    env.close()
+    assert env.task.world.client == -1  # the env owns the world it built and disconnected it
+    env.close()  # closing twice is harmless
+
+
+def test_pybullet_gym_env_passes_check_env():
+    from robots.envs import pybullet_gym_env
+
+    env = pybullet_gym_env("epuck", n=3, steps=6, render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*alternative render modes.*")
+        check_env(env)
+    s, _ = env.reset(seed=0)
+    for _ in range(3):
+        s, r, terminated, truncated, _ = env.step(7)
+    assert math.isfinite(r) and not terminated and not truncated
+    assert env.render().shape == (320, 320, 3)
+    env.close()
+
+
+# -- the example -----------------------------------------------------------------------------------
+def test_example_trains_and_is_deterministic(capsys):
+    main = runpy.run_path(str(ROOT / "examples" / "train_tabular_env.py"))["main"]
+    args = ["--n", "6", "--episodes", "2", "--steps", "40", "--eval-seeds", "1"]
+    out = main(args)
+    printed = capsys.readouterr().out
+    assert "episode 1: mean reward" in printed and "greedy turn per state" in printed
+    Q = np.array(out["Q"])
+    assert Q.shape == (9, 15) and np.any(Q != 0)
+    assert len(out["log"]) == 2 and out["log"][1]["epsilon"] < out["log"][0]["epsilon"]
+    assert np.array_equal(np.array(main(args + ["--json"])["Q"]), Q)  # one seed, one table
