@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 
 from .common import positive_int as _positive_int
 from ..errors import PssimError
@@ -179,7 +180,13 @@ def _cmd_calibrate(args) -> int:
 
 
 #: today's validate defaults, used where neither the command line nor --preset gives a value
-_VALIDATE_DEFAULTS = {"robot": "epuck", "n": 20, "steps": 3000, "dt": 0.1, "target": (3.0, 3.0), "sigma": 0.0}
+#: (steps and target None: evaluation.validate.decidable_scenario sizes them for the robot)
+_VALIDATE_DEFAULTS = {"robot": "epuck", "n": 20, "steps": None, "dt": 0.1, "target": None, "sigma": 0.0}
+#: --tol-* options and the DEFAULT_TOLERANCES key each sets
+_TOL_OPTIONS = {"tol_polarization": "polarization", "tol_elongation": "elongation", "tol_arrival": "arrival",
+                "tol_success": "success", "tol_path": "path", "tol_speed_ratio": "speed_ratio",
+                "tol_contacts": "contacts", "tol_impact_speed": "impact_speed", "tol_min_distance": "min_distance",
+                "tol_saturation": "saturation", "tol_turn": "turn", "tol_stuck": "stuck", "tol_tipped": "tipped"}
 _ROBOT_KEYS = ("name", "wheel_radius", "track", "max_wheel_speed", "max_effort", "left_joint", "right_joint")
 
 
@@ -233,27 +240,30 @@ def _cmd_validate(args) -> int:
 
     policy = load_policy(args.policy)
     st = _validate_settings(args)
-    tol = {"polarization": args.tol_polarization, "elongation": args.tol_elongation, "arrival": args.tol_arrival,
-           "success": args.tol_success, "path": args.tol_path, "tipped": args.tol_tipped}
+    tol = {key: getattr(args, opt) for opt, key in _TOL_OPTIONS.items()}
     report = validate(policy, st["robot"], n=st["n"], seeds=args.seeds, steps=st["steps"], out_dir=args.out,
-                      v=st["v"], dt=st["dt"], R0=st["r0"], target=tuple(st["target"]),
+                      v=st["v"], dt=st["dt"], R0=st["r0"], target=None if st["target"] is None else tuple(st["target"]),
                       arrival_radius=st["arrival_radius"], min_separation=st["min_separation"],
                       physics=st["physics"], robot_overrides=st["overrides"],
                       sigma_deg=st["sigma"], tolerances=tol, progress=not (args.no_progress or args.json),
-                      workers=args.workers, force=args.force)
+                      workers=args.workers, force=args.force, short_run=args.short_run,
+                      calibrate=not args.no_calibrate)
     if args.json:
         agg = report["aggregate"]
-        print(json.dumps({"passed": report["passed"], "out": args.out, "files": report["files"],
-                          "robot": report["robot"]["name"], "seeds": report["seeds"], "steps": report["steps"],
-                          "verdicts": [{k: v[k] for k in ("check", "twin", "pybullet", "difference", "tolerance",
-                                                            "passed")} for v in report["verdicts"]],
+        print(json.dumps({"outcome": report["outcome"], "passed": report["passed"], "out": args.out,
+                          "files": report["files"], "robot": report["robot"]["name"],
+                          "robot_file": report["robot"]["urdf"], "seeds": report["seeds"], "steps": report["steps"],
+                          "summary": report["summary"],
+                          "verdicts": [{k: v[k] for k in ("check", "outcome", "twin", "pybullet", "difference",
+                                                            "interval", "tolerance", "passed", "line")}
+                                       for v in report["verdicts"]],
                           "kinematic": {k: s["mean"] for k, s in agg["kinematic"].items()},
                           "pybullet": {k: s["mean"] for k, s in agg["pybullet"].items()}}))
     else:
         for v in report["verdicts"]:
             print(v["line"])
-        print(f"{'PASSED' if report['passed'] else 'FAILED'}: report in {args.out}/validation.md")
-    return 1 if (args.strict and not report["passed"]) else 0
+        print(f"{report['outcome']}: report in {args.out}/validation.md")
+    return 1 if (args.strict and report["outcome"] != "PASS") else 0
 
 
 def register(subparsers) -> None:
@@ -297,19 +307,28 @@ def register(subparsers) -> None:
                          "e.g. validate_epuck); options given here win over it")
     pv.add_argument("--robot", help="shipped robot name or URDF path (default epuck)")
     pv.add_argument("--n", type=_positive_int("--n"), help="robots (default 20)")
-    pv.add_argument("--seeds", type=_positive_int("--seeds"), default=5, help="seeds 0..S-1 (default 5)")
-    pv.add_argument("--steps", type=_positive_int("--steps"), help="control steps (default 3000)")
+    pv.add_argument("--seeds", type=_positive_int("--seeds"), default=10,
+                    help="seeds 0..S-1 (default 10; fewer than 3 give INCONCLUSIVE verdicts)")
+    pv.add_argument("--steps", type=_positive_int("--steps"),
+                    help="control steps (default: twice what the twin needs to arrive, rounded up to 100)")
+    pv.add_argument("--short-run", choices=["refuse", "extend", "warn"], default="refuse",
+                    help="when --steps is too few for the twin to arrive: refuse (default), extend to enough, "
+                         "or warn and keep it")
+    pv.add_argument("--no-calibrate", action="store_true", help="skip the robot's calibration (robots calibrate)")
     pv.add_argument("--out", required=True, help="output folder (must be empty unless --force)")
     pv.add_argument("--force", action="store_true", help="write into a non-empty output folder")
-    pv.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes")
+    pv.add_argument("--workers", type=_positive_int("--workers"), default=min(os.cpu_count() or 1, 8),
+                    help="parallel processes (default: the CPU count, at most 8)")
     pv.add_argument("--json", action="store_true", help="print one machine-readable summary on stdout")
-    pv.add_argument("--strict", action="store_true", help="exit with status 1 when a verdict fails")
+    pv.add_argument("--strict", action="store_true", help="exit with status 1 unless the outcome is PASS "
+                    "(a FAIL or INCONCLUSIVE verdict)")
     pv.add_argument("--no-progress", action="store_true")
     g = pv.add_argument_group("scenario in metres and seconds")
     g.add_argument("--speed", dest="v", type=float, help="speed, m/s (default min(0.1, 0.78 x top speed); e-puck 0.1)")
     g.add_argument("--dt", type=float, help="control period T, s (default 0.1)")
     g.add_argument("--r0", type=float, help="start disc radius, m (default: robots fill 15%% of it)")
-    g.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), help="target, m (default 3 3)")
+    g.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"),
+                   help="target, m (default (a, a), a = max(30 s x v, 1.41 (R0 + arrival radius)); e-puck 3 3)")
     g.add_argument("--arrival-radius", type=float, help="m (default 3 body diameters)")
     g.add_argument("--min-separation", type=float, help="start spacing, m (default 1.2 body diameters)")
     g.add_argument("--sigma", type=float, help="sensory noise, degrees (default 0)")
@@ -324,7 +343,15 @@ def register(subparsers) -> None:
     g.add_argument("--tol-elongation", type=float, help="relative, steady-window median (default 0.25)")
     g.add_argument("--tol-arrival", type=float, help="relative, first arrival (default 0.2)")
     g.add_argument("--tol-success", type=float, help="absolute, success rate (default 0.2)")
-    g.add_argument("--tol-path", type=float, help="relative, path length (default 0.15)")
+    g.add_argument("--tol-path", type=float, help="relative, path until arrival (default 0.15)")
+    g.add_argument("--tol-speed-ratio", type=float, help="PyBullet/twin speed within 1 +/- this (default 0.2)")
+    g.add_argument("--tol-contacts", type=float, help="contacts per robot-minute while navigating, at most (default 1)")
+    g.add_argument("--tol-impact-speed", type=float, help="95th percentile impact speed, at most this x v (default 1)")
+    g.add_argument("--tol-min-distance", type=float,
+                   help="5th percentile of the closest pair's centre distance, at least this x diameter (default 0.9)")
+    g.add_argument("--tol-saturation", type=float, help="share of commands beyond the wheel limit, at most (default 0.1)")
+    g.add_argument("--tol-turn", type=float, help="achieved/planned turn within 1 +/- this (default 0.1)")
+    g.add_argument("--tol-stuck", type=float, help="share of robot time stuck, at most (default 0.05)")
     g.add_argument("--tol-tipped", type=int, help="tipped robots allowed (default 0)")
     _add_overrides(pv)
     pv.set_defaults(func=_cmd_validate)
