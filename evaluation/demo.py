@@ -90,8 +90,10 @@ def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSet
     video, sbs, val_dir = out / "pybullet.mp4", out / "side_by_side.mp4", out / "validation"
     render = render_pybullet(policy, scenario, video, robot=settings.robot, steps=settings.steps, seed=seed,
                              opts=opts, side_by_side=sbs, progress=progress)
+    # the demo's run is short and on few seeds: validate keeps its length (with a warning) and its
+    # verdicts say INCONCLUSIVE where 2 seeds or a run without arrivals cannot decide
     report = validate(policy, settings.robot, settings.n, settings.seeds, settings.steps, val_dir,
-                      progress=progress, workers=settings.workers, force=True)
+                      progress=progress, workers=settings.workers, force=True, short_run="warn")
     summary = {
         "folder": str(out),
         "files": {"pybullet_video": str(video), "side_by_side_video": str(sbs), **report.get("files", {})},
@@ -100,7 +102,8 @@ def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSet
         "frames": render["frames"], "size": render["size"], "fps": settings.fps, "every": settings.every,
         "video_run": _key_figures(render.get("summary", {}), scenario.dt),
         "twin_run": _key_figures(render.get("twin_summary", {}), scenario.dt),
-        "validation": {"passed": report.get("passed"), "seeds": report.get("seeds"),
+        "validation": {"passed": report.get("passed"), "outcome": report.get("outcome"), "seeds": report.get("seeds"),
+                       "summary": report.get("summary"),
                        "verdicts": [v.get("line") for v in report.get("verdicts", [])]},
         "physics": render.get("physics", {}),
         "policy_provenance": policy.provenance,
@@ -136,7 +139,7 @@ def format_summary(s: dict[str, Any]) -> str:
                          f"elongation (steady) {_fmt(f.get('elongation_steady'))}  "
                          f"arrived {_fmt(f.get('arrived_fraction'))}  first arrival {_fmt(f.get('first_arrival_s'))} s")
     v = s["validation"]
-    lines.append(f"  validation on seeds {v['seeds']}: {'PASSED' if v['passed'] else 'NOT PASSED'}")
+    lines.append(f"  validation on seeds {v['seeds']}: {v.get('outcome') or ('PASS' if v['passed'] else 'NOT PASSED')}")
     lines.extend(f"    {ln}" for ln in v["verdicts"] if ln)
     return "\n".join(lines)
 

@@ -71,7 +71,7 @@ def test_summary_json_on_stdout_and_on_disk(demo):
         assert f["first_arrival_s"] is None or 0 <= f["first_arrival_s"] <= STEPS * 0.1
     v = s["validation"]
     assert isinstance(v["passed"], bool) and v["seeds"] == [0]
-    assert v["verdicts"] and all(line.split()[0] in ("PASS", "FAIL") for line in v["verdicts"])
+    assert v["verdicts"] and all(line.split()[0] in ("PASS", "FAIL", "INCONCLUSIVE") for line in v["verdicts"])
     assert v["passed"] == all(line.startswith("PASS") for line in v["verdicts"])
     p = s["physics"]
     assert 0.0 <= p["saturated_fraction"] <= 1.0 and p["tipped_robots"] >= 0 and p["periods"] == STEPS

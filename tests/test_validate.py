@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from evaluation.validate import DEFAULT_TOLERANCES, ValidationError, _verdicts, validate
+from evaluation.validate import FAIL, INCONCLUSIVE, PASS, ValidationError, validate
+from robots.spec import resolve_robot
 from pssim.cli import main
 from pssim.policy import Policy, target_seeking_H
 
@@ -18,41 +19,58 @@ def target_seeker() -> Policy:
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("val")
-    return validate(target_seeker(), "epuck", n=8, seeds=1, steps=120, out_dir=out, target=(0.6, 0.6),
-                    progress=False, force=True)
+    # 3 seeds, a target far enough for a steady window before the first arrival (~175 steps)
+    return validate(target_seeker(), "epuck", n=8, seeds=3, steps=300, out_dir=out, target=(1.5, 1.5),
+                    progress=False, force=True, workers=1)
 
 
 def test_report_compares_both_worlds(report):
     assert set(report["runs"]) == {"kinematic", "pybullet"}
     k, p = report["aggregate"]["kinematic"], report["aggregate"]["pybullet"]
-    assert k["polarization_aligned"]["n"] == 1 and p["polarization_aligned"]["n"] == 1
+    assert k["polarization_aligned"]["n"] == 3 and p["polarization_aligned"]["n"] == 3
     assert k["success"]["mean"] == 1.0 and p["success"]["mean"] == 1.0
     for key in ("contacts_per_robot_minute", "saturated_fraction", "turn_achieved_over_commanded",
                 "tipped_robots", "stuck_robots"):
-        assert p[key]["n"] == 1
+        assert p[key]["n"] == 3
     assert report["scenario"]["v"] == 0.1 and report["scenario"]["dt"] == 0.1
     # the navigation phase (until the first arrival) is reported apart from the whole run
     run = report["runs"]["pybullet"][0]
-    assert p["nav_saturated_fraction"]["n"] == 1
+    assert p["nav_saturated_fraction"]["n"] == 3
     assert run["nav_stuck_robots"] <= run["stuck_robots"]
     assert run["nav_contacts_per_robot_minute"] is not None
-    assert {v["check"] for v in report["verdicts"]} >= {"polarization_aligned", "elongation_steady", "success"}
+    checks = {v["check"]: v["outcome"] for v in report["verdicts"]}
+    assert set(checks) >= {"polarization_aligned", "elongation_steady", "success", "nav_mean_speed_m_s",
+                           "contacts_per_robot_minute", "impact_speed_p95", "min_centre_distance",
+                           "saturated_fraction", "turn_achieved_over_planned", "stuck_time_share", "tipped_robots"}
+    # the nominal run: the swarm figures and the feasibility of a 5-degree seeker hold
+    for c in ("polarization_aligned", "elongation_steady", "first_arrival_s", "success", "nav_mean_speed_m_s",
+              "saturated_fraction", "turn_achieved_over_planned", "tipped_robots"):
+        assert checks[c] == PASS, c
+    # new monitor figures reach the report
+    assert run["impact_speeds_m_s"] is not None and run["stuck_time_share"] is not None
+    assert 0 < run["nav_min_centre_distance_p5_m"] and run["nav_mean_speed_m_s"] > 0.05
+    assert report["outcome"] in (PASS, INCONCLUSIVE, FAIL) and report["passed"] == (report["outcome"] == PASS)
 
 
 def test_files_are_written(report):
     files = report["files"]
     data = json.loads(open(files["json"]).read())
     assert data["format"] == "pssim-validation" and data["passed"] == report["passed"]
+    # the JSON names the user's robot file (here the shipped one), which still exists
+    assert data["robot"]["urdf"] == str(resolve_robot("epuck")) and open(data["robot"]["urdf"]).read(5)
     md = open(files["markdown"]).read()
-    assert "| polarization at t=100 |" in md and ("PASS" in md or "FAIL" in md)
+    assert md.startswith("# Validation") and f"**{report['outcome']}.** Verdict: {report['outcome']}" in md
+    assert "| polarization at t=100 |" in md and "95% CI" in md and "None" not in md
+    # robots.calibrate ran first: its lines are in the report, its verdict is the first line
+    cal = report["calibration"]
+    assert cal["lines"] and "## Calibration of the robot" in md and cal["lines"][0] in md
+    assert report["verdicts"][0]["check"] == "calibration"
+    assert (report["verdicts"][0]["outcome"] == FAIL) == (cal["verdict"] == FAIL)
     assert open(files["png"], "rb").read(8) == b"\x89PNG\r\n\x1a\n"
     assert open(files["csv"]).readline().startswith("step,time_s,kinematic_polarization")
 
 
-def test_tolerances_decide_the_verdicts(tmp_path):
-    r = validate(target_seeker(), "epuck", n=8, seeds=[3], steps=20, out_dir=None, progress=False,
-                 tolerances={"polarization": 1.0, "elongation": 100.0, "arrival": 1.0, "success": 1.0, "path": 1.0})
-    assert r["passed"]
+def test_tolerances_decide_the_verdicts():
     with pytest.raises(ValidationError, match="unknown tolerance"):
         validate(target_seeker(), "epuck", n=8, seeds=1, steps=5, tolerances={"speed": 1}, progress=False)
 
@@ -60,7 +78,8 @@ def test_tolerances_decide_the_verdicts(tmp_path):
 def test_out_dir_is_not_overwritten(tmp_path):
     (tmp_path / "x").write_text("keep")
     with pytest.raises(ValidationError, match="--force"):
-        validate(target_seeker(), "epuck", n=8, seeds=1, steps=5, out_dir=tmp_path, progress=False)
+        validate(target_seeker(), "epuck", n=8, seeds=1, steps=5, out_dir=tmp_path, progress=False,
+                 short_run="warn", calibrate=False)
     assert (tmp_path / "x").read_text() == "keep"
 
 
@@ -68,12 +87,15 @@ def test_out_dir_is_not_overwritten(tmp_path):
     (["--robot", "nope"], "unknown robot 'nope'"),
     (["--speed", "0.2"], "cannot drive at v = 0.2 m/s"),
     (["--n", "5"], "n must be larger than 7"),
+    (["--target", "0.3", "0.3"], "within the start disc plus the arrival radius"),
+    (["--short-run", "refuse"], "too few for the twin to arrive"),
+    (["--tol-contacts", "-1"], "tolerance contacts must be a number >= 0"),
 ])
 def test_bad_input_is_one_line_and_status_2(tmp_path, capsys, argv, message):
     pol = tmp_path / "p.json"
     target_seeker().save(pol)
     rc = main(["validate", "--policy", str(pol), "--out", str(tmp_path / "o"), "--steps", "5", "--seeds", "1",
-               "--no-progress"] + argv)
+               "--no-progress", "--short-run", "warn", "--no-calibrate"] + argv)
     err = capsys.readouterr().err
     assert rc == 2 and message in err and "Traceback" not in err and err.count("\n") == 1
 
@@ -100,95 +122,77 @@ def test_validate_json_on_stdout(tmp_path, capsys):
     pol = tmp_path / "p.json"
     target_seeker().save(pol)
     rc = main(["validate", "--policy", str(pol), "--out", str(tmp_path / "o"), "--steps", "10", "--seeds", "2",
-               "--n", "8", "--workers", "2", "--json"])
+               "--n", "8", "--workers", "2", "--json", "--short-run", "warn", "--no-calibrate"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["seeds"] == [0, 1] and "pybullet" in out
+    assert out["outcome"] == INCONCLUSIVE  # 2 seeds give no interval
+    assert all(v["outcome"] in (PASS, INCONCLUSIVE) for v in out["verdicts"])
 
 
-# -- each verdict, just within and just beyond its tolerance -----------------------------------
-TWIN = {"polarization_aligned": 0.90, "polarization_steady_mean": 0.80, "elongation_steady": 2.0,
-        "first_arrival_s": 40.0, "success": 1.0, "mean_path_to_arrival": 5.0}
+# -- each verdict can fail on physics: staged robots ------------------------------------------------
+def _staged(policy=None, **kw):
+    args = dict(n=8, seeds=3, steps=150, target=(0.6, 0.6), progress=False, calibrate=False, workers=1)
+    args.update(kw)
+    return validate(policy or target_seeker(), "epuck", **args)
 
 
-def _agg(pyb=None, twin=None, tipped=(0, 0)):
-    """Aggregated figures of both worlds as validate() builds them; the PyBullet side equals the twin unless given."""
-    k = {**TWIN, **(twin or {})}
-    p = {**k, **(pyb or {})}
-    return {"kinematic": {key: {"mean": v} for key, v in k.items()},
-            "pybullet": {**{key: {"mean": v} for key, v in p.items()}, "tipped_robots": {"values": list(tipped)}}}
+def _outcomes(r):
+    return {v["check"]: v["outcome"] for v in r["verdicts"]}
 
 
-def _by_check(verdicts):
-    return {v["check"]: v["passed"] for v in verdicts}
+def test_a_wrong_track_fails_the_turn():
+    r = _staged(robot_overrides={"track": 0.106})  # twice the e-puck's 53 mm
+    got = _outcomes(r)
+    assert got["turn_achieved_over_planned"] == FAIL and r["outcome"] == FAIL
+    assert "Dominant cause: the robots turned" in r["summary"] and "track 106.0 mm" in r["summary"]
 
 
-def test_identical_worlds_pass_every_verdict():
-    got = _by_check(_verdicts(_agg(), DEFAULT_TOLERANCES))
-    assert got == {"polarization_aligned": True, "polarization_steady_mean": True, "elongation_steady": True,
-                   "first_arrival_s": True, "success": True, "mean_path_to_arrival": True, "tipped_robots": True}
+def test_a_slowed_robot_fails_the_speed_ratio():
+    # a wheel limit that leaves no room to turn at 0.1 m/s: every turn slows the robot down
+    hard = Policy(target_seeking_H(15, follow_neighbours_when_ahead=True))
+    r = _staged(hard, v=0.1, robot_overrides={"max_wheel_speed": 4.9})
+    got = _outcomes(r)
+    assert got["nav_mean_speed_m_s"] == FAIL and got["saturated_fraction"] == FAIL
+    assert "wheel limit" in r["summary"] and "slowed the robots to" in r["summary"]
 
 
-# (check, PyBullet value just within, just beyond), with DEFAULT_TOLERANCES and the TWIN figures:
-# absolute checks differ by tolerance -/+ 0.001, relative checks by (tolerance -/+ 0.005) x twin,
-# on both sides of the twin value.
-CASES = [
-    ("polarization_aligned", 0.90 - 0.049, 0.90 - 0.051),  # polarization 0.05, absolute
-    ("polarization_aligned", 0.90 + 0.049, 0.90 + 0.051),
-    ("polarization_steady_mean", 0.80 - 0.049, 0.80 - 0.051),
-    ("polarization_steady_mean", 0.80 + 0.049, 0.80 + 0.051),
-    ("elongation_steady", 2.0 * 1.245, 2.0 * 1.255),  # elongation 0.25, relative to the twin
-    ("elongation_steady", 2.0 * 0.755, 2.0 * 0.745),
-    ("first_arrival_s", 40.0 * 1.195, 40.0 * 1.205),  # arrival 0.20, relative
-    ("first_arrival_s", 40.0 * 0.805, 40.0 * 0.795),
-    ("success", 1.0 - 0.199, 1.0 - 0.201),  # success 0.20, absolute (share of seeds)
-    ("mean_path_to_arrival", 5.0 * 1.145, 5.0 * 1.155),  # path 0.15, relative
-    ("mean_path_to_arrival", 5.0 * 0.855, 5.0 * 0.845),
-]
+def test_a_dense_start_fails_the_contacts():
+    r = _staged(R0=0.18, min_separation=0.0703)  # 8 e-pucks packed at one diameter
+    got = _outcomes(r)
+    assert got["contacts_per_robot_minute"] == FAIL
+    assert "Dominant cause: robots touched each other" in r["summary"]
 
 
-@pytest.mark.parametrize("check, within, beyond", CASES)
-def test_each_verdict_fails_just_beyond_its_tolerance(check, within, beyond):
-    ok = _by_check(_verdicts(_agg({check: within}), DEFAULT_TOLERANCES))
-    assert all(ok.values()), ok
-    bad = _by_check(_verdicts(_agg({check: beyond}), DEFAULT_TOLERANCES))
-    assert bad.pop(check) is False
-    assert all(bad.values()), f"only {check} may fail: {bad}"
+def test_nobody_arriving_is_inconclusive_and_strict_exits_1(tmp_path, capsys):
+    pol = tmp_path / "p.json"
+    target_seeker().save(pol)
+    argv = ["validate", "--policy", str(pol), "--out", str(tmp_path / "o"), "--steps", "30", "--seeds", "3",
+            "--n", "8", "--target", "0.6", "0.6", "--short-run", "warn", "--no-calibrate", "--no-progress",
+            "--workers", "1"]
+    rc = main(argv + ["--strict"])
+    out = capsys.readouterr().out
+    lines = out.strip().splitlines()
+    assert rc == 1 and lines[-1].startswith("INCONCLUSIVE")
+    assert "INCONCLUSIVE first arrival: nobody arrived in either world" in out
+    assert "None" not in out and not any(line.startswith("FAIL") for line in lines)
+    rep = json.loads((tmp_path / "o" / "validation.json").read_text())
+    assert "Nobody arrived in either world within 30 steps" in rep["summary"]
+    assert main(argv + ["--force"]) == 0  # without --strict the run itself succeeds
 
 
-def test_relative_checks_are_relative_to_the_twin():
-    # a difference of 0.3 is 15% of 2.0 (passes the 0.25 elongation tolerance) but 30% of 1.0
-    assert _by_check(_verdicts(_agg({"elongation_steady": 2.3}), DEFAULT_TOLERANCES))["elongation_steady"]
-    assert not _by_check(_verdicts(_agg({"elongation_steady": 1.3}, twin={"elongation_steady": 1.0}),
-                                   DEFAULT_TOLERANCES))["elongation_steady"]
+def test_calibration_runs_first_and_its_failure_fails_the_validation(monkeypatch):
+    import evaluation.validate as val
 
+    calls = []
 
-def test_the_tolerance_itself_passes():
-    # exactly representable numbers: a difference equal to the tolerance passes (<=)
-    tol = {**DEFAULT_TOLERANCES, "polarization": 0.0625}
-    v = _by_check(_verdicts(_agg({"polarization_aligned": 0.5625}, twin={"polarization_aligned": 0.5}), tol))
-    assert v["polarization_aligned"]
+    def fake(*args, **kw):
+        calls.append(kw)
+        return {"verdict": FAIL, "lines": ["PASS track: fine", "FAIL drift: straight-line yaw drift 3 deg/min"],
+                "result": {}}
 
-
-def test_a_given_tolerance_is_the_one_used():
-    tol = {**DEFAULT_TOLERANCES, "success": 0.5}
-    assert _by_check(_verdicts(_agg({"success": 0.6}), tol))["success"]
-    assert not _by_check(_verdicts(_agg({"success": 0.4}), tol))["success"]
-
-
-def test_a_figure_missing_in_one_world_fails_and_missing_in_both_passes():
-    one = _by_check(_verdicts(_agg({"first_arrival_s": None}), DEFAULT_TOLERANCES))
-    assert one["first_arrival_s"] is False
-    both = _by_check(_verdicts(_agg({"first_arrival_s": None}, twin={"first_arrival_s": None}), DEFAULT_TOLERANCES))
-    assert both["first_arrival_s"] is True
-
-
-@pytest.mark.parametrize("tipped, allowed, passed", [
-    ((0, 0), 0, True), ((0, 1), 0, False), ((1, None), 0, False), ((1, 1), 2, True), ((2, 1), 2, False)])
-def test_tipped_robots_are_counted_over_all_seeds(tipped, allowed, passed):
-    v = _by_check(_verdicts(_agg(tipped=tipped), {**DEFAULT_TOLERANCES, "tipped": allowed}))
-    assert v["tipped_robots"] is passed
-
-
-def test_verdict_lines_say_pass_or_fail():
-    lines = {v["check"]: v["line"] for v in _verdicts(_agg({"success": 0.5}), DEFAULT_TOLERANCES)}
-    assert lines["success"].startswith("FAIL success") and lines["polarization_aligned"].startswith("PASS")
+    monkeypatch.setattr(val, "_calibration", fake)
+    r = validate(target_seeker(), "epuck", n=8, seeds=1, steps=20, target=(0.6, 0.6), progress=False,
+                 short_run="warn")
+    assert calls and r["verdicts"][0]["check"] == "calibration" and r["verdicts"][0]["outcome"] == FAIL
+    assert "drift" in r["verdicts"][0]["line"] and r["outcome"] == FAIL
+    assert "failed its calibration" in r["summary"]
