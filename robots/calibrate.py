@@ -253,24 +253,25 @@ def _spec_of(robot, overrides) -> tuple[RobotSpec, Path]:
 
 
 def _side_radii(spec: RobotSpec) -> tuple[float, float]:
-    """Left and right wheel radii the spec drives with (per-side fields when the spec has them)."""
-    rl = getattr(spec, "left_wheel_radius", None) or getattr(spec, "wheel_radius_left", None) or spec.wheel_radius
-    rr = getattr(spec, "right_wheel_radius", None) or getattr(spec, "wheel_radius_right", None) or spec.wheel_radius
-    return float(rl), float(rr)
+    """Left and right wheel radii the drive converts with (``RobotSpec.wheel_radii``; one radius
+    for both sides on a spec without per-side fields)."""
+    radii = getattr(spec, "wheel_radii", None)
+    if radii and all(radii):
+        return float(radii[0]), float(radii[1])
+    return float(spec.wheel_radius), float(spec.wheel_radius)
 
 
 def _drive_track(spec: RobotSpec) -> float:
-    """The track the drive converts turns with (the effective one for skid steer when set)."""
-    eff = getattr(spec, "effective_track_m", None) or getattr(spec, "effective_track", None)
+    """The track the drive converts turns with (``effective_track_m``, else the geometric one)."""
+    eff = getattr(spec, "effective_track_m", None)
     return float(eff) if eff else float(spec.track)
 
 
 def _file_figures(spec: RobotSpec, v: float, dt: float) -> dict[str, Any]:
     rl, rr = _side_radii(spec)
-    eff = getattr(spec, "effective_track_m", None) or getattr(spec, "effective_track", None)
     return {"radius_m": 0.5 * (rl + rr), "radius_left_m": rl, "radius_right_m": rr,
             "track_m": _drive_track(spec), "geometric_track_m": float(spec.track),
-            "effective_track_m": float(eff) if eff else None,
+            "effective_track_m": _drive_track(spec),
             "max_turn_per_period_deg": math.degrees(spec.max_turn_per_period(v, dt)),
             "max_wheel_speed": float(spec.max_wheel_speed), "max_speed": float(spec.max_speed)}
 

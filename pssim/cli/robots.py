@@ -155,8 +155,15 @@ def _cmd_calibrate(args) -> int:
         if not args.hz > 0:
             raise PssimError(f"--hz must be > 0, got {args.hz}")
         physics["timestep"] = 1.0 / args.hz
+    overrides = _overrides(args)
+    for key in ("effective_track", "wheel_radius_left", "wheel_radius_right"):
+        val = getattr(args, key, None)
+        if val is not None:
+            if not (math.isfinite(val) and val > 0):
+                raise PssimError(f"--{key.replace('_', '-')} must be a positive number, got {val!r}")
+            overrides[key] = val
     result = calibrate(args.robot, PhysicsConfig(**physics), v=args.v, dt=args.dt, tolerances=tol,
-                       cache=not args.no_cache, robot_overrides=_overrides(args),
+                       cache=not args.no_cache, robot_overrides=overrides,
                        compare_iterations=args.compare_iterations)
     if args.json:
         print(json.dumps(result.to_dict()))
@@ -296,7 +303,10 @@ def register(subparsers) -> None:
     pc.add_argument("--no-cache", action="store_true", help="measure even when a cached result exists (stores none)")
     pc.add_argument("--strict", action="store_true", help="exit with status 1 when the verdict is FAIL")
     pc.add_argument("--json", action="store_true", help="one JSON object")
-    _add_overrides(pc)
+    g = _add_overrides(pc) or pc.add_argument_group("drive overrides (e.g. what a calibration measured)")
+    g.add_argument("--effective-track", type=float, metavar="M", help="track the drive turns with, metres (skid steer)")
+    g.add_argument("--wheel-radius-left", type=float, metavar="M", help="left wheel radius, metres")
+    g.add_argument("--wheel-radius-right", type=float, metavar="M", help="right wheel radius, metres")
     pc.set_defaults(func=_cmd_calibrate)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
