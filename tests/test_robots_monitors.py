@@ -241,3 +241,61 @@ def test_stuck_monitor_threshold_and_window():
     r = m.result()
     assert m.stuck.tolist() == [True, False]
     assert r["stuck_robots"] == 1 and r["stuck_robot_periods"] == 6  # periods 5..10
+
+
+def test_head_on_impact_speed_is_the_approach_speed():
+    with PyBulletWorld(TWO, "epuck") as w:
+        w.reset(0)
+        place(w, 0, -0.1, 0.0, 0.0)
+        place(w, 1, 0.1, 0.0, math.pi)
+        drive(w, 30)
+        s = w.physics_summary()
+    assert s["contact_onsets"] >= 1 and len(s["impact_speeds_m_s"]) == s["contact_onsets"]
+    # both drive at 0.1 m/s towards each other: about 2 v at the first touch, never above 2.5 v
+    assert 0.15 < s["impact_speeds_m_s"][0] < 0.25
+    assert s["impact_speed_median_m_s"] <= s["impact_speed_p95_m_s"] <= max(s["impact_speeds_m_s"])
+
+
+def test_apart_robots_have_no_impacts_and_keep_their_distance():
+    with PyBulletWorld(TWO, "epuck") as w:
+        w.reset(0)
+        place(w, 0, 0.0, 0.3, 0.0)
+        place(w, 1, 0.0, -0.3, 0.0)
+        drive(w, 20)
+        s = w.physics_summary()
+    assert s["impact_speeds_m_s"] == [] and s["impact_speed_p95_m_s"] is None
+    assert s["min_centre_distance_min_m"] == pytest.approx(0.6, abs=0.01)
+    assert s["mean_speed_m_s"] == pytest.approx(0.1, rel=0.05) and s["stuck_time_share"] == 0.0
+
+
+def test_distance_and_speed_monitors_on_any_world():
+    from robots.monitors import DistanceMonitor, SpeedMonitor
+    w = FakeWorld(3)
+    d, sp = DistanceMonitor(), SpeedMonitor()
+    heads = unit([0.0, 0.0, 0.0])
+    for m in (d, sp):
+        m.on_reset(w, obs_at(0, np.zeros((3, 2)), heads))
+    from pssim.world import Observation
+    for t, gap in enumerate([0.5, 0.2, 0.1, 0.3], start=1):
+        o = Observation(t, np.array([[0.0, 0.0], [gap, 0.0], [0.0, 2.0]]), heads, np.array([0.1, 0.05, 0.0]),
+                        np.zeros(2))
+        d.on_step(w, o)
+        sp.on_step(w, o)
+    r = d.result()
+    assert d.per_period == pytest.approx([0.5, 0.2, 0.1, 0.3])
+    assert r["min_centre_distance_min_m"] == pytest.approx(0.1)
+    assert r["min_centre_distance_median_m"] == pytest.approx(0.25)
+    assert r["min_centre_distance_p5_m"] == pytest.approx(np.quantile([0.5, 0.2, 0.1, 0.3], 0.05))
+    assert sp.result()["mean_speed_m_s"] == pytest.approx(0.05)
+
+
+def test_stuck_time_share_counts_robot_time_not_robots():
+    w = FakeWorld(2, v=0.1, dt=0.1)
+    m = StuckMonitor(window_periods=5, fraction=0.1)
+    heads = unit([0.0, 0.0])
+    m.on_reset(w, obs_at(0, np.zeros((2, 2)), heads))
+    for t in range(1, 11):  # robot 0 never moves, robot 1 drives at v
+        m.on_step(w, obs_at(t, [[0.0, 0.0], [0.01 * t, 0.0]], heads))
+    r = m.result()
+    # periods 5..10 are judged (6), robot 0 stuck in all of them: 6 of 12 robot-periods
+    assert r["stuck_robots"] == 1 and r["stuck_time_share"] == pytest.approx(0.5)
