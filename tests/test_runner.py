@@ -88,7 +88,7 @@ def test_ctrl_c_stops_the_workers(tmp_path):
         from pssim.runner import run_jobs
 
         def sleeper(x):
-            print(os.getpid(), flush=True)
+            os.write(1, f"{os.getpid()}\n".encode())  # one write: two workers' lines never interleave
             time.sleep(60)
 
         if __name__ == "__main__":
