@@ -88,7 +88,7 @@ def test_ctrl_c_stops_the_workers(tmp_path):
         from pssim.runner import run_jobs
 
         def sleeper(x):
-            os.write(1, f"{os.getpid()}\n".encode())  # one write: two workers' lines never interleave
+            os.write(1, f"{os.getpid()}\\n".encode())  # one write: two workers' lines never interleave
             time.sleep(60)
 
         if __name__ == "__main__":
@@ -99,7 +99,11 @@ def test_ctrl_c_stops_the_workers(tmp_path):
                 sys.exit(130)
     """))
     proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    pids = [int(proc.stdout.readline()) for _ in range(2)]
+    lines = [proc.stdout.readline() for _ in range(2)]
+    if not all(line.strip() for line in lines):  # the script ended before its workers started
+        proc.kill()
+        raise AssertionError(f"no worker pids ({lines!r}); stderr: {proc.communicate()[1][-2000:]}")
+    pids = [int(line) for line in lines]
     t0 = time.time()
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=30)
