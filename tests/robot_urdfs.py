@@ -104,12 +104,12 @@ def wheel_v(name, side, *, y_joint, radius=0.02, length=0.006, offset=0.0, rolle
             f'<origin xyz="0 {side * y_joint} {z}" rpy="{joint_rpy}"/><axis xyz="{axis}"/>{limit}</joint>')
 
 
-def body(radius=0.035, height=0.03, bottom=0.004, mass=0.15):
+def body(radius=0.035, height=0.03, bottom=0.004, mass=0.15, com_x=0.0):
     """A cylinder base whose bottom is ``bottom`` above the ground (root origin on the ground)."""
     i_xy = mass * (3 * radius ** 2 + height ** 2) / 12
     i_z = 0.5 * mass * radius ** 2
     zc = bottom + height / 2
-    return (f'<link name="base_link"><inertial><origin xyz="0 0 {zc}"/><mass value="{mass}"/>'
+    return (f'<link name="base_link"><inertial><origin xyz="{com_x} 0 {zc}"/><mass value="{mass}"/>'
             f'<inertia ixx="{i_xy:g}" ixy="0" ixz="0" iyy="{i_xy:g}" iyz="0" izz="{i_z:g}"/></inertial>'
             f'<visual><origin xyz="0 0 {zc}"/><geometry><cylinder radius="{radius}" length="{height}"/></geometry>'
             f'</visual><collision><origin xyz="0 0 {zc}"/><geometry><cylinder radius="{radius}" '
@@ -132,7 +132,7 @@ def support(name, x, *, y=0.0, kind="sphere", clearance=0.001, size=0.004, mass=
 
 
 def variant_robot(*, name="variant", y_joint=0.05, radius=0.02, radius_right=None, body_radius=0.04, supports=None,
-                  **wheel_kw) -> str:
+                  com_x=0.0, **wheel_kw) -> str:
     """Two-wheeled robot from :func:`wheel_v` wheels, a cylinder body and (default) sphere casters
     raised 1 mm at the front and back."""
     rr = radius if radius_right is None else radius_right
@@ -141,5 +141,5 @@ def variant_robot(*, name="variant", y_joint=0.05, radius=0.02, radius_right=Non
     flip_right = wheel_kw.pop("flip_right", False)
     left = wheel_v("left_wheel", +1, y_joint=y_joint, radius=radius, **wheel_kw)
     right = wheel_v("right_wheel", -1, y_joint=y_joint, radius=rr, **{**wheel_kw, "flip": flip_right})
-    return (f'<?xml version="1.0"?>\n<robot name="{name}">{body(radius=body_radius)}{left}{right}'
+    return (f'<?xml version="1.0"?>\n<robot name="{name}">{body(radius=body_radius, com_x=com_x)}{left}{right}'
             f'{"".join(supports)}</robot>\n')

@@ -68,9 +68,11 @@ def test_converging_robots_meet_at_the_wheels(tmp_path, old):
 
 
 def _skid_robot(tmp_path, kind="box"):
-    # one sphere caster in front, an off-centre skid behind that touches the ground
+    # a sphere caster in front (1 mm up) and an off-centre skid behind that touches the ground; the
+    # centre of mass 15 mm behind the axle, so that the robot rests on its skid
     sk = [support("front_caster", 0.024), support("skid", -0.024, y=0.02, kind=kind, clearance=0.0, size=0.006)]
-    return write(tmp_path, f"skid_{kind}.urdf", variant_robot(radius=0.02, y_joint=0.05, body_radius=0.04, supports=sk))
+    return write(tmp_path, f"skid_{kind}.urdf", variant_robot(radius=0.02, y_joint=0.05, body_radius=0.04, supports=sk,
+                                                             com_x=-0.015))
 
 
 def _drive(path, periods, physics=None):
@@ -92,13 +94,13 @@ def test_box_skid_is_a_frictionless_skid_by_default(tmp_path):
     assert "base_link" not in s.ground_links  # 4 mm above the ground
     yaw, lateral, friction = _drive(p, 300)
     assert len(friction) == 2 and all(f == 0.0 for f in friction.values())
-    assert np.all(np.abs(yaw) < 1.5) and np.all(np.abs(lateral) < 0.05)
+    assert np.all(np.abs(yaw) < 3) and np.all(np.abs(lateral) < 0.1)  # measured: 1.1 degrees, 56 mm in 3 m
 
 
 def test_caster_friction_makes_a_dragging_skid_veer(tmp_path):
     yaw, lateral, friction = _drive(_skid_robot(tmp_path), 300, PhysicsConfig(caster_friction=0.5))
     assert all(f == 0.5 for f in friction.values())
-    assert np.all(np.abs(yaw) > 5) and np.all(np.abs(lateral) > 0.1)  # measured: 13 degrees, 0.32 m
+    assert np.all(np.abs(yaw) > 10) and np.all(np.abs(lateral) > 0.5)  # measured: 53 degrees, 2 m
 
 
 def test_mesh_and_cylinder_skids_are_found_by_their_lowest_point(tmp_path):
