@@ -57,7 +57,7 @@ class PhysicsConfig:
     """
 
     timestep: float = 1.0 / 240.0
-    solver_iterations: int = 100
+    solver_iterations: int = 10
     motor_force: float | None = None
     wheel_friction: float = 1.0
     caster_friction: float = 0.0
