@@ -26,7 +26,11 @@ class PhysicsConfig:
 
     Attributes:
         timestep: physics timestep, s (1/240 = 240 Hz); the control period must be a multiple.
-        solver_iterations: constraint solver iterations per physics step (10-50 are faithful).
+        solver_iterations: constraint solver iterations per physics step. Default 30: the
+            fewest that keep straight-line yaw drift under 0.5 deg/min on the e-puck, burger
+            and thymio while 50 e-pucks still run faster than 3x real time (docs/physics.md,
+            section 9; `pssim robots calibrate ROBOT --solver-iterations N` measures a robot).
+            The kilobot needs 100 (drift 1.6 deg/min at 30).
         motor_force: wheel motor torque limit, N m (Bullet's "force" of a revolute joint);
             None = the robot's effort limit.
         wheel_friction: lateral friction coefficient of the wheels (Bullet multiplies it by
@@ -57,7 +61,7 @@ class PhysicsConfig:
     """
 
     timestep: float = 1.0 / 240.0
-    solver_iterations: int = 10
+    solver_iterations: int = 30
     motor_force: float | None = None
     wheel_friction: float = 1.0
     caster_friction: float = 0.0

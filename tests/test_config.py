@@ -75,7 +75,7 @@ def test_sections_round_trip_through_plain_data():
         assert type(sec).from_dict(data) == sec
     assert Config.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
     assert pickle.loads(pickle.dumps(cfg)) == cfg
-    assert cfg.robot["name"] == "epuck" and cfg.physics["solver_iterations"] == 10
+    assert cfg.robot["name"] == "epuck" and cfg.physics["solver_iterations"] == 30
     with pytest.raises(ConfigError, match=r"\[scenario\].*unknown key"):
         ScenarioConfig.from_dict({"NN": 3})
 

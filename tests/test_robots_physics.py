@@ -11,7 +11,7 @@ from robots.physics import PhysicsConfig
 
 def test_defaults_are_physics_md():
     ph = PhysicsConfig()
-    assert ph.timestep == pytest.approx(1 / 240) and ph.solver_iterations == 10
+    assert ph.timestep == pytest.approx(1 / 240) and ph.solver_iterations == 30
     assert ph.wheel_friction == 1.0 and ph.caster_friction == 0.0 and ph.saturation == "curvature"
     assert ph.tip_angle_deg == 30.0 and ph.stuck_window_periods == 20 and ph.contact_distance == 1e-4
 

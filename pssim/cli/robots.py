@@ -344,7 +344,7 @@ def register(subparsers) -> None:
     g.add_argument("--sigma", type=float, help="sensory noise, degrees (default 0)")
     g = pv.add_argument_group("physics")
     g.add_argument("--hz", type=float, help="physics rate (default 240)")
-    g.add_argument("--solver-iterations", type=int, help="(default 10)")
+    g.add_argument("--solver-iterations", type=int, help="constraint solver iterations per physics step (default 30)")
     g.add_argument("--saturation", choices=["curvature", "clip"],
                    help="at the wheel limit: keep the commanded curvature (slow down) or clip each wheel")
     g.add_argument("--motor-force", type=float, help="wheel torque limit, N m (default: the URDF's effort)")
