@@ -179,7 +179,8 @@ def test_presets_list_and_print_validate_epuck():
 def test_validate_preset_runs_and_bad_keys_fail(tmp_path):
     out = tmp_path / "val"
     proc = run("validate", "--preset", "validate_epuck", "--n", "8", "--steps", "20", "--seeds", "1",
-               "--target", "0.6", "0.6", "--out", str(out), "--no-progress", "--json")
+               "--target", "0.6", "0.6", "--out", str(out), "--no-progress", "--json", "--short-run", "warn",
+               "--no-calibrate", "--workers", "1")
     assert proc.returncode == 0, proc.stderr
     rep = json.loads((out / "validation.json").read_text())
     assert rep["robot"]["name"] == "epuck" and rep["scenario"]["N"] == 8 and rep["steps"] == 20
