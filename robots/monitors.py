@@ -24,8 +24,7 @@ world, since a run must end there whether anyone watches or not.
 What a monitor reads from the world: ``world.command`` (the last :class:`DriveCommand`, None
 before the first ``apply_turns`` after reset), ``world.up_z`` (the z component of each body's
 z axis, cos of its tilt), ``world.robot_contacts(max_distance)``, ``world.scenario``,
-``world.n_agents``; for impact speeds, the bodies' base velocities (``world.base_velocities()``
-when the world has it, else ``getBaseVelocity`` of ``world.body_ids`` in ``world.client``).
+``world.n_agents``; impact speeds use the observations' velocities (heading x speed).
 """
 
 from __future__ import annotations
@@ -158,19 +157,6 @@ class TurnMonitor(Monitor):
                 "feasible_turn_achieved_over_commanded": _ratio(fa, fc)}
 
 
-def _base_velocities(world) -> np.ndarray | None:
-    """(N, 3) linear base velocities of the robots, m/s (None when the world has no bodies)."""
-    fn = getattr(world, "base_velocities", None)
-    if fn is not None:
-        return np.asarray(fn(), dtype=np.float64)
-    bodies = getattr(world, "body_ids", None)
-    if not bodies:
-        return None
-    from ._pb import pb  # noqa: PLC0415  (only worlds with PyBullet bodies get here)
-    cid = world.client
-    return np.array([pb.getBaseVelocity(b, physicsClientId=cid)[0] for b in bodies], dtype=np.float64)
-
-
 def _quantile(values, q: float) -> float | None:
     return float(np.quantile(np.asarray(values, dtype=np.float64), q)) if len(values) else None
 
@@ -184,9 +170,11 @@ class ContactMonitor(Monitor):
     ``contacts_per_robot_minute`` (2 x onsets / (N x simulated minutes): each contact
     involves two robots) and ``contact_pair_periods`` (pairs touching, summed over periods).
 
-    Impact speed: at each onset, |v_i - v_j| of the two bodies' base (centre of mass) linear
-    velocities at the end of the previous period, i.e. the approach speed just before the
-    period in which they met (after the onset the contact has already slowed them). Figures:
+    Impact speed: at each onset, |v_i - v_j| of the two robots' velocities in the plane at the
+    end of the previous period (the observation's heading x forward speed, so a sideways slide
+    does not count), i.e. the approach speed just before the period in which they met (after
+    the onset the contact has already slowed them). Read from the observation, it costs no
+    PyBullet call (one getBaseVelocity per robot and period was 0.5-1% of the loop). Figures:
     ``impact_speeds_m_s`` (every onset's, in order), ``impact_speed_median_m_s`` and
     ``impact_speed_p95_m_s`` (None without onsets).
     """
@@ -203,7 +191,7 @@ class ContactMonitor(Monitor):
         self._prev: set = set()
         self.onsets = self.pair_periods = 0
         self.impact_speeds: list[float] = []
-        self._vel = _base_velocities(world)
+        self._vel = obs.velocities
 
     def on_step(self, world, obs, states=None, actions=None) -> None:
         super().on_step(world, obs)
@@ -216,7 +204,7 @@ class ContactMonitor(Monitor):
             for i, j in sorted(new):
                 self.impact_speeds.append(float(np.linalg.norm(vel[i] - vel[j])))
         self._prev = pairs
-        self._vel = _base_velocities(world)
+        self._vel = obs.velocities
 
     def result(self) -> dict[str, Any]:
         minutes = self.periods * self._dt / 60.0
