@@ -1,4 +1,7 @@
-"""Figures with matplotlib (the ``figures`` extra): time series, trajectories, ECM heatmap, training curves."""
+"""Figures with matplotlib (the ``figures`` extra): time series, trajectories, ECM heatmap, training curves.
+
+``timeseries_figure`` and ``training_figure`` return the matplotlib Figure (tests look at its parts);
+the ``plot_*`` functions write a PNG and return its path."""
 
 from __future__ import annotations
 
@@ -15,34 +18,79 @@ import matplotlib.pyplot as plt  # noqa: E402
 from pssim.policy import Policy, action_turns_deg, state_name  # noqa: E402
 
 
+def _median_or_none(values) -> float | None:
+    vals = [v for v in values if v is not None]
+    return float(np.median(vals)) if vals else None
+
+
+def timeseries_figure(results: Sequence, labels: Sequence[str] | None = None, title: str = ""):
+    """The figure of :func:`plot_timeseries` (a matplotlib Figure; the caller closes it)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    groups = [results] if labels is None else results
+    labels = list(labels or ["PS policy"])
+    fig = plt.figure(figsize=(8, 6.6 + 0.12 * len(groups)), layout="constrained")
+    gs = fig.add_gridspec(3, 1, height_ratios=[3, 3, 0.5 + 0.35 * len(groups)])
+    ax_p = fig.add_subplot(gs[0])
+    ax_e = fig.add_subplot(gs[1], sharex=ax_p)
+    ax_ev = fig.add_subplot(gs[2], sharex=ax_p)
+    handles = []
+    for i, (group, lab) in enumerate(zip(groups, labels)):
+        steps = min(len(r.t) for r in group)
+        t = group[0].t[:steps]
+        colour = f"C{i % 10}"
+        for ax, key in zip((ax_p, ax_e), ("polarization", "elongation")):
+            arr = np.array([getattr(r, key)[:steps] for r in group])
+            ax.plot(t, np.median(arr, axis=0), color=colour, lw=1.2)
+            ax.fill_between(t, arr.min(axis=0), arr.max(axis=0), color=colour, alpha=0.2, lw=0)
+        handles.append(Line2D([], [], color=colour, lw=1.5, label=lab))
+        # events: the steady window (median over seeds) as a bar, each seed's first arrival as a tick,
+        # the median first arrival as a dashed line through the data panels
+        summ = [r.summary() for r in group]
+        wins = [s["steady_window"] for s in summ if s.get("steady_window")]
+        if wins:
+            a, b = float(np.median([w[0] for w in wins])), float(np.median([w[1] for w in wins]))
+            ax_ev.barh(i, b - a, left=a, height=0.55, color=colour, alpha=0.35, lw=0)
+        firsts = [s["first_arrival"] for s in summ if s.get("first_arrival") is not None]
+        if firsts:
+            ax_ev.plot(firsts, [i] * len(firsts), ls="", marker="|", ms=9, mew=1.5, color=colour)
+            med = _median_or_none(firsts)
+            for ax in (ax_p, ax_e):
+                ax.axvline(med, color=colour, lw=0.9, ls="--")
+            ax_ev.plot([med], [i], ls="", marker="v", ms=6, color=colour)
+    ax_p.set_ylabel("polarization")
+    ax_p.set_ylim(0, 1.02)
+    ax_e.set_ylabel("elongation ratio")
+    ax_e.set_yscale("log")
+    ax_ev.set_yticks(range(len(groups)), labels, fontsize=7)
+    ax_ev.set_ylim(len(groups) - 0.5, -0.5)
+    ax_ev.set_xlabel("step")
+    ax_ev.set_title("steady window (bar, median over seeds) and first arrivals (ticks: seeds, triangle: median)",
+                    fontsize=7, loc="left")
+    for ax in (ax_p, ax_e):
+        ax.tick_params(labelbottom=False)
+        ax.grid(alpha=0.3)
+    ax_ev.grid(axis="x", alpha=0.3)
+    handles += [Patch(color="0.5", alpha=0.3, label="min-max over seeds"),
+                Line2D([], [], color="0.3", ls="--", lw=0.9, label="median first arrival"),
+                Patch(color="0.5", alpha=0.35, label="steady window"),
+                Line2D([], [], color="0.3", ls="", marker="|", ms=9, label="first arrival, per seed")]
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(4, len(handles)), fontsize=7, frameon=False)
+    n = len(groups[0])
+    fig.suptitle(title or "polarization and elongation over time", fontsize=10)
+    ax_p.set_title(f"lines: median over {n} seed{'s' if n != 1 else ''}; bands: min-max", fontsize=8)
+    return fig
+
+
 def plot_timeseries(results: Sequence, path: Path, labels: Sequence[str] | None = None, title: str = "") -> Path:
-    """Polarization and elongation over time: median over seeds with the min-max spread.
+    """Polarization and elongation over time: median over seeds with the min-max spread, the
+    median first arrival dashed, and a strip below with each group's steady window and first
+    arrivals; the legend sits below the axes, off the data.
 
     ``results`` is a list of RolloutResult, or a list of such lists (one group per label).
     """
-    groups = [results] if labels is None else results
-    labels = labels or ["PS policy"]
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for group, lab in zip(groups, labels):
-        steps = min(len(r.t) for r in group)
-        t = group[0].t[:steps]
-        for ax, key in zip(axes, ("polarization", "elongation")):
-            arr = np.array([getattr(r, key)[:steps] for r in group])
-            line, = ax.plot(t, np.median(arr, axis=0), label=lab, lw=1.2)
-            ax.fill_between(t, arr.min(axis=0), arr.max(axis=0), color=line.get_color(), alpha=0.2, lw=0)
-    axes[0].set_ylabel("polarization")
-    axes[0].set_ylim(0, 1.02)
-    axes[1].set_ylabel("elongation ratio")
-    axes[1].set_xlabel("step")
-    axes[1].set_yscale("log")
-    for r in groups[0]:
-        s = r.summary()
-        if s["first_arrival"] is not None:
-            for ax in axes:
-                ax.axvline(s["first_arrival"], color="0.6", lw=0.5, ls=":")
-    axes[0].legend(loc="lower right", fontsize=8)
-    axes[0].set_title(title or f"median and min-max over {len(groups[0])} seeds (dotted: first arrivals)", fontsize=9)
-    fig.tight_layout()
+    fig = timeseries_figure(results, labels, title)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
@@ -93,23 +141,82 @@ def plot_heatmap(policy: Policy, path: Path, title: str = "") -> Path:
     return Path(path)
 
 
-def plot_training(log_paths: Sequence[Path], path: Path) -> Path:
-    """Entropy, certainty and end-of-episode polarization across episodes for each run's log.csv."""
+def _read_logs(log_paths: Sequence[Path]) -> list[dict[str, np.ndarray]]:
     import csv
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    runs = []
     for lp in log_paths:
         with open(lp, newline="", encoding="utf-8") as fh:
             rows = list(csv.DictReader(fh))
         if not rows:
             continue
-        ep = np.array([int(r["episode"]) for r in rows])
-        for ax, key in zip(axes, ("entropy", "certainty", "final_polarization")):
-            ax.plot(ep, [float(r[key]) for r in rows], lw=0.7, alpha=0.7)
-    for ax, key in zip(axes, ("average entropy", "average certainty", "polarization at episode end")):
-        ax.set_ylabel(key, fontsize=8)
+        run = {"episode": np.array([int(r["episode"]) for r in rows])}
+        for key in rows[0]:
+            if key == "episode":
+                continue
+            try:
+                run[key] = np.array([float(r[key]) if r[key] not in ("", None) else np.nan for r in rows])
+            except ValueError:
+                continue
+        runs.append(run)
+    return runs
+
+
+def _spread(runs: list[dict[str, np.ndarray]], key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Episodes, median, 2.5th and 97.5th percentile over the runs that logged that episode."""
+    eps = np.unique(np.concatenate([r["episode"] for r in runs if key in r]))
+    table = np.full((len(runs), len(eps)), np.nan)
+    for i, r in enumerate(runs):
+        if key in r:
+            table[i, np.searchsorted(eps, r["episode"])] = r[key]
+    ok = ~np.all(np.isnan(table), axis=0)
+    eps, table = eps[ok], table[:, ok]
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        med = np.nanmedian(table, axis=0)
+        lo, hi = np.nanpercentile(table, [2.5, 97.5], axis=0)
+    return eps, med, lo, hi
+
+
+TRAINING_PANELS = (("mean_reward", "mean reward per agent-step"), ("entropy", "average entropy (nats)"),
+                   ("certainty", "average certainty"))
+
+
+def training_figure(log_paths: Sequence[Path], *, certainty: bool = True, title: str = ""):
+    """The figure of :func:`plot_training` (a matplotlib Figure; the caller closes it)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    runs = _read_logs(log_paths)
+    panels = [p for p in TRAINING_PANELS if certainty or p[0] != "certainty"]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.3 * len(panels) + 1.2), sharex=True, layout="constrained")
+    n = len(runs)
+    for ax, (key, ylabel) in zip(axes, panels):
+        if runs and any(key in r for r in runs):
+            eps, med, lo, hi = _spread(runs, key)
+            ax.fill_between(eps, lo, hi, color="C0", alpha=0.25, lw=0)
+            ax.plot(eps, med, color="C0", lw=1.2)
+        else:
+            ax.text(0.5, 0.5, f"no {key} in the logs", transform=ax.transAxes, ha="center", va="center",
+                    color="0.4")
+        ax.set_ylabel(ylabel, fontsize=8)
+        ax.grid(alpha=0.3)
     axes[-1].set_xlabel("episode")
-    fig.tight_layout()
+    fig.suptitle(title or f"PS training: {n} run{'s' if n != 1 else ''}", fontsize=10)
+    handles = [Line2D([], [], color="C0", lw=1.5, label=f"median over {n} run{'s' if n != 1 else ''}"),
+               Patch(color="C0", alpha=0.25, label="2.5-97.5 percentile over runs" if n > 1
+                     else "spread over runs (one run: none)")]
+    fig.legend(handles=handles, loc="outside lower center", ncols=2, fontsize=8, frameon=False)
+    return fig
+
+
+def plot_training(log_paths: Sequence[Path], path: Path, *, certainty: bool = True, title: str = "") -> Path:
+    """Training curves of every run's log.csv: mean reward per agent-step, entropy and (optional)
+    certainty per episode, the median over runs with a shaded 2.5-97.5 percentile band; title,
+    axis labels and a legend below the axes."""
+    fig = training_figure(log_paths, certainty=certainty, title=title)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)

@@ -12,8 +12,9 @@ Python use (stable API)::
 Files written into ``out_dir`` (which must be empty or absent unless ``force=True``):
 ``validation.json`` (the report dict below), ``validation.md`` (a plain-language summary,
 tables and verdict lines), ``validation.png`` (both worlds' polarization, elongation and
-distance to the target over time, arrivals and the steady window marked) and
-``timeseries.csv`` (the per-step means over seeds).
+distance to the target over time, arrivals and the steady window marked),
+``timeseries.csv`` (the per-step means over seeds) and ``report.html`` (all of it in one
+self-contained page, the video embedded when one is given: :mod:`evaluation.report`).
 
 The scenario must be decidable (:func:`decidable_scenario`): the target lies beyond the start
 disc plus the arrival radius, and the run is long enough for the twin to arrive. Its defaults
@@ -109,7 +110,7 @@ SHORT_RUN = ("refuse", "extend", "warn")
 PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
 WORLDS = ("kinematic", "pybullet")
 #: what validate writes into its folder (``force`` removes these and nothing else)
-FILES = ("validation.json", "validation.md", "validation.png", "timeseries.csv")
+FILES = ("validation.json", "validation.md", "validation.png", "timeseries.csv", "report.html")
 _SERIES = ("polarization", "elongation", "centroid_distance")
 
 
@@ -529,7 +530,8 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
              arrival_radius: float | None = None, min_separation: float | None = None,
              physics: PhysicsConfig | None = None, robot_overrides: dict[str, Any] | None = None,
              sigma_deg: float = 0.0, tolerances: dict[str, float] | None = None, progress: bool = True,
-             workers: int = 1, force: bool = False, short_run: str = "refuse", calibrate: bool = True) -> dict:
+             workers: int = 1, force: bool = False, short_run: str = "refuse", calibrate: bool = True,
+             video: str | Path | None = None) -> dict:
     """Run one policy in both worlds on the same scenario and seeds; write and return the report.
 
     Args:
@@ -553,6 +555,8 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         short_run: what to do with ``steps`` too few for the twin to arrive: "refuse", "extend", "warn".
         calibrate: run :func:`robots.calibrate.calibrate` first (cached) when this tree has it;
             a calibration FAIL makes the validation FAIL.
+        video: a video of the run (the demo's side-by-side) for report.html: embedded when small
+            enough, else linked (:mod:`evaluation.report`).
 
     Returns:
         The report: ``format``, ``version``, ``created``, ``robot`` (RobotSpec dict, ``urdf`` =
@@ -683,6 +687,10 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
             log.warning("matplotlib is not installed: no validation.png")
             report["files"].pop("png")
         atomic_write_text(files["markdown"], markdown_report(report))
+        from .report import write_validation_report  # noqa: PLC0415
+
+        report["files"]["html"] = str(write_validation_report(report, out, png=report["files"].get("png"),
+                                                              video=video))
         atomic_write_text(files["json"], json.dumps(report, indent=1, default=json_default) + "\n")
     return report
 

@@ -23,6 +23,7 @@ rules: new or empty, or ``force``):
     summary.json          settings, scale, the table, notes and file names (also returned)
     <name>_sweep.png      the table's medians and intervals against the swept setting
     <name>_timeseries.png polarization and elongation over time, one curve per setting
+    report.html           the table and figures in one self-contained page (:mod:`evaluation.report`)
 
 Training experiments also keep ``train/<setting>/`` (logs, policies) and ``policies.csv``.
 Rollouts (and training runs) go through :func:`pssim.runner.run_jobs`: ``workers`` local

@@ -16,7 +16,7 @@ from pssim.policy import Policy, load_policy
 
 #: what an experiment writes into its folder (``--force`` on a pssim folder removes these, nothing else)
 OWNED = ("per_seed.csv", "table.csv", "summary.json", "policies.csv", "*_sweep.png", "*_timeseries.png",
-         "dqn.json", "dqn_log.csv", "dqn_learning.png", "train")
+         "dqn.json", "dqn_log.csv", "dqn_learning.png", "train", "report.html")
 
 
 class ExperimentError(PssimError, ValueError):

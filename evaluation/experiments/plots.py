@@ -23,7 +23,8 @@ def plot_sweep(table: list[dict[str, Any]], x_key: str, path: Path, x_label: str
     """Polarization, steady and peak elongation, success (and entropy when present) against ``x_key``.
 
     Rows whose ``x_key`` is None (a reference such as the PS policy beside Vicsek's w sweep) are
-    drawn as a horizontal line with their interval as a band. Error bars: the 95% interval.
+    drawn as a horizontal line with their interval as a band. Error bars: the 95% interval. One
+    legend for all panels, below them (off the data).
     """
     import matplotlib.pyplot as plt
 
@@ -33,7 +34,7 @@ def plot_sweep(table: list[dict[str, Any]], x_key: str, path: Path, x_label: str
     swept = [t for t in table if t.get(x_key) is not None]
     refs = [t for t in table if t.get(x_key) is None]
     numeric = all(isinstance(t[x_key], (int, float)) and not isinstance(t[x_key], bool) for t in swept)
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels), 3.2))
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels), 3.7), layout="constrained")
     for ax, (key, lab) in zip(np.atleast_1d(axes), panels):
         xs = [t[x_key] for t in swept]
         pos = xs if numeric else list(range(len(xs)))
@@ -53,10 +54,21 @@ def plot_sweep(table: list[dict[str, Any]], x_key: str, path: Path, x_label: str
         ax.set_ylabel(lab, fontsize=8)
         if log_x and numeric:
             ax.set_xscale("log")
-        if refs:
-            ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+    # one legend for all panels, below them, off the data
+    handles, names = [], []
+    for ax in np.atleast_1d(axes):
+        for h, n in zip(*ax.get_legend_handles_labels()):
+            if n not in names:
+                handles.append(h)
+                names.append(n)
+    if refs:
+        from matplotlib.patches import Patch
+
+        handles.append(Patch(color="crimson", alpha=0.12, label="reference's 95% interval"))
+        names.append("reference's 95% interval")
+    fig.legend(handles, names, loc="outside lower center", ncols=min(4, len(names)), fontsize=7, frameon=False)
     fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
@@ -66,13 +78,14 @@ def plot_learning_curves(curves: dict[str, tuple[list[int], list[float]]], path:
     """Mean reward per agent-step over training episodes, one line per learner."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 3.2))
+    fig, ax = plt.subplots(figsize=(6, 3.6), layout="constrained")
     for name, (ep, r) in curves.items():
         ax.plot(ep, r, marker=".", label=name)
     ax.set_xlabel("episode")
     ax.set_ylabel("mean reward per agent-step")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    ax.set_title("learning curves", fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.legend(loc="outside right center", fontsize=8, frameon=False)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)

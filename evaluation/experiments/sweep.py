@@ -12,7 +12,8 @@ A :class:`Case` is one setting of an experiment: the row fields that name it (``
 :func:`aggregate_rows` groups rows by setting and reports the distribution over seeds (and
 training runs): the **median** and the **95% interval** (2.5th to 97.5th percentile, linear
 interpolation) of every figure, never the best run. :func:`write_outputs` writes
-``per_seed.csv``, ``table.csv``, ``summary.json`` and the figures.
+``per_seed.csv``, ``table.csv``, ``summary.json``, the figures and ``report.html`` (the
+table and figures in one self-contained page, :mod:`evaluation.report`).
 """
 
 from __future__ import annotations
@@ -186,7 +187,8 @@ def write_outputs(out: Path, name: str, summary: dict[str, Any], rows: list[dict
                   groups: list[list[RolloutResult]] | None = None, labels: list[str] | None = None,
                   x_key: str | None = None, x_label: str = "", figures: bool = True, log_x: bool = False,
                   extra_plots=()) -> dict[str, Any]:
-    """per_seed.csv, table.csv, the sweep and time-series figures, then summary.json; returns the summary."""
+    """per_seed.csv, table.csv, the sweep and time-series figures, report.html, then summary.json;
+    returns the summary."""
     write_csv(out / "per_seed.csv", rows)
     write_csv(out / "table.csv", table)
     files = {"per_seed": "per_seed.csv", "table": "table.csv", "summary": "summary.json",
@@ -207,7 +209,11 @@ def write_outputs(out: Path, name: str, summary: dict[str, Any], rows: list[dict
                 files["sweep_png"] = f"{name}_sweep.png"
             for plot in extra_plots:
                 files.update(plot(out))
+    files["report"] = "report.html"
     summary.update({"experiment": name, "statistic": STATISTIC, "table": table, "files": files})
+    from ..report import write_experiment_report  # noqa: PLC0415
+
+    write_experiment_report(out, name, summary, table, files)
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, default=json_default) + "\n")
     return summary
 
