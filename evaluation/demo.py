@@ -6,8 +6,8 @@ scenario, same seed), written into one output folder:
 - ``pybullet.mp4``: the PyBullet run, follow camera, with the overlays;
 - ``side_by_side.mp4``: the twin (left, the robots as rings over it) next to the PyBullet
   run (right), time-aligned by control step;
-- ``validation/``: :func:`evaluation.validate.validate`'s report (JSON, Markdown, PNG, CSV)
-  on a few seeds;
+- ``validation/``: :func:`evaluation.validate.validate`'s report (JSON, Markdown, PNG, CSV,
+  and ``report.html`` with the side-by-side video embedded) on a few seeds;
 - ``demo.json``: what was run, where the files are, and the key figures.
 
 The default size fits in well under 3 minutes on 2 cores (measured in the module's report):
@@ -93,7 +93,7 @@ def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSet
     # the demo's run is short and on few seeds: validate keeps its length (with a warning) and its
     # verdicts say INCONCLUSIVE where 2 seeds or a run without arrivals cannot decide
     report = validate(policy, settings.robot, settings.n, settings.seeds, settings.steps, val_dir,
-                      progress=progress, workers=settings.workers, force=True, short_run="warn")
+                      progress=progress, workers=settings.workers, force=True, short_run="warn", video=sbs)
     summary = {
         "folder": str(out),
         "files": {"pybullet_video": str(video), "side_by_side_video": str(sbs), **report.get("files", {})},
