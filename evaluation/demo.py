@@ -83,7 +83,7 @@ def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSet
     if policy.k >= settings.n:
         raise DemoError(f"the policy looks at k = {policy.k} neighbours: --n must be larger than {policy.k}")
     opts = RenderOptions(width=settings.width, height=settings.height, fps=settings.fps, every=settings.every,
-                         view="follow", overwrite=True)
+                         overwrite=True)  # the default view frames the whole run
     spec = load_robot(settings.robot)
     scenario = robot_scenario(spec, settings.n, steps=settings.steps)
     prepare_folder(out, force)

@@ -77,3 +77,49 @@ def test_follow_camera_keeps_group_framed():
         pose = cam.pose(obs.t, obs.positions, obs.headings, obs.target)
         px, ok = pose.project(obs.positions, 640, 480)
         assert ok.all() and (px >= 0).all() and (px[:, 0] < 640).all() and (px[:, 1] < 480).all()
+
+
+def _run_frames(policy, view, steps=40, **kw):
+    r = TopDownRenderer(320, 240, view=view, overlay=Overlay(arrival_radius=20.0, label="twin"), **kw)
+    seen = []
+
+    def sink(frame, obs):
+        seen.append((r.scale, r.grid_step, r.scale_bar_box, dict(r.overlay.last_boxes), obs))
+
+    rec = RenderRecorder(lambda world, obs: r, [sink], every=4)
+    rollout(KinematicWorld(SC), policy, steps, 0, observers=[rec])
+    return r, seen
+
+
+def test_default_view_frames_the_whole_run_at_one_scale(seeking_policy):
+    r, seen = _run_frames(seeking_policy, "fixed")
+    assert r.view == TopDownRenderer(64, 48).view == "fixed"  # the default
+    assert len({s[0] for s in seen}) == 1 and len({s[1] for s in seen}) == 1  # scale and bar constant
+    assert len({s[2] for s in seen}) == 1
+    first = seen[0][4]
+    px, _ = r.project(np.vstack([first.positions, np.asarray(first.target)[None, :]]))
+    assert (px >= 0).all() and (px[:, 0] < 320).all() and (px[:, 1] < 240).all()  # start and target in frame
+
+
+def test_follow_view_keeps_the_scale_bar_length(seeking_policy):
+    r, seen = _run_frames(seeking_policy, "follow", scale_length=100.0)
+    assert len({s[1] for s in seen}) == 1  # grid step chosen once
+    assert len({s[0] for s in seen}) > 1  # while the zoom changes
+
+
+def test_labels_avoid_each_other_and_sit_away_from_the_group(seeking_policy):
+    r, seen = _run_frames(seeking_policy, "fixed")
+    for _, _, bar, boxes, obs in seen:
+        names = list(boxes)
+        assert {"text", "legend", "target"} <= set(names)
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                ra, rb = boxes[a], boxes[b]
+                assert not (ra[0] < rb[2] and rb[0] < ra[2] and ra[1] < rb[3] and rb[1] < ra[3]), (a, b, ra, rb)
+    # at the start the group is away from the target: the label is on the far side of the target
+    _, _, _, boxes, obs = seen[0]
+    tp, _ = r.project(np.asarray(obs.target, float)[None, :])
+    cp, _ = r.project(obs.positions.mean(axis=0)[None, :])
+    lab = boxes["target"]
+    centre = np.array([(lab[0] + lab[2]) / 2, (lab[1] + lab[3]) / 2])
+    assert np.dot(centre - tp[0], tp[0] - cp[0]) > 0

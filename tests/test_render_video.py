@@ -7,7 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from evaluation.render.video import VideoError, VideoWriter, read_video, resolve_codec
+from evaluation.render import video as video_mod
+from evaluation.render.video import VideoError, VideoWriter, probe_video, read_video, resolve_codec
 
 
 def _frames(n, w=64, h=48):
@@ -17,7 +18,8 @@ def _frames(n, w=64, h=48):
         yield f
 
 
-@pytest.mark.parametrize("name,codec", [("a.mp4", None), ("a.avi", "mjpg"), ("a.avi", "xvid"), ("a.mkv", "ffv1")])
+@pytest.mark.parametrize("name,codec", [("a.mp4", None), ("a.mp4", "mp4v"), ("a.avi", "mjpg"), ("a.avi", "xvid"),
+                                        ("a.mkv", "ffv1"), ("a.mkv", "h264")])
 def test_written_video_decodes_back(tmp_path, name, codec):
     path = tmp_path / name
     with VideoWriter(path, (64, 48), 10, codec) as w:
@@ -55,15 +57,72 @@ def test_bad_inputs(tmp_path):
     assert (tmp_path / "exists.mp4").read_bytes() == b"x"
 
 
-def test_codec_that_cannot_open_is_a_clear_error(tmp_path):
-    # H.264 does not open with opencv-python-headless here (physics.md); if some build can, fine
-    try:
-        w = VideoWriter(tmp_path / "a.mp4", (64, 48), codec="avc1")
-    except VideoError as exc:
-        assert "cannot be opened" in str(exc) and "mp4v" in str(exc)
-        assert list(tmp_path.iterdir()) == []
-    else:
-        w.abort()
+def test_default_mp4_is_h264_and_decodes_back_with_pyav(tmp_path, caplog):
+    path = tmp_path / "a.mp4"
+    with caplog.at_level("WARNING"):
+        with VideoWriter(path, (64, 48), 10) as w:
+            for f in _frames(17):
+                w.write(f)
+    assert w.codec_name == "h264" and w.fallback_reason == ""
+    assert not [r for r in caplog.records if r.levelname == "WARNING"]
+    info = probe_video(path)
+    assert info == {"codec": "h264", "width": 64, "height": 48, "frames": 17, "pix_fmt": "yuv420p"}
+    frames, fps = read_video(path)  # OpenCV (what tests/test_demo.py uses) decodes it too
+    assert len(frames) == 17 and fps == pytest.approx(10)
+    assert abs(float(frames[-1][:, :40, 1].mean()) - 200) < 10  # the green bar came through
+
+
+def _hide_pyav(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "av", None)  # "import av" now raises ImportError
+
+
+def test_without_pyav_mp4_falls_back_to_mp4v_and_says_so(tmp_path, monkeypatch, caplog):
+    _hide_pyav(monkeypatch)
+    path = tmp_path / "a.mp4"
+    with caplog.at_level("WARNING"):
+        with VideoWriter(path, (64, 48), 10) as w:
+            for f in _frames(5):
+                w.write(f)
+    assert w.codec_name == "mp4v" and "not installed" in w.fallback_reason
+    assert any("mp4v" in r.getMessage() and "pip install av" in r.getMessage() for r in caplog.records
+               if r.levelname == "WARNING")
+    assert path.read_bytes()[4:8] == b"ftyp"
+    monkeypatch.undo()
+    assert probe_video(path)["codec"] == "mpeg4" and probe_video(path)["frames"] == 5
+
+
+def test_asking_for_h264_without_pyav_is_a_clear_error(tmp_path, monkeypatch):
+    _hide_pyav(monkeypatch)
+    with pytest.raises(VideoError, match="needs PyAV.*pip install av.*--codec mp4v"):
+        VideoWriter(tmp_path / "a.mp4", (64, 48), codec="h264")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_h264_without_libx264_falls_back(tmp_path, monkeypatch):
+    monkeypatch.setattr(video_mod, "h264_encoder", lambda: (None, "PyAV has no libx264 H.264 encoder"))
+    with VideoWriter(tmp_path / "a.mp4", (64, 48), 10) as w:
+        w.write(next(_frames(1)))
+    assert w.codec_name == "mp4v" and "libx264" in w.fallback_reason
+
+
+def test_codec_that_cannot_open_is_a_clear_error(tmp_path, monkeypatch):
+    # an OpenCV codec whose encoder does not open (simulated: a writer that is not opened)
+    class _Closed:
+        def __init__(self, *a):
+            pass
+
+        def isOpened(self):
+            return False
+
+        def release(self):
+            pass
+
+    monkeypatch.setattr(cv2, "VideoWriter", _Closed)
+    with pytest.raises(VideoError, match="cannot be opened.*mjpg"):
+        VideoWriter(tmp_path / "a.mp4", (64, 48), codec="mp4v")
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere")
@@ -93,7 +152,7 @@ def _numbered_frames(n=30):
     return frames
 
 
-@pytest.mark.parametrize("name,codec", [("a.mp4", None), ("a.avi", "mjpg")])
+@pytest.mark.parametrize("name,codec", [("a.mp4", None), ("a.mp4", "mp4v"), ("a.avi", "mjpg")])
 def test_threaded_writer_gives_the_same_file(tmp_path, name, codec):
     frames = _numbered_frames()
     plain = _write(tmp_path / ("plain_" + name), [f.copy() for f in frames], codec=codec, threaded=False)
@@ -135,10 +194,31 @@ def test_writer_error_is_one_line_and_leaves_no_file(tmp_path, monkeypatch, thre
     real = cv2.VideoWriter
     monkeypatch.setattr(cv2, "VideoWriter", lambda *a: _FailingAt(real(*a), bad))
     with pytest.raises(VideoError) as info:
-        with VideoWriter(tmp_path / "run.mp4", (64, 48), 10, threaded=threaded) as w:
+        with VideoWriter(tmp_path / "run.mp4", (64, 48), 10, codec="mp4v", threaded=threaded) as w:
             for f in _frames(12):
                 w.write(f)
     assert str(info.value) == f"writing frame {bad} of {tmp_path / 'run.mp4'} failed: " \
                               "OpenCV(4.x) video.cpp:1: error: (-2:Unspecified error) encoder failed"
     assert list(tmp_path.iterdir()) == []
     assert not any(t.name.startswith("video writer") for t in threading.enumerate())
+
+
+@pytest.mark.parametrize("threaded", [False, True])
+def test_h264_encoder_error_is_one_line_and_leaves_no_file(tmp_path, monkeypatch, threaded):
+    real = video_mod._PyAVWriter.write
+    calls = []
+
+    def write(self, frame):
+        calls.append(1)
+        if len(calls) == 4:
+            raise ValueError("[Errno 22] Invalid argument:\n  avcodec_send_frame()")
+        real(self, frame)
+
+    monkeypatch.setattr(video_mod._PyAVWriter, "write", write)
+    with pytest.raises(VideoError) as info:
+        with VideoWriter(tmp_path / "run.mp4", (64, 48), 10, threaded=threaded) as w:
+            for f in _frames(12):
+                w.write(f)
+    assert str(info.value) == f"writing frame 3 of {tmp_path / 'run.mp4'} failed: " \
+                              "[Errno 22] Invalid argument: avcodec_send_frame()"
+    assert list(tmp_path.iterdir()) == []

@@ -7,10 +7,13 @@ used) and projects world points to pixels.
 
 Views (``VIEWS``):
 
-- ``follow``: oblique camera at a fixed compass bearing that follows the group's centroid and
-  zooms to keep every agent in frame. Zooming out is fast (nobody leaves the frame for long),
-  zooming in and panning are slow, so the picture does not jitter.
-- ``fixed``: chosen once from the start: frames the start disc and the target, never moves.
+- ``fixed`` (the default of ``pssim render`` and the demo): chosen once from the start: frames
+  the whole run, i.e. the start disc and the group's footprint around the target
+  (:func:`run_extent`), seen from the south (north up, east right), and never moves, so the
+  scale stays the same through the video.
+- ``follow``: oblique camera from the south (the same orientation) that follows the group's
+  centroid and zooms to keep every agent in frame. Zooming out is fast (nobody leaves the frame
+  for long), zooming in and panning are slow, so the picture does not jitter.
 - ``topdown``: straight down over the group (north up), following and zooming like ``follow``.
 - ``chase``: low behind the group along its smoothed mean heading, looking where it goes.
 
@@ -27,7 +30,20 @@ import numpy as np
 
 from pssim.errors import PssimError
 
-VIEWS = ("follow", "fixed", "topdown", "chase")
+VIEWS = ("fixed", "follow", "topdown", "chase")
+DEFAULT_VIEW = "fixed"
+
+
+def run_extent(positions: np.ndarray, target: np.ndarray, min_radius: float = 0.0) -> tuple[np.ndarray, float]:
+    """(centre, radius) of the ground region a whole run covers, from its first frame: the start
+    positions, and the group's start footprint moved onto the target (where it arrives)."""
+    pos = np.asarray(positions, float)
+    c0 = pos.mean(axis=0)
+    spread = max(float(np.sqrt(((pos - c0) ** 2).sum(axis=1).max())), min_radius * 0.5)
+    t = np.asarray(target, float)
+    pts = np.vstack([pos, t[None, :] + [[spread, 0], [-spread, 0], [0, spread], [0, -spread]]])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    return (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, min_radius, 1e-9)
 
 
 class ViewError(PssimError, ValueError):
@@ -90,6 +106,21 @@ class CameraPose:
         ws = np.where(front, w, 1.0)
         px = np.column_stack([(clip[:, 0] / ws + 1) * 0.5 * width, (1 - clip[:, 1] / ws) * 0.5 * height])
         return px.reshape(p.shape[:-1] + (2,)), front.reshape(p.shape[:-1])
+
+    def ground_point(self, px: float, py: float, width: int, height: int) -> np.ndarray | None:
+        """The ground point (z = 0) seen at pixel (px, py), or None when that ray misses the ground."""
+        m = np.linalg.inv(self.projection_matrix(width / height) @ self.view_matrix())
+        ndc = np.array([2 * px / width - 1, 1 - 2 * py / height])
+        a = m @ np.r_[ndc, -1.0, 1.0]
+        b = m @ np.r_[ndc, 1.0, 1.0]
+        a, b = a[:3] / a[3], b[:3] / b[3]
+        dz = b[2] - a[2]
+        if abs(dz) < 1e-12:
+            return None
+        s = -a[2] / dz
+        if s < 0:
+            return None
+        return (a + s * (b - a))[:2]
 
     def pybullet_matrices(self, width: int, height: int) -> tuple[list[float], list[float]]:
         """(viewMatrix, projectionMatrix) as the flat column-major lists PyBullet takes."""
@@ -174,7 +205,7 @@ class FollowCamera(CameraController):
 
     name = "follow"
 
-    def __init__(self, *, azimuth_deg: float = -60.0, pitch_deg: float = 50.0, **kw):
+    def __init__(self, *, azimuth_deg: float = -90.0, pitch_deg: float = 55.0, **kw):
         super().__init__(**kw)
         self.azimuth = math.radians(azimuth_deg)  # direction from the group to the camera
         self.pitch = math.radians(pitch_deg)
@@ -224,7 +255,7 @@ class FixedCamera(CameraController):
 
     name = "fixed"
 
-    def __init__(self, *, azimuth_deg: float = -90.0, pitch_deg: float = 60.0, **kw):
+    def __init__(self, *, azimuth_deg: float = -90.0, pitch_deg: float = 65.0, **kw):
         super().__init__(**kw)
         self.azimuth = math.radians(azimuth_deg)
         self.pitch = math.radians(pitch_deg)
@@ -232,11 +263,10 @@ class FixedCamera(CameraController):
 
     def pose(self, t, positions, headings, target):
         if self._pose is None:
-            pts = np.vstack([positions, np.asarray(target, float)[None, :]])
-            lo, hi = pts.min(axis=0), pts.max(axis=0)
-            c = np.r_[(lo + hi) / 2, self.look_height]
-            r = max(float(np.linalg.norm(hi - lo)) / 2, self.tracker.min_radius)
-            d = self._fit_distance(r)
+            centre, r = run_extent(positions, target, self.tracker.min_radius)
+            c = np.r_[centre, self.look_height]
+            # the margin is on the radius of the region's circle: its square box has room to spare
+            d = self._fit_distance(r * 0.62)
             off = d * np.array([math.cos(self.pitch) * math.cos(self.azimuth),
                                 math.cos(self.pitch) * math.sin(self.azimuth), math.sin(self.pitch)])
             self._pose = self._clip(c + off, c, [0.0, 0.0, 1.0])

@@ -26,7 +26,7 @@ from pssim.errors import PssimError
 from pssim.world import Observation
 
 from ._deps import quiet_fds, require_cv2, require_pybullet
-from .camera import CameraController, CameraPose, make_camera
+from .camera import DEFAULT_VIEW, CameraController, CameraPose, make_camera
 from .overlay import Overlay
 
 log = logging.getLogger(__name__)
@@ -203,7 +203,7 @@ class PyBulletRenderer:
         backend: "egl" or "tiny", as chosen; backend_reason: why.
     """
 
-    def __init__(self, client: int, width: int, height: int, *, camera: CameraController | str = "follow",
+    def __init__(self, client: int, width: int, height: int, *, camera: CameraController | str = DEFAULT_VIEW,
                  backend: str = "auto", overlay: Overlay | None = None, ground_tile: float = 0.1, **camera_kw):
         if backend not in BACKENDS:
             raise RendererError(f"unknown renderer {backend!r}; choose one of {', '.join(BACKENDS)}")
@@ -232,6 +232,10 @@ class PyBulletRenderer:
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World ground points to pixels with the pose of the last frame."""
         return self.pose.project(points, self.width, self.height)
+
+    def ground_point(self, px: float, py: float) -> np.ndarray | None:
+        """The ground point seen at a pixel of the last frame (the overlay's scale bar)."""
+        return self.pose.ground_point(px, py, self.width, self.height)
 
     def grab(self, pose: CameraPose) -> np.ndarray:
         """The scene through ``pose`` as a (height, width, 3) BGR frame, no overlays."""

@@ -5,7 +5,10 @@ frame rendered), opens the video writers (temporary files), runs the rollout(s) 
 recorders as observers and only then renames the videos into place. With ``side_by_side`` it
 first runs the point-agent twin (same scenario, same seed) and keeps its states every k steps,
 then runs the PyBullet world and writes, per frame, the twin's panel at the same control step
-next to the PyBullet frame.
+next to the PyBullet frame. Both panels use the same view (by default ``fixed``: the whole run,
+north up, one scale for the video) and the same scale-bar length (the ground's checker square).
+The result's ``codec`` is the codec actually written (``h264``, or ``mp4v`` when PyAV is
+missing, with ``codec_note`` saying why).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from pssim.policy import Policy
 from pssim.rollout import rollout
 
 from ._deps import quiet_fds, require_cv2
-from .camera import check_view
+from .camera import DEFAULT_VIEW, check_view
 from .overlay import Overlay
 from .pybullet_camera import BACKENDS, PyBulletRenderer, RendererError
 from .recorder import RenderRecorder, SideBySideSink, StateRecorder, VideoSink
@@ -45,8 +48,9 @@ class RenderOptions:
         width, height: frame size of one view, pixels (a side-by-side video is twice as wide).
         fps: frames per second of the files.
         every: render every k-th control step.
-        view: camera view (``follow``, ``fixed``, ``topdown``, ``chase``).
-        codec: a codec name of :data:`~evaluation.render.video.CODECS`, or None (by extension).
+        view: camera view (``fixed``: the whole run, the default; ``follow``, ``topdown``, ``chase``).
+        codec: a codec name of :data:`~evaluation.render.video.CODECS`, or None (by extension:
+            H.264 for .mp4, mp4v when PyAV is missing).
         backend: PyBullet renderer: ``auto``, ``egl`` or ``tiny``.
         trail: trail length in frames (0 = none).
         overwrite: replace existing files (``--force``).
@@ -56,7 +60,7 @@ class RenderOptions:
     height: int = 480
     fps: float = 30.0
     every: int = 1
-    view: str = "follow"
+    view: str = DEFAULT_VIEW
     codec: str | None = None
     backend: str = "auto"
     trail: int = 30
@@ -96,17 +100,30 @@ def _progress(total: int, desc: str, enabled: bool):
     return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True)
 
 
-def _twin_overlay(scenario: ScenarioConfig, opts: RenderOptions, steps: int, label: str, unit: str) -> Overlay:
+def _twin_overlay(scenario: ScenarioConfig, opts: RenderOptions, steps: int, label: str, unit: str,
+                  ghosts: bool = False) -> Overlay:
     return Overlay(trail_length=opts.trail, arrival_radius=scenario.arrival_radius, dt=scenario.dt, time_unit=unit,
-                   label=label, steps=steps)
+                   label=label, steps=steps, ghosts=ghosts)
 
 
 def topdown_renderer(scenario: ScenarioConfig, opts: RenderOptions, steps: int, *, label: str,
-                     agent_radius: float = 0.0, unit: str = "", view: str | None = None) -> TopDownRenderer:
+                     agent_radius: float = 0.0, unit: str = "", view: str | None = None,
+                     grid_step: float | None = None, scale_length: float | None = None,
+                     ghosts: bool = False) -> TopDownRenderer:
     """The 2D renderer with the standard overlay for a scenario."""
     return TopDownRenderer(opts.width, opts.height, view=view or opts.view, agent_radius=agent_radius,
-                           min_radius=scenario.R0 * 0.5, length_unit=unit,
-                           overlay=_twin_overlay(scenario, opts, steps, label, "s" if unit == "m" else ""))
+                           min_radius=scenario.R0 * 0.5, length_unit=unit, grid_step=grid_step,
+                           scale_length=scale_length,
+                           overlay=_twin_overlay(scenario, opts, steps, label, "s" if unit == "m" else "", ghosts))
+
+
+def _codec_info(writers) -> dict[str, str]:
+    """The codec actually written, and why H.264 was not, if it was not."""
+    w = next(iter(writers))
+    info = {"codec": w.codec_name}
+    if w.fallback_reason:
+        info["codec_note"] = f"mp4v instead of H.264: {w.fallback_reason} (pip install av)"
+    return info
 
 
 def render_kinematic(policy: Policy, scenario: ScenarioConfig, out: str | Path, *, steps: int | None = None,
@@ -127,9 +144,10 @@ def render_kinematic(policy: Policy, scenario: ScenarioConfig, out: str | Path, 
     wall = time.perf_counter() - t0
     return {
         "world": "kinematic", "video": str(out), "frames": writer.frames, "size": [opts.width, opts.height],
-        "fps": opts.fps, "codec": writer.codec.fourcc, "renderer": "opencv-2d", "view": opts.view,
+        "fps": opts.fps, **_codec_info([writer]), "renderer": "opencv-2d", "view": opts.view,
         "every": opts.every, "steps": steps, "seed": seed, "N": scenario.N,
         "render_seconds": round(rec.render_seconds, 3), "write_seconds": round(writer.write_seconds, 3),
+        "encode_seconds": round(writer.encode_seconds, 3),
         "write_share": round(writer.write_seconds / max(rec.render_seconds, 1e-9), 4),
         "wall_seconds": round(wall, 2), "summary": res.summary(),
     }
@@ -178,15 +196,18 @@ def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | 
             if sbs is not None:
                 writers["side_by_side"] = stack.enter_context(
                     VideoWriter(sbs, (2 * opts.width, opts.height), opts.fps, opts.codec, overwrite=opts.overwrite))
-                twin_r = topdown_renderer(scenario, opts, steps, label="point-agent twin (rings: robots)",
-                                          agent_radius=radius, unit="m", view="follow")
+                twin_r = topdown_renderer(scenario, opts, steps, label="point-agent twin", agent_radius=radius,
+                                          unit="m", grid_step=_tile(scenario), scale_length=_bar(scenario),
+                                          ghosts=True)
                 sbs_sink = SideBySideSink(writers["side_by_side"], twin, twin_r)
                 sinks.append(sbs_sink)
             label = f"PyBullet  {scenario.N} x {robot_name}"
 
             def make(w, o):
+                height = _body_top(w)
                 ov = Overlay(trail_length=opts.trail, arrival_radius=scenario.arrival_radius, dt=scenario.dt,
-                             time_unit="s", label=label, steps=steps)
+                             time_unit="s", label=label, steps=steps, heading_radius=radius,
+                             heading_height=height, agent_mark="arrow", scale_bar=(_bar(scenario), "m"))
                 r = PyBulletRenderer(w.client, opts.width, opts.height, camera=opts.view, backend=opts.backend,
                                      overlay=ov, ground_tile=_tile(scenario), look_height=radius * 0.7,
                                      min_radius=max(6 * radius, 0.5 * scenario.R0))
@@ -208,14 +229,38 @@ def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | 
     render_s = rec.render_seconds + (sbs_sink.render_seconds if sbs_sink else 0.0)
     info.update({
         "frames": rec.frames,
-        "codec": next(iter(writers.values())).codec.fourcc,
+        **_codec_info(writers.values()),
         "render_seconds": round(render_s, 3), "write_seconds": round(write_s, 3),
+        "encode_seconds": round(sum(w.encode_seconds for w in writers.values()), 3),
         "write_share": round(write_s / max(render_s, 1e-9), 4),
         "wall_seconds": round(time.perf_counter() - t0, 2),
     })
     for key, w in writers.items():
         info[key] = str(w.path)
     return info
+
+
+def _body_top(world) -> float:
+    """Height of the robots' top (where the heading arrows are drawn), from the first body's AABB."""
+    try:
+        import pybullet as p  # noqa: PLC0415
+
+        b = world.body_ids[0]
+        tops = [p.getAABB(b, li, physicsClientId=world.client)[1][2]
+                for li in range(-1, p.getNumJoints(b, physicsClientId=world.client))]
+        return float(max(tops))
+    except Exception:  # noqa: BLE001 - a guess is fine for an arrow
+        return 1.4 * world.spec.footprint_radius
+
+
+def _bar(scenario: ScenarioConfig) -> float:
+    """Scale bar length, the same in both panels and for the whole video: a 'nice' length at
+    least the start disc's diameter."""
+    import math  # noqa: PLC0415
+
+    x = max(2 * scenario.R0, 1e-3)
+    e = 10 ** math.floor(math.log10(x))
+    return min(m * e for m in (1, 2, 5, 10) if m * e >= x)
 
 
 def _tile(scenario: ScenarioConfig) -> float:

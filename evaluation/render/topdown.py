@@ -5,9 +5,11 @@ agent is a small triangle pointing along its heading, all drawn with one ``fillP
 a world grid with a scale bar shows motion even when the view follows the group. The same
 :class:`~evaluation.render.overlay.Overlay` as on PyBullet frames is drawn on top.
 
-Views: ``follow`` and ``topdown`` follow and frame the group (north up), ``fixed`` frames the
-start region and the target once, ``chase`` follows and turns so that the group's smoothed
-heading points up the screen.
+Views: ``fixed`` (the default) frames the whole run once (:func:`~evaluation.render.camera.run_extent`,
+north up) and keeps that scale; ``follow`` and ``topdown`` follow and frame the group (north
+up), ``chase`` follows and turns so that the group's smoothed heading points up the screen.
+With ``grid_step`` the grid and the scale bar keep one length for the whole video whatever the
+zoom (the side-by-side uses the PyBullet ground's checker square, so both panels share it).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 from pssim.world import Observation
 
 from ._deps import require_cv2
-from .camera import GroupTracker, check_view
+from .camera import DEFAULT_VIEW, GroupTracker, check_view, run_extent
 from .overlay import Overlay
 
 
@@ -45,13 +47,17 @@ class TopDownRenderer:
         min_radius: smallest group radius framed, world units.
         overlay: the overlay to draw (None for none).
         length_unit: shown on the scale bar ("m" for robots).
+        grid_step: grid spacing, world units, fixed for the video (None: chosen from the first
+            frame's scale, then kept).
+        scale_length: length of the scale bar, world units, fixed for the video (None: the grid step).
     """
 
-    def __init__(self, width: int, height: int, *, view: str = "follow", agent_radius: float = 0.0,
-                 min_radius: float = 0.0, overlay: Overlay | None = None, margin: float = 1.2,
-                 min_agent_px: float = 3.0, length_unit: str = "",
+    def __init__(self, width: int, height: int, *, view: str = DEFAULT_VIEW, agent_radius: float = 0.0,
+                 min_radius: float = 0.0, overlay: Overlay | None = None, margin: float = 1.1,
+                 min_agent_px: float = 4.0, length_unit: str = "", grid_step: float | None = None,
+                 scale_length: float | None = None,
                  background=(242, 242, 238), grid_color=(215, 215, 210), agent_color=(150, 70, 20),
-                 ghost_color=(60, 60, 220)):
+                 ghost_color=(40, 140, 40)):
         self.cv2 = require_cv2()
         self.width, self.height = int(width), int(height)
         self.view = check_view(view)
@@ -66,16 +72,18 @@ class TopDownRenderer:
         self.center = np.zeros(2)
         self.scale = 1.0  # pixels per world unit
         self.up = np.array([0.0, 1.0])  # world direction drawn upwards
+        self.grid_step = grid_step
+        self.scale_length = scale_length
+        self.scale_bar_box: tuple[int, int, int, int] | None = None
 
     # -- view ------------------------------------------------------------------------------
     def _update_view(self, obs: Observation, extra_points: np.ndarray | None = None) -> None:
         half_px = min(self.width, self.height) / 2
         if self.view == "fixed":
             if self._fixed is None:
-                pts = np.vstack([obs.positions, np.asarray(obs.target, float)[None, :]])
-                lo, hi = pts.min(axis=0), pts.max(axis=0)
-                r = max(float(np.linalg.norm(hi - lo)) / 2, self.tracker.min_radius, 1e-9)
-                self._fixed = ((lo + hi) / 2, half_px / (self.margin * r))
+                c, r = run_extent(obs.positions, obs.target, self.tracker.min_radius)
+                # r is the region's circle; its square box (half side r / sqrt 2) is what must fit
+                self._fixed = (c, half_px / (self.margin * r / math.sqrt(2)))
             self.center, self.scale = self._fixed
             return
         pts = obs.positions if extra_points is None or not len(extra_points) else np.vstack([obs.positions,
@@ -98,7 +106,9 @@ class TopDownRenderer:
     def _draw_grid(self, frame: np.ndarray) -> None:
         cv2 = self.cv2
         span = max(self.width, self.height) / self.scale * 1.5
-        step = _nice_step(span / 1.5, 8)
+        if self.grid_step is None:  # chosen once, so the scale bar never changes length
+            self.grid_step = _nice_step(span / 1.5, 8)
+        step = self.grid_step
         c = self.center
         k0 = math.floor((c[0] - span) / step)
         k1 = math.ceil((c[0] + span) / step)
@@ -111,15 +121,22 @@ class TopDownRenderer:
         segs = [np.array([[x, ys[0]], [x, ys[-1]]]) for x in xs] + [np.array([[xs[0], y], [xs[-1], y]]) for y in ys]
         px, _ = self.project(np.stack(segs))
         cv2.polylines(frame, list(np.round(px).astype(np.int32)), False, self.grid_color, 1, cv2.LINE_AA)
-        # scale bar, bottom right
-        bar_px = int(round(step * self.scale))
+        # scale bar, bottom right: the grid step (constant), its pixel length following the zoom
+        self.scale_bar_box = None
+        length = self.scale_length or step
+        bar_px = int(round(length * self.scale))
         if 4 < bar_px < self.width // 2:
             y = self.height - 14
             x1 = self.width - 14
-            cv2.line(frame, (x1 - bar_px, y), (x1, y), (60, 60, 60), 2)
-            label = f"{step:g} {self.length_unit}".strip()
-            cv2.putText(frame, label, (x1 - bar_px, y - 6), cv2.FONT_HERSHEY_SIMPLEX, max(0.35, self.height / 1200),
-                        (60, 60, 60), 1, cv2.LINE_AA)
+            col = (40, 40, 40)
+            cv2.line(frame, (x1 - bar_px, y), (x1, y), col, 2)
+            for x in (x1 - bar_px, x1):
+                cv2.line(frame, (x, y - 4), (x, y + 4), col, 1)
+            label = f"{length:g} {self.length_unit}".strip()
+            fs = max(0.4, self.height / 1100)
+            (tw, th), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, fs, 1)
+            cv2.putText(frame, label, (x1 - tw, y - 8), cv2.FONT_HERSHEY_SIMPLEX, fs, col, 1, cv2.LINE_AA)
+            self.scale_bar_box = (x1 - max(bar_px, tw) - 2, y - 8 - th - 2, x1 + 2, y + 6)
 
     def _agent_triangles(self, positions: np.ndarray, headings: np.ndarray) -> np.ndarray:
         size = max(self.agent_radius * self.scale, self.min_agent_px)
@@ -156,5 +173,6 @@ class TopDownRenderer:
         tris = self._agent_triangles(np.asarray(obs.positions, float), np.asarray(obs.headings, float))
         cv2.fillPoly(frame, list(tris), self.agent_color, cv2.LINE_AA if len(tris) < 2000 else cv2.LINE_8)
         if self.overlay is not None:
-            self.overlay.draw_over(frame, obs, self.project, extra_lines)
+            self.overlay.draw_over(frame, obs, self.project, extra_lines,
+                                   reserved=() if self.scale_bar_box is None else (self.scale_bar_box,))
         return frame

@@ -13,10 +13,14 @@ releases the GIL while encoding), so drawing the next frame overlaps encoding th
 An encoding error in that thread is raised in the caller at the next ``write`` or ``close``;
 ``threaded=False`` encodes in the caller's thread. Both give the same file.
 
-Codecs measured with opencv-python-headless on the development machine
-(``docs/physics.md``): mp4v in .mp4 (the default), MJPG and XVID in .avi, FFV1
-(lossless) in .mkv. avc1/H.264 is known but does not open here; asking for it gives a clear
-error rather than a silent fallback.
+Codecs. H.264 (``h264``, alias ``avc1``) is the default for .mp4/.mov/.mkv: browsers and
+players play it. It is encoded with PyAV (the ``av`` package, whose wheels ship FFmpeg with
+libx264), as yuv420p (even frame sides), preset ``veryfast``. When PyAV or its H.264 encoder
+is missing and no codec was asked for, the writer logs a warning and falls back to OpenCV's
+mp4v (MPEG-4 Part 2, which desktop players play but browsers do not); asking for ``h264``
+explicitly without PyAV is an error. :attr:`VideoWriter.codec_name` says which codec was used.
+The other codecs go through OpenCV (measured with opencv-python-headless, ``docs/physics.md``):
+mp4v in .mp4/.mov/.avi, MJPG and XVID in .avi, FFV1 (lossless) in .mkv.
 """
 
 from __future__ import annotations
@@ -44,28 +48,53 @@ class VideoError(PssimError, ValueError):
 
 @dataclass(frozen=True)
 class Codec:
-    """A FourCC and the containers (file extensions) it is written into."""
+    """A codec: its name, FourCC, the containers (file extensions) it is written into and the
+    library that encodes it (``pyav`` or ``opencv``)."""
 
     fourcc: str
     extensions: tuple[str, ...]
     note: str
+    backend: str = "opencv"
+    name: str = ""
 
 
 #: Known codecs by lower-case name. The first extension is the one used when none is given.
 CODECS: dict[str, Codec] = {
-    "mp4v": Codec("mp4v", (".mp4", ".mov", ".avi"), "MPEG-4 part 2; default, small files"),
-    "mjpg": Codec("MJPG", (".avi",), "motion JPEG; large files, every frame a keyframe"),
-    "xvid": Codec("XVID", (".avi",), "MPEG-4 part 2 in AVI"),
-    "ffv1": Codec("FFV1", (".mkv", ".avi"), "lossless; large, slow to write"),
-    "avc1": Codec("avc1", (".mp4", ".mov"), "H.264; needs an FFmpeg build with an H.264 encoder"),
-    "h264": Codec("H264", (".mp4", ".mkv", ".avi"), "H.264; needs an FFmpeg build with an H.264 encoder"),
+    "h264": Codec("avc1", (".mp4", ".mov", ".mkv"), "H.264 through PyAV (libx264); plays in browsers; default",
+                  "pyav", "h264"),
+    "avc1": Codec("avc1", (".mp4", ".mov", ".mkv"), "H.264 through PyAV (libx264); same as h264", "pyav", "h264"),
+    "mp4v": Codec("mp4v", (".mp4", ".mov", ".avi"), "MPEG-4 part 2 through OpenCV; the fallback without PyAV",
+                  name="mp4v"),
+    "mjpg": Codec("MJPG", (".avi",), "motion JPEG; large files, every frame a keyframe", name="mjpg"),
+    "xvid": Codec("XVID", (".avi",), "MPEG-4 part 2 in AVI", name="xvid"),
+    "ffv1": Codec("FFV1", (".mkv", ".avi"), "lossless; large, slow to write", name="ffv1"),
 }
-DEFAULT_CODEC = "mp4v"
-_BY_EXTENSION = {".mp4": "mp4v", ".mov": "mp4v", ".avi": "mjpg", ".mkv": "ffv1"}
+DEFAULT_CODEC = "h264"
+FALLBACK_CODEC = "mp4v"
+_BY_EXTENSION = {".mp4": "h264", ".mov": "h264", ".avi": "mjpg", ".mkv": "h264"}
+#: x264 settings: ``veryfast`` keeps encoding well under the renderer's time (benchmarks/bench_render.py)
+X264_OPTIONS = {"preset": "veryfast", "crf": "23"}
+
+
+def h264_encoder() -> tuple[object | None, str]:
+    """(the ``av`` module, "") when PyAV with an H.264 encoder is importable, else (None, why not)."""
+    try:
+        import av  # noqa: PLC0415 - optional: the video extra
+    except ImportError:
+        return None, "PyAV (the av package) is not installed"
+    try:
+        av.codec.Codec("libx264", "w")
+    except Exception:  # noqa: BLE001 - any failure means: no encoder
+        return None, "PyAV has no libx264 H.264 encoder"
+    return av, ""
 
 
 def resolve_codec(path: str | Path, codec: str | None) -> Codec:
-    """The codec for ``path``: the one asked for (checked against the extension), else by extension."""
+    """The codec for ``path``: the one asked for (checked against the extension), else by extension.
+
+    H.264 is returned whether or not PyAV is present; :class:`VideoWriter` falls back (default)
+    or refuses (asked for) when it is missing.
+    """
     ext = Path(path).suffix.lower()
     if codec is None:
         if ext not in _BY_EXTENSION:
@@ -80,6 +109,41 @@ def resolve_codec(path: str | Path, codec: str | None) -> Codec:
         raise VideoError(f"codec {key} writes {'/'.join(c.extensions)} files, not {ext or 'a file without extension'}"
                          f" ({path})")
     return c
+
+
+class _PyAVWriter:
+    """The OpenCV writer's interface (write, release) over a PyAV H.264 stream."""
+
+    def __init__(self, av, path: Path, fps: float, size: tuple[int, int]):
+        from fractions import Fraction  # noqa: PLC0415
+
+        self.av = av
+        opts = {"movflags": "+faststart"} if path.suffix.lower() in (".mp4", ".mov") else {}
+        self.container = av.open(str(path), "w", options=opts)
+        try:
+            self.stream = self.container.add_stream("libx264", rate=Fraction(fps).limit_denominator(1001))
+            self.stream.width, self.stream.height = size
+            self.stream.pix_fmt = "yuv420p"
+            self.stream.options = dict(X264_OPTIONS)
+        except Exception:
+            self.container.close()
+            raise
+
+    def write(self, frame: np.ndarray) -> None:
+        vf = self.av.VideoFrame.from_ndarray(frame, format="bgr24")
+        for packet in self.stream.encode(vf):
+            self.container.mux(packet)
+
+    def flush(self) -> None:
+        for packet in self.stream.encode(None):
+            self.container.mux(packet)
+
+    def release(self) -> None:
+        if self.container is not None:
+            try:
+                self.container.close()
+            finally:
+                self.container = None
 
 
 def check_size(width: int, height: int) -> tuple[int, int]:
@@ -152,12 +216,22 @@ class _Encoder:
         self.seconds += time.perf_counter() - t0
 
     def finish(self, discard: bool = False) -> None:
-        """Encode what is queued (or drop it, with ``discard``) and end the thread."""
+        """Encode what is queued (or drop it, with ``discard``), end the thread and flush the
+        encoder's delayed frames (H.264 keeps a few for its look-ahead)."""
         self._discard = self._discard or discard
         if self._thread is not None:
             self._queue.put(None)
             self._thread.join()
             self._thread = None
+        flush = getattr(self.cv_writer, "flush", None)
+        if flush is not None and self.error is None and not self._discard:
+            t0 = time.perf_counter()
+            try:
+                flush()
+            except Exception as exc:  # noqa: BLE001 - reported to the caller as one line
+                msg = " ".join(str(exc).split()) or type(exc).__name__
+                self.error = VideoError(f"finishing {self.path} failed: {msg}")
+            self.seconds += time.perf_counter() - t0
 
     def _run(self) -> None:
         while (frame := self._queue.get()) is not None:
@@ -171,13 +245,15 @@ class VideoWriter:
         path: output file; its extension picks the container (.mp4, .avi, .mkv, .mov).
         size: (width, height) in pixels, both positive and even.
         fps: frames per second of the file.
-        codec: a key of :data:`CODECS`; None picks one from the extension (mp4v for .mp4).
+        codec: a key of :data:`CODECS`; None picks one from the extension (H.264 for .mp4,
+            or mp4v with a warning when PyAV or its H.264 encoder is missing).
         overwrite: replace an existing file (the CLI's ``--force``).
         threaded: encode in a writer thread (the default) rather than in the caller's.
         queue_frames: most frames waiting for the writer thread; ``write`` blocks when full.
 
     Raises:
-        VideoError: for any of the problems above, or a codec that cannot be opened here.
+        VideoError: for any of the problems above, or a codec that cannot be opened here
+            (``h264`` asked for without PyAV included).
 
     Use as a context manager: leaving the block normally keeps the file, an exception drops it.
     ``write_seconds`` accumulates the caller's time in ``write`` and ``close`` (encoding, or with
@@ -191,6 +267,18 @@ class VideoWriter:
                  codec: str | None = None, *, overwrite: bool = False, threaded: bool = True,
                  queue_frames: int = 8):
         self.codec = resolve_codec(path, codec)
+        self.fallback_reason = ""
+        av = None
+        if self.codec.backend == "pyav":
+            av, why = h264_encoder()
+            if av is None:
+                if codec is not None:
+                    raise VideoError(f"codec {codec} needs PyAV with libx264 ({why}); install it with "
+                                     f"pip install av, or use --codec mp4v")
+                self.fallback_reason = why
+                self.codec = CODECS[FALLBACK_CODEC]
+                log.warning("writing %s with mp4v (MPEG-4 Part 2, not playable in browsers) instead of H.264: %s; "
+                            "pip install av for H.264", path, why)
         self.width, self.height = check_size(*size)
         if not (isinstance(fps, (int, float)) and np.isfinite(fps) and 0 < fps <= 240):
             raise VideoError(f"frame rate must be in (0, 240] frames per second, got {fps!r}")
@@ -199,6 +287,17 @@ class VideoWriter:
         self.frames = 0
         self.write_seconds = 0.0
         self._tmp = self.path.with_name(f".{self.path.stem}.part{os.getpid()}{self.path.suffix}")
+        if av is not None:
+            try:
+                self._writer = _PyAVWriter(av, self._tmp, self.fps, (self.width, self.height))
+            except Exception as exc:  # noqa: BLE001 - one line for the caller
+                self._writer = None
+                self._remove_tmp()
+                msg = " ".join(str(exc).split()) or type(exc).__name__
+                raise VideoError(f"cannot open an H.264 stream for {self.path}: {msg}") from None
+            self._encoder = _Encoder(self._writer, self.path, max(int(queue_frames), 1) if threaded else None)
+            log.info("writing %s (h264 via PyAV, %dx%d, %g fps)", self.path, self.width, self.height, self.fps)
+            return
         cv2 = require_cv2()
         fourcc = cv2.VideoWriter_fourcc(*self.codec.fourcc)
         with quiet_fds(2):  # FFmpeg reports a missing encoder on stderr from C
@@ -216,6 +315,11 @@ class VideoWriter:
     @property
     def size(self) -> tuple[int, int]:
         return self.width, self.height
+
+    @property
+    def codec_name(self) -> str:
+        """The codec written: ``h264``, ``mp4v``, ``mjpg``, ``xvid`` or ``ffv1``."""
+        return self.codec.name
 
     @property
     def encode_seconds(self) -> float:
@@ -287,6 +391,21 @@ class VideoWriter:
                 self.abort()
         except Exception:  # pragma: no cover - interpreter shutdown
             pass
+
+
+def probe_video(path: str | Path) -> dict:
+    """Codec name, frame size and the number of frames decoded, read with PyAV (tests, checks)."""
+    av, why = h264_encoder()
+    if av is None:
+        raise VideoError(f"cannot probe {path}: {why}")
+    try:
+        with av.open(str(path)) as container:
+            stream = container.streams.video[0]
+            n = sum(1 for _ in container.decode(stream))
+            return {"codec": stream.codec_context.name, "width": stream.width, "height": stream.height,
+                    "frames": n, "pix_fmt": stream.codec_context.pix_fmt}
+    except Exception as exc:  # noqa: BLE001 - one line for the caller
+        raise VideoError(f"cannot read video {path}: {' '.join(str(exc).split())}") from None
 
 
 def read_video(path: str | Path, max_frames: int | None = None) -> tuple[list[np.ndarray], float]:

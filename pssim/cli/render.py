@@ -11,7 +11,7 @@ import sys
 
 from ..errors import PssimError
 
-VIEWS = ("follow", "fixed", "topdown", "chase")
+VIEWS = ("fixed", "follow", "topdown", "chase")
 
 
 class RenderOptionError(PssimError, ValueError):
@@ -43,7 +43,10 @@ def register(sub) -> None:
     p.add_argument("--side-by-side", metavar="FILE",
                    help="also write the point-agent twin next to the PyBullet run (pybullet world)")
     _add_video_options(p)
-    p.add_argument("--view", default="follow", help=f"camera: {', '.join(VIEWS)} (default follow)")
+    p.add_argument("--camera", "--view", dest="view", default="fixed", metavar="VIEW",
+                   help="camera: fixed frames the whole run (start disc and target) at one scale, north up; "
+                        "follow tracks and zooms on the group; topdown follows from straight above; chase "
+                        "follows behind the group (default fixed)")
     p.add_argument("--renderer", default="auto", help="PyBullet renderer: auto (EGL plugin, else TinyRenderer), "
                                                         "egl, tiny")
     p.add_argument("--trail", type=int, default=30, help="trail length in frames (0 = none)")
@@ -73,7 +76,9 @@ def _add_video_options(p) -> None:
     g.add_argument("--size", default="640x480", help="frame size WIDTHxHEIGHT (default 640x480)")
     g.add_argument("--fps", type=float, default=30.0, help="frames per second of the file (default 30)")
     g.add_argument("--every", type=int, default=1, help="render every k-th control step (default 1)")
-    g.add_argument("--codec", help="mp4v (default for .mp4), mjpg, xvid (.avi), ffv1 (.mkv)")
+    g.add_argument("--codec", help="h264 (via PyAV; plays in browsers), mp4v, mjpg, xvid (.avi), ffv1 (.mkv) "
+                                    "(default: h264 for .mp4/.mov/.mkv, falling back to mp4v with a warning "
+                                    "when PyAV is missing; mjpg for .avi)")
 
 
 def _load_policy(path):
@@ -118,6 +123,8 @@ def cmd_render(args) -> int:
     where = f"renderer {info['renderer']} ({info.get('renderer_reason', '')})" if "renderer_reason" in info else \
         "OpenCV 2D renderer"
     print(f"wrote {info['video']}: {info['frames']} frames {w}x{h} at {opts.fps:g} fps, {info['codec']}, {where}")
+    if info.get("codec_note"):
+        print(f"  note: {info['codec_note']}")
     if "side_by_side" in info:
         print(f"wrote {info['side_by_side']}: point-agent twin | PyBullet, {2 * w}x{h}")
     print(f"  rendering {info['render_seconds']:.1f} s, video writing {info['write_seconds']:.1f} s "
