@@ -373,20 +373,48 @@ def preset_names() -> list[str]:
 
 def load_preset(name_or_path: str | Path) -> Config:
     """Load a shipped preset by name, or a TOML file by path."""
-    path = Path(name_or_path)
-    if path.suffix == ".toml" and path.exists():
-        text, source = path.read_text(encoding="utf-8"), str(path)
-    elif str(name_or_path) in preset_names():
-        res = resources.files("pssim.presets") / f"{name_or_path}.toml"
-        text, source = res.read_text(encoding="utf-8"), f"preset {name_or_path!r}"
-    else:
-        raise ConfigError(f"unknown preset {str(name_or_path)!r}; available: {', '.join(preset_names())} "
-                          "(or a path to a .toml file)")
+    data, source = _read_preset(name_or_path)
+    return Config.from_dict(data, source=source)
+
+
+def _read_preset(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
+    """The TOML table of a preset name or ``.toml`` path, and a label for messages."""
+    text, source = _preset_text(name_or_path)
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text), source
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
-    return Config.from_dict(data, source=source)
+
+
+def _preset_text(name_or_path: str | Path) -> tuple[str, str]:
+    name = str(name_or_path)
+    path = Path(name_or_path)
+    if name in preset_names():
+        res = resources.files("pssim.presets") / f"{name}.toml"
+        return res.read_text(encoding="utf-8"), f"preset {name!r}"
+    if path.suffix == ".toml" or "/" in name or "\\" in name:  # meant as a file
+        if not path.exists():
+            raise ConfigError(f"{name}: no such file")
+        if not path.is_file():
+            raise ConfigError(f"{name}: not a file")
+        try:
+            return path.read_text(encoding="utf-8"), name
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{name}: cannot read it ({getattr(exc, 'strerror', None) or exc})") from None
+    raise ConfigError(f"unknown preset {name!r}; available: {', '.join(preset_names())} "
+                      "(or a path to a .toml file)")
+
+
+def preset_info(name_or_path: str | Path) -> dict[str, Any]:
+    """``name``, ``description``, ``path`` and ``sections`` (the tables it sets) of a preset."""
+    data, _ = _read_preset(name_or_path)
+    name = str(name_or_path)
+    if name in preset_names():
+        path = str(resources.files("pssim.presets") / f"{name}.toml")
+    else:
+        path = str(Path(name))
+    return {"name": str(data.get("name", Path(name).stem)), "description": str(data.get("description", "")),
+            "path": path, "sections": [k for k in data if k in SECTIONS]}
 
 
 def dumps_toml(cfg: Config) -> str:
@@ -413,4 +441,4 @@ def _toml_value(val: Any) -> str:
 
 
 __all__ = ["AgentConfig", "ScenarioConfig", "TrainingConfig", "Config", "ConfigError", "Table",
-           "load_preset", "preset_names", "dumps_toml"]
+           "load_preset", "preset_info", "preset_names", "dumps_toml"]

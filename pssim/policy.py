@@ -188,7 +188,7 @@ def _validate_h(H: np.ndarray, source: str, exc: type[Exception] = ValueError) -
         raise exc(f"{source}: H[{r}][{c}] is not finite")
     if not np.all(H > 0):
         r, c = np.argwhere(~(H > 0))[0]
-        raise exc(f"{source}: H[{r}][{c}] = {H[r, c]!r} is not positive (edge weights must be > 0)")
+        raise exc(f"{source}: H[{r}][{c}] = {float(H[r, c]):g} is not positive (edge weights must be > 0)")
 
 
 def target_seeking_H(m: int = 15, turn: int | None = None, follow_neighbours_when_ahead: bool = False,

@@ -209,6 +209,9 @@ def parse_urdf_xml(path: str | Path) -> etree._ElementTree:
     try:
         doc = etree.fromstring(data, parser=_parser()).getroottree()
     except etree.XMLSyntaxError as exc:
+        if b"<!ENTITY" in data or b"<!DOCTYPE" in data:  # e.g. libxml2's amplification limit: say it our way
+            raise RobotError(f"{path}: refusing an untrusted URDF that declares XML entities "
+                             "(entity expansion is disabled)") from None
         raise RobotError(f"{path}: not well-formed XML ({exc.msg})") from None
     dtd = doc.docinfo.internalDTD
     if dtd is not None or doc.docinfo.doctype:
@@ -241,6 +244,8 @@ def load_urdf(path: str | Path, tree: etree._ElementTree | None = None):
     path = Path(path)
     tree = read_urdf(path)[0] if tree is None else tree
     root = tree.getroot()
+    ylog = logging.getLogger("yourdfpy")  # its WARNINGs (unconnected links...) would precede our one line
+    level, ylog.level = ylog.level, logging.ERROR
     try:
         robot = yourdfpy.URDF._parse_robot(xml_element=root)
         return yourdfpy.URDF(robot=robot, build_scene_graph=True, load_meshes=False,
@@ -249,3 +254,5 @@ def load_urdf(path: str | Path, tree: etree._ElementTree | None = None):
         raise
     except Exception as exc:  # yourdfpy raises bare TypeErrors/KeyErrors on malformed files
         raise RobotError(f"{path}: not a valid URDF ({type(exc).__name__}: {exc})") from None
+    finally:
+        ylog.setLevel(level)

@@ -10,10 +10,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import shlex
 import sys
 
 from .. import __version__
 from ..errors import PssimError
+from .common import announce_compilation
 
 # modules that contribute subcommands; a missing optional dependency hides only its own
 _COMMAND_MODULES = ("pssim.cli.core", "pssim.cli.experiments", "pssim.cli.robots", "pssim.cli.render",
@@ -50,13 +52,27 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        command = " ".join(filter(None, (args.command, getattr(args, "robots_command", None))))
+        announce_compilation(command, sys.stderr)  # "robots calibrate", "train", ...: only if not cached yet
         return int(args.func(args) or 0)
     except PssimError as exc:
         print(f"pssim: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("pssim: interrupted", file=sys.stderr)
+        print(f"pssim: interrupted{_resume_hint(args)}", file=sys.stderr)
         return 130
+
+
+def _resume_hint(args) -> str:
+    """``; resume with: pssim train --resume --out DIR`` for an interrupted training, else nothing."""
+    if args.command != "train" or not getattr(args, "out", None):
+        return ""
+    cmd = ["pssim", "train", "--resume", "--out", args.out]
+    if getattr(args, "workers", 1) != 1:
+        cmd += ["--workers", str(args.workers)]
+    if getattr(args, "scheduler", None):
+        cmd += ["--scheduler", args.scheduler]
+    return "; resume with: " + " ".join(shlex.quote(c) for c in cmd)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -38,3 +38,45 @@ def nonneg_float(name: str):
 def emit_json(obj: Any) -> None:
     """Print one JSON object on stdout (the ``--json`` summary)."""
     print(json.dumps(obj, default=json_default))
+
+
+#: numba kernels each command compiles on its first run (module, function): the point-agent
+#: fast path, and the robots layer's kernels for the PyBullet commands
+_FAST_KERNELS = (("pssim.fast.episode", "episode_loop"), ("pssim.fast.decide", "decide"),
+                 ("pssim.fast.measure", "measure_step"))
+_ROBOT_KERNELS = (("robots.drive", "_wheel_speeds_into"), ("robots.world", "_read_poses"))
+_COMPILING = {"train": _FAST_KERNELS[:1], "evaluate": _FAST_KERNELS[1:], "rank": _FAST_KERNELS[1:],
+              "experiment": _FAST_KERNELS, "bench": _FAST_KERNELS,
+              "validate": _FAST_KERNELS[1:] + _ROBOT_KERNELS, "render": _FAST_KERNELS[1:] + _ROBOT_KERNELS,
+              "demo": _FAST_KERNELS[1:] + _ROBOT_KERNELS, "robots calibrate": _ROBOT_KERNELS}
+
+COMPILE_NOTICE = "pssim: compiling the numba kernels (first run only, ~30 s; cached afterwards)"
+
+
+def numba_cache_cold(command: str) -> bool:
+    """Whether a main kernel of ``command`` has no numba cache index yet (its first run compiles).
+
+    Reads where numba's own cache locator puts each kernel's ``.nbi`` index (``__pycache__``
+    beside the source, or ``NUMBA_CACHE_DIR``); anything unexpected (numba internals changed,
+    an optional layer missing) counts as warm, so the notice is never wrong by excess.
+    """
+    import importlib
+    from pathlib import Path
+
+    for module, name in _COMPILING.get(command, ()):
+        try:
+            cache = getattr(importlib.import_module(module), name)._cache
+            index = Path(cache._cache_file._index_path)
+        except Exception:  # noqa: BLE001 - a missing layer or other numba internals: say nothing
+            continue
+        if not index.exists():
+            return True
+    return False
+
+
+def announce_compilation(command: str, stream) -> bool:
+    """Print :data:`COMPILE_NOTICE` on ``stream`` when ``command``'s kernels are not cached yet."""
+    if numba_cache_cold(command):
+        print(COMPILE_NOTICE, file=stream, flush=True)
+        return True
+    return False

@@ -129,6 +129,41 @@ def apply_overrides(cfg: Config, args) -> Config:
 
 
 # -- train --------------------------------------------------------------------------------
+#: a conservative fused-kernel rate, agent-steps per second per worker (bench: 5-10 M on one core)
+TRAIN_RATE = 4e6
+#: trainings estimated to take longer than this (seconds) need --yes
+TRAIN_CONFIRM_SECONDS = 600.0
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def training_estimate(cfg: Config, workers: int) -> tuple[float, float]:
+    """``(agent_steps, seconds)`` of a training at :data:`TRAIN_RATE` per worker (runs spread over workers)."""
+    t, sc = cfg.training, cfg.scenario
+    agent_steps = float(t.runs) * t.episodes * sc.steps * sc.N
+    parallel = max(1, min(int(workers), t.runs))
+    return agent_steps, agent_steps / (TRAIN_RATE * parallel)
+
+
+def check_training_size(cfg: Config, args) -> None:
+    """Refuse, with one line giving the scale and the estimate, a training over the threshold without --yes."""
+    steps, secs = training_estimate(cfg, args.workers)
+    if secs <= TRAIN_CONFIRM_SECONDS or args.yes:
+        return
+    t, sc = cfg.training, cfg.scenario
+    preset = f"--preset {args.preset}" if args.preset else "the default preset paper"
+    raise PssimError(f"this training ({preset}) is {t.runs} runs x {t.episodes} episodes x {sc.steps} steps x N = {sc.N} "
+                     f"= {steps:.3g} agent-steps, estimated at {_duration(secs)} with {args.workers} worker(s) at "
+                     f"~{TRAIN_RATE / 1e6:g} M agent-steps/s each; add --yes to start it, or try --preset quick "
+                     f"(about {_duration(training_estimate(load_preset('quick'), args.workers)[1])})")
+
+
 def cmd_train(args) -> int:
     from ..training import resume_config, train
 
@@ -147,6 +182,7 @@ def cmd_train(args) -> int:
         cfg = resume_config(args.out, given)
     else:
         cfg = apply_overrides(load_preset(args.preset or "paper"), args)
+        check_training_size(cfg, args)
     summary = train(cfg, args.out, workers=args.workers, resume=args.resume, force=args.force,
                     backend=args.backend, command=_command_line(), progress=not args.no_progress,
                     scheduler=args.scheduler)
@@ -300,14 +336,22 @@ def cmd_bench(args) -> int:
 
 
 def cmd_presets(args) -> int:
-    from ..config import dumps_toml
+    from ..config import dumps_toml, preset_info
 
     if args.name:
         cfg = load_preset(args.name)
-        print(dumps_toml(cfg), end="")
+        if args.json:
+            _emit_json({**preset_info(args.name), "config": cfg.to_dict()})
+        else:
+            print(dumps_toml(cfg), end="")
+        return 0
+    infos = [preset_info(name) for name in preset_names()]
+    if args.json:
+        _emit_json({"presets": infos})
     else:
-        for name in preset_names():
-            print(name)
+        width = max(len(i["name"]) for i in infos)
+        for i in infos:
+            print(f"{i['name']:<{width}s}  {i['description']}")
     return 0
 
 
@@ -320,43 +364,47 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, help="root seed")
     p.add_argument("--snapshots", type=int, nargs="*", help="episodes at which to save H")
     p.add_argument("--checkpoint-every", type=_positive_int("--checkpoint-every"), help="episodes between checkpoints")
-    p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes")
+    p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes (default 1)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--resume", action="store_true",
                    help="continue the training in --out with its own config (options may only repeat it; "
                         "--episodes and --runs may grow)")
     p.add_argument("--force", action="store_true", help="replace an earlier training in --out")
     p.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
-                   help="fused numba kernel (fast) or the World-interface path (reference)")
-    p.add_argument("--no-progress", action="store_true")
+                   help="fused numba kernel (fast, the default) or the World-interface path (reference)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
+    p.add_argument("--yes", action="store_true",
+                   help=f"start a training estimated to take over {TRAIN_CONFIRM_SECONDS / 60:g} min (at "
+                        f"~{TRAIN_RATE / 1e6:g} M agent-steps/s per worker); without it such a training is refused "
+                        "with its scale and estimate")
     add_scenario_overrides(p)
     add_scheduler_option(p)
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("evaluate", help="evaluate a frozen policy over seeds in the point-agent world")
     p.add_argument("--policy", help="policy JSON (default: the shipped policy)")
-    p.add_argument("--preset", default="paper")
-    p.add_argument("--seeds", type=_positive_int("--seeds"), default=10)
-    p.add_argument("--first-seed", type=int, default=0)
-    p.add_argument("--workers", type=_positive_int("--workers"), default=1)
-    p.add_argument("--out", required=True)
+    p.add_argument("--preset", default="paper", help="scenario: preset name or TOML path (default paper)")
+    p.add_argument("--seeds", type=_positive_int("--seeds"), default=10, help="rollout seeds (default 10)")
+    p.add_argument("--first-seed", type=int, default=0, help="first rollout seed (default 0)")
+    p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes (default 1)")
+    p.add_argument("--out", required=True, help="output folder (new or empty, unless --force)")
     p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     add_frozen_policy_options(p)
     add_scheduler_option(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("rank", help="evaluate every snapshot of a training folder on the same seeds and rank them")
     p.add_argument("train_dir", help="a folder written by pssim train")
-    p.add_argument("--preset", default="paper")
-    p.add_argument("--seeds", type=_positive_int("--seeds"), default=3)
-    p.add_argument("--workers", type=_positive_int("--workers"), default=1)
-    p.add_argument("--out", required=True)
-    p.add_argument("--force", action="store_true")
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--preset", default="paper", help="scenario: preset name or TOML path (default paper)")
+    p.add_argument("--seeds", type=_positive_int("--seeds"), default=3, help="rollout seeds per policy (default 3)")
+    p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes (default 1)")
+    p.add_argument("--out", required=True, help="output folder (new or empty, unless --force)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     add_frozen_policy_options(p)
     add_scheduler_option(p)
     p.set_defaults(func=cmd_rank)
@@ -364,17 +412,22 @@ def register(sub) -> None:
     p = sub.add_parser("inspect", help="print the ECM table, entropy, certainty and decision rules of a policy")
     p.add_argument("policy", nargs="?", help="policy JSON (default: the shipped policy)")
     p.add_argument("--heatmap", help="write the probability table as a PNG heatmap here")
-    p.add_argument("--force", action="store_true")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--force", action="store_true", help="overwrite an existing --heatmap file")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_inspect)
 
     p = sub.add_parser("bench", help="measure agent-steps per second of the fast path against the reference model")
     p.add_argument("--quick", action="store_true", help="a short run (seconds)")
     p.add_argument("--baseline", metavar="TREE",
                    help="root of another pssim checkout (an older commit's git worktree, say) to time against this one in the same run")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_bench)
 
-    p = sub.add_parser("presets", help="list presets, or print one")
-    p.add_argument("name", nargs="?")
+    p = sub.add_parser("presets", help="list the shipped presets with their descriptions, or print one as TOML",
+                       description="Without NAME: each shipped preset's name and description. With NAME (a preset "
+                                   "name or a .toml path): its resolved config as TOML.")
+    p.add_argument("name", nargs="?", metavar="NAME", help="a preset name or .toml path to print (default: list them all)")
+    p.add_argument("--json", action="store_true",
+                   help="print JSON: {presets: [{name, description, path, sections}]}, or with NAME that object "
+                        "and its resolved config")
     p.set_defaults(func=cmd_presets)

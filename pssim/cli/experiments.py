@@ -109,10 +109,10 @@ def register(sub) -> None:
     g.add_argument("--seeds", type=_pos_int("--seeds"), default=3, help="evaluation seeds per setting (default 3)")
     g.add_argument("--first-seed", type=int, default=1000, help="first evaluation seed (default 1000)")
     g.add_argument("--steps", type=_pos_int("--steps"), default=6000, help="evaluation steps (default 6000)")
-    g.add_argument("--workers", type=_pos_int("--workers"), default=1, help="parallel processes")
+    g.add_argument("--workers", type=_pos_int("--workers"), default=1, help="parallel processes (default 1)")
     g.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the rollouts on a dask.distributed cluster: 'local' or tcp://host:8786 (pssim[cluster])")
-    g.add_argument("--no-progress", action="store_true")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
 
     with_n = argparse.ArgumentParser(add_help=False)
@@ -123,53 +123,60 @@ def register(sub) -> None:
 
     tr = argparse.ArgumentParser(add_help=False)
     t = tr.add_argument_group("training scale (small by default; the paper: 30 runs x 5000 episodes x 10000 steps)")
-    t.add_argument("--runs", type=_pos_int("--runs"), default=2)
-    t.add_argument("--episodes", type=_pos_int("--episodes"), default=100)
-    t.add_argument("--train-steps", type=_pos_int("--train-steps"), default=2000, help="steps per training episode")
+    t.add_argument("--runs", type=_pos_int("--runs"), default=2, help="independent training runs per setting (default 2)")
+    t.add_argument("--episodes", type=_pos_int("--episodes"), default=100, help="training episodes per run (default 100)")
+    t.add_argument("--train-steps", type=_pos_int("--train-steps"), default=2000, help="steps per training episode (default 2000)")
     t.add_argument("--train-n", type=_pos_int("--train-n"), help="training group size (default: the preset's)")
-    t.add_argument("--train-seed", type=int, default=0)
-    t.add_argument("--backend", choices=["kernel", "interface"], default="kernel")
+    t.add_argument("--train-seed", type=int, default=0, help="root seed of the training (default 0)")
+    t.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
+                   help="fused numba kernel (fast, the default) or the World-interface path (reference)")
 
     e = esub.add_parser("granularity", parents=[common, with_n, tr], help="Table 3: train and evaluate over m")
-    e.add_argument("--m", type=int, nargs="+", default=[3, 5, 9, 15, 25, 35], help="action counts (odd, >= 3)")
+    e.add_argument("--m", type=int, nargs="+", default=[3, 5, 9, 15, 25, 35], help="action counts (odd, >= 3; default 3 5 9 15 25 35)")
     e.add_argument("--theta-max", type=float, default=35.0, help="fixed largest turn theta_max_deg, degrees (default 35)")
 
     e = esub.add_parser("weights", parents=[common, with_n, tr], help="Table 4: train and evaluate over (w_d, w_o)")
     e.add_argument("--pairs", nargs="+", default=["1:0", "0.9:0.1", "0.7:0.3", "0.5:0.5", "0.3:0.7", "0:1"],
-                   help="W_D:W_O pairs")
+                   help="W_D:W_O pairs (default 1:0 0.9:0.1 0.7:0.3 0.5:0.5 0.3:0.7 0:1)")
 
     e = esub.add_parser("noise", parents=[common, with_n, pol], help="Fig 18: frozen policy under sensory noise")
     e.add_argument("--sigmas", type=_nonneg_float("--sigmas"), nargs="+", default=[0, 5, 10, 20, 30],
-                   help="noise standard deviations, degrees")
+                   help="noise standard deviations, degrees (default 0 5 10 20 30)")
 
     e = esub.add_parser("targets", parents=[common, with_n, pol], help="Figs 20-22: rotated and moving targets")
-    e.add_argument("--moving-velocity", type=float, nargs=2, default=[0.2, -0.2], metavar=("VX", "VY"))
-    e.add_argument("--distance", type=float, default=4243.0, help="target distance from the origin")
+    e.add_argument("--moving-velocity", type=float, nargs=2, default=[0.2, -0.2], metavar=("VX", "VY"),
+                   help="velocity of the moving target, per step (default 0.2 -0.2)")
+    e.add_argument("--distance", type=float, default=4243.0, help="target distance from the origin (default 4243)")
 
     e = esub.add_parser("scale", parents=[common, pol], help="Fig 23: frozen policy at larger N")
-    e.add_argument("--sizes", type=_pos_int("--sizes"), nargs="+", default=[50, 100, 200])
+    e.add_argument("--sizes", type=_pos_int("--sizes"), nargs="+", default=[50, 100, 200],
+                   help="group sizes N (default 50 100 200)")
     e.add_argument("--scale-radius", action="store_true", help="grow the start radius as sqrt(N / 50)")
 
     e = esub.add_parser("vicsek", parents=[common, with_n, pol], help="Figs 12-13: weighted Vicsek over w vs PS")
-    e.add_argument("--w", type=float, nargs="+", default=[0.0, 0.1, 0.25, 0.5, 0.75, 1.0], help="target weights")
+    e.add_argument("--w", type=float, nargs="+", default=[0.0, 0.1, 0.25, 0.5, 0.75, 1.0], help="target weights (default 0 0.1 0.25 0.5 0.75 1)")
     e.add_argument("--noise-width", type=_nonneg_float("--noise-width"), default=10.0, help="Vicsek uniform direction-noise width eta_v, degrees (default 10)")
     e.add_argument("--clip-turn", type=float, help="clip the Vicsek turn to +- this many degrees (default: unbounded)")
     e.add_argument("--form", choices=["convex", "additive"], default="convex",
                    help="convex: (1-w) n + w t (default); additive: n + w t")
-    e.add_argument("--sigma", type=_nonneg_float("--sigma"), default=0.0, help="sensory noise, degrees")
+    e.add_argument("--sigma", type=_nonneg_float("--sigma"), default=0.0, help="sensory noise, degrees (default 0)")
     e.add_argument("--no-ps", action="store_true", help="Vicsek only (no PS policy needed)")
 
     e = esub.add_parser("dqn", parents=[common, with_n, pol], help="Table 2 / Fig 14: DQN vs PS")
-    e.add_argument("--episodes", type=_pos_int("--episodes"), default=20, help="training episodes (DQN and PS)")
-    e.add_argument("--train-steps", type=_pos_int("--train-steps"), default=1000)
-    e.add_argument("--train-n", type=_pos_int("--train-n"))
-    e.add_argument("--train-seed", type=int, default=0)
-    e.add_argument("--backend", choices=["kernel", "interface"], default="kernel")
-    e.add_argument("--lr", type=float)
-    e.add_argument("--discount", type=float)
-    e.add_argument("--target-sync", type=_pos_int("--target-sync"))
-    e.add_argument("--batch-size", type=_pos_int("--batch-size"))
-    e.add_argument("--mode", choices=["greedy", "softmax"], default="greedy")
+    e.add_argument("--episodes", type=_pos_int("--episodes"), default=20, help="training episodes (DQN and PS; default 20)")
+    e.add_argument("--train-steps", type=_pos_int("--train-steps"), default=1000,
+                   help="steps per training episode (default 1000)")
+    e.add_argument("--train-n", type=_pos_int("--train-n"), help="training group size (default: the preset's)")
+    e.add_argument("--train-seed", type=int, default=0, help="root seed of the training (default 0)")
+    e.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
+                   help="PS training: fused numba kernel (fast, the default) or the World-interface path")
+    e.add_argument("--lr", type=float, help="DQN learning rate (default 0.001)")
+    e.add_argument("--discount", type=float, help="DQN discount factor, in [0, 1) (default 0.9)")
+    e.add_argument("--target-sync", type=_pos_int("--target-sync"),
+                   help="DQN updates between target-network copies (default 500)")
+    e.add_argument("--batch-size", type=_pos_int("--batch-size"), help="DQN minibatch size (default 64)")
+    e.add_argument("--mode", choices=["greedy", "softmax"], default="greedy",
+                   help="DQN action choice when evaluated: greedy (default) or softmax")
     e.add_argument("--no-ps-train", action="store_true", help="skip PS training with the same budget")
 
     for name in ("granularity", "weights", "noise", "targets", "scale", "vicsek", "dqn"):

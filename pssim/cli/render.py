@@ -33,11 +33,12 @@ def register(sub) -> None:
                        description="Render a frozen policy's run to a video with overlays (time, polarization, "
                                    "elongation, the motion-aligned box, the target, fading trails).")
     p.add_argument("--policy", help="policy file (default: the shipped default policy)")
-    p.add_argument("--world", choices=("pybullet", "kinematic"), default="pybullet")
-    p.add_argument("--robot", default="epuck", help="shipped robot name or URDF path (pybullet world)")
+    p.add_argument("--world", choices=("pybullet", "kinematic"), default="pybullet",
+                   help="pybullet: robots in physics; kinematic: point agents (default pybullet)")
+    p.add_argument("--robot", default="epuck", help="shipped robot name or URDF path (pybullet world; default epuck)")
     p.add_argument("--n", type=int, default=20, help="agents / robots (default 20)")
     p.add_argument("--steps", type=int, default=600, help="control steps (default 600)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="scenario seed: start positions and headings (default 0)")
     p.add_argument("--preset", default="paper", help="scenario preset of the kinematic world (default paper)")
     p.add_argument("--out", required=True, help="video file (.mp4, .avi, .mkv)")
     p.add_argument("--side-by-side", metavar="FILE",
@@ -48,8 +49,8 @@ def register(sub) -> None:
                         "follow tracks and zooms on the group; topdown follows from straight above; chase "
                         "follows behind the group (default fixed)")
     p.add_argument("--renderer", default="auto", help="PyBullet renderer: auto (EGL plugin, else TinyRenderer), "
-                                                        "egl, tiny")
-    p.add_argument("--trail", type=int, default=30, help="trail length in frames (0 = none)")
+                                                        "egl, tiny (default auto)")
+    p.add_argument("--trail", type=int, default=30, help="trail length in frames (0 = none; default 30)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

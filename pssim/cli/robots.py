@@ -332,7 +332,7 @@ def register(subparsers) -> None:
     pv.add_argument("--json", action="store_true", help="print one machine-readable summary on stdout")
     pv.add_argument("--strict", action="store_true", help="exit with status 1 unless the outcome is PASS "
                     "(a FAIL or INCONCLUSIVE verdict)")
-    pv.add_argument("--no-progress", action="store_true")
+    pv.add_argument("--no-progress", action="store_true", help="no progress bar")
     g = pv.add_argument_group("scenario in metres and seconds")
     g.add_argument("--speed", dest="v", type=float, help="speed, m/s (default min(0.1, 0.78 x top speed); e-puck 0.1)")
     g.add_argument("--dt", type=float, help="control period T, s (default 0.1)")
