@@ -257,7 +257,8 @@ def write_html_report(out_dir: str | Path, title: str, sections: Sequence[dict],
 # -- validation -----------------------------------------------------------------------------------
 def validation_sections(report: dict, png: str | Path | None = None, video: str | Path | None = None) -> list[dict]:
     """The sections of a validation report (:func:`evaluation.validate.validate`'s dict)."""
-    from .validate import _COMPARED, _PHYSICS, _fmt, _num, markdown_report
+    from .validate.common import _num
+    from .validate.writing import _COMPARED, _PHYSICS, _fmt, markdown_report
 
     agg = report["aggregate"]
     # the setting bullets are validation.md's, without Markdown marks

@@ -86,7 +86,7 @@ def test_layer_imports(layer):
 def test_evaluation_files_parse_and_are_scanned():
     # evaluation is the top library layer (anything allowed), but its files must parse and be found
     files = files_of("evaluation")
-    assert any(p.name == "validate.py" for p in files)
+    assert any(p.as_posix().endswith("validate/verdicts.py") for p in files)
     assert all(isinstance(imports_of(p), list) for p in files)
 
 
