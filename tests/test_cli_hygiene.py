@@ -224,3 +224,16 @@ def test_the_billion_laughs_urdf_is_refused_in_pssims_words(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err == (f"pssim: error: {bomb}: refusing an untrusted URDF that declares XML entities "
                    "(entity expansion is disabled)\n")
+
+
+@pytest.mark.parametrize("args", [["robots", "inspect", "epuck", "--dt", "-1"], ["robots", "list", "--dt", "0"],
+                                  ["robots", "inspect", "epuck", "--speed", "-0.1"],
+                                  ["robots", "inspect", "epuck", "--track", "0"]])
+def test_robot_periods_speeds_and_lengths_must_be_positive(args, capsys):
+    from pssim.cli import main as cli_main
+
+    with pytest.raises(SystemExit) as exc:
+        cli_main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "must be a finite number > 0" in err[0]

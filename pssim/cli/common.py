@@ -22,6 +22,19 @@ def positive_int(name: str):
     return conv
 
 
+def positive_float(name: str):
+    """argparse type: a finite number > 0 (a period, a speed, a length)."""
+    def conv(text: str) -> float:
+        try:
+            val = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not (val > 0) or val == float("inf"):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
+        return val
+    return conv
+
+
 def nonneg_float(name: str):
     """argparse type: a finite number >= 0."""
     def conv(text: str) -> float:

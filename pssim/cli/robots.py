@@ -11,7 +11,7 @@ import json
 import math
 import os
 
-from .common import positive_int as _positive_int
+from .common import positive_float as _positive_float, positive_int as _positive_int
 from ..errors import PssimError
 
 
@@ -31,10 +31,10 @@ def _need_physics():
 
 def _add_overrides(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("robot overrides (for values the URDF lacks or states wrongly)")
-    g.add_argument("--wheel-radius", type=float, metavar="M", help="wheel radius, metres (mesh wheels)")
-    g.add_argument("--track", type=float, metavar="M", help="distance between the wheels, metres")
-    g.add_argument("--max-wheel-speed", type=float, metavar="RAD_S", help="wheel speed limit, rad/s")
-    g.add_argument("--max-effort", type=float, metavar="NM", help="wheel motor torque limit, N m")
+    g.add_argument("--wheel-radius", type=_positive_float("--wheel-radius"), metavar="M", help="wheel radius, metres (mesh wheels)")
+    g.add_argument("--track", type=_positive_float("--track"), metavar="M", help="distance between the wheels, metres")
+    g.add_argument("--max-wheel-speed", type=_positive_float("--max-wheel-speed"), metavar="RAD_S", help="wheel speed limit, rad/s")
+    g.add_argument("--max-effort", type=_positive_float("--max-effort"), metavar="NM", help="wheel motor torque limit, N m")
     g.add_argument("--left-joint", metavar="NAME", help="left wheel joint (with --right-joint)")
     g.add_argument("--right-joint", metavar="NAME", help="right wheel joint (with --left-joint)")
 
@@ -278,21 +278,21 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("robots", help="list the shipped robots or inspect any differential-drive URDF")
     rsub = p.add_subparsers(dest="robots_command", metavar="SUBCOMMAND", parser_class=type(p))
     pl = rsub.add_parser("list", help="the shipped robots and their limits")
-    pl.add_argument("--dt", type=float, default=0.1, help="control period for the turn limit, s (default 0.1)")
+    pl.add_argument("--dt", type=_positive_float("--dt"), default=0.1, help="control period for the turn limit, s (default 0.1)")
     pl.add_argument("--json", action="store_true", help="one JSON line")
     pl.set_defaults(func=_cmd_list)
     pi = rsub.add_parser("inspect", help="what a URDF says: wheels, radius, track, limits, footprint, turn limit")
     pi.add_argument("file", metavar="FILE", help="a URDF file or a shipped robot's name")
-    pi.add_argument("--speed", dest="v", type=float, help="speed for the turn limit, m/s (default min(0.1, 0.78 x top speed))")
-    pi.add_argument("--dt", type=float, default=0.1, help="control period, s (default 0.1)")
+    pi.add_argument("--speed", dest="v", type=_positive_float("--speed"), help="speed for the turn limit, m/s (default min(0.1, 0.78 x top speed))")
+    pi.add_argument("--dt", type=_positive_float("--dt"), default=0.1, help="control period, s (default 0.1)")
     pi.add_argument("--json", action="store_true", help="one JSON line")
     _add_overrides(pi)
     pi.set_defaults(func=_cmd_inspect)
     pc = rsub.add_parser("calibrate", help="drive one robot alone in PyBullet: effective radius and track, drift, "
                                            "speed ratio, turn gain, next to what the file says (PASS/WARN/FAIL)")
     pc.add_argument("robot", metavar="ROBOT", help="a shipped robot's name or a URDF file")
-    pc.add_argument("--speed", dest="v", type=float, help="m/s (default min(0.1, 0.78 x top speed))")
-    pc.add_argument("--dt", type=float, default=0.1, help="control period, s (default 0.1)")
+    pc.add_argument("--speed", dest="v", type=_positive_float("--speed"), help="m/s (default min(0.1, 0.78 x top speed))")
+    pc.add_argument("--dt", type=_positive_float("--dt"), default=0.1, help="control period, s (default 0.1)")
     pc.add_argument("--solver-iterations", type=_positive_int("--solver-iterations"),
                     help="physics solver iterations (default: PhysicsConfig's)")
     pc.add_argument("--hz", type=float, help="physics rate (default 240)")
@@ -334,8 +334,8 @@ def register(subparsers) -> None:
                     "(a FAIL or INCONCLUSIVE verdict)")
     pv.add_argument("--no-progress", action="store_true", help="no progress bar")
     g = pv.add_argument_group("scenario in metres and seconds")
-    g.add_argument("--speed", dest="v", type=float, help="speed, m/s (default min(0.1, 0.78 x top speed); e-puck 0.1)")
-    g.add_argument("--dt", type=float, help="control period T, s (default 0.1)")
+    g.add_argument("--speed", dest="v", type=_positive_float("--speed"), help="speed, m/s (default min(0.1, 0.78 x top speed); e-puck 0.1)")
+    g.add_argument("--dt", type=_positive_float("--dt"), help="control period T, s (default 0.1)")
     g.add_argument("--r0", type=float, help="start disc radius, m (default: robots fill 15%% of it)")
     g.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"),
                    help="target, m (default (a, a), a = max(30 s x v, 1.41 (R0 + arrival radius)); e-puck 3 3)")
