@@ -4,6 +4,7 @@ track, and pybullet_data's husky."""
 
 import logging
 import math
+import json
 import os
 
 import numpy as np
@@ -136,3 +137,11 @@ def test_husky_validates_at_a_tiny_size(tmp_path, capsys):
     # a tiny run cannot decide anything: the scenario check is told to warn, not refuse
     assert main(args + ["--max-wheel-speed", "10", "--max-effort", "50", "--short-run", "warn"]) in (0, 1)
     assert (out / "validation.json").is_file()
+    report = json.loads((out / "validation.json").read_text())
+    # skid steer: the drive uses the calibrated effective track, and the calibration, checked
+    # again with it, passes its track line
+    note = report["scenario_notes"]["effective_track"]
+    assert note.startswith("skid steer") and "geometric 570.8 mm" in note
+    assert "Drive: skid steer" in (out / "validation.md").read_text()
+    track_lines = [x for x in report["calibration"]["lines"] if "effective track" in x]
+    assert track_lines and all(x.startswith("PASS") for x in track_lines), track_lines

@@ -169,6 +169,16 @@ def _calibration(robot_path, overrides: dict, physics: PhysicsConfig, v: float, 
     return {"verdict": verdict, "lines": [str(x) for x in lines if x], "result": d}
 
 
+def _measured_track(calib: dict | None) -> float | None:
+    """The track a calibration measured (the effective one for skid steer), metres, or None."""
+    res = (calib or {}).get("result") or {}
+    for key in ("effective_track_m", "track_m"):
+        val = res.get(key)
+        if isinstance(val, dict) and isinstance(val.get("measured"), (int, float)) and val["measured"] > 0:
+            return float(val["measured"])
+    return None
+
+
 # -- validate --------------------------------------------------------------------------------------
 def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 20, seeds: int | Sequence[int] = 10,
              steps: int | None = None, out_dir: str | Path | None = None, *, v: float | None = None,
@@ -260,6 +270,15 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         out = prepare_output_dir(out_dir, force, ValidationError, command="validate", owned=FILES)
     calib = _calibration(robot_path if not isinstance(robot, RobotSpec) else robot, overrides, physics,
                          scenario.v, scenario.dt) if calibrate else None
+    measured_track = _measured_track(calib)
+    if (calib is not None and world_spec.skid_steer and "effective_track" not in overrides
+            and not isinstance(robot, RobotSpec) and measured_track):
+        # skid steer turns about an effective track wider than the wheels' (scrubbing): the
+        # drive uses the calibrated one, and the calibration is checked again with it
+        overrides["effective_track"] = measured_track
+        notes["effective_track"] = (f"skid steer: the drive uses the calibrated effective track "
+                                    f"{measured_track * 1000:.1f} mm (geometric {world_spec.track * 1000:.1f} mm)")
+        calib = _calibration(robot_path, overrides, physics, scenario.v, scenario.dt)
 
     sc_dict = scenario.to_dict()
     ph_dict = physics.to_dict()

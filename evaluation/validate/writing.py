@@ -148,6 +148,8 @@ def explain(report: dict) -> str:
                      f"{_num(pmean('nav_contacts_per_robot_minute'))} per robot-minute while navigating.")
     if report.get("scenario_notes", {}).get("short_run"):
         parts.append("Run length: " + report["scenario_notes"]["short_run"] + ".")
+    if report.get("scenario_notes", {}).get("effective_track"):
+        parts.append("Drive: " + report["scenario_notes"]["effective_track"] + ".")
     return " ".join(parts)
 
 
