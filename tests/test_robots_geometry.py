@@ -2,9 +2,8 @@
 frames, offset collisions, sphere wheels, flipped axes, per-side radii, skid steer's effective
 track, and pybullet_data's husky."""
 
-import logging
-import math
 import json
+import logging
 import os
 
 import numpy as np
