@@ -48,11 +48,6 @@ __all__ = ["PhysicsConfig", "PyBulletWorld", "robot_scenario"]
 
 log = logging.getLogger(__name__)
 
-#: collision group bits for bodies a caller adds (obstacles in tests); the world itself sets no
-#: groups since issue 8, so robots keep Bullet's defaults and collide with anything these use
-_GROUND, _BODY, _WHEEL = 1, 2, 4
-
-
 @njit(cache=True)
 def _read_poses(st, lp, lq_inv, rotate, lim_d, lim_v2, pos, head, speeds, up):
     """Poses from the (N, 10) state rows [centre of mass 3, quaternion 4 (x, y, z, w), linear

@@ -22,7 +22,7 @@ from robots.monitors import (
 )
 from robots.physics import PhysicsConfig
 from robots.spec import load_robot
-from robots.world import _BODY, _GROUND, PyBulletWorld, robot_scenario
+from robots.world import PyBulletWorld, robot_scenario
 
 TWO = ScenarioConfig(N=2, R0=0.5, target=(3.0, 0.0), v=0.1, dt=0.1, steps=40, arrival_radius=0.2,
                      min_separation=0.08)
@@ -127,10 +127,8 @@ def test_robot_against_a_fixed_box_is_stuck():
     with PyBulletWorld(TWO, "epuck", PhysicsConfig(stuck_window_periods=10)) as w:
         w.reset(0)
         cid = w.client
-        box = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.02, 0.2, 0.05],
-                                                            physicsClientId=cid),
-                                 basePosition=[0.06, 0.3, 0.05], physicsClientId=cid)
-        pb.setCollisionFilterGroupMask(box, -1, _BODY, _GROUND | _BODY, physicsClientId=cid)
+        wall = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.02, 0.2, 0.05], physicsClientId=cid)
+        pb.createMultiBody(0, wall, basePosition=[0.06, 0.3, 0.05], physicsClientId=cid)  # Bullet's default groups
         place(w, 0, 0.0, 0.3, 0.0)  # nose against the wall
         place(w, 1, 0.0, -0.3, 0.0)  # free road
         drive(w, 30)

@@ -4,48 +4,38 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from typing import Any
 
 from ..fileio import json_default
 
 
-def positive_int(name: str):
-    """argparse type: an integer >= 1, with a one-line error naming the option."""
-    def conv(text: str) -> int:
+def _number(name: str, cast, ok, must: str, kind: str):
+    """argparse type: ``cast(text)`` accepted when ``ok(value)``, else one line naming the option."""
+    def conv(text: str):
         try:
-            val = int(text)
+            val = cast(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if val < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {val}")
+            raise argparse.ArgumentTypeError(f"{name} must be {kind}, got {text!r}") from None
+        if not ok(val):
+            raise argparse.ArgumentTypeError(f"{name} must be {must}, got {text if cast is float else val}")
         return val
     return conv
+
+
+def positive_int(name: str):
+    """argparse type: an integer >= 1."""
+    return _number(name, int, lambda v: v >= 1, ">= 1", "an integer")
 
 
 def positive_float(name: str):
     """argparse type: a finite number > 0 (a period, a speed, a length)."""
-    def conv(text: str) -> float:
-        try:
-            val = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (val > 0) or val == float("inf"):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text}")
-        return val
-    return conv
+    return _number(name, float, lambda v: 0 < v < math.inf, "a finite number > 0", "a number")
 
 
 def nonneg_float(name: str):
     """argparse type: a finite number >= 0."""
-    def conv(text: str) -> float:
-        try:
-            val = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not val >= 0 or val == float("inf"):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number >= 0, got {text}")
-        return val
-    return conv
+    return _number(name, float, lambda v: 0 <= v < math.inf, "a finite number >= 0", "a number")
 
 
 def emit_json(obj: Any) -> None:

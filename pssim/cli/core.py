@@ -43,6 +43,17 @@ _TRAINING_OPTIONS = (("--runs", "runs", "training", "runs"), ("--episodes", "epi
                      ("--checkpoint-every", "checkpoint_every", "training", "checkpoint_every"))
 
 
+def add_rollout_job_options(p) -> None:
+    """Options of the commands that run frozen-policy rollouts into an output folder (evaluate, rank)."""
+    p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes (default 1)")
+    p.add_argument("--out", required=True, help="output folder (new or empty, unless --force)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
+    add_frozen_policy_options(p)
+    add_scheduler_option(p)
+
+
 def add_agent_options(p) -> None:
     g = p.add_argument_group("agent overrides")
     g.add_argument("--k", type=int, help="neighbours k")
@@ -387,26 +398,14 @@ def register(sub) -> None:
     p.add_argument("--preset", default="paper", help="scenario: preset name or TOML path (default paper)")
     p.add_argument("--seeds", type=_positive_int("--seeds"), default=10, help="rollout seeds (default 10)")
     p.add_argument("--first-seed", type=int, default=0, help="first rollout seed (default 0)")
-    p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes (default 1)")
-    p.add_argument("--out", required=True, help="output folder (new or empty, unless --force)")
-    p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
-    add_frozen_policy_options(p)
-    add_scheduler_option(p)
+    add_rollout_job_options(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("rank", help="evaluate every snapshot of a training folder on the same seeds and rank them")
     p.add_argument("train_dir", help="a folder written by pssim train")
     p.add_argument("--preset", default="paper", help="scenario: preset name or TOML path (default paper)")
     p.add_argument("--seeds", type=_positive_int("--seeds"), default=3, help="rollout seeds per policy (default 3)")
-    p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes (default 1)")
-    p.add_argument("--out", required=True, help="output folder (new or empty, unless --force)")
-    p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
-    add_frozen_policy_options(p)
-    add_scheduler_option(p)
+    add_rollout_job_options(p)
     p.set_defaults(func=cmd_rank)
 
     p = sub.add_parser("inspect", help="print the ECM table, entropy, certainty and decision rules of a policy")
