@@ -125,6 +125,13 @@ class AgentConfig(_Section):
             "mean" divides that sum by N. The paper does not say which; "sum" is default.
         sigma_deg: sensory noise, degrees; Gaussian noise of this standard deviation is added
             to both perceived angles (theta_n and theta_t) before binning. 0 = none.
+        gamma_per: when the damping acts: "step" (every step, the default) or "episode"
+            (h <- h - gamma (h - 1) once after each training episode).
+        distance_reward: the distance term's form: "scaled" (d_prev - d_now) / (v dt), the
+            default, or "sign", +1 / -1 / 0 as the distance shrinks / grows / stays.
+        cosine_heading: the heading the orientation term uses: "after" this step's turn and
+            move (with the direction from the new position, the default) or "before" them
+            (the heading the agent perceived with, direction from the old position).
     """
 
     k: int = 7
@@ -138,6 +145,9 @@ class AgentConfig(_Section):
     w_o: float = 0.5
     reward_aggregation: str = "sum"
     sigma_deg: float = 0.0
+    gamma_per: str = "step"
+    distance_reward: str = "scaled"
+    cosine_heading: str = "after"
 
     def __post_init__(self) -> None:
         _check(isinstance(self.k, int) and self.k >= 1, f"agent.k must be an integer >= 1, got {self.k!r}")
@@ -154,6 +164,11 @@ class AgentConfig(_Section):
         _check(self.reward_aggregation in ("sum", "mean"),
                f"agent.reward_aggregation must be 'sum' or 'mean', got {self.reward_aggregation!r}")
         _check(self.sigma_deg >= 0.0 and math.isfinite(self.sigma_deg), f"agent.sigma_deg must be >= 0 degrees, got {self.sigma_deg!r}")
+        _check(self.gamma_per in ("step", "episode"), f"agent.gamma_per must be 'step' or 'episode', got {self.gamma_per!r}")
+        _check(self.distance_reward in ("scaled", "sign"),
+               f"agent.distance_reward must be 'scaled' or 'sign', got {self.distance_reward!r}")
+        _check(self.cosine_heading in ("after", "before"),
+               f"agent.cosine_heading must be 'after' or 'before', got {self.cosine_heading!r}")
 
     @property
     def n_states(self) -> int:
