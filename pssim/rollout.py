@@ -12,7 +12,11 @@ a steady navigation window is reported as well):
 - steady window: from ``align_step`` to 80% of the first arrival (to the end if nobody
   arrives); its median elongation is ``elongation_steady``;
 - navigation phase: from ``align_step`` to the first arrival; its maximum is
-  ``elongation_peak``.
+  ``elongation_peak``;
+- whole run: ``polarization_mean`` is the mean over every step (the paper's Table 3 read as
+  a time average);
+- after arrival: ``polarization_after_arrival`` is the mean from the last arrival (the first
+  when not everyone arrived) to the end, the paper's circling phase; None if nobody arrived.
 """
 
 from __future__ import annotations
@@ -75,6 +79,9 @@ class RolloutResult:
         steady = self.elongation[a:end_steady + 1] if end_steady >= a else self.elongation[:0]
         nav = self.elongation[a:end_nav + 1] if end_nav >= a else self.elongation[:0]
         pol_steady = self.polarization[a:end_steady + 1] if end_steady >= a else self.polarization[:0]
+        # after arrival (the paper's circling phase): from the last arrival, or the first when
+        # not everyone arrived, to the end
+        after = last if last is not None else first
         out = {
             "seed": self.seed,
             "steps": self.steps,
@@ -83,6 +90,9 @@ class RolloutResult:
             "polarization_aligned": float(self.polarization[a]),
             "polarization_steady_mean": float(pol_steady.mean()) if pol_steady.size else None,
             "polarization_final": float(self.polarization[-1]),
+            "polarization_mean": float(self.polarization.mean()),
+            "polarization_after_arrival": (float(self.polarization[after:].mean())
+                                           if after is not None and after < self.steps else None),
             "elongation_steady": float(np.median(steady)) if steady.size else None,
             "elongation_peak": float(nav.max()) if nav.size else None,
             "elongation_peak_step": int(a + np.argmax(nav)) if nav.size else None,

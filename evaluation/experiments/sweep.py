@@ -39,7 +39,8 @@ from .common import ExperimentError, check_steps, prepare, seed_list
 log = logging.getLogger(__name__)
 
 #: rollout figures kept per run (RolloutResult.summary keys)
-METRICS = ["polarization_aligned", "polarization_steady_mean", "polarization_final", "elongation_steady",
+METRICS = ["polarization_aligned", "polarization_steady_mean", "polarization_final", "polarization_mean",
+           "polarization_after_arrival", "elongation_steady",
            "elongation_peak", "first_arrival", "last_arrival", "arrived_fraction", "success"]
 #: policy figures kept per trained policy
 POLICY_METRICS = ["entropy", "certainty", "deterministic_rows"]
