@@ -51,16 +51,21 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    command = " ".join(filter(None, (args.command, getattr(args, "robots_command", None))))
+    notice = announce_compilation(command, sys.stderr)  # "robots calibrate", "train", ...: only if not cached yet
     try:
-        command = " ".join(filter(None, (args.command, getattr(args, "robots_command", None))))
-        announce_compilation(command, sys.stderr)  # "robots calibrate", "train", ...: only if not cached yet
         return int(args.func(args) or 0)
     except PssimError as exc:
+        if notice is not None:
+            notice.cancel()
         print(f"pssim: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"pssim: interrupted{_resume_hint(args)}", file=sys.stderr)
         return 130
+    finally:
+        if notice is not None:
+            notice.cancel()
 
 
 def _resume_hint(args) -> str:

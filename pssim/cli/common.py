@@ -77,9 +77,16 @@ def numba_cache_cold(command: str) -> bool:
     return False
 
 
-def announce_compilation(command: str, stream) -> bool:
-    """Print :data:`COMPILE_NOTICE` on ``stream`` when ``command``'s kernels are not cached yet."""
-    if numba_cache_cold(command):
-        print(COMPILE_NOTICE, file=stream, flush=True)
-        return True
-    return False
+def announce_compilation(command: str, stream, delay_s: float = 1.5):
+    """Print :data:`COMPILE_NOTICE` on ``stream`` when ``command``'s kernels are not cached yet
+    and the command is still running ``delay_s`` seconds later (bad input, which exits at once
+    with its one line, never gets the notice). Returns the timer (``cancel()`` it at the end)
+    or None when the kernels are cached."""
+    if not numba_cache_cold(command):
+        return None
+    import threading
+
+    timer = threading.Timer(delay_s, lambda: print(COMPILE_NOTICE, file=stream, flush=True))
+    timer.daemon = True
+    timer.start()
+    return timer
