@@ -17,7 +17,7 @@ import numpy as np
 
 from .fast.episode import episode_loop
 from .fast.knn import GRID_THRESHOLD, knn_workspace
-from .model import EpisodeRecord, action_turns_rad, initial_state, polarization, target_at
+from .model import EpisodeRecord, action_turns_rad, episode_damping, initial_state, polarization, target_at
 
 #: steps of random numbers drawn per numpy call
 CHUNK_STEPS = 512
@@ -132,12 +132,15 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
         episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, nz, use_noise, cos_a, sin_a,
                      float(tx), float(ty), float(vx), float(vy), float(scenario.dt), float(scenario.v * scenario.dt),
                      t, c, math.cos(agent.theta_th_rad), float(agent.theta_th_rad), learn,
-                     1.0 - agent.eta, lazy, float(agent.gamma), float(agent.h_min),
-                     float(n) if agent.reward_aggregation == "mean" else 1.0, float(agent.w_d), float(agent.w_o),
-                     _use_grid(knn_method, n), scale, acc, dprev, scount, acount, trace,
+                     1.0 - agent.eta, lazy, float(agent.gamma) if agent.gamma_per == "step" else 0.0,
+                     float(agent.h_min), float(n) if agent.reward_aggregation == "mean" else 1.0,
+                     float(agent.w_d), float(agent.w_o), agent.distance_reward == "sign",
+                     agent.cosine_heading == "before", _use_grid(knn_method, n), scale, acc, dprev, scount, acount, trace,
                      tp[t:t + c] if trace else no_trace, th[t:t + c] if trace else no_trace,
                      tsa[t:t + c] if trace else no_trace_i, kws)
         t += c
+    if learn and agent.gamma_per == "episode":
+        H[...] = episode_damping(H, agent.gamma, agent.h_min)
     pos, head = np.column_stack([px, py]), np.column_stack([hx, hy])
     dist = np.hypot(*(target_at(scenario, steps)[None, :] - pos).T)
     return EpisodeRecord(
@@ -167,4 +170,6 @@ def warmup() -> None:
     H = np.ones((9, 5))
     train_episode(H, AgentConfig(k=3, m=5), sc, 0)
     train_episode(H, AgentConfig(k=3, m=5, eta=0.3, sigma_deg=2.0, reward_aggregation="mean"), sc, 0)
+    train_episode(H, AgentConfig(k=3, m=5, distance_reward="sign", cosine_heading="before", gamma_per="episode"),
+                  sc, 0)
     evaluate_episode(H, AgentConfig(k=3, m=5), sc, 0, knn_method="grid")

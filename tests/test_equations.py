@@ -123,6 +123,47 @@ def test_reward_components():
     assert R[0] == pytest.approx(10.0 - 11.0)
 
 
+def test_reward_readings_sign_and_before():
+    tgt = np.array([10.0, 0.0])
+    prev_p = np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    new_p = np.array([[0.5, 0.0], [-0.5, 0.0], [0.0, 0.0]])
+    heads = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]])
+    prev_h = np.array([[0.0, 1.0], [1.0, 0.0], [-1.0, 0.0]])
+    # sign: +1 / -1 / 0 whatever the size of the change (0.5 here, step length 1)
+    R = rewards(prev_p, tgt, new_p, heads, tgt, 1.0, 0.0, 1.0, distance="sign")
+    assert R.tolist() == [1.0, -1.0, 0.0]
+    R = rewards(prev_p, tgt, new_p, heads, tgt, 1.0, 0.0, 1.0)
+    assert R.tolist() == pytest.approx([0.5, -0.5, 0.0])
+    # before: the heading the agent perceived with and the direction from the old position
+    R = rewards(prev_p, tgt, new_p, heads, tgt, 0.0, 1.0, 1.0, cosine="before", prev_headings=prev_h)
+    assert R.tolist() == pytest.approx([0.0, 1.0, -1.0])
+    R = rewards(prev_p, tgt, new_p, heads, tgt, 0.0, 1.0, 1.0)
+    assert R.tolist() == pytest.approx([1.0, -1.0, 0.0])
+    with pytest.raises(ValueError):
+        rewards(prev_p, tgt, new_p, heads, tgt, 0.0, 1.0, 1.0, cosine="before")
+    with pytest.raises(ValueError):
+        rewards(prev_p, tgt, new_p, heads, tgt, 0.0, 1.0, 1.0, distance="log")
+
+
+def test_per_episode_damping_is_applied_once_after_the_episode():
+    from pssim.config import AgentConfig, ScenarioConfig
+    from pssim.episode import train_episode
+    from pssim.model import episode_damping
+
+    H = np.array([[3.0, 1.0, 1e-4]])
+    assert episode_damping(H, 0.5, 1e-3).tolist() == [[2.0, 1.0, 0.50005]]
+    assert episode_damping(np.array([[1e-4]]), 0.0, 1e-3).tolist() == [[1e-3]]  # the floor
+    sc = ScenarioConfig(N=8, R0=10.0, target=(40.0, 0.0), steps=50)
+    a_step = AgentConfig(k=3, m=5, gamma=0.0)
+    a_ep = AgentConfig(k=3, m=5, gamma=0.2, gamma_per="episode")
+    H0, H1 = np.ones((9, 5)), np.ones((9, 5))
+    train_episode(H0, a_step, sc, 5)
+    train_episode(H1, a_ep, sc, 5)
+    # the same trajectory (no damping inside the episode), then one damping step
+    assert np.allclose(H1, episode_damping(H0, 0.2, a_ep.h_min), rtol=1e-14, atol=0)
+    assert not np.allclose(H0, H1)
+
+
 def test_bin_vectors_at_the_threshold():
     # r = (3, 4): |r| = 5 exactly, dot = 3: aligned iff 3 >= cos_th * 5
     h = np.array([[1.0, 0.0]])

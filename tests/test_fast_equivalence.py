@@ -38,15 +38,20 @@ def _fixed_numbers(sc, sigma_rad, seed):
     return U, NZ
 
 
-@pytest.mark.parametrize("eta,sigma,agg,target_v", [
-    (0.5, 0.0, "sum", (0.0, 0.0)),    # lazily scaled glow
-    (0.3, 0.0, "sum", (0.0, 0.0)),    # dense glow
-    (0.5, 4.0, "mean", (0.0, 0.0)),   # noise, mean aggregation
-    (0.2, 4.0, "sum", (0.0, 0.0)),
-    (0.5, 0.0, "sum", (0.3, -0.2)),   # a moving target
+@pytest.mark.parametrize("eta,sigma,agg,target_v,readings", [
+    (0.5, 0.0, "sum", (0.0, 0.0), {}),    # lazily scaled glow
+    (0.3, 0.0, "sum", (0.0, 0.0), {}),    # dense glow
+    (0.5, 4.0, "mean", (0.0, 0.0), {}),   # noise, mean aggregation
+    (0.2, 4.0, "sum", (0.0, 0.0), {}),
+    (0.5, 0.0, "sum", (0.3, -0.2), {}),   # a moving target
+    # the calibration study's other readings of the lost equations (issue 9)
+    (0.5, 0.0, "sum", (0.0, 0.0), {"distance_reward": "sign"}),
+    (0.5, 0.0, "sum", (0.3, -0.2), {"cosine_heading": "before"}),
+    (0.3, 0.0, "mean", (0.0, 0.0), {"gamma_per": "episode", "gamma": 0.01}),
+    (0.5, 4.0, "sum", (0.0, 0.0), {"distance_reward": "sign", "cosine_heading": "before", "gamma": 0.0}),
 ])
-def test_identical_decisions_on_fixed_random_numbers(eta, sigma, agg, target_v):
-    ag = AgentConfig(eta=eta, sigma_deg=sigma, reward_aggregation=agg)
+def test_identical_decisions_on_fixed_random_numbers(eta, sigma, agg, target_v, readings):
+    ag = AgentConfig(eta=eta, sigma_deg=sigma, reward_aggregation=agg, **readings)
     sc = ScenarioConfig(N=20, steps=STEPS, R0=30.0, target=(80.0, 60.0), target_velocity=target_v)
     U, NZ = _fixed_numbers(sc, ag.sigma_rad, 4)
     H0 = np.random.default_rng(1).uniform(0.5, 2.0, (9, ag.m))  # a non-uniform start
@@ -153,8 +158,8 @@ def test_the_statistical_check_sees_planted_bugs(fast_figures, monkeypatch, bug)
         orig = model_episode.glow_update
         monkeypatch.setattr(model_episode, "glow_update", lambda G, s, a, eta: orig(G, s, np.minimum(a + 1, 14), eta))
     else:
-        orig = model_episode.rewards
-        monkeypatch.setattr(model_episode, "rewards", lambda *a: orig(*a[:7], 2 * a[7]))
+        orig = model_episode.agent_rewards
+        monkeypatch.setattr(model_episode, "agent_rewards", lambda agent, old, new, step: orig(agent, old, new, 2 * step))
     assert _max_z(fast_figures, _model_figures(range(1000, 1030))) > Z_MAX
 
 

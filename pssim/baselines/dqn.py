@@ -42,7 +42,7 @@ import numpy as np
 from ..config import AgentConfig, ScenarioConfig
 from ..errors import PssimError
 from ..episode import episode_seeds
-from ..model import percept_states, polarization, rewards
+from ..model import percept_states, polarization, agent_rewards
 from ..policy import Policy, action_turns_deg, atomic_write_text
 
 FORMAT = "pssim-dqn"
@@ -429,8 +429,7 @@ def train_dqn(scenario: ScenarioConfig, agent: AgentConfig, cfg: DQNConfig = DQN
             actions = np.where(explore, rand_a, greedy)
             world.apply_turns(turns[actions])
             new = world.step()
-            R = rewards(obs.positions, obs.target, new.positions, new.headings, new.target, agent.w_d, agent.w_o,
-                        step_length)
+            R = agent_rewards(agent, obs, new, step_length)
             states2 = percept(new)
             buffer.add(states, actions, R, states2)
             r_sum += float(R.sum())

@@ -30,7 +30,7 @@ import numpy as np
 from ..config import AgentConfig, ScenarioConfig
 from ..errors import PssimError
 from ..kinematic import KinematicWorld
-from ..model import (action_turns_rad, knn_indices, neighbour_sum, percept_states, rewards, signed_angle,
+from ..model import (action_turns_rad, knn_indices, neighbour_sum, percept_states, agent_rewards, signed_angle,
                      wrap_angle)
 from ..world import Observation, World
 
@@ -167,8 +167,7 @@ class SwarmTask:
         old = self.observation
         self.world.apply_turns(self.turns[a])
         new = self.world.step()
-        R = rewards(old.positions, old.target, new.positions, new.headings, new.target,
-                    self.agent.w_d, self.agent.w_o, self.step_length)
+        R = agent_rewards(self.agent, old, new, self.step_length)
         self.t += 1
         self.observation = new
         self.percept = self._perceive(new)

@@ -25,8 +25,8 @@ from .step import row_cumsums
 @njit(cache=True)
 def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a, sin_a,
                  tx, ty, vx, vy, dt, step, t0, nsteps, cos_th, theta_th, learn,
-                 q, lazy, gamma, h_min, div_n, w_d, w_o, use_grid, scale, acc, dprev, scount, acount,
-                 do_trace, trace_p, trace_h, trace_sa, kws):
+                 q, lazy, gamma, h_min, div_n, w_d, w_o, sign_dist, cos_before, use_grid, scale, acc, dprev,
+                 scount, acount, do_trace, trace_p, trace_h, trace_sa, kws):
     """``nsteps`` steps from step t0; every array is updated in place (state persists across calls).
 
     Args:
@@ -39,6 +39,10 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         tx, ty, vx, vy, dt: target at t = 0, its velocity and the control period.
         step: step length v * dt.  cos_th, theta_th: the percept threshold.
         q: 1 - eta; lazy: lazily scaled glow (q a power of two); div_n: N for "mean", else 1.
+        gamma: the per-step damping (0 when the damping is per episode: the caller's).
+        sign_dist: the distance reward is the sign of the distance change (distance_reward "sign").
+        cos_before: the cosine uses the heading before the turn and the direction from the old
+            position to the target at t (cosine_heading "before").
         scale: float64[2] = [c, 1/c] of the lazy glow.  acc: float64[1], the sum of rewards.
         dprev: (N,) distance to the target at the current positions (set here when t0 == 0).
         scount, acount: (9,), (m,) state and action counts.
@@ -88,6 +92,8 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
             a = pick_action(cum, s * m, m, U[ls, i])
             scount[s] += 1
             acount[a] += 1
+            if cos_before:
+                dot_b = hx[i] * (tx0 - px[i]) + hy[i] * (ty0 - py[i])
             npx, npy, nhx, nhy = turn_move(px[i], py[i], hx[i], hy[i], cos_a[a], sin_a[a], step)
             px[i] = npx
             py[i] = npy
@@ -97,7 +103,10 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
             wy = ty1 - npy
             d_now = math.sqrt(wx * wx + wy * wy)
             if learn:
-                r = reward(dprev[i], d_now, nhx * wx + nhy * wy, w_d, w_o, step)
+                if cos_before:
+                    r = reward(dprev[i], d_now, dot_b, dprev[i], w_d, w_o, step, sign_dist)
+                else:
+                    r = reward(dprev[i], d_now, nhx * wx + nhy * wy, d_now, w_d, w_o, step, sign_dist)
                 racc += r
                 R[i] = r
                 glow_mark(G, i, s * m + a, q, c, lazy)

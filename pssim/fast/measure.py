@@ -5,13 +5,23 @@
 step, or the mean heading when there is none or it is zero) and the arrival and path
 bookkeeping of :func:`pssim.rollout.rollout`; tested against the model in
 ``tests/test_fast_equivalence.py``.
+
+:func:`order_step` is the compiled :func:`pssim.model.longitudinal_order` (section 15) with the
+mean distance of the agents from the target beside it; its nearest neighbours come from a
+brute-force scan (O(N^2), about 2,500 pair distances per step at N = 50) up to
+:data:`pssim.fast.knn.GRID_THRESHOLD` agents and from the grid kNN
+(:func:`pssim.fast.knn.knn_grid`, k = 1, the same neighbour) above; tested against the model
+in ``tests/test_queue_measures.py``.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
+
+from .knn import knn_grid
 
 _SIG = ("void(float64[:, ::1], float64[:, ::1], float64, float64, float64, float64, boolean, "
         "float64[:, ::1], boolean, int64[::1], float64[::1], float64[::1], int64, float64, float64, float64[::1])")
@@ -84,3 +94,52 @@ def measure_step(p, h, tx, ty, prev_cx, prev_cy, has_prev, prev_p, has_prev_p, a
     out[2] = math.sqrt((ux / n) ** 2 + (uy / n) ** 2)
     out[3] = math.nan if bad else (amax - amin) / (width if width > eps else eps)
     out[4] = math.hypot(tx - cx, ty - cy)
+
+
+@njit(cache=True)
+def order_step(p, h, tx, ty, use_grid, nn, out):
+    """out = [longitudinal order, mean |p_i - target|] of one step (docs/model.md section 15).
+
+    Longitudinal order: the mean over agents of |cos| between the heading and the direction to
+    the nearest other agent (ties to the lower index), agents with a zero heading or a neighbour
+    at their own position left out; NaN when none is left (N < 2). ``nn`` (N, 1) int64 receives
+    the nearest neighbours: by brute force, or by :func:`pssim.fast.knn.knn_grid` with ``use_grid``.
+    """
+    n = p.shape[0]
+    dsum = 0.0
+    for i in range(n):
+        dsum += math.hypot(p[i, 0] - tx, p[i, 1] - ty)
+    out[1] = dsum / n if n > 0 else math.nan
+    if n < 2:
+        out[0] = math.nan
+        return
+    if use_grid:
+        knn_grid(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), 1, nn)
+    else:
+        for i in range(n):
+            xi = p[i, 0]
+            yi = p[i, 1]
+            best = math.inf
+            bj = 0
+            for j in range(n):
+                if j == i:
+                    continue
+                dx = p[j, 0] - xi
+                dy = p[j, 1] - yi
+                d2 = dx * dx + dy * dy
+                if d2 < best:  # strict: ties keep the lower index
+                    best = d2
+                    bj = j
+            nn[i, 0] = bj
+    s = 0.0
+    cnt = 0
+    for i in range(n):
+        j = nn[i, 0]
+        rx = p[j, 0] - p[i, 0]
+        ry = p[j, 1] - p[i, 1]
+        rn = math.hypot(rx, ry)
+        hn = math.hypot(h[i, 0], h[i, 1])
+        if rn > 0 and hn > 0:
+            s += abs(h[i, 0] * rx + h[i, 1] * ry) / (hn * rn)
+            cnt += 1
+    out[0] = s / cnt if cnt > 0 else math.nan

@@ -128,9 +128,13 @@ def turn_move(px, py, hx, hy, c, s, step):
 
 
 @njit(cache=True, inline="always")
-def reward(d_prev, d_now, dot, w_d, w_o, step):
-    """w_d (d_prev - d_now) / step + w_o cos, with cos = dot / d_now (0 on the target)."""
-    o = dot / d_now if d_now != 0.0 else 0.0
+def reward(d_prev, d_now, dot, d_cos, w_d, w_o, step, sign_dist):
+    """w_d D + w_o cos with cos = dot / d_cos (0 when d_cos = 0, on the target) and
+    D = (d_prev - d_now) / step, or its sign with ``sign_dist`` (pssim.model.rewards)."""
+    o = dot / d_cos if d_cos != 0.0 else 0.0
+    if sign_dist:
+        dd = d_prev - d_now
+        return w_d * (1.0 if dd > 0.0 else (-1.0 if dd < 0.0 else 0.0)) + w_o * o
     return w_d * (d_prev - d_now) / step + w_o * o
 
 

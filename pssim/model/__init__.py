@@ -17,24 +17,25 @@ H update                   :func:`h_update`                            section 6
 reward                     :func:`rewards`                             section 7
 polarization               :func:`polarization`                        section 8
 elongation                 :func:`elongation`                          section 9
+longitudinal order         :func:`longitudinal_order`                  section 15
 entropy, certainty         :func:`average_entropy`, ...                section 10
 one episode                :func:`run_episode`                         sections 1-7
 =========================  ==========================================  ==================
 """
 
 from .episode import EpisodeRecord, FixedRandom, StreamRandom, run_episode
-from .learning import glow_update, h_update, rewards
-from .metrics import (aligned_box, average_certainty, average_entropy, elongation, polarization,
-                      probability_table, row_entropies)
+from .learning import agent_rewards, episode_damping, glow_update, h_update, rewards
+from .metrics import (aligned_box, average_certainty, average_entropy, elongation, longitudinal_order,
+                      polarization, probability_table, row_entropies)
 from .motion import action_turns_deg, action_turns_rad, initial_state, move, sample_actions, target_at
 from .percept import (ALIGNED, LEFT, RIGHT, bin_angle, bin_vectors, knn_indices, neighbour_sum, percept_states,
                       signed_angle, wrap_angle)
 
 __all__ = [
     "EpisodeRecord", "FixedRandom", "StreamRandom", "run_episode",
-    "glow_update", "h_update", "rewards",
-    "aligned_box", "average_certainty", "average_entropy", "elongation", "polarization", "probability_table",
-    "row_entropies",
+    "glow_update", "h_update", "rewards", "agent_rewards", "episode_damping",
+    "aligned_box", "average_certainty", "average_entropy", "elongation", "longitudinal_order", "polarization",
+    "probability_table", "row_entropies",
     "action_turns_deg", "action_turns_rad", "initial_state", "move", "sample_actions", "target_at",
     "ALIGNED", "LEFT", "RIGHT", "bin_angle", "bin_vectors", "knn_indices", "neighbour_sum", "percept_states",
     "signed_angle", "wrap_angle",

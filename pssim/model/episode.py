@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .learning import glow_update, h_update, rewards
+from .learning import agent_rewards, episode_damping, glow_update, h_update
 from .metrics import polarization
 from .motion import action_turns_rad, sample_actions
 from .percept import percept_states
@@ -82,7 +82,7 @@ def run_episode(world, H: np.ndarray, agent, random, steps: int | None = None, *
         world: a World whose scenario sets N, the target and the step length v * dt.
         H: (9, m) float64, the shared edge weights.
         agent: :class:`pssim.config.AgentConfig` (k, dtheta_deg, theta_th_deg, eta, gamma,
-            h_min, w_d, w_o, reward_aggregation).
+            gamma_per, h_min, w_d, w_o, reward_aggregation, distance_reward, cosine_heading).
         random: a :class:`StreamRandom` or :class:`FixedRandom`.
         trace: keep per-step positions, headings (after the move), states and actions.
     """
@@ -97,6 +97,7 @@ def run_episode(world, H: np.ndarray, agent, random, steps: int | None = None, *
     state_counts = np.zeros(9, dtype=np.int64)
     action_counts = np.zeros(m, dtype=np.int64)
     rec: dict[str, list] = {"positions": [], "headings": [], "states": [], "actions": []}
+    step_gamma = agent.gamma if agent.gamma_per == "step" else 0.0
     for t in range(steps):
         states = percept_states(obs.positions, obs.headings, obs.target, agent.k, agent.theta_th_rad,
                                 random.noise(t))
@@ -104,10 +105,9 @@ def run_episode(world, H: np.ndarray, agent, random, steps: int | None = None, *
         world.apply_turns(turns[actions])
         new = world.step()
         if learn:
-            R = rewards(obs.positions, obs.target, new.positions, new.headings, new.target,
-                        agent.w_d, agent.w_o, step_length)
+            R = agent_rewards(agent, obs, new, step_length)
             G = glow_update(G, states, actions, agent.eta)
-            H[...] = h_update(H, G, R, agent.gamma, agent.h_min, agent.reward_aggregation)
+            H[...] = h_update(H, G, R, step_gamma, agent.h_min, agent.reward_aggregation)
             total_reward += float(R.sum())
         state_counts += np.bincount(states, minlength=9)
         action_counts += np.bincount(actions, minlength=m)
@@ -116,6 +116,8 @@ def run_episode(world, H: np.ndarray, agent, random, steps: int | None = None, *
                              ("actions", actions)):
                 rec[key].append(val)
         obs = new
+    if learn and agent.gamma_per == "episode":
+        H[...] = episode_damping(H, agent.gamma, agent.h_min)
     dist = np.hypot(*(obs.target[None, :] - obs.positions).T)
     return EpisodeRecord(
         steps=steps, mean_reward=total_reward / (n * steps) if learn else None,

@@ -68,3 +68,34 @@ def average_entropy(H: np.ndarray) -> float:
 def average_certainty(H: np.ndarray) -> float:
     """Mean over states of the largest action probability."""
     return float(probability_table(H).max(axis=1).mean())
+
+
+def longitudinal_order(positions: np.ndarray, headings: np.ndarray) -> float:
+    """Longitudinal order (docs/model.md section 15.1): how much each agent's nearest neighbour
+    lies ahead of or behind it rather than beside it.
+
+    ``Lambda = (1/N') sum_i |h_i . r_i| / (|h_i| |r_i|)``, with ``r_i = p_j(i) - p_i`` the vector
+    to agent i's nearest other agent ``j(i)`` (squared Euclidean distance, ties to the lower
+    index, as :func:`pssim.model.knn_indices` with k = 1). Agents with a zero heading or a
+    neighbour at the same position have no direction and are left out; ``N'`` counts the
+    others. 1 in a single file moving along itself, 0 in a line abreast, ``2/pi`` (0.637) on
+    average for an isotropic cloud. NaN when no agent has a defined term (N < 2).
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    h = np.asarray(headings, dtype=np.float64)
+    n = p.shape[0]
+    if n < 2:
+        return float("nan")
+    dx = p[:, 0][None, :] - p[:, 0][:, None]
+    dy = p[:, 1][None, :] - p[:, 1][:, None]
+    d2 = dx * dx + dy * dy
+    d2[np.arange(n), np.arange(n)] = np.inf
+    j = np.argmin(d2, axis=1)  # the first minimum: ties to the lower index
+    r = p[j] - p
+    rn = np.hypot(r[:, 0], r[:, 1])
+    hn = np.hypot(h[:, 0], h[:, 1])
+    ok = (rn > 0) & (hn > 0)
+    if not ok.any():
+        return float("nan")
+    c = np.abs(h[ok, 0] * r[ok, 0] + h[ok, 1] * r[ok, 1]) / (hn[ok] * rn[ok])
+    return float(c.mean())
