@@ -17,6 +17,13 @@ a steady navigation window is reported as well):
   a time average);
 - after arrival: ``polarization_after_arrival`` is the mean from the last arrival (the first
   when not everyone arrived) to the end, the paper's circling phase; None if nobody arrived.
+
+Queue and circling measures (model.md section 15): ``longitudinal_order_steady`` (mean over
+the steady window) and ``longitudinal_order_mean`` (whole run) of the per-step longitudinal
+order; over the after-arrival window, ``circling_turn_rate`` (mean signed turn of the centroid's
+displacement, radians per step, + = counter-clockwise), ``circling_handedness`` (the share of
+counter-clockwise minus clockwise turns, in [-1, 1]) and ``ring_radius`` (mean distance of the
+agents from the target).
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ import numpy as np
 from .episode import rollout_seeds
 from .fast.decide import decide
 from .fast.knn import GRID_THRESHOLD, knn_workspace
-from .fast.measure import measure_step
+from .fast.measure import measure_step, order_step
 from .policy import Policy
 from .world import Observation, World
 
@@ -57,6 +64,9 @@ class RolloutResult:
     align_step: int = 100
     path_to_arrival: np.ndarray | None = None  # (N,) path walked until arriving, nan if never
     extra: dict[str, Any] = field(default_factory=dict)
+    longitudinal_order: np.ndarray | None = None  # (steps + 1,) model.md section 15.1
+    centroid: np.ndarray | None = None  # (steps + 1, 2) the group's mean position
+    target_distance_mean: np.ndarray | None = None  # (steps + 1,) mean over agents of |p_i - target|
 
     @property
     def steps(self) -> int:
@@ -106,8 +116,53 @@ class RolloutResult:
             "mean_path_to_arrival": (float(np.nanmean(self.path_to_arrival))
                                      if self.path_to_arrival is not None and arrived.any() else None),
         }
+        out.update(self.queue_figures(a, end_steady, after))
         out.update(self.extra)
         return out
+
+    def queue_figures(self, a: int, end_steady: int, after: int | None) -> dict[str, Any]:
+        """Longitudinal order over the steady window [a, end_steady] and the whole run, and the
+        circling figures over [after, steps] (model.md section 15); None where a window is
+        empty or the series was not recorded."""
+        lo = self.longitudinal_order
+        out: dict[str, Any] = {"longitudinal_order_steady": None, "longitudinal_order_mean": None,
+                               "circling_turn_rate": None, "circling_handedness": None, "ring_radius": None}
+        if lo is not None:
+            out["longitudinal_order_steady"] = _finite_mean(lo[a:end_steady + 1]) if end_steady >= a else None
+            out["longitudinal_order_mean"] = _finite_mean(lo)
+        if after is None or after >= self.steps:
+            return out
+        if self.target_distance_mean is not None:
+            out["ring_radius"] = _finite_mean(self.target_distance_mean[after:])
+        if self.centroid is not None:
+            turns = centroid_turns(self.centroid[after:])
+            if turns.size:
+                out["circling_turn_rate"] = float(turns.mean())
+                out["circling_handedness"] = float((np.count_nonzero(turns > 0) - np.count_nonzero(turns < 0))
+                                                   / turns.size)
+        return out
+
+
+def _finite_mean(x: np.ndarray) -> float | None:
+    x = np.asarray(x, dtype=np.float64)
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if x.size else None
+
+
+def centroid_turns(c: np.ndarray) -> np.ndarray:
+    """Signed turns (radians, + = counter-clockwise) between consecutive displacements of a path
+    c (K, 2): the angle from d(t-1) to d(t), d(t) = c(t) - c(t-1), for t = 2..K-1; turns that
+    involve a zero (or non-finite) displacement are left out (model.md section 15.2)."""
+    c = np.asarray(c, dtype=np.float64)
+    d = np.diff(c, axis=0)
+    if d.shape[0] < 2:
+        return np.empty(0)
+    d0, d1 = d[:-1], d[1:]
+    cross = d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]
+    dot = d0[:, 0] * d1[:, 0] + d0[:, 1] * d1[:, 1]
+    n = np.hypot(d[:, 0], d[:, 1])
+    ok = (n[:-1] > 0) & (n[1:] > 0) & np.isfinite(cross) & np.isfinite(dot)
+    return np.arctan2(cross[ok], dot[ok])
 
 
 class PSController:
@@ -164,7 +219,13 @@ class _Measure:
         self.arrival = np.full(n, -1, dtype=np.int64)
         self.path = np.zeros(n)
         self.path_at_arrival = np.full(n, np.nan)
+        self.order = np.empty(steps + 1)
+        self.centroid = np.empty((steps + 1, 2))
+        self.tdist = np.empty(steps + 1)
         self._out = np.empty(5)
+        self._out2 = np.empty(2)
+        self._nn = np.empty((n, 1), dtype=np.int64)
+        self._grid = n > GRID_THRESHOLD
 
     def __call__(self, i: int, o: Observation, prev_centroid: np.ndarray | None,
                  prev_positions: np.ndarray | None = None) -> np.ndarray:
@@ -183,6 +244,11 @@ class _Measure:
         self.pol[i] = out[2]
         self.elo[i] = out[3]
         self.cdist[i] = out[4]
+        self.centroid[i] = out[0:2]
+        out2 = self._out2
+        order_step(p, h, float(o.target[0]), float(o.target[1]), self._grid, self._nn, out2)
+        self.order[i] = out2[0]
+        self.tdist[i] = out2[1]
         return out[0:2].copy()
 
 
@@ -258,6 +324,7 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
         t=np.arange(steps + 1), polarization=pol, elongation=elo, centroid_distance=cdist,
         arrival_step=arrival, path_length=path, state_counts=scount, action_counts=acount,
         align_step=align_step, path_to_arrival=path_at_arrival,
+        longitudinal_order=meas.order, centroid=meas.centroid, target_distance_mean=meas.tdist,
     )
     for ob in observers:  # monitors report their figures into the result
         fn = getattr(ob, "result", None)
