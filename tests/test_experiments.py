@@ -61,6 +61,18 @@ def test_frozen_experiments(tmp_path, toy_cfg, toy_policy):
                f"{name}_timeseries.png")
 
 
+def test_queue_comparison(tmp_path, toy_cfg, toy_policy):
+    r = E.queue_comparison(tmp_path / "q", [0.0, 1.0], policy=toy_policy, cfg=toy_cfg, **TOY)
+    assert [(t["model"], t["w"]) for t in r["table"]] == [("PS", None), ("seeker", None), ("vicsek", 0.0),
+                                                          ("vicsek", 1.0)]
+    for k in ("longitudinal_order_steady", "longitudinal_order_mean", "elongation_steady", "elongation_peak"):
+        assert all(t[k] is not None and t[k + "_lo"] <= t[k] <= t[k + "_hi"] for t in r["table"]), k
+    assert r["seeker"]["theta_max_deg"] == 35.0 and r["scale"]["N"] == 8
+    _files(tmp_path / "q", "per_seed.csv", "table.csv", "summary.json", "queue_sweep.png", "queue_timeseries.png",
+           "queue_order_timeseries.png", "report.html")
+    assert "queue" in E.RUNNERS
+
+
 def test_dqn_comparison(tmp_path, toy_cfg, toy_policy):
     res = E.dqn_comparison(tmp_path / "d", policy=toy_policy, cfg=toy_cfg, episodes=2, train_steps=30,
                            dqn_options={"warmup": 32, "batch_size": 16}, backend="interface", **TOY)
@@ -101,6 +113,11 @@ def test_cli_runs_and_prints_json(tmp_path, capsys):
     ["experiment", "dqn", "--discount", "1.5", "--out", "X"],
     ["experiment", "noise", "--policy", "does/not/exist.json", "--out", "X"],
     ["experiment", "targets", "--policy", "P", "--moving-velocity", "2", "0", "--out", "X"],
+    ["experiment", "queue", "--w", "2", "--out", "X"],
+    ["experiment", "queue", "--seeker-theta-max", "0", "--out", "X"],
+    ["experiment", "queue", "--policy", "does/not/exist.json", "--out", "X"],
+    ["experiment", "queue", "--steps", "0", "--out", "X"],
+    ["experiment", "queue", "--n", "5", "--out", "X"],
 ])
 def test_cli_bad_input_exits_2_with_one_line(argv, tmp_path, capsys):
     argv = [str(tmp_path / a) if a in ("X", "P") else a for a in argv]

@@ -12,6 +12,7 @@ targets        :func:`.targets.target_generalization`      rotated and moving ta
 scale          :func:`.group_size.group_size_scaling`      group size N
 vicsek         :func:`.vicsek.vicsek_comparison`           Vicsek target weight w, PS beside
 dqn            :func:`.dqn.dqn_comparison`                 DQN vs PS (trains both)
+queue          :func:`.queue.queue_comparison`             PS, target seeker, Vicsek over w
 =============  ==========================================  =====================================
 
 Every experiment writes into its ``out`` folder (:func:`pssim.fileio.prepare_output_dir`
@@ -47,6 +48,7 @@ from .granularity import granularity_sweep
 from .group_size import group_size_scaling
 from .noise import noise_robustness
 from .plots import plot_sweep
+from .queue import queue_comparison
 from .sweep import INTERVAL, METRICS, POLICY_METRICS, Case, aggregate_rows, batch_run
 from .targets import target_generalization
 from .vicsek import vicsek_comparison
@@ -55,13 +57,14 @@ from .weights import DEFAULT_WEIGHTS, reward_weight_sweep
 RUNNERS: dict[str, Callable[..., dict[str, Any]]] = {
     "granularity": granularity_sweep, "weights": reward_weight_sweep, "noise": noise_robustness,
     "targets": target_generalization, "scale": group_size_scaling, "vicsek": vicsek_comparison,
-    "dqn": dqn_comparison,
+    "dqn": dqn_comparison, "queue": queue_comparison,
 }
 EXPERIMENTS = tuple(RUNNERS)
 
 #: the table columns ``format_summary`` shows, with their short headers
 SHOWN = {"polarization_aligned": "pol@100", "polarization_steady_mean": "pol steady",
-         "elongation_steady": "elo steady", "elongation_peak": "elo peak", "first_arrival": "1st arrive",
+         "elongation_steady": "elo steady", "elongation_peak": "elo peak",
+         "longitudinal_order_steady": "order steady", "first_arrival": "1st arrive",
          "success_rate": "success", "entropy": "entropy", "certainty": "certainty",
          "target_priority_fraction": "tgt-prio"}
 _FIGURES = set(METRICS) | set(POLICY_METRICS) | set(SHOWN) | {"n"}
@@ -100,6 +103,6 @@ def format_summary(summary: dict[str, Any], out: str = "") -> str:
 
 
 __all__ = ["granularity_sweep", "reward_weight_sweep", "noise_robustness", "target_generalization",
-           "group_size_scaling", "vicsek_comparison", "dqn_comparison", "ExperimentError", "RUNNERS", "EXPERIMENTS",
+           "group_size_scaling", "vicsek_comparison", "dqn_comparison", "queue_comparison", "ExperimentError", "RUNNERS", "EXPERIMENTS",
            "DEFAULT_WEIGHTS", "Case", "batch_run", "aggregate_rows", "plot_sweep", "format_summary", "METRICS",
            "POLICY_METRICS", "INTERVAL"]

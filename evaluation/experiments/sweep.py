@@ -41,7 +41,9 @@ log = logging.getLogger(__name__)
 #: rollout figures kept per run (RolloutResult.summary keys)
 METRICS = ["polarization_aligned", "polarization_steady_mean", "polarization_final", "polarization_mean",
            "polarization_after_arrival", "elongation_steady",
-           "elongation_peak", "first_arrival", "last_arrival", "arrived_fraction", "success"]
+           "elongation_peak", "first_arrival", "last_arrival", "arrived_fraction", "success",
+           "longitudinal_order_steady", "longitudinal_order_mean", "circling_turn_rate", "circling_handedness",
+           "ring_radius"]
 #: policy figures kept per trained policy
 POLICY_METRICS = ["entropy", "certainty", "deterministic_rows"]
 INTERVAL = (2.5, 97.5)
@@ -65,6 +67,7 @@ class Case:
 def controller_spec(ctrl: Any) -> dict[str, Any]:
     """A frozen controller as plain picklable data (rebuilt by :func:`build_controller`)."""
     from pssim.baselines.dqn import DQNController
+    from pssim.baselines.seeker import SeekerController
     from pssim.baselines.vicsek import VicsekController
 
     if isinstance(ctrl, Policy):
@@ -73,6 +76,9 @@ def controller_spec(ctrl: Any) -> dict[str, Any]:
         return {"kind": "vicsek", "w": ctrl.w, "k": ctrl.k, "noise_width_deg": ctrl.noise_width_deg,
                 "theta_max_deg": ctrl.theta_max_deg, "form": ctrl.form,
                 "theta_th_deg": math.degrees(ctrl.theta_th_rad)}
+    if isinstance(ctrl, SeekerController):
+        return {"kind": "seeker", "theta_max_deg": ctrl.theta_max_deg, "noise_width_deg": ctrl.noise_width_deg,
+                "k": ctrl.k, "theta_th_deg": ctrl.theta_th_deg}
     if isinstance(ctrl, DQNController):
         return {"kind": "dqn", "weights": ctrl.to_dict(), "mode": ctrl.mode, "temperature": ctrl.temperature}
     raise ExperimentError(f"no plain-data form for controller {type(ctrl).__name__}")
@@ -86,6 +92,10 @@ def build_controller(spec: dict[str, Any]):
         from pssim.baselines.vicsek import VicsekController
 
         return VicsekController(**{k: v for k, v in spec.items() if k != "kind"})
+    if kind == "seeker":
+        from pssim.baselines.seeker import SeekerController
+
+        return SeekerController(**{k: v for k, v in spec.items() if k != "kind"})
     if kind == "dqn":
         from pssim.baselines.dqn import MLP, DQNController
 

@@ -7,6 +7,7 @@
     pssim experiment scale --sizes 50 100 200 --out DIR
     pssim experiment vicsek --w 0 0.25 0.5 1 [--noise-width 10] [--clip-turn 35] [--no-ps] --out DIR
     pssim experiment dqn --episodes 20 --train-steps 1000 --out DIR
+    pssim experiment queue --seeds 10 --steps 10000 [--policy P] [--w 0 0.5 1] --out DIR
 
 Every experiment writes per_seed.csv, table.csv (median and 95% interval over seeds),
 summary.json and PNG figures into --out, which must be empty or new unless --force.
@@ -82,6 +83,10 @@ def cmd_experiment(args) -> int:
         pol = {} if args.no_ps else _policy_kw(args)
         res = E.vicsek_comparison(args.out, args.w, include_ps=not args.no_ps, noise_width_deg=args.noise_width,
                                   theta_max_deg=args.clip_turn, form=args.form, sigma_deg=args.sigma, **kw, **pol)
+    elif name == "queue":
+        res = E.queue_comparison(args.out, args.w, seeker_theta_max_deg=args.seeker_theta_max,
+                                 noise_width_deg=args.noise_width, theta_max_deg=args.clip_turn, **kw,
+                                 **_policy_kw(args))
     elif name == "dqn":
         pol = _policy_kw(args) if args.policy else {}
         opts = {k: v for k, v in (("lr", args.lr), ("discount", args.discount), ("target_sync", args.target_sync),
@@ -97,7 +102,7 @@ def cmd_experiment(args) -> int:
 
 def register(sub) -> None:
     p = sub.add_parser("experiment", help="run one of the paper's experiments (granularity, weights, noise, "
-                                          "targets, scale, vicsek, dqn)")
+                                          "targets, scale, vicsek, dqn, queue)")
     esub = p.add_subparsers(dest="experiment", metavar="NAME", parser_class=type(p))
     esub.required = True
 
@@ -179,7 +184,18 @@ def register(sub) -> None:
                    help="DQN action choice when evaluated: greedy (default) or softmax")
     e.add_argument("--no-ps-train", action="store_true", help="skip PS training with the same budget")
 
-    for name in ("granularity", "weights", "noise", "targets", "scale", "vicsek", "dqn"):
+    e = esub.add_parser("queue", parents=[common, with_n, pol],
+                        help="queue or convergence: PS, a target seeker and Vicsek over w on the same seeds "
+                             "(elongation, longitudinal order, circling)")
+    e.add_argument("--w", type=float, nargs="+", default=[0.0, 0.1, 0.25, 0.5, 0.75, 1.0],
+                   help="Vicsek target weights, each in [0, 1] (default 0 0.1 0.25 0.5 0.75 1)")
+    e.add_argument("--seeker-theta-max", type=float, default=35.0,
+                   help="the target seeker's largest turn per step, degrees, in (0, 180] (default 35)")
+    e.add_argument("--noise-width", type=_nonneg_float("--noise-width"), default=10.0,
+                   help="Vicsek uniform direction-noise width eta_v, degrees (default 10)")
+    e.add_argument("--clip-turn", type=float, help="clip the Vicsek turn to +- this many degrees (default: unbounded)")
+
+    for name in ("granularity", "weights", "noise", "targets", "scale", "vicsek", "dqn", "queue"):
         esub.choices[name].set_defaults(func=cmd_experiment)
 
 
