@@ -52,6 +52,13 @@ class Reading:
     why: str
 
 
+#: the agent every reading starts from: docs/model.md's first reading (the ``paper`` preset
+#: before the calibration), spelled out so that a reading means the same after the preset moves
+FIRST_READING: dict[str, Any] = {
+    "k": 7, "m": 15, "dtheta_deg": 5.0, "theta_th_deg": 10.0, "eta": 0.5, "gamma": 1e-4, "gamma_per": "step",
+    "h_min": 1e-3, "w_d": 0.5, "w_o": 0.5, "reward_aggregation": "sum", "sigma_deg": 0.0,
+    "distance_reward": "scaled", "cosine_heading": "after"}
+
 #: the readings compared, fixed before the study ran. gamma per episode at 1e-6 and 1e-5 are
 #: not trained: over 1000 episodes they shrink H - 1 by at most 0.1% and 1%, the same policy
 #: as gamma = 0 (row "gamma_0") to within that.
@@ -130,7 +137,7 @@ def select_readings(names: Sequence[str] | None) -> list[Reading]:
 
 def _config(base: Config, agent: dict, runs: int, episodes: int, steps: int, N: int, seed: int) -> Config:
     try:
-        return base.replace(agent=agent, scenario={"steps": int(steps), "N": int(N)},
+        return base.replace(agent={**FIRST_READING, **agent}, scenario={"steps": int(steps), "N": int(N)},
                             training={"runs": int(runs), "episodes": int(episodes), "seed": int(seed),
                                       "snapshots": [], "checkpoint_every": 10})
     except ValueError as exc:
@@ -321,5 +328,5 @@ def format_markdown(summary: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["READINGS", "READING_NAMES", "SETTINGS", "run_calibration", "policy_figures", "aggregate",
+__all__ = ["FIRST_READING", "READINGS", "READING_NAMES", "SETTINGS", "run_calibration", "policy_figures", "aggregate",
            "format_markdown", "CalibrationError", "BY_KEY"]

@@ -32,27 +32,63 @@ def cmd_calibrate(args) -> int:
     return 0
 
 
-def register(sub) -> None:
-    p = sub.add_parser("reproduce", help="the paper's reproduction suite: calibrate the lost numbers")
-    rsub = p.add_subparsers(dest="reproduce_command", metavar="STEP")
-    c = rsub.add_parser("calibrate", help="train and score every reading of the paper's lost numbers")
+def cmd_protocol(args) -> int:
+    from evaluation.reproduce.protocol import run_protocol
+
+    s = run_protocol(args.out, reading=args.reading, runs=args.runs, episodes=args.episodes,
+                     train_steps=args.train_steps, N=args.n, seeds=args.seeds, steps=args.steps, workers=args.workers,
+                     seed=args.seed, resume=args.resume, force=args.force, progress=not args.no_progress,
+                     scheduler=args.scheduler)
+    if args.json:
+        emit_json({k: s[k] for k in ("reading", "scale", "distributions", "shipped")})
+        return 0
+    d = s["distributions"]
+    sc = s["scale"]
+    print(f"protocol ({s['reading']}) -> {args.out}: {sc['runs']} runs x {sc['episodes']} episodes x "
+          f"{sc['train_steps']} steps, N = {sc['N']}; every final H on {len(sc['eval_seeds'])} seeds")
+    print("  median over runs [95% interval]")
+    for k in ("entropy", "deterministic_rows", "state2_turn_deg", "state2_p", "state6_turn_deg", "state6_p",
+              "polarization_aligned", "polarization_mean", "elongation_steady", "elongation_peak",
+              "polarization_after_arrival", "first_arrival", "success", "score"):
+        v = d[k]
+        if v["median"] is None:
+            print(f"  {k:<28s} -")
+        else:
+            print(f"  {k:<28s} {v['median']:.3f} [{v['lo']:.3f}, {v['hi']:.3f}]")
+    print(f"  shipped by rule: run {s['shipped']['run']} ({s['shipped']['policy']})")
+    return 0
+
+
+def _common(c) -> None:
     c.add_argument("--out", required=True, metavar="DIR", help="output folder (new or empty, unless --force/--resume)")
-    c.add_argument("--readings", type=_names, metavar="A,B", help="only these readings (default: all)")
-    c.add_argument("--runs", type=positive_int("--runs"), default=4, help="training runs per reading (default 4)")
-    c.add_argument("--episodes", type=positive_int("--episodes"), default=1000, help="episodes per run (default 1000)")
     c.add_argument("--train-steps", type=positive_int("--train-steps"), default=10000,
                    help="steps per training episode (default 10000, the paper's)")
     c.add_argument("--n", type=positive_int("--n"), default=50, help="agents (default 50)")
     c.add_argument("--seeds", type=positive_int("--seeds"), default=10, help="evaluation seeds per run (default 10)")
     c.add_argument("--steps", type=positive_int("--steps"), default=10000, help="evaluation steps (default 10000)")
-    c.add_argument("--top", type=int, default=3, help="readings that get stage 2 (default 3; 0 = none)")
     c.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     c.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel processes (default 2)")
     c.add_argument("--resume", action="store_true", help="continue the trainings in --out")
-    c.add_argument("--force", action="store_true", help="replace a previous calibration in --out")
+    c.add_argument("--force", action="store_true", help="replace a previous result in --out")
     c.add_argument("--no-progress", action="store_true", help="no progress bars")
     c.add_argument("--json", action="store_true", help="print one JSON summary")
     add_scheduler_option(c)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reproduce", help="the paper's reproduction suite: calibrate the lost numbers")
+    rsub = p.add_subparsers(dest="reproduce_command", metavar="STEP")
+    c = rsub.add_parser("calibrate", help="train and score every reading of the paper's lost numbers")
+    _common(c)
+    c.add_argument("--readings", type=_names, metavar="A,B", help="only these readings (default: all)")
+    c.add_argument("--runs", type=positive_int("--runs"), default=4, help="training runs per reading (default 4)")
+    c.add_argument("--episodes", type=positive_int("--episodes"), default=1000, help="episodes per run (default 1000)")
+    c.add_argument("--top", type=int, default=3, help="readings that get stage 2 (default 3; 0 = none)")
     c.set_defaults(func=cmd_calibrate)
+    r = rsub.add_parser("protocol", help="the paper's protocol (30 x 5000 x 10,000 steps), every run evaluated")
+    _common(r)
+    r.add_argument("--reading", metavar="NAME", help="a calibration reading (default: the paper preset as it is)")
+    r.add_argument("--runs", type=positive_int("--runs"), default=30, help="training runs (default 30)")
+    r.add_argument("--episodes", type=positive_int("--episodes"), default=5000, help="episodes per run (default 5000)")
+    r.set_defaults(func=cmd_protocol)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
-    c.set_defaults(func=cmd_calibrate)

@@ -1,0 +1,144 @@
+"""The paper's protocol at full scale with one reading (issue 9, item 2), every run evaluated.
+
+``runs`` independent runs train for ``episodes`` episodes of ``train_steps`` steps at N = 50
+(the paper: 30 x 5000 x 10,000), resumable from the checkpoints of :mod:`pssim.training`.
+Then the final H of *every* run is evaluated on the same ``seeds`` rollouts; nothing is
+picked. Figures are reported as distributions over runs: each run contributes its policy
+figures and the median of its rollouts, and the table gives the median and the 2.5-97.5%
+interval over runs.
+
+The one policy the project ships from a protocol is chosen by a rule fixed before the runs
+(:func:`median_run`): the run whose stage-1 score against the paper's target vector
+(:mod:`.targets`) is the median of all runs' scores (the lower median for an even count),
+so neither the best nor the worst run is shipped, and no single claimed figure decides.
+
+Layout of ``out``::
+
+    train/                 the pssim training folder (logs, checkpoints, final policies)
+    runs.csv               one row per (run, seed)
+    per_run.csv            one row per run: policy figures, medians of its rollouts, its score
+    protocol.json          scale, the distributions, the ECM tables, the shipped run and rule
+    learning.png           mean reward and entropy per episode: median and spread over runs
+    ecm_median.png         the median probability table over runs
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pssim.config import Config, load_preset
+from pssim.fileio import atomic_write_text, prepare_output_dir, write_csv
+from pssim.policy import Policy
+
+from .calibrate import (POLICY_KEYS, ROLLOUT_KEYS, CalibrationError, _config, _evaluate, _interval, _json, _median,
+                        _train, select_readings)
+from .targets import TARGETS, score
+
+OWNED = ("train", "runs.csv", "per_run.csv", "protocol.json", "learning.png", "ecm_median.png")
+DISTRIBUTION_KEYS = POLICY_KEYS + ("state2_turn_deg", "state6_turn_deg") + ROLLOUT_KEYS + ("score",)
+
+
+def median_run(scores: dict[int, float]) -> int:
+    """The run whose score is the (lower) median of all runs' scores; ties go to the lower run."""
+    if not scores:
+        raise CalibrationError("no run to choose from")
+    order = sorted(scores, key=lambda r: (scores[r], r))
+    return order[(len(order) - 1) // 2]
+
+
+def per_run_figures(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per run: its policy figures, the median of its rollouts and its stage-1 score."""
+    out = []
+    for run in sorted({r["run"] for r in rows}):
+        sel = [r for r in rows if r["run"] == run]
+        row: dict[str, Any] = {"run": run, "rollouts": len(sel)}
+        for k in POLICY_KEYS + ("state2_turn_deg", "state6_turn_deg"):
+            row[k] = sel[0][k]
+        for k in ROLLOUT_KEYS:
+            row[k] = _median([r[k] if k != "success" else float(bool(r[k])) for r in sel])
+        row["score"] = score({f.key: row.get(f.key) for f in TARGETS if f.stage == 1}, 1)["score"]
+        out.append(row)
+    return out
+
+
+def distributions(per_run: list[dict[str, Any]]) -> dict[str, dict[str, float | None]]:
+    """Median and 2.5-97.5% interval over runs of every figure."""
+    out = {}
+    for k in DISTRIBUTION_KEYS:
+        vals = [r.get(k) for r in per_run]
+        lo, hi = _interval(vals)
+        out[k] = {"median": _median(vals), "lo": lo, "hi": hi}
+    return out
+
+
+def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30, episodes: int = 5000,
+                 train_steps: int = 10000, N: int = 50, seeds: int = 10, first_seed: int = 1000,
+                 steps: int = 10000, workers: int = 2, seed: int = 0, resume: bool = False, force: bool = False,
+                 progress: bool = True, scheduler: str | None = None, figures: bool = True,
+                 base: Config | None = None) -> dict[str, Any]:
+    for name, val, low in (("runs", runs, 1), ("episodes", episodes, 1), ("train_steps", train_steps, 1),
+                           ("N", N, 2), ("seeds", seeds, 1), ("steps", steps, 101), ("workers", workers, 1)):
+        if not isinstance(val, (int, np.integer)) or val < low:
+            raise CalibrationError(f"{name} must be an integer >= {low}, got {val!r}")
+    base = load_preset("paper") if base is None else base
+    if reading is None:  # the preset's own agent, as it is
+        rd_name, overrides = "preset", None
+    else:
+        (rd,) = select_readings([reading])
+        rd_name, overrides = rd.name, rd.agent
+    out = Path(out)
+    if resume:
+        if not (out / "train" / "manifest.json").exists():
+            raise CalibrationError(f"{out}: nothing to resume (no train/manifest.json)")
+    else:
+        prepare_output_dir(out, force, CalibrationError, command="reproduce protocol", owned=OWNED)
+    t0 = time.perf_counter()
+    if overrides is None:
+        cfg = base.replace(scenario={"steps": int(train_steps), "N": int(N)},
+                           training={"runs": int(runs), "episodes": int(episodes), "seed": int(seed),
+                                     "snapshots": [], "checkpoint_every": 10})
+    else:
+        cfg = _config(base, overrides, runs, episodes, train_steps, N, seed)
+    tdir = out / "train"
+    summ = _train(cfg, tdir, workers, progress, scheduler)
+    train_s = time.perf_counter() - t0
+    pols = [({"name": rd_name, "reading": rd_name, "setting": "moderate", "run": pr["run"]},
+             Policy.load(tdir / pr["policy"])) for pr in summ["per_run"]]
+    seed_list = list(range(int(first_seed), int(first_seed) + int(seeds)))
+    rows = _evaluate(pols, base, N, seed_list, steps, workers, progress, scheduler, desc="protocol: evaluate")
+    per_run = per_run_figures(rows)
+    dist = distributions(per_run)
+    chosen = median_run({r["run"]: r["score"] for r in per_run if r["score"] is not None})
+    P = np.array([p.probabilities() for _, p in pols])
+    summary = {
+        "format": "pssim-protocol", "reading": rd_name, "overrides": overrides, "config": cfg.to_dict(),
+        "scale": {"runs": runs, "episodes": episodes, "train_steps": train_steps, "N": N, "eval_seeds": seed_list,
+                  "eval_steps": steps, "training_seed": seed, "workers": workers,
+                  "train_seconds": summ.get("wall_seconds", train_s), "wall_seconds": time.perf_counter() - t0},
+        "statistic": "per run: policy figures of its final H, medians of its rollouts; over runs: median and "
+                     "2.5-97.5 percentile interval",
+        "distributions": dist,
+        "ecm": {"median": np.median(P, axis=0).round(4).tolist(), "lo": np.percentile(P, 2.5, axis=0).round(4).tolist(),
+                "hi": np.percentile(P, 97.5, axis=0).round(4).tolist()},
+        "shipped": {"run": chosen, "policy": f"train/run_{chosen:03d}/policy.json",
+                    "rule": "the run whose stage-1 score against the paper's target vector is the lower median "
+                            "of all runs' scores (evaluation.reproduce.protocol.median_run), fixed before the runs"},
+        "per_run": per_run,
+    }
+    write_csv(out / "runs.csv", rows)
+    write_csv(out / "per_run.csv", per_run)
+    if figures:
+        from evaluation.figures import plot_heatmap, plot_training
+
+        plot_training(sorted(tdir.glob("run_*/log.csv")), out / "learning.png",
+                      title=f"{rd_name}: {runs} runs x {episodes} episodes, median and 95% of runs")
+        med = Policy(np.maximum(np.array(summary["ecm"]["median"]), 1e-9), k=pols[0][1].k,
+                     dtheta_deg=pols[0][1].dtheta_deg, theta_th_deg=pols[0][1].theta_th_deg)
+        plot_heatmap(med, out / "ecm_median.png", title=f"median p(a|s) over {runs} runs")
+    atomic_write_text(out / "protocol.json", json.dumps(summary, indent=1, default=_json) + "\n")
+    return summary

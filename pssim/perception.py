@@ -1,0 +1,290 @@
+"""Perception models: what an agent senses of its neighbours and the target (docs/model.md, section 16).
+
+Both worlds (:class:`pssim.kinematic.KinematicWorld`, ``robots.world.PyBulletWorld``) take a
+:class:`Perception` and attach its :class:`Percept` to every observation they return
+(:class:`PerceivedObservation`), computed once per control step from the world's true state
+with the same code and the same random numbers; so a difference between the two worlds is
+physics, not sensing. Controllers (:class:`pssim.rollout.PSController`, the Vicsek baseline)
+decide from ``obs.percept`` when there is one, else from the exact state as before.
+
+Models (:class:`pssim.config.PerceptionConfig`):
+
+- ``global``: the paper's k nearest other agents, exact (section 2). With no latency and no
+  target noise the worlds attach no percept at all, and a rollout is bit for bit today's.
+- ``range_bearing``, after the e-puck range-and-bearing board: agent i's neighbour slots are
+  its k nearest other agents that lie within ``range_m`` (distance <= range_m); with fewer in
+  range it has fewer slots, with none the neighbour vector is zero and its bin is "aligned"
+  (the zero-vector rule of section 2). Each slot's packet, which carries the neighbour's
+  heading, is lost with probability ``packet_loss`` (one uniform draw per slot and step; a
+  lost slot is dropped, not replaced by the next nearest). The perceived heading of a received
+  neighbour is its true heading turned by that neighbour's bearing error (Gaussian,
+  ``bearing_noise_deg``; one draw per slot and step): the packet gives the heading relative to
+  the line between the two boards, which the receiver turns into its own frame with the
+  bearing it measured.
+- ``target_bearing_noise_deg`` turns the vector to the target by a Gaussian angle per agent
+  and step (any model).
+- ``latency_steps`` L: the observation at step t carries the percept sensed at step t - L
+  (at steps t < L, the one sensed at reset). A percept holds the heading the agent had when
+  it sensed, so the controller bins and turns relative to that heading, as a robot acting on
+  old data does.
+
+Random numbers: one generator per rollout, from the world's reset seed (the first of
+:func:`pssim.episode.rollout_seeds`) extended by :data:`PERCEPTION_SPAWN_KEY`, so the action
+and sensory-noise streams are untouched. Per step the draws are, in this order and only when
+their level is above 0: packet-loss uniforms (N, k), bearing errors (N, k), target errors (N,).
+Slots are the k nearest in ascending agent index (the order of the percept sum).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .config import PerceptionConfig
+from .fast.knn import knn
+from .fast.step import bin_noisy, pick_action, row_cumsums
+from .world import Observation
+
+#: the spawn-key element that derives the perception stream from the world's reset seed
+PERCEPTION_SPAWN_KEY = 0x5045_5243  # "PERC"
+
+
+@dataclass(frozen=True)
+class Percept:
+    """What every agent sensed at step ``t`` (its decision input).
+
+    Attributes:
+        t: the control step at which it was sensed.
+        k: the neighbour slots per agent it was built for (the controller's k).
+        heading: (N, 2) each agent's own heading when it sensed.
+        neighbour: (N, 2) the sum of the perceived headings of the neighbours heard (zero: none).
+        target: (N, 2) the perceived vector to the target.
+        n_heard: (N,) how many neighbours each agent heard (<= k).
+    """
+
+    t: int
+    k: int
+    heading: np.ndarray
+    neighbour: np.ndarray
+    target: np.ndarray
+    n_heard: np.ndarray
+
+
+@dataclass(frozen=True)
+class PerceivedObservation(Observation):
+    """An :class:`Observation` with the percept the controller acts on."""
+
+    percept: Percept | None = None
+
+
+def perception_seed(seed: np.random.SeedSequence) -> np.random.SeedSequence:
+    """The perception stream's seed from a world's reset seed (independent of its spawn count)."""
+    return np.random.SeedSequence(entropy=seed.entropy, spawn_key=tuple(seed.spawn_key) + (PERCEPTION_SPAWN_KEY,),
+                                  pool_size=seed.pool_size)
+
+
+def sense(positions: np.ndarray, headings: np.ndarray, target: np.ndarray, k: int, *, model: str = "global",
+          range_m: float = 0.0, loss_u: np.ndarray | None = None, packet_loss: float = 0.0,
+          bearing_err: np.ndarray | None = None, target_err: np.ndarray | None = None,
+          t: int = 0) -> Percept:
+    """One percept from a true state, with the random draws given (hand-built tests plant them).
+
+    Args:
+        positions, headings: (N, 2) the true state.
+        target: (2,) the target now.
+        k: neighbour slots.
+        model: "global" or "range_bearing".
+        range_m: the range (range_bearing).
+        loss_u: (N, k) uniforms; slot s of agent i is lost when loss_u[i, s] < packet_loss.
+        bearing_err: (N, k) radians added to each slot's perceived heading.
+        target_err: (N,) radians added to the target direction.
+    """
+    p = np.ascontiguousarray(positions, dtype=np.float64)
+    h = np.ascontiguousarray(headings, dtype=np.float64)
+    n = p.shape[0]
+    if p.shape != (n, 2) or h.shape != (n, 2) or not 1 <= k < n:
+        raise ValueError(f"a percept with k = {k} needs (N, 2) positions and headings with N > k, got {p.shape}")
+    if model not in ("global", "range_bearing"):
+        raise ValueError(f"unknown perception model {model!r}")
+    nbrs = knn(p, k)  # (N, k) ascending index; the k nearest in range are those of these within range
+    z2 = np.zeros((1, 1))
+    use_loss, use_bear, use_targ = loss_u is not None, bearing_err is not None, target_err is not None
+    lu = np.ascontiguousarray(loss_u, dtype=np.float64) if use_loss else z2
+    be = np.ascontiguousarray(bearing_err, dtype=np.float64) if use_bear else z2
+    te = np.ascontiguousarray(target_err, dtype=np.float64) if use_targ else z2[0]
+    if (use_loss and lu.shape != (n, k)) or (use_bear and be.shape != (n, k)) or (use_targ and te.shape != (n,)):
+        raise ValueError(f"draws must be (N, k) = {(n, k)} for loss and bearing, (N,) for the target")
+    u = np.empty((n, 2))
+    w = np.empty((n, 2))
+    heard = np.empty(n, dtype=np.int64)
+    tg = np.asarray(target, dtype=np.float64)
+    _sense(p, h, float(tg[0]), float(tg[1]), nbrs, model == "range_bearing", float(range_m) ** 2, lu, use_loss,
+           float(packet_loss), be, use_bear, te, use_targ, u, w, heard)
+    return Percept(int(t), int(k), h.copy(), u, w, heard)
+
+
+@njit(cache=True)
+def _sense(p, h, tx, ty, nbrs, use_range, r2, loss_u, use_loss, p_loss, berr, use_berr, terr, use_terr, u, w, heard):
+    """The percept sums of :func:`sense` (numba), in place: u, w (N, 2), heard (N,)."""
+    n, k = nbrs.shape
+    for i in range(n):
+        ux = 0.0
+        uy = 0.0
+        cnt = 0
+        for s in range(k):  # ascending neighbour order, as the exact percept adds them
+            j = nbrs[i, s]
+            if use_range:
+                dx = p[j, 0] - p[i, 0]
+                dy = p[j, 1] - p[i, 1]
+                if dx * dx + dy * dy > r2:
+                    continue
+            if use_loss and loss_u[i, s] < p_loss:
+                continue
+            if use_berr:
+                c = math.cos(berr[i, s])
+                sn = math.sin(berr[i, s])
+                ux += c * h[j, 0] - sn * h[j, 1]
+                uy += sn * h[j, 0] + c * h[j, 1]
+            else:
+                ux += h[j, 0]
+                uy += h[j, 1]
+            cnt += 1
+        u[i, 0] = ux
+        u[i, 1] = uy
+        heard[i] = cnt
+        wx = tx - p[i, 0]
+        wy = ty - p[i, 1]
+        if use_terr:
+            c = math.cos(terr[i])
+            sn = math.sin(terr[i])
+            w[i, 0] = c * wx - sn * wy
+            w[i, 1] = sn * wx + c * wy
+        else:
+            w[i, 0] = wx
+            w[i, 1] = wy
+
+
+class Perception:
+    """A perception model for one world: the generator, the latency buffer and :func:`sense`.
+
+    Args:
+        config: the model and its levels.
+        k: neighbour slots (the controller's k; the controller checks it).
+    """
+
+    def __init__(self, config: PerceptionConfig, k: int):
+        if not isinstance(config, PerceptionConfig):
+            raise TypeError(f"config must be a PerceptionConfig, got {type(config).__name__}")
+        if not isinstance(k, (int, np.integer)) or k < 1:
+            raise ValueError(f"k must be an integer >= 1, got {k!r}")
+        self.config = config
+        self.k = int(k)
+        self.bearing_rad = math.radians(config.bearing_noise_deg)
+        self.target_rad = math.radians(config.target_bearing_noise_deg)
+        self.rng: np.random.Generator | None = None
+        self._buf: deque[Percept] = deque(maxlen=config.latency_steps + 1)
+
+    def check(self, scenario) -> None:
+        """Refuse a scenario this model cannot perceive (ConfigError / ValueError, one line)."""
+        self.config.check_scenario(scenario)
+        if self.k >= scenario.N:
+            raise ValueError(f"perception with k = {self.k} neighbours needs more than {self.k} agents, got N = {scenario.N}")
+
+    def reset(self, seed: np.random.SeedSequence, obs: Observation) -> Percept:
+        """A new run: the generator from the world's reset seed, the buffer filled by the reset percept."""
+        self.rng = np.random.default_rng(perception_seed(seed))
+        self._buf.clear()
+        return self.observe(obs)
+
+    def observe(self, obs: Observation) -> Percept:
+        """Sense the true state of ``obs`` (once per control step) and return the delayed percept."""
+        if self.rng is None:
+            raise RuntimeError("Perception.observe() before reset()")
+        c, n, k, rng = self.config, obs.n, self.k, self.rng
+        loss = rng.random((n, k)) if c.packet_loss > 0 else None
+        bear = rng.normal(0.0, self.bearing_rad, (n, k)) if self.bearing_rad > 0 else None
+        targ = rng.normal(0.0, self.target_rad, n) if self.target_rad > 0 else None
+        pc = sense(obs.positions, obs.headings, obs.target, k, model=c.model, range_m=c.range_m, loss_u=loss,
+                   packet_loss=c.packet_loss, bearing_err=bear, target_err=targ, t=obs.t)
+        self._buf.append(pc)
+        return self.current()
+
+    def current(self) -> Percept:
+        """The percept the controller acts on now: the one sensed latency_steps periods ago
+        (the oldest held, the reset percept, while fewer periods have passed)."""
+        return self._buf[0]
+
+    def attach(self, obs: Observation) -> PerceivedObservation:
+        """``obs`` with the current percept."""
+        return PerceivedObservation(obs.t, obs.positions, obs.headings, obs.speeds, obs.target, self.current())
+
+
+def make_perception(config: PerceptionConfig | None, k: int) -> Perception | None:
+    """A :class:`Perception`, or None for the paper's exact perception (nothing to apply)."""
+    if config is None or config.exact:
+        return None
+    return Perception(config, k)
+
+
+def percept_of(obs, k: int) -> Percept | None:
+    """``obs.percept`` if it has one (checked against the controller's k), else None."""
+    pc = getattr(obs, "percept", None)
+    if pc is not None and pc.k != k:
+        raise ValueError(f"the world perceives k = {pc.k} neighbours, the controller uses k = {k}")
+    return pc
+
+
+@njit(cache=True)
+def percept_states(hx, hy, ux, uy, wx, wy, cos_th, theta_th, noise, use_noise, out):
+    """Percept states (N,) from perceived vectors, binned as :func:`pssim.fast.step.percept_all` does."""
+    for i in range(hx.shape[0]):
+        h0 = hx[i]
+        h1 = hy[i]
+        if use_noise:
+            bn = bin_noisy(h0, h1, ux[i], uy[i], noise[i, 0], theta_th)
+            bt = bin_noisy(h0, h1, wx[i], wy[i], noise[i, 1], theta_th)
+        else:
+            nn = math.sqrt(ux[i] * ux[i] + uy[i] * uy[i])
+            nt = math.sqrt(wx[i] * wx[i] + wy[i] * wy[i])
+            aln = np.int64((h0 * ux[i] + h1 * uy[i] >= cos_th * nn) | (nn == 0.0))
+            alt = np.int64((h0 * wx[i] + h1 * wy[i] >= cos_th * nt) | (nt == 0.0))
+            bn = aln + (1 - aln) * 2 * np.int64(h0 * uy[i] - h1 * ux[i] > 0)
+            bt = alt + (1 - alt) * 2 * np.int64(h0 * wy[i] - h1 * wx[i] > 0)
+        out[i] = 3 * bn + bt
+
+
+@njit(cache=True)
+def _actions(H, states, u, tab, actions, turns):
+    ns, m = H.shape
+    cum = np.empty(ns * m)
+    row_cumsums(H.reshape(ns * m), cum, ns, m)
+    for i in range(states.shape[0]):
+        a = pick_action(cum, states[i] * m, m, u[i])
+        actions[i] = a
+        turns[i] = tab[a]
+
+
+def decide_from_percept(pc: Percept, H: np.ndarray, turns_tab: np.ndarray, theta_th_rad: float, u: np.ndarray,
+                        noise: np.ndarray | None):
+    """A frozen PS decision from a percept: (turns, states, actions), the action drawn as
+    :func:`pssim.fast.decide.decide` draws it (one uniform per agent)."""
+    n = pc.heading.shape[0]
+    h, nb, w = pc.heading, pc.neighbour, pc.target
+    states = np.empty(n, dtype=np.int64)
+    actions = np.empty(n, dtype=np.int64)
+    turns = np.empty(n)
+    use_noise = noise is not None
+    nz = np.ascontiguousarray(noise, dtype=np.float64) if use_noise else np.zeros((1, 2))
+    c = np.ascontiguousarray
+    percept_states(c(h[:, 0]), c(h[:, 1]), c(nb[:, 0]), c(nb[:, 1]), c(w[:, 0]), c(w[:, 1]),
+                   math.cos(theta_th_rad), theta_th_rad, nz, use_noise, states)
+    _actions(H, states, np.ascontiguousarray(u, dtype=np.float64), turns_tab, actions, turns)
+    return turns, states, actions
+
+
+__all__ = ["PERCEPTION_SPAWN_KEY", "Percept", "PerceivedObservation", "Perception", "decide_from_percept",
+           "make_perception", "percept_of", "perception_seed", "sense"]
