@@ -21,7 +21,8 @@ a steady navigation window is reported as well):
 Queue and circling measures (model.md section 15): ``longitudinal_order_steady`` (mean over
 the steady window) and ``longitudinal_order_mean`` (whole run) of the per-step longitudinal
 order; over the after-arrival window, ``circling_turn_rate`` (mean signed turn of the centroid's
-displacement, radians per step, + = counter-clockwise), ``circling_handedness`` (the share of
+displacement, radians per step, + = counter-clockwise; ``circling_turn_rate_abs`` its absolute
+value, the speed of turning in either sense), ``circling_handedness`` (the share of
 counter-clockwise minus clockwise turns, in [-1, 1]) and ``ring_radius`` (mean distance of the
 agents from the target).
 """
@@ -126,7 +127,8 @@ class RolloutResult:
         empty or the series was not recorded."""
         lo = self.longitudinal_order
         out: dict[str, Any] = {"longitudinal_order_steady": None, "longitudinal_order_mean": None,
-                               "circling_turn_rate": None, "circling_handedness": None, "ring_radius": None}
+                               "circling_turn_rate": None, "circling_turn_rate_abs": None,
+                               "circling_handedness": None, "ring_radius": None}
         if lo is not None:
             out["longitudinal_order_steady"] = _finite_mean(lo[a:end_steady + 1]) if end_steady >= a else None
             out["longitudinal_order_mean"] = _finite_mean(lo)
@@ -138,6 +140,7 @@ class RolloutResult:
             turns = centroid_turns(self.centroid[after:])
             if turns.size:
                 out["circling_turn_rate"] = float(turns.mean())
+                out["circling_turn_rate_abs"] = abs(out["circling_turn_rate"])
                 out["circling_handedness"] = float((np.count_nonzero(turns > 0) - np.count_nonzero(turns < 0))
                                                    / turns.size)
         return out

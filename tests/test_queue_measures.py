@@ -179,8 +179,8 @@ def test_order_steady_is_none_when_the_steady_window_is_empty():
 
 def test_no_series_gives_none():
     s = make().summary()
-    for k in ("longitudinal_order_steady", "longitudinal_order_mean", "circling_turn_rate", "circling_handedness",
-              "ring_radius"):
+    for k in ("longitudinal_order_steady", "longitudinal_order_mean", "circling_turn_rate", "circling_turn_rate_abs",
+              "circling_handedness", "ring_radius"):
         assert s[k] is None
 
 
@@ -198,6 +198,7 @@ def test_turn_rate_of_a_centroid_on_a_circle():
     assert s["circling_handedness"] == 1.0
     s = make(arrivals=(50, 60), centroid=_circle(100, -0.05, 60)).summary()
     assert s["circling_turn_rate"] == pytest.approx(-0.05, rel=1e-9)
+    assert s["circling_turn_rate_abs"] == pytest.approx(0.05, rel=1e-9)
     assert s["circling_handedness"] == -1.0
 
 
@@ -244,6 +245,7 @@ def test_circling_is_none_without_arrival_or_when_arrival_is_the_last_step():
     for arr in ((-1, -1), (100, 100)):
         s = make(arrivals=arr, **kw).summary()
         assert s["circling_turn_rate"] is None and s["ring_radius"] is None and s["circling_handedness"] is None
+        assert s["circling_turn_rate_abs"] is None
 
 
 def test_centroid_turns_skip_zero_displacements():

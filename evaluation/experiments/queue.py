@@ -45,7 +45,7 @@ ISOTROPIC_ORDER = 2.0 / math.pi
 QUEUE_METRICS = ["elongation_steady", "elongation_peak", "longitudinal_order_steady", "longitudinal_order_mean",
                  "polarization_aligned", "polarization_steady_mean", "polarization_mean",
                  "polarization_after_arrival", "first_arrival", "last_arrival", "arrived_fraction", "success",
-                 "circling_turn_rate", "circling_handedness", "ring_radius"]
+                 "circling_turn_rate", "circling_turn_rate_abs", "circling_handedness", "ring_radius"]
 
 
 def queue_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.25, 0.5, 0.75, 1.0), *,

@@ -42,8 +42,8 @@ log = logging.getLogger(__name__)
 METRICS = ["polarization_aligned", "polarization_steady_mean", "polarization_final", "polarization_mean",
            "polarization_after_arrival", "elongation_steady",
            "elongation_peak", "first_arrival", "last_arrival", "arrived_fraction", "success",
-           "longitudinal_order_steady", "longitudinal_order_mean", "circling_turn_rate", "circling_handedness",
-           "ring_radius"]
+           "longitudinal_order_steady", "longitudinal_order_mean", "circling_turn_rate", "circling_turn_rate_abs",
+           "circling_handedness", "ring_radius"]
 #: policy figures kept per trained policy
 POLICY_METRICS = ["entropy", "certainty", "deterministic_rows"]
 INTERVAL = (2.5, 97.5)
