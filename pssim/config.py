@@ -5,6 +5,9 @@ Three sections, each a frozen dataclass:
 - :class:`AgentConfig`: the PS agent (percept, actions, learning rule, reward).
 - :class:`ScenarioConfig`: the navigation task (group, start disc, target, speed, time).
 - :class:`TrainingConfig`: the training protocol (episodes, runs, seed, snapshots).
+- :class:`PerceptionConfig` and :class:`ArenaConfig` (``[perception]``, ``[arena]``, optional):
+  sensing models, walls, obstacles and dense starts (docs/model.md, section 16); their
+  defaults are the paper's exact perception in an empty plane.
 
 Presets are TOML files with the sections ``[agent]``, ``[scenario]`` and ``[training]``
 (see ``pssim/presets/paper.toml``), and optionally ``[robot]`` and ``[physics]`` for the
@@ -268,8 +271,240 @@ class TrainingConfig(_Section):
                f"training.checkpoint_every must be >= 1, got {self.checkpoint_every!r}")
 
 
-_SECTION_NAMES = {"AgentConfig": "agent", "ScenarioConfig": "scenario", "TrainingConfig": "training"}
-SECTIONS = ("agent", "scenario", "training", "robot", "physics")
+@dataclass(frozen=True)
+class PerceptionConfig(_Section):
+    """How an agent senses its neighbours and the target (docs/model.md, section 16).
+
+    Both worlds apply it to their observation through :mod:`pssim.perception`, so the twin and
+    the robots perceive alike. Lengths are in the scenario's length unit (metres for robots).
+
+    Attributes:
+        model: "global" (the paper's k nearest neighbours, exact) or "range_bearing" (an
+            e-puck range-and-bearing board: only neighbours within ``range_m``).
+        range_m: the board's range (range_bearing only; > 0 there).
+        bearing_noise_deg: standard deviation of the Gaussian error on each received
+            neighbour's bearing, degrees; it turns that neighbour's perceived heading by the
+            same angle (range_bearing only).
+        packet_loss: probability that a neighbour's packet is lost, per neighbour and step,
+            in [0, 1] (range_bearing only).
+        latency_steps: the controller acts on the percept of this many control periods ago.
+        target_bearing_noise_deg: standard deviation of the Gaussian error on the perceived
+            target direction, degrees.
+    """
+
+    model: str = "global"
+    range_m: float = 0.0
+    bearing_noise_deg: float = 0.0
+    packet_loss: float = 0.0
+    latency_steps: int = 0
+    target_bearing_noise_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check(self.model in PERCEPTION_MODELS,
+               f"perception.model must be one of {', '.join(PERCEPTION_MODELS)}, got {self.model!r}")
+        for name in ("range_m", "bearing_noise_deg", "packet_loss", "target_bearing_noise_deg"):
+            val = getattr(self, name)
+            _check(isinstance(val, (int, float)) and not isinstance(val, bool) and math.isfinite(val),
+                   f"perception.{name} must be a finite number, got {val!r}")
+            object.__setattr__(self, name, float(val))
+        _check(self.range_m >= 0, f"perception.range_m must be > 0, got {self.range_m!r}")
+        _check(0.0 <= self.bearing_noise_deg <= 180.0,
+               f"perception.bearing_noise_deg must be in [0, 180] degrees, got {self.bearing_noise_deg!r}")
+        _check(0.0 <= self.target_bearing_noise_deg <= 180.0,
+               f"perception.target_bearing_noise_deg must be in [0, 180] degrees, got {self.target_bearing_noise_deg!r}")
+        _check(0.0 <= self.packet_loss <= 1.0, f"perception.packet_loss must be in [0, 1], got {self.packet_loss!r}")
+        _check(isinstance(self.latency_steps, int) and not isinstance(self.latency_steps, bool)
+               and 0 <= self.latency_steps <= MAX_LATENCY_STEPS,
+               f"perception.latency_steps must be an integer in [0, {MAX_LATENCY_STEPS}], got {self.latency_steps!r}")
+        if self.model == "range_bearing":
+            _check(self.range_m > 0, f"perception.range_m must be > 0 for the range_bearing model, got {self.range_m!r}")
+        else:
+            for name in ("range_m", "bearing_noise_deg", "packet_loss"):
+                _check(getattr(self, name) == 0.0,
+                       f"perception.{name} applies to the range_bearing model only (model = {self.model!r})")
+
+    @property
+    def exact(self) -> bool:
+        """True for the paper's perception (global, no latency, no target noise): nothing to apply."""
+        return self.model == "global" and self.latency_steps == 0 and self.target_bearing_noise_deg == 0.0
+
+    def check_scenario(self, scenario: "ScenarioConfig") -> None:
+        """Cross-checks against a scenario (ConfigError, one line naming the field)."""
+        if self.model == "range_bearing" and scenario.min_separation > 0:
+            _check(self.range_m >= scenario.min_separation,
+                   f"perception.range_m = {self.range_m:g} is shorter than the start spacing "
+                   f"scenario.min_separation = {scenario.min_separation:g}: nobody would be in range")
+
+
+PERCEPTION_MODELS = ("global", "range_bearing")
+#: the longest latency accepted (control periods)
+MAX_LATENCY_STEPS = 1000
+WALL_SHAPES = ("none", "square", "circle")
+
+
+def _pairs(val: Any, name: str, width: int) -> tuple:
+    _check(isinstance(val, (tuple, list)), f"arena.{name} must be a list of [{', '.join(['x'] * width)}] lists, got {val!r}")
+    out = []
+    for item in val:
+        _check(isinstance(item, (tuple, list)) and len(item) == width
+               and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in item),
+               f"arena.{name} entries must be lists of {width} finite numbers, got {item!r}")
+        out.append(tuple(float(x) for x in item))
+    return tuple(out)
+
+
+def _numbers(val: Any, name: str) -> tuple:
+    _check(isinstance(val, (tuple, list)) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                  and math.isfinite(x) for x in val),
+           f"arena.{name} must be a list of finite numbers, got {val!r}")
+    return tuple(float(x) for x in val)
+
+
+@dataclass(frozen=True)
+class ArenaConfig(_Section):
+    """Walls, static obstacles and the start layout (docs/model.md, section 16).
+
+    Lengths are in the scenario's length unit (metres for robots); the PyBullet world builds
+    them as fixed collision bodies, the point-agent world stops an agent at them
+    (:mod:`pssim.arena`).
+
+    Attributes:
+        wall: "none", "square" or "circle".
+        wall_center_m: the wall's centre (x, y).
+        wall_radius_m: the circle's radius, or half the square's side (the inner faces).
+        wall_thickness_m, wall_height_m: the PyBullet wall bodies' size.
+        box_centers_m: [[x, y], ...] centres of box obstacles.
+        box_half_sizes_m: [[half_x, half_y], ...], one per box (in the box's own frame).
+        box_yaws_deg: the boxes' rotations, degrees (empty: all 0; else one per box).
+        cylinder_centers_m: [[x, y], ...] centres of cylinder obstacles.
+        cylinder_radii_m: one radius per cylinder.
+        obstacle_height_m: the PyBullet obstacle bodies' height.
+        agent_radius_m: the body radius the point-agent world keeps between an agent's centre
+            and every wall and obstacle (0 = points; a robot's twin: its footprint radius).
+        dense_start: start on a hexagonal lattice at the spacing scenario.min_separation (the
+            N lattice points nearest the origin) instead of uniformly in the start disc.
+    """
+
+    wall: str = "none"
+    wall_center_m: tuple[float, float] = (0.0, 0.0)
+    wall_radius_m: float = 0.0
+    wall_thickness_m: float = 0.02
+    wall_height_m: float = 0.1
+    box_centers_m: tuple = ()
+    box_half_sizes_m: tuple = ()
+    box_yaws_deg: tuple = ()
+    cylinder_centers_m: tuple = ()
+    cylinder_radii_m: tuple = ()
+    obstacle_height_m: float = 0.1
+    agent_radius_m: float = 0.0
+    dense_start: bool = False
+
+    def __post_init__(self) -> None:
+        _check(self.wall in WALL_SHAPES, f"arena.wall must be one of {', '.join(WALL_SHAPES)}, got {self.wall!r}")
+        c = _pairs([self.wall_center_m], "wall_center_m", 2)[0] if isinstance(self.wall_center_m, (tuple, list)) \
+            and len(self.wall_center_m) == 2 else None
+        _check(c is not None, f"arena.wall_center_m must be two finite numbers, got {self.wall_center_m!r}")
+        object.__setattr__(self, "wall_center_m", c)
+        for name in ("wall_radius_m", "wall_thickness_m", "wall_height_m", "obstacle_height_m", "agent_radius_m"):
+            val = getattr(self, name)
+            _check(isinstance(val, (int, float)) and not isinstance(val, bool) and math.isfinite(val) and val >= 0,
+                   f"arena.{name} must be a finite number >= 0, got {val!r}")
+            object.__setattr__(self, name, float(val))
+        if self.wall != "none":
+            _check(self.wall_radius_m > 0, f"arena.wall_radius_m must be > 0 for a {self.wall} wall, got {self.wall_radius_m!r}")
+            _check(self.wall_thickness_m > 0 and self.wall_height_m > 0,
+                   "arena.wall_thickness_m and arena.wall_height_m must be > 0")
+        object.__setattr__(self, "box_centers_m", _pairs(self.box_centers_m, "box_centers_m", 2))
+        object.__setattr__(self, "box_half_sizes_m", _pairs(self.box_half_sizes_m, "box_half_sizes_m", 2))
+        object.__setattr__(self, "box_yaws_deg", _numbers(self.box_yaws_deg, "box_yaws_deg"))
+        object.__setattr__(self, "cylinder_centers_m", _pairs(self.cylinder_centers_m, "cylinder_centers_m", 2))
+        object.__setattr__(self, "cylinder_radii_m", _numbers(self.cylinder_radii_m, "cylinder_radii_m"))
+        nb = len(self.box_centers_m)
+        _check(len(self.box_half_sizes_m) == nb,
+               f"arena.box_half_sizes_m must give one [half_x, half_y] per box ({nb}), got {len(self.box_half_sizes_m)}")
+        _check(len(self.box_yaws_deg) in (0, nb),
+               f"arena.box_yaws_deg must be empty or give one angle per box ({nb}), got {len(self.box_yaws_deg)}")
+        _check(all(hx > 0 and hy > 0 for hx, hy in self.box_half_sizes_m), "arena.box_half_sizes_m must be > 0")
+        _check(len(self.cylinder_radii_m) == len(self.cylinder_centers_m),
+               f"arena.cylinder_radii_m must give one radius per cylinder ({len(self.cylinder_centers_m)}), "
+               f"got {len(self.cylinder_radii_m)}")
+        _check(all(r > 0 for r in self.cylinder_radii_m), "arena.cylinder_radii_m must be > 0")
+        _check(isinstance(self.dense_start, bool), f"arena.dense_start must be true or false, got {self.dense_start!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        out = _section_dict(self)
+        for name in ("box_centers_m", "box_half_sizes_m", "cylinder_centers_m"):
+            out[name] = [list(p) for p in getattr(self, name)]
+        return out
+
+    @property
+    def empty(self) -> bool:
+        """No wall, no obstacle, random starts: the paper's unbounded plane."""
+        return self.wall == "none" and not self.box_centers_m and not self.cylinder_centers_m and not self.dense_start
+
+    @property
+    def box_yaws(self) -> tuple:
+        """One yaw (degrees) per box (0 where ``box_yaws_deg`` is empty)."""
+        return self.box_yaws_deg or (0.0,) * len(self.box_centers_m)
+
+    def obstacle_distance(self, x: float, y: float) -> tuple[float, str]:
+        """Smallest distance from a point to any obstacle's surface (0 inside one) and its field name."""
+        best, which = math.inf, ""
+        for i, ((cx, cy), (hx, hy), yaw) in enumerate(zip(self.box_centers_m, self.box_half_sizes_m, self.box_yaws)):
+            c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
+            dx, dy = x - cx, y - cy
+            lx, ly = abs(c * dx + s * dy) - hx, abs(-s * dx + c * dy) - hy
+            d = math.hypot(max(lx, 0.0), max(ly, 0.0))
+            if d < best:
+                best, which = d, f"box_centers_m[{i}]"
+        for i, ((cx, cy), r) in enumerate(zip(self.cylinder_centers_m, self.cylinder_radii_m)):
+            d = max(0.0, math.hypot(x - cx, y - cy) - r)
+            if d < best:
+                best, which = d, f"cylinder_centers_m[{i}]"
+        return best, which
+
+    def wall_clearance(self, x: float, y: float) -> float:
+        """Distance from a point to the wall, negative outside it (inf without a wall)."""
+        cx, cy = self.wall_center_m
+        if self.wall == "circle":
+            return self.wall_radius_m - math.hypot(x - cx, y - cy)
+        if self.wall == "square":
+            return self.wall_radius_m - max(abs(x - cx), abs(y - cy))
+        return math.inf
+
+    def check_scenario(self, scenario: "ScenarioConfig") -> None:
+        """Cross-checks against a scenario (ConfigError, one line naming the field): the wall
+        encloses the start disc and the target, no obstacle overlaps the start disc or lies on
+        the target, dense starts have a spacing."""
+        r0, r = scenario.R0, self.agent_radius_m
+        if self.wall != "none":
+            cx, cy = self.wall_center_m
+            if self.wall == "circle":
+                reach = math.hypot(cx, cy) + r0 + r
+            else:
+                reach = max(abs(cx), abs(cy)) + r0 + r
+            _check(reach <= self.wall_radius_m,
+                   f"arena.wall_radius_m = {self.wall_radius_m:g}: the {self.wall} wall does not enclose the start "
+                   f"disc (radius scenario.R0 = {r0:g} about the origin; it needs {reach:g})")
+            tx, ty = scenario.target
+            _check(self.wall_clearance(tx, ty) > r,
+                   f"arena.wall_radius_m = {self.wall_radius_m:g}: the target {scenario.target} is outside the {self.wall} wall")
+        for x, y, what in ((0.0, 0.0, "start"), (*scenario.target, "target")):
+            d, which = self.obstacle_distance(x, y)
+            if what == "start":
+                _check(d >= r0 + r, f"arena.{which}: the obstacle overlaps the start disc (radius scenario.R0 = {r0:g})")
+            else:
+                _check(d > scenario.arrival_radius,
+                       f"arena.{which}: the obstacle lies on the target (within scenario.arrival_radius = "
+                       f"{scenario.arrival_radius:g} of {scenario.target})")
+        if self.dense_start:
+            _check(scenario.min_separation > 0,
+                   "arena.dense_start needs scenario.min_separation > 0 (the lattice spacing)")
+
+
+_SECTION_NAMES = {"AgentConfig": "agent", "ScenarioConfig": "scenario", "TrainingConfig": "training",
+                  "PerceptionConfig": "perception", "ArenaConfig": "arena"}
+SECTIONS = ("agent", "scenario", "training", "robot", "physics", "perception", "arena")
 
 
 @dataclass(frozen=True)
@@ -282,6 +517,8 @@ class Config:
     training: TrainingConfig = field(default_factory=TrainingConfig)
     robot: Table = field(default_factory=Table)
     physics: Table = field(default_factory=Table)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    arena: ArenaConfig = field(default_factory=ArenaConfig)
 
     def __post_init__(self) -> None:
         _check(self.agent.k < self.scenario.N,
@@ -290,13 +527,21 @@ class Config:
             val = getattr(self, name)
             if not isinstance(val, Table):
                 object.__setattr__(self, name, Table(val, source=f"[{name}]"))
+        self.perception.check_scenario(self.scenario)
+        self.arena.check_scenario(self.scenario)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data (lists, numbers, strings); ``[robot]``/``[physics]`` only when not empty."""
+        """Plain data (lists, numbers, strings); ``[robot]``/``[physics]`` only when not empty,
+        ``[perception]``/``[arena]`` only when not the defaults (the paper's exact perception in
+        an empty plane)."""
         out = {name: getattr(self, name).to_dict() for name in ("agent", "scenario", "training")}
         for name in ("robot", "physics"):
             if len(getattr(self, name)):
                 out[name] = getattr(self, name).to_dict()
+        if self.perception != PerceptionConfig():
+            out["perception"] = self.perception.to_dict()
+        if self.arena != ArenaConfig():
+            out["arena"] = self.arena.to_dict()
         return out
 
     @classmethod
@@ -316,6 +561,8 @@ class Config:
             agent=AgentConfig.from_dict(data.get("agent", {}), source=f"{source} [agent]"),
             scenario=ScenarioConfig.from_dict(data.get("scenario", {}), source=f"{source} [scenario]"),
             training=TrainingConfig.from_dict(data.get("training", {}), source=f"{source} [training]"),
+            perception=PerceptionConfig.from_dict(data.get("perception", {}), source=f"{source} [perception]"),
+            arena=ArenaConfig.from_dict(data.get("arena", {}), source=f"{source} [arena]"),
             **tables,
         )
 
@@ -455,5 +702,5 @@ def _toml_value(val: Any) -> str:
     return str(val)
 
 
-__all__ = ["AgentConfig", "ScenarioConfig", "TrainingConfig", "Config", "ConfigError", "Table",
+__all__ = ["AgentConfig", "ScenarioConfig", "TrainingConfig", "PerceptionConfig", "ArenaConfig", "Config", "ConfigError", "Table",
            "load_preset", "preset_info", "preset_names", "dumps_toml"]

@@ -39,6 +39,7 @@ from .episode import rollout_seeds
 from .fast.decide import decide
 from .fast.knn import GRID_THRESHOLD, knn_workspace
 from .fast.measure import measure_step, order_step
+from .perception import decide_from_percept, percept_of
 from .policy import Policy
 from .world import Observation, World
 
@@ -187,6 +188,9 @@ class PSController:
         self._ws: tuple | None = None
 
     def decide(self, obs: Observation, act_rng: np.random.Generator, noise: np.ndarray | None):
+        pc = percept_of(obs, self.k)  # a world's perception model (docs/model.md, section 16)
+        if pc is not None:
+            return decide_from_percept(pc, self.H, self.turns, self.theta_th_rad, act_rng.random(obs.n), noise)
         p = np.asarray(obs.positions, dtype=np.float64)
         h = np.asarray(obs.headings, dtype=np.float64)
         n = p.shape[0]

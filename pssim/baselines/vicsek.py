@@ -38,6 +38,7 @@ import numpy as np
 from ..errors import PssimError
 from ..fast.knn import knn
 from ..model.percept import bin_angle, neighbour_sum, signed_angle, wrap_angle
+from ..perception import percept_of
 
 
 class VicsekConfigError(PssimError, ValueError):
@@ -104,12 +105,22 @@ class VicsekController:
                 "theta_max_deg": self.theta_max_deg, "form": self.form}
 
     def directions(self, obs, act_rng: np.random.Generator | None = None, noise: np.ndarray | None = None):
-        """New unit directions (N, 2) and the PS percept states (N,) for an observation."""
-        p, h = obs.positions, obs.headings
-        n = p.shape[0]
-        nbrs = knn(p, self.k)
-        u = _unit(neighbour_sum(h, nbrs), h)
-        t = _unit(obs.target[None, :] - p, h)
+        """New unit directions (N, 2) and the PS percept states (N,) for an observation.
+
+        With a percept (``obs.percept``, a world's perception model, docs/model.md section 16)
+        the neighbour and target directions and the agent's own heading are the perceived ones."""
+        pc = percept_of(obs, self.k)
+        if pc is not None:
+            h = pc.heading
+            n = h.shape[0]
+            u = _unit(pc.neighbour, h)
+            t = _unit(pc.target, h)
+        else:
+            p, h = obs.positions, obs.headings
+            n = p.shape[0]
+            nbrs = knn(p, self.k)
+            u = _unit(neighbour_sum(h, nbrs), h)
+            t = _unit(obs.target[None, :] - p, h)
         if noise is not None:  # perceived directions rotated by the sensory noise
             u = _rotate(u, noise[:, 0])
             t = _rotate(t, noise[:, 1])
@@ -124,7 +135,8 @@ class VicsekController:
 
     def decide(self, obs, act_rng: np.random.Generator, noise: np.ndarray | None):
         d, states = self.directions(obs, act_rng, noise)
-        turns = wrap_angle(signed_angle(obs.headings, d))
+        pc = percept_of(obs, self.k)  # with latency the turn is relative to the heading sensed
+        turns = wrap_angle(signed_angle(obs.headings if pc is None else pc.heading, d))
         if self.theta_max_deg is not None:
             lim = math.radians(self.theta_max_deg)
             turns = np.clip(turns, -lim, lim)
