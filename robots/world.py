@@ -24,6 +24,7 @@ saturation are counted by monitors (:mod:`robots.monitors`): the world runs
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Iterable
@@ -33,11 +34,14 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from pssim.config import ScenarioConfig
+from pssim.arena import Arena
+from pssim.config import ArenaConfig, ScenarioConfig
+from pssim.perception import Perception
 from pssim.world import Observation, World, as_seed_sequence, initial_state, target_at
 
 from ._pb import pb
 from .drive import _wheel_speeds_into
+from .arena import build_arena_bodies
 from .errors import RobotError, SimulationError
 from .monitors import DriveCommand, Monitor, default_monitors, summarize
 from .physics import PhysicsConfig
@@ -134,11 +138,17 @@ class PyBulletWorld(World):
         monitors: observers the world runs itself after reset and every step, reported by
             :meth:`physics_summary`; None = :func:`~robots.monitors.default_monitors`,
             ``()`` = none (attach them to a rollout instead).
+        perception: a :class:`pssim.perception.Perception` whose percept every observation
+            carries (the same model and random numbers as the point-agent twin's).
+        arena: an :class:`pssim.config.ArenaConfig`: walls and obstacles as fixed collision
+            bodies (:func:`robots.arena.build_arena_bodies`), dense starts; checked against the
+            scenario with the robot's footprint radius as the clearance.
 
     Attributes:
         client: the PyBullet client id (pass it as ``physicsClientId`` on every call).
         body_ids: the robots' body ids, in agent order (valid after :meth:`reset`).
         ground_id: the ground body id.
+        arena_ids: the arena's wall and obstacle body ids (valid after :meth:`reset`).
         spec: the :class:`RobotSpec` of the (prepared) URDF.
         prepared: the :class:`~robots.prepare.PreparedURDF` actually loaded (its ``changes``).
         substeps: physics steps per control period.
@@ -154,8 +164,15 @@ class PyBulletWorld(World):
 
     def __init__(self, scenario: ScenarioConfig, robot: str | Path | RobotSpec = "epuck",
                  physics: PhysicsConfig | None = None, *, robot_overrides: dict[str, Any] | None = None,
-                 monitors: Iterable[Monitor] | None = None):
+                 monitors: Iterable[Monitor] | None = None, perception: Perception | None = None,
+                 arena: ArenaConfig | None = None):
         self.scenario = scenario
+        self.perception = perception
+        if perception is not None:
+            perception.check(scenario)
+        if arena is not None and not isinstance(arena, ArenaConfig):
+            raise RobotError(f"arena must be an ArenaConfig, got {type(arena).__name__}")
+        self.arena_config = arena if arena is not None and not arena.empty else None
         self.physics = physics or PhysicsConfig()
         if not isinstance(self.physics, PhysicsConfig):
             raise RobotError(f"physics must be a PhysicsConfig, got {type(self.physics).__name__}")
@@ -172,6 +189,10 @@ class PyBulletWorld(World):
         try:
             self.spec: RobotSpec = inspect_urdf(self.prepared.path, name=name, **overrides)
             self._check_scenario()
+            # the arena checked with the robot's own footprint as the clearance it needs
+            self.arena = (None if self.arena_config is None else
+                          Arena(dataclasses.replace(self.arena_config, agent_radius_m=max(
+                              self.arena_config.agent_radius_m, self.spec.footprint_radius)), scenario))
             self.client = pb.connect(pb.DIRECT)
         except BaseException:
             self.prepared.cleanup()
@@ -179,6 +200,7 @@ class PyBulletWorld(World):
         self.monitors: tuple[Monitor, ...] = tuple(default_monitors(self.physics) if monitors is None else monitors)
         self.body_ids: list[int] = []
         self.ground_id = -1
+        self.arena_ids: list[int] = []
         self.t = 0
         self._n = scenario.N
         self.command: DriveCommand | None = None
@@ -242,6 +264,7 @@ class PyBulletWorld(World):
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
         self.ground_id = pb.createMultiBody(0, plane, physicsClientId=cid)
         pb.changeDynamics(self.ground_id, -1, lateralFriction=1.0, physicsClientId=cid)
+        self.arena_ids = [] if self.arena is None else build_arena_bodies(self.arena_config, cid)
         z0 = -sp.contact_z_m + 1e-4  # the wheels' lowest point 0.1 mm above the ground
         flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
         self.body_ids = []
@@ -285,11 +308,14 @@ class PyBulletWorld(World):
 
     # -- World interface --------------------------------------------------------------------
     def reset(self, seed) -> Observation:
-        rng = np.random.default_rng(as_seed_sequence(seed))
-        pos, heads = initial_state(self.scenario, rng)
+        ss = as_seed_sequence(seed)
+        rng = np.random.default_rng(ss)
+        pos, heads = initial_state(self.scenario, rng) if self.arena is None else self.arena.start_state(rng)
         self._build(pos, heads)
         self.t = 0
         self._obs = self._read()
+        if self.perception is not None:
+            self.perception.reset(ss, self._obs)
         # start with the wheels turning at the cruise speed command of a straight line
         self.apply_turns(np.zeros(self._n))
         self.command = None  # not a policy command: monitors do not count it
@@ -301,7 +327,8 @@ class PyBulletWorld(World):
         if self._obs is None:
             raise RuntimeError("observe() before reset()")
         o = self._obs
-        return Observation(o.t, o.positions.copy(), o.headings.copy(), o.speeds.copy(), o.target.copy())
+        obs = Observation(o.t, o.positions.copy(), o.headings.copy(), o.speeds.copy(), o.target.copy())
+        return obs if self.perception is None else self.perception.attach(obs)
 
     def apply_turns(self, turns: np.ndarray) -> None:
         """Send one heading change per robot (radians over the next period, + = left) as wheel
@@ -336,6 +363,8 @@ class PyBulletWorld(World):
                 pb.stepSimulation(physicsClientId=cid)
         self.t += 1
         self._obs = obs = self._read()
+        if self.perception is not None:
+            self.perception.observe(obs)
         for m in self.monitors:
             m.on_step(self, obs)
         return self.observe()
