@@ -21,10 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from pssim.config import ScenarioConfig
+from pssim.config import ArenaConfig, PerceptionConfig, ScenarioConfig
 from pssim.errors import PssimError
 from pssim.fileio import prepare_output_dir, write_csv
 from pssim.kinematic import KinematicWorld
+from pssim.perception import make_perception
 from pssim.policy import Policy, atomic_write_text
 from pssim.rollout import RolloutResult, rollout
 from pssim.runner import run_jobs
@@ -42,9 +43,13 @@ RANK_FILES = ("ranking.csv", "ranking.json")
 
 
 def _one(args) -> RolloutResult:
-    policy_dict, scenario_dict, steps, seed, sigma, every = args
+    policy_dict, scenario_dict, steps, seed, sigma, every, *extra = args
     policy = Policy.from_dict(policy_dict)
-    world = KinematicWorld(ScenarioConfig.from_dict(scenario_dict))
+    sc = ScenarioConfig.from_dict(scenario_dict)
+    perception, arena = (extra + [None, None])[:2]  # docs/model.md, section 16 (None: the paper's)
+    world = KinematicWorld(sc, perception=make_perception(perception and PerceptionConfig.from_dict(perception),
+                                                          policy.k),
+                           arena=arena and ArenaConfig.from_dict(arena))
     return rollout(world, policy, steps, seed, sigma_deg=sigma, record_positions_every=every)
 
 
@@ -77,17 +82,26 @@ def _check_fits(policy: Policy, scenario: ScenarioConfig) -> None:
 def evaluate_policy(policy: Policy, scenario: ScenarioConfig, seeds: int | list[int], steps: int, out: str | Path,
                     *, sigma_deg: float = 0.0, workers: int = 1, first_seed: int = 0, figures: bool = True,
                     progress: bool = True, record_every: int = 10, scheduler: str | None = None,
-                    force: bool = False) -> dict[str, Any]:
+                    force: bool = False, perception: PerceptionConfig | None = None,
+                    arena: ArenaConfig | None = None) -> dict[str, Any]:
     """Run ``seeds`` frozen rollouts and write the time series, summaries and figures into ``out``.
+
+    ``perception`` and ``arena`` (docs/model.md, section 16; None or the defaults: the paper's
+    exact perception in an empty plane) are checked against the scenario first.
 
     ``out`` must be new or empty, or a pssim output folder with ``force``
     (:func:`pssim.fileio.prepare_output_dir`); ``scheduler`` as in :func:`pssim.runner.run_jobs`.
     """
     _check_fits(policy, scenario)
+    perception, arena = perception or PerceptionConfig(), arena or ArenaConfig()
+    perception.check_scenario(scenario)
+    arena.check_scenario(scenario)
+    extra = ([perception.to_dict(), arena.to_dict()] if perception != PerceptionConfig() or arena != ArenaConfig()
+             else [])
     seed_list = list(range(first_seed, first_seed + seeds)) if isinstance(seeds, int) else list(seeds)
     out = prepare_output_dir(out, force, EvaluationError, command="evaluate", owned=EVALUATE_FILES)
     scen = scenario.to_dict()
-    jobs = [(policy.to_dict(), scen, steps, s, sigma_deg, record_every) for s in seed_list]
+    jobs = [(policy.to_dict(), scen, steps, s, sigma_deg, record_every, *extra) for s in seed_list]
     results: list[RolloutResult] = run_jobs(_one, jobs, workers=workers, scheduler=scheduler, desc="evaluate",
                                             unit="seed", progress=progress)
     write_timeseries(results, out / "timeseries.csv")
@@ -96,6 +110,8 @@ def evaluate_policy(policy: Policy, scenario: ScenarioConfig, seeds: int | list[
     agg = aggregate(results)
     summary = {"policy": policy.provenance.get("source", None), "scenario": scen, "steps": steps,
                "sigma_deg": sigma_deg, **agg, "per_seed": per_seed, "files": {}}
+    if extra:
+        summary["perception"], summary["arena"] = extra
     summary["files"] = {"timeseries": "timeseries.csv", "per_seed": "per_seed.csv"}
     if figures:
         try:

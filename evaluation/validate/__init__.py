@@ -48,6 +48,7 @@ own PyBullet client); the progress bar counts control steps. The output folder f
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -57,9 +58,10 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from pssim.config import ScenarioConfig
+from pssim.config import ArenaConfig, PerceptionConfig, ScenarioConfig
 from pssim.fileio import json_default, prepare_output_dir
 from pssim.kinematic import KinematicWorld
+from pssim.perception import make_perception
 from pssim.policy import Policy, atomic_write_text, utc_now
 from pssim.rollout import rollout
 from pssim.runner import run_jobs
@@ -120,16 +122,18 @@ def _job(job: dict, progress=None) -> dict:
     kind, seed, steps, sigma_deg, robot = job["kind"], job["seed"], job["steps"], job["sigma_deg"], job["robot"]
     sc = ScenarioConfig.from_dict(job["scenario"])
     pol = Policy.from_dict(job["policy"], source="policy")
+    arena = ArenaConfig.from_dict(job.get("arena", {}))
+    perception = make_perception(PerceptionConfig.from_dict(job.get("perception", {})), pol.k)
     t0 = time.perf_counter()
     observers: list = []
     if kind == "kinematic":
-        world = KinematicWorld(sc)
+        world = KinematicWorld(sc, perception=perception, arena=arena)
         twin_monitors = [DistanceMonitor(), SpeedMonitor()]
         observers += twin_monitors
         snap = _NavigationSnapshot(sc.arrival_radius, lambda w: twin_monitors)
     else:
         world = PyBulletWorld(sc, robot["path"], PhysicsConfig.from_dict(job["physics"]),
-                              robot_overrides=robot["overrides"])
+                              robot_overrides=robot["overrides"], perception=perception, arena=arena)
         snap = _NavigationSnapshot(sc.arrival_radius, lambda w: w.monitors)
     observers.append(snap)
     try:
@@ -187,7 +191,8 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
              physics: PhysicsConfig | None = None, robot_overrides: dict[str, Any] | None = None,
              sigma_deg: float = 0.0, tolerances: dict[str, float] | None = None, progress: bool = True,
              workers: int = 1, force: bool = False, short_run: str = "refuse", calibrate: bool = True,
-             video: str | Path | None = None) -> dict:
+             video: str | Path | None = None, perception: PerceptionConfig | None = None,
+             arena: ArenaConfig | None = None) -> dict:
     """Run one policy in both worlds on the same scenario and seeds; write and return the report.
 
     Args:
@@ -261,7 +266,11 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
     steps = scenario.steps
     physics = physics or PhysicsConfig()
     # fail fast, in this process, on a scenario the robot cannot drive
-    probe = PyBulletWorld(scenario, robot_path, physics, robot_overrides=overrides)
+    # perception and arena (docs/model.md, section 16): both worlds, the twin's clearance at walls
+    # and obstacles the robot's footprint radius
+    perception, arena = perception or PerceptionConfig(), arena or ArenaConfig()
+    perception.check_scenario(scenario)
+    probe = PyBulletWorld(scenario, robot_path, physics, robot_overrides=overrides, arena=arena)
     prepared_changes = list(probe.prepared.changes)
     world_spec = probe.spec
     probe.close()
@@ -284,8 +293,11 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
     ph_dict = physics.to_dict()
     pol_dict = policy.to_dict()
     rob = {"path": robot_path, "overrides": overrides}
+    twin_arena = dataclasses.replace(arena, agent_radius_m=max(arena.agent_radius_m, world_spec.footprint_radius))
     jobs = [{"kind": kind, "seed": s, "scenario": sc_dict, "policy": pol_dict, "robot": rob, "physics": ph_dict,
-             "steps": steps, "sigma_deg": sigma_deg} for s in seed_list for kind in ("pybullet", "kinematic")]
+             "steps": steps, "sigma_deg": sigma_deg, "perception": perception.to_dict(),
+             "arena": (arena if kind == "pybullet" else twin_arena).to_dict()}
+            for s in seed_list for kind in ("pybullet", "kinematic")]
     results: list[dict] = run_jobs(_job, jobs, workers=workers, desc=f"validate {world_spec.name}", unit="step",
                                    progress=progress, total=len(jobs) * steps, report=True)
 
@@ -327,6 +339,7 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         "scenario": sc_dict, "scenario_notes": notes, "physics": ph_dict,
         "policy": {"k": policy.k, "m": policy.m, "dtheta_deg": policy.dtheta_deg, "theta_th_deg": policy.theta_th_deg,
                    "provenance": policy.provenance},
+        "perception": perception.to_dict(), "arena": arena.to_dict(),
         "sigma_deg": sigma_deg, "seeds": seed_list, "steps": steps, "workers": workers,
         "max_turn_per_period_deg": math.degrees(world_spec.max_turn_per_period(scenario.v, scenario.dt)),
         "largest_commanded_turn_deg": (policy.m - 1) / 2 * policy.dtheta_deg,

@@ -203,7 +203,7 @@ def _validate_settings(args) -> dict:
 
     from ..config import load_preset
 
-    scen, robot, physics, sigma = {}, {}, {}, None
+    scen, robot, physics, sigma, cfg = {}, {}, {}, None, None
     if args.preset:
         cfg = load_preset(args.preset)
         sc = cfg.scenario
@@ -236,6 +236,9 @@ def _validate_settings(args) -> dict:
         out["physics"] = PhysicsConfig.from_dict(physics)
     except PssimError as exc:
         raise PssimError(f"{args.preset}: {exc}" if args.preset else str(exc)) from None
+    # [perception] and [arena] (docs/model.md, section 16), checked against the scenario validate builds
+    out["perception"] = cfg.perception if cfg is not None else None
+    out["arena"] = cfg.arena if cfg is not None else None
     return out
 
 
@@ -254,7 +257,7 @@ def _cmd_validate(args) -> int:
                       physics=st["physics"], robot_overrides=st["overrides"],
                       sigma_deg=st["sigma"], tolerances=tol, progress=not (args.no_progress or args.json),
                       workers=args.workers, force=args.force, short_run=args.short_run,
-                      calibrate=not args.no_calibrate)
+                      calibrate=not args.no_calibrate, perception=st["perception"], arena=st["arena"])
     if args.json:
         agg = report["aggregate"]
         print(json.dumps({"outcome": report["outcome"], "passed": report["passed"], "out": args.out,
