@@ -11,6 +11,8 @@ import pytest
 from pssim.arena import Arena, hex_lattice
 from pssim.config import ArenaConfig, Config, ConfigError, ScenarioConfig
 from pssim.kinematic import KinematicWorld
+from robots.spec import inspect_urdf, resolve_robot
+from robots.world import PyBulletWorld
 
 
 class Straight:
@@ -154,10 +156,6 @@ def test_cli_refuses_a_bad_arena_with_one_line(tmp_path):
 # -- PyBullet --------------------------------------------------------------------------------------
 
 def test_robots_driving_at_a_wall_do_not_cross_it():
-    pytest.importorskip("pybullet")
-    from robots.spec import inspect_urdf, resolve_robot
-    from robots.world import PyBulletWorld
-
     spec = inspect_urdf(resolve_robot("epuck"))
     rad = spec.footprint_radius
     sc = ScenarioConfig(N=3, R0=0.15, target=(0.2, 0.0), v=0.1, dt=0.1, steps=200, arrival_radius=0.1,
@@ -195,8 +193,6 @@ def test_robots_driving_at_a_wall_do_not_cross_it():
 
 
 def test_a_robot_arena_that_does_not_fit_its_body_is_refused():
-    pytest.importorskip("pybullet")
-    from robots.world import PyBulletWorld
     sc = ScenarioConfig(N=3, R0=0.15, target=(0.1, 0.0), v=0.1, dt=0.1, steps=20, arrival_radius=0.05,
                         min_separation=0.08)
     # the wall encloses the start disc for points (0.16 >= 0.15) but not for e-pucks (35 mm radius)
