@@ -78,16 +78,42 @@ def numba_cache_cold(command: str) -> bool:
     return False
 
 
-def announce_compilation(command: str, stream, delay_s: float = 1.5):
-    """Print :data:`COMPILE_NOTICE` on ``stream`` when ``command``'s kernels are not cached yet
-    and the command is still running ``delay_s`` seconds later (bad input, which exits at once
-    with its one line, never gets the notice). Returns the timer (``cancel()`` it at the end)
-    or None when the kernels are cached."""
+class _CompileNotice:
+    """Prints :data:`COMPILE_NOTICE` once, when numba starts its first compilation (a numba
+    event listener); ``cancel()`` unregisters it."""
+
+    def __init__(self, stream):
+        from numba.core import event
+
+        self.stream, self.done, self._event = stream, False, event
+        outer = self
+
+        class _Listener(event.Listener):
+            def on_start(self, ev):
+                if not outer.done:
+                    outer.done = True
+                    print(COMPILE_NOTICE, file=outer.stream, flush=True)
+
+            def on_end(self, ev):
+                pass
+
+        self._listener = _Listener()
+        event.register("numba:compile", self._listener)
+
+    def cancel(self) -> None:
+        try:
+            self._event.unregister("numba:compile", self._listener)
+        except (ValueError, KeyError):  # already gone
+            pass
+
+
+def announce_compilation(command: str, stream):
+    """When ``command``'s kernels are not cached yet, print :data:`COMPILE_NOTICE` on
+    ``stream`` as numba starts compiling (so bad input, which exits before any kernel runs,
+    gets only its one error line). Returns a handle to ``cancel()``, or None when cached."""
     if not numba_cache_cold(command):
         return None
-    import threading
-
-    timer = threading.Timer(delay_s, lambda: print(COMPILE_NOTICE, file=stream, flush=True))
-    timer.daemon = True
-    timer.start()
-    return timer
+    try:
+        return _CompileNotice(stream)
+    except Exception:  # noqa: BLE001 - numba without the event API: no notice rather than a crash
+        return None

@@ -33,7 +33,10 @@ _AGENT_OPTIONS = (("--k", "k", "agent", "k"), ("--m", "m", "agent", "m"), ("--dt
                   ("--theta-th", "theta_th", "agent", "theta_th_deg"), ("--eta", "eta", "agent", "eta"),
                   ("--gamma", "gamma", "agent", "gamma"), ("--w-d", "w_d", "agent", "w_d"),
                   ("--w-o", "w_o", "agent", "w_o"),
-                  ("--reward-aggregation", "reward_aggregation", "agent", "reward_aggregation"))
+                  ("--reward-aggregation", "reward_aggregation", "agent", "reward_aggregation"),
+                  ("--gamma-per", "gamma_per", "agent", "gamma_per"),
+                  ("--distance-reward", "distance_reward", "agent", "distance_reward"),
+                  ("--cosine-heading", "cosine_heading", "agent", "cosine_heading"))
 _SCENARIO_OPTIONS = (("--sigma", "sigma", "agent", "sigma_deg"), ("--n", "n", "scenario", "N"),
                      ("--steps", "steps", "scenario", "steps"), ("--r0", "r0", "scenario", "R0"),
                      ("--target", "target", "scenario", "target"),
@@ -66,6 +69,11 @@ def add_agent_options(p) -> None:
     g.add_argument("--w-d", type=float, help="distance reward weight")
     g.add_argument("--w-o", type=float, help="orientation reward weight")
     g.add_argument("--reward-aggregation", choices=["sum", "mean"], help="sum or mean of R_i g_i over agents")
+    g.add_argument("--gamma-per", choices=["step", "episode"], help="damp H every step or once per episode")
+    g.add_argument("--distance-reward", choices=["scaled", "sign"],
+                   help="distance term: (d_prev - d_now) / (v dt) or its sign")
+    g.add_argument("--cosine-heading", choices=["after", "before"],
+                   help="orientation term: heading after this step's move, or the one perceived with")
 
 
 def add_scenario_options(p) -> None:
