@@ -62,16 +62,17 @@ def _policy_kw(args) -> dict[str, Any]:
 
 
 def cmd_experiment(args) -> int:
+    name = args.experiment
+    pairs = [_parse_pair(p) for p in args.pairs] if name == "weights" else None  # before any kernel compiles
     from evaluation import experiments as E
 
-    name = args.experiment
     kw = _common(args)
     if name != "scale":
         kw["N"] = args.n
     if name == "granularity":
         res = E.granularity_sweep(args.out, args.m, args.theta_max, **kw, **_training(args))
     elif name == "weights":
-        res = E.reward_weight_sweep(args.out, [_parse_pair(p) for p in args.pairs], **kw, **_training(args))
+        res = E.reward_weight_sweep(args.out, pairs, **kw, **_training(args))
     elif name == "noise":
         res = E.noise_robustness(args.out, args.sigmas, **kw, **_policy_kw(args))
     elif name == "targets":
