@@ -30,12 +30,16 @@ API (stable; other modules code against it)::
   other jobs are stopped. Any other exception is a bug and propagates with its traceback.
 - Ctrl-C (``KeyboardInterrupt``) in the parent stops every worker process (workers ignore
   SIGINT themselves, so they print nothing) and re-raises ``KeyboardInterrupt``.
+- A parent that dies any other way (``kill``, the session ending) takes its local workers
+  with it within about half a second: each watches its parent and exits when it is gone, so
+  no orphan keeps writing into a training folder that a resumed run writes too.
 """
 
 from __future__ import annotations
 
 import contextlib
 import multiprocessing as mp
+import os
 import queue as queue_mod
 import signal
 from typing import Any, Callable, Sequence
@@ -57,6 +61,22 @@ def _init_worker(q) -> None:
     global _QUEUE
     _QUEUE = q
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops us
+    _watch_parent(os.getppid())
+
+
+def _watch_parent(parent: int, period_s: float = 0.5) -> None:
+    """Exit this worker when its parent is gone (killed, not Ctrl-C'd): an orphan would go on
+    writing into a folder that a resumed run then writes too."""
+    import threading
+    import time
+
+    def watch():
+        while True:
+            time.sleep(period_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="pssim-parent-watch", daemon=True).start()
 
 
 class _Failed:

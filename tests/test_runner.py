@@ -114,3 +114,49 @@ def test_ctrl_c_stops_the_workers(tmp_path):
     for pid in pids:
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def test_a_killed_parent_takes_its_workers_with_it(tmp_path):
+    """SIGKILL to the parent (no cleanup can run there): the workers notice and exit, so no
+    orphan goes on writing into the folder a resumed run writes too."""
+    script = tmp_path / "long.py"
+    script.write_text(textwrap.dedent("""
+        import os, time
+        from pssim.runner import run_jobs
+
+        def sleeper(x):
+            os.write(1, f"{os.getpid()}\\n".encode())
+            time.sleep(60)
+
+        if __name__ == "__main__":
+            run_jobs(sleeper, range(2), workers=2, progress=False)
+    """))
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = [proc.stdout.readline() for _ in range(2)]
+    if not all(line.strip() for line in lines):
+        proc.kill()
+        raise AssertionError(f"no worker pids ({lines!r}); stderr: {proc.communicate()[1][-2000:]}")
+    pids = [int(line) for line in lines]
+    proc.kill()
+    proc.wait(timeout=10)
+    deadline = time.time() + 10
+    alive = pids
+    while alive and time.time() < deadline:
+        time.sleep(0.2)
+        alive = []
+        for pid in pids:
+            try:
+                os.kill(pid, 0)
+            except ProcessLookupError:
+                continue
+            # a zombie waiting for its reaper counts as gone
+            try:
+                with open(f"/proc/{pid}/stat") as fh:
+                    if fh.read().split(")")[-1].split()[0] == "Z":
+                        continue
+            except OSError:
+                continue
+            alive.append(pid)
+    for pid in alive:
+        os.kill(pid, signal.SIGKILL)
+    assert not alive, f"workers {alive} outlived their killed parent"
