@@ -114,6 +114,7 @@ def test_cli_runs_and_prints_json(tmp_path, capsys):
     ["experiment", "noise", "--policy", "does/not/exist.json", "--out", "X"],
     ["experiment", "targets", "--policy", "P", "--moving-velocity", "2", "0", "--out", "X"],
     ["experiment", "queue", "--w", "2", "--out", "X"],
+    ["experiment", "queue", "--w", "nan", "--out", "X"],
     ["experiment", "queue", "--seeker-theta-max", "0", "--out", "X"],
     ["experiment", "queue", "--policy", "does/not/exist.json", "--out", "X"],
     ["experiment", "queue", "--steps", "0", "--out", "X"],
