@@ -176,11 +176,12 @@ def test_the_compilation_notice_appears_only_with_a_cold_cache(tmp_path):
     assert COMPILE_NOTICE not in presets.stderr  # commands that compile nothing say nothing
 
 
-def test_bad_input_with_a_cold_cache_is_still_one_line(tmp_path):
+@pytest.mark.parametrize("argv", [["experiment", "weights", "--pairs", "1,0"], ["experiment", "vicsek", "--w", "2"],
+                                  ["experiment", "queue", "--n", "5"]])
+def test_bad_input_with_a_cold_cache_is_still_one_line(tmp_path, argv):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    res = subprocess.run([sys.executable, "-m", "pssim", "experiment", "weights", "--pairs", "1,0",
-                          "--out", str(tmp_path / "x")], capture_output=True, text=True, env=env, cwd=ROOT,
-                         timeout=300)
+    res = subprocess.run([sys.executable, "-m", "pssim", *argv, "--out", str(tmp_path / "x")],
+                         capture_output=True, text=True, env=env, cwd=ROOT, timeout=300)
     assert res.returncode == 2
     assert res.stderr.strip().startswith("pssim: error:") and "\n" not in res.stderr.strip(), res.stderr
 

@@ -67,15 +67,15 @@ def numba_cache_cold(command: str) -> bool:
     import importlib
     from pathlib import Path
 
-    for module, name in _COMPILING.get(command, ()):
+    cold = False
+    for module, name in _COMPILING.get(command, ()):  # imports every module (eager kernels compile here)
         try:
             cache = getattr(importlib.import_module(module), name)._cache
             index = Path(cache._cache_file._index_path)
         except Exception:  # noqa: BLE001 - a missing layer or other numba internals: say nothing
             continue
-        if not index.exists():
-            return True
-    return False
+        cold |= not index.exists()
+    return cold
 
 
 class _CompileNotice:
