@@ -59,6 +59,14 @@ def cmd_protocol(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from evaluation.reproduce.report import build_report
+
+    build_report(args.calibration, args.protocol, args.queue, out=args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def _common(c) -> None:
     c.add_argument("--out", required=True, metavar="DIR", help="output folder (new or empty, unless --force/--resume)")
     c.add_argument("--train-steps", type=positive_int("--train-steps"), default=10000,
@@ -91,4 +99,10 @@ def register(sub) -> None:
     r.add_argument("--runs", type=positive_int("--runs"), default=30, help="training runs (default 30)")
     r.add_argument("--episodes", type=positive_int("--episodes"), default=5000, help="episodes per run (default 5000)")
     r.set_defaults(func=cmd_protocol)
+    w = rsub.add_parser("report", help="REPRODUCTION.md from the calibration, protocol and queue results")
+    w.add_argument("--calibration", required=True, metavar="PATH", help="calibration folder or calibration.json")
+    w.add_argument("--protocol", metavar="PATH", help="protocol folder or protocol.json")
+    w.add_argument("--queue", metavar="PATH", help="queue experiment folder or summary.json")
+    w.add_argument("--out", default="REPRODUCTION.md", help="the Markdown file to write (default REPRODUCTION.md)")
+    w.set_defaults(func=cmd_report)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
