@@ -46,7 +46,7 @@ from numba import njit
 
 from .config import PerceptionConfig
 from .fast.knn import knn
-from .fast.step import bin_noisy, pick_action, row_cumsums
+from .fast.step import percept_state, pick_action, row_cumsums
 from .world import Observation
 
 #: the spawn-key element that derives the perception stream from the world's reset seed
@@ -240,21 +240,14 @@ def percept_of(obs, k: int) -> Percept | None:
 
 @njit(cache=True)
 def percept_states(hx, hy, ux, uy, wx, wy, cos_th, theta_th, noise, use_noise, out):
-    """Percept states (N,) from perceived vectors, binned as :func:`pssim.fast.step.percept_all` does."""
+    """Percept states (N,) from perceived vectors, binned by :func:`pssim.fast.step.percept_state`
+    (the same function :func:`pssim.fast.step.percept_all` uses)."""
     for i in range(hx.shape[0]):
-        h0 = hx[i]
-        h1 = hy[i]
         if use_noise:
-            bn = bin_noisy(h0, h1, ux[i], uy[i], noise[i, 0], theta_th)
-            bt = bin_noisy(h0, h1, wx[i], wy[i], noise[i, 1], theta_th)
+            out[i] = percept_state(hx[i], hy[i], ux[i], uy[i], wx[i], wy[i], cos_th, theta_th, noise[i, 0],
+                                   noise[i, 1], True)
         else:
-            nn = math.sqrt(ux[i] * ux[i] + uy[i] * uy[i])
-            nt = math.sqrt(wx[i] * wx[i] + wy[i] * wy[i])
-            aln = np.int64((h0 * ux[i] + h1 * uy[i] >= cos_th * nn) | (nn == 0.0))
-            alt = np.int64((h0 * wx[i] + h1 * wy[i] >= cos_th * nt) | (nt == 0.0))
-            bn = aln + (1 - aln) * 2 * np.int64(h0 * uy[i] - h1 * ux[i] > 0)
-            bt = alt + (1 - alt) * 2 * np.int64(h0 * wy[i] - h1 * wx[i] > 0)
-        out[i] = 3 * bn + bt
+            out[i] = percept_state(hx[i], hy[i], ux[i], uy[i], wx[i], wy[i], cos_th, theta_th, 0.0, 0.0, False)
 
 
 @njit(cache=True)

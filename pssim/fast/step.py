@@ -65,6 +65,25 @@ def bin_noisy(hx, hy, rx, ry, noise, theta_th):
     return 1
 
 
+@njit(cache=True, inline="always")
+def percept_state(h0, h1, ux, uy, wx, wy, cos_th, theta_th, noise_n, noise_t, use_noise):
+    """The state 3 s_n + s_t of one agent with heading (h0, h1), neighbour vector u and target
+    vector w (docs/model.md section 2): with noise the noisy signed angles, else trig-free."""
+    if use_noise:
+        bn = bin_noisy(h0, h1, ux, uy, noise_n, theta_th)
+        bt = bin_noisy(h0, h1, wx, wy, noise_t, theta_th)
+    else:
+        # aligned iff h.r >= cos(theta_th)|r| or r = 0, else left iff h x r > 0 (branch-free:
+        # the bins are unpredictable)
+        nn = math.sqrt(ux * ux + uy * uy)
+        nt = math.sqrt(wx * wx + wy * wy)
+        aln = np.int64((h0 * ux + h1 * uy >= cos_th * nn) | (nn == 0.0))
+        alt = np.int64((h0 * wx + h1 * wy >= cos_th * nt) | (nt == 0.0))
+        bn = aln + (1 - aln) * 2 * np.int64(h0 * uy - h1 * ux > 0)
+        bt = alt + (1 - alt) * 2 * np.int64(h0 * wy - h1 * wx > 0)
+    return 3 * bn + bt
+
+
 @njit(cache=True)
 def percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, out):
     """Percept states (N,) into out from the neighbour sets nbrs (N, k), ascending index.
@@ -80,23 +99,11 @@ def percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise
             j = nbrs[i, s]
             ux += hx[j]
             uy += hy[j]
-        wx = tx - px[i]
-        wy = ty - py[i]
         if use_noise:
-            bn = bin_noisy(hx[i], hy[i], ux, uy, noise[i, 0], theta_th)
-            bt = bin_noisy(hx[i], hy[i], wx, wy, noise[i, 1], theta_th)
+            out[i] = percept_state(hx[i], hy[i], ux, uy, tx - px[i], ty - py[i], cos_th, theta_th,
+                                   noise[i, 0], noise[i, 1], True)
         else:
-            # aligned iff h.r >= cos(theta_th)|r| or r = 0, else left iff h x r > 0 (branch-free:
-            # the bins are unpredictable)
-            h0 = hx[i]
-            h1 = hy[i]
-            nn = math.sqrt(ux * ux + uy * uy)
-            nt = math.sqrt(wx * wx + wy * wy)
-            aln = np.int64((h0 * ux + h1 * uy >= cos_th * nn) | (nn == 0.0))
-            alt = np.int64((h0 * wx + h1 * wy >= cos_th * nt) | (nt == 0.0))
-            bn = aln + (1 - aln) * 2 * np.int64(h0 * uy - h1 * ux > 0)
-            bt = alt + (1 - alt) * 2 * np.int64(h0 * wy - h1 * wx > 0)
-        out[i] = 3 * bn + bt
+            out[i] = percept_state(hx[i], hy[i], ux, uy, tx - px[i], ty - py[i], cos_th, theta_th, 0.0, 0.0, False)
 
 
 @njit(cache=True)
