@@ -104,7 +104,7 @@ def test_calibration_end_to_end_tiny(tmp_path):
     withs2 = [t for t in s["readings"] if "stage2" in t]
     assert len(withs2) == 1 and set(withs2[0]["stage2"]) == {"coarse", "fine", "distance"}
     assert s["adopted"] == withs2[0]["reading"]  # only a reading with every figure can be adopted
-    for name in ("calibration.md", "calibration.csv", "runs.csv", "calibration.json"):
+    for name in ("calibration.md", "calibration.csv", "runs.csv", "calibration.json", "calibration.png"):
         assert (tmp_path / "c" / name).stat().st_size > 0
     data = json.loads((tmp_path / "c" / "calibration.json").read_text())
     assert data["scale"]["runs"] == 2 and data["scale"]["episodes"] == 2

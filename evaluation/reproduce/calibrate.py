@@ -19,6 +19,7 @@ Layout of ``out``::
     calibration.csv                 one row per reading: medians, errors, the scores
     calibration.json                the same, with the scale, the readings and the targets
     calibration.md                  the readings x figures table
+    calibration.png                 the same as a heatmap of the errors
 """
 
 from __future__ import annotations
@@ -98,7 +99,7 @@ ROLLOUT_KEYS = ("polarization_aligned", "polarization_mean", "polarization_stead
                 "elongation_steady", "polarization_after_arrival", "first_arrival", "success")
 POLICY_KEYS = ("entropy", "certainty", "deterministic_rows", "conflict_miss", "state2_action", "state2_p",
                "state6_action", "state6_p")
-OWNED = ("train", "runs.csv", "calibration.csv", "calibration.json", "calibration.md")
+OWNED = ("train", "runs.csv", "calibration.csv", "calibration.json", "calibration.md", "calibration.png")
 
 
 def policy_figures(pol: Policy) -> dict[str, Any]:
@@ -267,6 +268,7 @@ def run_calibration(out: str | Path, *, readings: Sequence[str] | None = None, r
     write_csv(out / "calibration.csv", [_flat(table[r.name]) for r in ranked])
     atomic_write_text(out / "calibration.json", json.dumps(summary, indent=1, default=_json) + "\n")
     atomic_write_text(out / "calibration.md", format_markdown(summary))
+    plot_calibration(summary, out / "calibration.png")
     return summary
 
 
@@ -330,3 +332,36 @@ def format_markdown(summary: dict[str, Any]) -> str:
 
 __all__ = ["FIRST_READING", "READINGS", "READING_NAMES", "SETTINGS", "run_calibration", "policy_figures", "aggregate",
            "format_markdown", "CalibrationError", "BY_KEY"]
+
+
+def plot_calibration(summary: dict[str, Any], path: str | Path) -> Path:
+    """A heatmap of the capped errors, readings (rows, best first) x figures: the table to look at."""
+    from evaluation.figures import plt
+
+    figs = [f for f in TARGETS]
+    rows = summary["readings"]
+    E = np.full((len(rows), len(figs)), np.nan)
+    for i, t in enumerate(rows):
+        for j, f in enumerate(figs):
+            e = f.error(t["figures"].get(f.key))
+            if e is not None:
+                E[i, j] = e
+    fig, ax = plt.subplots(figsize=(1.5 + 0.8 * len(figs), max(4.0, 2.2 + 0.36 * len(rows))), layout="constrained")
+    im = ax.imshow(E, cmap="RdYlGn_r", vmin=0, vmax=3, aspect="auto")
+    for i in range(len(rows)):
+        for j, f in enumerate(figs):
+            v = rows[i]["figures"].get(f.key)
+            if v is not None:
+                ax.text(j, i, f"{v:.2f}" if f.key != "deterministic_rows" else f"{v:.0f}", ha="center", va="center",
+                        fontsize=7)
+    ax.set_xticks(range(len(figs)), [f"{f.key}\n(paper {f.paper_text})" for f in figs], rotation=60, ha="right",
+                  fontsize=7)
+    ax.set_yticks(range(len(rows)), [f"{t['reading']} ({t['score_all']:.2f})" for t in rows], fontsize=8)
+    sc = summary["scale"]
+    ax.set_title(f"error / scale (capped at 3) per reading; {sc['runs']} runs x {sc['episodes']} episodes, "
+                 f"N = {sc['N']}", fontsize=9)
+    fig.colorbar(im, ax=ax, fraction=0.03, pad=0.01, label="capped error (scale units)")
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
