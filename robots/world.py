@@ -20,6 +20,9 @@ body is thrown far away (a physics blow-up). Contacts, tipped and stuck robots a
 saturation are counted by monitors (:mod:`robots.monitors`): the world runs
 :func:`~robots.monitors.default_monitors` itself unless built with ``monitors=()``, and
 :meth:`PyBulletWorld.physics_summary` reports them.
+
+Actuation, body variation and faults (``actuation=``, ``faults=``; docs/physics.md, section 17)
+act physically (:mod:`robots.actuation`) with the draws of :mod:`pssim.faults`, the twin's.
 """
 
 from __future__ import annotations
@@ -35,11 +38,13 @@ import numpy as np
 from numba import njit
 
 from pssim.arena import Arena
-from pssim.config import ArenaConfig, ScenarioConfig
+from pssim.config import ActuationConfig, ArenaConfig, FaultConfig, ScenarioConfig
+from pssim.faults import make_actuation, make_faults
 from pssim.perception import Perception
 from pssim.world import Observation, World, as_seed_sequence, initial_state, target_at
 
 from ._pb import pb
+from .actuation import body_masses, perturb_wheels, push_forces, vary_bodies
 from .drive import _wheel_speeds_into
 from .arena import build_arena_bodies
 from .errors import RobotError, SimulationError
@@ -143,6 +148,11 @@ class PyBulletWorld(World):
         arena: an :class:`pssim.config.ArenaConfig`: walls and obstacles as fixed collision
             bodies (:func:`robots.arena.build_arena_bodies`), dense starts; checked against the
             scenario with the robot's footprint radius as the clearance.
+        actuation: an :class:`pssim.config.ActuationConfig`: wheel gain noise and radius bias,
+            motor torque, battery speed drop, per-robot mass and wheel friction
+            (:mod:`robots.actuation`); None or the defaults: nominal robots.
+        faults: an :class:`pssim.config.FaultConfig`: robots that stop, turn one way only, or
+            are pushed; None or empty: none.
 
     Attributes:
         client: the PyBullet client id (pass it as ``physicsClientId`` on every call).
@@ -156,6 +166,9 @@ class PyBulletWorld(World):
         command: the last :class:`~robots.monitors.DriveCommand` sent by :meth:`apply_turns`
             (None after reset, until the first one).
         up_z: (N,) the z component of each body's z axis at the last read (cos of its tilt).
+        actuation, faults: the :class:`pssim.faults.Actuation` / :class:`pssim.faults.Faults`
+            of the run (None when nominal), with what was drawn at reset.
+        masses: (N,) each robot's total mass in the engine, kg (after any mass variation).
 
     Raises:
         RobotError: the robot cannot drive this scenario (speed above its limit, start
@@ -165,8 +178,11 @@ class PyBulletWorld(World):
     def __init__(self, scenario: ScenarioConfig, robot: str | Path | RobotSpec = "epuck",
                  physics: PhysicsConfig | None = None, *, robot_overrides: dict[str, Any] | None = None,
                  monitors: Iterable[Monitor] | None = None, perception: Perception | None = None,
-                 arena: ArenaConfig | None = None):
+                 arena: ArenaConfig | None = None, actuation: ActuationConfig | None = None,
+                 faults: FaultConfig | None = None):
         self.scenario = scenario
+        self.actuation = make_actuation(actuation, scenario)
+        self.faults = make_faults(faults, scenario)
         self.perception = perception
         if perception is not None:
             perception.check(scenario)
@@ -205,6 +221,7 @@ class PyBulletWorld(World):
         self._n = scenario.N
         self.command: DriveCommand | None = None
         self.up_z = np.ones(self._n)
+        self.masses: np.ndarray | None = None
         self._obs: Observation | None = None
 
     # -- setup ------------------------------------------------------------------------------
@@ -280,6 +297,9 @@ class PyBulletWorld(World):
         self._left, self._right, casters, others = self._classify_links(self.body_ids[0])
         self._joints = self._left + self._right
         force = ph.motor_force if ph.motor_force is not None else sp.max_effort
+        act = self.actuation
+        if act is not None and act.config.motor_force_frac != 1.0:
+            force = force * act.config.motor_force_frac
         self._forces = [force] * len(self._joints)
         nl = len(self._left)
         self._signs = np.array(list(sp.left_signs) + list(sp.right_signs), dtype=float)
@@ -290,6 +310,10 @@ class PyBulletWorld(World):
             for c in casters:
                 pb.changeDynamics(b, c, lateralFriction=ph.caster_friction, spinningFriction=0.0,
                                   rollingFriction=0.0, physicsClientId=cid)
+        if act is not None and (act.config.mass_spread_pct > 0 or act.config.wheel_friction_spread_pct > 0):
+            vary_bodies(cid, self.body_ids, self._joints, act.mass_factor, act.friction_factor, ph.wheel_friction,
+                        vary_mass=act.config.mass_spread_pct > 0, vary_friction=act.config.wheel_friction_spread_pct > 0)
+        self.masses = body_masses(cid, self.body_ids) if self.faults is not None else None
         # no collision groups: every link (wheels included) collides with the ground and with every
         # link of the other robots; a robot's own links never collide with each other (the URDF is
         # loaded without URDF_USE_SELF_COLLISION), which is the one filtering a wheel needs
@@ -311,6 +335,10 @@ class PyBulletWorld(World):
         ss = as_seed_sequence(seed)
         rng = np.random.default_rng(ss)
         pos, heads = initial_state(self.scenario, rng) if self.arena is None else self.arena.start_state(rng)
+        if self.actuation is not None:
+            self.actuation.reset(ss)
+        if self.faults is not None:
+            self.faults.reset(ss)
         self._build(pos, heads)
         self.t = 0
         self._obs = self._read()
@@ -341,9 +369,20 @@ class PyBulletWorld(World):
         sp, n = self.spec, self._n
         wl, wr, planned = np.empty(n), np.empty(n), np.empty(n)
         saturated = np.empty(n, dtype=np.bool_)
-        _wheel_speeds_into(self._v, turn_rad, float(self.scenario.dt), float(sp.wheel_radius_left_m),
+        flt, act = self.faults, self.actuation
+        drive_turn = turn_rad if flt is None else flt.turns(turn_rad, self.t)
+        _wheel_speeds_into(self._v, drive_turn, float(self.scenario.dt), float(sp.wheel_radius_left_m),
                            float(sp.wheel_radius_right_m), float(sp.effective_track_m), float(sp.max_wheel_speed),
                            self.physics.saturation == "clip", wl, wr, saturated, planned)
+        if act is not None:
+            perturb_wheels(wl, wr, act.gain_noise(self.t), act.speed_factor(self.t), act.radius_factor,
+                           float(sp.max_wheel_speed))
+        if flt is not None:
+            stopped = flt.stopped_mask(self.t)
+            wl[stopped] = 0.0
+            wr[stopped] = 0.0
+            planned[stopped] = 0.0
+            saturated[stopped] = False
         self.command = DriveCommand(turn_rad, planned, saturated)
         # only robots whose targets changed get a new command: re-sending the same velocity
         # motor command (same targets, same forces) sets the same motor state in Bullet
@@ -356,7 +395,10 @@ class PyBulletWorld(World):
 
     def step(self) -> Observation:
         cid = self.client
-        if self.physics.engine_substeps:
+        pushed = None if self.faults is None else self.faults.push_now(self.t)
+        if pushed is not None and pushed.size:
+            self._pushed_step(pushed)
+        elif self.physics.engine_substeps:
             pb.stepSimulation(physicsClientId=cid)
         else:
             for _ in range(self.substeps):
@@ -368,6 +410,21 @@ class PyBulletWorld(World):
         for m in self.monitors:
             m.on_step(self, obs)
         return self.observe()
+
+    def _pushed_step(self, idx: np.ndarray) -> None:
+        """One control period whose first physics step carries the push (physics steps one by one,
+        since Bullet applies an external force over every sub-step of one stepSimulation)."""
+        cid, ph, flt = self.client, self.physics, self.faults
+        heads = self._obs.headings
+        push_forces(cid, self.body_ids, idx, flt.push_directions(heads, idx), self.masses,
+                    flt.config.push_speed_m_s, ph.timestep)
+        if ph.engine_substeps:
+            pb.setPhysicsEngineParameter(fixedTimeStep=ph.timestep, numSubSteps=0, physicsClientId=cid)
+        for _ in range(self.substeps):
+            pb.stepSimulation(physicsClientId=cid)
+        if ph.engine_substeps:
+            pb.setPhysicsEngineParameter(fixedTimeStep=self.scenario.dt, numSubSteps=self.substeps,
+                                         physicsClientId=cid)
 
     def close(self) -> None:
         if self.client >= 0:

@@ -58,7 +58,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from pssim.config import ArenaConfig, PerceptionConfig, ScenarioConfig
+from pssim.config import ActuationConfig, ArenaConfig, FaultConfig, PerceptionConfig, ScenarioConfig
 from pssim.fileio import json_default, prepare_output_dir
 from pssim.kinematic import KinematicWorld
 from pssim.perception import make_perception
@@ -124,16 +124,22 @@ def _job(job: dict, progress=None) -> dict:
     pol = Policy.from_dict(job["policy"], source="policy")
     arena = ArenaConfig.from_dict(job.get("arena", {}))
     perception = make_perception(PerceptionConfig.from_dict(job.get("perception", {})), pol.k)
+    # actuation and faults (docs/physics.md, section 17): the same draws in both worlds; the twin
+    # turns its gain noise and radius bias into turn and speed errors with the robot's track
+    actuation = ActuationConfig.from_dict(job.get("actuation", {}))
+    faults = FaultConfig.from_dict(job.get("faults", {}))
     t0 = time.perf_counter()
     observers: list = []
     if kind == "kinematic":
-        world = KinematicWorld(sc, perception=perception, arena=arena)
+        world = KinematicWorld(sc, perception=perception, arena=arena, actuation=actuation, faults=faults,
+                               track_m=job.get("track_m"))
         twin_monitors = [DistanceMonitor(), SpeedMonitor()]
         observers += twin_monitors
         snap = _NavigationSnapshot(sc.arrival_radius, lambda w: twin_monitors)
     else:
         world = PyBulletWorld(sc, robot["path"], PhysicsConfig.from_dict(job["physics"]),
-                              robot_overrides=robot["overrides"], perception=perception, arena=arena)
+                              robot_overrides=robot["overrides"], perception=perception, arena=arena,
+                              actuation=actuation, faults=faults)
         snap = _NavigationSnapshot(sc.arrival_radius, lambda w: w.monitors)
     observers.append(snap)
     try:
@@ -192,7 +198,8 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
              sigma_deg: float = 0.0, tolerances: dict[str, float] | None = None, progress: bool = True,
              workers: int = 1, force: bool = False, short_run: str = "refuse", calibrate: bool = True,
              video: str | Path | None = None, perception: PerceptionConfig | None = None,
-             arena: ArenaConfig | None = None) -> dict:
+             arena: ArenaConfig | None = None, actuation: ActuationConfig | None = None,
+             faults: FaultConfig | None = None) -> dict:
     """Run one policy in both worlds on the same scenario and seeds; write and return the report.
 
     Args:
@@ -218,6 +225,9 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
             a calibration FAIL makes the validation FAIL.
         video: a video of the run (the demo's side-by-side) for report.html: embedded when small
             enough, else linked (:mod:`evaluation.report`).
+        perception, arena: ``[perception]`` and ``[arena]`` (docs/model.md, section 16).
+        actuation, faults: ``[actuation]`` and ``[faults]`` (docs/physics.md, section 17), in
+            both worlds with the same draws (the twin gets the robot's track).
 
     Returns:
         The report: ``format``, ``version``, ``created``, ``robot`` (RobotSpec dict, ``urdf`` =
@@ -270,6 +280,9 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
     # and obstacles the robot's footprint radius
     perception, arena = perception or PerceptionConfig(), arena or ArenaConfig()
     perception.check_scenario(scenario)
+    actuation, faults = actuation or ActuationConfig(), faults or FaultConfig()
+    actuation.check_scenario(scenario)
+    faults.check_scenario(scenario)
     probe = PyBulletWorld(scenario, robot_path, physics, robot_overrides=overrides, arena=arena)
     prepared_changes = list(probe.prepared.changes)
     world_spec = probe.spec
@@ -296,7 +309,8 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
     twin_arena = dataclasses.replace(arena, agent_radius_m=max(arena.agent_radius_m, world_spec.footprint_radius))
     jobs = [{"kind": kind, "seed": s, "scenario": sc_dict, "policy": pol_dict, "robot": rob, "physics": ph_dict,
              "steps": steps, "sigma_deg": sigma_deg, "perception": perception.to_dict(),
-             "arena": (arena if kind == "pybullet" else twin_arena).to_dict()}
+             "arena": (arena if kind == "pybullet" else twin_arena).to_dict(),
+             "actuation": actuation.to_dict(), "faults": faults.to_dict(), "track_m": world_spec.effective_track_m}
             for s in seed_list for kind in ("pybullet", "kinematic")]
     results: list[dict] = run_jobs(_job, jobs, workers=workers, desc=f"validate {world_spec.name}", unit="step",
                                    progress=progress, total=len(jobs) * steps, report=True)
@@ -340,6 +354,7 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         "policy": {"k": policy.k, "m": policy.m, "dtheta_deg": policy.dtheta_deg, "theta_th_deg": policy.theta_th_deg,
                    "provenance": policy.provenance},
         "perception": perception.to_dict(), "arena": arena.to_dict(),
+        "actuation": actuation.to_dict(), "faults": faults.to_dict(),
         "sigma_deg": sigma_deg, "seeds": seed_list, "steps": steps, "workers": workers,
         "max_turn_per_period_deg": math.degrees(world_spec.max_turn_per_period(scenario.v, scenario.dt)),
         "largest_commanded_turn_deg": (policy.m - 1) / 2 * policy.dtheta_deg,

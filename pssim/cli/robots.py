@@ -239,6 +239,9 @@ def _validate_settings(args) -> dict:
     # [perception] and [arena] (docs/model.md, section 16), checked against the scenario validate builds
     out["perception"] = cfg.perception if cfg is not None else None
     out["arena"] = cfg.arena if cfg is not None else None
+    # [actuation] and [faults] (docs/physics.md, section 17)
+    out["actuation"] = cfg.actuation if cfg is not None else None
+    out["faults"] = cfg.faults if cfg is not None else None
     return out
 
 
@@ -257,7 +260,8 @@ def _cmd_validate(args) -> int:
                       physics=st["physics"], robot_overrides=st["overrides"],
                       sigma_deg=st["sigma"], tolerances=tol, progress=not (args.no_progress or args.json),
                       workers=args.workers, force=args.force, short_run=args.short_run,
-                      calibrate=not args.no_calibrate, perception=st["perception"], arena=st["arena"])
+                      calibrate=not args.no_calibrate, perception=st["perception"], arena=st["arena"],
+                      actuation=st["actuation"], faults=st["faults"])
     if args.json:
         agg = report["aggregate"]
         print(json.dumps({"outcome": report["outcome"], "passed": report["passed"], "out": args.out,
