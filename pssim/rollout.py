@@ -5,6 +5,14 @@ logs, physics monitors) are observers with optional methods ``on_reset(world, ob
 ``on_step(world, obs, states, actions)``, ``on_close(world)`` and ``result() -> dict``, whose
 items are merged into :attr:`RolloutResult.extra` (and so into its summary) at the end.
 
+Two paths, one result: :func:`rollout` runs a PS policy in the paper's point-agent world
+(no perception model, no arena, no observers; :func:`fast_path_refusal` says when) in the
+fused numba kernel :func:`pssim.fast.rollout.rollout_loop`, from the same seeds and random
+numbers, with the same metric functions; everything else (the robot world, baselines,
+perception models, arenas, recorders) steps through the World interface. The two give equal
+results (states, actions and every per-step series bit for bit,
+``tests/test_fast_rollout.py``); ``path="world"`` forces the World interface.
+
 Windows used in summaries (see model.md: the peak elongation comes just before arrival, so
 a steady navigation window is reported as well):
 - alignment time: polarization is read at ``align_step`` (100 by default, the paper's t=100)
@@ -35,10 +43,12 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from .episode import rollout_seeds
+from .episode import CHUNK_STEPS, rollout_seeds
 from .fast.decide import decide
 from .fast.knn import GRID_THRESHOLD, knn_workspace
 from .fast.measure import measure_step, order_step
+from .fast.rollout import rollout_loop
+from .kinematic import KinematicWorld
 from .perception import decide_from_percept, percept_of
 from .policy import Policy
 from .world import Observation, World
@@ -69,6 +79,7 @@ class RolloutResult:
     longitudinal_order: np.ndarray | None = None  # (steps + 1,) model.md section 15.1
     centroid: np.ndarray | None = None  # (steps + 1, 2) the group's mean position
     target_distance_mean: np.ndarray | None = None  # (steps + 1,) mean over agents of |p_i - target|
+    path: str = "world"  # which implementation ran it: "world" (the World interface) or "fast" (fused)
 
     @property
     def steps(self) -> int:
@@ -266,9 +277,38 @@ def _call(observers: Iterable, name: str, *args) -> None:
             fn(*args)
 
 
+#: the ``path`` values of :func:`rollout`
+ROLLOUT_PATHS = ("auto", "world", "fast")
+
+
+def fast_path_refusal(world: World, policy, observers: Iterable = ()) -> str | None:
+    """Why :func:`rollout` cannot run this rollout in the fused kernel, or None when it can.
+
+    The fused frozen rollout (:func:`pssim.fast.rollout.rollout_loop`) is the World-interface
+    rollout bit for bit exactly when: the world is a :class:`pssim.kinematic.KinematicWorld`
+    itself (not a subclass), with the paper's exact global perception (no perception model:
+    no range limit, packet loss, bearing or target noise, latency) and no arena (no walls,
+    obstacles or dense start); the controller is a PS :class:`Policy` or a
+    :class:`PSController` itself; and nothing observes the steps (no observers or recorders).
+    Sensory noise (``sigma_deg``), a moving target, recorded positions, any N and a progress
+    callback are all on the fast path.
+    """
+    if type(world) is not KinematicWorld:
+        return f"the world is a {type(world).__name__}, not the point-agent KinematicWorld"
+    if world.perception is not None:
+        return "the world has a perception model (docs/model.md, section 16.1)"
+    if world.arena is not None:
+        return "the world has an arena (docs/model.md, section 16.2)"
+    if not (isinstance(policy, Policy) or type(policy) is PSController):
+        return f"the controller is a {type(policy).__name__}, not a PS policy"
+    if list(observers):
+        return "observers watch the steps"
+    return None
+
+
 def rollout(world: World, policy, steps: int | None = None, seed: int | np.random.SeedSequence = 0, *,
             sigma_deg: float = 0.0, observers: Iterable = (), record_positions_every: int = 0,
-            align_step: int = 100, progress=None) -> RolloutResult:
+            align_step: int = 100, progress=None, path: str = "auto") -> RolloutResult:
     """Run a frozen policy for ``steps`` control steps and measure the group every step.
 
     Args:
@@ -281,9 +321,97 @@ def rollout(world: World, policy, steps: int | None = None, seed: int | np.rando
         observers: recorders called after reset and after every step.
         record_positions_every: keep positions/headings every this many steps (0 = never).
         align_step: step at which "polarization after alignment" is read (paper: 100).
-        progress: optional callable(n) called with 1 after each step (a progress bar).
+        progress: optional callable(n) called with the number of steps just done (1 after each
+            step on the World path, a chunk of steps on the fast path): a progress bar.
+        path: "auto" runs the fused kernel (:func:`pssim.fast.rollout.rollout_loop`) whenever
+            :func:`fast_path_refusal` allows it, else the World interface; "world" always the
+            World interface; "fast" the fused kernel or a ValueError saying why not. Both
+            give the same result (``tests/test_fast_rollout.py``); ``RolloutResult.path`` says
+            which ran. The fast path leaves the world as reset (it never steps it).
     """
+    if path not in ROLLOUT_PATHS:
+        raise ValueError(f"path must be one of {ROLLOUT_PATHS}, got {path!r}")
+    if int(record_positions_every) < 0:
+        raise ValueError(f"record_positions_every must be >= 0, got {record_positions_every!r}")
     observers = list(observers)
+    if path != "world":
+        why = fast_path_refusal(world, policy, observers)
+        if why is None:
+            return _fast_rollout(world, policy, steps, seed, sigma_deg, record_positions_every, align_step, progress)
+        if path == "fast":
+            raise ValueError(f"no fast path for this rollout: {why}")
+    return _world_rollout(world, policy, steps, seed, sigma_deg, observers, record_positions_every, align_step,
+                          progress)
+
+
+def _fast_rollout(world: KinematicWorld, policy, steps: int | None, seed, sigma_deg: float, record_every: int,
+                  align_step: int, progress) -> RolloutResult:
+    """:func:`rollout` in the fused kernel: the same seeds, random numbers and result record."""
+    steps = world.scenario.steps if steps is None else int(steps)
+    record_every = int(record_every)
+    sc = world.scenario
+    init_ss, act_ss, noise_ss = rollout_seeds(seed)
+    act_rng = np.random.default_rng(act_ss)
+    noise_rng = np.random.default_rng(noise_ss)
+    sigma = math.radians(sigma_deg)
+    ctrl = PSController(policy) if isinstance(policy, Policy) else policy
+    n, k, m = world.n_agents, ctrl.k, ctrl.m
+    obs = world.reset(init_ss)  # the start state from the world itself
+    P = np.array(obs.positions, dtype=np.float64, order="C")
+    Hd = np.array(obs.headings, dtype=np.float64, order="C")
+    if P.shape != (n, 2) or Hd.shape != (n, 2) or not 1 <= k < n:
+        raise ValueError(f"observation of {n} agents does not fit a policy with k = {k}")
+    px, py = np.ascontiguousarray(P[:, 0]), np.ascontiguousarray(P[:, 1])
+    hx, hy = np.ascontiguousarray(Hd[:, 0]), np.ascontiguousarray(Hd[:, 1])
+    # the world turns by np.cos/np.sin of each agent's turn tab[a]; the same values per action
+    cos_a, sin_a = np.cos(ctrl.turns), np.sin(ctrl.turns)
+    meas = _Measure(steps, n, sc.arrival_radius)
+    scount = np.zeros(9, dtype=np.int64)
+    acount = np.zeros(m, dtype=np.int64)
+    nbrs = np.zeros((n, k), dtype=np.int64)
+    kws = knn_workspace(n, k)
+    use_grid = n > GRID_THRESHOLD
+    cent = np.zeros(2)
+    n_rec = steps // record_every + 1 if record_every > 0 else 0
+    rec_p = np.empty((n_rec, n, 2)) if record_every > 0 else np.zeros((1, 1, 2))
+    rec_h = np.empty((n_rec, n, 2)) if record_every > 0 else np.zeros((1, 1, 2))
+    tx, ty = (float(v) for v in sc.target)
+    vx, vy = (float(v) for v in sc.target_velocity)
+    chunk = max(1, min(CHUNK_STEPS, steps, (1 << 21) // n))
+    no_noise = np.zeros((chunk, 1, 2))
+    H = np.ascontiguousarray(ctrl.H, dtype=np.float64)
+    Pold = np.empty_like(P)
+    t = 0
+    while True:
+        c = min(chunk, steps - t)
+        nz = noise_rng.normal(0.0, sigma, size=(c, n, 2)) if sigma > 0 else no_noise
+        U = act_rng.random((c, n))
+        rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, nz, sigma > 0, cos_a, sin_a,
+                     tx, ty, vx, vy, float(sc.dt), float(sc.v * sc.dt), t, c, math.cos(ctrl.theta_th_rad),
+                     float(ctrl.theta_th_rad), use_grid, scount, acount, kws, meas.arrival, meas.path,
+                     meas.path_at_arrival, meas.arrival_r2, ELONGATION_EPS, cent, meas.pol, meas.elo, meas.cdist,
+                     meas.centroid, meas.order, meas.tdist, meas._nn, record_every, rec_p, rec_h)
+        t += c
+        if progress is not None and c > 0:
+            progress(c)
+        if t >= steps:
+            break
+    res = RolloutResult(
+        seed=None if isinstance(seed, np.random.SeedSequence) else int(seed),
+        t=np.arange(steps + 1), polarization=meas.pol, elongation=meas.elo, centroid_distance=meas.cdist,
+        arrival_step=meas.arrival, path_length=meas.path, state_counts=scount, action_counts=acount,
+        align_step=align_step, path_to_arrival=meas.path_at_arrival,
+        longitudinal_order=meas.order, centroid=meas.centroid, target_distance_mean=meas.tdist, path="fast",
+    )
+    if record_every > 0:
+        res.positions, res.headings = rec_p, rec_h
+        res.position_steps = np.arange(0, steps + 1, record_every)
+    return res
+
+
+def _world_rollout(world: World, policy, steps: int | None, seed, sigma_deg: float, observers: list,
+                   record_positions_every: int, align_step: int, progress) -> RolloutResult:
+    """:func:`rollout` through the World interface: one Python step per control step."""
     steps = world.scenario.steps if steps is None else int(steps)
     init_ss, act_ss, noise_ss = rollout_seeds(seed)
     act_rng = np.random.default_rng(act_ss)

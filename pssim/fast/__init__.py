@@ -5,7 +5,10 @@
   glow, H update;
 - :mod:`pssim.fast.episode` - the fused episode loop (learning or frozen);
 - :mod:`pssim.fast.decide` - one frozen decision for all agents (World-interface rollouts);
-- :mod:`pssim.fast.measure` - the rollout's per-step group metrics.
+- :mod:`pssim.fast.measure` - the rollout's per-step group metrics;
+- :mod:`pssim.fast.rollout` - the fused frozen rollout of the point-agent world (decisions,
+  moves and those metrics in one loop), which :func:`pssim.rollout.rollout` takes when it is
+  equivalent to the World interface.
 
 Only compiled kernels live here; seeding, random numbers and result records are in
 :mod:`pssim.episode` and :mod:`pssim.rollout`. Tested against :mod:`pssim.model` in

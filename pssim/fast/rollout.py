@@ -1,0 +1,158 @@
+"""The fused frozen rollout of the point-agent world (numba): decisions, moves and per-step metrics.
+
+:func:`rollout_loop` runs ``nsteps`` control steps of a frozen PS policy in the paper's world
+(docs/model.md sections 1-4, no perception model, no arena) in one compiled call and measures
+the group after every step, exactly as :func:`pssim.rollout.rollout` does through the
+``World`` interface with a :class:`pssim.rollout.PSController` and
+:class:`pssim.kinematic.KinematicWorld`:
+
+- neighbour sets (:mod:`pssim.fast.knn`), percept states, action draw
+  (:func:`pssim.fast.step.percept_all`, :func:`pssim.fast.step.pick_action`), the turn and the
+  move (:func:`pssim.fast.step.turn_move`; the world's :func:`pssim.model.move` with the same
+  roundings), as in the fused episode :func:`pssim.fast.episode.episode_loop`;
+- then the metrics of the new state with the World path's own functions,
+  :func:`pssim.fast.measure.measure_step` (polarization, elongation, centroid distance,
+  arrivals, path length) and :func:`pssim.fast.measure.order_from_nearest` (the arithmetic of
+  :func:`pssim.fast.measure.order_step`: longitudinal order, mean target distance): one
+  implementation per equation. The nearest neighbour of the longitudinal order is read from
+  the k-nearest sets of the new positions (which the next step's percept needs anyway)
+  instead of a second O(N^2) scan: the same neighbour.
+
+Seeding, drawing the random numbers (a chunk of steps at a time), dispatch and the result
+record are :mod:`pssim.rollout`'s (:func:`pssim.rollout.rollout`, ``path="fast"``); tested
+equal to the World path in ``tests/test_fast_rollout.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .knn import _knn_brute_all, _knn_grid_all
+from .measure import measure_step, order_from_nearest
+from .step import percept_all, pick_action, row_cumsums, turn_move
+
+
+@njit(cache=True)
+def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, sin_a,
+                 tx, ty, vx, vy, dt, step, t0, nsteps, cos_th, theta_th, use_grid, scount, acount, kws,
+                 arrival, path, path_at_arrival, arrival_r2, eps, cent, pol, elo, cdist, centroid, order, tdist,
+                 nn, rec_every, rec_p, rec_h):
+    """``nsteps`` frozen steps from step t0 (t0 == 0 first measures the start state); in place.
+
+    Per step: percept states from the neighbour sets of the current positions, action draw,
+    turn and move; then the neighbour sets of the new positions (the next step's, and the
+    nearest neighbour of the longitudinal order among them) and the metrics of the new state.
+
+    Args:
+        H: (9, m) frozen edge weights.
+        px, py, hx, hy: (N,) positions and heading vectors (the kNN's and percept's layout);
+            P, Hd: (N, 2) the same state as rows (the metrics' layout), kept equal to them;
+            Pold: (N, 2) scratch for the positions before the move.
+        nbrs: (N, k) the neighbour sets of the current positions (computed here when t0 == 0).
+        U: (nsteps, N) uniforms; NZ: (nsteps, N, 2) angle noise, radians (read if use_noise).
+        cos_a, sin_a: (m,) cos and sin of each action's turn.
+        tx, ty, vx, vy, dt: target at t = 0, its velocity, the control period; step = v * dt.
+        scount, acount: (9,), (m,) state and action counts.
+        kws: the tuple from :func:`pssim.fast.knn.knn_workspace`.
+        arrival, path, path_at_arrival: (N,) as in :func:`pssim.fast.measure.measure_step`.
+        cent: float64[2], the centroid of the last measured step (set here when t0 == 0).
+        pol, elo, cdist, order, tdist: (steps + 1,), centroid (steps + 1, 2): the per-step series.
+        nn: (N, 1) int64, each agent's nearest other agent (scratch).
+        rec_every: keep P and Hd into rec_p, rec_h (K, N, 2) at steps divisible by it (0: never).
+    """
+    n = px.shape[0]
+    k = nbrs.shape[1]
+    ns, m = H.shape
+    row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = kws
+    states = np.empty(n, dtype=np.int64)
+    cum = np.empty(ns * m)
+    row_cumsums(H.reshape(ns * m), cum, ns, m)
+    out = np.empty(5)
+    out2 = np.empty(2)
+    if t0 == 0:
+        if use_grid:
+            _knn_grid_all(px, py, k, nbrs, False, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+        else:
+            _knn_brute_all(px, py, k, nbrs, False, row, cd, ci, bd, bi)
+        _nearest_of_sets(px, py, nbrs, nn)
+        _measure(0, P, Hd, tx, ty, 0.0, 0.0, False, Pold, False, arrival, path, path_at_arrival, arrival_r2, eps,
+                 cent, pol, elo, cdist, centroid, order, tdist, nn, out, out2, rec_every, rec_p, rec_h)
+    for ls in range(nsteps):
+        t = t0 + ls
+        percept_all(px, py, hx, hy, nbrs, tx + vx * dt * t, ty + vy * dt * t, cos_th, theta_th, NZ[ls], use_noise,
+                    states)
+        for i in range(n):
+            s = states[i]
+            a = pick_action(cum, s * m, m, U[ls, i])
+            scount[s] += 1
+            acount[a] += 1
+            Pold[i, 0] = px[i]
+            Pold[i, 1] = py[i]
+            npx, npy, nhx, nhy = turn_move(px[i], py[i], hx[i], hy[i], cos_a[a], sin_a[a], step)
+            px[i] = npx
+            py[i] = npy
+            hx[i] = nhx
+            hy[i] = nhy
+            P[i, 0] = npx
+            P[i, 1] = npy
+            Hd[i, 0] = nhx
+            Hd[i, 1] = nhy
+        # the new positions' neighbour sets, bounded by the last ones (a direct call per method,
+        # as in the fused episode)
+        if use_grid:
+            _knn_grid_all(px, py, k, nbrs, True, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+        else:
+            _knn_brute_all(px, py, k, nbrs, True, row, cd, ci, bd, bi)
+        _nearest_of_sets(px, py, nbrs, nn)
+        _measure(t + 1, P, Hd, tx + vx * dt * (t + 1), ty + vy * dt * (t + 1), cent[0], cent[1], True, Pold, True,
+                 arrival, path, path_at_arrival, arrival_r2, eps, cent, pol, elo, cdist, centroid, order, tdist,
+                 nn, out, out2, rec_every, rec_p, rec_h)
+
+
+@njit(cache=True, inline="always")
+def _nearest_of_sets(px, py, nbrs, nn):
+    """Each agent's nearest other agent, ties to the lower index, from its k nearest (N, k) in
+    ascending index: the lexicographically smallest (squared distance, index) of all agents is
+    in the set, so this is the neighbour of :func:`pssim.fast.measure.order_step`'s scan (the
+    same squared distances, the same strict comparison)."""
+    n, k = nbrs.shape
+    for i in range(n):
+        xi = px[i]
+        yi = py[i]
+        best = np.inf
+        bj = 0
+        for s in range(k):
+            j = nbrs[i, s]
+            dx = px[j] - xi
+            dy = py[j] - yi
+            d2 = dx * dx + dy * dy
+            if d2 < best:
+                best = d2
+                bj = j
+        nn[i, 0] = bj
+
+
+@njit(cache=True, inline="always")
+def _measure(i, P, Hd, tx, ty, pcx, pcy, has_prev, Pold, has_prev_p, arrival, path, path_at_arrival, arrival_r2, eps,
+             cent, pol, elo, cdist, centroid, order, tdist, nn, out, out2, rec_every, rec_p, rec_h):
+    """Step i's metrics into the series, as :class:`pssim.rollout._Measure` stores them."""
+    measure_step(P, Hd, tx, ty, pcx, pcy, has_prev, Pold, has_prev_p, arrival, path, path_at_arrival, i, arrival_r2,
+                 eps, out)
+    pol[i] = out[2]
+    elo[i] = out[3]
+    cdist[i] = out[4]
+    centroid[i, 0] = out[0]
+    centroid[i, 1] = out[1]
+    cent[0] = out[0]
+    cent[1] = out[1]
+    order_from_nearest(P, Hd, tx, ty, nn, out2)
+    order[i] = out2[0]
+    tdist[i] = out2[1]
+    if rec_every > 0 and i % rec_every == 0:
+        r = i // rec_every
+        for j in range(P.shape[0]):
+            rec_p[r, j, 0] = P[j, 0]
+            rec_p[r, j, 1] = P[j, 1]
+            rec_h[r, j, 0] = Hd[j, 0]
+            rec_h[r, j, 1] = Hd[j, 1]
