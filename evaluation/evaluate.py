@@ -43,6 +43,8 @@ RANK_FILES = ("ranking.csv", "ranking.json")
 
 
 def _one(args) -> RolloutResult:
+    """One rollout of evaluate or rank: in the fused kernel without a perception model or arena
+    (:func:`pssim.rollout.fast_path_refusal`), else through the World interface; equal results."""
     policy_dict, scenario_dict, steps, seed, sigma, every, *extra = args
     policy = Policy.from_dict(policy_dict)
     sc = ScenarioConfig.from_dict(scenario_dict)

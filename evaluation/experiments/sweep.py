@@ -124,7 +124,12 @@ class _Every:
 
 
 def rollout_job(job: dict[str, Any], report=None) -> RolloutResult:
-    """One frozen rollout from plain data (the runner's job function)."""
+    """One frozen rollout from plain data (the runner's job function).
+
+    :func:`pssim.rollout.rollout` runs a PS policy in this plain point-agent world in the fused
+    kernel (:func:`pssim.rollout.fast_path_refusal`; the same result as the World interface),
+    the baselines through the World interface; ``RolloutResult.path`` says which.
+    """
     ctrl = build_controller(job["controller"])
     world = KinematicWorld(ScenarioConfig.from_dict(job["scenario"]))
     bar = _Every(report) if report is not None else None
