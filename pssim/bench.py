@@ -10,6 +10,11 @@
   the same process, and the ratio fast path / reference;
 - ``baseline`` (with ``--baseline TREE``): this tree against another checkout, alternating
   in fresh processes on the same episodes;
+- ``evaluate_path``: frozen rollouts as ``pssim evaluate`` runs them (:func:`pssim.rollout.rollout`
+  with its metrics every step and positions every 10 steps: the fused rollout) against the
+  kernel's frozen episode (:func:`pssim.episode.evaluate_episode`) and the World interface
+  (``path="world"``), at N = 20 and 50 with the shipped policy, alternating on the same seeds
+  in the same process; medians, and the median of the per-seed ratios to the kernel;
 - ``scaling``: frozen-H agent-steps per second at N = 100, 1000, 10,000 with the grid
   (and brute force at 100 and 1000), at the paper's start density;
 - ``memory``: peak resident memory of a fresh process that runs one N = 50 training
@@ -142,6 +147,40 @@ def compare_trees(baseline: str, N: int, steps: int, reps: int) -> dict:
             "frozen_ratio": rate["this"][1] / rate["baseline"][1], "same_H": same_h}
 
 
+def evaluate_path_rates(N: int, steps: int, reps: int) -> dict:
+    """Frozen agent-steps/s at N: the kernel's frozen episode, the evaluate path (rollout() as
+    ``pssim evaluate`` calls it, the fused rollout) and the World interface, alternating on
+    seeds 0..reps-1 (the same trajectories on all three) with the shipped policy."""
+    from .policy import load_policy
+    from .rollout import rollout
+
+    pol = load_policy()
+    ag = AgentConfig(k=pol.k, m=pol.m, dtheta_deg=pol.dtheta_deg, theta_th_deg=pol.theta_th_deg)
+    sc = ScenarioConfig(N=N, steps=steps)
+    H = np.ascontiguousarray(pol.H, dtype=np.float64)
+    runs = {
+        "kernel": lambda seed: evaluate_episode(H, ag, sc, seed),
+        "evaluate": lambda seed: rollout(KinematicWorld(sc), pol, steps, seed, record_positions_every=10),
+        "world": lambda seed: rollout(KinematicWorld(sc), pol, steps, seed, record_positions_every=10, path="world"),
+    }
+    for fn in runs.values():  # compile / load the kernels
+        fn(10_000)
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    for seed in range(reps):
+        for name, fn in runs.items():
+            t = time.perf_counter()
+            fn(seed)
+            times[name].append(time.perf_counter() - t)
+    med = {name: float(np.median(v)) for name, v in times.items()}
+    ratio = [k / e for k, e in zip(times["kernel"], times["evaluate"])]
+    return {"N": N, "steps": steps, "reps": reps, "policy": "shipped default",
+            "kernel_frozen_agent_steps_per_s": N * steps / med["kernel"],
+            "evaluate_agent_steps_per_s": N * steps / med["evaluate"],
+            "world_agent_steps_per_s": N * steps / med["world"],
+            "evaluate_over_kernel": float(np.median(ratio)),
+            "world_over_kernel": float(np.median([k / w for k, w in zip(times["kernel"], times["world"])]))}
+
+
 def scaling_rates(sizes, steps_for, reps: int, brute_up_to: int = 1000) -> list[dict]:
     """Frozen-H agent-steps/s for large N with the grid (and brute force up to brute_up_to)."""
     ag = AgentConfig()
@@ -213,6 +252,7 @@ def run_bench(quick: bool = False, baseline: str | None = None) -> dict:
     if baseline:
         result["baseline"] = {"path": baseline,
                               "rows": [compare_trees(baseline, N, steps, reps + 2) for N in (20, 50)]}
+    result["evaluate_path"] = [evaluate_path_rates(N, steps, 3 if quick else 5) for N in (20, 50)]
     ref_steps = 20 if quick else 100
     ref = {N: reference_rate(N, ref_steps) for N in (20, 50)}
     result["reference"] = [
@@ -256,6 +296,17 @@ def format_bench(res: dict) -> str:
                          f"{row['baseline_train_agent_steps_per_s']:12,.0f}  x{row['train_ratio']:.2f}   frozen "
                          f"{row['frozen_agent_steps_per_s']:12,.0f} vs {row['baseline_frozen_agent_steps_per_s']:12,.0f}"
                          f"  x{row['frozen_ratio']:.2f}   same H: {row['same_H']}")
+    if "evaluate_path" in res:
+        ev = res["evaluate_path"]
+        lines += ["", f"frozen rollouts as `pssim evaluate` runs them (shipped policy, {ev[0]['steps']} steps, "
+                      f"alternating on the same {ev[0]['reps']} seeds; medians)",
+                  f"{'':28s}{'N=20':>14s}{'N=50':>14s}"]
+        for key, label in (("kernel_frozen_agent_steps_per_s", "kernel, frozen episode"),
+                           ("evaluate_agent_steps_per_s", "evaluate path (fused)"),
+                           ("world_agent_steps_per_s", "World interface")):
+            lines.append(f"{label:28s}" + "".join(f"{row[key]:14,.0f}" for row in ev))
+        lines.append(f"{'evaluate path / kernel':28s}" + "".join(f"{row['evaluate_over_kernel']:14.2f}" for row in ev))
+        lines.append(f"{'World interface / kernel':28s}" + "".join(f"{row['world_over_kernel']:14.2f}" for row in ev))
     lines += ["", "frozen H at large N (agent-steps/s; grid index vs brute force)"]
     for row in res["scaling"]:
         b = row.get("brute_agent_steps_per_s")

@@ -240,3 +240,14 @@ def test_nearest_from_the_knn_sets_is_order_steps_nearest_with_ties():
         nn = np.full((p.shape[0], 1), -1, dtype=np.int64)
         _nearest_of_sets(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), knn(p, k), nn)
         assert np.array_equal(nn, ref), k
+
+
+def test_bench_reports_the_evaluate_path_beside_the_kernel():
+    from pssim.bench import evaluate_path_rates
+
+    row = evaluate_path_rates(12, 40, 1)
+    for key in ("kernel_frozen_agent_steps_per_s", "evaluate_agent_steps_per_s", "world_agent_steps_per_s",
+                "evaluate_over_kernel", "world_over_kernel"):
+        assert row[key] > 0, key
+    assert row["evaluate_over_kernel"] == pytest.approx(row["evaluate_agent_steps_per_s"]
+                                                        / row["kernel_frozen_agent_steps_per_s"], rel=1.0)
