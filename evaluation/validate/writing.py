@@ -163,6 +163,20 @@ def _fmt(st: dict, unit: str = "") -> str:
     return f"{_num(st['mean'], 4)} ± {_num(st['std'], 2)}{u} (median {_num(st['median'])}, {_num(st['min'])}-{_num(st['max'])})"
 
 
+def _perturbation_lines(report: dict) -> list[str]:
+    """One line each for non-default ``[actuation]`` and ``[faults]`` (docs/physics.md, section 17)."""
+    from pssim.config import ActuationConfig, FaultConfig  # noqa: PLC0415
+
+    out = []
+    for key, default, label in (("actuation", ActuationConfig().to_dict(), "Actuation"),
+                                ("faults", FaultConfig().to_dict(), "Faults")):
+        got = report.get(key) or {}
+        diff = {k: v for k, v in got.items() if default.get(k) != v}
+        if diff:
+            out.append(f"- {label} (both worlds, the same draws): " + ", ".join(f"{k} = {v}" for k, v in diff.items()) + ".")
+    return out
+
+
 def markdown_report(report: dict) -> str:
     """The Markdown text of a validation report."""
     r, sc, agg = report["robot"], report["scenario"], report["aggregate"]
@@ -183,7 +197,7 @@ def markdown_report(report: dict) -> str:
         f"iterations, saturation `{report['physics']['saturation']}`.",
         f"- Seeds: {report['seeds']}; sensory noise {report['sigma_deg']:g} deg. Intervals: percentile bootstrap, "
         f"{report['bootstrap']['resamples']} resamples of the seeds (paired), seed {report['bootstrap']['seed']}; "
-        f"fewer than {report['min_seeds']} seeds give INCONCLUSIVE.", "",
+        f"fewer than {report['min_seeds']} seeds give INCONCLUSIVE.", *_perturbation_lines(report), "",
         "## Verdicts", "",
         "PASS: the 95% interval lies inside the tolerance; FAIL: wholly outside; INCONCLUSIVE: it straddles "
         "the tolerance, or the figure cannot be decided.", "",
