@@ -137,12 +137,14 @@ def write_timeseries(results: list[RolloutResult], path: Path) -> None:
     header = ["step"]
     for name in cols:
         header += [f"{name}_mean", f"{name}_min", f"{name}_max"]
-    rows = []
-    for i in range(steps):
-        row = [i]
-        for arr in cols.values():
-            row += [f"{arr[:, i].mean():.6g}", f"{arr[:, i].min():.6g}", f"{arr[:, i].max():.6g}"]
-        rows.append(row)
+    # per step over seeds, one numpy call per column (a loop over steps cost about 1 s at 10,000
+    # steps); each step's seeds as one contiguous row, so the mean adds them as arr[:, i].mean() does
+    stats = []
+    for arr in cols.values():
+        by_step = np.ascontiguousarray(arr.T)
+        stats += [by_step.mean(axis=1), by_step.min(axis=1), by_step.max(axis=1)]
+    text = [[f"{v:.6g}" for v in col.tolist()] for col in stats]
+    rows = [[i, *(col[i] for col in text)] for i in range(steps)]
     write_csv(path, rows, header)
 
 
