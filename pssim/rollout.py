@@ -279,6 +279,11 @@ def _call(observers: Iterable, name: str, *args) -> None:
 
 #: the ``path`` values of :func:`rollout`
 ROLLOUT_PATHS = ("auto", "world", "fast")
+#: every attribute of a KinematicWorld that the fused rollout accounts for (state it replaces,
+#: options it refuses unless nominal, and track_m, which only actuation reads); any other
+#: attribute is an option added since and sends the rollout through the World interface
+_KNOWN_WORLD_STATE = frozenset({"scenario", "perception", "arena", "actuation", "faults", "track_m",
+                                "_pos", "_head", "_speeds", "_turns", "t"})
 
 
 def fast_path_refusal(world: World, policy, observers: Iterable = ()) -> str | None:
@@ -287,18 +292,27 @@ def fast_path_refusal(world: World, policy, observers: Iterable = ()) -> str | N
     The fused frozen rollout (:func:`pssim.fast.rollout.rollout_loop`) is the World-interface
     rollout bit for bit exactly when: the world is a :class:`pssim.kinematic.KinematicWorld`
     itself (not a subclass), with the paper's exact global perception (no perception model:
-    no range limit, packet loss, bearing or target noise, latency) and no arena (no walls,
-    obstacles or dense start); the controller is a PS :class:`Policy` or a
+    no range limit, packet loss, bearing or target noise, latency), no arena (no walls,
+    obstacles or dense start), nominal actuation and no faults, and no attribute the fused
+    rollout does not know (an option added later goes through the World interface until it is
+    accounted for here); the controller is a PS :class:`Policy` or a
     :class:`PSController` itself; and nothing observes the steps (no observers or recorders).
     Sensory noise (``sigma_deg``), a moving target, recorded positions, any N and a progress
     callback are all on the fast path.
     """
     if type(world) is not KinematicWorld:
         return f"the world is a {type(world).__name__}, not the point-agent KinematicWorld"
+    unknown = sorted(set(vars(world)) - _KNOWN_WORLD_STATE)
+    if unknown:  # a world option added since: the World interface until the fast path knows it
+        return f"the world has state the fused rollout does not know: {', '.join(unknown)}"
     if world.perception is not None:
         return "the world has a perception model (docs/model.md, section 16.1)"
     if world.arena is not None:
         return "the world has an arena (docs/model.md, section 16.2)"
+    if getattr(world, "actuation", None) is not None:
+        return "the world has an actuation model (docs/physics.md, section 17)"
+    if getattr(world, "faults", None) is not None:
+        return "the world has faults (docs/physics.md, section 17)"
     if not (isinstance(policy, Policy) or type(policy) is PSController):
         return f"the controller is a {type(policy).__name__}, not a PS policy"
     if list(observers):

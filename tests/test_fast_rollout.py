@@ -9,7 +9,8 @@ against the fast path's actions read back from its headings and its states recom
 reference model from its positions.
 
 The dispatch (:func:`pssim.rollout.fast_path_refusal`): the fast path exactly for a PS policy
-in a plain KinematicWorld with no perception model, arena or observers; and evaluate, rank and
+in a plain KinematicWorld with no perception model, arena, actuation, faults, unknown option
+or observers; and evaluate, rank and
 the experiments' (and so the reproduction suite's) rollout jobs take it.
 """
 
@@ -21,7 +22,7 @@ import numpy as np
 import pytest
 
 from pssim.baselines.vicsek import VicsekController
-from pssim.config import ArenaConfig, PerceptionConfig, ScenarioConfig
+from pssim.config import ActuationConfig, ArenaConfig, FaultConfig, PerceptionConfig, ScenarioConfig
 from pssim.fast.knn import GRID_THRESHOLD
 from pssim.kinematic import KinematicWorld
 from pssim.model import percept_states
@@ -177,7 +178,15 @@ def _refusal_cases():
         "observers": (KinematicWorld(SC), pol, [object()]),
         "vicsek": (KinematicWorld(SC), VicsekController(w=0.5, k=3), ()),
         "world subclass": (_SubWorld(SC), pol, ()),
+        "actuation": (KinematicWorld(SC, actuation=ActuationConfig(final_speed_frac=0.5)), pol, ()),
+        "faults": (KinematicWorld(SC, faults=FaultConfig(stop_share=0.5, stop_time_s=1.0)), pol, ()),
+        "unknown world option": (_with_attribute(KinematicWorld(SC), "wind", (1.0, 0.0)), pol, ()),
     }
+
+
+def _with_attribute(world, name, value):
+    setattr(world, name, value)  # an option added to KinematicWorld after the fused rollout was written
+    return world
 
 
 def test_the_fast_path_is_taken_exactly_when_equivalent():
@@ -185,7 +194,8 @@ def test_the_fast_path_is_taken_exactly_when_equivalent():
     assert fast_path_refusal(KinematicWorld(SC), pol) is None
     assert fast_path_refusal(KinematicWorld(SC), PSController(pol)) is None
     # the defaults of perception and arena are the paper's: no model, no arena, fast
-    plain = KinematicWorld(SC, perception=make_perception(PerceptionConfig(), pol.k), arena=ArenaConfig())
+    plain = KinematicWorld(SC, perception=make_perception(PerceptionConfig(), pol.k), arena=ArenaConfig(),
+                           actuation=ActuationConfig(), faults=FaultConfig(), track_m=0.05)
     assert rollout(plain, pol, seed=0).path == "fast"
     assert rollout(KinematicWorld(SC), pol, seed=0, sigma_deg=5.0, record_positions_every=2).path == "fast"
     for name, (world, ctrl, obs) in _refusal_cases().items():
