@@ -14,3 +14,7 @@ Only compiled kernels live here; seeding, random numbers and result records are 
 :mod:`pssim.episode` and :mod:`pssim.rollout`. Tested against :mod:`pssim.model` in
 ``tests/test_fast_equivalence.py``.
 """
+
+from .cache import refresh_stale_caches as _refresh
+
+_refresh()  # numba would keep a kernel compiled against an older version of another file
