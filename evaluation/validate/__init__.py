@@ -157,8 +157,13 @@ def _job(job: dict, progress=None) -> dict:
     finally:
         world.close()
     summary["wall_s"] = time.perf_counter() - t0
+    flt = getattr(world, "faults", None)
+    # per-robot arrival steps (-1: never) and the robots that stopped: the stress suite's
+    # success among healthy robots (evaluation.stress)
     return {"kind": kind, "seed": seed, "summary": summary,
-            "series": {k: getattr(res, k).tolist() for k in _SERIES}}
+            "series": {k: getattr(res, k).tolist() for k in _SERIES},
+            "arrival_step": res.arrival_step.tolist(),
+            "stopped": [] if flt is None else [int(i) for i in flt.stopped]}
 
 
 def _calibration(robot_path, overrides: dict, physics: PhysicsConfig, v: float, dt: float) -> dict | None:

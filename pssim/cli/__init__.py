@@ -19,7 +19,7 @@ from .common import announce_compilation
 
 # modules that contribute subcommands; a missing optional dependency hides only its own
 _COMMAND_MODULES = ("pssim.cli.core", "pssim.cli.experiments", "pssim.cli.robots", "pssim.cli.render",
-                    "pssim.cli.export", "pssim.cli.reproduce")
+                    "pssim.cli.export", "pssim.cli.reproduce", "pssim.cli.stress")
 
 
 class _Parser(argparse.ArgumentParser):

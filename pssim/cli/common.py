@@ -52,7 +52,7 @@ _COMPILING = {"train": _FAST_KERNELS[:1], "evaluate": _FAST_KERNELS[1:], "rank":
               "experiment": _FAST_KERNELS, "bench": _FAST_KERNELS,
               "validate": _FAST_KERNELS[1:] + _ROBOT_KERNELS, "render": _FAST_KERNELS[1:] + _ROBOT_KERNELS,
               "demo": _FAST_KERNELS[1:] + _ROBOT_KERNELS, "robots calibrate": _ROBOT_KERNELS,
-              "reproduce": _FAST_KERNELS}
+              "reproduce": _FAST_KERNELS, "stress": _FAST_KERNELS[1:] + _ROBOT_KERNELS}
 
 COMPILE_NOTICE = "pssim: compiling the numba kernels (first run only, ~30 s; cached afterwards)"
 

@@ -1,0 +1,301 @@
+"""The stress suite: a shared policy on robots under perturbations, with pass/fail curves.
+
+Python use::
+
+    from evaluation.stress import stress
+    report = stress(policy, "epuck", suite="quick", out_dir="stress", workers=2)
+    report["summary"], report["perturbations"][0]["curve"]
+
+A suite (:mod:`evaluation.stress.suite`; TOML, shipped ones in :mod:`evaluation.stress.suites`)
+lists perturbations, each one config field of ``[perception]``, ``[actuation]``, ``[faults]``
+or ``[arena]`` with levels from mild to severe. Every level runs in PyBullet on the seeds of
+the nominal run (common random numbers: docs/model.md section 16, docs/physics.md section 17),
+all runs in parallel through :func:`pssim.runner.run_jobs` (local processes or a dask
+scheduler), each run by :func:`evaluation.validate._job`, the validation's own job. The
+scenario is the validation's (:func:`evaluation.validate.decidable_scenario`: sized by the
+robot, long enough for the twin to arrive). Checks, curves and the crossing rule:
+:mod:`evaluation.stress.curves`. Files (:data:`FILES`): ``stress.json``, ``stress.md`` (a
+one-page summary generated from the data, then a table per perturbation) and one
+``stress_<name>.png`` per perturbation.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from pssim.fileio import json_default, prepare_output_dir
+from pssim.policy import Policy, atomic_write_text, utc_now
+from pssim.runner import run_jobs
+
+from .curves import (CHECK_FIGURE, FIGURES, bound_of, check_level, crossing, crossing_interval, curve,
+                     numeric_levels, resample_index, run_figures, statistic, summarize_level, worst)
+from .suite import CHECKS, Perturbation, StressError, Suite, Threshold, load_suite, resolve_levels, suite_names
+
+FORMAT = "pssim-stress"
+VERSION = 1
+FILES = ("stress.json", "stress.md", "stress_*.png")
+#: the seconds of robot time one control step of one robot costs, for estimates when nothing was
+#: measured yet (20 e-pucks, 240 Hz, 24 sub-steps: measured 1.4 ms on the loaded 2-core machine)
+DEFAULT_ROBOT_STEP_S = 1.4e-3
+
+
+def _target(spec, n: int, seconds: float):
+    """The target (a, a), a = max(v x seconds, sqrt 2 (R0 + arrival radius)), rounded up to 5 cm."""
+    from robots.world import robot_scenario
+
+    base = robot_scenario(spec, n, steps=1)
+    a = math.ceil(round(max(base.v * seconds, math.sqrt(2) * (base.R0 + base.arrival_radius)) / 0.05, 6)) * 0.05
+    return (round(a, 6), round(a, 6))
+
+
+def plan(suite: Suite, spec, n: int, steps: int | None):
+    """The scenario, the body diameter and every level's overrides (checked: StressError)."""
+    from evaluation.validate import ValidationError, decidable_scenario
+
+    target = _target(spec, n, suite.target_seconds) if suite.target_seconds > 0 else None
+    try:
+        scenario, notes = decidable_scenario(spec, n, steps=steps or suite.steps or None, target=target)
+    except ValidationError as exc:
+        raise StressError(str(exc)) from None
+    diameter = 2 * spec.footprint_radius
+    return scenario, notes, diameter, resolve_levels(suite, scenario, diameter)
+
+
+def estimate_wall_s(configs: int, seeds: int, n: int, steps: int, workers: int,
+                    robot_step_s: float = DEFAULT_ROBOT_STEP_S) -> float:
+    """Wall time of ``configs x seeds`` runs of n robots for ``steps`` on ``workers`` cores."""
+    runs = configs * seeds
+    return math.ceil(runs / workers) * n * steps * robot_step_s
+
+
+def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suite = "default", *,
+           seeds: int | Sequence[int] | None = None, n: int | None = None, steps: int | None = None,
+           out_dir: str | Path | None = None, workers: int = 1, scheduler: str | None = None,
+           progress: bool = True, force: bool = False, physics=None, robot_overrides: dict | None = None,
+           sigma_deg: float = 0.0) -> dict:
+    """Run a stress suite and write its report; returns the report dict (``stress.json``).
+
+    Args:
+        policy: the frozen policy.
+        robot: a shipped robot's name or any differential-drive URDF.
+        suite: a shipped suite's name ("default", "quick"), a TOML path or a :class:`Suite`.
+        seeds: a count (seeds 0..S-1) or a list; default the suite's.
+        n, steps: robots and control steps (default the suite's; steps 0 or None: the
+            validation's run length for the robot).
+        out_dir: where to write (empty or absent unless ``force``); None writes nothing.
+        workers, scheduler: :func:`pssim.runner.run_jobs`'s.
+        physics, robot_overrides: :class:`robots.physics.PhysicsConfig` and URDF overrides.
+
+    Raises:
+        StressError (and RobotError): a bad suite, level, threshold or argument, before any run.
+    """
+    from evaluation.validate import _job
+    from robots.physics import PhysicsConfig
+    from robots.spec import load_robot, resolve_robot
+
+    t0 = time.perf_counter()
+    st = suite if isinstance(suite, Suite) else load_suite(suite)
+    n = st.n if n is None else n
+    if not (isinstance(n, int) and n >= 2):
+        raise StressError(f"n must be an integer >= 2, got {n!r}")
+    if policy.k >= n:
+        raise StressError(f"the policy looks at k = {policy.k} neighbours: n must be larger than {policy.k}")
+    seeds = st.seeds if seeds is None else seeds
+    seed_list = list(range(int(seeds))) if isinstance(seeds, (int, np.integer)) else [int(s) for s in seeds]
+    if not seed_list or any(s < 0 for s in seed_list) or len(set(seed_list)) != len(seed_list):
+        raise StressError("seeds must be a positive count or a list of distinct non-negative seeds")
+    if not (isinstance(workers, int) and workers >= 1):
+        raise StressError(f"workers must be a positive integer, got {workers!r}")
+    overrides = dict(robot_overrides or {})
+    spec = load_robot(robot, **overrides)
+    scenario, notes, diameter, levels = plan(st, spec, n, steps)
+    thresholds = {c: st.thresholds.get(c) for c in CHECKS if st.thresholds.get(c) is not None}
+    out = None
+    if out_dir is not None:
+        out = prepare_output_dir(out_dir, force, StressError, command="stress", owned=FILES)
+    physics = physics or PhysicsConfig()
+
+    # unique configurations: the nominal one first; a level equal to the field's default is it
+    keys: dict[str, int] = {"{}": 0}
+    configs: list[dict] = [{}]
+    where: list[list[int]] = []
+    for row in levels:
+        where.append([])
+        for over in row:
+            key = json.dumps(over, sort_keys=True)
+            if key not in keys:
+                keys[key] = len(configs)
+                configs.append(over)
+            where[-1].append(keys[key])
+    sc_dict, pol_dict, ph_dict = scenario.to_dict(), policy.to_dict(), physics.to_dict()
+    rob = {"path": str(robot), "overrides": overrides}
+    jobs = [{"kind": "pybullet", "seed": s, "scenario": sc_dict, "policy": pol_dict, "robot": rob,
+             "physics": ph_dict, "steps": scenario.steps, "sigma_deg": sigma_deg,
+             "perception": over.get("perception", {}), "arena": over.get("arena", {}),
+             "actuation": over.get("actuation", {}), "faults": over.get("faults", {}), "config": c}
+            for c, over in enumerate(configs) for s in seed_list]
+    t_runs = time.perf_counter()
+    results = run_jobs(_job, jobs, workers=workers, scheduler=scheduler, desc=f"stress {st.name} {spec.name}",
+                       unit="step", progress=progress, total=len(jobs) * scenario.steps, report=True)
+    runs_wall = time.perf_counter() - t_runs
+    per_config: list[list[dict]] = [[] for _ in configs]
+    for job, res in zip(jobs, results):
+        per_config[job["config"]].append(run_figures(res, scenario.dt, scenario.steps, diameter))
+    report = analyse(st, per_config, where, thresholds, v=scenario.v, diameter=diameter)
+    run_s = [r["wall_s"] for runs in per_config for r in runs if r.get("wall_s")]
+    robot_step_s = float(np.mean(run_s)) / (n * scenario.steps) if run_s else None
+    report.update({
+        "format": FORMAT, "version": VERSION, "created": utc_now(),
+        "robot": {"name": spec.name, "urdf": str(resolve_robot(robot)), "diameter_m": diameter,
+                  "overrides": overrides},
+        "scenario": sc_dict, "scenario_notes": notes, "physics": ph_dict, "seeds": seed_list, "steps": scenario.steps,
+        "policy": {"k": policy.k, "m": policy.m, "dtheta_deg": policy.dtheta_deg, "provenance": policy.provenance},
+        "suite": st.to_dict(), "configs": configs, "workers": workers, "scheduler": scheduler,
+        "cost": {"runs": len(jobs), "configs": len(configs), "runs_wall_s": runs_wall,
+                 "run_wall_s_mean": float(np.mean(run_s)) if run_s else None, "robot_step_s": robot_step_s},
+    })
+    report["summary"] = summary_text(report)
+    report["wall_s"] = time.perf_counter() - t0
+    if out is not None:
+        from .writing import write_report
+
+        write_report(report, out)
+        report["wall_s"] = time.perf_counter() - t0
+        atomic_write_text(out / "stress.json", json.dumps(report, indent=1, default=json_default) + "\n")
+    return report
+
+
+def analyse(st: Suite, per_config: list[list[dict]], where: list[list[int]], thresholds: dict, *,
+            v: float, diameter: float) -> dict:
+    """Statistics, checks and curves from the per-run figures (``per_config[c]`` in seed order;
+    ``where[p][l]`` the configuration of perturbation p at level l; config 0 the nominal)."""
+    n_seeds = len(per_config[0])
+    idx = resample_index(n_seeds)
+    stats = [summarize_level(runs, idx) for runs in per_config]
+    resampled: list[dict] = []
+    for runs in per_config:
+        resampled.append({CHECK_FIGURE[c]: statistic([r.get(CHECK_FIGURE[c]) for r in runs],
+                                                      _how(CHECK_FIGURE[c]), idx)[1] for c in thresholds})
+    nominal = {}
+    bounds = {}
+    for c, thr in thresholds.items():
+        f = CHECK_FIGURE[c]
+        bounds[c] = bound_of(c, thr, stats[0][f]["mean"], v=v)
+        s = stats[0][f]
+        nominal[c] = check_level(c, s["mean"], s["lo"], s["hi"], s["n"], bounds[c])
+    perts = []
+    for p, cols in zip(st.perturbations, where):
+        x = numeric_levels(p.levels)
+        checks = {}
+        for c in thresholds:
+            if c in p.skip_checks:
+                continue
+            f = CHECK_FIGURE[c]
+            lv = [check_level(c, stats[k][f]["mean"], stats[k][f]["lo"], stats[k][f]["hi"], stats[k][f]["n"],
+                              bounds[c]) for k in cols]
+            cv = curve([x_["outcome"] for x_ in lv])
+            at_most = CHECKS[c][1]
+            cross, cross_iv = None, (None, None)
+            if bounds[c] is not None and all(stats[k][f]["mean"] is not None for k in cols):
+                cross = float(crossing(x, np.array([stats[k][f]["mean"] for k in cols]), bounds[c], at_most)[0])
+                r = np.column_stack([resampled[k][f] for k in cols])
+                cross_iv = crossing_interval(x, r, bounds[c], at_most)
+            checks[c] = {"levels": lv, "curve": cv, "crossing": cross, "crossing_interval": list(cross_iv),
+                         "bound": bounds[c], "nominal": nominal[c],
+                         "fails_nominally": nominal[c]["outcome"] == "FAIL"}
+        counted = [c for c, d in checks.items() if not d["fails_nominally"]]
+        overall = [worst([checks[c]["levels"][i]["outcome"] for c in counted]) for i in range(len(cols))]
+        cv = curve(overall)
+        failing = [] if cv["fails_at"] is None else [c for c in counted
+                                                     if checks[c]["levels"][cv["fails_at"]]["outcome"] == "FAIL"]
+        perts.append({"name": p.name, "label": p.label, "field": p.path, "levels": list(p.levels),
+                      "values": [p.value(lv, diameter) for lv in p.levels],
+                      "shown": [p.format(lv, diameter) for lv in p.levels], "configs": cols,
+                      "stats": [stats[k] for k in cols], "checks": checks, "outcomes": overall, "curve": cv,
+                      "failing_checks": failing, "skipped_checks": list(p.skip_checks),
+                      "decreasing": len(x) > 1 and x[-1] < x[0]})
+    return {"nominal": {"stats": stats[0], "checks": nominal},
+            "thresholds": {c: {**thresholds[c].to_dict(), "bound": bounds[c], "label": CHECKS[c][0],
+                               "side": "at most" if CHECKS[c][1] else "at least"} for c in thresholds},
+            "perturbations": perts, "runs": per_config}
+
+
+def _how(key: str) -> str:
+    return next(how for k, _, how in FIGURES if k == key)
+
+
+def _fmt(x) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    return f"{x:.3g}"
+
+
+def check_line(c: str, d: dict) -> str:
+    """'healthy robots that arrived (share) 0.62 (95% CI 0.5-0.75), limit at least 0.9'."""
+    lo, hi = d["interval"]
+    return (f"{CHECKS[c][0]} {_fmt(d['point'])} (95% CI {_fmt(lo)} to {_fmt(hi)}), limit {d['side']} "
+            f"{_fmt(d['bound'])}")
+
+
+def _undecided(p: dict, j: int) -> str:
+    """The checks whose interval straddles the limit at level j."""
+    cs = [c for c, d in p["checks"].items() if not d["fails_nominally"] and d["levels"][j]["outcome"] == "INCONCLUSIVE"]
+    return "; ".join(check_line(c, p["checks"][c]["levels"][j]) for c in cs) or "no check decided"
+
+
+def summary_text(report: dict) -> str:
+    """The one-paragraph summary: what each perturbation tolerates and where it fails."""
+    sc = report["scenario"]
+    head = (f"{sc['N']} {report['robot']['name']} robots, {len(report['seeds'])} seeds of {report['steps']} steps "
+            f"({report['steps'] * sc['dt']:g} s), suite {report['suite']['name']}.")
+    nominal_fail = [c for c, d in report["nominal"]["checks"].items() if d["outcome"] == "FAIL"]
+    nominal_inc = [c for c, d in report["nominal"]["checks"].items() if d["outcome"] == "INCONCLUSIVE"]
+    parts = [head]
+    if nominal_fail:
+        parts.append("Without perturbation the policy already fails "
+                     + "; ".join(check_line(c, report["nominal"]["checks"][c]) for c in nominal_fail)
+                     + " (left out of the curves below).")
+    if nominal_inc:
+        parts.append("Without perturbation these are undecided: " + ", ".join(CHECKS[c][0] for c in nominal_inc) + ".")
+    tol, fails, other = [], [], []
+    for p in report["perturbations"]:
+        cv, shown = p["curve"], p["shown"]
+        way = "down to" if p["decreasing"] else "up to"
+        if cv["fails_at"] is not None:
+            j = cv["fails_at"]
+            why = "; ".join(check_line(c, p["checks"][c]["levels"][j]) for c in p["failing_checks"][:2])
+            if len(p["failing_checks"]) > 2:
+                why += f"; {len(p['failing_checks']) - 2} more checks fail there"
+
+            if cv["tolerated"] is not None:
+                txt = f"{p['label']} {way} {shown[cv['tolerated']]}, failing at {shown[j]} ({why})"
+                tol.append(txt)
+            else:
+                fails.append(f"{p['label']} at {shown[j]}" + (" already" if j == 0 else "") + f" ({why})")
+            if cv["passes_again"]:
+                other.append(f"{p['label']} is not monotone: it passes again at "
+                             + ", ".join(shown[i] for i in cv["passes_again"]))
+        elif cv["tolerated"] == len(shown) - 1:
+            tol.append(f"{p['label']} {way} {shown[-1]} (the most severe level tried)")
+        elif cv["tolerated"] is not None:
+            j = cv["tolerated"] + 1
+            tol.append(f"{p['label']} {way} {shown[cv['tolerated']]} (undecided at {shown[j]}: {_undecided(p, j)})")
+        else:
+            other.append(f"{p['label']} is undecided from {shown[0]} on ({_undecided(p, 0)})")
+    if tol:
+        parts.append("The policy tolerates " + "; ".join(tol) + ".")
+    if fails:
+        parts.append("It fails at " + "; ".join(fails) + ".")
+    if other:
+        parts.append(" ".join(o[0].upper() + o[1:] + "." for o in other))
+    return " ".join(parts)
+
+
+__all__ = ["stress", "analyse", "summary_text", "estimate_wall_s", "plan", "load_suite", "suite_names",
+           "StressError", "Suite", "Perturbation", "Threshold", "FILES"]

@@ -1,0 +1,69 @@
+"""``pssim stress``: a policy on robots under a suite of perturbations, with pass/fail curves."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+from ..errors import PssimError
+from .common import positive_int as _positive_int
+from .core import add_scheduler_option
+
+
+def _cmd_stress(args) -> int:
+    from .robots import _need_physics
+
+    from evaluation.stress.suite import load_suite, suites_text
+
+    if args.show_suite:
+        print(suites_text(args.show_suite), end="")
+        return 0
+    if args.out is None:
+        raise PssimError("stress needs --out DIR (or --show-suite NAME)")
+    if args.quick and args.suite not in (None, "quick"):
+        raise PssimError(f"--quick runs the quick suite; it cannot be combined with --suite {args.suite}")
+    _need_physics()
+    from evaluation.stress import stress
+
+    from ..policy import load_policy
+
+    policy = load_policy(args.policy)
+    suite = load_suite("quick" if args.quick else (args.suite or "default"))
+    report = stress(policy, args.robot, suite, seeds=args.seeds, n=args.n, steps=args.steps, out_dir=args.out,
+                    workers=args.workers, scheduler=args.scheduler, progress=not (args.no_progress or args.json),
+                    force=args.force)
+    if args.json:
+        print(json.dumps({"out": args.out, "summary": report["summary"], "files": report.get("files"),
+                          "wall_s": report["wall_s"], "cost": report["cost"],
+                          "perturbations": [{"name": p["name"], "levels": p["levels"], "outcomes": p["outcomes"],
+                                             "tolerated": p["curve"]["tolerated"], "fails_at": p["curve"]["fails_at"],
+                                             "failing_checks": p["failing_checks"]}
+                                            for p in report["perturbations"]]}))
+    else:
+        print(report["summary"])
+        print(f"report in {args.out}/stress.md ({report['wall_s']:.0f} s)", file=sys.stderr)
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("stress", help="a policy on robots under perturbations (perception, actuation, "
+                                             "faults, arena): pass/fail curves per perturbation")
+    p.add_argument("--policy", help="policy file (default: the shipped policy)")
+    p.add_argument("--robot", default="epuck", help="shipped robot name or URDF path (default epuck)")
+    p.add_argument("--suite", help="a shipped suite (default, quick) or a suite TOML file (default: default)")
+    p.add_argument("--quick", action="store_true", help="the quick suite (2 perturbations x 2 levels, 8 robots, "
+                                                        "3 seeds: about a minute)")
+    p.add_argument("--show-suite", metavar="NAME", help="print a shipped suite's TOML (to copy and edit) and exit")
+    p.add_argument("--seeds", type=_positive_int("--seeds"), help="seeds 0..S-1 (default: the suite's, 10)")
+    p.add_argument("--n", type=_positive_int("--n"), help="robots (default: the suite's, 20)")
+    p.add_argument("--steps", type=_positive_int("--steps"),
+                   help="control steps (default: the suite's, else twice what the twin needs to arrive)")
+    p.add_argument("--out", help="output folder (must be empty unless --force)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty pssim output folder")
+    p.add_argument("--workers", type=_positive_int("--workers"), default=min(os.cpu_count() or 1, 8),
+                   help="parallel processes (default: the CPU count, at most 8)")
+    add_scheduler_option(p)
+    p.add_argument("--json", action="store_true", help="print one machine-readable summary on stdout")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_stress)
