@@ -125,6 +125,14 @@ def test_protocol_end_to_end_tiny(tmp_path):
     assert s["shipped"]["run"] == median_run({r["run"]: r["score"] for r in s["per_run"]})
     assert (tmp_path / "p" / "learning.png").stat().st_size > 0
     assert np.array(s["ecm"]["median"]).shape == (9, 15)
+    import csv
+    rows = list(csv.DictReader(open(tmp_path / "p" / "learning.csv")))
+    assert rows and rows[0]["runs"] == "2" and rows[0]["episode_to"] == "2"
+    # a resumed protocol may grow the episodes (the paper's 5000 over several sessions)
+    s2 = run_protocol(tmp_path / "p", reading="sign", resume=True, figures=False, **{**TINY, "episodes": 3})
+    assert s2["scale"]["episodes"] == 3
+    logs = (tmp_path / "p" / "train" / "run_000" / "log.csv").read_text().splitlines()
+    assert len(logs) == 1 + 3
 
 
 @pytest.mark.parametrize("argv", [

@@ -19,6 +19,7 @@ Layout of ``out``::
     per_run.csv            one row per run: policy figures, medians of its rollouts, its score
     protocol.json          scale, the distributions, the ECM tables, the shipped run and rule
     learning.png           mean reward and entropy per episode: median and spread over runs
+    learning.csv           the same every 10 episodes (median and 2.5-97.5% band over runs)
     ecm_median.png         the median probability table over runs
 """
 
@@ -39,7 +40,7 @@ from .calibrate import (POLICY_KEYS, ROLLOUT_KEYS, CalibrationError, _config, _e
                         _train, select_readings)
 from .targets import TARGETS, score
 
-OWNED = ("train", "runs.csv", "per_run.csv", "protocol.json", "learning.png", "ecm_median.png")
+OWNED = ("train", "runs.csv", "per_run.csv", "protocol.json", "learning.png", "learning.csv", "ecm_median.png")
 DISTRIBUTION_KEYS = POLICY_KEYS + ("state2_turn_deg", "state6_turn_deg") + ROLLOUT_KEYS + ("score",)
 
 
@@ -73,6 +74,33 @@ def distributions(per_run: list[dict[str, Any]]) -> dict[str, dict[str, float | 
         vals = [r.get(k) for r in per_run]
         lo, hi = _interval(vals)
         out[k] = {"median": _median(vals), "lo": lo, "hi": hi}
+    return out
+
+
+def learning_curves(tdir: Path, every: int = 10) -> list[dict[str, Any]]:
+    """Median and 2.5-97.5% band over runs of each log column, every ``every`` episodes (the
+    mean over each block of episodes per run first): the learning curves in a small file."""
+    import csv
+
+    logs = []
+    for path in sorted(Path(tdir).glob("run_*/log.csv")):
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+        logs.append({k: np.array([float(r[k]) for r in rows]) for k in ("episode", "mean_reward", "entropy",
+                                                                         "certainty", "final_polarization")})
+    if not logs:
+        return []
+    n = min(len(lg["episode"]) for lg in logs)
+    out = []
+    for start in range(0, n, every):
+        stop = min(n, start + every)
+        row: dict[str, Any] = {"episode_from": start + 1, "episode_to": stop, "runs": len(logs)}
+        for k in ("mean_reward", "entropy", "certainty", "final_polarization"):
+            vals = [float(np.mean(lg[k][start:stop])) for lg in logs]
+            lo, hi = np.percentile(vals, [2.5, 97.5])
+            row[k] = float(np.median(vals))
+            row[k + "_lo"], row[k + "_hi"] = float(lo), float(hi)
+        out.append(row)
     return out
 
 
@@ -132,6 +160,7 @@ def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30,
     }
     write_csv(out / "runs.csv", rows)
     write_csv(out / "per_run.csv", per_run)
+    write_csv(out / "learning.csv", learning_curves(tdir))
     if figures:
         from evaluation.figures import plot_heatmap, plot_training
 
