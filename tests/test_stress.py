@@ -12,8 +12,7 @@ from evaluation.stress.curves import (FIGURES, check_level, crossing, crossing_i
                                       statistic)
 from evaluation.stress.suite import StressError, Threshold, parse_suite
 from pssim.cli import main
-
-pytest.importorskip("pybullet")
+from robots._pb import pb  # noqa: F401  (the physics extra; conftest fails loudly without it)
 
 TINY = """
 name = "tiny"
