@@ -38,6 +38,18 @@ def test_a_changed_source_clears_the_cache_and_an_unchanged_one_keeps_it(tmp_pat
     assert not any(f.exists() for f in files)
 
 
+def test_a_first_run_stamps_the_folder_it_will_fill(tmp_path):
+    """Without that, the second run would find caches without a stamp and clear them."""
+    src = tmp_path / "src"
+    src.mkdir()
+    assert refresh_stale_caches(cache_root="", digest="A", source_dirs=[src]) == []
+    assert (src / "__pycache__" / STAMP).read_text().strip() == "A"
+    files = [src / "__pycache__" / "k.f-1.py311.nbi"]
+    files[0].write_bytes(b"fresh")
+    assert refresh_stale_caches(cache_root="", digest="A", source_dirs=[src]) == []
+    assert files[0].exists()
+
+
 def test_numba_cache_dir_layout_is_covered(tmp_path):
     src = tmp_path / "pkg" / "fast"
     src.mkdir(parents=True)

@@ -46,7 +46,7 @@ def emit_json(obj: Any) -> None:
 #: numba kernels each command compiles on its first run (module, function): the point-agent
 #: fast path, and the robots layer's kernels for the PyBullet commands
 _FAST_KERNELS = (("pssim.fast.episode", "episode_loop"), ("pssim.fast.decide", "decide"),
-                 ("pssim.fast.measure", "measure_step"))
+                 ("pssim.fast.measure", "measure_step"), ("pssim.fast.rollout", "rollout_loop"))
 _ROBOT_KERNELS = (("robots.drive", "_wheel_speeds_into"), ("robots.world", "_read_poses"))
 _COMPILING = {"train": _FAST_KERNELS[:1], "evaluate": _FAST_KERNELS[1:], "rank": _FAST_KERNELS[1:],
               "experiment": _FAST_KERNELS, "bench": _FAST_KERNELS,
@@ -78,6 +78,22 @@ def numba_cache_cold(command: str) -> bool:
     return cold
 
 
+def _compiles_for_real(ev) -> bool:
+    """Whether a "numba:compile" event is one of pssim's kernels compiling (no cache index yet)."""
+    from pathlib import Path
+
+    try:
+        disp = ev.data["dispatcher"]
+        module = disp.py_func.__module__ or ""
+        if not module.startswith(("pssim", "robots")):
+            return False
+        cache = getattr(disp, "_cache", None)
+        index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+        return index is None or not Path(index).exists()
+    except Exception:  # noqa: BLE001 - numba internals changed: say it rather than stay silent
+        return True
+
+
 class _CompileNotice:
     """Prints :data:`COMPILE_NOTICE` once, when numba starts its first compilation (a numba
     event listener); ``cancel()`` unregisters it."""
@@ -90,7 +106,9 @@ class _CompileNotice:
 
         class _Listener(event.Listener):
             def on_start(self, ev):
-                if not outer.done:
+                # numba announces cache loads as compilations too: only one of our kernels
+                # without an on-disk index is really compiled
+                if not outer.done and _compiles_for_real(ev):
                     outer.done = True
                     print(COMPILE_NOTICE, file=outer.stream, flush=True)
 

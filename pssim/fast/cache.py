@@ -51,6 +51,12 @@ def cache_dirs(source_dir: Path, cache_root: str | None = None) -> list[Path]:
     return out
 
 
+def _write_stamp(d: Path, digest: str) -> None:
+    tmp = d / f".{STAMP}.{os.getpid()}"
+    tmp.write_text(digest + "\n")
+    os.replace(tmp, d / STAMP)
+
+
 def refresh_stale_caches(cache_root: str | None = None, digest: str | None = None,
                          source_dirs=SOURCE_DIRS) -> list[Path]:
     """Clear the kernel caches whose stamp is not today's digest; returns the folders cleared."""
@@ -58,9 +64,14 @@ def refresh_stale_caches(cache_root: str | None = None, digest: str | None = Non
     cleared = []
     for src in source_dirs:
         for d in cache_dirs(Path(src), cache_root):
-            if not d.is_dir():
-                continue
             stamp = d / STAMP
+            if not d.is_dir():  # nothing cached yet: stamp the folder numba is about to fill
+                try:
+                    d.mkdir(parents=True, exist_ok=True)
+                    _write_stamp(d, digest)
+                except OSError:
+                    pass
+                continue
             try:
                 if stamp.read_text().strip() == digest:
                     continue
@@ -69,9 +80,7 @@ def refresh_stale_caches(cache_root: str | None = None, digest: str | None = Non
             try:
                 for f in list(d.glob("*.nbi")) + list(d.glob("*.nbc")):
                     f.unlink(missing_ok=True)
-                tmp = d / f".{STAMP}.{os.getpid()}"
-                tmp.write_text(digest + "\n")
-                os.replace(tmp, stamp)
+                _write_stamp(d, digest)
                 cleared.append(d)
             except OSError:  # a read-only install: numba cannot write there either
                 continue
