@@ -14,6 +14,21 @@ def test_paper_preset_matches_model_defaults():
     assert "paper" in preset_names()
 
 
+def test_paper_preset_is_the_calibrations_adopted_reading():
+    """The preset's agent is model.md's first reading plus the overrides of the reading the
+    calibration study adopted (docs/results/calibration/calibration.json), nothing else."""
+    import json
+    from pathlib import Path
+
+    from evaluation.reproduce.calibrate import FIRST_READING
+
+    cal = json.loads((Path(__file__).resolve().parents[1] / "docs/results/calibration/calibration.json").read_text())
+    adopted = next(t for t in cal["readings"] if t["reading"] == cal["adopted"])
+    want = AgentConfig(**{**FIRST_READING, **adopted["overrides"]})
+    assert load_preset("paper").agent == want
+    assert load_preset("quick").agent == want
+
+
 @pytest.mark.parametrize("kw", [{"m": 14}, {"m": 0}, {"m": -3}, {"k": 0}, {"eta": 0}, {"eta": 1.5},
                                 {"gamma": 1.0}, {"h_min": 0}, {"reward_aggregation": "max"}, {"sigma_deg": -1},
                                 {"dtheta_deg": 0}, {"m": 41, "dtheta_deg": 10.0}])
