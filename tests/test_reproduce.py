@@ -135,6 +135,24 @@ def test_protocol_end_to_end_tiny(tmp_path):
     assert len(logs) == 1 + 3
 
 
+def test_report_verdicts_use_the_medians_interval_and_need_a_contrast(tmp_path):
+    from evaluation.reproduce.report import build_report, matches, verdict
+
+    # the spread of the runs may hold the paper's value while the median's interval does not
+    assert matches(0.44, 0.63, 0.58, 0.70, 0.125) is False
+    assert matches(0.44, 0.63, 0.40, 0.70, 0.125) is True
+    assert matches(0.44, 0.54, 0.50, 0.60, 0.125) is True  # within the tolerance of the median
+    assert matches((7.9, 8.3), 8.0, None, None, 0.0) is True and matches(0.9, None, None, None, 1) is None
+    assert verdict(False, [None, True]) == "depends on a lost number"
+    assert verdict(False, [False, None]) == "not reproduced" and verdict(None, []) == "not measured"
+    cal = run_calibration(tmp_path / "c", readings=["base", "sign"], top=1, **TINY)
+    prot = run_protocol(tmp_path / "p", reading="base", figures=False, **TINY)
+    text = build_report(tmp_path / "c", tmp_path / "p", None, out=tmp_path / "R.md")
+    assert "median's 95% CI" in text and (tmp_path / "R.md").read_text() == text
+    assert "mean polarization drops" in text and "(moderate setting:" in text
+    assert cal["adopted"] in text and prot["reading"] == "base"
+
+
 @pytest.mark.parametrize("argv", [
     ["reproduce", "calibrate", "--readings", "base,zzz", "--out", "X"],
     ["reproduce", "calibrate", "--runs", "0", "--out", "X"],

@@ -67,13 +67,27 @@ def per_run_figures(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def median_ci(vals, resamples: int = 2000, seed: int = 0) -> tuple[float | None, float | None]:
+    """Seeded bootstrap 95% interval of the median over runs (the uncertainty of the median,
+    not the spread of the runs)."""
+    v = np.array([float(x) for x in vals if x is not None and np.isfinite(float(x))])
+    if v.size == 0:
+        return None, None
+    rng = np.random.default_rng(seed)
+    meds = np.median(v[rng.integers(0, v.size, size=(resamples, v.size))], axis=1)
+    lo, hi = np.percentile(meds, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
 def distributions(per_run: list[dict[str, Any]]) -> dict[str, dict[str, float | None]]:
-    """Median and 2.5-97.5% interval over runs of every figure."""
+    """Per figure: the median over runs, the 2.5-97.5% spread of the runs (``lo``, ``hi``) and
+    the bootstrap 95% interval of the median (``ci_lo``, ``ci_hi``)."""
     out = {}
     for k in DISTRIBUTION_KEYS:
         vals = [r.get(k) for r in per_run]
         lo, hi = _interval(vals)
-        out[k] = {"median": _median(vals), "lo": lo, "hi": hi}
+        clo, chi = median_ci(vals)
+        out[k] = {"median": _median(vals), "lo": lo, "hi": hi, "ci_lo": clo, "ci_hi": chi}
     return out
 
 
@@ -148,8 +162,9 @@ def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30,
         "scale": {"runs": runs, "episodes": episodes, "train_steps": train_steps, "N": N, "eval_seeds": seed_list,
                   "eval_steps": steps, "training_seed": seed, "workers": workers,
                   "train_seconds": summ.get("wall_seconds", train_s), "wall_seconds": time.perf_counter() - t0},
-        "statistic": "per run: policy figures of its final H, medians of its rollouts; over runs: median and "
-                     "2.5-97.5 percentile interval",
+        "statistic": "per run: policy figures of its final H, medians of its rollouts; over runs: median, "
+                     "2.5-97.5 percentile spread of the runs (lo, hi) and a bootstrap 95% interval of the median "
+                     "(ci_lo, ci_hi; 2000 resamples, seed 0)",
         "distributions": dist,
         "ecm": {"median": np.median(P, axis=0).round(4).tolist(), "lo": np.percentile(P, 2.5, axis=0).round(4).tolist(),
                 "hi": np.percentile(P, 97.5, axis=0).round(4).tolist()},
