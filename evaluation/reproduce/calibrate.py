@@ -35,7 +35,7 @@ import numpy as np
 
 from pssim.config import Config, load_preset
 from pssim.errors import PssimError
-from pssim.fileio import atomic_write_text, prepare_output_dir, write_csv
+from pssim.fileio import atomic_write_text, json_default, prepare_output_dir, write_csv
 from pssim.interpret import inspect_policy
 from pssim.policy import Policy
 
@@ -266,20 +266,10 @@ def run_calibration(out: str | Path, *, readings: Sequence[str] | None = None, r
     }
     write_csv(out / "runs.csv", all_rows)
     write_csv(out / "calibration.csv", [_flat(table[r.name]) for r in ranked])
-    atomic_write_text(out / "calibration.json", json.dumps(summary, indent=1, default=_json) + "\n")
+    atomic_write_text(out / "calibration.json", json.dumps(summary, indent=1, default=json_default) + "\n")
     atomic_write_text(out / "calibration.md", format_markdown(summary))
     plot_calibration(summary, out / "calibration.png")
     return summary
-
-
-def _json(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, tuple):
-        return list(o)
-    raise TypeError(type(o).__name__)
 
 
 def _flat(t: dict[str, Any]) -> dict[str, Any]:

@@ -33,10 +33,10 @@ from typing import Any
 import numpy as np
 
 from pssim.config import Config, load_preset
-from pssim.fileio import atomic_write_text, prepare_output_dir, write_csv
+from pssim.fileio import atomic_write_text, json_default, prepare_output_dir, write_csv
 from pssim.policy import Policy
 
-from .calibrate import (POLICY_KEYS, ROLLOUT_KEYS, CalibrationError, _config, _evaluate, _interval, _json, _median,
+from .calibrate import (POLICY_KEYS, ROLLOUT_KEYS, CalibrationError, _config, _evaluate, _interval, _median,
                         _train, select_readings)
 from .targets import TARGETS, score
 
@@ -69,14 +69,13 @@ def per_run_figures(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def median_ci(vals, resamples: int = 2000, seed: int = 0) -> tuple[float | None, float | None]:
     """Seeded bootstrap 95% interval of the median over runs (the uncertainty of the median,
-    not the spread of the runs)."""
+    not the spread of the runs), by :func:`evaluation.validate.verdicts.bootstrap_interval`."""
+    from evaluation.validate.verdicts import bootstrap_interval
+
     v = np.array([float(x) for x in vals if x is not None and np.isfinite(float(x))])
     if v.size == 0:
         return None, None
-    rng = np.random.default_rng(seed)
-    meds = np.median(v[rng.integers(0, v.size, size=(resamples, v.size))], axis=1)
-    lo, hi = np.percentile(meds, [2.5, 97.5])
-    return float(lo), float(hi)
+    return bootstrap_interval(lambda idx: np.median(v[idx], axis=1), v.size, resamples=resamples, seed=seed)
 
 
 def distributions(per_run: list[dict[str, Any]]) -> dict[str, dict[str, float | None]]:
@@ -184,5 +183,5 @@ def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30,
         med = Policy(np.maximum(np.array(summary["ecm"]["median"]), 1e-9), k=pols[0][1].k,
                      dtheta_deg=pols[0][1].dtheta_deg, theta_th_deg=pols[0][1].theta_th_deg)
         plot_heatmap(med, out / "ecm_median.png", title=f"median p(a|s) over {runs} runs")
-    atomic_write_text(out / "protocol.json", json.dumps(summary, indent=1, default=_json) + "\n")
+    atomic_write_text(out / "protocol.json", json.dumps(summary, indent=1, default=json_default) + "\n")
     return summary
