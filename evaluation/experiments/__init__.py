@@ -95,9 +95,10 @@ def format_summary(summary: dict[str, Any], out: str = "") -> str:
     lines += [f"  note: {n}" for n in summary.get("notes", [])]
     if "dqn" in summary:
         d = summary["dqn"]
-        lines.append(f"  DQN parameters {d['n_params']} vs PS {summary['ps']['n_params']}; DQN trained in "
-                     f"{d['train_seconds']:.1f} s; greedy conflict states: 2 -> {d['greedy_table']['conflict_2']}, "
-                     f"6 -> {d['greedy_table']['conflict_6']}")
+        gts = d["greedy_table"] if isinstance(d["greedy_table"], list) else [d["greedy_table"]]
+        verdicts = ", ".join(f"2 -> {g['conflict_2']} / 6 -> {g['conflict_6']}" for g in gts)
+        lines.append(f"  DQN parameters {d['n_params']} vs PS {summary['ps']['n_params']}; {len(gts)} DQN run(s) "
+                     f"trained in {d['train_seconds']:.1f} s; greedy conflict states: {verdicts}")
     lines.append(f"  files: {', '.join(summary['files'].values())}")
     return "\n".join(lines)
 

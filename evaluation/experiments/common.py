@@ -16,7 +16,7 @@ from pssim.policy import Policy, load_policy
 
 #: what an experiment writes into its folder (``--force`` on a pssim folder removes these, nothing else)
 OWNED = ("per_seed.csv", "table.csv", "summary.json", "policies.csv", "*_sweep.png", "*_timeseries.png",
-         "dqn.json", "dqn_log.csv", "dqn_learning.png", "train", "report.html")
+         "dqn.json", "dqn_log.csv", "dqn_run*.json", "dqn_log_run*.csv", "dqn_learning.png", "train", "report.html")
 
 
 class ExperimentError(PssimError, ValueError):
@@ -39,6 +39,48 @@ def resolve_policy(policy: Policy | str | Path | None) -> Policy:
     pol = load_policy(policy)
     pol.provenance.setdefault("source", str(policy) if policy else "shipped default policy")
     return pol
+
+
+def resolve_policies(policy) -> list[tuple[int | None, Policy]]:
+    """A policy set: ``[(run, Policy)]``.
+
+    ``policy`` is one policy (object, file or None for the shipped default: ``[(None, pol)]``), a
+    list of policies or files (runs numbered 0, 1, ...), or a folder: every ``*.json`` policy file
+    in it, in name order, numbered by the digits in the name where each has distinct ones
+    (``run_007.json`` -> run 7), else by position. An experiment evaluates every policy of the set
+    on the same seeds, so its figures are distributions over training runs, not one snapshot.
+    """
+    if isinstance(policy, (list, tuple)):
+        items = [resolve_policy(p) for p in policy]
+        if not items:
+            raise ExperimentError("the policy list is empty")
+        return list(enumerate(items))
+    if policy is not None and not isinstance(policy, Policy) and Path(policy).is_dir():
+        folder = Path(policy)
+        files = sorted(folder.glob("*.json"))
+        if not files:
+            raise ExperimentError(f"{folder}: no policy files (*.json) in this folder")
+        digits = ["".join(ch for ch in f.stem if ch.isdigit()) for f in files]
+        runs = ([int(d) for d in digits] if all(digits) and len(set(map(int, digits))) == len(files)
+                else list(range(len(files))))
+        out = []
+        for r, f in zip(runs, files):
+            out.append((r, resolve_policy(f)))
+        ms = {(p.m, p.k) for _, p in out}
+        if len(ms) > 1:
+            raise ExperimentError(f"{folder}: the policies differ in (m, k) {sorted(ms)}; one experiment takes one kind")
+        return out
+    return [(None, resolve_policy(policy))]
+
+
+def policy_set_summary(pols: list[tuple[int | None, Policy]], **scale: Any) -> dict[str, Any]:
+    """The summary head of an experiment on a policy set (one policy: :func:`frozen_policy_summary`)."""
+    if len(pols) == 1:
+        return frozen_policy_summary(pols[0][1], **scale)
+    return {"policy": f"{len(pols)} policies", "policies": [{"run": r, "source": p.provenance.get("source"),
+                                                              **policy_stats(p)} for r, p in pols],
+            "scale": {**scale, "policies": len(pols)}, "notes": [
+                "figures pool every (policy, seed) rollout; the run column names the policy"]}
 
 
 def seed_list(seeds: int | Sequence[int], first_seed: int) -> list[int]:
@@ -108,3 +150,8 @@ def frozen_policy_summary(pol: Policy, **scale: Any) -> dict[str, Any]:
     """The summary head of an experiment on one frozen policy."""
     return {"policy": pol.provenance.get("source"), "policy_stats": policy_stats(pol), "scale": dict(scale),
             "notes": []}
+
+
+def run_extra(run: int | None) -> dict[str, Any]:
+    """A case's extra row fields for one policy of a set (none for a single policy)."""
+    return {} if run is None else {"run": int(run)}

@@ -74,16 +74,32 @@ def plot_sweep(table: list[dict[str, Any]], x_key: str, path: Path, x_label: str
     return Path(path)
 
 
-def plot_learning_curves(curves: dict[str, tuple[list[int], list[float]]], path: Path) -> Path:
-    """Mean reward per agent-step over training episodes, one line per learner."""
+def plot_learning_curves(curves: dict[str, Any], path: Path, x_label: str = "episode") -> Path:
+    """Mean reward per agent-step over training, one line per learner.
+
+    A learner's value is one curve ``(x, y)`` or a list of them (independent runs on the same x):
+    then the median over runs with the band from the lowest to the highest run.
+    """
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 3.6), layout="constrained")
-    for name, (ep, r) in curves.items():
-        ax.plot(ep, r, marker=".", label=name)
-    ax.set_xlabel("episode")
+    for name, cur in curves.items():
+        runs = cur if isinstance(cur, list) else [cur]
+        n = min(len(r[0]) for r in runs)
+        if n == 0:
+            continue
+        x = np.asarray(runs[0][0][:n], dtype=float)
+        ys = np.array([np.asarray(r[1][:n], dtype=float) for r in runs])
+        if len(runs) == 1:
+            ax.plot(x, ys[0], marker=".", label=name)
+        else:
+            (line,) = ax.plot(x, np.median(ys, axis=0), marker=".", label=f"{name}: median of {len(runs)} runs")
+            ax.fill_between(x, ys.min(axis=0), ys.max(axis=0), color=line.get_color(), alpha=0.2, lw=0)
+    ax.set_xlabel(x_label)
     ax.set_ylabel("mean reward per agent-step")
-    ax.set_title("learning curves", fontsize=9)
+    ax.set_title("learning curves" + (" (band: min-max over runs)" if any(isinstance(c, list) and len(c) > 1
+                                                                           for c in curves.values()) else ""),
+                 fontsize=9)
     ax.grid(alpha=0.3)
     fig.legend(loc="outside right center", fontsize=8, frameon=False)
     fig.savefig(path, dpi=110)

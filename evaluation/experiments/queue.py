@@ -36,7 +36,7 @@ import numpy as np
 from pssim.config import Config
 
 from .common import (ExperimentError, base_config, check_policy_fits, check_steps, eval_scenario, finite, nonempty,
-                     prepare, resolve_policy, seed_list)
+                     prepare, resolve_policies, run_extra, seed_list)
 from .sweep import METRICS, Case, aggregate_rows, batch_run, group_by_label, write_outputs
 
 #: the isotropic-cloud value of the longitudinal order, E|cos| = 2/pi
@@ -67,8 +67,10 @@ def queue_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.2
 
     base = base_config(cfg)
     scen = eval_scenario(base, N)
-    pol = resolve_policy(policy)
-    check_policy_fits(pol, scen.N)
+    pols = resolve_policies(policy)
+    for _, p in pols:
+        check_policy_fits(p, scen.N)
+    pol = pols[0][1]
     seeds_ = seed_list(seeds, first_seed)
     steps = check_steps(steps)
     k = pol.k
@@ -80,8 +82,8 @@ def queue_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.2
                    for w in nonempty("w_values", w_values)]
     except (SeekerConfigError, VicsekConfigError) as e:
         raise ExperimentError(str(e)) from None
-    cases = [Case({"model": "PS", "w": None}, pol, scen, 0.0, "PS"),
-             Case({"model": "seeker", "w": None}, seeker, scen, 0.0,
+    cases = [Case({"model": "PS", "w": None}, p, scen, 0.0, "PS", extra=run_extra(run)) for run, p in pols]
+    cases += [Case({"model": "seeker", "w": None}, seeker, scen, 0.0,
                   f"target seeker (theta_max {seeker.theta_max_deg:g} deg)")]
     cases += [Case({"model": "vicsek", "w": w}, c, scen, 0.0, f"Vicsek w = {w:g}") for w, c in vicseks]
     out = prepare(out, "queue", force)  # every argument is checked before the folder is made
@@ -90,7 +92,8 @@ def queue_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.2
     metrics = QUEUE_METRICS + [m for m in METRICS if m not in QUEUE_METRICS]
     table = aggregate_rows(rows, ["model", "w"], metrics)
     summary: dict[str, Any] = {
-        "policy": pol.provenance.get("source"),
+        "policy": pol.provenance.get("source") if len(pols) == 1 else f"{len(pols)} policies",
+        "policies": len(pols),
         "seeker": seeker.describe(),
         "vicsek": {"noise_width_deg": noise_width_deg, "theta_max_deg": theta_max_deg, "form": "convex", "k": k},
         "scale": {"N": scen.N, "eval_seeds": seeds_, "eval_steps": steps},

@@ -7,7 +7,8 @@ from typing import Any, Sequence
 
 from pssim.config import Config
 
-from .common import ExperimentError, base_config, check_policy_fits, eval_scenario, finite, nonempty, resolve_policy
+from .common import (ExperimentError, base_config, check_policy_fits, eval_scenario, finite, nonempty, resolve_policies,
+                     run_extra)
 from .sweep import Case, frozen_sweep
 
 
@@ -31,10 +32,13 @@ def vicsek_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.
     cases = []
     source = None
     if include_ps:
-        pol = resolve_policy(policy)
-        check_policy_fits(pol, scen.N)
-        k, source = pol.k, pol.provenance.get("source")
-        cases.append(Case({"model": "PS", "w": None}, pol, scen, sigma_deg, "PS"))
+        pols = resolve_policies(policy)
+        for run, pol in pols:
+            check_policy_fits(pol, scen.N)
+            cases.append(Case({"model": "PS", "w": None}, pol, scen, sigma_deg, "PS", extra=run_extra(run)))
+        k = pols[0][1].k
+        source = pols[0][1].provenance.get("source") if len(pols) == 1 else f"{len(pols)} policies"
+
     if k >= scen.N:
         raise ExperimentError(f"k = {k} neighbours needs N > {k}")
     for w in nonempty("w_values", w_values):

@@ -200,7 +200,8 @@ class DQNConfig:
         target_sync: gradient updates between target-network refreshes.
         eps_start, eps_end, eps_decay_fraction: linear epsilon schedule over all steps.
         grad_clip: clip the global gradient norm (0 = off).
-        seed: root seed.
+        seed: root seed; run: the independent run of that seed (run r starts its episodes where
+            PS training run r does; run 0 is the single DQN of earlier versions, bit for bit).
     """
 
     hidden: tuple[int, ...] = (64, 64)
@@ -221,6 +222,7 @@ class DQNConfig:
     eps_decay_fraction: float = 0.5
     grad_clip: float = 10.0
     seed: int = 0
+    run: int = 0
 
     def __post_init__(self) -> None:
         def check(ok, msg):
@@ -231,6 +233,7 @@ class DQNConfig:
         for name in ("episodes", "steps", "batch_size", "buffer_size", "train_every", "target_sync"):
             v = getattr(self, name)
             check(isinstance(v, int) and v >= 1, f"{name} must be an integer >= 1, got {v!r}")
+        check(isinstance(self.run, int) and self.run >= 0, f"run must be an integer >= 0, got {self.run!r}")
         check(isinstance(self.warmup, int) and self.warmup >= 0, f"warmup must be >= 0, got {self.warmup!r}")
         check(isinstance(self.updates_per_step, int) and self.updates_per_step >= 0,
               f"updates_per_step must be >= 0, got {self.updates_per_step!r}")
@@ -389,14 +392,14 @@ def train_dqn(scenario: ScenarioConfig, agent: AgentConfig, cfg: DQNConfig = DQN
               progress: Callable[[int], None] | None = None, log_path: str | Path | None = None):
     """Train one shared DQN in the point-agent world; returns (controller, per-episode log).
 
-    Episode e starts from the same initial state as PS training episode e of run 0 with the
-    same root seed (:func:`pssim.episode.episode_seeds`). ``scenario.steps`` is ignored in
+    Episode e starts from the same initial state as PS training episode e of run ``cfg.run`` with
+    the same root seed (:func:`pssim.episode.episode_seeds`). ``scenario.steps`` is ignored in
     favour of ``cfg.steps``. The log has one dict per episode: mean reward per agent-step,
     mean TD loss, epsilon at the end, final polarization, seconds.
     """
     from ..kinematic import KinematicWorld
 
-    root = np.random.SeedSequence([cfg.seed, 0xD9])
+    root = np.random.SeedSequence([cfg.seed, 0xD9] + ([cfg.run] if cfg.run else []))
     net_ss, replay_ss, explore_ss = root.spawn(3)
     learner = DQNLearner(agent.m, cfg, np.random.default_rng(net_ss))
     replay_rng = np.random.default_rng(replay_ss)
@@ -411,7 +414,7 @@ def train_dqn(scenario: ScenarioConfig, agent: AgentConfig, cfg: DQNConfig = DQN
     log: list[dict[str, float]] = []
     for ep in range(cfg.episodes):
         t0 = time.perf_counter()
-        init_ss, _act_ss, noise_ss = episode_seeds(cfg.seed, 0, ep)
+        init_ss, _act_ss, noise_ss = episode_seeds(cfg.seed, cfg.run, ep)
         noise_rng = np.random.default_rng(noise_ss)
         obs = world.reset(init_ss)
         def percept(o):

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 from typing import Any
+from pathlib import Path
 
 from .common import _number, emit_json, nonneg_float as _nonneg_float, positive_int as _pos_int
 from ..config import ConfigError, load_preset
@@ -56,8 +57,12 @@ def _training(args) -> dict[str, Any]:
 
 
 def _policy_kw(args) -> dict[str, Any]:
+    """``--policy``: one policy file (or the shipped one), or a folder of policy files (a set: every
+    run's policy evaluated, the figures pooled over runs and seeds)."""
     from .core import _policy_arg
 
+    if args.policy and Path(args.policy).is_dir():
+        return {"policy": args.policy}
     return {"policy": _policy_arg(args.policy)}
 
 
@@ -77,7 +82,7 @@ def cmd_experiment(args) -> int:
         res = E.noise_robustness(args.out, args.sigmas, **kw, **_policy_kw(args))
     elif name == "targets":
         res = E.target_generalization(args.out, moving_velocity=tuple(args.moving_velocity), distance=args.distance,
-                                      **kw, **_policy_kw(args))
+                                      moving_speeds=args.moving_speeds, **kw, **_policy_kw(args))
     elif name == "scale":
         res = E.group_size_scaling(args.out, args.sizes, scale_radius=args.scale_radius, **kw, **_policy_kw(args))
     elif name == "vicsek":
@@ -93,7 +98,7 @@ def cmd_experiment(args) -> int:
         opts = {k: v for k, v in (("lr", args.lr), ("discount", args.discount), ("target_sync", args.target_sync),
                                   ("batch_size", args.batch_size)) if v is not None}
         res = E.dqn_comparison(args.out, episodes=args.episodes, train_steps=args.train_steps, train_n=args.train_n,
-                               train_seed=args.train_seed, dqn_options=opts, mode=args.mode,
+                               train_seed=args.train_seed, runs=args.runs, dqn_options=opts, mode=args.mode,
                                train_ps=not args.no_ps_train, backend=args.backend, **kw, **pol)
     else:  # pragma: no cover - argparse restricts the names
         raise PssimError(f"unknown experiment {name!r}")
@@ -125,7 +130,8 @@ def register(sub) -> None:
     with_n.add_argument("--n", type=_pos_int("--n"), help="evaluation group size N (default: the preset's)")
 
     pol = argparse.ArgumentParser(add_help=False)
-    pol.add_argument("--policy", help="PS policy JSON (default: the shipped policy)")
+    pol.add_argument("--policy", help="PS policy JSON, or a folder of them to evaluate every one (for example a "
+                                      "protocol's policies/; default: the shipped policy)")
 
     tr = argparse.ArgumentParser(add_help=False)
     t = tr.add_argument_group("training scale (small by default; the paper: 30 runs x 5000 episodes x 10000 steps)")
@@ -153,6 +159,9 @@ def register(sub) -> None:
     e.add_argument("--moving-velocity", type=float, nargs=2, default=[0.2, -0.2], metavar=("VX", "VY"),
                    help="velocity of the moving target, per step (default 0.2 -0.2)")
     e.add_argument("--distance", type=float, default=4243.0, help="target distance from the origin (default 4243)")
+    e.add_argument("--moving-speeds", type=_nonneg_float("--moving-speeds"), nargs="+", metavar="S",
+                   help="sweep the moving target's lost speed: one case per speed (per step, below v), along the "
+                        "direction of --moving-velocity")
 
     e = esub.add_parser("scale", parents=[common, pol], help="Fig 23: frozen policy at larger N")
     e.add_argument("--sizes", type=_pos_int("--sizes"), nargs="+", default=[50, 100, 200],
@@ -176,6 +185,8 @@ def register(sub) -> None:
     e.add_argument("--train-seed", type=int, default=0, help="root seed of the training (default 0)")
     e.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
                    help="PS training: fused numba kernel (fast, the default) or the World-interface path")
+    e.add_argument("--runs", type=_pos_int("--runs"), default=1,
+                   help="independent DQN runs, and as many PS runs with the same budget (default 1)")
     e.add_argument("--lr", type=float, help="DQN learning rate (default 0.001)")
     e.add_argument("--discount", type=float, help="DQN discount factor, in [0, 1) (default 0.9)")
     e.add_argument("--target-sync", type=_pos_int("--target-sync"),
