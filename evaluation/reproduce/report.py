@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -117,10 +118,16 @@ CAL_STAGE2 = (("coarse granularity: mean polarization drops (to 0.56)", "coarse_
 
 
 def build_report(calibration: str | Path, protocol: str | Path | None = None, queue: str | Path | None = None,
-                 out: str | Path | None = None) -> str:
+                 out: str | Path | None = None, experiments: str | Path | None = None,
+                 moderate: str | Path | None = None) -> str:
     cal = _load(calibration, "pssim-calibration")
     prot = _load(protocol, "pssim-protocol")
     que = _load(queue)
+    exps = None
+    if experiments is not None:
+        ep = Path(experiments)
+        exps = _load(ep / "experiments.json" if ep.is_dir() else ep, "pssim-experiments")
+    mod = _load(moderate, "pssim-protocol")
     adopted = cal["adopted"]
     readings = {t["reading"]: t for t in cal["readings"]}
     sc = cal["scale"]
@@ -207,15 +214,45 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
                          "reproduced" if ok else "not reproduced"))
     for r in rows:
         lines.append("| " + " | ".join(r) + " |")
-    missing = ["moving target (peak elongation 9.45)", "rotated targets (steady elongation 6.5)",
-               "sensory noise robustness", "larger groups", "DQN against PS at equal agent-steps"]
-    lines += ["", "Not yet measured with the adopted reading (issue 9 item 4, next runs): " + "; ".join(missing) + ".",
-              "", "## 3. Sources", "", f"- calibration: `{calibration}`"]
+    if exps is not None:
+        from .experiments import experiment_claims
+
+        claims = experiment_claims(exps, None if mod is None else mod["distributions"])
+        lines += ["", "## 3. The paper's other experiments with the adopted reading", "",
+                  "Settings and scale fixed in `evaluation/reproduce/plan.toml` before the runs (`pssim reproduce "
+                  "experiments`). Ours: median over runs of each run's seed median [2.5-97.5% spread of the runs]; "
+                  "CI: bootstrap 95% interval of the median. Frozen experiments evaluate every final policy of the "
+                  "protocol; training experiments train their own runs. Tolerances: half a scale unit "
+                  "(`evaluation.reproduce.experiments.TOL`)."]
+        if mod is not None:
+            ms = mod["scale"]
+            lines.append(f"The moderate / balanced reference: protocol with {ms['runs']} runs x {ms['episodes']} "
+                         f"episodes (`{moderate}`).")
+        section = None
+        for sec, *r in claims:
+            if sec != section:
+                lines += ["", f"### {sec}", "", "| claim | paper | ours | scale | verdict |", "|---|---|---|---|---|"]
+                section = sec
+            lines.append("| " + " | ".join(r) + " |")
+        figs = []
+        base = Path(experiments) if Path(experiments).is_dir() else Path(experiments).parent
+        for name in exps.get("experiments", {}):
+            for png in sorted((base / name).glob("*.png")):
+                rel = os.path.relpath(png, Path(out).parent if out is not None else Path.cwd())
+                figs.append(f"![{name}: {png.stem}]({Path(rel).as_posix()})")
+        if figs:
+            lines += ["", "Figures:", ""] + figs
+    else:
+        lines += ["", "Not yet measured with the adopted reading: the experiments of issue 9 item 4 "
+                      "(`pssim reproduce experiments`)."]
+    lines += ["", "## 4. Sources", "", f"- calibration: `{calibration}`"]
     if prot is not None:
         lines.append(f"- protocol: `{protocol}` (reading {prot['reading']}; shipped run by rule: "
                      f"{prot['shipped']['run']}, {prot['shipped']['rule']})")
     if que is not None:
         lines.append(f"- queue experiment: `{queue}`")
+    if exps is not None:
+        lines.append(f"- experiments: `{experiments}` ({', '.join(exps.get('experiments', {}))})")
     text = "\n".join(lines) + "\n"
     if out is not None:
         atomic_write_text(out, text)

@@ -59,10 +59,25 @@ def cmd_protocol(args) -> int:
     return 0
 
 
+def cmd_experiments(args) -> int:
+    from evaluation.reproduce.experiments import load_plan, run_experiments
+
+    plan = load_plan(args.plan)
+    res = run_experiments(args.out, policies=args.policies, plan=plan, only=args.only, workers=args.workers,
+                          resume=args.resume, progress=not args.no_progress)
+    if args.json:
+        emit_json(res)
+        return 0
+    print(f"experiments -> {args.out}: {', '.join(res['experiments']) or 'none finished'}; "
+          f"distributions over runs in {args.out}/experiments.json")
+    return 0
+
+
 def cmd_report(args) -> int:
     from evaluation.reproduce.report import build_report
 
-    build_report(args.calibration, args.protocol, args.queue, out=args.out)
+    build_report(args.calibration, args.protocol, args.queue, out=args.out, experiments=args.experiments,
+                 moderate=args.moderate)
     print(f"wrote {args.out}")
     return 0
 
@@ -99,10 +114,24 @@ def register(sub) -> None:
     r.add_argument("--runs", type=positive_int("--runs"), default=30, help="training runs (default 30)")
     r.add_argument("--episodes", type=positive_int("--episodes"), default=5000, help="episodes per run (default 5000)")
     r.set_defaults(func=cmd_protocol)
+    x = rsub.add_parser("experiments", help="the paper's other experiments with the adopted reading (plan.toml), "
+                                            "distributions over runs")
+    x.add_argument("--out", required=True, metavar="DIR", help="output folder: one subfolder per experiment")
+    x.add_argument("--policies", metavar="DIR", help="a protocol's policies/ folder (the frozen experiments use every one)")
+    x.add_argument("--plan", metavar="TOML", help="the experiment plan (default: evaluation/reproduce/plan.toml)")
+    x.add_argument("--only", type=_names, metavar="A,B", help="only these experiments (default: all in the plan)")
+    x.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel processes (default 2)")
+    x.add_argument("--resume", action="store_true", help="skip the experiments that finished in --out")
+    x.add_argument("--no-progress", action="store_true", help="no progress bars")
+    x.add_argument("--json", action="store_true", help="print the distributions as JSON")
+    x.set_defaults(func=cmd_experiments)
     w = rsub.add_parser("report", help="REPRODUCTION.md from the calibration, protocol and queue results")
     w.add_argument("--calibration", required=True, metavar="PATH", help="calibration folder or calibration.json")
     w.add_argument("--protocol", metavar="PATH", help="protocol folder or protocol.json")
     w.add_argument("--queue", metavar="PATH", help="queue experiment folder or summary.json")
+    w.add_argument("--experiments", metavar="DIR", help="`reproduce experiments` folder (its experiments.json)")
+    w.add_argument("--moderate", metavar="PATH", help="protocol result at the experiments' training scale (the "
+                                                      "moderate m = 15 / balanced reference of the contrast claims)")
     w.add_argument("--out", default="REPRODUCTION.md", help="the Markdown file to write (default REPRODUCTION.md)")
     w.set_defaults(func=cmd_report)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
