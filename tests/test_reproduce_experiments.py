@@ -257,3 +257,18 @@ def test_frozen_experiments_need_a_policy_folder(tmp_path, capsys):
     rc = main(["reproduce", "experiments", "--out", str(tmp_path / "o"), "--plan", str(plan), "--only", "noise"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "--policies" in err[0]
+
+
+def test_a_staged_protocols_learning_curves_join_without_overlap(tmp_path):
+    from evaluation.reproduce.protocol import merge_learning
+    from pssim.fileio import write_csv
+
+    def block(a, b, v):
+        return {"episode_from": a, "episode_to": b, "runs": 3, **{f"{k}{s}": v for k in
+                ("mean_reward", "entropy", "certainty", "final_polarization") for s in ("", "_lo", "_hi")}}
+    write_csv(tmp_path / "a.csv", [block(1, 10, 1.0), block(11, 20, 2.0)])
+    # the later file restates episodes 11-20 (a resumed log): the earlier stage's rows are kept
+    write_csv(tmp_path / "b.csv", [block(11, 20, 9.0), block(21, 30, 3.0)])
+    rows = merge_learning(tmp_path / "a.csv", tmp_path / "b.csv", tmp_path / "m.csv", tmp_path / "m.png")
+    assert [(r["episode_from"], r["mean_reward"]) for r in rows] == [(1, 1.0), (11, 2.0), (21, 3.0)]
+    assert (tmp_path / "m.png").stat().st_size > 0

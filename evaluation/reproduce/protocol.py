@@ -185,3 +185,46 @@ def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30,
         plot_heatmap(med, out / "ecm_median.png", title=f"median p(a|s) over {runs} runs")
     atomic_write_text(out / "protocol.json", json.dumps(summary, indent=1, default=json_default) + "\n")
     return summary
+
+
+def merge_learning(earlier: str | Path, later: str | Path, out: str | Path, figure: str | Path | None = None,
+                   title: str = "") -> list[dict[str, Any]]:
+    """One learning file from a staged protocol: ``earlier``'s rows (episodes 1..E, from the stage
+    whose run logs were not kept) then ``later``'s rows after E (the resumed runs' logs), written to
+    ``out`` and drawn to ``figure``. The rows keep their own run counts."""
+    import csv
+
+    def read(p):
+        with open(p, newline="", encoding="utf-8") as fh:
+            return list(csv.DictReader(fh))
+
+    first, second = read(earlier), read(later)
+    end = max((int(r["episode_to"]) for r in first), default=0)
+    rows = [{k: (float(v) if k not in ("episode_from", "episode_to", "runs") else int(v)) for k, v in r.items()}
+            for r in first + [r for r in second if int(r["episode_from"]) > end]]
+    write_csv(Path(out), rows)
+    if figure is not None and rows:
+        plot_learning_rows(rows, figure, title=title)
+    return rows
+
+
+def plot_learning_rows(rows: list[dict[str, Any]], path: str | Path, title: str = "") -> Path:
+    """Mean reward, entropy and final polarization per block of episodes: median over runs and the
+    2.5-97.5% band (a learning.csv)."""
+    import matplotlib.pyplot as plt
+
+    x = np.array([(r["episode_from"] + r["episode_to"]) / 2 for r in rows], dtype=float)
+    keys = [("mean_reward", "mean reward per agent-step"), ("entropy", "ECM average entropy (nats)"),
+            ("final_polarization", "polarization at the episode's end")]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), layout="constrained")
+    for ax, (k, lab) in zip(axes, keys):
+        med = np.array([r[k] for r in rows], dtype=float)
+        ax.fill_between(x, [r[k + "_lo"] for r in rows], [r[k + "_hi"] for r in rows], alpha=0.25, lw=0)
+        ax.plot(x, med, lw=1)
+        ax.set_xlabel("episode")
+        ax.set_ylabel(lab, fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(title or "learning: median and 2.5-97.5% band over runs", fontsize=9)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
