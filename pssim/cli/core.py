@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 from pathlib import Path
@@ -202,6 +203,15 @@ def cmd_train(args) -> int:
     else:
         cfg = apply_overrides(load_preset(args.preset or "paper"), args)
         check_training_size(cfg, args)
+    limits = None
+    if getattr(args, "robot", None) is not None:
+        if args.resume:
+            raise PssimError("--robot: give it when a training starts; a resumed folder's config already holds "
+                             "the limited turns")
+        from robots.limits import limit_agent
+        from robots.spec import load_robot
+
+        cfg, limits = limit_agent(cfg, load_robot(args.robot), args.robot_speed, args.robot_period)
     summary = train(cfg, args.out, workers=args.workers, resume=args.resume, force=args.force,
                     backend=args.backend, command=_command_line(), progress=not args.no_progress,
                     scheduler=args.scheduler)
@@ -213,11 +223,21 @@ def cmd_train(args) -> int:
         out = Path(args.out)
         plot_training(sorted(out.glob("run_*/log.csv")), out / "training.png")
         summary["training_png"] = str(out / "training.png")
+    if limits is not None:
+        summary["robot_limits"] = limits
+        from ..fileio import atomic_write_text, json_default
+
+        atomic_write_text(Path(args.out) / "robot_limits.json", json.dumps(limits, indent=1, default=json_default) + "\n")
     if args.json:
         _emit_json(summary)
     else:
         print(f"trained {summary['runs']} run(s) x {summary['episodes']} episodes in {summary['wall_seconds']:.1f} s "
               f"-> {args.out}")
+        if limits is not None:
+            print(f"  robot limits: {limits['robot']} at {limits['speed_m_s']:g} m/s, {limits['period_s']:g} s per "
+                  f"period turns at most {limits['feasible_turn_deg']:.3f} deg; dtheta "
+                  f"{'scaled to' if limits['limited'] else 'kept at'} {limits['dtheta_deg']:.4f} deg "
+                  f"(theta_max {limits['dtheta_deg'] * (cfg.agent.m - 1) / 2:.3f} deg)")
         for r in summary["per_run"]:
             print(f"  run {r['run']:3d}: entropy {r['entropy']:.3f}  certainty {r['certainty']:.3f}  "
                   f"deterministic rows {r['deterministic_rows']}  {Path(args.out) / r['policy']}")
@@ -398,6 +418,11 @@ def register(sub) -> None:
                    help=f"start a training estimated to take over {TRAIN_CONFIRM_SECONDS / 60:g} min (at "
                         f"~{TRAIN_RATE / 1e6:g} M agent-steps/s per worker); without it such a training is refused "
                         "with its scale and estimate")
+    p.add_argument("--robot", metavar="NAME_OR_URDF",
+                   help="train within this robot's limits: dtheta scaled so the largest turn is the robot's largest "
+                        "feasible turn per control period at --robot-speed (robots.limits)")
+    p.add_argument("--robot-speed", type=float, default=0.1, help="the robot's forward speed, m/s (default 0.1)")
+    p.add_argument("--robot-period", type=float, default=0.1, help="the robot's control period, s (default 0.1)")
     add_scenario_overrides(p)
     add_scheduler_option(p)
     p.set_defaults(func=cmd_train)

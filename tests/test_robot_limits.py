@@ -1,0 +1,79 @@
+"""Training within a robot's limits (issue 11, item 6a): the largest commanded turn is the robot's
+largest feasible turn per period, so such a policy never saturates the wheels at that speed."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from pssim.cli import main
+from pssim.config import load_preset
+from pssim.policy import Policy, action_turns_deg
+from pssim.rollout import rollout
+from robots.errors import RobotError
+from robots.limits import MARGIN_DEG, feasible_turn_deg, limit_agent
+from robots.spec import load_robot
+from robots.world import PyBulletWorld, robot_scenario
+
+
+@pytest.fixture(scope="module")
+def epuck():
+    return load_robot("epuck")
+
+
+def test_the_feasible_turn_is_the_wheel_limit_formula(epuck):
+    v, T = 0.1, 0.1
+    expect = math.degrees(2 * (epuck.max_wheel_speed * min(epuck.wheel_radii) - v) / epuck.effective_track_m * T)
+    assert feasible_turn_deg(epuck, v, T) == pytest.approx(expect)
+    assert feasible_turn_deg(epuck, 0.05, T) > feasible_turn_deg(epuck, 0.1, T)  # slower turns tighter
+    with pytest.raises(RobotError, match="cannot drive"):
+        feasible_turn_deg(epuck, 1.0, T)
+    with pytest.raises(RobotError, match="period"):
+        feasible_turn_deg(epuck, 0.1, 0.0)
+
+
+def test_limit_agent_scales_dtheta_only_when_the_policy_turns_too_far(epuck):
+    cfg = load_preset("paper")
+    limited, info = limit_agent(cfg, epuck, 0.1, 0.1)
+    assert info["limited"] and limited.agent.m == cfg.agent.m
+    theta_max = limited.agent.dtheta_deg * (limited.agent.m - 1) / 2
+    assert theta_max == pytest.approx(info["feasible_turn_deg"] - MARGIN_DEG)
+    gentle = cfg.replace(agent={"dtheta_deg": 0.1})
+    same, info = limit_agent(gentle, epuck, 0.1, 0.1)
+    assert not info["limited"] and same.agent.dtheta_deg == 0.1
+
+
+def test_a_limit_aware_training_never_commands_an_infeasible_turn(tmp_path, epuck):
+    out = tmp_path / "t"
+    assert main(["train", "--preset", "quick", "--robot", "epuck", "--runs", "1", "--episodes", "2",
+                 "--out", str(out), "--no-progress"]) == 0
+    limits = json.loads((out / "robot_limits.json").read_text())
+    pol = Policy.load(out / "run_000" / "policy.json")
+    turns = action_turns_deg(pol.m, pol.dtheta_deg)
+    assert np.abs(turns).max() <= limits["feasible_turn_deg"]
+    # driven in PyBullet at the speed it was limited for: no command saturates a wheel
+    sc = robot_scenario(epuck, n=10, steps=40)
+    assert sc.v == pytest.approx(limits["speed_m_s"]) and sc.dt == pytest.approx(limits["period_s"])
+    with PyBulletWorld(sc, "epuck") as w:
+        rollout(w, pol, 40, 0)
+        s = w.physics_summary()
+    assert s["periods"] == 40 and s["saturated_fraction"] == 0.0
+    # the paper-scale policy in the same world does saturate: the check can fail
+    wide = Policy(np.ones((9, 15)), dtheta_deg=5.0)
+    with PyBulletWorld(sc, "epuck") as w:
+        rollout(w, wide, 40, 0)
+        assert w.physics_summary()["saturated_fraction"] > 0
+
+
+def test_robot_options_fail_in_one_line(tmp_path, capsys):
+    rc = main(["train", "--preset", "quick", "--robot", "epuck", "--robot-speed", "0.5", "--runs", "1",
+               "--episodes", "1", "--out", str(tmp_path / "x"), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "cannot drive" in err[0]
+    rc = main(["train", "--preset", "quick", "--robot", "nosuchbot", "--runs", "1", "--episodes", "1",
+               "--out", str(tmp_path / "y"), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "unknown robot" in err[0]
