@@ -54,12 +54,30 @@ class TrainingDirError(PssimError):
     """The output folder exists, is not a training folder, or does not match the config."""
 
 
-def episode_function(backend: str) -> Callable[[np.ndarray, Config, int, int], dict[str, float]]:
+def world_factory(spec: dict[str, Any]) -> Callable[..., Any]:
+    """The World factory a plain-data spec names: ``{"factory": "package.module:function",
+    "kwargs": {...}}``, called as ``factory(scenario, **kwargs)``. This is how a training runs in
+    a world the core does not know (``robots.world:training_world``, PyBullet) without importing it."""
+    import importlib
+
+    name = str(spec.get("factory", ""))
+    mod, _, fn = name.partition(":")
+    if not mod or not fn:
+        raise ConfigError(f"world factory {name!r} must read 'package.module:function'")
+    try:
+        return getattr(importlib.import_module(mod), fn)
+    except (ImportError, AttributeError) as exc:
+        raise ConfigError(f"world factory {name!r} cannot be loaded ({exc})") from None
+
+
+def episode_function(backend: str, world: dict[str, Any] | None = None
+                     ) -> Callable[[np.ndarray, Config, int, int], dict[str, float]]:
     """Return f(H, cfg, run, episode) -> stats that trains one episode in place on H.
 
     ``kernel``: the fast path (:func:`pssim.episode.train_episode`); ``interface``: the
     reference model (:func:`pssim.model.run_episode`) through the World interface of the
-    point-agent world. Both draw episode e of run r from SeedSequence([seed, r, e]).
+    point-agent world, or of the world that ``world`` names (:func:`world_factory`; one world
+    per process, reset every episode). All draw episode e of run r from SeedSequence([seed, r, e]).
     """
     if backend == "kernel":
         from .episode import episode_seeds, train_episode
@@ -68,6 +86,8 @@ def episode_function(backend: str) -> Callable[[np.ndarray, Config, int, int], d
             rec = train_episode(H, cfg.agent, cfg.scenario, episode_seeds(cfg.training.seed, run, episode))
             return _episode_stats(rec)
         return run_kernel
+    if world is not None and backend != "interface":
+        raise ConfigError("a training in another world runs through the World interface (backend 'interface')")
     if backend == "interface":
         from .episode import episode_seeds
         from .kinematic import KinematicWorld
@@ -76,9 +96,12 @@ def episode_function(backend: str) -> Callable[[np.ndarray, Config, int, int], d
         cache: dict[str, Any] = {}
 
         def run_interface(H, cfg, run, episode):
-            world = cache.setdefault("world", KinematicWorld(cfg.scenario))
+            if "world" not in cache:
+                cache["world"] = (KinematicWorld(cfg.scenario) if world is None
+                                  else world_factory(world)(cfg.scenario, **world.get("kwargs", {})))
+            world_ = cache["world"]
             random = StreamRandom(episode_seeds(cfg.training.seed, run, episode), cfg.scenario.N, cfg.agent.sigma_rad)
-            return _episode_stats(run_episode(world, H, cfg.agent, random))
+            return _episode_stats(run_episode(world_, H, cfg.agent, random))
         return run_interface
     raise ConfigError(f"unknown training backend {backend!r}; use 'kernel' or 'interface'")
 
@@ -123,11 +146,13 @@ def _truncate_log(path: Path, rows: int) -> None:
 
 
 def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel", command: str | None = None,
-              progress: Callable[[int], None] | None = None) -> dict[str, Any]:
+              progress: Callable[[int], None] | None = None, world: dict[str, Any] | None = None,
+              init: dict[str, Any] | None = None) -> dict[str, Any]:
     """Train (or resume) one run in ``out/run_XXX``; returns its final summary.
 
     ``progress(n)`` is called with the episodes already done (on resume) and then with 1
-    after every episode.
+    after every episode. ``world``: see :func:`episode_function`. ``init``: ``{"H": (9, m)
+    list, "source": text}``, the H a fresh run starts from (default all ones; continued learning).
     """
     cfg = Config.from_dict(cfg_dict)
     out = Path(out)
@@ -139,7 +164,9 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
         raise TrainingDirError(f"{rdir / 'checkpoint.json'} holds {done} episodes, more than the {episodes} "
                                f"asked for; resume with --episodes {done} or more")
     if H is None:
-        H = np.ones((9, cfg.agent.m))
+        H = np.ones((9, cfg.agent.m)) if init is None else np.array(init["H"], dtype=np.float64)
+        if H.shape != (9, cfg.agent.m):
+            raise TrainingDirError(f"the initial H has shape {H.shape}, the config's m = {cfg.agent.m} needs (9, {cfg.agent.m})")
         done = 0
     log_path = rdir / "log.csv"
     if done == 0 or not log_path.exists():
@@ -148,7 +175,15 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
         _truncate_log(log_path, done)
     if progress is not None and done:
         progress(done)
-    fn = episode_function(backend)
+    fn = episode_function(backend, world)
+
+    def provenance(n: int) -> dict[str, Any]:
+        prov = _provenance(cfg, run, n, command, backend)
+        if world is not None:
+            prov["world"] = world
+        if init is not None:
+            prov["init"] = init.get("source")
+        return prov
     snapshots = set(s for s in cfg.training.snapshots if s <= episodes)
     every = cfg.training.checkpoint_every
     for ep in range(done, episodes):
@@ -161,14 +196,14 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
                   LOG_FIELDS, append=True)
         n_done = ep + 1
         if n_done in snapshots:
-            Policy.from_agent_config(cfg.agent, H.copy(), _provenance(cfg, run, n_done, command, backend)).save(
+            Policy.from_agent_config(cfg.agent, H.copy(), provenance(n_done)).save(
                 rdir / "snapshots" / f"policy_ep{n_done:06d}.json")
         if n_done % every == 0 or n_done == episodes:
             atomic_write_text(rdir / "checkpoint.json",
                               json.dumps({"episodes_done": n_done, "H": H.tolist()}) + "\n")
         if progress is not None:
             progress(1)
-    pol = Policy.from_agent_config(cfg.agent, H.copy(), _provenance(cfg, run, episodes, command, backend))
+    pol = Policy.from_agent_config(cfg.agent, H.copy(), provenance(episodes))
     pol.save(rdir / "policy.json")
     return {"run": run, "episodes": episodes, "entropy": average_entropy(H), "certainty": average_certainty(H),
             "deterministic_rows": int((pol.probabilities().max(axis=1) >= 0.95).sum()),
@@ -263,12 +298,14 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
 
 def _train_run_job(job: dict, progress) -> dict[str, Any]:
     """:func:`train_run` on one job of :func:`pssim.runner.run_jobs` (plain data)."""
-    return train_run(job["out"], job["config"], job["run"], job["backend"], job["command"], progress)
+    return train_run(job["out"], job["config"], job["run"], job["backend"], job["command"], progress,
+                     job.get("world"), job.get("init"))
 
 
 def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = False, force: bool = False,
           backend: str = "kernel", command: str | None = None, progress: bool = True,
-          scheduler: str | None = None) -> dict[str, Any]:
+          scheduler: str | None = None, world: dict[str, Any] | None = None,
+          init: dict[str, Any] | None = None) -> dict[str, Any]:
     """Train ``cfg.training.runs`` independent runs, in parallel processes; returns the summary.
 
     ``scheduler`` (``"local"`` or ``"tcp://HOST:8786"``) runs the runs on a dask.distributed
@@ -276,12 +313,15 @@ def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = Fals
     advances when a run finishes. Results are the same either way.
     """
     out = Path(out)
+    if world is not None:  # one line on a bad world spec, before the folder is made or a worker starts
+        episode_function(backend, world)
+        world_factory(world)
     cfg = prepare_out_dir(out, cfg, resume=resume, force=force, command=command)
     runs = cfg.training.runs
     workers = max(1, min(int(workers), runs))
     t0 = time.perf_counter()
-    jobs = [{"out": str(out), "config": cfg.to_dict(), "run": r, "backend": backend, "command": command}
-            for r in range(runs)]
+    jobs = [{"out": str(out), "config": cfg.to_dict(), "run": r, "backend": backend, "command": command,
+             "world": world, "init": init} for r in range(runs)]
     results = run_jobs(_train_run_job, jobs, workers=workers, scheduler=scheduler, desc="training", unit="ep",
                        progress=progress, total=runs * cfg.training.episodes, report=True)
     summary = {"out": str(out), "runs": runs, "episodes": cfg.training.episodes,
@@ -289,5 +329,9 @@ def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = Fals
                "wall_seconds": time.perf_counter() - t0, "workers": workers, "per_run": results,
                "entropy_mean": float(np.mean([r["entropy"] for r in results])),
                "certainty_mean": float(np.mean([r["certainty"] for r in results]))}
+    if world is not None:
+        summary["world"] = world
+    if init is not None:
+        summary["init"] = init.get("source")
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     return summary

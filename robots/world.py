@@ -520,3 +520,11 @@ def robot_scenario(spec: RobotSpec, n: int = 20, *, v: float | None = None, dt: 
     return ScenarioConfig(N=n, R0=R0, target=tuple(target), v=v, dt=dt, steps=steps,
                           arrival_radius=arrival_radius, min_separation=sep)
 
+
+
+def training_world(scenario: ScenarioConfig, robot: str = "epuck", physics: dict[str, Any] | None = None,
+                   robot_overrides: dict[str, Any] | None = None) -> "PyBulletWorld":
+    """A :class:`PyBulletWorld` from plain data, for PS learning inside PyBullet
+    (:func:`pssim.training.train` with ``world={"factory": "robots.world:training_world", ...}``)."""
+    return PyBulletWorld(scenario, robot, None if physics is None else PhysicsConfig.from_dict(physics),
+                         robot_overrides=robot_overrides)

@@ -77,3 +77,47 @@ def test_robot_options_fail_in_one_line(tmp_path, capsys):
                "--out", str(tmp_path / "y"), "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "unknown robot" in err[0]
+
+
+# -- learning inside PyBullet from a given H (issue 11, item 6b) ------------------------------------
+def test_a_training_continues_from_the_given_h_exactly(tmp_path):
+    from pssim.episode import episode_seeds, train_episode
+    from pssim.training import train
+
+    cfg = load_preset("quick").replace(training={"runs": 1, "episodes": 1, "snapshots": [], "checkpoint_every": 1})
+    start = Policy(1.0 + np.arange(9 * cfg.agent.m, dtype=float).reshape(9, cfg.agent.m) % 7,
+                   k=cfg.agent.k, dtheta_deg=cfg.agent.dtheta_deg, theta_th_deg=cfg.agent.theta_th_deg)
+    train(cfg, tmp_path / "t", progress=False, init={"H": start.H.tolist(), "source": "test"})
+    H = start.H.copy()
+    train_episode(H, cfg.agent, cfg.scenario, episode_seeds(cfg.training.seed, 0, 0))
+    got = Policy.load(tmp_path / "t" / "run_000" / "policy.json")
+    assert np.array_equal(got.H, H)
+    assert got.provenance["init"] == "test"
+
+
+def test_pybullet_learning_runs_checkpoints_and_records_its_world(tmp_path):
+    init = tmp_path / "init.json"
+    Policy(np.ones((9, 15)) + np.eye(9, 15) * 5, dtheta_deg=0.8).save(init)
+    out = tmp_path / "pb"
+    assert main(["train", "--world", "pybullet", "--robot", "epuck", "--init", str(init), "--episodes", "2",
+                 "--steps", "30", "--out", str(out), "--no-progress"]) == 0
+    log = (out / "run_000" / "log.csv").read_text().strip().splitlines()
+    assert len(log) == 3
+    assert json.loads((out / "run_000" / "checkpoint.json").read_text())["episodes_done"] == 2
+    pol = Policy.load(out / "run_000" / "policy.json")
+    assert pol.dtheta_deg == 0.8 and pol.provenance["init"] == str(init)
+    assert pol.provenance["world"]["factory"] == "robots.world:training_world"
+    assert pol.provenance["config"]["scenario"]["v"] == pytest.approx(0.1)  # metres per second: the robot's task
+    assert not np.array_equal(pol.H, Policy.load(init).H)  # it learned
+
+
+def test_a_bad_world_factory_is_one_line(tmp_path):
+    from pssim.config import ConfigError
+    from pssim.training import train
+
+    cfg = load_preset("quick").replace(training={"runs": 1, "episodes": 1, "snapshots": []})
+    with pytest.raises(ConfigError, match="cannot be loaded"):
+        train(cfg, tmp_path / "t", backend="interface", progress=False, world={"factory": "robots.world:nothing"})
+    assert not (tmp_path / "t").exists()
+    with pytest.raises(ConfigError, match="module:function"):
+        train(cfg, tmp_path / "u", backend="interface", progress=False, world={"factory": "robots.world"})

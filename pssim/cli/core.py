@@ -203,8 +203,15 @@ def cmd_train(args) -> int:
     else:
         cfg = apply_overrides(load_preset(args.preset or "paper"), args)
         check_training_size(cfg, args)
+    world = init = None
+    if args.world == "pybullet":
+        cfg, world, init = _pybullet_training(args, cfg)
+    elif args.init is not None:
+        pol = load_policy(args.init)
+        cfg = cfg.replace(agent={"k": pol.k, "m": pol.m, "dtheta_deg": pol.dtheta_deg, "theta_th_deg": pol.theta_th_deg})
+        init = {"H": pol.H.tolist(), "source": str(args.init)}
     limits = None
-    if getattr(args, "robot", None) is not None:
+    if getattr(args, "robot", None) is not None and world is None:
         if args.resume:
             raise PssimError("--robot: give it when a training starts; a resumed folder's config already holds "
                              "the limited turns")
@@ -213,8 +220,8 @@ def cmd_train(args) -> int:
 
         cfg, limits = limit_agent(cfg, load_robot(args.robot), args.robot_speed, args.robot_period)
     summary = train(cfg, args.out, workers=args.workers, resume=args.resume, force=args.force,
-                    backend=args.backend, command=_command_line(), progress=not args.no_progress,
-                    scheduler=args.scheduler)
+                    backend="interface" if world is not None else args.backend, command=_command_line(),
+                    progress=not args.no_progress, scheduler=args.scheduler, world=world, init=init)
     try:  # learning curves of every run, where matplotlib is installed
         from evaluation.figures import plot_training
     except ImportError:
@@ -249,6 +256,39 @@ def _policy_arg(path: str | None) -> Policy:
     pol = load_policy(path)
     pol.provenance.setdefault("source", str(path) if path else f"shipped default ({default_policy_path().name})")
     return pol
+
+
+def _pybullet_training(args, cfg: Config) -> tuple[Config, dict[str, Any], dict[str, Any] | None]:
+    """(config, world spec, initial H) for PS learning inside PyBullet (issue 11, item 6b).
+
+    The scenario and ``[physics]`` come from the preset (default ``validate_epuck``; another
+    robot gets :func:`robots.world.robot_scenario` at the preset's N and steps); the policy's
+    k, m, dtheta and theta_th from ``--init``; the learning parameters from the preset's agent."""
+    from robots.spec import load_robot
+    from robots.world import robot_scenario
+
+    if args.resume:
+        raise PssimError("--world pybullet: resume is not supported yet; start a new folder with --init")
+    robot = args.robot or "epuck"
+    spec = load_robot(robot)
+    preset = load_preset(args.preset or "validate_epuck")
+    paper = load_preset("paper")
+    scen = preset.scenario if (args.preset or robot == "epuck") else robot_scenario(
+        spec, preset.scenario.N, steps=preset.scenario.steps)
+    agent = paper.agent.to_dict()
+    init = None
+    if args.init is not None:
+        pol = load_policy(args.init)
+        agent.update(k=pol.k, m=pol.m, dtheta_deg=pol.dtheta_deg, theta_th_deg=pol.theta_th_deg)
+        init = {"H": pol.H.tolist(), "source": str(args.init)}
+    training = {"runs": args.runs or 1, "episodes": args.episodes or 3, "seed": 0 if args.seed is None else args.seed,
+                "snapshots": [], "checkpoint_every": 1}
+    out = apply_overrides(cfg.replace(agent=agent, scenario=scen.to_dict(), training=training), args)
+    physics = preset.physics.to_dict() if len(preset.physics) else None
+    world = {"factory": "robots.world:training_world", "kwargs": {"robot": robot, "physics": physics}}
+    if out.agent.k >= out.scenario.N:
+        raise PssimError(f"--world pybullet: k = {out.agent.k} neighbours needs more than {out.scenario.N} robots")
+    return out, world, init
 
 
 def cmd_evaluate(args) -> int:
@@ -418,6 +458,11 @@ def register(sub) -> None:
                    help=f"start a training estimated to take over {TRAIN_CONFIRM_SECONDS / 60:g} min (at "
                         f"~{TRAIN_RATE / 1e6:g} M agent-steps/s per worker); without it such a training is refused "
                         "with its scale and estimate")
+    p.add_argument("--world", choices=["point", "pybullet"], default="point",
+                   help="where PS learns: the point-agent world (default) or robots in PyBullet (with --robot and "
+                        "--init: continued learning from a given policy; scenario and physics from the preset, "
+                        "default validate_epuck)")
+    p.add_argument("--init", metavar="POLICY", help="start every run from this policy's H instead of all ones")
     p.add_argument("--robot", metavar="NAME_OR_URDF",
                    help="train within this robot's limits: dtheta scaled so the largest turn is the robot's largest "
                         "feasible turn per control period at --robot-speed (robots.limits)")
