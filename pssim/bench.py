@@ -17,6 +17,8 @@
   in the same process; medians, and the median of the per-seed ratios to the kernel;
 - ``scaling``: frozen-H agent-steps per second at N = 100, 1000, 10,000 with the grid
   (and brute force at 100 and 1000), at the paper's start density;
+- ``large`` (full run, or ``--large``): frozen rollouts at N = 10^4, 10^5 and 10^6 with the
+  grid index, each in a fresh process: seconds per step, agent-steps/s and peak memory;
 - ``memory``: peak resident memory of a fresh process that runs one N = 50 training
   episode, and the tracemalloc peak of the episode itself;
 - ``protocol``: the full paper protocol (30 runs x 5000 episodes x 10,000 steps at N = 50)
@@ -201,6 +203,46 @@ def scaling_rates(sizes, steps_for, reps: int, brute_up_to: int = 1000) -> list[
     return out
 
 
+_LARGE_SCRIPT = """
+import json, math, resource, sys, time
+import numpy as np
+from pssim.config import AgentConfig, ScenarioConfig
+from pssim.episode import evaluate_episode
+N, steps = int(sys.argv[1]), int(sys.argv[2])
+ag = AgentConfig()
+H = np.random.default_rng(0).uniform(0.5, 2.0, (9, ag.m))
+sc = ScenarioConfig(N=N, R0=300.0 * math.sqrt(N / 50), steps=steps)
+evaluate_episode(H, ag, sc, np.random.SeedSequence(0), steps=1, knn_method="grid")  # compile, first touch
+t0 = time.perf_counter()
+evaluate_episode(H, ag, sc, np.random.SeedSequence(3), steps=1, knn_method="grid")
+t1 = time.perf_counter()
+evaluate_episode(H, ag, sc, np.random.SeedSequence(3), steps=steps, knn_method="grid")
+t2 = time.perf_counter()
+step = ((t2 - t1) - (t1 - t0)) / (steps - 1)
+sys.stdout.write(json.dumps({"N": N, "steps": steps, "one_step_episode_s": t1 - t0, "step_s": step,
+                             "agent_steps_per_s": N / step if step > 0 else None,
+                             "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))
+"""
+
+
+def large_swarm_rates(sizes=(10_000, 100_000, 1_000_000), steps_for=None) -> list[dict]:
+    """Frozen-H rollouts of very large swarms with the grid index, each N in a fresh process:
+    the marginal seconds per step (an episode of ``steps`` minus one of 1 step, so the start
+    state and setup are not counted), agent-steps per second and the process's peak resident
+    memory. The start radius keeps the paper's density (R0 = 300 sqrt(N / 50))."""
+    steps_for = steps_for or (lambda N: 20 if N <= 100_000 else 6)
+    out = []
+    for N in sizes:
+        try:
+            res = subprocess.run([sys.executable, "-c", _LARGE_SCRIPT, str(N), str(steps_for(N))],
+                                 capture_output=True, text=True, timeout=900,
+                                 env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+            out.append(json.loads(res.stdout))
+        except Exception as exc:  # pragma: no cover - environment dependent
+            out.append({"N": N, "error": f"{exc.__class__.__name__}: {exc}"})
+    return out
+
+
 _MEM_SCRIPT = """
 import resource, sys, numpy as np
 from pssim.episode import train_episode
@@ -231,7 +273,7 @@ def memory_figures(steps: int) -> dict:
     return out
 
 
-def run_bench(quick: bool = False, baseline: str | None = None) -> dict:
+def run_bench(quick: bool = False, baseline: str | None = None, large: bool | None = None) -> dict:
     """Measure everything listed in the module docstring; ``quick`` keeps it under ~30 s.
 
     ``baseline``: the root of another source tree (a checkout of an older commit) to time
@@ -265,6 +307,8 @@ def run_bench(quick: bool = False, baseline: str | None = None) -> dict:
     else:
         sizes, sf = (100, 1000, 10_000), (lambda N: {100: 2000, 1000: 200, 10_000: 50}[N])
     result["scaling"] = scaling_rates(sizes, sf, reps)
+    if large if large is not None else not quick:
+        result["large"] = large_swarm_rates((10_000, 100_000) if quick else (10_000, 100_000, 1_000_000))
     result["memory"] = memory_figures(500 if quick else PAPER_STEPS)
     rate50 = kern[1]["train_agent_steps_per_s"]
     total = PAPER_RUNS * PAPER_EPISODES * PAPER_STEPS * PAPER_N
@@ -312,6 +356,14 @@ def format_bench(res: dict) -> str:
         b = row.get("brute_agent_steps_per_s")
         lines.append(f"  N={row['N']:<7d} grid {row['grid_agent_steps_per_s']:12,.0f}   "
                      f"steps/s {row['grid_steps_per_s']:10,.1f}" + (f"   brute {b:12,.0f}" if b else ""))
+    if res.get("large"):
+        lines += ["", "very large swarms, frozen H, grid index (each N in a fresh process; marginal cost per step)"]
+        for row in res["large"]:
+            if "error" in row:
+                lines.append(f"  N={row['N']:<8d} failed: {row['error']}")
+                continue
+            lines.append(f"  N={row['N']:<8d} {row['step_s']:8.3f} s/step  {row['agent_steps_per_s']:12,.0f} "
+                         f"agent-steps/s  peak {row['peak_rss_mib']:7.0f} MiB")
     mem = res["memory"]
     if "peak_rss_mib_process" in mem:
         lines += ["", f"memory: one N=50 training episode peaks at {mem['peak_rss_mib_process']:.0f} MiB resident "

@@ -108,6 +108,14 @@ def test_bench_quick_json():
     assert 0 < res["memory"]["peak_rss_mib_process"] < 1000
 
 
+def test_the_large_swarm_bench_measures_a_fresh_process_per_size():
+    from pssim.bench import large_swarm_rates
+
+    rows = large_swarm_rates((2_000, 4_000), lambda N: 3)
+    assert [r["N"] for r in rows] == [2_000, 4_000] and all("error" not in r for r in rows)
+    assert all(r["agent_steps_per_s"] > 0 and r["step_s"] > 0 and r["peak_rss_mib"] > 10 for r in rows)
+
+
 def test_evaluate_on_a_local_dask_cluster(tmp_path, seeking_policy):
     p = seeking_policy.save(tmp_path / "p.json")
     outs = []

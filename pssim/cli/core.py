@@ -407,7 +407,7 @@ def cmd_bench(args) -> int:
 
     if args.baseline and not (Path(args.baseline) / "pssim" / "__init__.py").is_file():
         raise PssimError(f"--baseline {args.baseline}: not the root of a pssim source tree (no pssim/__init__.py)")
-    res = run_bench(quick=args.quick, baseline=args.baseline)
+    res = run_bench(quick=args.quick, baseline=args.baseline, large=True if args.large else None)
     if args.json:
         _emit_json(res)
     else:
@@ -498,6 +498,8 @@ def register(sub) -> None:
     p.add_argument("--quick", action="store_true", help="a short run (seconds)")
     p.add_argument("--baseline", metavar="TREE",
                    help="root of another pssim checkout (an older commit's git worktree, say) to time against this one in the same run")
+    p.add_argument("--large", action="store_true",
+                   help="also swarms of 10^4 to 10^6 agents, frozen H, grid index (with --quick: up to 10^5)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_bench)
 
