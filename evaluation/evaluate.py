@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from pssim.config import ArenaConfig, PerceptionConfig, ScenarioConfig
+from pssim.config import ActuationConfig, ArenaConfig, FaultConfig, PerceptionConfig, ScenarioConfig
 from pssim.errors import PssimError
 from pssim.fileio import prepare_output_dir, write_csv
 from pssim.kinematic import KinematicWorld
@@ -48,10 +48,12 @@ def _one(args) -> RolloutResult:
     policy_dict, scenario_dict, steps, seed, sigma, every, *extra = args
     policy = Policy.from_dict(policy_dict)
     sc = ScenarioConfig.from_dict(scenario_dict)
-    perception, arena = (extra + [None, None])[:2]  # docs/model.md, section 16 (None: the paper's)
+    perception, arena, actuation, faults = (extra + [None] * 4)[:4]  # docs/model.md 16, physics.md 17 (None: none)
     world = KinematicWorld(sc, perception=make_perception(perception and PerceptionConfig.from_dict(perception),
                                                           policy.k),
-                           arena=arena and ArenaConfig.from_dict(arena))
+                           arena=arena and ArenaConfig.from_dict(arena),
+                           actuation=actuation and ActuationConfig.from_dict(actuation),
+                           faults=faults and FaultConfig.from_dict(faults))
     return rollout(world, policy, steps, seed, sigma_deg=sigma, record_positions_every=every)
 
 
@@ -85,21 +87,26 @@ def evaluate_policy(policy: Policy, scenario: ScenarioConfig, seeds: int | list[
                     *, sigma_deg: float = 0.0, workers: int = 1, first_seed: int = 0, figures: bool = True,
                     progress: bool = True, record_every: int = 10, scheduler: str | None = None,
                     force: bool = False, perception: PerceptionConfig | None = None,
-                    arena: ArenaConfig | None = None) -> dict[str, Any]:
+                    arena: ArenaConfig | None = None, actuation: ActuationConfig | None = None,
+                    faults: FaultConfig | None = None) -> dict[str, Any]:
     """Run ``seeds`` frozen rollouts and write the time series, summaries and figures into ``out``.
 
     ``perception`` and ``arena`` (docs/model.md, section 16; None or the defaults: the paper's
-    exact perception in an empty plane) are checked against the scenario first.
+    exact perception in an empty plane), ``actuation`` and ``faults`` (docs/physics.md, section
+    17: in the point world the wheel gain and radius noise, the speed drop and the faults act;
+    torque, mass and friction act in PyBullet only) are checked against the scenario first.
 
     ``out`` must be new or empty, or a pssim output folder with ``force``
     (:func:`pssim.fileio.prepare_output_dir`); ``scheduler`` as in :func:`pssim.runner.run_jobs`.
     """
     _check_fits(policy, scenario)
     perception, arena = perception or PerceptionConfig(), arena or ArenaConfig()
-    perception.check_scenario(scenario)
-    arena.check_scenario(scenario)
-    extra = ([perception.to_dict(), arena.to_dict()] if perception != PerceptionConfig() or arena != ArenaConfig()
-             else [])
+    actuation, faults = actuation or ActuationConfig(), faults or FaultConfig()
+    for part in (perception, arena, actuation, faults):
+        part.check_scenario(scenario)
+    nominal = (perception == PerceptionConfig() and arena == ArenaConfig() and actuation == ActuationConfig()
+               and faults == FaultConfig())
+    extra = [] if nominal else [perception.to_dict(), arena.to_dict(), actuation.to_dict(), faults.to_dict()]
     seed_list = list(range(first_seed, first_seed + seeds)) if isinstance(seeds, int) else list(seeds)
     out = prepare_output_dir(out, force, EvaluationError, command="evaluate", owned=EVALUATE_FILES)
     scen = scenario.to_dict()
@@ -113,7 +120,7 @@ def evaluate_policy(policy: Policy, scenario: ScenarioConfig, seeds: int | list[
     summary = {"policy": policy.provenance.get("source", None), "scenario": scen, "steps": steps,
                "sigma_deg": sigma_deg, **agg, "per_seed": per_seed, "files": {}}
     if extra:
-        summary["perception"], summary["arena"] = extra
+        summary["perception"], summary["arena"], summary["actuation"], summary["faults"] = extra
     summary["files"] = {"timeseries": "timeseries.csv", "per_seed": "per_seed.csv"}
     if figures:
         try:

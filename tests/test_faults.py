@@ -233,3 +233,22 @@ def test_bad_fault_configs_raise_config_errors():
             FaultConfig(**bad)
     with pytest.raises(ConfigError, match="faults.stop_robots"):
         Config().replace(faults={"stop_robots": [50]})  # the paper's N = 50: indices 0..49
+
+
+def test_evaluate_plumbs_faults_and_actuation_into_the_point_world(tmp_path):
+    from evaluation.evaluate import evaluate_policy
+    from pssim.config import ActuationConfig, FaultConfig, ScenarioConfig
+    from pssim.policy import Policy, target_seeking_H
+
+    pol = Policy(target_seeking_H(15))
+    sc = ScenarioConfig(N=12, R0=30.0, target=(150.0, 150.0), steps=400, arrival_radius=20.0)
+    nominal = evaluate_policy(pol, sc, 2, 400, tmp_path / "a", figures=False, progress=False)
+    stopped = evaluate_policy(pol, sc, 2, 400, tmp_path / "b", figures=False, progress=False,
+                              faults=FaultConfig(stop_share=0.5, stop_time_s=0.0))
+    assert nominal["arrived_fraction"]["median"] == 1.0
+    assert stopped["arrived_fraction"]["median"] <= 0.5 + 1e-9
+    assert stopped["faults"]["stop_share"] == 0.5 and "faults" not in nominal
+    slow = evaluate_policy(pol, sc, 2, 400, tmp_path / "c", figures=False, progress=False,
+                           actuation=ActuationConfig(final_speed_frac=0.5))
+    assert slow["actuation"]["final_speed_frac"] == 0.5
+    assert slow["first_arrival"]["median"] > nominal["first_arrival"]["median"]

@@ -300,7 +300,8 @@ def cmd_evaluate(args) -> int:
     summary = evaluate_policy(policy, cfg.scenario, args.seeds, cfg.scenario.steps, out,
                               sigma_deg=cfg.agent.sigma_deg, workers=args.workers, first_seed=args.first_seed,
                               progress=not args.no_progress, scheduler=args.scheduler, force=args.force,
-                              perception=cfg.perception, arena=cfg.arena)
+                              perception=cfg.perception, arena=cfg.arena, actuation=cfg.actuation,
+                              faults=cfg.faults)
     if args.json:
         brief = {k: v for k, v in summary.items() if k != "per_seed"}
         brief["out"] = str(out)
