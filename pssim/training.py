@@ -70,6 +70,22 @@ def world_factory(spec: dict[str, Any]) -> Callable[..., Any]:
         raise ConfigError(f"world factory {name!r} cannot be loaded ({exc})") from None
 
 
+def kernel_refusal(cfg: Config, raise_: bool = False) -> str | None:
+    """Why the fused training kernel cannot train ``cfg`` (it knows the paper's exact global
+    perception in an empty plane with ideal actuation only), or None. ``raise_``: as a ConfigError."""
+    from .config import ActuationConfig, ArenaConfig, FaultConfig, PerceptionConfig
+
+    parts = [name for name, val, nominal in (("[perception]", cfg.perception, PerceptionConfig()),
+                                             ("[arena]", cfg.arena, ArenaConfig()),
+                                             ("[actuation]", cfg.actuation, ActuationConfig()),
+                                             ("[faults]", cfg.faults, FaultConfig())) if val != nominal]
+    why = None if not parts else (f"the fused training kernel does not model {', '.join(parts)}; train with "
+                                  "backend 'interface' (--backend interface), which steps the point world with them")
+    if why and raise_:
+        raise ConfigError(why)
+    return why
+
+
 def episode_function(backend: str, world: dict[str, Any] | None = None
                      ) -> Callable[[np.ndarray, Config, int, int], dict[str, float]]:
     """Return f(H, cfg, run, episode) -> stats that trains one episode in place on H.
@@ -82,7 +98,12 @@ def episode_function(backend: str, world: dict[str, Any] | None = None
     if backend == "kernel":
         from .episode import episode_seeds, train_episode
 
+        cache_k: dict[str, Any] = {}
+
         def run_kernel(H, cfg, run, episode):
+            if "checked" not in cache_k:
+                kernel_refusal(cfg, raise_=True)
+                cache_k["checked"] = True
             rec = train_episode(H, cfg.agent, cfg.scenario, episode_seeds(cfg.training.seed, run, episode))
             return _episode_stats(rec)
         return run_kernel
@@ -97,8 +118,13 @@ def episode_function(backend: str, world: dict[str, Any] | None = None
 
         def run_interface(H, cfg, run, episode):
             if "world" not in cache:
-                cache["world"] = (KinematicWorld(cfg.scenario) if world is None
-                                  else world_factory(world)(cfg.scenario, **world.get("kwargs", {})))
+                if world is None:
+                    from .perception import make_perception
+
+                    cache["world"] = KinematicWorld(cfg.scenario, perception=make_perception(cfg.perception, cfg.agent.k),
+                                                    arena=cfg.arena, actuation=cfg.actuation, faults=cfg.faults)
+                else:
+                    cache["world"] = world_factory(world)(cfg.scenario, **world.get("kwargs", {}))
             world_ = cache["world"]
             random = StreamRandom(episode_seeds(cfg.training.seed, run, episode), cfg.scenario.N, cfg.agent.sigma_rad)
             return _episode_stats(run_episode(world_, H, cfg.agent, random))
@@ -313,6 +339,8 @@ def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = Fals
     advances when a run finishes. Results are the same either way.
     """
     out = Path(out)
+    if backend == "kernel":  # one line before the folder is made: the kernel would ignore these sections
+        kernel_refusal(cfg, raise_=True)
     if world is not None:  # one line on a bad world spec, before the folder is made or a worker starts
         episode_function(backend, world)
         world_factory(world)

@@ -238,3 +238,38 @@ def test_cli_refuses_a_bad_perception_section_with_one_line(tmp_path):
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "perception.packet_loss" in lines[0], r.stderr
     assert not (tmp_path / "out").exists()
+
+
+# -- perception in training (issue 11): the interface backend learns from what agents sense ---------
+def _train_cfg(**perception):
+    from pssim.config import load_preset
+
+    cfg = load_preset("quick").replace(scenario={"N": 12, "R0": 30.0, "target": [100.0, 100.0], "steps": 120},
+                                       training={"runs": 1, "episodes": 1, "snapshots": [], "checkpoint_every": 1})
+    return cfg.replace(perception=perception) if perception else cfg
+
+
+def test_the_kernel_refuses_a_perception_model_it_does_not_have(tmp_path):
+    from pssim.config import ConfigError
+    from pssim.training import train
+
+    with pytest.raises(ConfigError, match="does not model \\[perception\\]"):
+        train(_train_cfg(model="range_bearing", range_m=40.0), tmp_path / "k", progress=False)
+    assert not (tmp_path / "k").exists()
+
+
+def test_interface_training_learns_from_the_perceived_neighbours(tmp_path):
+    from pssim.policy import Policy
+    from pssim.training import train
+
+    def trained(name, cfg):
+        train(cfg, tmp_path / name, backend="interface", progress=False)
+        return Policy.load(tmp_path / name / "run_000" / "policy.json").H
+
+    exact = trained("exact", _train_cfg())
+    # a range that hears everyone, no loss, no noise: the same learning as exact perception
+    wide = trained("wide", _train_cfg(model="range_bearing", range_m=1e9))
+    assert np.allclose(wide, exact, rtol=1e-9, atol=1e-12)
+    # a range that hears no one: the neighbour bin is always "aligned", so H differs
+    deaf = trained("deaf", _train_cfg(model="range_bearing", range_m=1e-6))
+    assert not np.allclose(deaf, exact)

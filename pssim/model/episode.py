@@ -22,7 +22,7 @@ import numpy as np
 from .learning import agent_rewards, episode_damping, glow_update, h_update
 from .metrics import polarization
 from .motion import action_turns_rad, sample_actions
-from .percept import percept_states
+from .percept import percept_states, vector_states
 
 
 class StreamRandom:
@@ -99,8 +99,12 @@ def run_episode(world, H: np.ndarray, agent, random, steps: int | None = None, *
     rec: dict[str, list] = {"positions": [], "headings": [], "states": [], "actions": []}
     step_gamma = agent.gamma if agent.gamma_per == "step" else 0.0
     for t in range(steps):
-        states = percept_states(obs.positions, obs.headings, obs.target, agent.k, agent.theta_th_rad,
-                                random.noise(t))
+        pc = getattr(obs, "percept", None)  # a world's perception model (docs/model.md, section 16)
+        if pc is None:
+            states = percept_states(obs.positions, obs.headings, obs.target, agent.k, agent.theta_th_rad,
+                                    random.noise(t))
+        else:
+            states = vector_states(pc.heading, pc.neighbour, pc.target, agent.theta_th_rad, random.noise(t))
         actions = sample_actions(H, states, random.uniforms(t))
         world.apply_turns(turns[actions])
         new = world.step()

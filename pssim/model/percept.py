@@ -87,6 +87,14 @@ def percept_states(positions: np.ndarray, headings: np.ndarray, target: np.ndarr
     h = np.asarray(headings, dtype=np.float64)
     u = neighbour_sum(h, knn_indices(p, k))
     w = np.asarray(target, dtype=np.float64)[None, :] - p
+    return vector_states(h, u, w, theta_th_rad, noise)
+
+
+def vector_states(h: np.ndarray, u: np.ndarray, w: np.ndarray, theta_th_rad: float,
+                  noise: np.ndarray | None = None) -> np.ndarray:
+    """The percept states 3 s_n + s_t from each agent's heading h, perceived neighbour vector u
+    and perceived target vector w, all (N, 2) (what a perception model senses, section 16)."""
+    h, u, w = (np.asarray(x, dtype=np.float64) for x in (h, u, w))
     if noise is None:
         s_n = bin_vectors(h, u, theta_th_rad)
         s_t = bin_vectors(h, w, theta_th_rad)
