@@ -85,6 +85,53 @@ def inspect_policy(policy: Policy) -> dict[str, Any]:
     }
 
 
+def policy_diff(a: Policy, b: Policy) -> dict[str, Any]:
+    """What changed from policy ``a`` to ``b``, state by state, in turns (degrees), so that
+    policies with different action sets (a robot-limited dtheta, say) compare too: the most
+    likely turn and its probability, the mean turn E[turn | s], the row entropy, what the rule
+    follows; the total-variation distance between the rows where both share one action set."""
+    ra, rb = decision_rules(a), decision_rules(b)
+    Pa, Pb = a.probabilities(), b.probabilities()
+    ta, tb = action_turns_deg(a.m, a.dtheta_deg), action_turns_deg(b.m, b.dtheta_deg)
+    same = a.m == b.m and abs(a.dtheta_deg - b.dtheta_deg) < 1e-12
+    rows = []
+    for s in range(9):
+        rows.append({"state": s, "name": state_name(s),
+                     "turn_deg": [ra[s]["turn_deg"], rb[s]["turn_deg"]], "p": [ra[s]["p"], rb[s]["p"]],
+                     "mean_turn_deg": [float(Pa[s] @ ta), float(Pb[s] @ tb)],
+                     "entropy": [ra[s]["entropy"], rb[s]["entropy"]],
+                     "follows": [ra[s]["follows"], rb[s]["follows"]],
+                     "changed_rule": ra[s]["follows"] != rb[s]["follows"] or
+                                     (ra[s]["turn_deg"] > 0) != (rb[s]["turn_deg"] > 0),
+                     "total_variation": float(0.5 * np.abs(Pa[s] - Pb[s]).sum()) if same else None})
+    return {"a": a.provenance.get("source"), "b": b.provenance.get("source"),
+            "max_turn_deg": [float(np.abs(ta).max()), float(np.abs(tb).max())],
+            "average_entropy": [average_entropy(a.H), average_entropy(b.H)],
+            "deterministic_states": [[r["state"] for r in ra if r["deterministic"]],
+                                     [r["state"] for r in rb if r["deterministic"]]],
+            "conflicts": [{str(c): conflict_verdict(ra[c]) for c in CONFLICT_STATES},
+                          {str(c): conflict_verdict(rb[c]) for c in CONFLICT_STATES}],
+            "states": rows}
+
+
+def format_diff(d: dict[str, Any]) -> str:
+    lines = [f"A: {d['a']}", f"B: {d['b']}",
+             f"largest turn {d['max_turn_deg'][0]:g} -> {d['max_turn_deg'][1]:g} deg; average entropy "
+             f"{d['average_entropy'][0]:.3f} -> {d['average_entropy'][1]:.3f}; deterministic states "
+             f"{d['deterministic_states'][0]} -> {d['deterministic_states'][1]}",
+             f"conflict states: {d['conflicts'][0]} -> {d['conflicts'][1]}", "",
+             f"  {'state':<42s}{'most likely turn (p)':>28s}{'mean turn':>18s}{'entropy':>16s}  follows"]
+    for r in d["states"]:
+        mark = " *" if r["changed_rule"] else ""
+        tv = "" if r["total_variation"] is None else f"  TV {r['total_variation']:.2f}"
+        lines.append(f"  {r['state']} {r['name']:<40s}{r['turn_deg'][0]:+6.1f} ({r['p'][0]:.2f}) -> "
+                     f"{r['turn_deg'][1]:+6.1f} ({r['p'][1]:.2f}){r['mean_turn_deg'][0]:+8.1f} -> "
+                     f"{r['mean_turn_deg'][1]:+6.1f}{r['entropy'][0]:7.2f} -> {r['entropy'][1]:5.2f}  "
+                     f"{r['follows'][0]} -> {r['follows'][1]}{mark}{tv}")
+    lines.append("  (* the rule changed side or what it follows)")
+    return "\n".join(lines)
+
+
 def format_table(policy: Policy, width: int = 5) -> str:
     """The 9 x m probability table as text, rows named after the states."""
     P = policy.probabilities()

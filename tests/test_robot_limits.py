@@ -121,3 +121,21 @@ def test_a_bad_world_factory_is_one_line(tmp_path):
     assert not (tmp_path / "t").exists()
     with pytest.raises(ConfigError, match="module:function"):
         train(cfg, tmp_path / "u", backend="interface", progress=False, world={"factory": "robots.world"})
+
+
+def test_inspect_diff_names_the_rules_that_changed(tmp_path, capsys):
+    from pssim.interpret import policy_diff
+    from pssim.policy import load_policy
+
+    pol = load_policy(None)
+    same = policy_diff(pol, pol)
+    assert not any(r["changed_rule"] for r in same["states"]) and all(r["total_variation"] == 0 for r in same["states"])
+    mirror = Policy(pol.H[:, ::-1].copy(), k=pol.k, dtheta_deg=pol.dtheta_deg, theta_th_deg=pol.theta_th_deg)
+    d = policy_diff(pol, mirror)
+    assert d["states"][6]["changed_rule"] and d["states"][6]["turn_deg"] == [-35.0, 35.0]
+    coarse = Policy(np.ones((9, 5)), dtheta_deg=1.0)
+    assert policy_diff(pol, coarse)["states"][0]["total_variation"] is None  # different action sets: turns only
+    p = tmp_path / "m.json"
+    mirror.save(p)
+    assert main(["inspect", "--diff", str(p)]) == 0
+    assert "->" in capsys.readouterr().out

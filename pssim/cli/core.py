@@ -354,6 +354,15 @@ def cmd_inspect(args) -> int:
     from ..interpret import format_table, inspect_policy
 
     policy = _policy_arg(args.policy)
+    if args.diff:
+        from ..interpret import format_diff, policy_diff
+
+        d = policy_diff(policy, _policy_arg(args.diff))
+        if args.json:
+            _emit_json(d)
+        else:
+            print(format_diff(d))
+        return 0
     info = inspect_policy(policy)
     heat = None
     if args.heatmap:
@@ -490,6 +499,7 @@ def register(sub) -> None:
 
     p = sub.add_parser("inspect", help="print the ECM table, entropy, certainty and decision rules of a policy")
     p.add_argument("policy", nargs="?", help="policy JSON (default: the shipped policy)")
+    p.add_argument("--diff", metavar="POLICY", help="compare with this policy state by state (turns in degrees)")
     p.add_argument("--heatmap", help="write the probability table as a PNG heatmap here")
     p.add_argument("--force", action="store_true", help="overwrite an existing --heatmap file")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
