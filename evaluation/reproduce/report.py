@@ -119,7 +119,7 @@ CAL_STAGE2 = (("coarse granularity: mean polarization drops (to 0.56)", "coarse_
 
 def build_report(calibration: str | Path, protocol: str | Path | None = None, queue: str | Path | None = None,
                  out: str | Path | None = None, experiments: str | Path | None = None,
-                 moderate: str | Path | None = None) -> str:
+                 moderate: str | Path | None = None, notes: str | Path | None = None) -> str:
     cal = _load(calibration, "pssim-calibration")
     prot = _load(protocol, "pssim-protocol")
     que = _load(queue)
@@ -245,6 +245,14 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
     else:
         lines += ["", "Not yet measured with the adopted reading: the experiments of issue 9 item 4 "
                       "(`pssim reproduce experiments`)."]
+    if notes is not None:
+        try:
+            text_notes = Path(notes).read_text(encoding="utf-8").strip()
+        except OSError as exc:
+            raise ReportError(f"{notes}: unreadable notes ({exc.__class__.__name__})") from None
+        lines += ["", "## Findings: why these claims do not reproduce (written, not generated)", "",
+                  f"From `{notes}`, by the people who ran the study; the tables above are generated.", "",
+                  text_notes]
     lines += ["", "## 4. Sources", "", f"- calibration: `{calibration}`"]
     if prot is not None:
         lines.append(f"- protocol: `{protocol}` (reading {prot['reading']}; shipped run by rule: "

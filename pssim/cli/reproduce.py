@@ -77,7 +77,7 @@ def cmd_report(args) -> int:
     from evaluation.reproduce.report import build_report
 
     build_report(args.calibration, args.protocol, args.queue, out=args.out, experiments=args.experiments,
-                 moderate=args.moderate)
+                 moderate=args.moderate, notes=args.notes)
     print(f"wrote {args.out}")
     return 0
 
@@ -129,6 +129,7 @@ def register(sub) -> None:
     w.add_argument("--calibration", required=True, metavar="PATH", help="calibration folder or calibration.json")
     w.add_argument("--protocol", metavar="PATH", help="protocol folder or protocol.json")
     w.add_argument("--queue", metavar="PATH", help="queue experiment folder or summary.json")
+    w.add_argument("--notes", metavar="MD", help="a Markdown file of written findings to include (why claims fail)")
     w.add_argument("--experiments", metavar="DIR", help="`reproduce experiments` folder (its experiments.json)")
     w.add_argument("--moderate", metavar="PATH", help="protocol result at the experiments' training scale (the "
                                                       "moderate m = 15 / balanced reference of the contrast claims)")
