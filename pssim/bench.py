@@ -17,6 +17,8 @@
   in the same process; medians, and the median of the per-seed ratios to the kernel;
 - ``scaling``: frozen-H agent-steps per second at N = 100, 1000, 10,000 with the grid
   (and brute force at 100 and 1000), at the paper's start density;
+- ``perception``: what a perception model (range-and-bearing with packet loss, bearing and
+  target noise and latency) costs the fused training and frozen loops at N = 50, alternating;
 - ``large`` (full run, or ``--large``): frozen rollouts at N = 10^4, 10^5 and 10^6 with the
   grid index, each in a fresh process: seconds per step, agent-steps/s and peak memory;
 - ``memory``: peak resident memory of a fresh process that runs one N = 50 training
@@ -203,6 +205,52 @@ def scaling_rates(sizes, steps_for, reps: int, brute_up_to: int = 1000) -> list[
     return out
 
 
+#: the perception models the bench prices, one level each (the stress suite's kind; docs/model.md 16.1)
+BENCH_PERCEPTIONS = {
+    "range 150": {"model": "range_bearing", "range_m": 150.0},
+    "latency 2": {"latency_steps": 2},
+    "range + latency": {"model": "range_bearing", "range_m": 150.0, "latency_steps": 2},
+    "packet loss 0.2": {"model": "range_bearing", "range_m": 150.0, "packet_loss": 0.2},
+    "bearing noise 10 deg": {"model": "range_bearing", "range_m": 150.0, "bearing_noise_deg": 10.0},
+    "target noise 5 deg": {"target_bearing_noise_deg": 5.0},
+    "all of them": {"model": "range_bearing", "range_m": 150.0, "packet_loss": 0.2, "bearing_noise_deg": 10.0,
+                    "latency_steps": 2, "target_bearing_noise_deg": 5.0},
+}
+
+
+def perception_cost(N: int = 50, steps: int = PAPER_STEPS, reps: int = 5) -> dict:
+    """Training episodes in the fused loop with the exact percept and with each of
+    :data:`BENCH_PERCEPTIONS`, alternating on the same seeds in the same process (medians), and
+    the frozen loop with all of them: what a perception model costs the kernel (issue 10: at
+    most 20% at N = 50)."""
+    from .config import PerceptionConfig
+
+    ag = AgentConfig()
+    sc = ScenarioConfig(N=N, steps=steps)
+    cases = {"exact": None, **{k: PerceptionConfig(**v) for k, v in BENCH_PERCEPTIONS.items()}}
+    for c in cases.values():  # compile / load
+        train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(0, 0, 0), steps=3, perception=c)
+    Ht = np.ones((9, ag.m))
+    train_episode(Ht, ag, sc, episode_seeds(0, 0, 0))  # a learned H for the frozen runs
+    times: dict[str, list[float]] = {k: [] for k in cases}
+    frozen: dict[str, list[float]] = {"exact": [], "all of them": []}
+    for r in range(reps):
+        seed = episode_seeds(1, 0, r)
+        for key, c in cases.items():
+            t0 = time.perf_counter()
+            train_episode(np.ones((9, ag.m)), ag, sc, seed, perception=c)
+            times[key].append(time.perf_counter() - t0)
+        for key in frozen:
+            t0 = time.perf_counter()
+            evaluate_episode(Ht, ag, sc, seed, perception=cases[key])
+            frozen[key].append(time.perf_counter() - t0)
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    fmed = {k: float(np.median(v)) for k, v in frozen.items()}
+    return {"N": N, "steps": steps, "reps": reps, "models": BENCH_PERCEPTIONS, "train_seconds": med,
+            "train_cost": {k: med[k] / med["exact"] - 1.0 for k in cases if k != "exact"},
+            "frozen_seconds": fmed, "frozen_cost_all": fmed["all of them"] / fmed["exact"] - 1.0}
+
+
 _LARGE_SCRIPT = """
 import json, math, resource, sys, time
 import numpy as np
@@ -307,6 +355,7 @@ def run_bench(quick: bool = False, baseline: str | None = None, large: bool | No
     else:
         sizes, sf = (100, 1000, 10_000), (lambda N: {100: 2000, 1000: 200, 10_000: 50}[N])
     result["scaling"] = scaling_rates(sizes, sf, reps)
+    result["perception"] = perception_cost(50, steps, 3 if quick else 5)
     if large if large is not None else not quick:
         result["large"] = large_swarm_rates((10_000, 100_000) if quick else (10_000, 100_000, 1_000_000))
     result["memory"] = memory_figures(500 if quick else PAPER_STEPS)
@@ -356,6 +405,13 @@ def format_bench(res: dict) -> str:
         b = row.get("brute_agent_steps_per_s")
         lines.append(f"  N={row['N']:<7d} grid {row['grid_agent_steps_per_s']:12,.0f}   "
                      f"steps/s {row['grid_steps_per_s']:10,.1f}" + (f"   brute {b:12,.0f}" if b else ""))
+    if res.get("perception"):
+        pc = res["perception"]
+        lines += ["", f"perception models in the fused training loop (N={pc['N']}, {pc['steps']} steps, alternating, "
+                      "medians; extra cost over the exact percept)"]
+        for k, v in pc["train_cost"].items():
+            lines.append(f"  {k:<24s} {v * 100:+6.0f}%")
+        lines.append(f"  frozen loop, all of them {pc['frozen_cost_all'] * 100:+6.0f}%")
     if res.get("large"):
         lines += ["", "very large swarms, frozen H, grid index (each N in a fresh process; marginal cost per step)"]
         for row in res["large"]:

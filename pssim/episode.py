@@ -17,6 +17,7 @@ import numpy as np
 
 from .fast.episode import episode_loop
 from .fast.knn import GRID_THRESHOLD, knn_workspace
+from .world import as_seed_sequence
 from .model import EpisodeRecord, action_turns_rad, episode_damping, initial_state, polarization, target_at
 
 #: steps of random numbers drawn per numpy call
@@ -76,7 +77,8 @@ def _use_grid(knn_method: str, n: int) -> bool:
 
 def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None = None, learn: bool = True,
                      knn_method: str = "auto", trace: bool = False, glow: str = "auto", init_state=None,
-                     random_numbers: tuple[np.ndarray, np.ndarray | None] | None = None) -> EpisodeRecord:
+                     random_numbers: tuple[np.ndarray, np.ndarray | None] | None = None,
+                     perception=None) -> EpisodeRecord:
     """One episode in the fused loop; with ``learn`` ``H`` (9, m) float64 is updated in place.
 
     Args:
@@ -86,6 +88,8 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
         random_numbers: (U (steps, N), NZ (steps, N, 2) radians or None) instead of drawing
             them: the fixed random numbers of the equivalence tests.
         trace: record positions, headings, states and actions after every step.
+        perception: a :class:`pssim.config.PerceptionConfig` (docs/model.md 16.1; None: the
+            exact percept), with the World path's streams from the episode's init seed.
     """
     n, k, m = scenario.N, agent.k, agent.m
     if not 1 <= k < n:
@@ -117,6 +121,9 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
     vx, vy = scenario.target_velocity
     chunk = max(1, min(CHUNK_STEPS, steps, (1 << 21) // n))
     act_rng, noise_rng = np.random.default_rng(act_ss), np.random.default_rng(noise_ss)
+    from .perception import KernelPerception
+
+    kp = KernelPerception(perception, as_seed_sequence(init_ss), n, k)
     if trace:
         tp, th, tsa = np.empty((steps, n, 2)), np.empty((steps, n, 2)), np.empty((steps, n, 2), dtype=np.int64)
     no_noise, no_trace, no_trace_i = np.zeros((chunk, 1, 2)), np.zeros((1, 1, 2)), np.zeros((1, 1, 2), dtype=np.int64)
@@ -137,7 +144,7 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
                      float(agent.w_d), float(agent.w_o), agent.distance_reward == "sign",
                      agent.cosine_heading == "before", _use_grid(knn_method, n), scale, acc, dprev, scount, acount, trace,
                      tp[t:t + c] if trace else no_trace, th[t:t + c] if trace else no_trace,
-                     tsa[t:t + c] if trace else no_trace_i, kws)
+                     tsa[t:t + c] if trace else no_trace_i, kws, *kp.args(c))
         t += c
     if learn and agent.gamma_per == "episode":
         H[...] = episode_damping(H, agent.gamma, agent.h_min)

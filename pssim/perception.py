@@ -28,10 +28,12 @@ Models (:class:`pssim.config.PerceptionConfig`):
   it sensed, so the controller bins and turns relative to that heading, as a robot acting on
   old data does.
 
-Random numbers: one generator per rollout, from the world's reset seed (the first of
+Random numbers: three generators per rollout (:func:`perception_streams`: packet loss,
+bearing errors, target errors), spawned from the world's reset seed (the first of
 :func:`pssim.episode.rollout_seeds`) extended by :data:`PERCEPTION_SPAWN_KEY`, so the action
-and sensory-noise streams are untouched. Per step the draws are, in this order and only when
-their level is above 0: packet-loss uniforms (N, k), bearing errors (N, k), target errors (N,).
+and sensory-noise streams are untouched. Per step each draws only when its level is above 0:
+packet-loss uniforms (N, k), bearing errors (N, k), target errors (N,); a chunk of steps drawn
+at once (the fused loops, :func:`draw_perception`) gives the same numbers.
 Slots are the k nearest in ascending agent index (the order of the percept sum).
 """
 
@@ -46,6 +48,7 @@ from numba import njit
 
 from .config import PerceptionConfig
 from .fast.knn import knn
+from .fast.sense import sense_one
 from .fast.step import percept_state, pick_action, row_cumsums
 from .world import Observation
 
@@ -129,43 +132,39 @@ def sense(positions: np.ndarray, headings: np.ndarray, target: np.ndarray, k: in
 
 @njit(cache=True)
 def _sense(p, h, tx, ty, nbrs, use_range, r2, loss_u, use_loss, p_loss, berr, use_berr, terr, use_terr, u, w, heard):
-    """The percept sums of :func:`sense` (numba), in place: u, w (N, 2), heard (N,)."""
-    n, k = nbrs.shape
-    for i in range(n):
-        ux = 0.0
-        uy = 0.0
-        cnt = 0
-        for s in range(k):  # ascending neighbour order, as the exact percept adds them
-            j = nbrs[i, s]
-            if use_range:
-                dx = p[j, 0] - p[i, 0]
-                dy = p[j, 1] - p[i, 1]
-                if dx * dx + dy * dy > r2:
-                    continue
-            if use_loss and loss_u[i, s] < p_loss:
-                continue
-            if use_berr:
-                c = math.cos(berr[i, s])
-                sn = math.sin(berr[i, s])
-                ux += c * h[j, 0] - sn * h[j, 1]
-                uy += sn * h[j, 0] + c * h[j, 1]
-            else:
-                ux += h[j, 0]
-                uy += h[j, 1]
-            cnt += 1
+    """The percept sums of :func:`sense` (numba), in place: u, w (N, 2), heard (N,), by
+    :func:`pssim.fast.sense.sense_one` (the fused loops' own)."""
+    px = np.ascontiguousarray(p[:, 0])
+    py = np.ascontiguousarray(p[:, 1])
+    hx = np.ascontiguousarray(h[:, 0])
+    hy = np.ascontiguousarray(h[:, 1])
+    for i in range(p.shape[0]):
+        ux, uy, wx, wy, cnt = sense_one(i, px, py, hx, hy, nbrs, tx, ty, use_range, r2, loss_u, use_loss, p_loss,
+                                        berr, use_berr, terr, use_terr)
         u[i, 0] = ux
         u[i, 1] = uy
+        w[i, 0] = wx
+        w[i, 1] = wy
         heard[i] = cnt
-        wx = tx - p[i, 0]
-        wy = ty - p[i, 1]
-        if use_terr:
-            c = math.cos(terr[i])
-            sn = math.sin(terr[i])
-            w[i, 0] = c * wx - sn * wy
-            w[i, 1] = sn * wx + c * wy
-        else:
-            w[i, 0] = wx
-            w[i, 1] = wy
+
+
+def perception_streams(seed: np.random.SeedSequence) -> tuple[np.random.Generator, ...]:
+    """The (packet loss, bearing error, target error) generators of one run: three streams
+    spawned from :func:`perception_seed`, so that drawing a chunk of steps at once (the fused
+    loops) gives the same numbers as drawing step by step (the World path)."""
+    return tuple(np.random.default_rng(ss) for ss in perception_seed(seed).spawn(3))
+
+
+def draw_perception(config: PerceptionConfig, streams, steps: int, n: int, k: int):
+    """``steps`` steps of draws, (loss (steps, N, k), bearing (steps, N, k), target (steps, N)),
+    each None when its level is 0."""
+    loss_rng, bear_rng, targ_rng = streams
+    loss = loss_rng.random((steps, n, k)) if config.packet_loss > 0 else None
+    bear = (bear_rng.normal(0.0, math.radians(config.bearing_noise_deg), (steps, n, k))
+            if config.bearing_noise_deg > 0 else None)
+    targ = (targ_rng.normal(0.0, math.radians(config.target_bearing_noise_deg), (steps, n))
+            if config.target_bearing_noise_deg > 0 else None)
+    return loss, bear, targ
 
 
 class Perception:
@@ -185,7 +184,7 @@ class Perception:
         self.k = int(k)
         self.bearing_rad = math.radians(config.bearing_noise_deg)
         self.target_rad = math.radians(config.target_bearing_noise_deg)
-        self.rng: np.random.Generator | None = None
+        self.rng: tuple[np.random.Generator, ...] | None = None
         self._buf: deque[Percept] = deque(maxlen=config.latency_steps + 1)
 
     def check(self, scenario) -> None:
@@ -196,7 +195,7 @@ class Perception:
 
     def reset(self, seed: np.random.SeedSequence, obs: Observation) -> Percept:
         """A new run: the generator from the world's reset seed, the buffer filled by the reset percept."""
-        self.rng = np.random.default_rng(perception_seed(seed))
+        self.rng = perception_streams(seed)
         self._buf.clear()
         return self.observe(obs)
 
@@ -204,10 +203,8 @@ class Perception:
         """Sense the true state of ``obs`` (once per control step) and return the delayed percept."""
         if self.rng is None:
             raise RuntimeError("Perception.observe() before reset()")
-        c, n, k, rng = self.config, obs.n, self.k, self.rng
-        loss = rng.random((n, k)) if c.packet_loss > 0 else None
-        bear = rng.normal(0.0, self.bearing_rad, (n, k)) if self.bearing_rad > 0 else None
-        targ = rng.normal(0.0, self.target_rad, n) if self.target_rad > 0 else None
+        c, n, k = self.config, obs.n, self.k
+        loss, bear, targ = (None if x is None else x[0] for x in draw_perception(c, self.rng, 1, n, k))
         pc = sense(obs.positions, obs.headings, obs.target, k, model=c.model, range_m=c.range_m, loss_u=loss,
                    packet_loss=c.packet_loss, bearing_err=bear, target_err=targ, t=obs.t)
         self._buf.append(pc)
@@ -221,6 +218,37 @@ class Perception:
     def attach(self, obs: Observation) -> PerceivedObservation:
         """``obs`` with the current percept."""
         return PerceivedObservation(obs.t, obs.positions, obs.headings, obs.speeds, obs.target, self.current())
+
+
+class KernelPerception:
+    """A perception model as the fused loops take it (their ``perceive ... ring`` arguments):
+    the same streams and draws as :class:`Perception` on the World path, a chunk at a time.
+
+    ``KernelPerception(None, ...)`` (or an exact config) is the exact percept: ``perceive`` False."""
+
+    _D3 = np.zeros((1, 1, 1))
+    _D2 = np.zeros((1, 1))
+
+    def __init__(self, config: PerceptionConfig | None, seed: np.random.SeedSequence, n: int, k: int):
+        self.config = config
+        self.perceive = config is not None and not config.exact
+        self.n, self.k = int(n), int(k)
+        c = config if self.perceive else PerceptionConfig()
+        self.use_range = c.model == "range_bearing"
+        self.r2 = float(c.range_m) ** 2 if self.use_range else 0.0
+        self.p_loss = float(c.packet_loss)
+        self.lat = int(c.latency_steps)
+        self.ring = np.zeros((self.lat + 1, self.n, 6)) if self.perceive else np.zeros((1, 1, 6))
+        self.streams = perception_streams(seed) if self.perceive else None
+
+    def args(self, steps: int) -> tuple:
+        """The loops' perception arguments for the next ``steps`` steps (draws included)."""
+        if not self.perceive:
+            return (False, False, 0.0, self._D3, False, 0.0, self._D3, False, self._D2, False, 0, self.ring)
+        loss, bear, targ = draw_perception(self.config, self.streams, steps, self.n, self.k)
+        return (True, self.use_range, self.r2, self._D3 if loss is None else loss, loss is not None, self.p_loss,
+                self._D3 if bear is None else bear, bear is not None, self._D2 if targ is None else targ,
+                targ is not None, self.lat, self.ring)
 
 
 def make_perception(config: PerceptionConfig | None, k: int) -> Perception | None:
@@ -280,4 +308,4 @@ def decide_from_percept(pc: Percept, H: np.ndarray, turns_tab: np.ndarray, theta
 
 
 __all__ = ["PERCEPTION_SPAWN_KEY", "Percept", "PerceivedObservation", "Perception", "decide_from_percept",
-           "make_perception", "percept_of", "perception_seed", "sense"]
+           "KernelPerception", "draw_perception", "make_perception", "percept_of", "perception_seed", "perception_streams", "sense"]

@@ -49,9 +49,9 @@ from .fast.knn import GRID_THRESHOLD, knn_workspace
 from .fast.measure import measure_step, order_step
 from .fast.rollout import rollout_loop
 from .kinematic import KinematicWorld
-from .perception import decide_from_percept, percept_of
+from .perception import KernelPerception, decide_from_percept, percept_of
 from .policy import Policy
-from .world import Observation, World
+from .world import Observation, World, as_seed_sequence
 
 #: the width floor of the elongation ratio (pssim.model.elongation's eps)
 ELONGATION_EPS = 1e-9
@@ -291,8 +291,8 @@ def fast_path_refusal(world: World, policy, observers: Iterable = ()) -> str | N
 
     The fused frozen rollout (:func:`pssim.fast.rollout.rollout_loop`) is the World-interface
     rollout bit for bit exactly when: the world is a :class:`pssim.kinematic.KinematicWorld`
-    itself (not a subclass), with the paper's exact global perception (no perception model:
-    no range limit, packet loss, bearing or target noise, latency), no arena (no walls,
+    itself (not a subclass), with any perception model (docs/model.md 16.1: the fused loop
+    senses with :mod:`pssim.fast.sense` and the same streams), no arena (no walls,
     obstacles or dense start), nominal actuation and no faults, and no attribute the fused
     rollout does not know (an option added later goes through the World interface until it is
     accounted for here); the controller is a PS :class:`Policy` or a
@@ -305,8 +305,6 @@ def fast_path_refusal(world: World, policy, observers: Iterable = ()) -> str | N
     unknown = sorted(set(vars(world)) - _KNOWN_WORLD_STATE)
     if unknown:  # a world option added since: the World interface until the fast path knows it
         return f"the world has state the fused rollout does not know: {', '.join(unknown)}"
-    if world.perception is not None:
-        return "the world has a perception model (docs/model.md, section 16.1)"
     if world.arena is not None:
         return "the world has an arena (docs/model.md, section 16.2)"
     if getattr(world, "actuation", None) is not None:
@@ -395,6 +393,10 @@ def _fast_rollout(world: KinematicWorld, policy, steps: int | None, seed, sigma_
     no_noise = np.zeros((chunk, 1, 2))
     H = np.ascontiguousarray(ctrl.H, dtype=np.float64)
     Pold = np.empty_like(P)
+    if world.perception is not None and world.perception.k != k:
+        raise ValueError(f"the world perceives k = {world.perception.k} neighbours, the controller uses k = {k}")
+    kp = KernelPerception(None if world.perception is None else world.perception.config, as_seed_sequence(init_ss),
+                          n, k)
     t = 0
     while True:
         c = min(chunk, steps - t)
@@ -404,7 +406,7 @@ def _fast_rollout(world: KinematicWorld, policy, steps: int | None, seed, sigma_
                      tx, ty, vx, vy, float(sc.dt), float(sc.v * sc.dt), t, c, math.cos(ctrl.theta_th_rad),
                      float(ctrl.theta_th_rad), use_grid, scount, acount, kws, meas.arrival, meas.path,
                      meas.path_at_arrival, meas.arrival_r2, ELONGATION_EPS, cent, meas.pol, meas.elo, meas.cdist,
-                     meas.centroid, meas.order, meas.tdist, meas._nn, record_every, rec_p, rec_h)
+                     meas.centroid, meas.order, meas.tdist, meas._nn, record_every, rec_p, rec_h, *kp.args(c))
         t += c
         if progress is not None and c > 0:
             progress(c)

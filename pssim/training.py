@@ -71,12 +71,11 @@ def world_factory(spec: dict[str, Any]) -> Callable[..., Any]:
 
 
 def kernel_refusal(cfg: Config, raise_: bool = False) -> str | None:
-    """Why the fused training kernel cannot train ``cfg`` (it knows the paper's exact global
-    perception in an empty plane with ideal actuation only), or None. ``raise_``: as a ConfigError."""
-    from .config import ActuationConfig, ArenaConfig, FaultConfig, PerceptionConfig
+    """Why the fused training kernel cannot train ``cfg`` (it has every perception model, but
+    only an empty plane and ideal actuation), or None. ``raise_``: as a ConfigError."""
+    from .config import ActuationConfig, ArenaConfig, FaultConfig
 
-    parts = [name for name, val, nominal in (("[perception]", cfg.perception, PerceptionConfig()),
-                                             ("[arena]", cfg.arena, ArenaConfig()),
+    parts = [name for name, val, nominal in (("[arena]", cfg.arena, ArenaConfig()),
                                              ("[actuation]", cfg.actuation, ActuationConfig()),
                                              ("[faults]", cfg.faults, FaultConfig())) if val != nominal]
     why = None if not parts else (f"the fused training kernel does not model {', '.join(parts)}; train with "
@@ -104,7 +103,8 @@ def episode_function(backend: str, world: dict[str, Any] | None = None
             if "checked" not in cache_k:
                 kernel_refusal(cfg, raise_=True)
                 cache_k["checked"] = True
-            rec = train_episode(H, cfg.agent, cfg.scenario, episode_seeds(cfg.training.seed, run, episode))
+            rec = train_episode(H, cfg.agent, cfg.scenario, episode_seeds(cfg.training.seed, run, episode),
+                                perception=None if cfg.perception.exact else cfg.perception)
             return _episode_stats(rec)
         return run_kernel
     if world is not None and backend != "interface":

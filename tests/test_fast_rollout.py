@@ -168,12 +168,8 @@ class _SubWorld(KinematicWorld):
 
 def _refusal_cases():
     pol = _random_policy()
-    perc = make_perception(PerceptionConfig(target_bearing_noise_deg=5.0), pol.k)
-    lat = make_perception(PerceptionConfig(latency_steps=2), pol.k)
     arena = ArenaConfig(wall="circle", wall_radius_m=500.0)
     return {
-        "perception model": (KinematicWorld(SC, perception=perc), pol, ()),
-        "latency": (KinematicWorld(SC, perception=lat), pol, ()),
         "arena": (KinematicWorld(SC, arena=arena), pol, ()),
         "observers": (KinematicWorld(SC), pol, [object()]),
         "vicsek": (KinematicWorld(SC), VicsekController(w=0.5, k=3), ()),
@@ -198,6 +194,10 @@ def test_the_fast_path_is_taken_exactly_when_equivalent():
                            actuation=ActuationConfig(), faults=FaultConfig(), track_m=0.05)
     assert rollout(plain, pol, seed=0).path == "fast"
     assert rollout(KinematicWorld(SC), pol, seed=0, sigma_deg=5.0, record_positions_every=2).path == "fast"
+    # perception models are on the fast path too (tests/test_perception.py: equal to the World path)
+    for per in (PerceptionConfig(target_bearing_noise_deg=5.0), PerceptionConfig(latency_steps=2),
+                PerceptionConfig(model="range_bearing", range_m=10.0, packet_loss=0.2)):
+        assert fast_path_refusal(KinematicWorld(SC, perception=make_perception(per, pol.k)), pol) is None
     for name, (world, ctrl, obs) in _refusal_cases().items():
         assert fast_path_refusal(world, ctrl, obs) is not None, name
         with pytest.raises(ValueError, match="no fast path"):
@@ -228,7 +228,9 @@ def test_evaluate_rank_and_experiment_jobs_take_the_fast_path():
     ref = rollout(KinematicWorld(SC), pol, 30, 4, sigma_deg=2.0, record_positions_every=5, path="world")
     assert_equal_results(ref, res)
     perc = PerceptionConfig(target_bearing_noise_deg=5.0).to_dict()
-    assert _one(job + (perc, ArenaConfig().to_dict())).path == "world"
+    assert _one(job + (perc, ArenaConfig().to_dict())).path == "fast"  # perception models: fused too
+    walls = ArenaConfig(wall="circle", wall_radius_m=500.0).to_dict()
+    assert _one(job + (PerceptionConfig().to_dict(), walls)).path == "world"
     spec = {"scenario": SC.to_dict(), "steps": 30, "seed": 4, "sigma_deg": 2.0}
     assert rollout_job({**spec, "controller": controller_spec(pol)}).path == "fast"
     assert rollout_job({**spec, "controller": controller_spec(VicsekController(w=0.5, k=3))}).path == "world"

@@ -249,13 +249,53 @@ def _train_cfg(**perception):
     return cfg.replace(perception=perception) if perception else cfg
 
 
-def test_the_kernel_refuses_a_perception_model_it_does_not_have(tmp_path):
+def test_the_kernel_refuses_an_arena_it_does_not_have(tmp_path):
     from pssim.config import ConfigError
     from pssim.training import train
 
-    with pytest.raises(ConfigError, match="does not model \\[perception\\]"):
-        train(_train_cfg(model="range_bearing", range_m=40.0), tmp_path / "k", progress=False)
+    cfg = _train_cfg().replace(arena={"wall": "square", "wall_radius_m": 400.0})
+    with pytest.raises(ConfigError, match="does not model \\[arena\\]"):
+        train(cfg, tmp_path / "k", progress=False)
     assert not (tmp_path / "k").exists()
+
+
+PERCEPTIONS = [dict(model="range_bearing", range_m=25.0),
+               dict(model="range_bearing", range_m=40.0, packet_loss=0.3, bearing_noise_deg=10.0, latency_steps=2,
+                    target_bearing_noise_deg=5.0),
+               dict(latency_steps=3), dict(target_bearing_noise_deg=8.0)]
+
+
+@pytest.mark.parametrize("per", PERCEPTIONS)
+def test_the_kernel_trains_with_a_perception_model_as_the_reference_does(tmp_path, per):
+    from pssim.policy import Policy
+    from pssim.training import train
+
+    cfg = _train_cfg(**per).replace(training={"episodes": 2})
+    train(cfg, tmp_path / "k", progress=False)
+    train(cfg, tmp_path / "i", backend="interface", progress=False)
+    a, b = (Policy.load(tmp_path / x / "run_000" / "policy.json").H for x in ("k", "i"))
+    assert np.allclose(a, b, rtol=0, atol=1e-11)
+    exact = tmp_path / "e"
+    train(_train_cfg().replace(training={"episodes": 2}), exact, progress=False)
+    assert not np.allclose(a, Policy.load(exact / "run_000" / "policy.json").H)  # the model changed the learning
+
+
+@pytest.mark.parametrize("per", PERCEPTIONS)
+def test_the_fused_rollout_senses_as_the_world_path_bit_for_bit(per):
+    from pssim.config import PerceptionConfig, ScenarioConfig
+    from pssim.kinematic import KinematicWorld
+    from pssim.policy import load_policy
+    from pssim.rollout import rollout
+
+    pol = load_policy(None)
+    sc = ScenarioConfig(N=30, R0=100.0, target=(600.0, 600.0), target_velocity=(0.1, 0.0), steps=300)
+    w = KinematicWorld(sc, perception=make_perception(PerceptionConfig(**per), pol.k))
+    a = rollout(w, pol, 300, 3, sigma_deg=4.0, path="world")
+    b = rollout(w, pol, 300, 3, sigma_deg=4.0, path="auto")
+    assert b.path == "fast" and a.path == "world"
+    for f in ("polarization", "elongation", "centroid_distance", "arrival_step", "state_counts", "action_counts",
+              "longitudinal_order"):
+        assert np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True), f
 
 
 def test_interface_training_learns_from_the_perceived_neighbours(tmp_path):

@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from .knn import _knn_brute_all, _knn_grid_all
+from .sense import ring_states, sense_ring
 from .step import RENORM_EXP, glow_mark, h_update, percept_all, pick_action, renormalise_glow, reward, turn_move
 from .step import row_cumsums
 
@@ -26,7 +27,8 @@ from .step import row_cumsums
 def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a, sin_a,
                  tx, ty, vx, vy, dt, step, t0, nsteps, cos_th, theta_th, learn,
                  q, lazy, gamma, h_min, div_n, w_d, w_o, sign_dist, cos_before, use_grid, scale, acc, dprev,
-                 scount, acount, do_trace, trace_p, trace_h, trace_sa, kws):
+                 scount, acount, do_trace, trace_p, trace_h, trace_sa, kws,
+                 perceive, use_range, r2, LU, use_loss, p_loss, BE, use_berr, TE, use_terr, lat, ring):
     """``nsteps`` steps from step t0; every array is updated in place (state persists across calls).
 
     Args:
@@ -49,6 +51,11 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         trace_p, trace_h: (nsteps, N, 2) positions/headings after each step; trace_sa:
             (nsteps, N, 2) int64 states and actions (written if do_trace).
         kws: the tuple from :func:`pssim.fast.knn.knn_workspace`.
+        perceive: a perception model senses (docs/model.md 16.1; else the exact percept):
+            ``use_range``/``r2`` the squared range, ``LU`` (nsteps, N, k) loss uniforms below
+            ``p_loss``, ``BE`` (nsteps, N, k) bearing and ``TE`` (nsteps, N) target errors, each
+            read only if its flag is set; ``lat`` the latency in steps and ``ring`` (lat + 1, N, 6)
+            the percepts sensed (:mod:`pssim.fast.sense`; state persists across calls).
     """
     n = px.shape[0]
     k = nbrs.shape[1]
@@ -83,7 +90,13 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         else:
             _knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, cd, ci, bd, bi)
         have_nbrs[0] = 1
-        percept_all(px, py, hx, hy, nbrs, tx0, ty0, cos_th, theta_th, NZ[ls], use_noise, states)
+        if perceive:
+            size = lat + 1
+            sense_ring(px, py, hx, hy, nbrs, tx0, ty0, use_range, r2, LU[ls if use_loss else 0], use_loss, p_loss,
+                       BE[ls if use_berr else 0], use_berr, TE[ls if use_terr else 0], use_terr, ring, t % size)
+            ring_states(ring, max(0, t - lat) % size, cos_th, theta_th, NZ[ls], use_noise, states)
+        else:
+            percept_all(px, py, hx, hy, nbrs, tx0, ty0, cos_th, theta_th, NZ[ls], use_noise, states)
         if learn and lazy:
             c = c / q
             ic = ic * q
