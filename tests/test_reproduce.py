@@ -133,6 +133,16 @@ def test_protocol_end_to_end_tiny(tmp_path):
     assert s2["scale"]["episodes"] == 3
     logs = (tmp_path / "p" / "train" / "run_000" / "log.csv").read_text().splitlines()
     assert len(logs) == 1 + 3
+    # the committable form: summaries, figures and every run's final H, exactly
+    from evaluation.reproduce.protocol import publish
+    from pssim.policy import Policy
+
+    files = publish(tmp_path / "p", tmp_path / "pub", earlier_learning=tmp_path / "p" / "learning.csv")
+    assert "protocol.json" in files and sorted((tmp_path / "pub" / "policies").iterdir())
+    for r in (0, 1):
+        a = Policy.load(tmp_path / "pub" / "policies" / f"run_{r:03d}.json").H
+        assert np.array_equal(a, Policy.load(tmp_path / "p" / "train" / f"run_{r:03d}" / "policy.json").H)
+    assert not (tmp_path / "pub" / "train").exists()
 
 
 def test_report_verdicts_use_the_medians_interval_and_need_a_contrast(tmp_path):

@@ -272,3 +272,9 @@ def test_a_staged_protocols_learning_curves_join_without_overlap(tmp_path):
     rows = merge_learning(tmp_path / "a.csv", tmp_path / "b.csv", tmp_path / "m.csv", tmp_path / "m.png")
     assert [(r["episode_from"], r["mean_reward"]) for r in rows] == [(1, 1.0), (11, 2.0), (21, 3.0)]
     assert (tmp_path / "m.png").stat().st_size > 0
+
+
+def test_publish_copies_the_small_form_and_refuses_a_folder_without_results(tmp_path, capsys):
+    rc = main(["reproduce", "publish", "--protocol", str(tmp_path / "none"), "--to", str(tmp_path / "d")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "protocol.json" in err[0]

@@ -228,3 +228,37 @@ def plot_learning_rows(rows: list[dict[str, Any]], path: str | Path, title: str 
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def publish(out: str | Path, dest: str | Path, earlier_learning: str | Path | None = None) -> list[str]:
+    """The small, committable form of a protocol folder ``out`` in ``dest``: protocol.json,
+    per_run.csv, runs.csv, ecm_median.png, learning.csv/png (joined to ``earlier_learning``, the
+    learning.csv of an earlier stage whose logs were not kept) and ``policies/run_XXX.json``
+    (every run's final H, exact). Returns the files written. Never the raw training folder."""
+    import shutil
+
+    out, dest = Path(out), Path(dest)
+    if not (out / "protocol.json").exists():
+        raise CalibrationError(f"{out}: no protocol.json (run pssim reproduce protocol first)")
+    summary = json.loads((out / "protocol.json").read_text(encoding="utf-8"))
+    (dest / "policies").mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in ("protocol.json", "per_run.csv", "runs.csv", "ecm_median.png"):
+        if (out / name).exists():
+            shutil.copyfile(out / name, dest / name)
+            written.append(name)
+    for pr in summary["per_run"]:
+        run = int(pr["run"])
+        src = out / "train" / f"run_{run:03d}" / "policy.json"
+        shutil.copyfile(src, dest / "policies" / f"run_{run:03d}.json")
+        written.append(f"policies/run_{run:03d}.json")
+    sc = summary["scale"]
+    title = f"{summary['reading']}: {sc['runs']} runs x {sc['episodes']} episodes, median and 95% of runs"
+    if earlier_learning is not None:
+        merge_learning(earlier_learning, out / "learning.csv", dest / "learning.csv", dest / "learning.png", title=title)
+    else:
+        shutil.copyfile(out / "learning.csv", dest / "learning.csv")
+        if (out / "learning.png").exists():
+            shutil.copyfile(out / "learning.png", dest / "learning.png")
+    written += ["learning.csv", "learning.png"]
+    return written

@@ -73,6 +73,14 @@ def cmd_experiments(args) -> int:
     return 0
 
 
+def cmd_publish(args) -> int:
+    from evaluation.reproduce.protocol import publish
+
+    files = publish(args.protocol, args.to, args.earlier_learning)
+    print(f"published {len(files)} files from {args.protocol} to {args.to}")
+    return 0
+
+
 def cmd_report(args) -> int:
     from evaluation.reproduce.report import build_report
 
@@ -125,6 +133,12 @@ def register(sub) -> None:
     x.add_argument("--no-progress", action="store_true", help="no progress bars")
     x.add_argument("--json", action="store_true", help="print the distributions as JSON")
     x.set_defaults(func=cmd_experiments)
+    u = rsub.add_parser("publish", help="copy a protocol's small results (summaries, figures, final policies) for "
+                                        "committing; never the raw training folder")
+    u.add_argument("--protocol", required=True, metavar="DIR", help="a reproduce protocol output folder")
+    u.add_argument("--to", required=True, metavar="DIR", help="where to put them (docs/results/protocol)")
+    u.add_argument("--earlier-learning", metavar="CSV", help="an earlier stage's learning.csv to join in front")
+    u.set_defaults(func=cmd_publish)
     w = rsub.add_parser("report", help="REPRODUCTION.md from the calibration, protocol and queue results")
     w.add_argument("--calibration", required=True, metavar="PATH", help="calibration folder or calibration.json")
     w.add_argument("--protocol", metavar="PATH", help="protocol folder or protocol.json")
