@@ -143,6 +143,12 @@ def test_protocol_end_to_end_tiny(tmp_path):
         a = Policy.load(tmp_path / "pub" / "policies" / f"run_{r:03d}.json").H
         assert np.array_equal(a, Policy.load(tmp_path / "p" / "train" / f"run_{r:03d}" / "policy.json").H)
     assert not (tmp_path / "pub" / "train").exists()
+    from evaluation.reproduce.protocol import rule_policy
+
+    ship = rule_policy(tmp_path / "pub")
+    chosen = s2["shipped"]["run"]
+    assert ship.provenance["selection"]["run"] == chosen and "median" in ship.provenance["selection"]["rule"]
+    assert np.array_equal(ship.H, Policy.load(tmp_path / "p" / "train" / f"run_{chosen:03d}" / "policy.json").H)
 
 
 def test_report_verdicts_use_the_medians_interval_and_need_a_contrast(tmp_path):

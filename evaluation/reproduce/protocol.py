@@ -262,3 +262,21 @@ def publish(out: str | Path, dest: str | Path, earlier_learning: str | Path | No
             shutil.copyfile(out / "learning.png", dest / "learning.png")
     written += ["learning.csv", "learning.png"]
     return written
+
+
+def rule_policy(published: str | Path) -> Policy:
+    """The protocol's policy by its fixed rule (:func:`median_run`), from a published folder,
+    with its selection in the provenance: the policy the project ships."""
+    published = Path(published)
+    summary = json.loads((published / "protocol.json").read_text(encoding="utf-8"))
+    run = int(summary["shipped"]["run"])
+    pol = Policy.load(published / "policies" / f"run_{run:03d}.json")
+    sc = summary["scale"]
+    row = next(r for r in summary["per_run"] if int(r["run"]) == run)
+    pol.provenance.update({
+        "source": "pssim reproduce protocol (docs/results/protocol)",
+        "selection": {"rule": summary["shipped"]["rule"], "run": run, "score": row.get("score"),
+                      "reading": summary["reading"], "runs": sc["runs"], "episodes": sc["episodes"],
+                      "train_steps": sc["train_steps"], "N": sc["N"]},
+    })
+    return pol
