@@ -278,3 +278,30 @@ def test_publish_copies_the_small_form_and_refuses_a_folder_without_results(tmp_
     rc = main(["reproduce", "publish", "--protocol", str(tmp_path / "none"), "--to", str(tmp_path / "d")])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "protocol.json" in err[0]
+
+
+def test_convergence_speed_is_not_read_from_a_flat_learning_curve():
+    def res(ps, dqn):
+        def curve(first, final, steps):
+            return {"first": first, "final": final, "rises": final >= 1.05 * first, "agent_steps_to_90pct": steps}
+        return {"experiments": {"dqn": {
+            "scale": {"runs": 8, "episodes": 20, "train_steps": 10000, "eval_seeds": [1], "agent_steps_per_run": 1e7},
+            "settings": [], "dqn": {"n_params": 5775}, "ps_params": 135,
+            "learning": {"PS": curve(*ps), "DQN": curve(*dqn)}}}}
+
+    key = "PS converges slightly faster than DQN (agent-steps to 90% of the final reward)"
+    assert _verdicts(res((0.2, 0.4, 5e5), (0.2, 0.4, 2e6)))[key] == "reproduced"
+    assert _verdicts(res((0.2, 0.4, 3e6), (0.2, 0.4, 2e6)))[key] == "not reproduced"
+    assert _verdicts(res((0.38, 0.38, 5e5), (0.2, 0.4, 2e6)))[key] == "not measured"  # PS's reward is flat
+
+
+def test_group_size_degradation_is_a_significant_drop():
+    def res(big_lo, big_hi):
+        return {"experiments": {"scale": {"scale": {"eval_seeds": [1], "eval_steps": 10}, "settings": [
+            {"N": 50.0, "runs": 30, "polarization_steady_mean": _d(0.99), "elongation_steady": _d(1.5, 1.4, 1.6)},
+            {"N": 200.0, "runs": 30, "polarization_steady_mean": _d(0.99),
+             "elongation_steady": _d((big_lo + big_hi) / 2, big_lo, big_hi)}]}}}
+
+    key = "steady elongation does not degrade as N grows (largest N's median CI not wholly below N = 50's)"
+    assert _verdicts(res(1.35, 1.45))[key] == "reproduced"
+    assert _verdicts(res(1.1, 1.3))[key] == "not reproduced"

@@ -218,9 +218,14 @@ def summarize(out: str | Path) -> dict[str, Any]:
     return res
 
 
+#: a learning curve "rises" when its final reward (mean of the last 3 episodes) is at least this
+#: times its first episode's; only then can its convergence speed be read from it
+RISE = 1.05
+
+
 def _learning(d: Path, summ: dict[str, Any]) -> dict[str, Any]:
     """Median reward per episode over runs for DQN and same-budget PS, and the agent-steps at which
-    each first reaches 90% of its own final reward (mean of the last 3 episodes)."""
+    each first reaches 90% of its own final reward (mean of the last 3 episodes); whether it rises."""
     per_ep = summ["scale"]["train_steps"] * summ["scale"]["train_N"]
     curves = {}
     dqn_logs = sorted(d.glob("dqn_log_run*.csv")) or [d / "dqn_log.csv"]
@@ -232,9 +237,11 @@ def _learning(d: Path, summ: dict[str, Any]) -> dict[str, Any]:
         n = min(len(y) for y in ys)
         med = np.median(np.array([y[:n] for y in ys]), axis=0)
         final = float(np.mean(med[-3:]))
+        first = float(med[0])
         reach = next((i + 1 for i, y in enumerate(med) if y >= 0.9 * final), None) if final > 0 else None
-        curves[name] = {"median_reward": med.round(5).tolist(), "runs": len(ys), "final": final,
-                        "episodes_to_90pct": reach, "agent_steps_to_90pct": None if reach is None else reach * per_ep}
+        curves[name] = {"median_reward": med.round(5).tolist(), "runs": len(ys), "first": first, "final": final,
+                        "rises": bool(final >= RISE * first), "episodes_to_90pct": reach,
+                        "agent_steps_to_90pct": None if reach is None else reach * per_ep}
     return curves
 
 
@@ -424,9 +431,13 @@ def experiment_claims(res: dict[str, Any], moderate: dict[str, Any] | None) -> l
                      _verdict(all(near(1.0, s, "polarization_steady_mean", 0.05) for s in sizes))))
         ref = _setting(s_, N=50.0)
         big = sizes[-1]
-        ok = None if ref is None else (_med(big, "elongation_steady") or 0) >= (_med(ref, "elongation_steady") or 0) - TOL["elongation"]
-        rows.append(("scale", "steady elongation does not degrade as N grows", "no degradation",
-                     "; ".join(f"N = {s['N']:g}: {_med(s, 'elongation_steady') or 0:.2f}" for s in sizes), sc,
+        ok = None
+        if ref is not None and isinstance(big.get("elongation_steady"), dict) and big["elongation_steady"]["ci_hi"] is not None:
+            # degraded = significantly lower: the largest N's median CI wholly below N = 50's
+            ok = not big["elongation_steady"]["ci_hi"] < ref["elongation_steady"]["ci_lo"]
+        rows.append(("scale", "steady elongation does not degrade as N grows (largest N's median CI not wholly below "
+                              "N = 50's)", "no degradation",
+                     "; ".join(f"N = {s['N']:g}: {_cell(s, 'elongation_steady')}" for s in sizes), sc,
                      _verdict(ok)))
     if "queue" in ex:
         q = ex["queue"]
@@ -462,10 +473,16 @@ def experiment_claims(res: dict[str, Any], moderate: dict[str, Any] | None) -> l
         rows.append(("dqn", "similar final elongation: DQN 8.1, PS 8.3", "8.1 / 8.3",
                      f"DQN {_cell(dq, 'elongation_peak')}; PS {_cell(ps, 'elongation_peak')}", sc, _verdict(ok)))
         lc = d.get("learning", {})
-        a, b = (lc.get("PS") or {}).get("agent_steps_to_90pct"), (lc.get("DQN") or {}).get("agent_steps_to_90pct")
+        lp, ld = lc.get("PS") or {}, lc.get("DQN") or {}
+        a, b = lp.get("agent_steps_to_90pct"), ld.get("agent_steps_to_90pct")
+        flat = [n for n, c in (("PS", lp), ("DQN", ld)) if c and not c.get("rises")]
+        text = (f"PS {a if a is not None else '-'}; DQN {b if b is not None else '-'} agent-steps; mean reward "
+                f"first -> final: PS {lp.get('first', float('nan')):.3f} -> {lp.get('final', float('nan')):.3f}, "
+                f"DQN {ld.get('first', float('nan')):.3f} -> {ld.get('final', float('nan')):.3f}")
+        if flat:
+            text += f" ({' and '.join(flat)} does not rise by {100 * (RISE - 1):.0f}%: no convergence to time)"
         rows.append(("dqn", "PS converges slightly faster than DQN (agent-steps to 90% of the final reward)",
-                     "PS faster", f"PS {a if a is not None else '-'}; DQN {b if b is not None else '-'}", sc,
-                     _verdict(None if a is None or b is None else a < b)))
+                     "PS faster", text, sc, _verdict(None if a is None or b is None or flat else a < b)))
         rows.append(("dqn", "parameters: DQN over 5000, PS 9 x m", "> 5000 / 135",
                      f"{d['dqn']['n_params']} / {d['ps_params']}", "architecture",
                      _verdict(d["dqn"]["n_params"] > 5000 and d["ps_params"] == 135)))
