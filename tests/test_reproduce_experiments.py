@@ -125,11 +125,11 @@ def test_each_run_counts_once_through_the_median_of_its_seeds():
     assert s["m"] == 5.0
 
 
-def test_rows_without_a_run_are_one_run():
-    rows = [{"model": "PS", "seed": "1", "success": "True"}, {"model": "PS", "seed": "2", "success": "False"},
-            {"model": "PS", "seed": "3", "success": "True"}]
+def test_rows_without_a_run_take_their_seeds_as_units():
+    rows = [{"model": "seeker", "seed": "1", "success": "True"}, {"model": "seeker", "seed": "2", "success": "False"},
+            {"model": "seeker", "seed": "3", "success": "True"}]
     (s,) = setting_distributions(rows, ["model"])
-    assert s["runs"] == 1 and s["success"]["median"] == 1.0
+    assert s["runs"] == 3 and s["success"]["median"] == 1.0 and s["success"]["lo"] < 1.0
 
 
 def test_helpers():

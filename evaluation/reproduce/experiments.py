@@ -156,13 +156,15 @@ def setting_distributions(rows: list[dict[str, str]], keys: Sequence[str]) -> li
     """Per setting (``keys``, first-seen order): ``runs`` and, per figure, the median over runs of each
     run's seed median (policy figures: the run's own), its spread and the median's bootstrap CI.
 
-    Rows without a ``run`` column (one policy) count as one run."""
+    Rows without a ``run`` (one policy, or a hand-set baseline) take their seeds as the units:
+    the median, spread and interval are then over seeds."""
     from .protocol import median_ci
 
     groups: dict[tuple, dict[Any, list[dict[str, str]]]] = {}
     for r in rows:
         k = tuple(_key(r.get(c)) for c in keys)
-        groups.setdefault(k, {}).setdefault(r.get("run") or "-", []).append(r)
+        unit = r.get("run") or f"seed {r.get('seed')}"
+        groups.setdefault(k, {}).setdefault(unit, []).append(r)
     out = []
     for k, runs in groups.items():
         row: dict[str, Any] = dict(zip(keys, k))

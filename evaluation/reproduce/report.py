@@ -234,6 +234,21 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
                 lines += ["", f"### {sec}", "", "| claim | paper | ours | scale | verdict |", "|---|---|---|---|---|"]
                 section = sec
             lines.append("| " + " | ".join(r) + " |")
+        q = exps.get("experiments", {}).get("queue")
+        if q is not None:
+            from .experiments import _cell as _dcell
+
+            lines += ["", "### queue measures, every model on the same seeds", "",
+                      "PS: median over the protocol's policies of each one's seed median [spread of the policies]; "
+                      "the hand-set baselines: median over seeds [spread of the seeds]. Longitudinal order: mean |cos| between heading and the direction "
+                      "to the nearest neighbour (1 a file, 0.637 an isotropic cloud).", "",
+                      "| model | longitudinal order, steady | elongation, steady | elongation, peak | polarization "
+                      "after arrival | centroid turn after arrival (rad/step) |", "|---|---|---|---|---|---|"]
+            for st in q["settings"]:
+                name = st["model"] if st.get("w") in (None, "") else f"{st['model']} w = {st['w']:g}"
+                lines.append(f"| {name} | {_dcell(st, 'longitudinal_order_steady', 3)} | {_dcell(st, 'elongation_steady')} | "
+                             f"{_dcell(st, 'elongation_peak')} | {_dcell(st, 'polarization_after_arrival')} | "
+                             f"{_dcell(st, 'circling_turn_rate_abs', 4)} |")
         figs = []
         base = Path(experiments) if Path(experiments).is_dir() else Path(experiments).parent
         for name in exps.get("experiments", {}):
