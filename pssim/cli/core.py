@@ -269,11 +269,11 @@ def _pybullet_training(args, cfg: Config) -> tuple[Config, dict[str, Any], dict[
 
     if args.resume:
         raise PssimError("--world pybullet: resume is not supported yet; start a new folder with --init")
-    robot = args.robot or "epuck"
-    spec = load_robot(robot)
     preset = load_preset(args.preset or "validate_epuck")
+    robot = args.robot or preset.robot.get("name") or "epuck"
+    spec = load_robot(robot)
     paper = load_preset("paper")
-    scen = preset.scenario if (args.preset or robot == "epuck") else robot_scenario(
+    scen = preset.scenario if (args.preset or robot == "epuck") else robot_scenario(  # a robot the preset is not for
         spec, preset.scenario.N, steps=preset.scenario.steps)
     agent = paper.agent.to_dict()
     init = None
