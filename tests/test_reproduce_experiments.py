@@ -249,6 +249,13 @@ def test_the_plan_end_to_end_at_a_tiny_scale_then_the_report(tmp_path, capsys):
     text = md.read_text()
     assert "## 3. The paper's other experiments" in text and "### dqn" in text
     assert "moving target: peak elongation about 9.45" in text
+    # the committable form: no logs, checkpoints or HTML; every trained run's final policy
+    pub = tmp_path / "pub"
+    assert main(["reproduce", "publish", "--experiments", str(out), "--to", str(pub)]) == 0
+    assert (pub / "experiments.json").exists() and (pub / "noise" / "table.csv").exists()
+    assert sorted(p.name for p in (pub / "granularity" / "policies" / "m05").iterdir()) == ["run_000.json",
+                                                                                            "run_001.json"]
+    assert not list(pub.rglob("log.csv")) and not list(pub.rglob("checkpoint.json")) and not list(pub.rglob("*.html"))
 
 
 def test_frozen_experiments_need_a_policy_folder(tmp_path, capsys):

@@ -520,3 +520,37 @@ def _binom_two_sided(k: int, n: int) -> float | None:
 
 __all__ = ["PLAN_PATH", "ORDER", "load_plan", "run_experiments", "setting_distributions", "summarize",
            "experiment_claims", "ExperimentsError"]
+
+
+#: what :func:`publish` copies from each experiment folder (patterns), beside its final policies
+PUBLISHED = ("table.csv", "per_seed.csv", "summary.json", "policies.csv", "*.png", "dqn_log*.csv", "dqn_run*.json",
+             "dqn.json")
+
+
+def publish(out: str | Path, dest: str | Path) -> list[str]:
+    """The committable form of a ``reproduce experiments`` folder in ``dest``: experiments.json,
+    each experiment's tables, summary and figures, and every trained run's final policy
+    (``<experiment>/policies/<setting>/run_XXX.json``); not the training logs, checkpoints or
+    the self-contained HTML pages. Returns the files written."""
+    import shutil
+
+    out, dest = Path(out), Path(dest)
+    if not (out / "experiments.json").exists():
+        raise ExperimentsError(f"{out}: no experiments.json (run pssim reproduce experiments first)")
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(out / "experiments.json", dest / "experiments.json")
+    written = ["experiments.json"]
+    res = json.loads((out / "experiments.json").read_text(encoding="utf-8"))
+    for name in res["experiments"]:
+        src, dst = out / name, dest / name
+        dst.mkdir(parents=True, exist_ok=True)
+        for pattern in PUBLISHED:
+            for f in sorted(src.glob(pattern)):
+                shutil.copyfile(f, dst / f.name)
+                written.append(f"{name}/{f.name}")
+        for pol in sorted(src.glob("train/*/run_*/policy.json")):
+            setting, run = pol.parent.parent.name, pol.parent.name
+            (dst / "policies" / setting).mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(pol, dst / "policies" / setting / f"{run}.json")
+            written.append(f"{name}/policies/{setting}/{run}.json")
+    return written

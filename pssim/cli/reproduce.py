@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..errors import PssimError
 from .common import emit_json, positive_int
 from .core import add_scheduler_option
 
@@ -74,10 +75,16 @@ def cmd_experiments(args) -> int:
 
 
 def cmd_publish(args) -> int:
+    from evaluation.reproduce.experiments import publish as publish_experiments
     from evaluation.reproduce.protocol import publish
 
-    files = publish(args.protocol, args.to, args.earlier_learning)
-    print(f"published {len(files)} files from {args.protocol} to {args.to}")
+    if (args.protocol is None) == (args.experiments is None):
+        raise PssimError("reproduce publish: give one of --protocol DIR or --experiments DIR")
+    if args.protocol is not None:
+        files, src = publish(args.protocol, args.to, args.earlier_learning), args.protocol
+    else:
+        files, src = publish_experiments(args.experiments, args.to), args.experiments
+    print(f"published {len(files)} files from {src} to {args.to}")
     return 0
 
 
@@ -135,7 +142,8 @@ def register(sub) -> None:
     x.set_defaults(func=cmd_experiments)
     u = rsub.add_parser("publish", help="copy a protocol's small results (summaries, figures, final policies) for "
                                         "committing; never the raw training folder")
-    u.add_argument("--protocol", required=True, metavar="DIR", help="a reproduce protocol output folder")
+    u.add_argument("--protocol", metavar="DIR", help="a reproduce protocol output folder")
+    u.add_argument("--experiments", metavar="DIR", help="a reproduce experiments output folder")
     u.add_argument("--to", required=True, metavar="DIR", help="where to put them (docs/results/protocol)")
     u.add_argument("--earlier-learning", metavar="CSV", help="an earlier stage's learning.csv to join in front")
     u.set_defaults(func=cmd_publish)
