@@ -242,6 +242,8 @@ def test_the_plan_end_to_end_at_a_tiny_scale_then_the_report(tmp_path, capsys):
     assert main(["reproduce", "experiments", "--out", str(out), "--plan", str(plan), "--policies", str(pols),
                  "--workers", "1", "--no-progress", "--resume", "--only", "noise"]) == 0
     assert (out / "noise" / "summary.json").stat().st_mtime_ns == stamp
+    # once everything finished, a resume only summarises: no policies needed
+    assert main(["reproduce", "experiments", "--out", str(out), "--plan", str(plan), "--resume"]) == 0
     root = Path(__file__).resolve().parents[1] / "docs" / "results"
     md = tmp_path / "R.md"
     assert main(["reproduce", "report", "--calibration", str(root / "calibration"), "--experiments", str(out),

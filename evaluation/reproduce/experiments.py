@@ -93,19 +93,18 @@ def run_experiments(out: str | Path, *, policies: str | Path | None, plan: dict[
         bad = sorted(set(only) - set(ORDER))
         if bad:
             raise ExperimentsError(f"unknown experiments {bad} (known: {', '.join(ORDER)})")
-    if any(n in FROZEN for n in names):
+    out = Path(out)
+    todo = [n for n in names if not (resume and (out / n / "summary.json").exists())]
+    if any(n in FROZEN for n in todo):
         if policies is None or not Path(policies).is_dir():
             raise ExperimentsError(f"--policies must be a folder of policies (a protocol's policies/), got {policies!r}")
-    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     cfg = load_preset("paper") if cfg is None else cfg
     ev = plan["evaluation"]
     kw = {"cfg": cfg, "seeds": ev["seeds"], "first_seed": ev["first_seed"], "steps": ev["steps"], "workers": workers,
           "progress": progress}
-    for name in names:
+    for name in todo:
         d = out / name
-        if resume and (d / "summary.json").exists():
-            continue
         force = resume and d.exists()  # an unfinished folder of this plan is redone
         p = plan[name]
         if name == "granularity":
