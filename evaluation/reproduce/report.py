@@ -117,6 +117,36 @@ CAL_STAGE2 = (("coarse granularity: mean polarization drops (to 0.56)", "coarse_
                "polarization_mean"))
 
 
+def _rule_table(pdir: Path, prot: dict[str, Any]) -> list[str]:
+    """Per state, what the runs' final H choose: the most likely turn of each run, counted over
+    runs, and the median of its probability (an elementwise median table would mix runs whose
+    rows peak at different actions). Reads the policies beside the protocol's summary."""
+    import numpy as np
+
+    from pssim.interpret import state_name
+    from pssim.policy import Policy, action_turns_deg
+
+    files = sorted((pdir / "policies").glob("run_*.json")) or sorted(pdir.glob("train/run_*/policy.json"))
+    if not files:
+        return []
+    pols = [Policy.load(f) for f in files]
+    P = np.array([p.probabilities() for p in pols])
+    turns = action_turns_deg(pols[0].m, pols[0].dtheta_deg)
+    out = ["", f"What the {len(pols)} runs' final H choose, state by state: each run's most likely turn, counted "
+               "over runs, and the median over runs of that action's probability:", "",
+           "| state | most likely turn (runs) | median p of it | paper |", "|---|---|---|---|"]
+    paper = {2: "+10 deg (action 9), p = 1", 6: "-10 deg (action 5), p = 1"}
+    for si in range(9):
+        best = P[:, si, :].argmax(axis=1)
+        counts: dict[float, int] = {}
+        for a in best:
+            counts[float(turns[a])] = counts.get(float(turns[a]), 0) + 1
+        text = ", ".join(f"{t:+.0f} deg ({c})" for t, c in sorted(counts.items(), key=lambda kv: -kv[1]))
+        pmax = float(np.median(P[np.arange(len(pols)), si, best]))
+        out.append(f"| {si} {state_name(si)} | {text} | {pmax:.2f} | {paper.get(si, '-')} |")
+    return out
+
+
 def build_report(calibration: str | Path, protocol: str | Path | None = None, queue: str | Path | None = None,
                  out: str | Path | None = None, experiments: str | Path | None = None,
                  moderate: str | Path | None = None, notes: str | Path | None = None) -> str:
@@ -214,6 +244,8 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
                          "reproduced" if ok else "not reproduced"))
     for r in rows:
         lines.append("| " + " | ".join(r) + " |")
+    if prot is not None:
+        lines += _rule_table(Path(protocol) if Path(protocol).is_dir() else Path(protocol).parent, prot)
     if exps is not None:
         from .experiments import experiment_claims
 
