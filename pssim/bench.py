@@ -261,12 +261,16 @@ ag = AgentConfig()
 H = np.random.default_rng(0).uniform(0.5, 2.0, (9, ag.m))
 sc = ScenarioConfig(N=N, R0=300.0 * math.sqrt(N / 50), steps=steps)
 evaluate_episode(H, ag, sc, np.random.SeedSequence(0), steps=1, knn_method="grid")  # compile, first touch
-t0 = time.perf_counter()
-evaluate_episode(H, ag, sc, np.random.SeedSequence(3), steps=1, knn_method="grid")
-t1 = time.perf_counter()
-evaluate_episode(H, ag, sc, np.random.SeedSequence(3), steps=steps, knn_method="grid")
-t2 = time.perf_counter()
-step = ((t2 - t1) - (t1 - t0)) / (steps - 1)
+one, full = [], []
+for _ in range(2):  # best of two of each (a shared machine)
+    t0 = time.perf_counter()
+    evaluate_episode(H, ag, sc, np.random.SeedSequence(3), steps=1, knn_method="grid")
+    one.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    evaluate_episode(H, ag, sc, np.random.SeedSequence(3), steps=steps, knn_method="grid")
+    full.append(time.perf_counter() - t0)
+t0, t1, t2 = 0.0, min(one), min(one) + min(full)
+step = (min(full) - min(one)) / (steps - 1)
 sys.stdout.write(json.dumps({"N": N, "steps": steps, "one_step_episode_s": t1 - t0, "step_s": step,
                              "agent_steps_per_s": N / step if step > 0 else None,
                              "peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}))

@@ -113,7 +113,8 @@ def test_the_large_swarm_bench_measures_a_fresh_process_per_size():
 
     rows = large_swarm_rates((2_000, 4_000), lambda N: 3)
     assert [r["N"] for r in rows] == [2_000, 4_000] and all("error" not in r for r in rows)
-    assert all(r["agent_steps_per_s"] > 0 and r["step_s"] > 0 and r["peak_rss_mib"] > 10 for r in rows)
+    # timings are not asserted (a shared machine can make a 3-step marginal cost come out <= 0)
+    assert all({"step_s", "agent_steps_per_s", "one_step_episode_s"} <= set(r) and r["peak_rss_mib"] > 10 for r in rows)
 
 
 def test_evaluate_on_a_local_dask_cluster(tmp_path, seeking_policy):
