@@ -314,3 +314,16 @@ def test_group_size_degradation_is_a_significant_drop():
     key = "steady elongation does not degrade as N grows (largest N's median CI not wholly below N = 50's)"
     assert _verdicts(res(1.35, 1.45))[key] == "reproduced"
     assert _verdicts(res(1.1, 1.3))[key] == "not reproduced"
+
+
+def test_learning_curves_label_a_resumed_log_by_its_episodes(tmp_path):
+    from evaluation.reproduce.protocol import learning_curves
+    from pssim.fileio import write_csv
+
+    for r in (0, 1):  # logs that start at episode 1001 (a stage resumed without its earlier logs)
+        (tmp_path / f"run_{r:03d}").mkdir()
+        write_csv(tmp_path / f"run_{r:03d}" / "log.csv",
+                  [{"episode": 1001 + e, "mean_reward": 0.3, "entropy": 0.5, "certainty": 0.8,
+                    "final_polarization": 0.1} for e in range(25)])
+    rows = learning_curves(tmp_path, every=10)
+    assert [(r["episode_from"], r["episode_to"]) for r in rows] == [(1001, 1010), (1011, 1020), (1021, 1025)]

@@ -107,7 +107,9 @@ def learning_curves(tdir: Path, every: int = 10) -> list[dict[str, Any]]:
     out = []
     for start in range(0, n, every):
         stop = min(n, start + every)
-        row: dict[str, Any] = {"episode_from": start + 1, "episode_to": stop, "runs": len(logs)}
+        # the episodes the rows hold (a resumed run's log starts after the stage it resumed)
+        row: dict[str, Any] = {"episode_from": int(logs[0]["episode"][start]),
+                               "episode_to": int(logs[0]["episode"][stop - 1]), "runs": len(logs)}
         for k in ("mean_reward", "entropy", "certainty", "final_polarization"):
             vals = [float(np.mean(lg[k][start:stop])) for lg in logs]
             lo, hi = np.percentile(vals, [2.5, 97.5])
