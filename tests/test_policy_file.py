@@ -69,4 +69,4 @@ def test_shipped_default_policy_loads():
     pol = load_policy(None)
     assert pol.H.shape == (9, pol.m)
     prov = pol.provenance
-    assert "pssim train" in prov["command"] and prov["episodes"] >= 1
+    assert prov["command"] and prov["episodes"] >= 1 and prov["selection"]["rule"]

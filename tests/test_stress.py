@@ -3,6 +3,7 @@ the same seed gives the same perturbed run, bad input is one line and exit 2."""
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -164,7 +165,10 @@ def test_small_suite_end_to_end(tmp_path, capsys):
     suite = tmp_path / "tiny.toml"
     suite.write_text(TINY)
     out = tmp_path / "out"
-    rc = main(["stress", "--suite", str(suite), "--workers", "2", "--out", str(out),
+    # the policy the measured outcomes below were measured with (the default before the protocol's
+    # rule choice, which arrives too late for this 400-step suite): the test checks the suite, not a policy
+    prev = Path(__file__).resolve().parents[1] / "docs" / "results" / "previous_default_policy.json"
+    rc = main(["stress", "--suite", str(suite), "--workers", "2", "--out", str(out), "--policy", str(prev),
                "--no-progress", "--json"])
     assert rc == 0
     printed = json.loads(capsys.readouterr().out)
