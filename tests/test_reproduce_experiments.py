@@ -327,3 +327,27 @@ def test_learning_curves_label_a_resumed_log_by_its_episodes(tmp_path):
                     "final_polarization": 0.1} for e in range(25)])
     rows = learning_curves(tmp_path, every=10)
     assert [(r["episode_from"], r["episode_to"]) for r in rows] == [(1001, 1010), (1011, 1020), (1021, 1025)]
+
+
+def test_the_committed_results_follow_the_plan():
+    """docs/results/experiments was run with plan.toml's settings and scale (no run outside it)."""
+    root = Path(__file__).resolve().parents[1] / "docs" / "results" / "experiments"
+    res = json.loads((root / "experiments.json").read_text())
+    plan = load_plan()
+    ev = plan["evaluation"]
+    seeds = list(range(ev["first_seed"], ev["first_seed"] + ev["seeds"]))
+    for name, exp in res["experiments"].items():
+        assert exp["scale"]["eval_seeds"] == seeds and exp["scale"]["eval_steps"] == ev["steps"], name
+        if name in ("granularity", "weights", "dqn"):
+            p = plan[name]
+            assert (exp["scale"]["runs"], exp["scale"]["episodes"], exp["scale"]["train_steps"]) == (
+                p["runs"], p["episodes"], p["train_steps"]), name
+    ex = res["experiments"]
+    assert [s["m"] for s in ex["granularity"]["settings"]] == [float(m) for m in plan["granularity"]["m"]]
+    assert [s["sigma_deg"] for s in ex["noise"]["settings"]] == [float(x) for x in plan["noise"]["sigmas"]]
+    assert [s["N"] for s in ex["scale"]["settings"]] == [float(x) for x in plan["scale"]["sizes"]]
+    moving = [s["case"] for s in ex["targets"]["settings"] if str(s["case"]).startswith("moving")]
+    assert len(moving) == len(plan["targets"]["moving_speeds"])
+    assert [s["w"] for s in ex["queue"]["settings"] if s["model"] == "vicsek"] == [float(w) for w in plan["queue"]["w"]]
+    # the frozen experiments evaluated every protocol policy
+    assert all(s["runs"] == 30 for s in ex["noise"]["settings"])
