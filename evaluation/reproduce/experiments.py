@@ -277,21 +277,20 @@ def _cell(s: dict[str, Any] | None, f: str, nd: int = 2) -> str:
 
 
 def near(paper: float, s: dict[str, Any] | None, f: str, tol: float) -> bool | None:
-    """The paper's value inside the bootstrap CI of our median, or within ``tol`` of it."""
+    """The paper's value inside the bootstrap CI of our median, or within ``tol`` of it
+    (:func:`.report.matches`, the one rule)."""
+    from .report import matches
+
     if s is None or not isinstance(s.get(f), dict) or s[f]["median"] is None:
         return None
     d = s[f]
-    if d.get("ci_lo") is not None and d["ci_lo"] <= paper <= d["ci_hi"]:
-        return True
-    return abs(d["median"] - paper) <= tol
+    return matches(paper, d["median"], d.get("ci_lo"), d.get("ci_hi"), tol)
 
 
 def _verdict(ok: bool | None, others: Sequence[bool | None] = ()) -> str:
-    if ok is None:
-        return "not measured"
-    if ok:
-        return "reproduced"
-    return "depends on a lost number" if any(o for o in others) else "not reproduced"
+    from .report import verdict
+
+    return verdict(ok, list(others))
 
 
 def _scale_text(exp: dict[str, Any], frozen: bool) -> str:
