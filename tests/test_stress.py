@@ -172,7 +172,8 @@ def test_small_suite_end_to_end(tmp_path, capsys):
                "--no-progress", "--json"])
     assert rc == 0
     printed = json.loads(capsys.readouterr().out)
-    assert {p.name for p in out.iterdir()} - {".pssim-output.json"} == {"stress.json", "stress.md", "stress_latency.png"}
+    assert {p.name for p in out.iterdir()} - {".pssim-output.json"} == {"stress.json", "stress.md", "stress_latency.png",
+                                                                      "runs"}
     rep = json.loads((out / "stress.json").read_text())
     assert rep["seeds"] == [0, 1, 2] and rep["cost"]["runs"] == 9 and rep["scenario"]["N"] == 8
     assert rep["steps"] == 400 and rep["scenario"]["target"] == [1.0, 1.0]  # target_seconds = 10
@@ -187,6 +188,32 @@ def test_small_suite_end_to_end(tmp_path, capsys):
     assert rep["summary"] in md and "percept latency" in rep["summary"] and "8 periods" in rep["summary"]
     # the same seeds at every level: the nominal runs are the ones of the nominal configuration
     assert [r["seed"] for r in rep["runs"][0]] == [r["seed"] for r in rep["runs"][2]] == [0, 1, 2]
+    assert sorted(f.name for f in (out / "runs").iterdir()) == [f"c{c:03d}_s{s}.json" for c in range(3) for s in range(3)]
+
+    # --resume after an interruption: only the runs without a file run, and the report is the same
+    for f in ("c001_s2.json", "c002_s0.json"):
+        (out / "runs" / f).unlink()
+    (out / "stress.json").unlink()
+    args = ["stress", "--suite", str(suite), "--workers", "2", "--out", str(out), "--policy", str(prev), "--no-progress"]
+    assert main(args + ["--resume"]) == 0
+    capsys.readouterr()
+    rep2 = json.loads((out / "stress.json").read_text())
+    assert rep2["cost"]["runs"] == 9 and rep2["cost"]["runs_resumed"] == 7
+    strip = lambda rep: [[{k: v for k, v in r.items() if k != "wall_s"} for r in runs] for runs in rep["runs"]]
+    assert strip(rep2) == strip(rep) and rep2["summary"] == rep["summary"]
+
+    # other settings are refused in one line before any run; so are a foreign run file and --force
+    def refused(extra, words):
+        assert main(args + extra) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err
+    before = sorted((f.name, f.stat().st_mtime_ns) for f in (out / "runs").iterdir())
+    refused(["--resume", "--steps", "300"], "holds runs made with other settings")
+    refused(["--resume", "--force"], "choose one")
+    (out / "runs" / "c000_s0.json").write_text("{not json")
+    refused(["--resume"], "is not a stress run file")
+    assert sorted(f.name for f in (out / "runs").iterdir()) == [b[0] for b in before]
+    refused(["--resume", "--out", str(tmp_path / "elsewhere")], "is not a folder")
 
 
 # -- bad input --------------------------------------------------------------------------------------------
@@ -223,6 +250,16 @@ def test_bad_arguments_are_one_line_exit_2(tmp_path, capsys, argv, words):
     rc = main(["stress", *argv, "--out", str(tmp_path / "o"), "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and words in err[0], err
+
+
+def test_interrupt_hint_repeats_the_stress_command_with_resume():
+    import argparse
+
+    from pssim.cli import _resume_hint
+
+    ns = argparse.Namespace(command="stress", out="o d")
+    assert _resume_hint(ns, ["stress", "--quick", "--out", "o d", "--force"]) == \
+        "; resume with: pssim stress --quick --out 'o d' --resume"
 
 
 def test_bad_thresholds():

@@ -16,11 +16,15 @@ scenario is the validation's (:func:`evaluation.validate.decidable_scenario`: si
 robot, long enough for the twin to arrive). Checks, curves and the crossing rule:
 :mod:`evaluation.stress.curves`. Files (:data:`FILES`): ``stress.json``, ``stress.md`` (a
 one-page summary generated from the data, then a table per perturbation) and one
-``stress_<name>.png`` per perturbation.
+``stress_<name>.png`` per perturbation. Each run's figures are also kept, as it finishes, in
+``runs/c<config>_s<seed>.json`` with a key of everything that run depends on: ``resume=True``
+(``--resume``) reruns only the runs that have no file, so an interrupted suite loses at most the
+runs in flight, and refuses a folder whose runs were made with other settings.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
@@ -39,7 +43,10 @@ from .suite import CHECKS, Perturbation, StressError, Suite, Threshold, load_sui
 
 FORMAT = "pssim-stress"
 VERSION = 1
-FILES = ("stress.json", "stress.md", "stress_*.png")
+FILES = ("stress.json", "stress.md", "stress_*.png", "runs")
+#: the folder (in --out) holding each finished run's figures
+RUNS_DIR = "runs"
+RUN_FORMAT = "pssim-stress-run"
 #: the seconds of robot time one control step of one robot costs, for estimates when nothing was
 #: measured yet (20 e-pucks, 240 Hz, 24 sub-steps: measured 1.4 ms on the loaded 2-core machine)
 DEFAULT_ROBOT_STEP_S = 1.4e-3
@@ -78,7 +85,7 @@ def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suit
            seeds: int | Sequence[int] | None = None, n: int | None = None, steps: int | None = None,
            out_dir: str | Path | None = None, workers: int = 1, scheduler: str | None = None,
            progress: bool = True, force: bool = False, physics=None, robot_overrides: dict | None = None,
-           sigma_deg: float = 0.0) -> dict:
+           sigma_deg: float = 0.0, resume: bool = False) -> dict:
     """Run a stress suite and write its report; returns the report dict (``stress.json``).
 
     Args:
@@ -91,11 +98,12 @@ def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suit
         out_dir: where to write (empty or absent unless ``force``); None writes nothing.
         workers, scheduler: :func:`pssim.runner.run_jobs`'s.
         physics, robot_overrides: :class:`robots.physics.PhysicsConfig` and URDF overrides.
+        resume: keep the runs already in ``out_dir/runs`` (made with the same settings) and run
+            only the others; the report is then the same as an uninterrupted suite's.
 
     Raises:
         StressError (and RobotError): a bad suite, level, threshold or argument, before any run.
     """
-    from evaluation.validate import _job
     from robots.physics import PhysicsConfig
     from robots.spec import load_robot, resolve_robot
 
@@ -117,8 +125,13 @@ def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suit
     scenario, notes, diameter, levels = plan(st, spec, n, steps)
     thresholds = {c: st.thresholds.get(c) for c in CHECKS if st.thresholds.get(c) is not None}
     out = None
+    if resume and out_dir is None:
+        raise StressError("--resume needs --out: the folder of the interrupted suite")
+    if resume and force:
+        raise StressError("--resume keeps the finished runs and --force clears them: choose one")
     if out_dir is not None:
-        out = prepare_output_dir(out_dir, force, StressError, command="stress", owned=FILES)
+        out = _resume_dir(out_dir) if resume else prepare_output_dir(out_dir, force, StressError, command="stress",
+                                                                     owned=FILES)
     physics = physics or PhysicsConfig()
 
     # unique configurations: the nominal one first; a level equal to the field's default is it
@@ -138,15 +151,29 @@ def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suit
     jobs = [{"kind": "pybullet", "seed": s, "scenario": sc_dict, "policy": pol_dict, "robot": rob,
              "physics": ph_dict, "steps": scenario.steps, "sigma_deg": sigma_deg,
              "perception": over.get("perception", {}), "arena": over.get("arena", {}),
-             "actuation": over.get("actuation", {}), "faults": over.get("faults", {}), "config": c}
+             "actuation": over.get("actuation", {}), "faults": over.get("faults", {}), "config": c,
+             "figures": {"dt": scenario.dt, "steps": scenario.steps, "diameter": diameter}}
             for c, over in enumerate(configs) for s in seed_list]
+    figures: list[dict | None] = [None] * len(jobs)
+    for job in jobs:
+        job["key"] = run_key(job)
+        if out is not None:
+            job["save"] = str(out / RUNS_DIR / f"c{job['config']:03d}_s{job['seed']}.json")
+    if resume:
+        figures = [_load_run(Path(job["save"]), job["key"]) for job in jobs]
+    todo = [i for i, f in enumerate(figures) if f is None]
+    if out is not None:
+        (out / RUNS_DIR).mkdir(exist_ok=True)
     t_runs = time.perf_counter()
-    results = run_jobs(_job, jobs, workers=workers, scheduler=scheduler, desc=f"stress {st.name} {spec.name}",
-                       unit="step", progress=progress, total=len(jobs) * scenario.steps, report=True)
+    results = run_jobs(figures_job, [jobs[i] for i in todo], workers=workers, scheduler=scheduler,
+                       desc=f"stress {st.name} {spec.name}", unit="step", progress=progress,
+                       total=len(todo) * scenario.steps, report=True)
     runs_wall = time.perf_counter() - t_runs
+    for i, res in zip(todo, results):
+        figures[i] = res
     per_config: list[list[dict]] = [[] for _ in configs]
-    for job, res in zip(jobs, results):
-        per_config[job["config"]].append(run_figures(res, scenario.dt, scenario.steps, diameter))
+    for job, fig in zip(jobs, figures):
+        per_config[job["config"]].append(fig)
     report = analyse(st, per_config, where, thresholds, v=scenario.v, diameter=diameter)
     run_s = [r["wall_s"] for runs in per_config for r in runs if r.get("wall_s")]
     robot_step_s = float(np.mean(run_s)) / (n * scenario.steps) if run_s else None
@@ -157,7 +184,8 @@ def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suit
         "scenario": sc_dict, "scenario_notes": notes, "physics": ph_dict, "seeds": seed_list, "steps": scenario.steps,
         "policy": {"k": policy.k, "m": policy.m, "dtheta_deg": policy.dtheta_deg, "provenance": policy.provenance},
         "suite": st.to_dict(), "configs": configs, "workers": workers, "scheduler": scheduler,
-        "cost": {"runs": len(jobs), "configs": len(configs), "runs_wall_s": runs_wall,
+        "cost": {"runs": len(jobs), "configs": len(configs), "runs_resumed": len(jobs) - len(todo),
+                 "runs_wall_s": runs_wall,
                  "run_wall_s_mean": float(np.mean(run_s)) if run_s else None, "robot_step_s": robot_step_s},
     })
     report["summary"] = summary_text(report)
@@ -169,6 +197,55 @@ def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suit
         report["wall_s"] = time.perf_counter() - t0
         atomic_write_text(out / "stress.json", json.dumps(report, indent=1, default=json_default) + "\n")
     return report
+
+
+def run_key(job: dict) -> str:
+    """A hash of everything a run depends on (the job's settings, not where it is saved)."""
+    body = {k: v for k, v in job.items() if k not in ("key", "save")}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=json_default).encode()).hexdigest()[:24]
+
+
+def figures_job(job: dict, progress=None) -> dict:
+    """One stress run in a worker: the validation's rollout (:func:`evaluation.validate._job`),
+    reduced to its figures (:func:`run_figures`), written to ``job["save"]`` when given."""
+    from evaluation.validate import _job
+
+    f = job["figures"]
+    fig = run_figures(_job(job, progress), f["dt"], f["steps"], f["diameter"])
+    if job.get("save"):
+        text = json.dumps({"format": RUN_FORMAT, "key": job["key"], "config": job["config"], "seed": job["seed"],
+                           "figures": fig}, default=json_default)
+        atomic_write_text(Path(job["save"]), text + "\n")
+    return fig
+
+
+def _resume_dir(out_dir: str | Path) -> Path:
+    from pssim.fileio import is_pssim_output
+
+    out = Path(out_dir)
+    if not out.is_dir():
+        raise StressError(f"--resume: {out} is not a folder; start the suite without --resume")
+    if not is_pssim_output(out) or not (out / RUNS_DIR).is_dir():
+        raise StressError(f"--resume: {out} holds no stress runs to resume (no {RUNS_DIR}/ written by pssim stress)")
+    return out
+
+
+def _load_run(path: Path, key: str) -> dict | None:
+    """A finished run's figures, None when it has no file; StressError when the file is another
+    run's (other settings) or unreadable."""
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+        ok = isinstance(data, dict) and data.get("format") == RUN_FORMAT and isinstance(data.get("figures"), dict)
+    except (OSError, ValueError, UnicodeDecodeError):
+        ok = False
+    if not ok:
+        raise StressError(f"--resume: {path} is not a stress run file; delete it to run that run again")
+    if data.get("key") != key:
+        raise StressError(f"--resume: {path.parent.parent} holds runs made with other settings (policy, robot, suite, "
+                          "seeds, robots or steps differ); give the same arguments or a new --out")
+    return data["figures"]
 
 
 def analyse(st: Suite, per_config: list[list[dict]], where: list[list[int]], thresholds: dict, *,
@@ -297,5 +374,5 @@ def summary_text(report: dict) -> str:
     return " ".join(parts)
 
 
-__all__ = ["stress", "analyse", "summary_text", "estimate_wall_s", "plan", "load_suite", "suite_names",
+__all__ = ["stress", "analyse", "run_key", "figures_job", "summary_text", "estimate_wall_s", "plan", "load_suite", "suite_names",
            "StressError", "Suite", "Perturbation", "Threshold", "FILES"]

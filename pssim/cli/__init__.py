@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
@@ -61,15 +62,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pssim: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"pssim: interrupted{_resume_hint(args)}", file=sys.stderr)
+        print(f"pssim: interrupted{_resume_hint(args, argv)}", file=sys.stderr)
         return 130
     finally:
         if notice is not None:
             notice.cancel()
 
 
-def _resume_hint(args) -> str:
-    """``; resume with: pssim train --resume --out DIR`` for an interrupted training, else nothing."""
+def _resume_hint(args, argv: list[str] | tuple = ()) -> str:
+    """``; resume with: pssim train --resume --out DIR`` for an interrupted training, the same
+    command with ``--resume`` (and without ``--force``) for an interrupted stress suite, else nothing."""
+    if args.command == "stress" and getattr(args, "out", None):
+        cmd = ["pssim"] + [a for a in argv if a not in ("--force", "--resume")] + ["--resume"]
+        return "; resume with: " + " ".join(shlex.quote(c) for c in cmd)
     if args.command != "train" or not getattr(args, "out", None):
         return ""
     cmd = ["pssim", "train", "--resume", "--out", args.out]

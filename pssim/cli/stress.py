@@ -32,7 +32,7 @@ def _cmd_stress(args) -> int:
     suite = load_suite("quick" if args.quick else (args.suite or "default"))
     report = stress(policy, args.robot, suite, seeds=args.seeds, n=args.n, steps=args.steps, out_dir=args.out,
                     workers=args.workers, scheduler=args.scheduler, progress=not (args.no_progress or args.json),
-                    force=args.force)
+                    force=args.force, resume=args.resume)
     if args.json:
         print(json.dumps({"out": args.out, "summary": report["summary"], "files": report.get("files"),
                           "wall_s": report["wall_s"], "cost": report["cost"],
@@ -61,6 +61,9 @@ def register(subparsers) -> None:
                    help="control steps (default: the suite's, else twice what the twin needs to arrive)")
     p.add_argument("--out", help="output folder (must be empty unless --force)")
     p.add_argument("--force", action="store_true", help="write into a non-empty pssim output folder")
+    p.add_argument("--resume", action="store_true",
+                   help="go on with an interrupted suite in --out (same arguments): only the runs without a "
+                        "file in OUT/runs/ run")
     p.add_argument("--workers", type=_positive_int("--workers"), default=min(os.cpu_count() or 1, 8),
                    help="parallel processes (default: the CPU count, at most 8)")
     add_scheduler_option(p)
