@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from .step import percept_state
@@ -31,22 +32,27 @@ def sense_one(i, px, py, hx, hy, nbrs, tx, ty, use_range, r2, loss_u, use_loss, 
     cnt = 0
     for s in range(k):  # ascending neighbour order, as the exact percept adds them
         j = nbrs[i, s]
+        heard = True
         if use_range:
             dx = px[j] - px[i]
             dy = py[j] - py[i]
-            if dx * dx + dy * dy > r2:
-                continue
-        if use_loss and loss_u[i, s] < p_loss:
-            continue
+            heard = dx * dx + dy * dy <= r2
+        if use_loss:
+            heard = heard & (loss_u[i, s] >= p_loss)
         if use_berr:
-            c = math.cos(berr[i, s])
-            sn = math.sin(berr[i, s])
-            ux += c * hx[j] - sn * hy[j]
-            uy += sn * hx[j] + c * hy[j]
+            if heard:  # the cosine and sine only for a heard slot
+                c = math.cos(berr[i, s])
+                sn = math.sin(berr[i, s])
+                ux += c * hx[j] - sn * hy[j]
+                uy += sn * hx[j] + c * hy[j]
         else:
-            ux += hx[j]
-            uy += hy[j]
-        cnt += 1
+            # branch-free (who is heard is unpredictable): a slot not heard adds +-0.0, which
+            # leaves the sum's bits as skipping it would (the sum starts at +0.0 and a rounded
+            # sum is never -0.0)
+            w = np.float64(heard)
+            ux += w * hx[j]
+            uy += w * hy[j]
+        cnt += heard
     wx = tx - px[i]
     wy = ty - py[i]
     if use_terr:
