@@ -251,6 +251,33 @@ def perception_cost(N: int = 50, steps: int = PAPER_STEPS, reps: int = 5) -> dic
             "frozen_seconds": fmed, "frozen_cost_all": fmed["all of them"] / fmed["exact"] - 1.0}
 
 
+def perception_draw_cost(N: int = 50, steps: int = PAPER_STEPS, k: int = 7, reps: int = 5) -> dict:
+    """What the perception models' random numbers alone cost, as a share of a training episode at
+    N agents (alternating in one process, medians): the N k normals per step of the bearing
+    noise, the N k uniforms of packet loss and the N normals of the target noise, drawn as
+    :func:`pssim.perception.draw_perception` draws them (numpy's generator)."""
+    ag = AgentConfig()
+    sc = ScenarioConfig(N=N, steps=steps)
+    train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(0, 0, 0), steps=3)
+    rng = np.random.default_rng(0)
+    nk, n1 = np.empty((steps, N, k)), np.empty((steps, N))
+    draws = {"bearing normals (N k per step)": lambda: rng.standard_normal(out=nk),
+             "packet-loss uniforms (N k per step)": lambda: rng.random(out=nk),
+             "target normals (N per step)": lambda: rng.standard_normal(out=n1)}
+    times: dict[str, list[float]] = {"episode": [], **{key: [] for key in draws}}
+    for r in range(reps):
+        t0 = time.perf_counter()
+        train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(1, 0, r))
+        times["episode"].append(time.perf_counter() - t0)
+        for key, fn in draws.items():
+            t0 = time.perf_counter()
+            fn()
+            times[key].append(time.perf_counter() - t0)
+    med = {key: float(np.median(v)) for key, v in times.items()}
+    return {"N": N, "steps": steps, "k": k, "reps": reps, "seconds": med,
+            "share_of_episode": {key: med[key] / med["episode"] for key in draws}}
+
+
 _LARGE_SCRIPT = """
 import json, math, resource, sys, time
 import numpy as np
@@ -360,6 +387,7 @@ def run_bench(quick: bool = False, baseline: str | None = None, large: bool | No
         sizes, sf = (100, 1000, 10_000), (lambda N: {100: 2000, 1000: 200, 10_000: 50}[N])
     result["scaling"] = scaling_rates(sizes, sf, reps)
     result["perception"] = perception_cost(50, steps, 3 if quick else 5)
+    result["perception_draws"] = perception_draw_cost(50, steps, 7, 3 if quick else 5)
     if large if large is not None else not quick:
         result["large"] = large_swarm_rates((10_000, 100_000) if quick else (10_000, 100_000, 1_000_000))
     result["memory"] = memory_figures(500 if quick else PAPER_STEPS)
@@ -416,6 +444,10 @@ def format_bench(res: dict) -> str:
         for k, v in pc["train_cost"].items():
             lines.append(f"  {k:<24s} {v * 100:+6.0f}%")
         lines.append(f"  frozen loop, all of them {pc['frozen_cost_all'] * 100:+6.0f}%")
+    if res.get("perception_draws"):
+        lines.append("  of which their random numbers alone (numpy's generator), share of an exact episode:")
+        for k, v in res["perception_draws"]["share_of_episode"].items():
+            lines.append(f"    {k:<36s} {v * 100:5.1f}%")
     if res.get("large"):
         lines += ["", "very large swarms, frozen H, grid index (each N in a fresh process; marginal cost per step)"]
         for row in res["large"]:

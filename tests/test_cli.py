@@ -106,6 +106,9 @@ def test_bench_quick_json():
     assert res["reference"][0]["kernel_train_over_reference"] > 1
     assert [r["N"] for r in res["scaling"]] == [100, 1000, 10_000]
     assert 0 < res["memory"]["peak_rss_mib_process"] < 1000
+    assert set(res["perception_draws"]["share_of_episode"]) == {
+        "bearing normals (N k per step)", "packet-loss uniforms (N k per step)", "target normals (N per step)"}
+    assert all(v > 0 for v in res["perception_draws"]["share_of_episode"].values())
 
 
 def test_the_large_swarm_bench_measures_a_fresh_process_per_size():
