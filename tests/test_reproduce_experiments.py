@@ -198,6 +198,32 @@ def test_a_contrast_claim_needs_the_drop_against_the_moderate_setting():
     assert _verdicts(_granularity(0.56, 3.43, 0.9), moderate)["fine m: strategy entropy 2.22"] == "not reproduced"
 
 
+def _weights(pol, peak, tp=(1.0, 1.0), success=(1.0, 1.0)):
+    pairs = ((0.9, 0.1), (1.0, 0.0))
+    return {"experiments": {"weights": {
+        "scale": {"runs": 8, "episodes": 1000, "train_steps": 10000, "eval_seeds": [1]},
+        "settings": [{"w_d": a, "w_o": b, "runs": 8, "polarization_mean": _d(pol[i]), "elongation_peak": _d(peak[i]),
+                      "success": _d(success[i]), "target_priority": _d(tp[i])} for i, (a, b) in enumerate(pairs)]}}}
+
+
+def test_the_weight_claims_fail_when_another_pair_wins_or_ignores_the_target():
+    balanced = {"polarization_mean": {"median": 0.95}, "elongation_peak": {"median": 8.0}}
+    pareto = "balanced weights maximise polarization and elongation together (Pareto-optimal)"
+    drop = "distance-dominated weights: polarization drops to 0.46"
+    prio = "target priority in the conflict states at every weight pair that navigates"
+    v = _verdicts(_weights((0.46, 0.5), (3.0, 2.0)), balanced)
+    assert v[pareto] == "reproduced" and v[drop] == "reproduced" and v[prio] == "reproduced"
+    # a pair with clearly more elongation (or alignment) than the balanced one breaks the claim
+    assert _verdicts(_weights((0.46, 0.5), (3.0, 9.5)), balanced)[pareto] == "not reproduced"
+    assert _verdicts(_weights((0.46, 0.99), (3.0, 2.0)), balanced)[pareto] == "not reproduced"
+    # 0.46 without a drop from the balanced setting is not the paper's contrast
+    assert _verdicts(_weights((0.46, 0.5), (3.0, 2.0)), {"polarization_mean": {"median": 0.47},
+                                                         "elongation_peak": {"median": 8.0}})[drop] == "not reproduced"
+    # a navigating pair whose runs do not prioritise the target; a pair that does not navigate is left out
+    assert _verdicts(_weights((0.46, 0.5), (3.0, 2.0), tp=(1.0, 0.2)), balanced)[prio] == "not reproduced"
+    assert _verdicts(_weights((0.46, 0.5), (3.0, 2.0), tp=(1.0, 0.2), success=(1.0, 0.0)), balanced)[prio] == "reproduced"
+
+
 def test_the_circling_handedness_test_fails_on_a_biased_sense():
     def res(ccw, n):
         return {"experiments": {"queue": {"scale": {"eval_seeds": [1], "eval_steps": 10}, "settings": [
