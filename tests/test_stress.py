@@ -117,6 +117,24 @@ def test_analyse_non_monotone_and_nominal_failures():
     assert "already fails" in text and "not monotone" in text and "at 20% already" in text
 
 
+def test_a_check_undecided_without_perturbation_does_not_decide_the_curve():
+    st = _suite([0.2], {"healthy_arrived": 0.9, "stuck": 0.05})
+    # nominally the arrival share straddles its limit (undecided); at the level it is wholly below
+    per_config = [_runs([0.80, 1.0, 0.85, 0.95, 0.9, 1.0]), _runs([0.8] * 6)]
+    rep = analyse(st, per_config, [[1]], dict(st.thresholds), v=0.1, diameter=0.07)
+    p = rep["perturbations"][0]
+    assert rep["nominal"]["checks"]["healthy_arrived"]["outcome"] == "INCONCLUSIVE"
+    assert p["checks"]["healthy_arrived"]["levels"][0]["outcome"] == "FAIL"
+    assert p["checks"]["healthy_arrived"]["undecided_nominally"]
+    assert p["outcomes"] == ["PASS"] and p["failing_checks"] == [] and p["curve"]["fails_at"] is None
+    text = summary_text({**rep, "scenario": {"N": 8, "dt": 0.1}, "robot": {"name": "epuck"}, "seeds": list(range(6)),
+                         "steps": 400, "suite": {"name": "hand-made"}})
+    assert "undecided" in text and "left out of the curves below too" in text and "fails at" not in text
+    # the same level against a nominal run that passes: now the perturbation breaks it
+    rep = analyse(st, [_runs([1.0] * 6), _runs([0.8] * 6)], [[1]], dict(st.thresholds), v=0.1, diameter=0.07)
+    assert rep["perturbations"][0]["outcomes"] == ["FAIL"]
+
+
 def test_times_nominal_threshold():
     st = _suite([0.2], {"contacts": {"times_nominal": 2.0}})
     per_config = [_runs([1.0] * 4, nav_contacts_per_robot_minute=10.0),
@@ -201,6 +219,7 @@ def test_small_suite_end_to_end(tmp_path, capsys):
     assert rep2["cost"]["runs"] == 9 and rep2["cost"]["runs_resumed"] == 7
     strip = lambda rep: [[{k: v for k, v in r.items() if k != "wall_s"} for r in runs] for runs in rep["runs"]]
     assert strip(rep2) == strip(rep) and rep2["summary"] == rep["summary"]
+    assert "(7 kept from an earlier start by --resume; 2 run now in" in (out / "stress.md").read_text()
 
     # other settings are refused in one line before any run; so are a foreign run file and --force
     def refused(extra, words):

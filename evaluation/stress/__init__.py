@@ -285,8 +285,12 @@ def analyse(st: Suite, per_config: list[list[dict]], where: list[list[int]], thr
                 cross_iv = crossing_interval(x, r, bounds[c], at_most)
             checks[c] = {"levels": lv, "curve": cv, "crossing": cross, "crossing_interval": list(cross_iv),
                          "bound": bounds[c], "nominal": nominal[c],
-                         "fails_nominally": nominal[c]["outcome"] == "FAIL"}
-        counted = [c for c, d in checks.items() if not d["fails_nominally"]]
+                         "fails_nominally": nominal[c]["outcome"] == "FAIL",
+                         "undecided_nominally": nominal[c]["outcome"] == "INCONCLUSIVE"}
+        # only the checks that PASS without perturbation can say where a perturbation breaks the
+        # policy: one already beyond its limit or undecided there would FAIL at whichever level
+        # its seed noise dips, whatever the perturbation does
+        counted = [c for c, d in checks.items() if d["nominal"]["outcome"] == "PASS"]
         overall = [worst([checks[c]["levels"][i]["outcome"] for c in counted]) for i in range(len(cols))]
         cv = curve(overall)
         failing = [] if cv["fails_at"] is None else [c for c in counted
@@ -322,7 +326,7 @@ def check_line(c: str, d: dict) -> str:
 
 def _undecided(p: dict, j: int) -> str:
     """The checks whose interval straddles the limit at level j."""
-    cs = [c for c, d in p["checks"].items() if not d["fails_nominally"] and d["levels"][j]["outcome"] == "INCONCLUSIVE"]
+    cs = [c for c, d in p["checks"].items() if d["nominal"]["outcome"] == "PASS" and d["levels"][j]["outcome"] == "INCONCLUSIVE"]
     return "; ".join(check_line(c, p["checks"][c]["levels"][j]) for c in cs) or "no check decided"
 
 
@@ -339,7 +343,9 @@ def summary_text(report: dict) -> str:
                      + "; ".join(check_line(c, report["nominal"]["checks"][c]) for c in nominal_fail)
                      + " (left out of the curves below).")
     if nominal_inc:
-        parts.append("Without perturbation these are undecided: " + ", ".join(CHECKS[c][0] for c in nominal_inc) + ".")
+        parts.append("Without perturbation these are undecided: "
+                     + "; ".join(check_line(c, report["nominal"]["checks"][c]) for c in nominal_inc)
+                     + " (left out of the curves below too).")
     tol, fails, other = [], [], []
     for p in report["perturbations"]:
         cv, shown = p["curve"], p["shown"]

@@ -44,9 +44,7 @@ def markdown(report: dict) -> str:
     lines = [f"# Stress suite `{report['suite']['name']}`: {rob['name']}", "", report["summary"], "",
              f"Scenario: {sc['N']} robots, target ({sc['target'][0]:g}, {sc['target'][1]:g}) m, v = {sc['v']:g} m/s, "
              f"dt = {sc['dt']:g} s, {report['steps']} steps; seeds {report['seeds']} (the same at every level); "
-             f"{report['cost']['runs']} PyBullet runs of {report['cost']['configs']} configurations in "
-             f"{report['cost']['runs_wall_s']:.0f} s on {report['workers']} worker(s) "
-             f"(mean {_f(report['cost']['run_wall_s_mean'])} s per run).", "",
+             + _cost_text(report["cost"], report["workers"]), "",
              "Rule: a check PASSes at a level when the 95% bootstrap interval over seeds lies wholly on the allowed "
              "side of its limit, FAILs when wholly beyond, else INCONCLUSIVE. A perturbation tolerates up to the last "
              "level of its leading run of PASSes (all checks together) and fails at its first FAIL. The crossing is "
@@ -79,10 +77,25 @@ def markdown(report: dict) -> str:
         lines += ["", "| check | " + " | ".join(p["shown"]) + " | crossing (95% CI) |",
                   "|---|" + "---|" * (len(p["shown"]) + 1)]
         for c, d in p["checks"].items():
-            tag = " (fails nominally)" if d["fails_nominally"] else ""
+            tag = (" (fails nominally)" if d["fails_nominally"] else
+                   " (undecided nominally)" if d.get("undecided_nominally") else "")
             lines.append(f"| {CHECKS[c][0]}{tag} | " + " | ".join(x["outcome"] for x in d["levels"])
                          + f" | {_cross(p, c)} |")
     return "\n".join(lines) + "\n"
+
+
+def _cost_text(cost: dict, workers: int) -> str:
+    """'330 PyBullet runs of 33 configurations in 5808 s on 2 worker(s) (mean 35.1 s per run).',
+    naming the runs a --resume kept from an earlier start (their wall time is not this one's)."""
+    kept = cost.get("runs_resumed") or 0
+    ran = cost["runs"] - kept
+    head = f"{cost['runs']} PyBullet runs of {cost['configs']} configurations"
+    if kept:
+        head += (f" ({kept} kept from an earlier start by --resume; {ran} run now in {cost['runs_wall_s']:.0f} s on "
+                 f"{workers} worker(s))")
+    else:
+        head += f" in {cost['runs_wall_s']:.0f} s on {workers} worker(s)"
+    return head + f" (mean {_f(cost['run_wall_s_mean'])} s per run, each run's own time)."
 
 
 def write_png(path: Path, report: dict, p: dict) -> None:
