@@ -287,10 +287,7 @@ def analyse(st: Suite, per_config: list[list[dict]], where: list[list[int]], thr
                          "bound": bounds[c], "nominal": nominal[c],
                          "fails_nominally": nominal[c]["outcome"] == "FAIL",
                          "undecided_nominally": nominal[c]["outcome"] == "INCONCLUSIVE"}
-        # only the checks that PASS without perturbation can say where a perturbation breaks the
-        # policy: one already beyond its limit or undecided there would FAIL at whichever level
-        # its seed noise dips, whatever the perturbation does
-        counted = [c for c, d in checks.items() if d["nominal"]["outcome"] == "PASS"]
+        counted = [c for c, d in checks.items() if decides_curve(d)]
         overall = [worst([checks[c]["levels"][i]["outcome"] for c in counted]) for i in range(len(cols))]
         cv = curve(overall)
         failing = [] if cv["fails_at"] is None else [c for c in counted
@@ -305,6 +302,13 @@ def analyse(st: Suite, per_config: list[list[dict]], where: list[list[int]], thr
             "thresholds": {c: {**thresholds[c].to_dict(), "bound": bounds[c], "label": CHECKS[c][0],
                                "side": "at most" if CHECKS[c][1] else "at least"} for c in thresholds},
             "perturbations": perts, "runs": per_config}
+
+
+def decides_curve(check: dict) -> bool:
+    """Whether a perturbation's check takes part in its curve: only a check that PASSes without
+    perturbation can say where a perturbation breaks the policy (one already beyond its limit,
+    or undecided there, would FAIL at whichever level its seed noise dips)."""
+    return check["nominal"]["outcome"] == "PASS"
 
 
 def _how(key: str) -> str:
@@ -326,7 +330,7 @@ def check_line(c: str, d: dict) -> str:
 
 def _undecided(p: dict, j: int) -> str:
     """The checks whose interval straddles the limit at level j."""
-    cs = [c for c, d in p["checks"].items() if d["nominal"]["outcome"] == "PASS" and d["levels"][j]["outcome"] == "INCONCLUSIVE"]
+    cs = [c for c, d in p["checks"].items() if decides_curve(d) and d["levels"][j]["outcome"] == "INCONCLUSIVE"]
     return "; ".join(check_line(c, p["checks"][c]["levels"][j]) for c in cs) or "no check decided"
 
 
