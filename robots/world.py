@@ -300,7 +300,8 @@ class PyBulletWorld(World):
         act = self.actuation
         if act is not None and act.config.motor_force_frac != 1.0:
             force = force * act.config.motor_force_frac
-        self._forces = [force] * len(self._joints)
+        self.motor_force = force
+        self._forces = [self._bullet_force(force)] * len(self._joints)
         nl = len(self._left)
         self._signs = np.array(list(sp.left_signs) + list(sp.right_signs), dtype=float)
         self._nl = nl
@@ -410,6 +411,16 @@ class PyBulletWorld(World):
         for m in self.monitors:
             m.on_step(self, obs)
         return self.observe()
+
+    def _bullet_force(self, force: float) -> float:
+        """The "force" to give Bullet so that a velocity motor applies at most ``force`` N m.
+
+        Bullet turns a velocity motor's force into an impulse limit when the command is sent:
+        force x the engine's fixedTimeStep. With ``engine_substeps`` that timestep is the whole
+        control period, and the limit then acts in every one of its sub-steps (measured: force F
+        with 24 sub-steps ran bit for bit as 24 F stepped one by one), so the force is divided by
+        the sub-steps. Both stepping modes then move a robot alike (tests/test_actuation.py)."""
+        return force / self.substeps if self.physics.engine_substeps else force
 
     def _pushed_step(self, idx: np.ndarray) -> None:
         """One control period whose first physics step carries the push (physics steps one by one,

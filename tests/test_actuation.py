@@ -15,6 +15,7 @@ from pssim.faults import Actuation
 from pssim.kinematic import KinematicWorld
 from pssim.perception import Perception
 from robots.actuation import link_indices
+from robots.physics import PhysicsConfig
 from robots.spec import load_robot
 from robots.world import PyBulletWorld, robot_scenario
 
@@ -22,9 +23,10 @@ SPEC = load_robot("epuck")
 TRACK = SPEC.effective_track_m
 
 #: sha256 of positions, headings and speeds of a fixed-turn run (tests/test_actuation.py:_digest),
-#: recorded with the code before actuation and faults existed (commit 9a085ea)
+#: recorded with the code before actuation and faults existed (commit 9a085ea); PyBullet's again
+#: when the motors' force became the torque it names (24 x less with sub-steps, commit after fb83d42)
 DIGEST_KINEMATIC = "ff00539fe60306b514231adf4c0c6779ec0f82233b8d0c732a99e8ab4b44330f"
-DIGEST_PYBULLET = "4f98c0c381e2996ba2e8541363f9c478be5172fc3ca746d097095b425f514f1f"
+DIGEST_PYBULLET = "a30cb88449cff418190035edc12eec94b1468c2b05858818ffdbcf106af855ee"
 
 
 def _digest(world, steps):
@@ -89,27 +91,39 @@ def test_mass_and_friction_are_set_per_robot_in_the_engine():
         nominal.close()
 
 
+def _first_period_speeds(sc, frac, **physics):
+    world = PyBulletWorld(sc, "epuck", PhysicsConfig(**physics), actuation=ActuationConfig(motor_force_frac=frac))
+    try:
+        world.reset(1)
+        world.apply_turns(np.zeros(sc.N))
+        return world.step().speeds
+    finally:
+        world.close()
+
+
 def test_the_torque_limit_sets_the_acceleration_from_rest():
     """From rest, a robot whose motors give at most tau per wheel accelerates at about
     2 tau / (r m) (wheel inertia and rolling ignored): measured after the first period.
-
-    With ``engine_substeps`` (the default) Bullet lets a velocity motor apply its force limit
-    once per sub-step at the whole period's impulse (measured: force F with 24 sub-steps runs
-    bit for bit as 24 F stepped one by one), so the effective limit is substeps x the force."""
+    tau is the force in N m, whichever way the period is stepped: before the fix, sub-steps
+    (the default) gave 24 x tau, since Bullet turns the force into an impulse over the whole
+    period and applies it in each sub-step."""
     sc = robot_scenario(SPEC, n=2, steps=50)
-    speeds = {}
-    for frac in (1.0, 0.001):
-        world = PyBulletWorld(sc, "epuck", actuation=ActuationConfig(motor_force_frac=frac))
-        try:
-            world.reset(1)
-            world.apply_turns(np.zeros(2))
-            speeds[frac] = world.step().speeds
-        finally:
-            world.close()
-    tau = 0.001 * SPEC.max_effort * 24  # 24 sub-steps of 1/240 s per 0.1 s period
+    slow = _first_period_speeds(sc, 0.02)
+    tau = 0.02 * SPEC.max_effort
     want = 2 * tau / (SPEC.wheel_radius * SPEC.mass) * sc.dt
-    np.testing.assert_allclose(speeds[0.001], want, rtol=0.3)
-    assert speeds[1.0] == pytest.approx(np.full(2, sc.v), rel=0.05)  # the nominal motor is at speed
+    np.testing.assert_allclose(slow, want, rtol=0.3)
+    assert _first_period_speeds(sc, 1.0) == pytest.approx(np.full(2, sc.v), rel=0.05)  # the nominal motor is at speed
+
+
+def test_sub_steps_and_single_steps_give_the_motors_the_same_torque():
+    """One stepSimulation with 24 sub-steps and 24 calls of one physics step move a
+    torque-limited robot alike (fails with the force handed to Bullet unchanged: 24 x faster)."""
+    sc = robot_scenario(SPEC, n=2, steps=50)
+    for frac in (0.02, 0.1):
+        sub = _first_period_speeds(sc, frac, engine_substeps=True)
+        one = _first_period_speeds(sc, frac, engine_substeps=False)
+        assert np.all(sub < 0.9 * sc.v)  # limited by the torque, not at speed yet
+        np.testing.assert_allclose(sub, one, rtol=1e-6)
 
 
 def test_the_speed_drop_is_linear_to_the_final_fraction_in_both_worlds():
