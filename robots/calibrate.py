@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from .errors import RobotError
-from .physics import PhysicsConfig
+from .physics import PHYSICS_VERSION, PhysicsConfig
 from .spec import RobotSpec, load_robot, resolve_robot, shipped_robots
 
 log = logging.getLogger(__name__)
@@ -286,7 +286,7 @@ def _file_hash(path: Path) -> str:
 def _measure_cached(spec, source, physics, v, dt, dur, cache, folder):
     spec_d = spec.to_dict()
     spec_d.pop("urdf", None)
-    key_data = {"version": CALIBRATION_VERSION, "file_sha256": _file_hash(source), "spec": spec_d,
+    key_data = {"version": CALIBRATION_VERSION, "physics_version": PHYSICS_VERSION, "file_sha256": _file_hash(source), "spec": spec_d,
                 "physics": physics.to_dict(), "v": v, "dt": dt, "durations": dur,
                 "arc_fractions": list(ARC_FRACTIONS)}
     key = hashlib.sha256(json.dumps(_plain(key_data), sort_keys=True).encode()).hexdigest()

@@ -15,6 +15,11 @@ from typing import Any
 from .drive import SATURATION_MODES
 from .errors import RobotError
 
+#: bump when the same settings drive robots differently, so that cached calibrations and the
+#: run files of an interrupted stress suite made before are not reused (2: the velocity motors
+#: apply the torque they name with engine sub-steps, not 24 x it; docs/physics.md section 17.3)
+PHYSICS_VERSION = 2
+
 # older spellings still read by from_dict (before the units were put into the names)
 _RENAMED = {"tip_angle": "tip_angle_deg", "stuck_window": "stuck_window_periods",
             "blowup_speed": "blowup_speed_factor"}

@@ -118,6 +118,18 @@ def test_cache_hit_then_miss_when_the_file_changes(tmp_path):
     assert _run(path, tmp_path, cache=False).cached is False
 
 
+def test_a_new_physics_version_measures_again(tmp_path, monkeypatch):
+    """A calibration cached before the world drove differently (robots.physics.PHYSICS_VERSION)
+    is not reused."""
+    import robots.calibrate as cal
+
+    path = write(tmp_path, "calbot.urdf", _two_wheeler())
+    assert _run(path, tmp_path).cached is False
+    assert _run(path, tmp_path).cached is True
+    monkeypatch.setattr(cal, "PHYSICS_VERSION", cal.PHYSICS_VERSION + 1)
+    assert _run(path, tmp_path).cached is False
+
+
 def test_cli_json_has_the_required_keys(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("PSSIM_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(cal, "DEFAULT_DURATIONS", SHORT)

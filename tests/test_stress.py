@@ -179,6 +179,19 @@ def test_same_seed_same_perturbed_run():
 
 
 # -- end to end -----------------------------------------------------------------------------------------
+def test_a_run_file_of_another_physics_version_is_not_kept(monkeypatch):
+    """A run made before the PyBullet world drove differently has another key, so --resume
+    refuses it instead of mixing two physics in one report."""
+    import robots.physics
+    from evaluation.stress import run_key
+
+    job = {"config": 0, "seed": 1, "policy": "p", "save": "a.json"}
+    key = run_key(job)
+    assert run_key(dict(job, save="b.json")) == key
+    monkeypatch.setattr(robots.physics, "PHYSICS_VERSION", robots.physics.PHYSICS_VERSION + 1)
+    assert run_key(job) != key
+
+
 def test_small_suite_end_to_end(tmp_path, capsys):
     suite = tmp_path / "tiny.toml"
     suite.write_text(TINY)
