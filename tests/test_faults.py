@@ -164,7 +164,8 @@ def test_a_push_moves_a_robot_about_the_sliding_distance_and_the_point_agent_by_
     d = pushed[-1, 0] - base[-1, 0]
     h = bo[10].headings[0]
     side = np.array([-h[1], h[0]])
-    # measured: 6.9 mm against the sliding estimate 12.7 mm (docs/physics.md, section 17)
+    # measured: 4.9 mm against the sliding estimate 12.7 mm (6.9 mm before the torque fix;
+    # docs/physics.md, section 17.3)
     assert 0.3 * expected < d @ side < 1.5 * expected
     np.testing.assert_array_equal(pushed[-1, 1:], base[-1, 1:])  # nobody else was touched
     # the point world: exactly that displacement, sideways, at the push step
