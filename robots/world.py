@@ -169,6 +169,8 @@ class PyBulletWorld(World):
         actuation, faults: the :class:`pssim.faults.Actuation` / :class:`pssim.faults.Faults`
             of the run (None when nominal), with what was drawn at reset.
         masses: (N,) each robot's total mass in the engine, kg (after any mass variation).
+        motor_force: the wheel motors' torque limit, N m (``physics.motor_force`` or the URDF
+            effort, times ``actuation.motor_force_frac``), as applied in every physics step.
 
     Raises:
         RobotError: the robot cannot drive this scenario (speed above its limit, start
