@@ -286,9 +286,9 @@ def _file_hash(path: Path) -> str:
 def _measure_cached(spec, source, physics, v, dt, dur, cache, folder):
     spec_d = spec.to_dict()
     spec_d.pop("urdf", None)
-    key_data = {"version": CALIBRATION_VERSION, "physics_version": PHYSICS_VERSION, "file_sha256": _file_hash(source), "spec": spec_d,
-                "physics": physics.to_dict(), "v": v, "dt": dt, "durations": dur,
-                "arc_fractions": list(ARC_FRACTIONS)}
+    key_data = {"version": CALIBRATION_VERSION, "physics_version": PHYSICS_VERSION,
+                "file_sha256": _file_hash(source), "spec": spec_d, "physics": physics.to_dict(),
+                "v": v, "dt": dt, "durations": dur, "arc_fractions": list(ARC_FRACTIONS)}
     key = hashlib.sha256(json.dumps(_plain(key_data), sort_keys=True).encode()).hexdigest()
     entry = folder / f"{key}.json"
     if cache and entry.is_file():
