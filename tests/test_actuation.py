@@ -24,7 +24,7 @@ TRACK = SPEC.effective_track_m
 
 #: sha256 of positions, headings and speeds of a fixed-turn run (tests/test_actuation.py:_digest),
 #: recorded with the code before actuation and faults existed (commit 9a085ea); PyBullet's again
-#: when the motors' force became the torque it names (24 x less with sub-steps, commit after fb83d42)
+#: when the motors' force became the torque it names (24 x less with sub-steps, commit e7fd6f1)
 DIGEST_KINEMATIC = "ff00539fe60306b514231adf4c0c6779ec0f82233b8d0c732a99e8ab4b44330f"
 DIGEST_PYBULLET = "a30cb88449cff418190035edc12eec94b1468c2b05858818ffdbcf106af855ee"
 
