@@ -253,29 +253,46 @@ def perception_cost(N: int = 50, steps: int = PAPER_STEPS, reps: int = 5) -> dic
 
 def perception_draw_cost(N: int = 50, steps: int = PAPER_STEPS, k: int = 7, reps: int = 5) -> dict:
     """What the perception models' random numbers alone cost, as a share of a training episode at
-    N agents (alternating in one process, medians): the N k normals per step of the bearing
-    noise, the N k uniforms of packet loss and the N normals of the target noise, drawn as
-    :func:`pssim.perception.draw_perception` draws them (numpy's generator)."""
+    N agents (alternating in one process, medians): ``steps`` steps of
+    :func:`pssim.fast.sense.draw_step` with packet loss and bearing noise (one SFC64 word and a
+    table lookup per slot) and with target noise (one word per agent)."""
+    from numba import njit
+
+    from .config import PerceptionConfig
+    from .fast.sense import draw_step
+    from .perception import PerceptionDraws
+
     ag = AgentConfig()
     sc = ScenarioConfig(N=N, steps=steps)
     train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(0, 0, 0), steps=3)
-    rng = np.random.default_rng(0)
-    nk, n1 = np.empty((steps, N, k)), np.empty((steps, N))
-    draws = {"bearing normals (N k per step)": lambda: rng.standard_normal(out=nk),
-             "packet-loss uniforms (N k per step)": lambda: rng.random(out=nk),
-             "target normals (N per step)": lambda: rng.standard_normal(out=n1)}
-    times: dict[str, list[float]] = {"episode": [], **{key: [] for key in draws}}
+    cfgs = {"slots: loss and bearing (N k words per step)": PerceptionConfig(packet_loss=0.2, bearing_noise_deg=10.0,
+                                                                             model="range_bearing", range_m=150.0),
+            "target (N words per step)": PerceptionConfig(target_bearing_noise_deg=5.0)}
+
+    @njit
+    def loop(steps, n, k, use_loss, thr, use_berr, btab, use_terr, ttab, st, lost, bc, bs, tc, ts):
+        for _ in range(steps):
+            draw_step(st, n, k, use_loss, thr, use_berr, btab, use_terr, ttab, lost, bc, bs, tc, ts)
+
+    def run(c):
+        a = PerceptionDraws(c, np.random.SeedSequence(0), N, k).kernel_args()
+        return lambda: loop(steps, N, k, *a)
+
+    fns = {key: run(c) for key, c in cfgs.items()}
+    for fn in fns.values():
+        fn()  # compile
+    times: dict[str, list[float]] = {"episode": [], **{key: [] for key in fns}}
     for r in range(reps):
         t0 = time.perf_counter()
         train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(1, 0, r))
         times["episode"].append(time.perf_counter() - t0)
-        for key, fn in draws.items():
+        for key, fn in fns.items():
             t0 = time.perf_counter()
             fn()
             times[key].append(time.perf_counter() - t0)
     med = {key: float(np.median(v)) for key, v in times.items()}
     return {"N": N, "steps": steps, "k": k, "reps": reps, "seconds": med,
-            "share_of_episode": {key: med[key] / med["episode"] for key in draws}}
+            "share_of_episode": {key: med[key] / med["episode"] for key in fns}}
 
 
 _LARGE_SCRIPT = """
@@ -445,7 +462,7 @@ def format_bench(res: dict) -> str:
             lines.append(f"  {k:<24s} {v * 100:+6.0f}%")
         lines.append(f"  frozen loop, all of them {pc['frozen_cost_all'] * 100:+6.0f}%")
     if res.get("perception_draws"):
-        lines.append("  of which their random numbers alone (numpy's generator), share of an exact episode:")
+        lines.append("  of which their random numbers alone (SFC64 words and table lookups), share of an exact episode:")
         for k, v in res["perception_draws"]["share_of_episode"].items():
             lines.append(f"    {k:<36s} {v * 100:5.1f}%")
     if res.get("large"):

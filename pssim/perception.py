@@ -28,12 +28,15 @@ Models (:class:`pssim.config.PerceptionConfig`):
   it sensed, so the controller bins and turns relative to that heading, as a robot acting on
   old data does.
 
-Random numbers: three generators per rollout (:func:`perception_streams`: packet loss,
-bearing errors, target errors), spawned from the world's reset seed (the first of
-:func:`pssim.episode.rollout_seeds`) extended by :data:`PERCEPTION_SPAWN_KEY`, so the action
-and sensory-noise streams are untouched. Per step each draws only when its level is above 0:
-packet-loss uniforms (N, k), bearing errors (N, k), target errors (N,); a chunk of steps drawn
-at once (the fused loops, :func:`draw_perception`) gives the same numbers.
+Random numbers: two SFC64 generators per rollout (:func:`perception_streams`), spawned from
+the world's reset seed (the first of :func:`pssim.episode.rollout_seeds`) extended by
+:data:`PERCEPTION_SPAWN_KEY`, so the action and sensory-noise streams are untouched. Their
+state is a small array that both paths advance with :func:`pssim.fast.sense.draw_step`, one
+step at a time: one 64-bit word per slot while packet loss or bearing noise is on (the high 32
+bits decide the loss, the low 12 bits pick the bearing error), one per agent while target
+noise is on. A bearing or target error is one of 4096 equally likely angles (:func:`noise_table`:
+sigma times the normal quantiles at the cells' midpoints), which is N(0, sigma) to within
+1/8192 in its distribution function, cut at 3.67 sigma.
 Slots are the k nearest in ascending agent index (the order of the percept sum).
 """
 
@@ -42,18 +45,25 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from functools import lru_cache
+from statistics import NormalDist
 
 import numpy as np
 from numba import njit
 
 from .config import PerceptionConfig
 from .fast.knn import knn
-from .fast.sense import sense_one
+from .fast.sense import NOISE_BITS, draw_step, sense_one
 from .fast.step import percept_state, pick_action, row_cumsums
 from .world import Observation
 
 #: the spawn-key element that derives the perception stream from the world's reset seed
 PERCEPTION_SPAWN_KEY = 0x5045_5243  # "PERC"
+
+#: bump when the same seed and levels give different perception draws, so that a stress suite's
+#: run files from before are not reused (2: two SFC64 generators and tabulated errors, 2026-12-17;
+#: 1: numpy's uniforms and normals from three PCG64 streams)
+PERCEPTION_DRAWS_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -113,25 +123,49 @@ def sense(positions: np.ndarray, headings: np.ndarray, target: np.ndarray, k: in
         raise ValueError(f"a percept with k = {k} needs (N, 2) positions and headings with N > k, got {p.shape}")
     if model not in ("global", "range_bearing"):
         raise ValueError(f"unknown perception model {model!r}")
+    d = _Draws(n, k)
+    if loss_u is not None:
+        lu = np.asarray(loss_u, dtype=np.float64)
+        if lu.shape != (n, k):
+            raise ValueError(f"draws must be (N, k) = {(n, k)} for loss and bearing, (N,) for the target")
+        d.lost[...] = lu < packet_loss
+    if bearing_err is not None:
+        be = np.asarray(bearing_err, dtype=np.float64)
+        if be.shape != (n, k):
+            raise ValueError(f"draws must be (N, k) = {(n, k)} for loss and bearing, (N,) for the target")
+        d.bc[...], d.bs[...] = np.cos(be), np.sin(be)
+    if target_err is not None:
+        te = np.asarray(target_err, dtype=np.float64)
+        if te.shape != (n,):
+            raise ValueError(f"draws must be (N, k) = {(n, k)} for loss and bearing, (N,) for the target")
+        d.tc[...], d.ts[...] = np.cos(te), np.sin(te)
+    return _percept(p, h, target, k, model == "range_bearing", float(range_m) ** 2, loss_u is not None,
+                    bearing_err is not None, target_err is not None, d, t)
+
+
+class _Draws:
+    """One step's perception draws (the scratch arrays :func:`pssim.fast.sense.draw_step` fills)."""
+
+    def __init__(self, n: int, k: int):
+        self.lost = np.zeros((n, k), dtype=np.bool_)
+        self.bc, self.bs = np.ones((n, k)), np.zeros((n, k))
+        self.tc, self.ts = np.ones(n), np.zeros(n)
+
+
+def _percept(p, h, target, k, use_range, r2, use_loss, use_berr, use_terr, d: _Draws, t) -> Percept:
+    n = p.shape[0]
     nbrs = knn(p, k)  # (N, k) ascending index; the k nearest in range are those of these within range
-    z2 = np.zeros((1, 1))
-    use_loss, use_bear, use_targ = loss_u is not None, bearing_err is not None, target_err is not None
-    lu = np.ascontiguousarray(loss_u, dtype=np.float64) if use_loss else z2
-    be = np.ascontiguousarray(bearing_err, dtype=np.float64) if use_bear else z2
-    te = np.ascontiguousarray(target_err, dtype=np.float64) if use_targ else z2[0]
-    if (use_loss and lu.shape != (n, k)) or (use_bear and be.shape != (n, k)) or (use_targ and te.shape != (n,)):
-        raise ValueError(f"draws must be (N, k) = {(n, k)} for loss and bearing, (N,) for the target")
     u = np.empty((n, 2))
     w = np.empty((n, 2))
     heard = np.empty(n, dtype=np.int64)
     tg = np.asarray(target, dtype=np.float64)
-    _sense(p, h, float(tg[0]), float(tg[1]), nbrs, model == "range_bearing", float(range_m) ** 2, lu, use_loss,
-           float(packet_loss), be, use_bear, te, use_targ, u, w, heard)
+    _sense(p, h, float(tg[0]), float(tg[1]), nbrs, use_range, r2, use_loss, d.lost, use_berr, d.bc, d.bs, use_terr,
+           d.tc, d.ts, u, w, heard)
     return Percept(int(t), int(k), h.copy(), u, w, heard)
 
 
 @njit(cache=True)
-def _sense(p, h, tx, ty, nbrs, use_range, r2, loss_u, use_loss, p_loss, berr, use_berr, terr, use_terr, u, w, heard):
+def _sense(p, h, tx, ty, nbrs, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr, tc, ts, u, w, heard):
     """The percept sums of :func:`sense` (numba), in place: u, w (N, 2), heard (N,), by
     :func:`pssim.fast.sense.sense_one` (the fused loops' own)."""
     px = np.ascontiguousarray(p[:, 0])
@@ -139,8 +173,8 @@ def _sense(p, h, tx, ty, nbrs, use_range, r2, loss_u, use_loss, p_loss, berr, us
     hx = np.ascontiguousarray(h[:, 0])
     hy = np.ascontiguousarray(h[:, 1])
     for i in range(p.shape[0]):
-        ux, uy, wx, wy, cnt = sense_one(i, px, py, hx, hy, nbrs, tx, ty, use_range, r2, loss_u, use_loss, p_loss,
-                                        berr, use_berr, terr, use_terr)
+        ux, uy, wx, wy, cnt = sense_one(i, px, py, hx, hy, nbrs, tx, ty, use_range, r2, use_loss, lost, use_berr, bc,
+                                        bs, use_terr, tc, ts)
         u[i, 0] = ux
         u[i, 1] = uy
         w[i, 0] = wx
@@ -148,23 +182,67 @@ def _sense(p, h, tx, ty, nbrs, use_range, r2, loss_u, use_loss, p_loss, berr, us
         heard[i] = cnt
 
 
-def perception_streams(seed: np.random.SeedSequence) -> tuple[np.random.Generator, ...]:
-    """The (packet loss, bearing error, target error) generators of one run: three streams
-    spawned from :func:`perception_seed`, so that drawing a chunk of steps at once (the fused
-    loops) gives the same numbers as drawing step by step (the World path)."""
-    return tuple(np.random.default_rng(ss) for ss in perception_seed(seed).spawn(3))
+def perception_streams(seed: np.random.SeedSequence) -> np.ndarray:
+    """The state of one run's two perception generators ((2, 4) uint64: numpy's SFC64 seeded
+    from the two children of :func:`perception_seed`): 0 for the slots (packet loss and bearing
+    errors), 1 for the target errors. :func:`pssim.fast.sense.draw_step` advances it in place."""
+    return np.array([np.random.SFC64(ss).state["state"]["state"] for ss in perception_seed(seed).spawn(2)],
+                    dtype=np.uint64)
 
 
-def draw_perception(config: PerceptionConfig, streams, steps: int, n: int, k: int):
-    """``steps`` steps of draws, (loss (steps, N, k), bearing (steps, N, k), target (steps, N)),
-    each None when its level is 0."""
-    loss_rng, bear_rng, targ_rng = streams
-    loss = loss_rng.random((steps, n, k)) if config.packet_loss > 0 else None
-    bear = (bear_rng.normal(0.0, math.radians(config.bearing_noise_deg), (steps, n, k))
-            if config.bearing_noise_deg > 0 else None)
-    targ = (targ_rng.normal(0.0, math.radians(config.target_bearing_noise_deg), (steps, n))
-            if config.target_bearing_noise_deg > 0 else None)
-    return loss, bear, targ
+@lru_cache(maxsize=64)
+def _normal_midpoints() -> np.ndarray:
+    cells = 1 << NOISE_BITS
+    half = np.array([NormalDist().inv_cdf((j + 0.5) / cells) for j in range(cells // 2, cells)])
+    return np.concatenate([-half[::-1], half])  # exactly symmetric
+
+
+@lru_cache(maxsize=64)
+def _noise_table(sigma_rad: float) -> np.ndarray:
+    e = sigma_rad * _normal_midpoints()
+    tab = np.column_stack([np.cos(e), np.sin(e)])
+    tab.setflags(write=False)
+    return tab
+
+
+def noise_table(sigma_deg: float) -> np.ndarray:
+    """(4096, 2) cos and sin of the 4096 equally likely errors of a Gaussian angle of standard
+    deviation ``sigma_deg``: sigma times the standard normal's quantile at each cell's midpoint
+    ((j + 1/2) / 4096). Their distribution is within 1/8192 of N(0, sigma)'s at every angle,
+    their standard deviation 0.99984 sigma, the largest 3.67 sigma."""
+    return _noise_table(math.radians(float(sigma_deg)))
+
+
+class PerceptionDraws:
+    """The random numbers of one run's perception model: the generators' state, the error
+    tables and one step's draws, advanced a step at a time by :meth:`step` (the World path)
+    or inside the fused loops (their arguments, :meth:`kernel_args`)."""
+
+    def __init__(self, config: PerceptionConfig, seed: np.random.SeedSequence, n: int, k: int):
+        self.use_loss = config.packet_loss > 0
+        self.use_berr = config.bearing_noise_deg > 0
+        self.use_terr = config.target_bearing_noise_deg > 0
+        self.loss_thr = np.uint64(round(config.packet_loss * 2.0 ** 32))
+        self.btab = noise_table(config.bearing_noise_deg) if self.use_berr else _ONE_TAB
+        self.ttab = noise_table(config.target_bearing_noise_deg) if self.use_terr else _ONE_TAB
+        self.state = perception_streams(seed)
+        self.d = _Draws(n, k)
+        self.n, self.k = int(n), int(k)
+
+    def step(self) -> _Draws:
+        """Draw the next step's numbers into :attr:`d` and return it."""
+        d = self.d
+        draw_step(self.state, self.n, self.k, self.use_loss, self.loss_thr, self.use_berr, self.btab, self.use_terr,
+                  self.ttab, d.lost, d.bc, d.bs, d.tc, d.ts)
+        return d
+
+    def kernel_args(self) -> tuple:
+        d = self.d
+        return (self.use_loss, self.loss_thr, self.use_berr, self.btab, self.use_terr, self.ttab, self.state, d.lost,
+                d.bc, d.bs, d.tc, d.ts)
+
+
+_ONE_TAB = np.array([[1.0, 0.0]])
 
 
 class Perception:
@@ -182,9 +260,7 @@ class Perception:
             raise ValueError(f"k must be an integer >= 1, got {k!r}")
         self.config = config
         self.k = int(k)
-        self.bearing_rad = math.radians(config.bearing_noise_deg)
-        self.target_rad = math.radians(config.target_bearing_noise_deg)
-        self.rng: tuple[np.random.Generator, ...] | None = None
+        self.draws: PerceptionDraws | None = None
         self._buf: deque[Percept] = deque(maxlen=config.latency_steps + 1)
 
     def check(self, scenario) -> None:
@@ -195,18 +271,21 @@ class Perception:
 
     def reset(self, seed: np.random.SeedSequence, obs: Observation) -> Percept:
         """A new run: the generator from the world's reset seed, the buffer filled by the reset percept."""
-        self.rng = perception_streams(seed)
+        self.draws = PerceptionDraws(self.config, seed, obs.n, self.k)
         self._buf.clear()
         return self.observe(obs)
 
     def observe(self, obs: Observation) -> Percept:
         """Sense the true state of ``obs`` (once per control step) and return the delayed percept."""
-        if self.rng is None:
+        if self.draws is None:
             raise RuntimeError("Perception.observe() before reset()")
-        c, n, k = self.config, obs.n, self.k
-        loss, bear, targ = (None if x is None else x[0] for x in draw_perception(c, self.rng, 1, n, k))
-        pc = sense(obs.positions, obs.headings, obs.target, k, model=c.model, range_m=c.range_m, loss_u=loss,
-                   packet_loss=c.packet_loss, bearing_err=bear, target_err=targ, t=obs.t)
+        c, dr = self.config, self.draws
+        if obs.n != dr.n:
+            raise ValueError(f"the perception was reset for {dr.n} agents, this observation has {obs.n}")
+        p = np.ascontiguousarray(obs.positions, dtype=np.float64)
+        h = np.ascontiguousarray(obs.headings, dtype=np.float64)
+        pc = _percept(p, h, obs.target, self.k, c.model == "range_bearing", float(c.range_m) ** 2, dr.use_loss,
+                      dr.use_berr, dr.use_terr, dr.step(), obs.t)
         self._buf.append(pc)
         return self.current()
 
@@ -222,12 +301,10 @@ class Perception:
 
 class KernelPerception:
     """A perception model as the fused loops take it (their ``perceive ... ring`` arguments):
-    the same streams and draws as :class:`Perception` on the World path, a chunk at a time.
+    the same generators, tables and draws as :class:`Perception` on the World path, advanced
+    inside the loops a step at a time.
 
     ``KernelPerception(None, ...)`` (or an exact config) is the exact percept: ``perceive`` False."""
-
-    _D3 = np.zeros((1, 1, 1))
-    _D2 = np.zeros((1, 1))
 
     def __init__(self, config: PerceptionConfig | None, seed: np.random.SeedSequence, n: int, k: int):
         self.config = config
@@ -236,19 +313,14 @@ class KernelPerception:
         c = config if self.perceive else PerceptionConfig()
         self.use_range = c.model == "range_bearing"
         self.r2 = float(c.range_m) ** 2 if self.use_range else 0.0
-        self.p_loss = float(c.packet_loss)
         self.lat = int(c.latency_steps)
         self.ring = np.zeros((self.lat + 1, self.n, 6)) if self.perceive else np.zeros((1, 1, 6))
-        self.streams = perception_streams(seed) if self.perceive else None
+        self.draws = PerceptionDraws(c, seed, self.n if self.perceive else 1, self.k if self.perceive else 1)
 
-    def args(self, steps: int) -> tuple:
-        """The loops' perception arguments for the next ``steps`` steps (draws included)."""
-        if not self.perceive:
-            return (False, False, 0.0, self._D3, False, 0.0, self._D3, False, self._D2, False, 0, self.ring)
-        loss, bear, targ = draw_perception(self.config, self.streams, steps, self.n, self.k)
-        return (True, self.use_range, self.r2, self._D3 if loss is None else loss, loss is not None, self.p_loss,
-                self._D3 if bear is None else bear, bear is not None, self._D2 if targ is None else targ,
-                targ is not None, self.lat, self.ring)
+    def args(self, steps: int | None = None) -> tuple:
+        """The loops' perception arguments (the same objects every call: the generators' state
+        and the latency ring persist across chunks)."""
+        return (self.perceive, self.use_range, self.r2, *self.draws.kernel_args(), self.lat, self.ring)
 
 
 def make_perception(config: PerceptionConfig | None, k: int) -> Perception | None:
@@ -308,4 +380,4 @@ def decide_from_percept(pc: Percept, H: np.ndarray, turns_tab: np.ndarray, theta
 
 
 __all__ = ["PERCEPTION_SPAWN_KEY", "Percept", "PerceivedObservation", "Perception", "decide_from_percept",
-           "KernelPerception", "draw_perception", "make_perception", "percept_of", "perception_seed", "perception_streams", "sense"]
+           "KernelPerception", "PERCEPTION_DRAWS_VERSION", "PerceptionDraws", "make_perception", "noise_table", "percept_of", "perception_seed", "perception_streams", "sense"]

@@ -107,7 +107,7 @@ def test_bench_quick_json():
     assert [r["N"] for r in res["scaling"]] == [100, 1000, 10_000]
     assert 0 < res["memory"]["peak_rss_mib_process"] < 1000
     assert set(res["perception_draws"]["share_of_episode"]) == {
-        "bearing normals (N k per step)", "packet-loss uniforms (N k per step)", "target normals (N per step)"}
+        "slots: loss and bearing (N k words per step)", "target (N words per step)"}
     assert all(v > 0 for v in res["perception_draws"]["share_of_episode"].values())
 
 

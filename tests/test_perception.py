@@ -313,3 +313,91 @@ def test_interface_training_learns_from_the_perceived_neighbours(tmp_path):
     # a range that hears no one: the neighbour bin is always "aligned", so H differs
     deaf = trained("deaf", _train_cfg(model="range_bearing", range_m=1e-6))
     assert not np.allclose(deaf, exact)
+
+
+# -- the perception models' random numbers (docs/model.md 16.1) -------------------------------------
+def test_the_draws_are_numpys_sfc64_word_for_word():
+    """The numba generator in the fused loops and on the World path is numpy's SFC64 from the
+    same state: 1000 words of each of the two generators equal ``SFC64.random_raw``."""
+    from pssim.fast.sense import sfc64_next
+    from pssim.perception import perception_seed, perception_streams
+    from numba import njit
+
+    @njit
+    def words(st, g, n):
+        out = np.empty(n, dtype=np.uint64)
+        for i in range(n):
+            out[i] = sfc64_next(st, g)
+        return out
+
+    ss = np.random.SeedSequence(11)
+    st = perception_streams(ss)
+    for g, child in enumerate(perception_seed(ss).spawn(2)):
+        np.testing.assert_array_equal(words(st, g, 1000), np.random.SFC64(child).random_raw(1000))
+    # the two generators are distinct streams
+    st = perception_streams(ss)
+    assert not np.array_equal(words(st, 0, 10), words(st, 1, 10))
+
+
+def test_the_noise_table_is_the_gaussian_to_one_cell():
+    """4096 equally likely angles at the normal's cell-midpoint quantiles: the distribution
+    function is within 1/8192 of N(0, sigma)'s at every table angle (from both sides), the mean
+    is 0, the spread 0.99984 sigma; a table 5% too wide, or of evenly spaced angles, fails this."""
+    from pssim.perception import noise_table
+
+    def worst_cdf_gap(tab, sigma_rad):
+        e = np.arctan2(tab[:, 1], tab[:, 0])
+        assert np.all(np.diff(e) > 0)  # ascending cells
+        F = np.array([0.5 * math.erfc(-x / (sigma_rad * math.sqrt(2))) for x in e])
+        j = np.arange(e.size)
+        return max(np.max(np.abs(F - j / e.size)), np.max(np.abs(F - (j + 1) / e.size)))
+
+    for sd in (0.5, 5.0, 10.0, 30.0):
+        tab = noise_table(sd)
+        sig = math.radians(sd)
+        assert tab.shape == (4096, 2) and not tab.flags.writeable
+        np.testing.assert_allclose(np.hypot(tab[:, 0], tab[:, 1]), 1.0, rtol=1e-15)
+        e = np.arctan2(tab[:, 1], tab[:, 0])
+        assert abs(e.mean()) < 1e-15 and abs(e.std() / sig - 0.99984) < 1e-5
+        assert worst_cdf_gap(tab, sig) <= 1 / 8192 + 1e-12
+        assert e.max() / sig == pytest.approx(3.668, abs=1e-3)
+    # the check can fail: a spread 5% too wide, or evenly spaced angles over +-3 sigma
+    sig = math.radians(10.0)
+    assert worst_cdf_gap(noise_table(10.5), sig) > 1e-3
+    even = np.linspace(-3 * sig, 3 * sig, 4096)
+    assert worst_cdf_gap(np.column_stack([np.cos(even), np.sin(even)]), sig) > 1e-2
+
+
+def test_the_loss_threshold_is_the_level_to_two_to_the_minus_32():
+    """Each slot takes one generator word (agent-major, slots in ascending neighbour index) and
+    is lost when the word's high 32 bits are below round(packet_loss * 2**32): over 10^6 slots,
+    exactly the slots whose words say so."""
+    from pssim.perception import PerceptionDraws
+
+    cfg = PerceptionConfig(model="range_bearing", range_m=10.0, packet_loss=0.3)
+    d = PerceptionDraws(cfg, np.random.SeedSequence(3), 1000, 4)
+    assert int(d.loss_thr) == round(0.3 * 2 ** 32)
+    ref = np.random.SFC64(perception_seed(np.random.SeedSequence(3)).spawn(2)[0])
+    lost = np.concatenate([d.step().lost.ravel().copy() for _ in range(250)])
+    want = (ref.random_raw(lost.size) >> np.uint64(32)) < d.loss_thr
+    np.testing.assert_array_equal(lost, want)
+    assert abs(lost.mean() - 0.3) < 0.002
+
+
+def test_chunked_and_stepwise_draws_are_the_same_numbers():
+    """The fused loops draw inside the loop from the state they keep across chunks; the World
+    path draws a step at a time: the same words whichever way the steps are cut."""
+    from pssim.perception import KernelPerception, PerceptionDraws
+
+    cfg = PerceptionConfig(model="range_bearing", range_m=10.0, packet_loss=0.2, bearing_noise_deg=7.0,
+                           target_bearing_noise_deg=3.0)
+    a = PerceptionDraws(cfg, np.random.SeedSequence(9), 6, 3)
+    b = KernelPerception(cfg, np.random.SeedSequence(9), 6, 3)
+    for _ in range(5):
+        a.step()
+    for _ in range(5):
+        b.draws.step()
+    np.testing.assert_array_equal(a.state, b.draws.state)
+    for x, y in zip((a.d.lost, a.d.bc, a.d.bs, a.d.tc, a.d.ts), (b.draws.d.lost, b.draws.d.bc, b.draws.d.bs,
+                                                                  b.draws.d.tc, b.draws.d.ts)):
+        np.testing.assert_array_equal(x, y)

@@ -192,6 +192,18 @@ def test_a_run_file_of_another_physics_version_is_not_kept(monkeypatch):
     assert run_key(job) != key
 
 
+def test_a_run_file_of_other_perception_draws_is_not_kept(monkeypatch):
+    """Runs whose perception models drew other random numbers (pssim.perception.PERCEPTION_DRAWS_VERSION)
+    have another key, so --resume does not mix two sets of draws in one report."""
+    import pssim.perception
+    from evaluation.stress import run_key
+
+    job = {"config": 0, "seed": 1, "policy": "p"}
+    key = run_key(job)
+    monkeypatch.setattr(pssim.perception, "PERCEPTION_DRAWS_VERSION", pssim.perception.PERCEPTION_DRAWS_VERSION + 1)
+    assert run_key(job) != key
+
+
 def test_small_suite_end_to_end(tmp_path, capsys):
     suite = tmp_path / "tiny.toml"
     suite.write_text(TINY)

@@ -201,11 +201,14 @@ def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suit
 
 def run_key(job: dict) -> str:
     """A hash of everything a run depends on (the job's settings, not where it is saved, and
-    the PyBullet world's :data:`robots.physics.PHYSICS_VERSION`)."""
+    the PyBullet world's :data:`robots.physics.PHYSICS_VERSION` and the perception models'
+    :data:`pssim.perception.PERCEPTION_DRAWS_VERSION`)."""
+    import pssim.perception
     from robots.physics import PHYSICS_VERSION
 
     body = {k: v for k, v in job.items() if k not in ("key", "save")}
     body["physics_version"] = PHYSICS_VERSION
+    body["perception_draws_version"] = pssim.perception.PERCEPTION_DRAWS_VERSION
     return hashlib.sha256(json.dumps(body, sort_keys=True, default=json_default).encode()).hexdigest()[:24]
 
 

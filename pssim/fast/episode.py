@@ -18,7 +18,7 @@ import numpy as np
 from numba import njit
 
 from .knn import _knn_brute_all, _knn_grid_all
-from .sense import ring_states, sense_ring
+from .sense import draw_step, ring_states, sense_ring
 from .step import RENORM_EXP, glow_mark, h_update, percept_all, pick_action, renormalise_glow, reward, turn_move
 from .step import row_cumsums
 
@@ -28,7 +28,8 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
                  tx, ty, vx, vy, dt, step, t0, nsteps, cos_th, theta_th, learn,
                  q, lazy, gamma, h_min, div_n, w_d, w_o, sign_dist, cos_before, use_grid, scale, acc, dprev,
                  scount, acount, do_trace, trace_p, trace_h, trace_sa, kws,
-                 perceive, use_range, r2, LU, use_loss, p_loss, BE, use_berr, TE, use_terr, lat, ring):
+                 perceive, use_range, r2, use_loss, loss_thr, use_berr, btab, use_terr, ttab, pst, lost, bc, bs, tc,
+                 ts, lat, ring):
     """``nsteps`` steps from step t0; every array is updated in place (state persists across calls).
 
     Args:
@@ -52,10 +53,12 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
             (nsteps, N, 2) int64 states and actions (written if do_trace).
         kws: the tuple from :func:`pssim.fast.knn.knn_workspace`.
         perceive: a perception model senses (docs/model.md 16.1; else the exact percept):
-            ``use_range``/``r2`` the squared range, ``LU`` (nsteps, N, k) loss uniforms below
-            ``p_loss``, ``BE`` (nsteps, N, k) bearing and ``TE`` (nsteps, N) target errors, each
-            read only if its flag is set; ``lat`` the latency in steps and ``ring`` (lat + 1, N, 6)
-            the percepts sensed (:mod:`pssim.fast.sense`; state persists across calls).
+            ``use_range``/``r2`` the squared range; ``use_loss``, ``loss_thr``, ``use_berr``,
+            ``btab``, ``use_terr``, ``ttab`` the draws' settings and ``pst`` the generators'
+            state, drawn each step into the scratch ``lost``, ``bc``, ``bs``, ``tc``, ``ts`` by
+            :func:`pssim.fast.sense.draw_step`; ``lat`` the latency in steps and ``ring``
+            (lat + 1, N, 6) the percepts sensed (:mod:`pssim.fast.sense`; the generators'
+            state and the ring persist across calls).
     """
     n = px.shape[0]
     k = nbrs.shape[1]
@@ -92,8 +95,9 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         have_nbrs[0] = 1
         if perceive:
             size = lat + 1
-            sense_ring(px, py, hx, hy, nbrs, tx0, ty0, use_range, r2, LU[ls if use_loss else 0], use_loss, p_loss,
-                       BE[ls if use_berr else 0], use_berr, TE[ls if use_terr else 0], use_terr, ring, t % size)
+            draw_step(pst, n, k, use_loss, loss_thr, use_berr, btab, use_terr, ttab, lost, bc, bs, tc, ts)
+            sense_ring(px, py, hx, hy, nbrs, tx0, ty0, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr, tc,
+                       ts, ring, t % size)
             ring_states(ring, max(0, t - lat) % size, cos_th, theta_th, NZ[ls], use_noise, states)
         else:
             percept_all(px, py, hx, hy, nbrs, tx0, ty0, cos_th, theta_th, NZ[ls], use_noise, states)

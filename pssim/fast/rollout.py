@@ -30,7 +30,7 @@ from numba import njit
 
 from .knn import _knn_brute_all, _knn_grid_all
 from .measure import measure_step, order_from_nearest
-from .sense import ring_states, sense_ring
+from .sense import draw_step, ring_states, sense_ring
 from .step import percept_all, pick_action, row_cumsums, turn_move
 
 
@@ -39,7 +39,8 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
                  tx, ty, vx, vy, dt, step, t0, nsteps, cos_th, theta_th, use_grid, scount, acount, kws,
                  arrival, path, path_at_arrival, arrival_r2, eps, cent, pol, elo, cdist, centroid, order, tdist,
                  nn, rec_every, rec_p, rec_h,
-                 perceive, use_range, r2, LU, use_loss, p_loss, BE, use_berr, TE, use_terr, lat, ring):
+                 perceive, use_range, r2, use_loss, loss_thr, use_berr, btab, use_terr, ttab, pst, lost, bc, bs, tc,
+                 ts, lat, ring):
     """``nsteps`` frozen steps from step t0 (t0 == 0 first measures the start state); in place.
 
     Per step: percept states from the neighbour sets of the current positions, action draw,
@@ -62,7 +63,7 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
         pol, elo, cdist, order, tdist: (steps + 1,), centroid (steps + 1, 2): the per-step series.
         nn: (N, 1) int64, each agent's nearest other agent (scratch).
         rec_every: keep P and Hd into rec_p, rec_h (K, N, 2) at steps divisible by it (0: never).
-        perceive, use_range, r2, LU, use_loss, p_loss, BE, use_berr, TE, use_terr, lat, ring: a
+        perceive ... lat, ring: a
             perception model, as in :func:`pssim.fast.episode.episode_loop`.
     """
     n = px.shape[0]
@@ -86,9 +87,9 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
         t = t0 + ls
         if perceive:
             size = lat + 1
-            sense_ring(px, py, hx, hy, nbrs, tx + vx * dt * t, ty + vy * dt * t, use_range, r2,
-                       LU[ls if use_loss else 0], use_loss, p_loss, BE[ls if use_berr else 0], use_berr,
-                       TE[ls if use_terr else 0], use_terr, ring, t % size)
+            draw_step(pst, n, k, use_loss, loss_thr, use_berr, btab, use_terr, ttab, lost, bc, bs, tc, ts)
+            sense_ring(px, py, hx, hy, nbrs, tx + vx * dt * t, ty + vy * dt * t, use_range, r2, use_loss, lost,
+                       use_berr, bc, bs, use_terr, tc, ts, ring, t % size)
             ring_states(ring, max(0, t - lat) % size, cos_th, theta_th, NZ[ls], use_noise, states)
         else:
             percept_all(px, py, hx, hy, nbrs, tx + vx * dt * t, ty + vy * dt * t, cos_th, theta_th, NZ[ls],
