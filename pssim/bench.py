@@ -19,6 +19,8 @@
   (and brute force at 100 and 1000), at the paper's start density;
 - ``perception``: what a perception model (range-and-bearing with packet loss, bearing and
   target noise and latency) costs the fused training and frozen loops at N = 50, alternating;
+  ``perception_draws``: their random numbers alone; ``perception_sensing``: the sensing alone,
+  on one trajectory for every model (a uniform H, whose actions ignore the percept);
 - ``large`` (full run, or ``--large``): frozen rollouts at N = 10^4, 10^5 and 10^6 with the
   grid index, each in a fresh process: seconds per step, agent-steps/s and peak memory;
 - ``memory``: peak resident memory of a fresh process that runs one N = 50 training
@@ -248,7 +250,48 @@ def perception_cost(N: int = 50, steps: int = PAPER_STEPS, reps: int = 5) -> dic
     fmed = {k: float(np.median(v)) for k, v in frozen.items()}
     return {"N": N, "steps": steps, "reps": reps, "models": BENCH_PERCEPTIONS, "train_seconds": med,
             "train_cost": {k: med[k] / med["exact"] - 1.0 for k in cases if k != "exact"},
+            "train_cost_paired": {k: float(np.median(np.array(times[k]) / np.array(times["exact"]))) - 1.0
+                                  for k in cases if k != "exact"},
             "frozen_seconds": fmed, "frozen_cost_all": fmed["all of them"] / fmed["exact"] - 1.0}
+
+
+def perception_sensing_cost(N: int = 50, steps: int = PAPER_STEPS, reps: int = 5) -> dict:
+    """What each of :data:`BENCH_PERCEPTIONS` costs to sense, apart from how it changes the
+    swarm's motion: frozen episodes with a uniform H, whose actions do not depend on the
+    percept, so every model moves the agents along the same trajectory (``same_trajectory``
+    checks it) and the kNN does the same work. The extra time over the exact percept, paired per
+    seed, in ns per agent-step and as a share of a learning episode of the exact percept
+    (medians over reps, alternating in one process)."""
+    from .config import PerceptionConfig
+
+    ag = AgentConfig()
+    sc = ScenarioConfig(N=N, steps=steps)
+    cases = {"exact": None, **{k: PerceptionConfig(**v) for k, v in BENCH_PERCEPTIONS.items()}}
+    H1 = np.ones((9, ag.m))
+    for c in cases.values():  # compile / load
+        evaluate_episode(H1, ag, sc, episode_seeds(0, 0, 0), steps=3, perception=c)
+    train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(0, 0, 0), steps=3)
+    times: dict[str, list[float]] = {k: [] for k in cases}
+    train: list[float] = []
+    finals: dict[str, np.ndarray] = {}
+    for r in range(reps):
+        seed = episode_seeds(1, 0, r)
+        t0 = time.perf_counter()
+        train_episode(np.ones((9, ag.m)), ag, sc, seed)
+        train.append(time.perf_counter() - t0)
+        for key, c in cases.items():
+            t0 = time.perf_counter()
+            rec = evaluate_episode(H1, ag, sc, seed, perception=c)
+            times[key].append(time.perf_counter() - t0)
+            if r == 0:
+                finals[key] = rec.positions
+    ex, tr, aps = np.array(times["exact"]), float(np.median(train)), N * steps
+    extra = {k: np.array(v) - ex for k, v in times.items() if k != "exact"}
+    return {"N": N, "steps": steps, "reps": reps,
+            "same_trajectory": all(np.array_equal(finals["exact"], v) for v in finals.values()),
+            "train_ns_per_agent_step": tr / aps * 1e9, "frozen_ns_per_agent_step": float(np.median(ex)) / aps * 1e9,
+            "ns_per_agent_step": {k: float(np.median(d)) / aps * 1e9 for k, d in extra.items()},
+            "share_of_training": {k: float(np.median(d)) / tr for k, d in extra.items()}}
 
 
 def perception_draw_cost(N: int = 50, steps: int = PAPER_STEPS, k: int = 7, reps: int = 5) -> dict:
@@ -405,6 +448,7 @@ def run_bench(quick: bool = False, baseline: str | None = None, large: bool | No
     result["scaling"] = scaling_rates(sizes, sf, reps)
     result["perception"] = perception_cost(50, steps, 3 if quick else 5)
     result["perception_draws"] = perception_draw_cost(50, steps, 7, 3 if quick else 5)
+    result["perception_sensing"] = perception_sensing_cost(50, steps, 3 if quick else 7)
     if large if large is not None else not quick:
         result["large"] = large_swarm_rates((10_000, 100_000) if quick else (10_000, 100_000, 1_000_000))
     result["memory"] = memory_figures(500 if quick else PAPER_STEPS)
@@ -465,6 +509,12 @@ def format_bench(res: dict) -> str:
         lines.append("  of which their random numbers alone (SFC64 words and table lookups), share of an exact episode:")
         for k, v in res["perception_draws"]["share_of_episode"].items():
             lines.append(f"    {k:<36s} {v * 100:5.1f}%")
+    if res.get("perception_sensing"):
+        ps = res["perception_sensing"]
+        lines += [f"  sensing alone, on one trajectory (uniform H, frozen; same trajectory: {ps['same_trajectory']}): "
+                  "ns per agent-step, share of an exact learning episode"]
+        for k, v in ps["ns_per_agent_step"].items():
+            lines.append(f"    {k:<24s} {v:+7.1f} ns {ps['share_of_training'][k] * 100:+6.0f}%")
     if res.get("large"):
         lines += ["", "very large swarms, frozen H, grid index (each N in a fresh process; marginal cost per step)"]
         for row in res["large"]:

@@ -154,18 +154,19 @@ class _Draws:
 
 def _percept(p, h, target, k, use_range, r2, use_loss, use_berr, use_terr, d: _Draws, t) -> Percept:
     n = p.shape[0]
-    nbrs = knn(p, k)  # (N, k) ascending index; the k nearest in range are those of these within range
+    # (N, k) ascending index and squared distances; the k nearest in range are those of these within range
+    nbrs, nd2 = knn(p, k, d2=True)
     u = np.empty((n, 2))
     w = np.empty((n, 2))
     heard = np.empty(n, dtype=np.int64)
     tg = np.asarray(target, dtype=np.float64)
-    _sense(p, h, float(tg[0]), float(tg[1]), nbrs, use_range, r2, use_loss, d.lost, use_berr, d.bc, d.bs, use_terr,
-           d.tc, d.ts, u, w, heard)
+    _sense(p, h, float(tg[0]), float(tg[1]), nbrs, nd2, use_range, r2, use_loss, d.lost, use_berr, d.bc, d.bs,
+           use_terr, d.tc, d.ts, u, w, heard)
     return Percept(int(t), int(k), h.copy(), u, w, heard)
 
 
 @njit(cache=True)
-def _sense(p, h, tx, ty, nbrs, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr, tc, ts, u, w, heard):
+def _sense(p, h, tx, ty, nbrs, nd2, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr, tc, ts, u, w, heard):
     """The percept sums of :func:`sense` (numba), in place: u, w (N, 2), heard (N,), by
     :func:`pssim.fast.sense.sense_one` (the fused loops' own)."""
     px = np.ascontiguousarray(p[:, 0])
@@ -173,8 +174,8 @@ def _sense(p, h, tx, ty, nbrs, use_range, r2, use_loss, lost, use_berr, bc, bs, 
     hx = np.ascontiguousarray(h[:, 0])
     hy = np.ascontiguousarray(h[:, 1])
     for i in range(p.shape[0]):
-        ux, uy, wx, wy, cnt = sense_one(i, px, py, hx, hy, nbrs, tx, ty, use_range, r2, use_loss, lost, use_berr, bc,
-                                        bs, use_terr, tc, ts)
+        ux, uy, wx, wy, cnt = sense_one(i, px, py, hx, hy, nbrs, nd2, tx, ty, use_range, r2, use_loss, lost, use_berr,
+                                        bc, bs, use_terr, tc, ts)
         u[i, 0] = ux
         u[i, 1] = uy
         w[i, 0] = wx
@@ -315,12 +316,13 @@ class KernelPerception:
         self.r2 = float(c.range_m) ** 2 if self.use_range else 0.0
         self.lat = int(c.latency_steps)
         self.ring = np.zeros((self.lat + 1, self.n, 6)) if self.perceive else np.zeros((1, 1, 6))
+        self.nd2 = np.zeros((self.n, self.k)) if self.perceive and self.use_range else np.zeros((1, 1))
         self.draws = PerceptionDraws(c, seed, self.n if self.perceive else 1, self.k if self.perceive else 1)
 
     def args(self, steps: int | None = None) -> tuple:
         """The loops' perception arguments (the same objects every call: the generators' state
         and the latency ring persist across chunks)."""
-        return (self.perceive, self.use_range, self.r2, *self.draws.kernel_args(), self.lat, self.ring)
+        return (self.perceive, self.use_range, self.r2, *self.draws.kernel_args(), self.nd2, self.lat, self.ring)
 
 
 def make_perception(config: PerceptionConfig | None, k: int) -> Perception | None:

@@ -109,6 +109,9 @@ def test_bench_quick_json():
     assert set(res["perception_draws"]["share_of_episode"]) == {
         "slots: loss and bearing (N k words per step)", "target (N words per step)"}
     assert all(v > 0 for v in res["perception_draws"]["share_of_episode"].values())
+    ps = res["perception_sensing"]
+    assert ps["same_trajectory"] is True  # the premise of pricing sensing apart from motion
+    assert set(ps["ns_per_agent_step"]) == set(res["perception"]["train_cost"])
 
 
 def test_the_large_swarm_bench_measures_a_fresh_process_per_size():

@@ -58,6 +58,38 @@ def test_grid_and_brute_equal_the_model_clustered_and_lattice():
             assert np.array_equal(knn(pos, k, "grid"), ref)
 
 
+def test_the_knn_squared_distances_are_the_range_tests_own_along_a_trajectory():
+    """With want_d2 both methods hand out each neighbour's squared distance, bit for bit the
+    ``dx*dx + dy*dy`` a range test computes, on every path of the warm search (set unchanged,
+    rank selection, insertion, exact ties); the sets stay the model's."""
+    rng = np.random.default_rng(5)
+    n, k = 40, 7
+    px, py = rng.uniform(0, 10, n), rng.uniform(0, 10, n)
+    nb = {g: np.zeros((n, k), np.int64) for g in (False, True)}
+    d2 = {g: np.full((n, k), np.nan) for g in (False, True)}
+    ws = {g: knn_workspace(n, k) for g in (False, True)}
+    for t in range(60):
+        ref = knn_indices(np.column_stack([px, py]), k)
+        row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
+        _knn_brute_all(px, py, k, nb[False], t > 0, row, cd, ci, bd, bi, d2[False], True)
+        row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
+        _knn_grid_all(px, py, k, nb[True], t > 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, d2[True], True)
+        for g in (False, True):
+            assert np.array_equal(nb[g], ref)
+            j = nb[g]
+            dx, dy = px[j] - px[:, None], py[j] - py[:, None]
+            assert np.array_equal(d2[g], dx * dx + dy * dy)
+        step = 0.7 if t % 10 else 0.01  # small steps keep most sets (the unchanged path)
+        px = px + rng.normal(0, step, n)
+        py = py + rng.normal(0, step, n)
+        if t == 30:
+            px[:10] = 5.0
+            py[:10] = 5.0
+    j, dd = knn(np.column_stack([px, py]), k, d2=True)  # the wrapper the World path senses with
+    dx, dy = px[j] - px[:, None], py[j] - py[:, None]
+    assert np.array_equal(dd, dx * dx + dy * dy)
+
+
 def test_warm_knn_equals_the_model_along_a_trajectory():
     """The episode's neighbour search (bounded by last step's set) is exact, by both methods."""
     rng = np.random.default_rng(3)
@@ -68,9 +100,10 @@ def test_warm_knn_equals_the_model_along_a_trajectory():
     for t in range(60):
         ref = knn_indices(np.column_stack([px, py]), k)
         row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
-        _knn_brute_all(px, py, k, nb[False], t > 0, row, cd, ci, bd, bi)
+        _knn_brute_all(px, py, k, nb[False], t > 0, row, cd, ci, bd, bi, np.zeros((1, 1)), False)
         row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
-        _knn_grid_all(px, py, k, nb[True], t > 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+        _knn_grid_all(px, py, k, nb[True], t > 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys,
+                      np.zeros((1, 1)), False)
         for g in (False, True):
             assert np.array_equal(nb[g], ref)
         px = px + rng.normal(0, 0.7, n)

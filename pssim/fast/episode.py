@@ -29,7 +29,7 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
                  q, lazy, gamma, h_min, div_n, w_d, w_o, sign_dist, cos_before, use_grid, scale, acc, dprev,
                  scount, acount, do_trace, trace_p, trace_h, trace_sa, kws,
                  perceive, use_range, r2, use_loss, loss_thr, use_berr, btab, use_terr, ttab, pst, lost, bc, bs, tc,
-                 ts, lat, ring):
+                 ts, nd2, lat, ring):
     """``nsteps`` steps from step t0; every array is updated in place (state persists across calls).
 
     Args:
@@ -58,12 +58,14 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
             state, drawn each step into the scratch ``lost``, ``bc``, ``bs``, ``tc``, ``ts`` by
             :func:`pssim.fast.sense.draw_step`; ``lat`` the latency in steps and ``ring``
             (lat + 1, N, 6) the percepts sensed (:mod:`pssim.fast.sense`; the generators'
-            state and the ring persist across calls).
+            state and the ring persist across calls); ``nd2`` (N, k) receives the kNN's squared
+            distances when the range is in use.
     """
     n = px.shape[0]
     k = nbrs.shape[1]
     ns, m = H.shape
     nsm = ns * m
+    want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
     row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = kws
     upd = np.empty(G.shape[1])
     R = np.empty(n)
@@ -89,15 +91,16 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         # neighbour sets (a direct call per method: a dispatching helper in between, inlined or
         # not, measured 3-10% slower at N = 20)
         if use_grid:
-            _knn_grid_all(px, py, k, nbrs, have_nbrs[0] != 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+            _knn_grid_all(px, py, k, nbrs, have_nbrs[0] != 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys,
+                          nd2, want_d2)
         else:
-            _knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, cd, ci, bd, bi)
+            _knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, cd, ci, bd, bi, nd2, want_d2)
         have_nbrs[0] = 1
         if perceive:
             size = lat + 1
             draw_step(pst, n, k, use_loss, loss_thr, use_berr, btab, use_terr, ttab, lost, bc, bs, tc, ts)
-            sense_ring(px, py, hx, hy, nbrs, tx0, ty0, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr, tc,
-                       ts, ring, t % size)
+            sense_ring(px, py, hx, hy, nbrs, nd2, tx0, ty0, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr,
+                       tc, ts, ring, t % size)
             ring_states(ring, max(0, t - lat) % size, cos_th, theta_th, NZ[ls], use_noise, states)
         else:
             percept_all(px, py, hx, hy, nbrs, tx0, ty0, cos_th, theta_th, NZ[ls], use_noise, states)

@@ -36,8 +36,10 @@ RANK_MAX = 48
 
 
 @njit(cache=True)
-def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi):
-    """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place.
+def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi, nd2, want_d2):
+    """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place. With
+    ``want_d2`` also each neighbour's squared distance into nd2 (N, k) (the range test of a
+    range-and-bearing percept, :mod:`pssim.fast.sense`; the kNN computes them anyway).
 
     With ``have_prev`` the rows of nbrs hold last step's sets: the largest current squared
     distance to them bounds the k-th smallest distance from above, so only agents within it
@@ -65,6 +67,9 @@ def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi):
             for j in range(n):
                 cnt += row[j] <= thr
             if cnt == k:
+                if want_d2:
+                    for s in range(k):
+                        nd2[i, s] = row[nbrs[i, s]]
                 continue
         else:
             thr = np.inf
@@ -112,6 +117,8 @@ def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi):
                     nk += r < k
             for s in range(k):
                 nbrs[i, s] = ci[s]
+                if want_d2:
+                    nd2[i, s] = row[ci[s]]
             continue
         # insertion selection over candidates in ascending index order
         for s in range(k):
@@ -136,14 +143,17 @@ def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi):
             bi[t] = v
         for s in range(k):
             nbrs[i, s] = bi[s]
+            if want_d2:
+                nd2[i, s] = row[bi[s]]
 
 
 @njit(cache=True)
-def knn_brute(px, py, k, out):
-    """k nearest other agents of every agent by brute force; out (N, k) int64, ascending index."""
+def knn_brute(px, py, k, out, nd2, want_d2):
+    """k nearest other agents of every agent by brute force; out (N, k) int64, ascending index
+    (and their squared distances into nd2 (N, k) with ``want_d2``)."""
     n = px.shape[0]
     _knn_brute_all(px, py, k, out, False, np.empty(n), np.empty(n + 16), np.empty(n + 1, dtype=np.int64),
-                   np.empty(k), np.empty(k, dtype=np.int64))
+                   np.empty(k), np.empty(k, dtype=np.int64), nd2, want_d2)
 
 
 @njit(cache=True)
@@ -210,8 +220,9 @@ def _build_grid(px, py, per_cell, cell_of, items, start_buf, xs, ys):
 
 
 @njit(cache=True)
-def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys):
-    """Grid kNN of every agent (the same sets as :func:`_knn_brute_all`); nbrs in place.
+def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2):
+    """Grid kNN of every agent (the same sets as :func:`_knn_brute_all`); nbrs in place, and with
+    ``want_d2`` the squared distances into nd2 (N, k), computed as the brute force computes them.
 
     Bound on the k-th distance: last step's set (``have_prev``) or the k nearest inside the
     smallest block of cells around the agent holding k others. Then every agent within the
@@ -295,20 +306,26 @@ def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, st
                 t -= 1
             bi[t] = v
         for s in range(k):
-            nbrs[i, s] = bi[s]
+            j = bi[s]
+            nbrs[i, s] = j
+            if want_d2:
+                dx = px[j] - xi
+                dy = py[j] - yi
+                nd2[i, s] = dx * dx + dy * dy
 
 
 @njit(cache=True)
-def knn_grid(px, py, k, out):
+def knn_grid(px, py, k, out, nd2, want_d2):
     """k nearest other agents via a uniform grid; out (N, k) int64, ascending index (== knn_brute)."""
     n = px.shape[0]
     _knn_grid_all(px, py, k, out, False, np.empty(n + 1), np.empty(n + 1, dtype=np.int64), np.empty(k),
                   np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
-                  np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))
+                  np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n), nd2, want_d2)
 
 
-def knn(positions: np.ndarray, k: int, method: str = "auto") -> np.ndarray:
-    """(N, k) int64 indices of each agent's k nearest other agents, ascending index.
+def knn(positions: np.ndarray, k: int, method: str = "auto", d2: bool = False):
+    """(N, k) int64 indices of each agent's k nearest other agents, ascending index; with
+    ``d2`` the pair (indices, (N, k) squared distances ``dx*dx + dy*dy``).
 
     Args:
         positions: (N, 2) float64.
@@ -322,15 +339,16 @@ def knn(positions: np.ndarray, k: int, method: str = "auto") -> np.ndarray:
     px = np.ascontiguousarray(p[:, 0])
     py = np.ascontiguousarray(p[:, 1])
     out = np.empty((n, k), dtype=np.int64)
+    nd2 = np.empty((n, k)) if d2 else np.empty((1, 1))
     if method == "auto":
         method = "grid" if n > GRID_THRESHOLD else "brute"
     if method == "brute":
-        knn_brute(px, py, k, out)
+        knn_brute(px, py, k, out, nd2, d2)
     elif method == "grid":
-        knn_grid(px, py, k, out)
+        knn_grid(px, py, k, out, nd2, d2)
     else:
         raise ValueError(f"unknown kNN method {method!r}")
-    return out
+    return (out, nd2) if d2 else out
 
 
 

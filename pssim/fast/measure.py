@@ -125,7 +125,7 @@ def order_step(p, h, tx, ty, use_grid, nn, out):
     n = p.shape[0]
     if n >= 2:
         if use_grid:
-            knn_grid(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), 1, nn)
+            knn_grid(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), 1, nn, np.empty((1, 1)), False)
         else:
             for i in range(n):
                 xi = p[i, 0]

@@ -40,7 +40,7 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
                  arrival, path, path_at_arrival, arrival_r2, eps, cent, pol, elo, cdist, centroid, order, tdist,
                  nn, rec_every, rec_p, rec_h,
                  perceive, use_range, r2, use_loss, loss_thr, use_berr, btab, use_terr, ttab, pst, lost, bc, bs, tc,
-                 ts, lat, ring):
+                 ts, nd2, lat, ring):
     """``nsteps`` frozen steps from step t0 (t0 == 0 first measures the start state); in place.
 
     Per step: percept states from the neighbour sets of the current positions, action draw,
@@ -69,6 +69,7 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
     n = px.shape[0]
     k = nbrs.shape[1]
     ns, m = H.shape
+    want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
     row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = kws
     states = np.empty(n, dtype=np.int64)
     cum = np.empty(ns * m)
@@ -77,9 +78,10 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
     out2 = np.empty(2)
     if t0 == 0:
         if use_grid:
-            _knn_grid_all(px, py, k, nbrs, False, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+            _knn_grid_all(px, py, k, nbrs, False, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
+                          want_d2)
         else:
-            _knn_brute_all(px, py, k, nbrs, False, row, cd, ci, bd, bi)
+            _knn_brute_all(px, py, k, nbrs, False, row, cd, ci, bd, bi, nd2, want_d2)
         _nearest_of_sets(px, py, nbrs, nn)
         _measure(0, P, Hd, tx, ty, 0.0, 0.0, False, Pold, False, arrival, path, path_at_arrival, arrival_r2, eps,
                  cent, pol, elo, cdist, centroid, order, tdist, nn, out, out2, rec_every, rec_p, rec_h)
@@ -88,7 +90,7 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
         if perceive:
             size = lat + 1
             draw_step(pst, n, k, use_loss, loss_thr, use_berr, btab, use_terr, ttab, lost, bc, bs, tc, ts)
-            sense_ring(px, py, hx, hy, nbrs, tx + vx * dt * t, ty + vy * dt * t, use_range, r2, use_loss, lost,
+            sense_ring(px, py, hx, hy, nbrs, nd2, tx + vx * dt * t, ty + vy * dt * t, use_range, r2, use_loss, lost,
                        use_berr, bc, bs, use_terr, tc, ts, ring, t % size)
             ring_states(ring, max(0, t - lat) % size, cos_th, theta_th, NZ[ls], use_noise, states)
         else:
@@ -113,9 +115,10 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
         # the new positions' neighbour sets, bounded by the last ones (a direct call per method,
         # as in the fused episode)
         if use_grid:
-            _knn_grid_all(px, py, k, nbrs, True, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys)
+            _knn_grid_all(px, py, k, nbrs, True, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
+                          want_d2)
         else:
-            _knn_brute_all(px, py, k, nbrs, True, row, cd, ci, bd, bi)
+            _knn_brute_all(px, py, k, nbrs, True, row, cd, ci, bd, bi, nd2, want_d2)
         _nearest_of_sets(px, py, nbrs, nn)
         _measure(t + 1, P, Hd, tx + vx * dt * (t + 1), ty + vy * dt * (t + 1), cent[0], cent[1], True, Pold, True,
                  arrival, path, path_at_arrival, arrival_r2, eps, cent, pol, elo, cdist, centroid, order, tdist,

@@ -86,8 +86,11 @@ def draw_step(st, n, k, use_loss, loss_thr, use_berr, btab, use_terr, ttab, lost
 
 
 @njit(cache=True, inline="always")
-def sense_one(i, px, py, hx, hy, nbrs, tx, ty, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr, tc, ts):
-    """(ux, uy, wx, wy, heard) of agent i. ``nbrs`` (N, k) in ascending index; ``lost`` (N, k)
+def sense_one(i, px, py, hx, hy, nbrs, nd2, tx, ty, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr, tc,
+              ts):
+    """(ux, uy, wx, wy, heard) of agent i. ``nbrs`` (N, k) in ascending index and ``nd2`` (N, k)
+    their squared distances (:func:`pssim.fast.knn.knn`'s, read only with ``use_range``: a slot
+    is in range when its squared distance is at most ``r2``); ``lost`` (N, k)
     bool, ``bc``/``bs`` (N, k) the cosine and sine of each slot's bearing error and ``tc``/``ts``
     (N,) of each agent's target error: this step's draws, read only where their flag is set."""
     k = nbrs.shape[1]
@@ -98,9 +101,7 @@ def sense_one(i, px, py, hx, hy, nbrs, tx, ty, use_range, r2, use_loss, lost, us
         j = nbrs[i, s]
         heard = True
         if use_range:
-            dx = px[j] - px[i]
-            dy = py[j] - py[i]
-            heard = dx * dx + dy * dy <= r2
+            heard = nd2[i, s] <= r2
         if use_loss:
             heard = heard & (not lost[i, s])
         # branch-free (who is heard is unpredictable): a slot not heard adds +-0.0, which
@@ -126,13 +127,13 @@ def sense_one(i, px, py, hx, hy, nbrs, tx, ty, use_range, r2, use_loss, lost, us
 
 
 @njit(cache=True)
-def sense_ring(px, py, hx, hy, nbrs, tx, ty, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr, tc, ts,
-               ring, slot):
+def sense_ring(px, py, hx, hy, nbrs, nd2, tx, ty, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr, tc,
+               ts, ring, slot):
     """Every agent's percept of the current state into ``ring[slot]`` ((L + 1, N, 6): own heading,
     neighbour vector, target vector)."""
     for i in range(px.shape[0]):
-        ux, uy, wx, wy, _ = sense_one(i, px, py, hx, hy, nbrs, tx, ty, use_range, r2, use_loss, lost, use_berr, bc,
-                                      bs, use_terr, tc, ts)
+        ux, uy, wx, wy, _ = sense_one(i, px, py, hx, hy, nbrs, nd2, tx, ty, use_range, r2, use_loss, lost, use_berr,
+                                      bc, bs, use_terr, tc, ts)
         ring[slot, i, 0] = hx[i]
         ring[slot, i, 1] = hy[i]
         ring[slot, i, 2] = ux
