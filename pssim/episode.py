@@ -144,7 +144,7 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
                      float(agent.w_d), float(agent.w_o), agent.distance_reward == "sign",
                      agent.cosine_heading == "before", _use_grid(knn_method, n), scale, acc, dprev, scount, acount, trace,
                      tp[t:t + c] if trace else no_trace, th[t:t + c] if trace else no_trace,
-                     tsa[t:t + c] if trace else no_trace_i, kws, *kp.args(c))
+                     tsa[t:t + c] if trace else no_trace_i, kws, *kp.args())
         t += c
     if learn and agent.gamma_per == "episode":
         H[...] = episode_damping(H, agent.gamma, agent.h_min)

@@ -123,21 +123,20 @@ def sense(positions: np.ndarray, headings: np.ndarray, target: np.ndarray, k: in
         raise ValueError(f"a percept with k = {k} needs (N, 2) positions and headings with N > k, got {p.shape}")
     if model not in ("global", "range_bearing"):
         raise ValueError(f"unknown perception model {model!r}")
+    def planted(a, shape):
+        a = np.asarray(a, dtype=np.float64)
+        if a.shape != shape:
+            raise ValueError(f"draws must be (N, k) = {(n, k)} for loss and bearing, (N,) for the target")
+        return a
+
     d = _Draws(n, k)
     if loss_u is not None:
-        lu = np.asarray(loss_u, dtype=np.float64)
-        if lu.shape != (n, k):
-            raise ValueError(f"draws must be (N, k) = {(n, k)} for loss and bearing, (N,) for the target")
-        d.lost[...] = lu < packet_loss
+        d.lost[...] = planted(loss_u, (n, k)) < packet_loss
     if bearing_err is not None:
-        be = np.asarray(bearing_err, dtype=np.float64)
-        if be.shape != (n, k):
-            raise ValueError(f"draws must be (N, k) = {(n, k)} for loss and bearing, (N,) for the target")
+        be = planted(bearing_err, (n, k))
         d.bc[...], d.bs[...] = np.cos(be), np.sin(be)
     if target_err is not None:
-        te = np.asarray(target_err, dtype=np.float64)
-        if te.shape != (n,):
-            raise ValueError(f"draws must be (N, k) = {(n, k)} for loss and bearing, (N,) for the target")
+        te = planted(target_err, (n,))
         d.tc[...], d.ts[...] = np.cos(te), np.sin(te)
     return _percept(p, h, target, k, model == "range_bearing", float(range_m) ** 2, loss_u is not None,
                     bearing_err is not None, target_err is not None, d, t)
@@ -191,7 +190,7 @@ def perception_streams(seed: np.random.SeedSequence) -> np.ndarray:
                     dtype=np.uint64)
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=1)
 def _normal_midpoints() -> np.ndarray:
     cells = 1 << NOISE_BITS
     half = np.array([NormalDist().inv_cdf((j + 0.5) / cells) for j in range(cells // 2, cells)])
@@ -319,7 +318,7 @@ class KernelPerception:
         self.nd2 = np.zeros((self.n, self.k)) if self.perceive and self.use_range else np.zeros((1, 1))
         self.draws = PerceptionDraws(c, seed, self.n if self.perceive else 1, self.k if self.perceive else 1)
 
-    def args(self, steps: int | None = None) -> tuple:
+    def args(self) -> tuple:
         """The loops' perception arguments (the same objects every call: the generators' state
         and the latency ring persist across chunks)."""
         return (self.perceive, self.use_range, self.r2, *self.draws.kernel_args(), self.nd2, self.lat, self.ring)

@@ -406,7 +406,7 @@ def _fast_rollout(world: KinematicWorld, policy, steps: int | None, seed, sigma_
                      tx, ty, vx, vy, float(sc.dt), float(sc.v * sc.dt), t, c, math.cos(ctrl.theta_th_rad),
                      float(ctrl.theta_th_rad), use_grid, scount, acount, kws, meas.arrival, meas.path,
                      meas.path_at_arrival, meas.arrival_r2, ELONGATION_EPS, cent, meas.pol, meas.elo, meas.cdist,
-                     meas.centroid, meas.order, meas.tdist, meas._nn, record_every, rec_p, rec_h, *kp.args(c))
+                     meas.centroid, meas.order, meas.tdist, meas._nn, record_every, rec_p, rec_h, *kp.args())
         t += c
         if progress is not None and c > 0:
             progress(c)

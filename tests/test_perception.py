@@ -319,15 +319,16 @@ def test_interface_training_learns_from_the_perceived_neighbours(tmp_path):
 def test_the_draws_are_numpys_sfc64_word_for_word():
     """The numba generator in the fused loops and on the World path is numpy's SFC64 from the
     same state: 1000 words of each of the two generators equal ``SFC64.random_raw``."""
-    from pssim.fast.sense import sfc64_next
-    from pssim.perception import perception_seed, perception_streams
     from numba import njit
+
+    from pssim.fast.sense import sfc64_step
+    from pssim.perception import perception_seed, perception_streams
 
     @njit
     def words(st, g, n):
         out = np.empty(n, dtype=np.uint64)
         for i in range(n):
-            out[i] = sfc64_next(st, g)
+            out[i], st[g, 0], st[g, 1], st[g, 2], st[g, 3] = sfc64_step(st[g, 0], st[g, 1], st[g, 2], st[g, 3])
         return out
 
     ss = np.random.SeedSequence(11)

@@ -44,14 +44,6 @@ def sfc64_step(a, b, c, w):
     return tmp, b ^ (b >> _S11), c + (c << _S3), ((c << _S24) | (c >> _S40)) + tmp, w + _ONE
 
 
-@njit(cache=True, inline="always")
-def sfc64_next(st, g):
-    """The next 64-bit word of generator ``g`` in ``st`` ((G, 4) uint64: a, b, c, counter), by
-    numpy's SFC64 algorithm (the same words as ``np.random.SFC64`` from that state)."""
-    x, st[g, 0], st[g, 1], st[g, 2], st[g, 3] = sfc64_step(st[g, 0], st[g, 1], st[g, 2], st[g, 3])
-    return x
-
-
 @njit(cache=True)
 def draw_step(st, n, k, use_loss, loss_thr, use_berr, btab, use_terr, ttab, lost, bc, bs, tc, ts):
     """One step of the perception models' random numbers into the scratch arrays.
