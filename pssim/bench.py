@@ -220,16 +220,21 @@ BENCH_PERCEPTIONS = {
 }
 
 
+def _perception_cases() -> dict:
+    """The exact percept (None) and each of :data:`BENCH_PERCEPTIONS` as a config."""
+    from .config import PerceptionConfig
+
+    return {"exact": None, **{k: PerceptionConfig(**v) for k, v in BENCH_PERCEPTIONS.items()}}
+
+
 def perception_cost(N: int = 50, steps: int = PAPER_STEPS, reps: int = 5) -> dict:
     """Training episodes in the fused loop with the exact percept and with each of
     :data:`BENCH_PERCEPTIONS`, alternating on the same seeds in the same process (medians), and
     the frozen loop with all of them: what a perception model costs the kernel (issue 10: at
     most 20% at N = 50)."""
-    from .config import PerceptionConfig
-
     ag = AgentConfig()
     sc = ScenarioConfig(N=N, steps=steps)
-    cases = {"exact": None, **{k: PerceptionConfig(**v) for k, v in BENCH_PERCEPTIONS.items()}}
+    cases = _perception_cases()
     for c in cases.values():  # compile / load
         train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(0, 0, 0), steps=3, perception=c)
     Ht = np.ones((9, ag.m))
@@ -262,11 +267,9 @@ def perception_sensing_cost(N: int = 50, steps: int = PAPER_STEPS, reps: int = 5
     checks it) and the kNN does the same work. The extra time over the exact percept, paired per
     seed, in ns per agent-step and as a share of a learning episode of the exact percept
     (medians over reps, alternating in one process)."""
-    from .config import PerceptionConfig
-
     ag = AgentConfig()
     sc = ScenarioConfig(N=N, steps=steps)
-    cases = {"exact": None, **{k: PerceptionConfig(**v) for k, v in BENCH_PERCEPTIONS.items()}}
+    cases = _perception_cases()
     H1 = np.ones((9, ag.m))
     for c in cases.values():  # compile / load
         evaluate_episode(H1, ag, sc, episode_seeds(0, 0, 0), steps=3, perception=c)

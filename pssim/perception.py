@@ -153,8 +153,9 @@ class _Draws:
 
 def _percept(p, h, target, k, use_range, r2, use_loss, use_berr, use_terr, d: _Draws, t) -> Percept:
     n = p.shape[0]
-    # (N, k) ascending index and squared distances; the k nearest in range are those of these within range
-    nbrs, nd2 = knn(p, k, d2=True)
+    # (N, k) ascending index (and squared distances for the range); the k nearest in range are
+    # those of these within range
+    nbrs, nd2 = knn(p, k, d2=True) if use_range else (knn(p, k), _NO_D2)
     u = np.empty((n, 2))
     w = np.empty((n, 2))
     heard = np.empty(n, dtype=np.int64)
@@ -218,14 +219,15 @@ class PerceptionDraws:
     tables and one step's draws, advanced a step at a time by :meth:`step` (the World path)
     or inside the fused loops (their arguments, :meth:`kernel_args`)."""
 
-    def __init__(self, config: PerceptionConfig, seed: np.random.SeedSequence, n: int, k: int):
+    def __init__(self, config: PerceptionConfig, seed: np.random.SeedSequence | None, n: int, k: int):
         self.use_loss = config.packet_loss > 0
         self.use_berr = config.bearing_noise_deg > 0
         self.use_terr = config.target_bearing_noise_deg > 0
         self.loss_thr = np.uint64(round(config.packet_loss * 2.0 ** 32))
         self.btab = noise_table(config.bearing_noise_deg) if self.use_berr else _ONE_TAB
         self.ttab = noise_table(config.target_bearing_noise_deg) if self.use_terr else _ONE_TAB
-        self.state = perception_streams(seed)
+        # no seed: nothing will be drawn (the fused loops' exact percept), so no generator is seeded
+        self.state = perception_streams(seed) if seed is not None else np.zeros((2, 4), dtype=np.uint64)
         self.d = _Draws(n, k)
         self.n, self.k = int(n), int(k)
 
@@ -243,6 +245,7 @@ class PerceptionDraws:
 
 
 _ONE_TAB = np.array([[1.0, 0.0]])
+_NO_D2 = np.zeros((1, 1))
 
 
 class Perception:
@@ -316,7 +319,8 @@ class KernelPerception:
         self.lat = int(c.latency_steps)
         self.ring = np.zeros((self.lat + 1, self.n, 6)) if self.perceive else np.zeros((1, 1, 6))
         self.nd2 = np.zeros((self.n, self.k)) if self.perceive and self.use_range else np.zeros((1, 1))
-        self.draws = PerceptionDraws(c, seed, self.n if self.perceive else 1, self.k if self.perceive else 1)
+        self.draws = (PerceptionDraws(c, seed, self.n, self.k) if self.perceive
+                      else PerceptionDraws(c, None, 1, 1))
 
     def args(self) -> tuple:
         """The loops' perception arguments (the same objects every call: the generators' state

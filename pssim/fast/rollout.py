@@ -63,8 +63,8 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
         pol, elo, cdist, order, tdist: (steps + 1,), centroid (steps + 1, 2): the per-step series.
         nn: (N, 1) int64, each agent's nearest other agent (scratch).
         rec_every: keep P and Hd into rec_p, rec_h (K, N, 2) at steps divisible by it (0: never).
-        perceive ... lat, ring: a
-            perception model, as in :func:`pssim.fast.episode.episode_loop`.
+        perceive ... lat, ring: a perception model, as in
+            :func:`pssim.fast.episode.episode_loop`.
     """
     n = px.shape[0]
     k = nbrs.shape[1]
