@@ -1,6 +1,9 @@
-"""The fast path (numba): the equations of :mod:`pssim.model` compiled, for training and rollouts.
+"""The fast path (numba, and C for one kernel): the equations of :mod:`pssim.model` compiled,
+for training and rollouts.
 
-- :mod:`pssim.fast.knn` - k nearest neighbours (brute force and grid, the same sets);
+- :mod:`pssim.fast.knn` - k nearest neighbours (brute force and grid, the same sets); the brute
+  force is C (``_cknn.c``, built at install, loaded by :mod:`pssim.fast.cknn`, called from numba
+  by name);
 - :mod:`pssim.fast.step` - per-step primitives: percept, action draw, turn and move, reward,
   glow, H update;
 - :mod:`pssim.fast.episode` - the fused episode loop (learning or frozen);

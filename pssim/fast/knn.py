@@ -1,15 +1,17 @@
-"""k nearest neighbours for the fast path (numba): the same sets as :func:`pssim.model.knn_indices`.
+"""k nearest neighbours for the fast path: the same sets as :func:`pssim.model.knn_indices`.
 
 The k nearest *other* agents by squared distance ``dx*dx + dy*dy``, ties to the lower index,
 each set sorted by ascending index. Two methods give identical sets: brute force
-(:func:`_knn_brute_all`, O(N^2) per step, fastest for the paper's N = 50) and a uniform grid
-(:func:`_knn_grid_all`, about two agents per cell, O(N) per step at a fixed density) used
-above ``GRID_THRESHOLD`` agents.
+(:func:`_knn_brute_all`, O(N^2) per step, fastest for the paper's N = 50; compiled C,
+``pssim/fast/_cknn.c``, called from numba by name) and a uniform grid (:func:`_knn_grid_all`,
+numba, about two agents per cell, O(N) per step at a fixed density) used above
+``GRID_THRESHOLD`` agents.
 
 Inside an episode both reuse the previous step's neighbour sets: the largest current
 distance to last step's k neighbours bounds the k-th distance from above, so only agents
 within it are candidates (exact, not an approximation). When exactly k agents are within
-it the set is unchanged; otherwise the candidates are rank-selected with vectorised counts.
+it the set is unchanged; otherwise the candidates are ranked (brute force) or selected by
+insertion (grid).
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+from .cknn import knn_brute_c, knn_ws_c, ws_size
 
 #: grid kNN above this many agents in "auto" mode
 GRID_THRESHOLD = 400
@@ -29,122 +33,31 @@ GRID_THRESHOLD = 400
 # which costs more than the work in these loops: every per-agent loop below is written out
 # in one function body, with helpers taking scalars only.
 # ----------------------------------------------------------------------------------------
-#: rank-select among at most this many candidates (O(cnt^2) vectorised compares); above it,
-#: insertion selection (O(cnt * k), branchy); only the first step or a forced brute force at
-#: large N has more
-RANK_MAX = 48
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi, nd2, want_d2):
     """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place. With
     ``want_d2`` also each neighbour's squared distance into nd2 (N, k) (the range test of a
     range-and-bearing percept, :mod:`pssim.fast.sense`; the kNN computes them anyway).
 
-    With ``have_prev`` the rows of nbrs hold last step's sets: the largest current squared
-    distance to them bounds the k-th smallest distance from above, so only agents within it
-    are candidates (exact). Ties go to the lower index. Workspace: row (N,), cd (N + 1,; with
-    N + 16 no scratch is allocated), ci (N + 1,), bd (k,), bi (k,).
+    The compiled kernel ``pssim_knn_brute`` (``pssim/fast/_cknn.c``, the one implementation):
+    with ``have_prev`` the rows of nbrs hold last step's sets, whose largest current squared
+    distance bounds the k-th smallest from above, so only agents within it are candidates
+    (exact). Ties go to the lower index. ``row`` is its workspace (at least
+    ``pssim_knn_ws_size(n, k)`` doubles; a smaller one is replaced by a new one); cd, ci, bd, bi are the
+    grid kNN's and unused here.
     """
     n = px.shape[0]
-    cdp = cd if cd.shape[0] >= n + 16 else np.empty(n + 16)
-    for i in range(n):
-        xi = px[i]
-        yi = py[i]
-        for j in range(n):
-            dx = px[j] - xi
-            dy = py[j] - yi
-            row[j] = dx * dx + dy * dy
-        row[i] = np.inf
-        if have_prev:
-            thr = row[nbrs[i, 0]]
-            for s in range(1, k):
-                v = row[nbrs[i, s]]
-                thr = v if v > thr else thr
-            # last step's k neighbours are all within thr: if nothing else is, the set is
-            # unchanged (most agents while the group navigates). A vectorised count.
-            cnt = 0
-            for j in range(n):
-                cnt += row[j] <= thr
-            if cnt == k:
-                if want_d2:
-                    for s in range(k):
-                        nd2[i, s] = row[nbrs[i, s]]
-                continue
-        else:
-            thr = np.inf
-        # candidates (distance <= thr, not i) compacted in ascending index, branch-free
-        cnt = 0
-        for j in range(n):
-            v = row[j]
-            ci[cnt] = j
-            cdp[cnt] = v
-            cnt += (v <= thr) & (j != i)
-        if cnt <= RANK_MAX:
-            # rank select: keep the candidates with fewer than k strictly closer ones
-            # (compacted in place, nk <= c). The count runs over the candidates padded with
-            # +inf to a multiple of 16, which keeps LLVM's vectorised loop (it leaves short
-            # or ragged trip counts to a scalar one). Exactly k kept means no tie straddles
-            # the k-th distance, so the index tie-break cannot matter.
-            cntp = (cnt + 15) & ~15
-            for c in range(cnt, cntp):
-                cdp[c] = np.inf
-            nk = 0
-            for c in range(cnt):
-                d = cdp[c]
-                r = 0
-                for c2 in range(cntp):
-                    r += cdp[c2] < d
-                ci[nk] = ci[c]
-                nk += r < k
-            if nk != k:
-                # a tie at the k-th distance (rare): candidates again, ranked by (distance,
-                # index), lower index first
-                cnt = 0
-                for j in range(n):
-                    v = row[j]
-                    ci[cnt] = j
-                    cdp[cnt] = v
-                    cnt += (v <= thr) & (j != i)
-                nk = 0
-                for c in range(cnt):
-                    d = cdp[c]
-                    r = 0
-                    for c2 in range(cnt):
-                        v = cdp[c2]
-                        r += (v < d) | ((v == d) & (c2 < c))
-                    ci[nk] = ci[c]
-                    nk += r < k
-            for s in range(k):
-                nbrs[i, s] = ci[s]
-                if want_d2:
-                    nd2[i, s] = row[ci[s]]
-            continue
-        # insertion selection over candidates in ascending index order
-        for s in range(k):
-            bd[s] = np.inf
-            bi[s] = n
-        for c in range(cnt):
-            d = cdp[c]
-            if d < bd[k - 1]:
-                s = k - 1
-                while s > 0 and d < bd[s - 1]:
-                    bd[s] = bd[s - 1]
-                    bi[s] = bi[s - 1]
-                    s -= 1
-                bd[s] = d
-                bi[s] = ci[c]
-        for s in range(1, k):
-            v = bi[s]
-            t = s
-            while t > 0 and bi[t - 1] > v:
-                bi[t] = bi[t - 1]
-                t -= 1
-            bi[t] = v
-        for s in range(k):
-            nbrs[i, s] = bi[s]
-            if want_d2:
-                nd2[i, s] = row[bi[s]]
+    if not (px.flags.c_contiguous and py.flags.c_contiguous and nbrs.flags.c_contiguous
+            and (nd2.flags.c_contiguous or not want_d2)):
+        raise ValueError("_knn_brute_all: px, py, nbrs and nd2 must be C-contiguous")
+    need = knn_ws_c(n, k)
+    ws = row if row.shape[0] >= need else np.empty(need)
+    if want_d2:
+        knn_brute_c(n, k, px.ctypes, py.ctypes, nbrs.ctypes, 1 if have_prev else 0, ws.ctypes, nd2.ctypes, 1)
+    else:
+        knn_brute_c(n, k, px.ctypes, py.ctypes, nbrs.ctypes, 1 if have_prev else 0, ws.ctypes, ws.ctypes, 0)
 
 
 @njit(cache=True)
@@ -152,8 +65,9 @@ def knn_brute(px, py, k, out, nd2, want_d2):
     """k nearest other agents of every agent by brute force; out (N, k) int64, ascending index
     (and their squared distances into nd2 (N, k) with ``want_d2``)."""
     n = px.shape[0]
-    _knn_brute_all(px, py, k, out, False, np.empty(n), np.empty(n + 16), np.empty(n + 1, dtype=np.int64),
-                   np.empty(k), np.empty(k, dtype=np.int64), nd2, want_d2)
+    e = np.empty(1)
+    ei = np.empty(1, dtype=np.int64)
+    _knn_brute_all(px, py, k, out, False, np.empty(knn_ws_c(n, k)), e, ei, e, ei, nd2, want_d2)
 
 
 @njit(cache=True)
@@ -354,8 +268,8 @@ def knn(positions: np.ndarray, k: int, method: str = "auto", d2: bool = False):
 
 def knn_workspace(n: int, k: int) -> tuple[np.ndarray, ...]:
     """Scratch arrays at N agents and k neighbours, allocated once per episode: (row, cd, ci, bd,
-    bi) for :func:`_knn_brute_all`, (cd, ci, bd, bi, cell_of, items, start_buf, xs, ys) for
-    :func:`_knn_grid_all`."""
-    return (np.empty(n), np.empty(n + 16), np.empty(n + 1, dtype=np.int64), np.empty(k), np.empty(k, dtype=np.int64),
-            np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(4 * n + 17, dtype=np.int64),
-            np.empty(n), np.empty(n))
+    bi) for :func:`_knn_brute_all` (which uses row only, as the compiled kernel's workspace),
+    (cd, ci, bd, bi, cell_of, items, start_buf, xs, ys) for :func:`_knn_grid_all`."""
+    return (np.empty(ws_size(n, k)), np.empty(n + 16), np.empty(n + 1, dtype=np.int64), np.empty(k),
+            np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+            np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))

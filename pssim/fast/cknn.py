@@ -1,0 +1,57 @@
+"""Loads the compiled brute-force kNN (``pssim/fast/_cknn.c``) for the numba loops.
+
+The library is built at install (setup.py) and loaded into LLVM's symbol table here, so that
+numba code calls ``pssim_knn_brute`` by name (:data:`knn_brute_c`); a call by name, unlike a
+ctypes pointer, keeps numba's on-disk cache. :func:`set_isa` picks the instruction set (the
+tests run both).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+
+import llvmlite.binding as llvm
+from numba import types
+
+from ..errors import PssimError
+
+
+def _library_path() -> str:
+    spec = importlib.util.find_spec("pssim.fast._cknn")
+    if spec is None or not spec.origin:
+        raise PssimError("pssim's compiled kNN (pssim/fast/_cknn.c) is not built: install pssim again with "
+                         "`pip install -e .` (it needs a C compiler)")
+    return spec.origin
+
+
+_PATH = _library_path()
+llvm.load_library_permanently(_PATH)
+_lib = ctypes.CDLL(_PATH)
+_lib.pssim_knn_isa.restype = ctypes.c_int64
+_lib.pssim_knn_isa.argtypes = [ctypes.c_int64]
+_lib.pssim_knn_ws_size.restype = ctypes.c_int64
+_lib.pssim_knn_ws_size.argtypes = [ctypes.c_int64, ctypes.c_int64]
+
+_f64p = types.CPointer(types.float64)
+_i64p = types.CPointer(types.int64)
+#: void pssim_knn_brute(n, k, px, py, nbrs, have_prev, ws, nd2, want_d2), for numba code
+knn_brute_c = types.ExternalFunction(
+    "pssim_knn_brute", types.void(types.int64, types.int64, _f64p, _f64p, _i64p, types.int64, _f64p, _f64p, types.int64))
+
+#: int64 pssim_knn_ws_size(n, k): doubles of workspace pssim_knn_brute needs
+knn_ws_c = types.ExternalFunction("pssim_knn_ws_size", types.int64(types.int64, types.int64))
+
+ISA_NAMES = {0: "portable", 1: "avx2"}
+
+
+def set_isa(name: str | None = None) -> str:
+    """Use the instruction set ``name`` ("portable", "avx2"; None: the best this CPU has) and return
+    the one in use (AVX2 falls back to portable on a CPU without it)."""
+    want = {None: -1, "portable": 0, "avx2": 1}[name]
+    return ISA_NAMES[int(_lib.pssim_knn_isa(want))]
+
+
+def ws_size(n: int, k: int) -> int:
+    """Doubles of workspace the compiled kNN needs at n agents and k neighbours."""
+    return int(_lib.pssim_knn_ws_size(n, k))
