@@ -111,6 +111,19 @@ static inline double prev_bound(int k, const double *px, const double *py, const
     return thr;
 }
 
+/* squared distances from (xi, yi) to agents j0..n-1 into row; returns cnt plus how many are <= thr */
+static inline int distances_counted(int64_t j0, int64_t n, const double *px, const double *py, double xi, double yi,
+                                    double thr, double *row, int cnt)
+{
+    for (int64_t j = j0; j < n; j++) {
+        double dx = px[j] - xi, dy = py[j] - yi;
+        double v = dx * dx + dy * dy;
+        row[j] = v;
+        cnt += v <= thr;
+    }
+    return cnt;
+}
+
 static void knn_portable(int64_t n, int k, const double *px, const double *py, int64_t *nbrs, int have_prev,
                          double *ws, double *nd2, int want_d2)
 {
@@ -122,13 +135,7 @@ static void knn_portable(int64_t n, int k, const double *px, const double *py, i
         int64_t *nb = nbrs + i * k;
         const double xi = px[i], yi = py[i];
         const double thr = have_prev ? prev_bound(k, px, py, nb, xi, yi) : INFINITY;
-        int cnt = 0;
-        for (int64_t j = 0; j < n; j++) {
-            double dx = px[j] - xi, dy = py[j] - yi;
-            double v = dx * dx + dy * dy;
-            row[j] = v;
-            cnt += v <= thr;
-        }
+        int cnt = distances_counted(0, n, px, py, xi, yi, thr, row, 0);
         cnt -= row[i] <= thr; /* the agent itself */
         row[i] = INFINITY;
         if (!(have_prev && cnt == k)) {
@@ -200,13 +207,7 @@ __attribute__((target("avx2"))) static void knn_avx2(int64_t n, int k, const dou
         }
         int64_t cc[4];
         _mm256_storeu_si256((__m256i *)cc, vcnt);
-        int cnt = (int)(cc[0] + cc[1] + cc[2] + cc[3]);
-        for (; j < n; j++) {
-            double dx = px[j] - xi, dy = py[j] - yi;
-            double v = dx * dx + dy * dy;
-            row[j] = v;
-            cnt += v <= thr;
-        }
+        int cnt = distances_counted(j, n, px, py, xi, yi, thr, row, (int)(cc[0] + cc[1] + cc[2] + cc[3]));
         cnt -= row[i] <= thr; /* the agent itself */
         row[i] = INFINITY;
         if (!(have_prev && cnt == k)) {
