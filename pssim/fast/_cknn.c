@@ -168,22 +168,30 @@ static void knn_portable(int64_t n, int k, const double *px, const double *py, i
 }
 
 #if PSSIM_X86
+/* for each 4-lane mask, the 32-bit lane pairs that move its kept 64-bit lanes to the front */
+static const int32_t PACK_LUT[16][8] __attribute__((aligned(32))) = {
+    {0, 1, 0, 1, 0, 1, 0, 1},
+    {0, 1, 0, 1, 0, 1, 0, 1},
+    {2, 3, 0, 1, 0, 1, 0, 1},
+    {0, 1, 2, 3, 0, 1, 0, 1},
+    {4, 5, 0, 1, 0, 1, 0, 1},
+    {0, 1, 4, 5, 0, 1, 0, 1},
+    {2, 3, 4, 5, 0, 1, 0, 1},
+    {0, 1, 2, 3, 4, 5, 0, 1},
+    {6, 7, 0, 1, 0, 1, 0, 1},
+    {0, 1, 6, 7, 0, 1, 0, 1},
+    {2, 3, 6, 7, 0, 1, 0, 1},
+    {0, 1, 2, 3, 6, 7, 0, 1},
+    {4, 5, 6, 7, 0, 1, 0, 1},
+    {0, 1, 4, 5, 6, 7, 0, 1},
+    {2, 3, 4, 5, 6, 7, 0, 1},
+    {0, 1, 2, 3, 4, 5, 6, 7},
+};
+
 __attribute__((target("avx2"))) static void knn_avx2(int64_t n, int k, const double *px, const double *py,
                                                      int64_t *nbrs, int have_prev, double *ws, double *nd2,
                                                      int want_d2)
 {
-    /* lane-index pairs that move the kept 64-bit lanes of a 4-lane mask to the front */
-    static int32_t lut[16][8];
-    static int lut_ready = 0;
-    if (!lut_ready) {
-        for (int m = 0; m < 16; m++) {
-            int o = 0;
-            for (int b = 0; b < 4; b++)
-                if (m >> b & 1) { lut[m][2 * o] = 2 * b; lut[m][2 * o + 1] = 2 * b + 1; o++; }
-            for (; o < 4; o++) { lut[m][2 * o] = 0; lut[m][2 * o + 1] = 1; }
-        }
-        lut_ready = 1;
-    }
     double *row = ws, *cd = ws + (n + 16);
     int64_t *ci = (int64_t *)(ws + 2 * (n + 16)), *rk = (int64_t *)(ws + 3 * (n + 16));
     double *bd = ws + 4 * (n + 16);
@@ -220,7 +228,7 @@ __attribute__((target("avx2"))) static void knn_avx2(int64_t n, int k, const dou
                 int msk = _mm256_movemask_pd(_mm256_cmp_pd(d, vt, _CMP_LE_OQ));
                 if (i >= j && i < j + 4) msk &= ~(1 << (i - j));
                 if (j + 4 > n) msk &= (1 << (n - j)) - 1; /* padding lanes (d = inf <= thr = inf) */
-                __m256i p = _mm256_loadu_si256((const __m256i *)lut[msk]);
+                __m256i p = _mm256_load_si256((const __m256i *)PACK_LUT[msk]);
                 _mm256_storeu_pd(cd + cnt, _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(d), p)));
                 _mm256_storeu_si256((__m256i *)(ci + cnt), _mm256_permutevar8x32_epi32(jv, p));
                 cnt += __builtin_popcount(msk);
