@@ -6,6 +6,7 @@ distance, insertion above RANK_MAX candidates)."""
 from __future__ import annotations
 
 import importlib.util
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -135,3 +136,15 @@ def test_a_missing_build_says_how_to_fix_it(monkeypatch):
     monkeypatch.setattr(importlib.util, "find_spec", lambda name: None)
     with pytest.raises(PssimError, match="not built.*pip install"):
         cknn._library_path()
+
+
+def test_a_stale_build_is_refused_with_the_fix():
+    class OtherVersion:  # stands in for the C function of a library built from other sources
+        restype = None
+
+        def __call__(self):
+            return cknn.VERSION + 1
+
+    with pytest.raises(PssimError, match="out of date.*pip install"):
+        cknn._check_version(SimpleNamespace(pssim_knn_version=OtherVersion()))
+    cknn._check_version(cknn._lib)  # the library this checkout built

@@ -30,6 +30,10 @@
 
 #define RANK_MAX 48
 
+/* the interface's version: pssim/fast/cknn.py refuses a library built from another one (a stale
+ * in-place build after a pull), raise it with any change to an exported signature or meaning */
+int64_t pssim_knn_version(void) { return 1; }
+
 /* workspace (doubles) needed at n agents and k neighbours: row, cd, ci, rk (n + 16 each), bd, bi */
 int64_t pssim_knn_ws_size(int64_t n, int64_t k) { return 4 * (n + 16) + 2 * k + 8; }
 

@@ -25,9 +25,22 @@ def _library_path() -> str:
     return spec.origin
 
 
+#: the interface this module declares (pssim_knn_version in _cknn.c)
+VERSION = 1
+
+
+def _check_version(lib) -> None:
+    lib.pssim_knn_version.restype = ctypes.c_int64
+    built = int(lib.pssim_knn_version())
+    if built != VERSION:
+        raise PssimError(f"pssim's compiled kNN is out of date (built as version {built}, this code needs {VERSION}): "
+                         "install pssim again with `pip install -e .`")
+
+
 _PATH = _library_path()
-llvm.load_library_permanently(_PATH)
 _lib = ctypes.CDLL(_PATH)
+_check_version(_lib)
+llvm.load_library_permanently(_PATH)
 _lib.pssim_knn_isa.restype = ctypes.c_int64
 _lib.pssim_knn_isa.argtypes = [ctypes.c_int64]
 _lib.pssim_knn_ws_size.restype = ctypes.c_int64
