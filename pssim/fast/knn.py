@@ -194,6 +194,24 @@ def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, st
         cx1 = min(max(int(math.floor((xi + r - xmin) * inv)), 0), nx - 1)
         cy0 = min(max(int(math.floor((yi - r - ymin) * inv)), 0), ny - 1)
         cy1 = min(max(int(math.floor((yi + r - ymin) * inv)), 0), ny - 1)
+        if have_prev:
+            # last step's k neighbours are all within thr: if nothing else is (the agent itself
+            # counts once, at distance 0), the set is unchanged. Each row of cells is one
+            # contiguous run of xs, ys: a vectorised count, no insertion.
+            cnt = 0
+            for cy in range(cy0, cy1 + 1):
+                for q in range(start[cy * nx + cx0], start[cy * nx + cx1 + 1]):
+                    dx = xs[q] - xi
+                    dy = ys[q] - yi
+                    cnt += dx * dx + dy * dy <= thr
+            if cnt == k + 1:
+                if want_d2:
+                    for s in range(k):
+                        j = nbrs[i, s]
+                        dx = px[j] - xi
+                        dy = py[j] - yi
+                        nd2[i, s] = dx * dx + dy * dy
+                continue
         for s in range(k):
             bd[s] = np.inf
             bi[s] = n
