@@ -46,7 +46,7 @@ int64_t pssim_knn_isa(int64_t want)
     int have_avx2 = 0;
 #if PSSIM_X86
     __builtin_cpu_init();
-    have_avx2 = __builtin_cpu_supports("avx2") != 0;
+    have_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt");
 #endif
     if (want == 0 || (want == 1 && !have_avx2)) isa = 0;
     else isa = have_avx2;
@@ -192,7 +192,7 @@ static const int32_t PACK_LUT[16][8] __attribute__((aligned(32))) = {
     {0, 1, 2, 3, 4, 5, 6, 7},
 };
 
-__attribute__((target("avx2"))) static void knn_avx2(int64_t n, int k, const double *px, const double *py,
+__attribute__((target("avx2,popcnt"))) static void knn_avx2(int64_t n, int k, const double *px, const double *py,
                                                      int64_t *nbrs, int have_prev, double *ws, double *nd2,
                                                      int want_d2)
 {
