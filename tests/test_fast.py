@@ -71,7 +71,7 @@ def test_the_knn_squared_distances_are_the_range_tests_own_along_a_trajectory():
     for t in range(60):
         ref = knn_indices(np.column_stack([px, py]), k)
         row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
-        _knn_brute_all(px, py, k, nb[False], t > 0, row, cd, ci, bd, bi, d2[False], True)
+        _knn_brute_all(px, py, k, nb[False], t > 0, row, d2[False], True)
         row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
         _knn_grid_all(px, py, k, nb[True], t > 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, d2[True], True)
         for g in (False, True):
@@ -100,7 +100,7 @@ def test_warm_knn_equals_the_model_along_a_trajectory():
     for t in range(60):
         ref = knn_indices(np.column_stack([px, py]), k)
         row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
-        _knn_brute_all(px, py, k, nb[False], t > 0, row, cd, ci, bd, bi, np.zeros((1, 1)), False)
+        _knn_brute_all(px, py, k, nb[False], t > 0, row, np.zeros((1, 1)), False)
         row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
         _knn_grid_all(px, py, k, nb[True], t > 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys,
                       np.zeros((1, 1)), False)

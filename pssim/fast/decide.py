@@ -30,7 +30,7 @@ def decide(px, py, hx, hy, tx, ty, nbrs, use_grid, cos_th, theta_th, noise, use_
         _knn_grid_all(px, py, k, nbrs, False, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, np.empty((1, 1)),
                       False)
     else:
-        _knn_brute_all(px, py, k, nbrs, False, row, cd, ci, bd, bi, np.empty((1, 1)), False)
+        _knn_brute_all(px, py, k, nbrs, False, row, np.empty((1, 1)), False)
     percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
     cum = np.empty(ns * m)
     row_cumsums(H.reshape(ns * m), cum, ns, m)

@@ -94,7 +94,7 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
             _knn_grid_all(px, py, k, nbrs, have_nbrs[0] != 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys,
                           nd2, want_d2)
         else:
-            _knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, cd, ci, bd, bi, nd2, want_d2)
+            _knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, nd2, want_d2)
         have_nbrs[0] = 1
         if perceive:
             size = lat + 1

@@ -36,7 +36,7 @@ GRID_THRESHOLD = 400
 
 
 @njit(cache=True, inline="always")
-def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi, nd2, want_d2):
+def _knn_brute_all(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
     """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place. With
     ``want_d2`` also each neighbour's squared distance into nd2 (N, k) (the range test of a
     range-and-bearing percept, :mod:`pssim.fast.sense`; the kNN computes them anyway).
@@ -44,16 +44,17 @@ def _knn_brute_all(px, py, k, nbrs, have_prev, row, cd, ci, bd, bi, nd2, want_d2
     The compiled kernel ``pssim_knn_brute`` (``pssim/fast/_cknn.c``, the one implementation):
     with ``have_prev`` the rows of nbrs hold last step's sets, whose largest current squared
     distance bounds the k-th smallest from above, so only agents within it are candidates
-    (exact). Ties go to the lower index. ``row`` is its workspace (at least
-    ``pssim_knn_ws_size(n, k)`` doubles; a smaller one is replaced by a new one); cd, ci, bd, bi are the
-    grid kNN's and unused here.
+    (exact). Ties go to the lower index. ``ws`` is its workspace (at least
+    ``pssim_knn_ws_size(n, k)`` doubles, the ``row`` of :func:`knn_workspace`; a smaller one is
+    replaced by a new one).
     """
     n = px.shape[0]
     if not (px.flags.c_contiguous and py.flags.c_contiguous and nbrs.flags.c_contiguous
             and (nd2.flags.c_contiguous or not want_d2)):
         raise ValueError("_knn_brute_all: px, py, nbrs and nd2 must be C-contiguous")
     need = knn_ws_c(n, k)
-    ws = row if row.shape[0] >= need else np.empty(need)
+    if ws.shape[0] < need:
+        ws = np.empty(need)
     if want_d2:
         knn_brute_c(n, k, px.ctypes, py.ctypes, nbrs.ctypes, 1 if have_prev else 0, ws.ctypes, nd2.ctypes, 1)
     else:
@@ -65,9 +66,7 @@ def knn_brute(px, py, k, out, nd2, want_d2):
     """k nearest other agents of every agent by brute force; out (N, k) int64, ascending index
     (and their squared distances into nd2 (N, k) with ``want_d2``)."""
     n = px.shape[0]
-    e = np.empty(1)
-    ei = np.empty(1, dtype=np.int64)
-    _knn_brute_all(px, py, k, out, False, np.empty(knn_ws_c(n, k)), e, ei, e, ei, nd2, want_d2)
+    _knn_brute_all(px, py, k, out, False, np.empty(knn_ws_c(n, k)), nd2, want_d2)
 
 
 @njit(cache=True)
@@ -286,8 +285,8 @@ def knn(positions: np.ndarray, k: int, method: str = "auto", d2: bool = False):
 
 def knn_workspace(n: int, k: int) -> tuple[np.ndarray, ...]:
     """Scratch arrays at N agents and k neighbours, allocated once per episode: (row, cd, ci, bd,
-    bi) for :func:`_knn_brute_all` (which uses row only, as the compiled kernel's workspace),
-    (cd, ci, bd, bi, cell_of, items, start_buf, xs, ys) for :func:`_knn_grid_all`."""
+    bi): row is :func:`_knn_brute_all`'s workspace (the compiled kernel's), (cd, ci, bd, bi,
+    cell_of, items, start_buf, xs, ys) are :func:`_knn_grid_all`'s."""
     return (np.empty(ws_size(n, k)), np.empty(n + 16), np.empty(n + 1, dtype=np.int64), np.empty(k),
             np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
             np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))

@@ -81,7 +81,7 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
             _knn_grid_all(px, py, k, nbrs, False, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
                           want_d2)
         else:
-            _knn_brute_all(px, py, k, nbrs, False, row, cd, ci, bd, bi, nd2, want_d2)
+            _knn_brute_all(px, py, k, nbrs, False, row, nd2, want_d2)
         _nearest_of_sets(px, py, nbrs, nn)
         _measure(0, P, Hd, tx, ty, 0.0, 0.0, False, Pold, False, arrival, path, path_at_arrival, arrival_r2, eps,
                  cent, pol, elo, cdist, centroid, order, tdist, nn, out, out2, rec_every, rec_p, rec_h)
@@ -118,7 +118,7 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
             _knn_grid_all(px, py, k, nbrs, True, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
                           want_d2)
         else:
-            _knn_brute_all(px, py, k, nbrs, True, row, cd, ci, bd, bi, nd2, want_d2)
+            _knn_brute_all(px, py, k, nbrs, True, row, nd2, want_d2)
         _nearest_of_sets(px, py, nbrs, nn)
         _measure(t + 1, P, Hd, tx + vx * dt * (t + 1), ty + vy * dt * (t + 1), cent[0], cent[1], True, Pold, True,
                  arrival, path, path_at_arrival, arrival_r2, eps, cent, pol, elo, cdist, centroid, order, tdist,
