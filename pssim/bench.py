@@ -49,6 +49,7 @@ import numpy as np
 
 from .config import AgentConfig, ScenarioConfig
 from .episode import episode_seeds, evaluate_episode, train_episode, warmup
+from .fast.cknn import set_isa
 from .kinematic import KinematicWorld
 from .model import StreamRandom, run_episode
 
@@ -428,7 +429,8 @@ def run_bench(quick: bool = False, baseline: str | None = None, large: bool | No
     result: dict = {
         "quick": quick,
         "machine": {"python": platform.python_version(), "numpy": np.__version__,
-                    "processor": platform.processor() or platform.machine(), "cpu_count": os.cpu_count()},
+                    "processor": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(),
+                    "knn_isa": set_isa()},
         "note": "one core, float64; best of repetitions; compare figures only within one run",
     }
     kern = [kernel_rates(N, steps, reps) for N in (20, 50)]
@@ -469,7 +471,9 @@ def run_bench(quick: bool = False, baseline: str | None = None, large: bool | No
 
 def format_bench(res: dict) -> str:
     """The bench result as a readable table (the CLI prints this; ``--json`` prints the dict)."""
-    lines = [f"pssim bench ({'quick' if res['quick'] else 'full'}; {res['note']})", "",
+    isa = res["machine"].get("knn_isa")
+    lines = [f"pssim bench ({'quick' if res['quick'] else 'full'}; {res['note']})"
+             + (f"; brute-force kNN: compiled C, {isa}" if isa else ""), "",
              "agent-steps/s, m = 15, paper scenario (episodes include circling the target)",
              f"{'':28s}{'N=20':>14s}{'N=50':>14s}"]
     k20, k50 = res["kernel"]

@@ -112,6 +112,9 @@ def test_bench_quick_json():
     ps = res["perception_sensing"]
     assert ps["same_trajectory"] is True  # the premise of pricing sensing apart from motion
     assert set(ps["ns_per_agent_step"]) == set(res["perception"]["train_cost"])
+    from pssim.fast.cknn import set_isa
+
+    assert res["machine"]["knn_isa"] == set_isa()  # which compiled kNN the figures come from
 
 
 def test_the_large_swarm_bench_measures_a_fresh_process_per_size():
