@@ -70,10 +70,10 @@ def test_the_knn_squared_distances_are_the_range_tests_own_along_a_trajectory():
     ws = {g: knn_workspace(n, k) for g in (False, True)}
     for t in range(60):
         ref = knn_indices(np.column_stack([px, py]), k)
-        row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
+        row, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
         _knn_brute_all(px, py, k, nb[False], t > 0, row, d2[False], True)
-        row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
-        _knn_grid_all(px, py, k, nb[True], t > 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, d2[True], True)
+        row, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
+        _knn_grid_all(px, py, k, nb[True], t > 0, bd, bi, cell_of, items, start_buf, xs, ys, d2[True], True)
         for g in (False, True):
             assert np.array_equal(nb[g], ref)
             j = nb[g]
@@ -99,10 +99,10 @@ def test_warm_knn_equals_the_model_along_a_trajectory():
     ws = {g: knn_workspace(n, k) for g in (False, True)}
     for t in range(60):
         ref = knn_indices(np.column_stack([px, py]), k)
-        row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
+        row, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
         _knn_brute_all(px, py, k, nb[False], t > 0, row, np.zeros((1, 1)), False)
-        row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
-        _knn_grid_all(px, py, k, nb[True], t > 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys,
+        row, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
+        _knn_grid_all(px, py, k, nb[True], t > 0, bd, bi, cell_of, items, start_buf, xs, ys,
                       np.zeros((1, 1)), False)
         for g in (False, True):
             assert np.array_equal(nb[g], ref)

@@ -37,6 +37,18 @@ int64_t pssim_knn_version(void) { return 1; }
 /* workspace (doubles) needed at n agents and k neighbours: row, cd, ci, rk (n + 16 each), bd, bi */
 int64_t pssim_knn_ws_size(int64_t n, int64_t k) { return 4 * (n + 16) + 2 * k + 8; }
 
+/* the workspace's parts (pssim_knn_ws_size): row, cd, ci, rk of n + 16 each, then bd, bi of k */
+static inline void split_ws(double *ws, int64_t n, int k, double **row, double **cd, int64_t **ci, int64_t **rk,
+                            double **bd, int64_t **bi)
+{
+    *row = ws;
+    *cd = ws + (n + 16);
+    *ci = (int64_t *)(ws + 2 * (n + 16));
+    *rk = (int64_t *)(ws + 3 * (n + 16));
+    *bd = ws + 4 * (n + 16);
+    *bi = (int64_t *)(*bd + k);
+}
+
 /* -1 undecided, 0 portable, 1 AVX2 */
 static int isa = -1;
 
@@ -131,10 +143,9 @@ static inline int distances_counted(int64_t j0, int64_t n, const double *px, con
 static void knn_portable(int64_t n, int k, const double *px, const double *py, int64_t *nbrs, int have_prev,
                          double *ws, double *nd2, int want_d2)
 {
-    double *row = ws, *cd = ws + (n + 16);
-    int64_t *ci = (int64_t *)(ws + 2 * (n + 16)), *rk = (int64_t *)(ws + 3 * (n + 16));
-    double *bd = ws + 4 * (n + 16);
-    int64_t *bi = (int64_t *)(bd + k);
+    double *row, *cd, *bd;
+    int64_t *ci, *rk, *bi;
+    split_ws(ws, n, k, &row, &cd, &ci, &rk, &bd, &bi);
     for (int64_t i = 0; i < n; i++) {
         int64_t *nb = nbrs + i * k;
         const double xi = px[i], yi = py[i];
@@ -196,10 +207,9 @@ __attribute__((target("avx2,popcnt"))) static void knn_avx2(int64_t n, int k, co
                                                      int64_t *nbrs, int have_prev, double *ws, double *nd2,
                                                      int want_d2)
 {
-    double *row = ws, *cd = ws + (n + 16);
-    int64_t *ci = (int64_t *)(ws + 2 * (n + 16)), *rk = (int64_t *)(ws + 3 * (n + 16));
-    double *bd = ws + 4 * (n + 16);
-    int64_t *bi = (int64_t *)(bd + k);
+    double *row, *cd, *bd;
+    int64_t *ci, *rk, *bi;
+    split_ws(ws, n, k, &row, &cd, &ci, &rk, &bd, &bi);
     const int64_t n4 = (n + 3) & ~(int64_t)3;
     for (int64_t j = n; j < n4; j++) row[j] = INFINITY; /* padding: never a candidate */
     for (int64_t i = 0; i < n; i++) {

@@ -25,9 +25,9 @@ def decide(px, py, hx, hy, tx, ty, nbrs, use_grid, cos_th, theta_th, noise, use_
     n = px.shape[0]
     k = nbrs.shape[1]
     ns, m = H.shape
-    row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = kws
+    row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     if use_grid:
-        _knn_grid_all(px, py, k, nbrs, False, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, np.empty((1, 1)),
+        _knn_grid_all(px, py, k, nbrs, False, bd, bi, cell_of, items, start_buf, xs, ys, np.empty((1, 1)),
                       False)
     else:
         _knn_brute_all(px, py, k, nbrs, False, row, np.empty((1, 1)), False)

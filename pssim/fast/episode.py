@@ -66,7 +66,7 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
     ns, m = H.shape
     nsm = ns * m
     want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
-    row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = kws
+    row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     upd = np.empty(G.shape[1])
     R = np.empty(n)
     states = np.empty(n, dtype=np.int64)
@@ -91,7 +91,7 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         # neighbour sets (a direct call per method: a dispatching helper in between, inlined or
         # not, measured 3-10% slower at N = 20)
         if use_grid:
-            _knn_grid_all(px, py, k, nbrs, have_nbrs[0] != 0, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys,
+            _knn_grid_all(px, py, k, nbrs, have_nbrs[0] != 0, bd, bi, cell_of, items, start_buf, xs, ys,
                           nd2, want_d2)
         else:
             _knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, nd2, want_d2)

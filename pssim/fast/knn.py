@@ -133,7 +133,7 @@ def _build_grid(px, py, per_cell, cell_of, items, start_buf, xs, ys):
 
 
 @njit(cache=True)
-def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2):
+def _knn_grid_all(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2):
     """Grid kNN of every agent (the same sets as :func:`_knn_brute_all`); nbrs in place, and with
     ``want_d2`` the squared distances into nd2 (N, k), computed as the brute force computes them.
 
@@ -203,39 +203,38 @@ def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, st
                     dx = xs[q] - xi
                     dy = ys[q] - yi
                     cnt += dx * dx + dy * dy <= thr
-            if cnt == k + 1:
-                if want_d2:
-                    for s in range(k):
-                        j = nbrs[i, s]
-                        dx = px[j] - xi
-                        dy = py[j] - yi
-                        nd2[i, s] = dx * dx + dy * dy
-                continue
-        for s in range(k):
-            bd[s] = np.inf
-            bi[s] = n
-        for cy in range(cy0, cy1 + 1):
-            for q in range(start[cy * nx + cx0], start[cy * nx + cx1 + 1]):
-                j = items[q]
-                dx = xs[q] - xi
-                dy = ys[q] - yi
-                d = dx * dx + dy * dy
-                # lexicographic (distance, index) insertion: cells are not in index order
-                if (d < bd[k - 1] or (d == bd[k - 1] and j < bi[k - 1])) and j != i:
-                    s = k - 1
-                    while s > 0 and (d < bd[s - 1] or (d == bd[s - 1] and j < bi[s - 1])):
-                        bd[s] = bd[s - 1]
-                        bi[s] = bi[s - 1]
-                        s -= 1
-                    bd[s] = d
-                    bi[s] = j
-        for s in range(1, k):
-            v = bi[s]
-            t = s
-            while t > 0 and bi[t - 1] > v:
-                bi[t] = bi[t - 1]
-                t -= 1
-            bi[t] = v
+            keep = cnt == k + 1
+        else:
+            keep = False
+        if keep:  # the same set: the output loop below reads it back from bi
+            for s in range(k):
+                bi[s] = nbrs[i, s]
+        else:
+            for s in range(k):
+                bd[s] = np.inf
+                bi[s] = n
+            for cy in range(cy0, cy1 + 1):
+                for q in range(start[cy * nx + cx0], start[cy * nx + cx1 + 1]):
+                    j = items[q]
+                    dx = xs[q] - xi
+                    dy = ys[q] - yi
+                    d = dx * dx + dy * dy
+                    # lexicographic (distance, index) insertion: cells are not in index order
+                    if (d < bd[k - 1] or (d == bd[k - 1] and j < bi[k - 1])) and j != i:
+                        s = k - 1
+                        while s > 0 and (d < bd[s - 1] or (d == bd[s - 1] and j < bi[s - 1])):
+                            bd[s] = bd[s - 1]
+                            bi[s] = bi[s - 1]
+                            s -= 1
+                        bd[s] = d
+                        bi[s] = j
+            for s in range(1, k):
+                v = bi[s]
+                t = s
+                while t > 0 and bi[t - 1] > v:
+                    bi[t] = bi[t - 1]
+                    t -= 1
+                bi[t] = v
         for s in range(k):
             j = bi[s]
             nbrs[i, s] = j
@@ -249,9 +248,9 @@ def _knn_grid_all(px, py, k, nbrs, have_prev, cd, ci, bd, bi, cell_of, items, st
 def knn_grid(px, py, k, out, nd2, want_d2):
     """k nearest other agents via a uniform grid; out (N, k) int64, ascending index (== knn_brute)."""
     n = px.shape[0]
-    _knn_grid_all(px, py, k, out, False, np.empty(n + 1), np.empty(n + 1, dtype=np.int64), np.empty(k),
-                  np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
-                  np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n), nd2, want_d2)
+    _knn_grid_all(px, py, k, out, False, np.empty(k), np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64),
+                  np.empty(n, dtype=np.int64), np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n), nd2,
+                  want_d2)
 
 
 def knn(positions: np.ndarray, k: int, method: str = "auto", d2: bool = False):
@@ -284,9 +283,8 @@ def knn(positions: np.ndarray, k: int, method: str = "auto", d2: bool = False):
 
 
 def knn_workspace(n: int, k: int) -> tuple[np.ndarray, ...]:
-    """Scratch arrays at N agents and k neighbours, allocated once per episode: (row, cd, ci, bd,
-    bi): row is :func:`_knn_brute_all`'s workspace (the compiled kernel's), (cd, ci, bd, bi,
-    cell_of, items, start_buf, xs, ys) are :func:`_knn_grid_all`'s."""
-    return (np.empty(ws_size(n, k)), np.empty(n + 16), np.empty(n + 1, dtype=np.int64), np.empty(k),
-            np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64),
-            np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))
+    """Scratch arrays at N agents and k neighbours, allocated once per episode: (row, bd, bi,
+    cell_of, items, start_buf, xs, ys); row is :func:`_knn_brute_all`'s workspace (the compiled
+    kernel's), the rest :func:`_knn_grid_all`'s."""
+    return (np.empty(ws_size(n, k)), np.empty(k), np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64),
+            np.empty(n, dtype=np.int64), np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))

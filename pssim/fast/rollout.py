@@ -70,7 +70,7 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
     k = nbrs.shape[1]
     ns, m = H.shape
     want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
-    row, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys = kws
+    row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     states = np.empty(n, dtype=np.int64)
     cum = np.empty(ns * m)
     row_cumsums(H.reshape(ns * m), cum, ns, m)
@@ -78,7 +78,7 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
     out2 = np.empty(2)
     if t0 == 0:
         if use_grid:
-            _knn_grid_all(px, py, k, nbrs, False, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
+            _knn_grid_all(px, py, k, nbrs, False, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
                           want_d2)
         else:
             _knn_brute_all(px, py, k, nbrs, False, row, nd2, want_d2)
@@ -115,7 +115,7 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
         # the new positions' neighbour sets, bounded by the last ones (a direct call per method,
         # as in the fused episode)
         if use_grid:
-            _knn_grid_all(px, py, k, nbrs, True, cd, ci, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
+            _knn_grid_all(px, py, k, nbrs, True, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
                           want_d2)
         else:
             _knn_brute_all(px, py, k, nbrs, True, row, nd2, want_d2)
