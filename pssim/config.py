@@ -114,6 +114,13 @@ def _plain(val: Any, where: str) -> Any:
     raise ConfigError(f"{where} must be a number, string, boolean or a list of those, got {val!r}")
 
 
+#: the training readings' allowed values (AgentConfig; the first of each is the default)
+AFTER_ARRIVAL = ("learn", "stop", "remove")
+EPISODE_END = ("steps", "first_arrival", "last_arrival")
+REWARD_BASELINE = ("none", "running_mean", "cone")
+GLOW = ("agent", "shared")
+
+
 @dataclass(frozen=True)
 class AgentConfig(_Section):
     """The PS agent shared by every individual (one H-matrix for the whole group).
@@ -139,6 +146,26 @@ class AgentConfig(_Section):
         cosine_heading: the heading the orientation term uses: "after" this step's turn and
             move (with the direction from the new position, the default) or "before" them
             (the heading the agent perceived with, direction from the old position).
+
+    Training readings (docs/model.md section 6.1; they change how an episode teaches H, not
+    the percept, so a policy file does not carry them and frozen rollouts ignore them):
+
+        after_arrival: what an agent does once it has arrived (first within
+            ``scenario.arrival_radius`` of the target): "learn" (as before, the default),
+            "stop" (its reward no longer enters H and it no longer marks a shared glow) or
+            "remove" (it leaves the world: no longer anybody's neighbour, no learning; the
+            episode ends when k or fewer agents remain).
+        episode_end: "steps" (the full ``scenario.steps``, the default), "first_arrival"
+            (after the step at which the first agent arrives) or "last_arrival" (after the
+            step at which every agent has arrived).
+        reward_baseline: "none" (the default); "running_mean": each learning reward minus
+            b, the running mean of the learning agents' rewards (b = the first step's mean,
+            then b <- b + baseline_rate (mean - b) after each step); "cone": a reward only
+            when the target lies inside the aligned cone (theta_th) after the move, else 0.
+        baseline_rate: the running mean's rate per step (0, 1].
+        glow: "agent" (each agent its own glow matrix, the default) or "shared" (one
+            G-matrix damped once per step and marked by every learning agent, H updated
+            with the sum of their rewards).
     """
 
     k: int = 7
@@ -155,6 +182,11 @@ class AgentConfig(_Section):
     gamma_per: str = "step"
     distance_reward: str = "scaled"
     cosine_heading: str = "after"
+    after_arrival: str = "learn"
+    episode_end: str = "steps"
+    reward_baseline: str = "none"
+    baseline_rate: float = 0.01
+    glow: str = "agent"
 
     def __post_init__(self) -> None:
         _check(isinstance(self.k, int) and self.k >= 1, f"agent.k must be an integer >= 1, got {self.k!r}")
@@ -176,6 +208,12 @@ class AgentConfig(_Section):
                f"agent.distance_reward must be 'scaled' or 'sign', got {self.distance_reward!r}")
         _check(self.cosine_heading in ("after", "before"),
                f"agent.cosine_heading must be 'after' or 'before', got {self.cosine_heading!r}")
+        for name, allowed in (("after_arrival", AFTER_ARRIVAL), ("episode_end", EPISODE_END),
+                              ("reward_baseline", REWARD_BASELINE), ("glow", GLOW)):
+            val = getattr(self, name)
+            _check(val in allowed, f"agent.{name} must be one of {', '.join(repr(a) for a in allowed)}, got {val!r}")
+        _check(isinstance(self.baseline_rate, (int, float)) and not isinstance(self.baseline_rate, bool)
+               and 0.0 < self.baseline_rate <= 1.0, f"agent.baseline_rate must be in (0, 1], got {self.baseline_rate!r}")
 
     @property
     def n_states(self) -> int:

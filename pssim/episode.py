@@ -111,7 +111,16 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
     cos_a, sin_a = np.cos(turns), np.sin(turns)
     px, py = np.ascontiguousarray(pos[:, 0]), np.ascontiguousarray(pos[:, 1])
     hx, hy = np.ascontiguousarray(head[:, 0]), np.ascontiguousarray(head[:, 1])
-    G = np.zeros((n, (9 * m + 7) // 8 * 8)) if learn else np.zeros((1, 1))
+    rules = training_rules(agent) if learn else np.zeros(4, dtype=np.int64)
+    if rules[0] == 2 and perception is not None and not getattr(perception, "exact", False):
+        raise ValueError("after_arrival = 'remove' needs the exact percept (no perception model)")
+    if rules[0] == 2:
+        knn_method = "brute"  # parked agents far away would stretch the grid
+    rstate = np.array([float(scenario.arrival_radius) ** 2, float(getattr(agent, "baseline_rate", 0.01)), 0.0, 0.0])
+    arrived = np.zeros(n, dtype=np.int64)
+    status = np.zeros(2, dtype=np.int64)
+    rows = 1 if rules[3] == 1 else n
+    G = np.zeros((rows, (9 * m + 7) // 8 * 8)) if learn else np.zeros((1, 1))
     nbrs = np.zeros((n, k), dtype=np.int64)
     have_nbrs = np.zeros(1, dtype=np.int64)
     kws = knn_workspace(n, k)
@@ -142,20 +151,36 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
                      1.0 - agent.eta, lazy, float(agent.gamma) if agent.gamma_per == "step" else 0.0,
                      float(agent.h_min), float(n) if agent.reward_aggregation == "mean" else 1.0,
                      float(agent.w_d), float(agent.w_o), agent.distance_reward == "sign",
-                     agent.cosine_heading == "before", _use_grid(knn_method, n), scale, acc, dprev, scount, acount, trace,
+                     agent.cosine_heading == "before", _use_grid(knn_method, n), scale, acc, dprev, scount, acount,
+                     arrived, rules, rstate, status, trace,
                      tp[t:t + c] if trace else no_trace, th[t:t + c] if trace else no_trace,
                      tsa[t:t + c] if trace else no_trace_i, kws, *kp.args())
-        t += c
+        t += int(status[0])
+        if status[1]:
+            break
     if learn and agent.gamma_per == "episode":
         H[...] = episode_damping(H, agent.gamma, agent.h_min)
     pos, head = np.column_stack([px, py]), np.column_stack([hx, hy])
-    dist = np.hypot(*(target_at(scenario, steps)[None, :] - pos).T)
+    keep = arrived == 0 if rules[0] == 2 else np.ones(n, dtype=bool)  # removed agents have left
+    dist = np.hypot(*(target_at(scenario, t)[None, :] - pos[keep]).T)
+    if trace:
+        tp, th, tsa = tp[:t], th[:t], tsa[:t]
     return EpisodeRecord(
-        steps=steps, mean_reward=float(acc[0]) / (n * steps) if learn else None,
-        final_polarization=polarization(head), final_mean_distance=float(dist.mean()),
+        steps=t, mean_reward=float(acc[0]) / (n * t) if learn and t else None,
+        final_polarization=polarization(head[keep]), final_mean_distance=float(dist.mean()),
         state_counts=scount, action_counts=acount, positions=pos, headings=head,
         trace={"positions": tp, "headings": th, "states": tsa[:, :, 0], "actions": tsa[:, :, 1]} if trace else {},
     )
+
+
+def training_rules(agent) -> np.ndarray:
+    """The training readings of docs/model.md section 6.1 as the kernel's int64[4] codes."""
+    from .config import AFTER_ARRIVAL, EPISODE_END, GLOW, REWARD_BASELINE
+
+    return np.array([AFTER_ARRIVAL.index(getattr(agent, "after_arrival", "learn")),
+                     EPISODE_END.index(getattr(agent, "episode_end", "steps")),
+                     REWARD_BASELINE.index(getattr(agent, "reward_baseline", "none")),
+                     GLOW.index(getattr(agent, "glow", "agent"))], dtype=np.int64)
 
 
 def train_episode(H: np.ndarray, agent, scenario, seed, **kw) -> EpisodeRecord:

@@ -153,7 +153,7 @@ def _train(cfg: Config, tdir: Path, workers: int, progress: bool, scheduler: str
                  command="reproduce calibrate")
 
 
-def _evaluate(policies: list[tuple[dict, Policy]], base: Config, N: int, seeds: list[int], steps: int,
+def evaluate_rows(policies: list[tuple[dict, Policy]], base: Config, N: int, seeds: list[int], steps: int,
               workers: int, progress: bool, scheduler: str | None, desc: str) -> list[dict[str, Any]]:
     """One row per (policy, seed): the fields, the policy figures and the rollout summary."""
     from evaluation.experiments.common import eval_scenario
@@ -221,7 +221,7 @@ def run_calibration(out: str | Path, *, readings: Sequence[str] | None = None, r
             for pr in summ["per_run"]:
                 pol = Policy.load(tdir / pr["policy"])
                 pols.append(({"name": folder, "reading": rname, "setting": setting, "run": pr["run"]}, pol))
-        rows = _evaluate(pols, base, N, seed_list, steps, workers, progress, scheduler,
+        rows = evaluate_rows(pols, base, N, seed_list, steps, workers, progress, scheduler,
                          desc="calibration: evaluate")
         res: dict[tuple[str, str], dict[str, Any]] = {}
         for rname, setting, _ in items:

@@ -36,7 +36,7 @@ from pssim.config import Config, load_preset
 from pssim.fileio import atomic_write_text, json_default, prepare_output_dir, write_csv
 from pssim.policy import Policy
 
-from .calibrate import (POLICY_KEYS, ROLLOUT_KEYS, CalibrationError, _config, _evaluate, _interval, _median,
+from .calibrate import (POLICY_KEYS, ROLLOUT_KEYS, CalibrationError, _config, evaluate_rows, _interval, _median,
                         _train, select_readings)
 from .targets import TARGETS, score
 
@@ -153,7 +153,7 @@ def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30,
     pols = [({"name": rd_name, "reading": rd_name, "setting": "moderate", "run": pr["run"]},
              Policy.load(tdir / pr["policy"])) for pr in summ["per_run"]]
     seed_list = list(range(int(first_seed), int(first_seed) + int(seeds)))
-    rows = _evaluate(pols, base, N, seed_list, steps, workers, progress, scheduler, desc="protocol: evaluate")
+    rows = evaluate_rows(pols, base, N, seed_list, steps, workers, progress, scheduler, desc="protocol: evaluate")
     per_run = per_run_figures(rows)
     dist = distributions(per_run)
     chosen = median_run({r["run"]: r["score"] for r in per_run if r["score"] is not None})

@@ -22,12 +22,15 @@ from .sense import draw_step, ring_states, sense_ring
 from .step import RENORM_EXP, glow_mark, h_update, percept_all, pick_action, renormalise_glow, reward, turn_move
 from .step import row_cumsums
 
+#: where a removed agent is parked (after_arrival "remove"): far beyond any scenario's extent
+PARK = 1e12
+
 
 @njit(cache=True)
 def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a, sin_a,
                  tx, ty, vx, vy, dt, step, t0, nsteps, cos_th, theta_th, learn,
                  q, lazy, gamma, h_min, div_n, w_d, w_o, sign_dist, cos_before, use_grid, scale, acc, dprev,
-                 scount, acount, do_trace, trace_p, trace_h, trace_sa, kws,
+                 scount, acount, arrived, rules, rstate, status, do_trace, trace_p, trace_h, trace_sa, kws,
                  perceive, use_range, r2, use_loss, loss_thr, use_berr, btab, use_terr, ttab, pst, lost, bc, bs, tc,
                  ts, nd2, lat, ring):
     """``nsteps`` steps from step t0; every array is updated in place (state persists across calls).
@@ -49,6 +52,15 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         scale: float64[2] = [c, 1/c] of the lazy glow.  acc: float64[1], the sum of rewards.
         dprev: (N,) distance to the target at the current positions (set here when t0 == 0).
         scount, acount: (9,), (m,) state and action counts.
+        arrived: (N,) int64, 1 once an agent has arrived (persists across calls).
+        rules: int64[4], the training readings of docs/model.md 6.1 (read when ``learn``):
+            after_arrival (0 learn, 1 stop, 2 remove), episode_end (0 steps, 1 first arrival,
+            2 last arrival), reward_baseline (0 none, 1 running mean, 2 cone), glow (0 per
+            agent, 1 shared: G is then (1, P)).
+        rstate: float64[4] = [arrival radius squared, baseline rate, baseline b, 1 once b is set].
+        status: int64[2] receives [steps run in this call, 1 if the episode ended early].
+            A removed agent is parked at (PARK + 1e6 i, PARK), out of every other agent's
+            neighbour set while more than k agents remain, and skipped.
         trace_p, trace_h: (nsteps, N, 2) positions/headings after each step; trace_sa:
             (nsteps, N, 2) int64 states and actions (written if do_trace).
         kws: the tuple from :func:`pssim.fast.knn.knn_workspace`.
@@ -82,6 +94,15 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
             ax = tx - px[i]
             ay = ty - py[i]
             dprev[i] = math.sqrt(ax * ax + ay * ay)
+    after = rules[0] if learn else 0
+    end = rules[1] if learn else 0
+    base_mode = rules[2] if learn else 0
+    shared = learn and rules[3] == 1
+    track = after != 0 or end != 0
+    ar2 = rstate[0]
+    rate = rstate[1]
+    status[0] = 0
+    status[1] = 0
     for ls in range(nsteps):
         t = t0 + ls
         tx0 = tx + vx * dt * t
@@ -107,7 +128,14 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         if learn and lazy:
             c = c / q
             ic = ic * q
+        if shared and not lazy:
+            for e in range(G.shape[1]):
+                G[0, e] = q * G[0, e]
         for i in range(n):
+            if after == 2 and arrived[i] != 0:  # removed: out of the world
+                R[i] = 0.0
+                acts[i] = 0
+                continue
             s = states[i]
             a = pick_action(cum, s * m, m, U[ls, i])
             scount[s] += 1
@@ -127,12 +155,42 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
                     r = reward(dprev[i], d_now, dot_b, dprev[i], w_d, w_o, step, sign_dist)
                 else:
                     r = reward(dprev[i], d_now, nhx * wx + nhy * wy, d_now, w_d, w_o, step, sign_dist)
+                if base_mode == 2 and not (nhx * wx + nhy * wy >= cos_th * d_now or d_now == 0.0):
+                    r = 0.0  # the target is outside the aligned cone after the move
                 racc += r
-                R[i] = r
-                glow_mark(G, i, s * m + a, q, c, lazy)
+                learner = after == 0 or arrived[i] == 0
+                R[i] = r if learner else 0.0
+                if shared:
+                    if learner:
+                        G[0, s * m + a] += c if lazy else 1.0
+                else:
+                    glow_mark(G, i, s * m + a, q, c, lazy)
             dprev[i] = d_now
             acts[i] = a
-        if learn:
+        if learn and base_mode == 1:
+            tot = 0.0
+            cnt = 0
+            for i in range(n):
+                if after == 0 or arrived[i] == 0:
+                    tot += R[i]
+                    cnt += 1
+            if cnt > 0:
+                mean = tot / cnt
+                if rstate[3] == 0.0:
+                    rstate[2] = mean
+                    rstate[3] = 1.0
+                b = rstate[2]
+                for i in range(n):
+                    if after == 0 or arrived[i] == 0:
+                        R[i] = R[i] - b
+                rstate[2] = b + rate * (mean - b)
+        if shared:
+            tot = 0.0
+            for i in range(n):
+                tot += R[i]
+            R[0] = tot
+            h_update(Hf, G, R[:1], upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else 1.0)
+        elif learn:
             h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else 1.0)
             if lazy and c > 2.0 ** RENORM_EXP:
                 renormalise_glow(G, ic)
@@ -146,6 +204,22 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
                 trace_p[ls, i, 1] = py[i]
                 trace_h[ls, i, 0] = hx[i]
                 trace_h[ls, i, 1] = hy[i]
+        status[0] = ls + 1
+        if track:
+            n_arr = 0
+            for i in range(n):
+                if arrived[i] == 0:
+                    wx = tx1 - px[i]
+                    wy = ty1 - py[i]
+                    if wx * wx + wy * wy <= ar2:
+                        arrived[i] = 1
+                        if after == 2:
+                            px[i] = PARK + 1e6 * i
+                            py[i] = PARK
+                n_arr += arrived[i]
+            if (end == 1 and n_arr > 0) or (end == 2 and n_arr == n) or (after == 2 and n - n_arr <= k):
+                status[1] = 1
+                break
     scale[0] = c
     scale[1] = ic
     acc[0] = racc

@@ -22,7 +22,7 @@ import numpy as np
 from .learning import agent_rewards, episode_damping, glow_update, h_update
 from .metrics import polarization
 from .motion import action_turns_rad, sample_actions
-from .percept import percept_states, vector_states
+from .percept import ALIGNED, bin_vectors, percept_states, vector_states
 
 
 class StreamRandom:
@@ -74,6 +74,14 @@ class EpisodeRecord:
     trace: dict[str, np.ndarray] = field(default_factory=dict)
 
 
+def _seq_sum(x) -> float:
+    """The sum of x added left to right from 0.0 (the fast path's order, not numpy's pairwise)."""
+    total = 0.0
+    for v in np.asarray(x, dtype=np.float64).ravel():
+        total += float(v)
+    return total
+
+
 def run_episode(world, H: np.ndarray, agent, random, steps: int | None = None, *, learn: bool = True,
                 trace: bool = False) -> EpisodeRecord:
     """One episode of ``steps`` control steps; with ``learn`` the shared ``H`` is updated in place.
@@ -82,7 +90,9 @@ def run_episode(world, H: np.ndarray, agent, random, steps: int | None = None, *
         world: a World whose scenario sets N, the target and the step length v * dt.
         H: (9, m) float64, the shared edge weights.
         agent: :class:`pssim.config.AgentConfig` (k, dtheta_deg, theta_th_deg, eta, gamma,
-            gamma_per, h_min, w_d, w_o, reward_aggregation, distance_reward, cosine_heading).
+            gamma_per, h_min, w_d, w_o, reward_aggregation, distance_reward, cosine_heading,
+            and the training readings after_arrival, episode_end, reward_baseline,
+            baseline_rate, glow of docs/model.md section 6.1, which act only with ``learn``).
         random: a :class:`StreamRandom` or :class:`FixedRandom`.
         trace: keep per-step positions, headings (after the move), states and actions.
     """
@@ -91,41 +101,82 @@ def run_episode(world, H: np.ndarray, agent, random, steps: int | None = None, *
     n, m = world.n_agents, H.shape[1]
     turns = action_turns_rad(m, agent.dtheta_deg)
     step_length = scenario.v * scenario.dt
-    G = np.zeros((n, 9, m))
+    after = getattr(agent, "after_arrival", "learn") if learn else "learn"
+    end = getattr(agent, "episode_end", "steps") if learn else "steps"
+    baseline = getattr(agent, "reward_baseline", "none")
+    rate = float(getattr(agent, "baseline_rate", 0.01))
+    shared = getattr(agent, "glow", "agent") == "shared"
+    remove = after == "remove"
+    ar2 = float(scenario.arrival_radius) ** 2
+    arrived = np.zeros(n, dtype=bool)
+    b = None  # the running-mean baseline (section 6.1), set at the first step with learners
+    G = np.zeros((9, m)) if shared else np.zeros((n, 9, m))
     obs = world.reset(random.init)
     total_reward = 0.0
     state_counts = np.zeros(9, dtype=np.int64)
     action_counts = np.zeros(m, dtype=np.int64)
     rec: dict[str, list] = {"positions": [], "headings": [], "states": [], "actions": []}
     step_gamma = agent.gamma if agent.gamma_per == "step" else 0.0
+    done = 0
     for t in range(steps):
         pc = getattr(obs, "percept", None)  # a world's perception model (docs/model.md, section 16)
+        noise = random.noise(t)
+        present = ~arrived if remove else np.ones(n, dtype=bool)  # removed agents have left the world
         if pc is None:
-            states = percept_states(obs.positions, obs.headings, obs.target, agent.k, agent.theta_th_rad,
-                                    random.noise(t))
+            states = np.zeros(n, dtype=np.int64)
+            states[present] = percept_states(obs.positions[present], obs.headings[present], obs.target, agent.k,
+                                             agent.theta_th_rad, None if noise is None else noise[present])
         else:
-            states = vector_states(pc.heading, pc.neighbour, pc.target, agent.theta_th_rad, random.noise(t))
+            if remove:
+                raise ValueError("after_arrival = 'remove' needs the exact percept (no perception model)")
+            states = vector_states(pc.heading, pc.neighbour, pc.target, agent.theta_th_rad, noise)
         actions = sample_actions(H, states, random.uniforms(t))
-        world.apply_turns(turns[actions])
+        world.apply_turns(np.where(present, turns[actions], 0.0))
         new = world.step()
         if learn:
-            R = agent_rewards(agent, obs, new, step_length)
-            G = glow_update(G, states, actions, agent.eta)
-            H[...] = h_update(H, G, R, step_gamma, agent.h_min, agent.reward_aggregation)
-            total_reward += float(R.sum())
-        state_counts += np.bincount(states, minlength=9)
-        action_counts += np.bincount(actions, minlength=m)
+            r = agent_rewards(agent, obs, new, step_length)
+            if baseline == "cone":  # a reward only with the target inside the aligned cone after the move
+                inside = bin_vectors(new.headings, new.target[None, :] - new.positions, agent.theta_th_rad) == ALIGNED
+                r = np.where(inside, r, 0.0)
+            learners = ~arrived if after in ("stop", "remove") else np.ones(n, dtype=bool)
+            R = np.where(learners, r, 0.0)
+            if baseline == "running_mean" and learners.any():
+                mean = _seq_sum(r[learners]) / int(learners.sum())
+                if b is None:
+                    b = mean
+                R = np.where(learners, r - b, 0.0)
+                b = b + rate * (mean - b)
+            if shared:
+                G = (1.0 - agent.eta) * G
+                for i in np.flatnonzero(learners):
+                    G[states[i], actions[i]] += 1.0
+                H[...] = h_update(H, G[None], np.array([_seq_sum(R)]), step_gamma, agent.h_min,
+                                  agent.reward_aggregation, n_agents=n)
+            else:
+                G = glow_update(G, states, actions, agent.eta)
+                H[...] = h_update(H, G, R, step_gamma, agent.h_min, agent.reward_aggregation)
+            total_reward += _seq_sum(r[present])
+        state_counts += np.bincount(states[present], minlength=9)
+        action_counts += np.bincount(actions[present], minlength=m)
         if trace:
             for key, val in (("positions", new.positions), ("headings", new.headings), ("states", states),
                              ("actions", actions)):
                 rec[key].append(val)
         obs = new
+        done = t + 1
+        if after != "learn" or end != "steps":
+            w = new.target[None, :] - new.positions
+            arrived |= present & (w[:, 0] * w[:, 0] + w[:, 1] * w[:, 1] <= ar2)
+            if (end == "first_arrival" and arrived.any()) or (end == "last_arrival" and arrived.all()) or \
+                    (remove and n - int(arrived.sum()) <= agent.k):
+                break
     if learn and agent.gamma_per == "episode":
         H[...] = episode_damping(H, agent.gamma, agent.h_min)
-    dist = np.hypot(*(obs.target[None, :] - obs.positions).T)
+    keep = ~arrived if remove else np.ones(n, dtype=bool)  # removed agents have left the world
+    dist = np.hypot(*(obs.target[None, :] - obs.positions[keep]).T)
     return EpisodeRecord(
-        steps=steps, mean_reward=total_reward / (n * steps) if learn else None,
-        final_polarization=polarization(obs.headings), final_mean_distance=float(dist.mean()),
+        steps=done, mean_reward=total_reward / (n * done) if learn and done else None,
+        final_polarization=polarization(obs.headings[keep]), final_mean_distance=float(dist.mean()),
         state_counts=state_counts, action_counts=action_counts, positions=obs.positions, headings=obs.headings,
         trace={key: np.array(v) for key, v in rec.items()} if trace else {},
     )

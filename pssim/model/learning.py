@@ -24,14 +24,16 @@ def glow_update(G: np.ndarray, states: np.ndarray, actions: np.ndarray, eta: flo
 
 
 def h_update(H: np.ndarray, G: np.ndarray, R: np.ndarray, gamma: float, h_min: float,
-             aggregation: str = "sum") -> np.ndarray:
+             aggregation: str = "sum", n_agents: int | None = None) -> np.ndarray:
     """The new H from the old one, every agent's glow G (N, 9, m) and reward R (N,).
 
-    ``aggregation`` "sum" adds R_i G_i over agents; "mean" divides that sum by N.
+    ``aggregation`` "sum" adds R_i G_i over agents; "mean" divides that sum by N
+    (``n_agents``, default G's first axis: a shared glow passes G (1, 9, m), the summed
+    reward (1,) and the group's N).
     """
     upd = np.tensordot(R, G, axes=1)
     if aggregation == "mean":
-        upd = upd / G.shape[0]
+        upd = upd / (G.shape[0] if n_agents is None else n_agents)
     elif aggregation != "sum":
         raise ValueError(f"aggregation must be 'sum' or 'mean', got {aggregation!r}")
     return np.maximum(H - gamma * (H - 1.0) + upd, h_min)
