@@ -1,0 +1,52 @@
+"""``pssim reproduce search``: the multi-fidelity reading search (issue 21; :mod:`evaluation.reproduce.search`)."""
+
+from __future__ import annotations
+
+from .common import emit_json, positive_float, positive_int
+from .core import add_scheduler_option
+
+
+def cmd_search(args) -> int:
+    from evaluation.reproduce.search import run_search, write_report
+
+    if args.report_only:
+        s = write_report(args.out)
+    else:
+        s = run_search(args.out, trials=args.trials, hours=args.hours, workers=args.workers, seed=args.seed,
+                       resume=args.resume, force=args.force, progress=not args.no_progress, scheduler=args.scheduler,
+                       N=args.n, train_steps=args.train_steps, eval_steps=args.steps)
+    if args.json:
+        emit_json(s)
+        return 0
+    cov = s["coverage"]
+    print(f"reproduce search -> {args.out}: trials {cov['trials']}, {cov['cpu_hours']:.2f} CPU-hours, "
+          f"highest rung {s['highest_rung']}")
+    for r in s["best"][:3]:
+        print(f"  trial {r['trial']}: objective {r['objective']:.3f}  " +
+              "  ".join(f"{k} {r.get(k):.2f}" for k in ("polarization_mean", "polarization_after_arrival",
+                                                         "entropy", "elongation_peak") if r.get(k) is not None))
+    print(f"  table: {args.out}/search.md; resume: pssim reproduce search --resume --out {args.out}")
+    return 0
+
+
+def add_parser(rsub) -> None:
+    s = rsub.add_parser("search", help="a multi-fidelity Bayesian search (Optuna TPE, successive halving) over "
+                                       "the lost numbers and the training readings; resumable (SQLite study)")
+    s.add_argument("--out", required=True, metavar="DIR", help="output folder (new or empty, unless --force/--resume)")
+    s.add_argument("--trials", type=positive_int("--trials"), default=200,
+                   help="stop when this many trials have finished, pruned or complete (default 200)")
+    s.add_argument("--hours", type=positive_float("--hours"), default=2.0,
+                   help="stop starting trials after this wall time (default 2)")
+    s.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel trials (default 2)")
+    s.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
+    s.add_argument("--n", type=positive_int("--n"), default=None, help="agents (default: the paper's 50)")
+    s.add_argument("--train-steps", type=positive_int("--train-steps"), default=None,
+                   help="steps per training episode (default: the paper's 10000)")
+    s.add_argument("--steps", type=positive_int("--steps"), default=None, help="evaluation steps (default 10000)")
+    s.add_argument("--resume", action="store_true", help="continue the study in --out (killed trials run again)")
+    s.add_argument("--force", action="store_true", help="replace a previous search in --out")
+    s.add_argument("--report-only", action="store_true", help="only rewrite trials.csv, search.json and search.md")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_scheduler_option(s)
+    s.set_defaults(func=cmd_search)
