@@ -95,6 +95,17 @@ def suggest(trial) -> dict[str, Any]:
     return p
 
 
+class CandidateSpace:
+    """A fixed list of readings instead of :func:`suggest` (a planted-reading check, or a
+    confirmation of a few readings): the trial picks one by index (picklable, module level)."""
+
+    def __init__(self, readings: Sequence[Mapping[str, Any]]):
+        self.readings = [dict(r) for r in readings]
+
+    def __call__(self, trial) -> dict[str, Any]:
+        return dict(self.readings[trial.suggest_categorical("candidate", list(range(len(self.readings))))])
+
+
 def reading_config(base: Config, reading: Mapping[str, Any], rung: Rung, *, N: int | None = None,
                    steps: int | None = None, seed: int = 0) -> Config:
     """The training config of a reading at one rung (m = 15, the paper's scenario otherwise)."""
@@ -153,6 +164,14 @@ def _storage(out: Path):
                                       engine_kwargs={"connect_args": {"timeout": 120}})
 
 
+def make_pruner():
+    """Successive halving: after rung r (reported at step 3**r) a trial goes on only while it is
+    in the best third of the trials that finished rung r so far (the first one always goes on)."""
+    import optuna
+
+    return optuna.pruners.SuccessiveHalvingPruner(min_resource=1, reduction_factor=3, min_early_stopping_rate=0)
+
+
 def _study(out: Path, seed: int, create: bool):
     import optuna
 
@@ -162,7 +181,7 @@ def _study(out: Path, seed: int, create: bool):
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     sampler = optuna.samplers.TPESampler(seed=seed, multivariate=True, group=True, n_startup_trials=16,
                                          constant_liar=True)
-    pruner = optuna.pruners.SuccessiveHalvingPruner(min_resource=1, reduction_factor=3, min_early_stopping_rate=0)
+    pruner = make_pruner()
     if create:
         return optuna.create_study(study_name="reproduce", storage=_storage(out), sampler=sampler, pruner=pruner,
                                    direction="minimize", load_if_exists=True)
@@ -170,7 +189,7 @@ def _study(out: Path, seed: int, create: bool):
 
 
 def _objective_fn(out: Path, base: Config, rungs: Sequence[Rung], settings: dict[str, Any],
-                  suggest_fn: Callable = suggest, groups=None) -> Callable:
+                  suggest_fn: Callable = suggest, groups=None, prune: bool = True) -> Callable:
     import optuna
 
     def run(trial) -> float:
@@ -189,8 +208,10 @@ def _objective_fn(out: Path, base: Config, rungs: Sequence[Rung], settings: dict
             value = float(res["objective"])
             trial.set_user_attr(f"rung_{r}", {**res, "runs": rung.runs, "episodes": rung.episodes,
                                               "seeds": rung.seeds})
-            trial.report(value, r)
-            if r < len(rungs) - 1 and trial.should_prune():
+            # rung r is reported at step 3**r: the successive-halving pruner (min_resource 1,
+            # reduction factor 3) decides rung r's promotion at exactly that step
+            trial.report(value, 3 ** r)
+            if prune and r < len(rungs) - 1 and trial.should_prune():
                 raise optuna.TrialPruned()
         return value
     return run
@@ -204,7 +225,9 @@ def _search_job(job: dict[str, Any], progress=None) -> dict[str, Any]:
     base = Config.from_dict(job["base"])
     rungs = [Rung(**r) for r in job["rungs"]]
     study = _study(out, int(job["seed"]) + 7919 * int(job["worker"]), create=False)
-    fn = _objective_fn(out, base, rungs, job["settings"])
+    space = job.get("space")
+    # a fixed list of candidates runs every rung (a confirmation, not a race)
+    fn = _objective_fn(out, base, rungs, job["settings"], space or suggest, job.get("groups"), prune=space is None)
     deadline = float(job["deadline"])
     n_done = 0
     while time.time() < deadline:
@@ -235,9 +258,14 @@ def _recover(study) -> int:
 def run_search(out: str | Path, *, trials: int = 200, hours: float = 2.0, workers: int = 2, seed: int = 0,
                resume: bool = False, force: bool = False, progress: bool = True, scheduler: str | None = None,
                rungs: Sequence[Rung] = RUNGS, N: int | None = None, train_steps: int | None = None,
-               eval_steps: int | None = None, base: Config | None = None) -> dict[str, Any]:
+               eval_steps: int | None = None, base: Config | None = None,
+               candidates: Sequence[Mapping[str, Any]] | None = None, groups=None) -> dict[str, Any]:
     """Run (or resume) the search for at most ``trials`` finished trials or ``hours`` of wall
-    time, then write trials.csv, search.json and search.md; returns the summary."""
+    time, then write trials.csv, search.json and search.md; returns the summary.
+
+    ``candidates``: search only these readings, each queued once in the given order (else
+    the whole :func:`suggest` space); ``groups``: a planted target vector
+    (:func:`.objective.planted_groups`) instead of the paper's."""
     from pssim.runner import run_jobs
 
     for name, val, low in (("trials", trials, 1), ("workers", workers, 1)):
@@ -261,9 +289,14 @@ def run_search(out: str | Path, *, trials: int = 200, hours: float = 2.0, worker
         atomic_write_text(out / "search.toml", json.dumps(plan, indent=1) + "\n")
     study = _study(out, seed, create=True)
     recovered = _recover(study) if resume else 0
+    if candidates is not None and not resume:
+        for i in range(len(candidates)):
+            study.enqueue_trial({"candidate": i})
     deadline = time.time() + float(hours) * 3600.0
     jobs = [{"out": str(out), "base": base.to_dict(), "rungs": plan["rungs"], "settings": settings, "seed": seed,
-             "worker": w, "trials": int(trials), "deadline": deadline} for w in range(int(workers))]
+             "worker": w, "trials": int(trials), "deadline": deadline,
+             "space": CandidateSpace(candidates) if candidates is not None else None, "groups": groups}
+            for w in range(int(workers))]
     t0 = time.perf_counter()
     run_jobs(_search_job, jobs, workers=int(workers), scheduler=scheduler, desc="search", unit="trial",
              progress=progress, total=int(trials), report=True)
@@ -396,5 +429,5 @@ def format_markdown(summary: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["RUNGS", "Rung", "SearchError", "suggest", "reading_config", "reading_key", "evaluate_reading",
+__all__ = ["RUNGS", "Rung", "SearchError", "CandidateSpace", "suggest", "reading_config", "reading_key", "evaluate_reading",
            "run_search", "write_report", "trial_rows", "best_rows"]

@@ -1,0 +1,122 @@
+"""``pssim reproduce search`` (issue 21): the search recovers a planted reading, resumes its
+study, and refuses bad options in one line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from evaluation.reproduce import objective as obj
+from evaluation.reproduce.search import (CandidateSpace, Rung, SearchError, evaluate_reading, reading_config,
+                                         reading_key, run_search, suggest, write_report)
+from pssim.config import load_preset
+
+RUNGS = (Rung(1, 3, 2), Rung(1, 6, 2))
+SMALL = {"N": 10, "train_steps": 150, "eval_steps": 200}
+PLANTED = {"episode_end": "first_arrival", "glow": "shared", "eta": 0.3}
+OTHERS = [{}, {"reward_baseline": "cone", "after_arrival": "stop"}]
+
+
+def _base():
+    return load_preset("paper").replace(scenario={"R0": 20.0, "target": [60.0, 60.0]})
+
+
+def test_objective_groups_merge_and_do_not_cap():
+    paper = {"polarization_aligned": 0.99, "success_rate": 1.0, "polarization_mean": 0.95,
+             "polarization_after_arrival": 0.98, "conflict_miss": 0.0, "entropy": 0.44, "deterministic_rows": 6,
+             "elongation_peak": 8.0}
+    assert obj.objective(paper) == 0.0
+    far = {**paper, "elongation_peak": 1.9}  # 6 below the interval's low end: 3 scale units
+    assert obj.group_errors(far)["queue"] == pytest.approx(3.0)
+    worse = {**paper, "elongation_peak": 0.0}
+    assert obj.group_errors(worse)["queue"] == pytest.approx(7.9 / 2.0)  # no cap at 3
+    none = {**paper, "polarization_after_arrival": None}  # nobody arrived: counts as 0, not missing
+    assert obj.group_errors(none)["coherence"] == pytest.approx(0.98 / 0.1 / 2)
+
+
+def test_pareto_front():
+    pts = [[1, 1], [0, 2], [2, 0], [2, 2], [1, 1]]
+    assert obj.pareto_front(pts) == [0, 1, 2, 4]
+
+
+def test_reading_config_applies_every_field():
+    import optuna
+
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=3))
+    for _ in range(20):
+        t = study.ask()
+        reading = suggest(t)
+        cfg = reading_config(_base(), reading, RUNGS[0])
+        for k, v in reading.items():
+            got = cfg.scenario.arrival_radius if k == "arrival_radius" else getattr(cfg.agent, k)
+            assert got == v
+        study.tell(t, 0.0)
+    assert reading_key({"a": 1, "b": 2}) == reading_key({"b": 2, "a": 1}) != reading_key({"a": 1, "b": 3})
+
+
+def test_search_recovers_a_planted_reading(tmp_path):
+    """Figures measured at reading X (trained on another seed) are the target; among three
+    candidates the search must rank X first. X is queued last, so a search that ignored the
+    readings (every candidate the same training: a tie) would rank the first candidate first."""
+    base = _base()
+    top = RUNGS[-1]
+    cfg = reading_config(base, PLANTED, top, N=SMALL["N"], steps=SMALL["train_steps"], seed=11)
+    planted = evaluate_reading(cfg, tmp_path / "planted", top, eval_steps=SMALL["eval_steps"])
+    groups = obj.planted_groups(planted["figures"])
+    s = run_search(tmp_path / "s", trials=3, hours=0.5, workers=1, progress=False, rungs=RUNGS, base=base,
+                   candidates=OTHERS + [PLANTED], groups=groups, N=SMALL["N"], train_steps=SMALL["train_steps"],
+                   eval_steps=SMALL["eval_steps"])
+    ranked = [json.loads(r["reading"]) for r in s["best"]]
+    assert ranked[0] == PLANTED, s["best"]
+    rows = (tmp_path / "s" / "trials.csv").read_text().splitlines()
+    assert len(rows) >= 1 + 3  # a header and at least one row per trial
+    # resume: the study grows, nothing is retrained from scratch
+    s2 = run_search(tmp_path / "s", trials=3, hours=0.5, workers=1, progress=False, rungs=RUNGS, base=base,
+                    candidates=OTHERS + [PLANTED], groups=groups, N=SMALL["N"],
+                    train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"], resume=True)
+    assert s2["coverage"]["trials"] == s["coverage"]["trials"]  # already 3 finished: nothing new
+
+
+def test_search_refuses_bad_options(tmp_path):
+    with pytest.raises(SearchError, match="nothing to resume"):
+        run_search(tmp_path / "none", resume=True, progress=False)
+    with pytest.raises(SearchError, match="trials"):
+        run_search(tmp_path / "x", trials=0, progress=False)
+    with pytest.raises(SearchError, match="hours"):
+        run_search(tmp_path / "x", hours=float("nan"), progress=False)
+    with pytest.raises(SearchError, match="no study.db"):
+        write_report(tmp_path)
+    (tmp_path / "busy").mkdir()
+    (tmp_path / "busy" / "mine.txt").write_text("user data")
+    with pytest.raises(SearchError, match="not empty"):
+        run_search(tmp_path / "busy", progress=False)
+    assert (tmp_path / "busy" / "mine.txt").read_text() == "user data"
+
+
+def test_candidate_space_is_picklable():
+    import pickle
+
+    sp = CandidateSpace([{"k": 3}])
+    assert pickle.loads(pickle.dumps(sp)).readings == [{"k": 3}]
+
+
+def test_the_pruner_keeps_the_best_third_at_each_rung():
+    """Rung r is reported at step 3**r; a trial worse than the best third of its rung stops."""
+    import optuna
+
+    from evaluation.reproduce.search import make_pruner
+
+    study = optuna.create_study(pruner=make_pruner())
+    decisions = []
+    for v in (0.5, 0.4, 0.3, 0.9, 0.2, 0.95):
+        t = study.ask()
+        t.report(v, 1)
+        decisions.append(t.should_prune())
+        study.tell(t, state=optuna.trial.TrialState.PRUNED) if decisions[-1] else study.tell(t, v)
+    assert decisions == [False, False, False, True, False, True]
+    t = study.ask()  # rung 1, reported at step 3: the first there goes on, a worse second one stops
+    t.report(0.1, 1)
+    t.report(0.1, 3)
+    assert not t.should_prune()
