@@ -120,3 +120,19 @@ def test_the_pruner_keeps_the_best_third_at_each_rung():
     t.report(0.1, 1)
     t.report(0.1, 3)
     assert not t.should_prune()
+
+
+def test_holdout_runs_the_held_out_claims_for_the_best_reading(tmp_path):
+    from evaluation.reproduce.holdout import run_holdout
+
+    base = _base()
+    run_search(tmp_path / "s", trials=2, hours=0.5, workers=1, progress=False, rungs=RUNGS, base=base,
+               candidates=OTHERS, N=SMALL["N"], train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"])
+    plan = {"evaluation": {"seeds": 2, "first_seed": 1000, "steps": 150}, "noise": {"sigmas": [0, 20]},
+            "scale": {"sizes": [10, 20]}}
+    s = run_holdout(tmp_path / "s", tmp_path / "h", workers=1, progress=False, plan=plan)
+    sections = {c["section"] for c in s["claims"]}
+    assert sections == {"noise", "scale"}
+    assert all(c["verdict"] in ("reproduced", "not reproduced", "not measured") for c in s["claims"])
+    assert (tmp_path / "h" / "holdout.md").read_text().startswith("# Held-out claims")
+    assert len(list((tmp_path / "h" / "policies").glob("*.json"))) == RUNGS[-1].runs

@@ -188,6 +188,14 @@ def _study(out: Path, seed: int, create: bool):
     return optuna.load_study(study_name="reproduce", storage=_storage(out), sampler=sampler, pruner=pruner)
 
 
+def load_study(out: str | Path):
+    """The study of a search folder (read-only use: reports, the held-out claims)."""
+    out = Path(out)
+    if not (out / "study.db").is_file():
+        raise SearchError(f"{out}: no study.db (not a reproduce search folder)")
+    return _study(out, 0, create=False)
+
+
 def _objective_fn(out: Path, base: Config, rungs: Sequence[Rung], settings: dict[str, Any],
                   suggest_fn: Callable = suggest, groups=None, prune: bool = True) -> Callable:
     import optuna
@@ -345,9 +353,7 @@ def best_rows(rows: list[dict[str, Any]]) -> tuple[int | None, list[dict[str, An
 def write_report(out: str | Path) -> dict[str, Any]:
     """trials.csv, search.json and search.md from the study in ``out``."""
     out = Path(out)
-    if not (out / "study.db").is_file():
-        raise SearchError(f"{out}: no study.db (not a reproduce search folder)")
-    study = _study(out, 0, create=False)
+    study = load_study(out)
     rows = trial_rows(study)
     write_csv(out / "trials.csv", rows)
     per_rung: dict[int, dict[str, Any]] = {}
@@ -430,4 +436,4 @@ def format_markdown(summary: dict[str, Any]) -> str:
 
 
 __all__ = ["RUNGS", "Rung", "SearchError", "CandidateSpace", "suggest", "reading_config", "reading_key", "evaluate_reading",
-           "run_search", "write_report", "trial_rows", "best_rows"]
+           "run_search", "write_report", "load_study", "trial_rows", "best_rows"]

@@ -29,6 +29,21 @@ def cmd_search(args) -> int:
     return 0
 
 
+def cmd_holdout(args) -> int:
+    from evaluation.reproduce.holdout import run_holdout
+
+    s = run_holdout(args.search, args.out, rank=args.rank, workers=args.workers, force=args.force,
+                    resume=args.resume, progress=not args.no_progress,
+                    only=[t.strip() for t in args.only.split(",")] if args.only else None)
+    if args.json:
+        emit_json(s)
+        return 0
+    print(f"held-out claims for trial {s['trial']} -> {args.out}/holdout.md")
+    for c in s["claims"]:
+        print(f"  {c['verdict']:<15s} {c['section']}: {c['claim']}")
+    return 0
+
+
 def add_parser(rsub) -> None:
     s = rsub.add_parser("search", help="a multi-fidelity Bayesian search (Optuna TPE, successive halving) over "
                                        "the lost numbers and the training readings; resumable (SQLite study)")
@@ -50,3 +65,15 @@ def add_parser(rsub) -> None:
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_scheduler_option(s)
     s.set_defaults(func=cmd_search)
+    h = rsub.add_parser("holdout", help="the claims kept out of the search's objective (noise, targets, group "
+                                        "size, granularity) for the search's best reading")
+    h.add_argument("--search", required=True, metavar="DIR", help="a reproduce search folder")
+    h.add_argument("--out", required=True, metavar="DIR", help="output folder (new or empty, unless --force)")
+    h.add_argument("--rank", type=int, default=0, help="which reading by the search's rule (0 = the best)")
+    h.add_argument("--only", metavar="A,B", help="only these experiments (noise, targets, scale, granularity)")
+    h.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel processes (default 2)")
+    h.add_argument("--resume", action="store_true", help="skip the experiments that finished in --out")
+    h.add_argument("--force", action="store_true", help="replace a previous result in --out")
+    h.add_argument("--no-progress", action="store_true", help="no progress bars")
+    h.add_argument("--json", action="store_true", help="print the summary as JSON")
+    h.set_defaults(func=cmd_holdout)
