@@ -212,11 +212,144 @@ def training_figure(log_paths: Sequence[Path], *, certainty: bool = True, title:
     return fig
 
 
-def plot_training(log_paths: Sequence[Path], path: Path, *, certainty: bool = True, title: str = "") -> Path:
+def plot_training(log_paths: Sequence[Path], path: Path, *, certainty: bool = True, title: str = "",
+                  probabilities: bool = True) -> Path:
     """Training curves of every run's log.csv: mean reward per agent-step, entropy and (optional)
     certainty per episode, the median over runs with a shaded 2.5-97.5 percentile band; title,
-    axis labels and a legend below the axes."""
+    axis labels and a legend below the axes.
+
+    With ``probabilities`` (the default), when ``path`` lies in the training folder itself (every
+    log is ``FOLDER/run_XXX/log.csv`` and ``path`` is in ``FOLDER``) and every run has its
+    ``probabilities.csv``, ``probabilities.png`` (:func:`plot_probabilities`) is written beside it."""
     fig = training_figure(log_paths, certainty=certainty, title=title)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    folder = Path(path).parent
+    probs = [Path(lp).parent / "probabilities.csv" for lp in log_paths]
+    if (probabilities and log_paths and all(Path(lp).parent.parent.resolve() == folder.resolve() for lp in log_paths)
+            and all(p.is_file() for p in probs)):
+        plot_probabilities(probs, folder / "probabilities.png", dtheta_deg=_training_dtheta(folder))
     return Path(path)
+
+
+def read_probabilities(prob_paths: Sequence[Path]) -> tuple[np.ndarray, np.ndarray, int]:
+    """Every run's ``probabilities.csv`` (:mod:`pssim.training`) on a common episode axis.
+
+    Returns (episodes (E,), P (runs, E, 9, m) with NaN where a run has no row for an episode, m)."""
+    import csv
+
+    tables = []
+    m = None
+    for pp in prob_paths:
+        with open(pp, newline="", encoding="utf-8") as fh:
+            header = next(csv.reader(fh), None)
+        if not header or header[0] != "episode" or (len(header) - 1) % 9:
+            raise ValueError(f"{pp}: not a pssim probabilities.csv (header {header[:3] if header else header})")
+        mm = (len(header) - 1) // 9
+        if m is not None and mm != m:
+            raise ValueError(f"{pp}: {mm} actions per state, the other runs have {m}")
+        m = mm
+        data = np.loadtxt(pp, delimiter=",", skiprows=1, ndmin=2)
+        tables.append(data.reshape(-1, 1 + 9 * m))
+    if m is None:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 0, 9, 1)), 1
+    eps = np.unique(np.concatenate([t[:, 0] for t in tables])).astype(np.int64)
+    P = np.full((len(tables), len(eps), 9, m), np.nan)
+    for i, t in enumerate(tables):
+        if len(t):
+            P[i, np.searchsorted(eps, t[:, 0].astype(np.int64))] = t[:, 1:].reshape(-1, 9, m)
+    return eps, P, m
+
+
+def probabilities_figure(prob_paths: Sequence[Path], *, dtheta_deg: float | None = None, title: str = "",
+                         max_points: int = 2000):
+    """The figure of :func:`plot_probabilities` (a matplotlib Figure; the caller closes it).
+
+    A 3 x 3 grid laid out like the percept (rows: neighbours right / aligned / left; columns:
+    target right / aligned / left). Each panel stacks p(a|s) of every action over the episodes,
+    the mean over runs (a mean of distributions is one, so the stack fills [0, 1]); colour is the
+    action's turn (blue right, red left, grey straight). With several runs a dashed line gives
+    the median over runs of the row's largest probability: high dashes over a mixed stack mean
+    the runs each settled, but on different actions (the urn-like lock-in of a row whose
+    actions all earn about the same reward)."""
+    import warnings
+
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from matplotlib.lines import Line2D
+
+    eps, P, m = read_probabilities(prob_paths)
+    n = P.shape[0]
+    if dtheta_deg is None:
+        turns = np.arange(m) - (m - 1) / 2  # in units of dtheta
+        unit = "dtheta"
+    else:
+        turns = action_turns_deg(m, dtheta_deg)
+        unit = "deg"
+    tmax = max(float(np.abs(turns).max()), 1e-12)
+    norm = Normalize(-tmax, tmax)
+    cmap = plt.get_cmap("coolwarm")
+    colors = [(0.75, 0.75, 0.75, 1.0) if t == 0 else cmap(norm(t)) for t in turns]
+    if len(eps) > max_points:  # thin the episode axis for drawing only
+        keep = np.unique(np.linspace(0, len(eps) - 1, max_points).round().astype(int))
+        eps, P = eps[keep], P[:, keep]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(P, axis=0) if n else P.sum(axis=0)  # (E, 9, m)
+        top = np.nanmedian(np.nanmax(P, axis=3), axis=0) if n else None  # (E, 9)
+    fig, axes = plt.subplots(3, 3, figsize=(12, 8.6), sharex=True, sharey=True, layout="constrained")
+    for s in range(9):
+        ax = axes[s // 3, s % 3]
+        if len(eps):
+            ax.stackplot(eps, mean[:, s, :].T, colors=colors, edgecolor="white", lw=0.25)
+            if n > 1:
+                ax.plot(eps, top[:, s], color="black", lw=0.9, ls="--")
+            last = P[:, -1, s, :]
+            ok = ~np.isnan(last).any(axis=1)
+            if ok.any():
+                fa = np.argmax(last[ok], axis=1)
+                mode = int(np.bincount(fa, minlength=m).argmax())
+                note = (f"final most likely turn {turns[mode]:+g} {unit}" +
+                        (f" in {int((fa == mode).sum())}/{int(ok.sum())} runs" if n > 1 else
+                         f" (p {last[ok][0, mode]:.2f})"))
+                ax.text(0.02, 0.03, note, transform=ax.transAxes, fontsize=7,
+                        bbox={"facecolor": "white", "alpha": 0.75, "lw": 0, "pad": 1.5})
+        else:
+            ax.text(0.5, 0.5, "no episodes logged", transform=ax.transAxes, ha="center", va="center", color="0.4")
+        ax.set_title(f"{s}: {state_name(s)}" + ("  [conflict]" if s in (2, 6) else ""), fontsize=8)
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.25)
+        if s % 3 == 0:
+            ax.set_ylabel("p(action | state)", fontsize=8)
+        if s // 3 == 2:
+            ax.set_xlabel("episode", fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig.colorbar(ScalarMappable(norm=norm, cmap=cmap), ax=axes, shrink=0.6, label=f"action's turn ({unit}, + = left)")
+    stack = f"stacked: p(a|s), mean over {n} run{'s' if n != 1 else ''}"
+    handles = [Line2D([], [], color="0.5", lw=6, label=stack)]
+    if n > 1:
+        handles.append(Line2D([], [], color="black", lw=0.9, ls="--",
+                              label="median over runs of the row's largest p (each run's certainty)"))
+    fig.legend(handles=handles, loc="outside lower center", ncols=2, fontsize=8, frameon=False)
+    fig.suptitle(title or "Action probabilities per state over the training episodes", fontsize=10)
+    return fig
+
+
+def plot_probabilities(prob_paths: Sequence[Path], path: Path, *, dtheta_deg: float | None = None,
+                       title: str = "") -> Path:
+    """Every run's per-episode action probabilities (``run_*/probabilities.csv``) as the 3 x 3
+    grid of :func:`probabilities_figure`, written as a PNG."""
+    fig = probabilities_figure(prob_paths, dtheta_deg=dtheta_deg, title=title)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def _training_dtheta(folder: Path) -> float | None:
+    import json
+
+    try:
+        manifest = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
+        return float(manifest["config"]["agent"]["dtheta_deg"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None

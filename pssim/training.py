@@ -5,6 +5,7 @@ Layout of a training folder::
     DIR/manifest.json            config, command, pssim version, runs (written first)
     DIR/config.toml              the resolved config, readable
     DIR/run_000/log.csv          one row per episode
+    DIR/run_000/probabilities.csv  one row per episode: p(a|s) of H after it (p_s{s}_a{a}, 6 digits)
     DIR/run_000/checkpoint.json  H after the last checkpointed episode (atomic)
     DIR/run_000/snapshots/policy_ep000500.json
     DIR/run_000/policy.json      H after the last episode
@@ -43,8 +44,11 @@ log = logging.getLogger(__name__)
 LOG_FIELDS = ["episode", "mean_reward", "entropy", "certainty", "final_polarization",
               "final_mean_distance", "seconds"]
 
+#: per-episode probability log of each run: ``episode`` and the 9 x m p(a|s) of H after that episode
+PROB_FILE = "probabilities.csv"
+
 #: what a training writes into its folder (``--force`` removes these and nothing else)
-OWNED = ("run_*", "manifest.json", "config.toml", "summary.json", "training.png")
+OWNED = ("run_*", "manifest.json", "config.toml", "summary.json", "training.png", "probabilities.png")
 
 #: training options that may grow on resume (more episodes, more runs); every other must match
 GROWABLE = ("episodes", "runs")
@@ -171,6 +175,33 @@ def _truncate_log(path: Path, rows: int) -> None:
     atomic_write_text(path, "".join(keep))
 
 
+def probability_fields(m: int) -> list[str]:
+    """The columns of ``probabilities.csv``: ``episode``, then ``p_s{s}_a{a}`` state by state."""
+    return ["episode"] + [f"p_s{s}_a{a}" for s in range(9) for a in range(m)]
+
+
+def probability_row(episode: int, H: np.ndarray) -> list[str]:
+    """One ``probabilities.csv`` row: the ECM table p(a|s) = h[s,a] / sum_b h[s,b] to 6 significant digits
+    (a 5000-episode run of m = 15 writes about 6 MB; the exact H is in the checkpoint and policy files)."""
+    P = H / H.sum(axis=1, keepdims=True)
+    return [str(episode)] + [f"{p:.6g}" for p in P.ravel()]
+
+
+def _truncate_episodes(path: Path, done: int) -> None:
+    """Keep the header and the rows of episodes 1..``done`` (the rows after the last checkpoint,
+    and a line a killed process left half written, go), as :func:`_truncate_log` does for log.csv."""
+    if not path.exists():
+        return
+    with open(path, newline="", encoding="utf-8") as fh:
+        lines = fh.readlines()
+
+    def episode(line: str) -> int | None:
+        head = line.split(",", 1)[0]
+        return int(head) if head.isdigit() and line.endswith("\n") else None
+    keep = lines[:1] + [ln for ln in lines[1:] if (e := episode(ln)) is not None and e <= done]
+    atomic_write_text(path, "".join(keep))
+
+
 def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel", command: str | None = None,
               progress: Callable[[int], None] | None = None, world: dict[str, Any] | None = None,
               init: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -199,6 +230,11 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
         write_csv(log_path, [], LOG_FIELDS)
     else:
         _truncate_log(log_path, done)
+    prob_path, prob_fields = rdir / PROB_FILE, probability_fields(cfg.agent.m)
+    if done == 0 or not prob_path.exists():
+        write_csv(prob_path, [], prob_fields)
+    else:
+        _truncate_episodes(prob_path, done)
     if progress is not None and done:
         progress(done)
     fn = episode_function(backend, world)
@@ -220,6 +256,7 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
                               repr(average_certainty(H)), repr(float(stats["final_polarization"])),
                               repr(float(stats.get("final_mean_distance", float("nan")))), f"{secs:.4f}"]],
                   LOG_FIELDS, append=True)
+        write_csv(prob_path, [probability_row(ep + 1, H)], prob_fields, append=True)
         n_done = ep + 1
         if n_done in snapshots:
             Policy.from_agent_config(cfg.agent, H.copy(), provenance(n_done)).save(

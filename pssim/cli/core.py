@@ -354,6 +354,13 @@ def cmd_inspect(args) -> int:
     from ..interpret import format_table, inspect_policy
 
     policy = _policy_arg(args.policy)
+    if not args.diagnostics:
+        given = [opt for opt, val in (("--seeds", args.seeds), ("--steps", args.steps), ("--preset", args.preset),
+                                      ("--sample", args.sample)) if val is not None]
+        if given:
+            raise PssimError(f"{given[0]} sets the rollouts of --diagnostics; add --diagnostics")
+    elif args.diff:
+        raise PssimError("--diagnostics reads one policy; run it without --diff")
     if args.diff:
         from ..interpret import format_diff, policy_diff
 
@@ -378,6 +385,8 @@ def cmd_inspect(args) -> int:
         except OSError as exc:
             raise OutputExistsError(f"cannot write {heat}: {exc.strerror}") from None
         info["heatmap"] = str(heat)
+    if args.diagnostics:
+        info["diagnostics"] = _inspect_diagnostics(policy, args)
     if args.json:
         _emit_json(info)
         return 0
@@ -408,7 +417,29 @@ def cmd_inspect(args) -> int:
               if verdict in ("target", "neighbours") else f"conflict state {s}: goes {verdict}")
     if heat:
         print(f"heatmap: {heat}")
+    if args.diagnostics:
+        from ..diagnostics import format_diagnostics
+
+        print()
+        print(format_diagnostics(info["diagnostics"]))
     return 0
+
+
+def _inspect_diagnostics(policy: Policy, args) -> dict[str, Any]:
+    """:func:`pssim.diagnostics.visit_diagnostics` of ``policy`` in the ``--preset`` scenario (default
+    paper) with the preset's reward readings and the policy's k, m, dtheta and theta_th."""
+    from ..diagnostics import DEFAULT_SAMPLE, visit_diagnostics
+
+    preset = args.preset or "paper"
+    cfg = load_preset(preset).replace(agent={"k": policy.k, "m": policy.m, "dtheta_deg": policy.dtheta_deg,
+                                             "theta_th_deg": policy.theta_th_deg})
+    if policy.k >= cfg.scenario.N:
+        raise PssimError(f"--diagnostics: the policy's k = {policy.k} needs more than the {cfg.scenario.N} agents "
+                         f"of --preset {preset}")
+    d = visit_diagnostics(policy, cfg.scenario, cfg.agent, range(args.seeds or 2), args.steps,
+                          sample=args.sample or DEFAULT_SAMPLE)
+    d["preset"] = preset
+    return d
 
 
 # -- bench --------------------------------------------------------------------------------
@@ -503,6 +534,17 @@ def register(sub) -> None:
     p.add_argument("--heatmap", help="write the probability table as a PNG heatmap here")
     p.add_argument("--force", action="store_true", help="overwrite an existing --heatmap file")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--diagnostics", action="store_true",
+                   help="learning diagnostics from frozen rollouts: per-state visits before / after the agent's own "
+                        "arrival, the mean |target angle| there, and the reward spread between actions (the one-step "
+                        "reward every action would have earned at sampled visits)")
+    p.add_argument("--seeds", type=_positive_int("--seeds"), help="--diagnostics: rollout seeds 0..N-1 (default 2)")
+    p.add_argument("--steps", type=_positive_int("--steps"),
+                   help="--diagnostics: steps per rollout (default: the preset's, 10,000 for paper)")
+    p.add_argument("--preset", help="--diagnostics: scenario and reward readings, a preset name or TOML path "
+                                    "(default paper; k, m, dtheta and theta_th are the policy's)")
+    p.add_argument("--sample", type=_positive_int("--sample"),
+                   help="--diagnostics: visits per state, phase and seed for the reward spread (default 1000)")
     p.set_defaults(func=cmd_inspect)
 
     p = sub.add_parser("bench", help="measure agent-steps per second of the fast path against the reference model")
