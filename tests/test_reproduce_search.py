@@ -136,3 +136,21 @@ def test_holdout_runs_the_held_out_claims_for_the_best_reading(tmp_path):
     assert all(c["verdict"] in ("reproduced", "not reproduced", "not measured") for c in s["claims"])
     assert (tmp_path / "h" / "holdout.md").read_text().startswith("# Held-out claims")
     assert len(list((tmp_path / "h" / "policies").glob("*.json"))) == RUNGS[-1].runs
+
+
+def test_report_section_gives_each_central_claim_a_verdict_that_can_fail(tmp_path):
+    from evaluation.reproduce.report import search_section
+
+    def write(best):
+        srch = {"format": "pssim-reproduce-search", "rule": "r", "rungs": [{"runs": 1, "episodes": 2, "seeds": 3}],
+                "highest_rung": 0, "coverage": {"trials": {"COMPLETE": 1}, "cpu_hours": 0.1, "episodes": 2},
+                "best": [best], "top_rung": [best]}
+        (tmp_path / "search.json").write_text(json.dumps(srch))
+        return "\n".join(search_section(tmp_path))
+
+    good = {"trial": 0, "reading": "{}", "polarization_mean": 0.95, "polarization_after_arrival": 0.97,
+            "conflict_miss": 0.1, "entropy": 0.5, "deterministic_rows": 6, "elongation_peak": 8.0}
+    text = write(good)
+    assert text.count("reproduced at search scale") == 6 and "not found" not in text.split("| claim")[1]
+    text = write({**good, "polarization_after_arrival": 0.08, "elongation_peak": 3.7})
+    assert text.count("reproduced at search scale") == 4 and text.count("| not found |") == 2

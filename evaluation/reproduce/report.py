@@ -147,9 +147,97 @@ def _rule_table(pdir: Path, prot: dict[str, Any]) -> list[str]:
     return out
 
 
+#: the central claims of issue 21 the search's section gives a verdict: (label, figure, paper, tolerance)
+CENTRAL = (("whole-run mean polarization", "polarization_mean", 0.95, 0.025),
+           ("polarization after arrival (the group circles as one body)", "polarization_after_arrival", 0.98, 0.05),
+           ("conflict states take actions 9 / 5 with p = 1 (miss, 0 = exact)", "conflict_miss", 0.0, 0.25),
+           ("average entropy (m = 15), nats", "entropy", 0.44, 0.125),
+           ("deterministic states (of 9)", "deterministic_rows", 6.0, 0.75),
+           ("peak elongation before arrival (the queue)", "elongation_peak", (7.9, 8.3), 1.0))
+
+
+def _near(paper, value, tol) -> bool:
+    if value is None:
+        return False
+    if isinstance(paper, tuple):
+        return paper[0] - tol <= value <= paper[1] + tol
+    return abs(value - paper) <= tol
+
+
+def _dist(paper, value) -> float:
+    if value is None:
+        return math.inf
+    if isinstance(paper, tuple):
+        return max(0.0, paper[0] - value, value - paper[1])
+    return abs(value - paper)
+
+
+def search_section(search: str | Path, holdout: str | Path | None = None,
+                   tables: str | Path | None = None) -> list[str]:
+    """Section 0 of REPRODUCTION.md: the reading search's verdict on each central claim, its
+    coverage, the best reading's held-out claims and the rule tables that give the figures."""
+    sp = Path(search)
+    srch = _load(sp / "search.json" if sp.is_dir() else sp, "pssim-reproduce-search")
+    hold = None
+    if holdout is not None:
+        hp = Path(holdout)
+        hold = _load(hp / "holdout.json" if hp.is_dir() else hp, "pssim-reproduce-holdout")
+    cov = srch["coverage"]
+    rungs = srch.get("rungs") or []
+    hi = srch.get("highest_rung")
+    top = rungs[hi] if hi is not None and hi < len(rungs) else {}
+    scale = (f"search rung {hi}: {top.get('runs')} runs x {top.get('episodes')} episodes x 10000 steps, "
+             f"{top.get('seeds')} seeds each" if top else "search")
+    best = srch["best"][0] if srch.get("best") else {}
+    rung_text = "; ".join(f"{r['runs']} x {r['episodes']}" for r in rungs)
+    trials = sum(cov["trials"].values())
+    lines = ["## 0. The reading search (issue 21)", "",
+             f"`pssim reproduce search` (evaluation/reproduce/search.py): Optuna's multivariate TPE over every lost "
+             f"number and the training readings of docs/model.md 6.1 at once, with successive halving over "
+             f"{len(rungs)} rungs ({rung_text}; runs x episodes). "
+             f"Coverage: {trials} trials ({', '.join(f'{k.lower()} {v}' for k, v in sorted(cov['trials'].items()))}), "
+             f"{cov['cpu_hours']:.1f} CPU-hours, {cov['episodes']} episodes trained "
+             f"(the calibration study: 84,000). The best reading by the rule fixed before the search "
+             f"({srch['rule']}) is trial {best.get('trial')}: `{best.get('reading')}`.", "",
+             "A verdict needs the figure within the tolerance of the paper's (half a scale unit) for the best "
+             "reading; *not found* says the search's coverage did not find it, which is not a proof that no "
+             "reading gives it. The last column is the closest value any trial at that rung reached, with its "
+             "trial (a different reading per column: no single reading is claimed by it).", "",
+             "| claim | paper | best reading | verdict | closest of any trial | scale |", "|---|---|---|---|---|---|"]
+    rows = srch.get("top_rung") or srch.get("best") or []
+    for label, key, paper, tol in CENTRAL:
+        val = best.get(key)
+        closest = min(rows, key=lambda r: _dist(paper, r.get(key)), default=None)
+        ptxt = f"{paper[0]:g}-{paper[1]:g}" if isinstance(paper, tuple) else f"{paper:g}"
+        verdict = "reproduced at search scale" if _near(paper, val, tol) else "not found"
+        ctxt = "-" if closest is None else f"{_fmt(closest.get(key))} (trial {closest['trial']})"
+        lines.append(f"| {label} | {ptxt} | {_fmt(val)} | {verdict} | {ctxt} | {scale} |")
+    if hold is not None:
+        held = [c for c in hold["claims"]]
+        n_ok = sum(c["verdict"] == "reproduced" for c in held)
+        lines += ["", f"Claims kept out of the objective, for the best reading (trial {hold['trial']}, "
+                      f"{hold['policies']} policies; `pssim reproduce holdout`): {n_ok} of {len(held)} reproduced.", "",
+                  "| claim | paper | ours | verdict |", "|---|---|---|---|"]
+        lines += [f"| {c['section']}: {c['claim']} | {c['paper']} | {c['ours']} | {c['verdict']} |" for c in held]
+    if tables is not None:
+        tp = Path(tables)
+        tab = _load(tp / "tables.json" if tp.is_dir() else tp)
+        if tab is not None:
+            lines += ["", "Rule tables (`pssim reproduce tables`, mirror-symmetric 9-state tables scored on the "
+                          "same objective): see `" + str(tables) + "` for the tables and their figures."]
+            bt = (tab.get("best") or [None])[0]
+            if isinstance(bt, dict):
+                lines.append("Best table: " + ", ".join(f"{k} {_fmt(bt.get(k))}" for k in
+                                                        ("objective", "polarization_mean", "polarization_after_arrival",
+                                                         "elongation_peak") if k in bt) + ".")
+    return lines + [""]
+
+
 def build_report(calibration: str | Path, protocol: str | Path | None = None, queue: str | Path | None = None,
                  out: str | Path | None = None, experiments: str | Path | None = None,
-                 moderate: str | Path | None = None, notes: str | Path | None = None) -> str:
+                 moderate: str | Path | None = None, notes: str | Path | None = None,
+                 search: str | Path | None = None, holdout: str | Path | None = None,
+                 tables: str | Path | None = None) -> str:
     cal = _load(calibration, "pssim-calibration")
     prot = _load(protocol, "pssim-protocol")
     que = _load(queue)
@@ -169,6 +257,7 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
              "the figure's scale of it (a drop claimed against the moderate setting must also be a drop here); "
              "*depends on a lost number* when another reading of the lost numbers reproduces it; else *not "
              "reproduced*.", "",
+             *(search_section(search, holdout, tables) if search is not None else []),
              "## 1. Calibration of the lost numbers", "",
              f"{len(readings)} readings, each {sc['runs']} runs x {sc['episodes']} episodes x {sc['train_steps']} "
              f"steps at N = {sc['N']}, every final H evaluated on {len(sc['eval_seeds'])} seeds x "

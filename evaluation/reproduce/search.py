@@ -382,6 +382,7 @@ def write_report(out: str | Path) -> dict[str, Any]:
         "objective": {g: [{"key": t.key, "paper": t.paper, "scale": t.scale} for t in terms]
                       for g, terms in obj.GROUPS.items()},
         "highest_rung": hi, "best": ranked[:5], "pareto_front": front_rows,
+        "top_rung": [{k: r.get(k) for k in ("trial", "objective") + obj.FIGURE_KEYS} for r in ranked],
     }
     atomic_write_text(out / "search.json", json.dumps(summary, indent=1, default=json_default) + "\n")
     atomic_write_text(out / "search.md", format_markdown(summary))

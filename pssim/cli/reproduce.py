@@ -92,7 +92,8 @@ def cmd_report(args) -> int:
     from evaluation.reproduce.report import build_report
 
     build_report(args.calibration, args.protocol, args.queue, out=args.out, experiments=args.experiments,
-                 moderate=args.moderate, notes=args.notes)
+                 moderate=args.moderate, notes=args.notes, search=args.search, holdout=args.holdout,
+                 tables=args.tables)
     print(f"wrote {args.out}")
     return 0
 
@@ -158,6 +159,9 @@ def register(sub) -> None:
     w.add_argument("--experiments", metavar="DIR", help="`reproduce experiments` folder (its experiments.json)")
     w.add_argument("--moderate", metavar="PATH", help="protocol result at the experiments' training scale (the "
                                                       "moderate m = 15 / balanced reference of the contrast claims)")
+    w.add_argument("--search", metavar="PATH", help="`reproduce search` folder or its search.json (section 0)")
+    w.add_argument("--holdout", metavar="PATH", help="`reproduce holdout` folder or its holdout.json")
+    w.add_argument("--tables", metavar="PATH", help="`reproduce tables` folder or its tables.json")
     w.add_argument("--out", default="REPRODUCTION.md", help="the Markdown file to write (default REPRODUCTION.md)")
     w.set_defaults(func=cmd_report)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
