@@ -154,3 +154,22 @@ def test_report_section_gives_each_central_claim_a_verdict_that_can_fail(tmp_pat
     assert text.count("reproduced at search scale") == 6 and "not found" not in text.split("| claim")[1]
     text = write({**good, "polarization_after_arrival": 0.08, "elongation_peak": 3.7})
     assert text.count("reproduced at search scale") == 4 and text.count("| not found |") == 2
+
+
+def test_report_gives_the_distance_to_the_nearest_rule_table(tmp_path):
+    from evaluation.reproduce.tables import symmetric_table
+    from pssim.policy import Policy
+
+    base = _base()
+    run_search(tmp_path / "s", trials=1, hours=0.5, workers=1, progress=False, rungs=RUNGS[:1], base=base,
+               candidates=[{}], N=SMALL["N"], train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"])
+    best = tmp_path / "tabs" / "best"
+    best.mkdir(parents=True)
+    Policy(symmetric_table([9, 5, 9, 9], 15) + 1e-9).save(best / "table_00.json")
+    # the learned H itself as a second table: its distance must be 0 and it must be the nearest
+    learned = Policy.load(next((tmp_path / "s" / "trials").glob("*/run_000/policy.json")))
+    learned.save(best / "table_01.json")
+    s = write_report(tmp_path / "s", tables=tmp_path / "tabs")
+    assert s["best"][0]["nearest_table"] == "table_01"
+    assert s["best"][0]["table_distance"] == pytest.approx(0.0, abs=1e-12)
+    assert "nearest rule table" in (tmp_path / "s" / "search.md").read_text()

@@ -350,8 +350,26 @@ def best_rows(rows: list[dict[str, Any]]) -> tuple[int | None, list[dict[str, An
     return hi, sel
 
 
-def write_report(out: str | Path) -> dict[str, Any]:
-    """trials.csv, search.json and search.md from the study in ``out``."""
+def table_distances(out: Path, rows: Sequence[dict[str, Any]], tables: str | Path) -> None:
+    """Each row's learned H against the rule tables of ``pssim reproduce tables`` (``tables``:
+    its folder): the median over the row's final policies of the distance to the nearest table
+    (mean total variation per state, :func:`.tables.table_distance`) and that table's name, so a
+    reader sees whether learning approaches a table that gives the paper's figures."""
+    from .tables import load_tables, nearest_table
+
+    tabs = load_tables(tables)
+    for r in rows:
+        pols = [Policy.load(f) for f in sorted((out / "trials" / str(r["key"])).glob("run_*/policy.json"))]
+        near = [nearest_table(p, tabs) for p in pols if p.m == tabs[0][1].m]
+        if near:
+            r["table_distance"] = float(np.median([n["distance"] for n in near]))
+            names = [n["name"] for n in near]
+            r["nearest_table"] = max(set(names), key=names.count)
+
+
+def write_report(out: str | Path, tables: str | Path | None = None) -> dict[str, Any]:
+    """trials.csv, search.json and search.md from the study in ``out`` (with ``tables``, a
+    ``reproduce tables`` folder: each best reading's distance to the nearest rule table)."""
     out = Path(out)
     study = load_study(out)
     rows = trial_rows(study)
@@ -368,6 +386,8 @@ def write_report(out: str | Path) -> dict[str, Any]:
     for t in study.get_trials(deepcopy=False):
         states[t.state.name] = states.get(t.state.name, 0) + 1
     hi, ranked = best_rows(rows)
+    if tables is not None:
+        table_distances(out, ranked[:5], tables)
     front_rows = []
     if ranked:
         pts = [[r[f"error_{g}"] for g in obj.GROUP_NAMES] for r in ranked]
@@ -427,6 +447,11 @@ def format_markdown(summary: dict[str, Any]) -> str:
         lines.append("| " + " | ".join([str(r["trial"]), _f(r["objective"])] +
                                        [_f(r[f"error_{g}"]) for g in obj.GROUP_NAMES] +
                                        [_f(r.get(k)) for k in keys]) + " |")
+    near = [r for r in summary["best"] if "table_distance" in r]
+    if near:
+        lines += ["", "Distance of each best reading's learned H to the nearest rule table of `reproduce tables` "
+                      "(median over its runs; mean total variation per state, 0 = the table, 1 = no state alike):", ""]
+        lines += [f"- trial {r['trial']}: {r['table_distance']:.2f} to {r['nearest_table']}" for r in near]
     lines += ["", "## Pareto front over the four groups (at the highest rung)", ""]
     for r in summary["pareto_front"]:
         errs = ", ".join(f"{g} {r[f'error_{g}']:.2f}" for g in obj.GROUP_NAMES)

@@ -10,7 +10,7 @@ def cmd_search(args) -> int:
     from evaluation.reproduce.search import run_search, write_report
 
     if args.report_only:
-        s = write_report(args.out)
+        s = write_report(args.out, tables=args.tables)
     else:
         s = run_search(args.out, trials=args.trials, hours=args.hours, workers=args.workers, seed=args.seed,
                        resume=args.resume, force=args.force, progress=not args.no_progress, scheduler=args.scheduler,
@@ -61,6 +61,8 @@ def add_parser(rsub) -> None:
     s.add_argument("--resume", action="store_true", help="continue the study in --out (killed trials run again)")
     s.add_argument("--force", action="store_true", help="replace a previous search in --out")
     s.add_argument("--report-only", action="store_true", help="only rewrite trials.csv, search.json and search.md")
+    s.add_argument("--tables", metavar="DIR", help="with --report-only: a `reproduce tables` folder; each best "
+                                                   "reading's distance to the nearest rule table")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_scheduler_option(s)
