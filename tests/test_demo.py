@@ -9,6 +9,8 @@ from pathlib import Path
 import cv2
 import pytest
 
+from pssim.rollout import rollout
+
 N, STEPS, EVERY, W, H = 8, 40, 4, 320, 240  # --fast: 320x240, every 4th step
 FRAMES = STEPS // EVERY + 1  # step 0 included
 
@@ -24,7 +26,32 @@ def demo(tmp_path_factory, request):
            str(pol), "--out", str(out), "--json", "--no-progress"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr
-    return {"out": out, "cmd": cmd, "summary": json.loads(proc.stdout)}
+    return {"out": out, "cmd": cmd, "summary": json.loads(proc.stdout), "policy": Policy(target_seeking_H())}
+
+
+def _twin_world():
+    from pssim.kinematic import KinematicWorld
+    from robots.spec import load_robot
+    from robots.world import robot_scenario
+
+    return KinematicWorld(robot_scenario(load_robot("epuck"), N, steps=STEPS))
+
+
+def _pybullet_world():
+    from robots.spec import load_robot
+    from robots.world import PyBulletWorld, robot_scenario
+
+    return PyBulletWorld(robot_scenario(load_robot("epuck"), N, steps=STEPS), "epuck")
+
+
+def _key_figures(summary):
+    """The demo summary's figures of one run: rounded to 3 places, the first arrival in seconds."""
+    out = {k: round(summary[k], 3) if isinstance(summary[k], float) else summary[k]
+           for k in ("polarization_aligned", "polarization_steady_mean", "elongation_steady", "elongation_peak",
+                     "arrived_fraction", "final_centroid_distance")}
+    fa = summary["first_arrival"]
+    out["first_arrival_s"] = None if fa is None else round(fa * 0.1, 1)
+    return out
 
 
 def _decode(path):
@@ -63,16 +90,23 @@ def test_summary_json_on_stdout_and_on_disk(demo):
     assert s["robot"] == "epuck" and s["frames"] == FRAMES and s["size"] == [W, H] and s["every"] == EVERY
     assert s["seconds_simulated"] == pytest.approx(STEPS * 0.1)
     assert 0 < s["wall_seconds"] < 180
-    for run in ("video_run", "twin_run"):
-        f = s[run]
-        assert 0.0 <= f["polarization_aligned"] <= 1.0 and 0.0 <= f["polarization_steady_mean"] <= 1.0
-        assert f["elongation_steady"] > 0 and f["elongation_peak"] >= f["elongation_steady"]
-        assert 0.0 <= f["arrived_fraction"] <= 1.0 and f["final_centroid_distance"] >= 0
-        assert f["first_arrival_s"] is None or 0 <= f["first_arrival_s"] <= STEPS * 0.1
+    # both runs' figures are those of the same rollouts made here (seed 0, the demo's scenario),
+    # rounded as the summary rounds them (issue 27: only their ranges were checked)
+    for run, make in (("twin_run", _twin_world), ("video_run", _pybullet_world)):
+        world = make()
+        try:
+            again = _key_figures(rollout(world, demo["policy"], STEPS, 0).summary())
+        finally:
+            getattr(world, "close", lambda: None)()
+        assert s[run] == again, run
     v = s["validation"]
     assert isinstance(v["passed"], bool) and v["seeds"] == [0]
     assert v["verdicts"] and all(line.split()[0] in ("PASS", "FAIL", "INCONCLUSIVE") for line in v["verdicts"])
     assert v["passed"] == all(line.startswith("PASS") for line in v["verdicts"])
+    # one seed gives no interval: no interval verdict passes, so the validation cannot
+    interval = [ln for ln in v["verdicts"] if "too few seeds" in ln]
+    assert len(interval) >= 10 and all(ln.startswith("INCONCLUSIVE ") for ln in interval)
+    assert v["passed"] is False and v["outcome"] in ("INCONCLUSIVE", "FAIL")
     p = s["physics"]
     assert 0.0 <= p["saturated_fraction"] <= 1.0 and p["tipped_robots"] >= 0 and p["periods"] == STEPS
 

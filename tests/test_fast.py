@@ -220,14 +220,32 @@ def test_glow_update_model_marks_after_damping():
     assert G[0, 3, 1] == 0.75 + 1 and G[0, 0, 0] == 0.75
 
 
-def test_chunked_draws_equal_per_step_draws():
-    a = np.random.default_rng(np.random.SeedSequence(3))
-    b = np.random.default_rng(np.random.SeedSequence(3))
-    assert np.array_equal(a.random((7, 5)), np.array([b.random(5) for _ in range(7)]))
-    a = np.random.default_rng(np.random.SeedSequence(4))
-    b = np.random.default_rng(np.random.SeedSequence(4))
-    big = a.normal(0.0, 0.05, size=(9, 6, 2))
-    assert np.array_equal(big, np.array([b.normal(0.0, 0.05, size=(6, 2)) for _ in range(9)]))
+@pytest.mark.parametrize("chunk", [7, 20, 512])
+def test_chunked_draws_equal_per_step_draws(monkeypatch, chunk):
+    """pssim.episode draws its uniforms and noise a chunk of steps at a time and runs the fused
+    loop chunk by chunk: the episode equals the one fed the per-step draws of the model's
+    StreamRandom (one uniform per agent from the actions seed, then (N, 2) noise from the noise
+    seed, step by step), across chunk boundaries and with a moving target (issue 27: this test
+    used to check only numpy's generator)."""
+    import pssim.episode as ep
+
+    monkeypatch.setattr(ep, "CHUNK_STEPS", chunk)
+    ag = AgentConfig(sigma_deg=3.0, k=3, m=5, eta=0.3)
+    sc = ScenarioConfig(N=6, steps=20, R0=10.0, target=(30.0, 5.0), target_velocity=(0.3, -0.1))
+    seeds = ep.episode_seeds(5, 1, 2)
+    act, noise = np.random.default_rng(seeds[1]), np.random.default_rng(seeds[2])
+    U, NZ = [], []
+    for _ in range(sc.steps):
+        NZ.append(noise.normal(0.0, ag.sigma_rad, size=(sc.N, 2)))
+        U.append(act.random(sc.N))
+    H1, H2 = np.ones((9, ag.m)), np.ones((9, ag.m))
+    a = train_episode(H1, ag, sc, seeds, trace=True)
+    b = train_episode(H2, ag, sc, (seeds[0], None, None), random_numbers=(np.array(U), np.array(NZ)), trace=True)
+    assert np.array_equal(a.trace["actions"], b.trace["actions"]) and np.array_equal(a.positions, b.positions)
+    assert np.array_equal(H1, H2) and not np.array_equal(H1, np.ones((9, ag.m)))
+    e1 = evaluate_episode(H1, ag, sc, seeds, trace=True)
+    e2 = evaluate_episode(H1, ag, sc, (seeds[0], None, None), random_numbers=(np.array(U), np.array(NZ)), trace=True)
+    assert np.array_equal(e1.trace["states"], e2.trace["states"]) and np.array_equal(e1.positions, e2.positions)
 
 
 def test_brute_and_grid_episodes_identical():

@@ -261,5 +261,10 @@ def test_bench_reports_the_evaluate_path_beside_the_kernel():
     for key in ("kernel_frozen_agent_steps_per_s", "evaluate_agent_steps_per_s", "world_agent_steps_per_s",
                 "evaluate_over_kernel", "world_over_kernel"):
         assert row[key] > 0, key
-    assert row["evaluate_over_kernel"] == pytest.approx(row["evaluate_agent_steps_per_s"]
-                                                        / row["kernel_frozen_agent_steps_per_s"], rel=1.0)
+    # with one repetition the median of the per-run time ratios kernel / evaluate is that one
+    # ratio, which is the rate ratio evaluate / kernel to rounding (issue 27: rel=1.0 accepted any
+    # value in [0, 2x], an inverted or mislabelled ratio included)
+    for ratio, rate in (("evaluate_over_kernel", "evaluate_agent_steps_per_s"),
+                        ("world_over_kernel", "world_agent_steps_per_s")):
+        assert row[ratio] == pytest.approx(row[rate] / row["kernel_frozen_agent_steps_per_s"], rel=1e-12), ratio
+    assert (row["N"], row["steps"], row["reps"]) == (12, 40, 1)

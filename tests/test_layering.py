@@ -83,11 +83,73 @@ def test_layer_imports(layer):
     assert violations(folder, exclude, forbidden) == []
 
 
+def _import_statements(path: Path) -> list[tuple[int, str | None]]:
+    """(line, module) of every ``import`` / ``from ... import`` statement that begins a logical
+    line, read from the token stream (not the ast, so an independent reading): the module for an
+    absolute import (each name of ``import a, b``), None for a relative one."""
+    import io
+    import tokenize
+
+    skip = (tokenize.NL, tokenize.COMMENT, tokenize.INDENT, tokenize.DEDENT, tokenize.ENCODING)
+    stmts, cur, at_start = [], None, True
+
+    def finish(toks):
+        if not toks:
+            return
+        line, words = toks[0].start[0], [t.string for t in toks]
+        if words[0] == "from":
+            mod = "".join(words[1:words.index("import")])
+            stmts.append((line, None if mod.startswith(".") else mod))
+            return
+        name, taking = "", True
+        for w in words[1:] + [","]:
+            if w == ",":
+                stmts.append((line, name))
+                name, taking = "", True
+            elif w == "as":
+                taking = False
+            elif taking:
+                name += w
+
+    for tok in tokenize.generate_tokens(io.StringIO(path.read_text(encoding="utf-8")).readline):
+        if tok.type in skip:
+            continue
+        if tok.type in (tokenize.NEWLINE, tokenize.ENDMARKER) or tok.string == ";":
+            finish(cur)
+            cur, at_start = None, True
+        elif at_start:
+            at_start = False
+            cur = [tok] if tok.type == tokenize.NAME and tok.string in ("import", "from") else None
+        elif cur is not None:
+            cur.append(tok)
+    return stmts
+
+
 def test_evaluation_files_parse_and_are_scanned():
-    # evaluation is the top library layer (anything allowed), but its files must parse and be found
+    """evaluation is the top library layer (anything allowed), but its files must parse and be
+    scanned: every import statement the token stream shows is among imports_of's findings, on
+    its line and resolved (issue 27: ``isinstance(..., list)`` held for a scanner finding nothing)."""
     files = files_of("evaluation")
-    assert any(p.as_posix().endswith("validate/verdicts.py") for p in files)
-    assert all(isinstance(imports_of(p), list) for p in files)
+    verdicts = next(p for p in files if p.as_posix().endswith("evaluation/validate/verdicts.py"))
+    assert {"numpy", "math", "evaluation.validate.common"} <= {m for _, m in imports_of(verdicts)}
+    total = 0
+    for p in files:
+        found = imports_of(p)
+        for line, mod in _import_statements(p):
+            total += 1
+            if mod is None:  # relative: resolved against the package, so absolute and under evaluation
+                got = [m for ln, m in found if ln == line]
+                assert got and all(m.split(".")[0] == "evaluation" for m in got), (p, line, got)
+            else:
+                assert (line, mod) in found, (p, line, mod)
+    assert total > 100
+
+
+def test_the_token_reading_of_import_statements(tmp_path):
+    path = tmp_path / "m.py"
+    path.write_text('import a.b as c, d\nfrom .x import (y,\n    z)\nif 1:\n    from e.f import g; import h\n'
+                    '"""\nimport q\n"""\nraise ValueError from None\n')
+    assert _import_statements(path) == [(1, "a.b"), (1, "d"), (2, None), (5, "e.f"), (5, "h")]
 
 
 def test_the_cli_is_excluded_and_nothing_else():

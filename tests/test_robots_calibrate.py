@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -137,9 +138,28 @@ def test_cli_json_has_the_required_keys(tmp_path, monkeypatch, capsys):
     d = json.loads(capsys.readouterr().out)
     for key in ("radius_m", "track_m"):
         assert set(d[key]) >= {"file", "measured"}
-    for key in ("turn_gain", "drift_deg_per_min", "speed_ratio", "lateral_drift_m"):
-        assert isinstance(d[key], float)
-    assert d["verdict"] in ("PASS", "WARN", "FAIL") and d["lines"]
+    # the figures are the ones the JSON's own segments give (issue 27: only their types were checked)
+    spec = load_robot("epuck")
+    assert d["radius_m"]["file"] == pytest.approx(spec.wheel_radius) and d["track_m"]["file"] == pytest.approx(spec.track)
+    assert d["radius_m"]["measured"] == pytest.approx(spec.wheel_radius, rel=0.02)
+    segs, v = d["segments"], d["settings"]["v"]
+    st = segs[0]
+    assert st["kind"] == "straight" and st["seconds"] == pytest.approx(SHORT["straight_s"])
+    drifts = [math.degrees(th) / (st["seconds"] / 60.0) for th in st["dtheta"]]  # deg/min per robot
+    assert d["drift_deg_per_min"] == pytest.approx(max(drifts, key=abs), rel=1e-9, abs=1e-12)  # the worse robot
+    assert d["lateral_drift_m"] == pytest.approx(max(st["lateral"], key=abs), rel=1e-9, abs=1e-15)
+    assert d["speed_ratio"] == pytest.approx(sum(ds / (v * st["seconds"]) for ds in st["ds"]) / len(st["ds"]),
+                                             rel=1e-9)
+    arcs = [sg for sg in segs if sg["kind"] == "arc"]
+    gains = [sum(abs(sg["dtheta"][i]) for sg in arcs) / sum(abs(sg["planned_turn"]) for sg in arcs)
+             for i in range(len(st["ds"]))]
+    assert d["turn_gain"] == pytest.approx(sum(gains) / len(gains), rel=1e-9)
+    order = {"PASS": 0, "SKIP": 0, "WARN": 1, "FAIL": 2}  # the worst line is the verdict
+    assert d["verdict"] == max((c["status"] for c in d["checks"]), key=order.__getitem__)
+    assert d["lines"] == [c["line"] for c in d["checks"]] and all(
+        ln.startswith(f"{c['status']} ") for ln, c in zip(d["lines"], d["checks"]))
+    drift_line = next(ln for ln in d["lines"] if " drift: " in ln)
+    assert f"{d['drift_deg_per_min']:+.3f} deg/min" in drift_line
     assert (tmp_path / "calibrate").is_dir()  # the cache went under PSSIM_CACHE_DIR
     assert main(["robots", "calibrate", "epuck", "--track", "0.07", "--strict"]) == 1
     out = capsys.readouterr().out

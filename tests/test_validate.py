@@ -49,7 +49,13 @@ def test_report_compares_both_worlds(report):
     # new monitor figures reach the report
     assert run["impact_speeds_m_s"] is not None and run["stuck_time_share"] is not None
     assert 0 < run["nav_min_centre_distance_p5_m"] and run["nav_mean_speed_m_s"] > 0.05
-    assert report["outcome"] in (PASS, INCONCLUSIVE, FAIL) and report["passed"] == (report["outcome"] == PASS)
+    # the run's outcome is the worst verdict (calibration included): FAIL if any fails, else
+    # INCONCLUSIVE if any is, else PASS (issue 27: "one of the three" could not fail)
+    outcomes = [v["outcome"] for v in report["verdicts"]]
+    assert set(outcomes) <= {PASS, INCONCLUSIVE, FAIL} and outcomes.count(PASS) >= 8
+    worst = FAIL if FAIL in outcomes else INCONCLUSIVE if INCONCLUSIVE in outcomes else PASS
+    assert report["outcome"] == worst and report["passed"] == (worst == PASS)
+    assert all(v["line"].startswith(v["outcome"] + " ") for v in report["verdicts"])
 
 
 def test_files_are_written(report):

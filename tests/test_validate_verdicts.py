@@ -185,11 +185,32 @@ def test_no_none_and_no_unrounded_floats_in_lines(runs):
         assert v["line"].split()[0] == v["outcome"] in (PASS, FAIL, INCONCLUSIVE)
 
 
-def test_bootstrap_is_seeded_and_covers_the_mean():
-    a = np.array([1.0, 2.0, 3.0, 4.0, 10.0])
-    one = bootstrap_interval(lambda idx: a[idx].mean(axis=1), a.size)
-    assert one == bootstrap_interval(lambda idx: a[idx].mean(axis=1), a.size)
-    assert one[0] < a.mean() < one[1] and one[0] >= a.min() and one[1] <= a.max()
+def test_bootstrap_is_seeded_and_holds_95_percent_of_the_resamples():
+    """Seeded (the same interval on every call, another with another seed), resampling the seeds
+    with replacement, and 95%: the interval holds 95% of the resampled statistics with 2.5% on
+    either side (issue 27: "covers the mean" held at any level)."""
+    a = np.array([1.3, 2.17, 3.05, 4.9, 10.2, 0.51, 7.7, 2.61])
+    seen = []
+
+    def mean_of(idx):
+        assert idx.shape == (2000, a.size) and idx.min() >= 0 and idx.max() < a.size
+        seen.append(a[idx].mean(axis=1))
+        return seen[-1]
+    one = bootstrap_interval(mean_of, a.size)
+    assert one == bootstrap_interval(mean_of, a.size) and np.array_equal(seen[0], seen[1])
+    assert bootstrap_interval(mean_of, a.size, seed=1) != one
+    vals = seen[0]
+    assert len(np.unique(vals)) > 1000  # resampled with replacement, not permuted (always the mean)
+    tol = 2 / vals.size
+    assert np.mean(vals < one[0]) == pytest.approx(0.025, abs=tol)
+    assert np.mean(vals > one[1]) == pytest.approx(0.025, abs=tol)
+    # another level gives the matching share; non-finite statistics are left out
+    half = bootstrap_interval(mean_of, a.size, level=0.5)
+    assert np.mean((seen[-1] >= half[0]) & (seen[-1] <= half[1])) == pytest.approx(0.5, abs=tol)
+    assert one[0] < half[0] < half[1] < one[1]
+    with_nan = bootstrap_interval(lambda idx: np.where(idx[:, 0] == 0, np.nan, a[idx].mean(axis=1)), a.size)
+    assert all(np.isfinite(with_nan))
+    assert all(np.isnan(bootstrap_interval(lambda idx: np.full(idx.shape[0], np.nan), a.size)))  # no interval
 
 
 def test_sample_standard_deviation():
