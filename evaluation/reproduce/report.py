@@ -227,9 +227,14 @@ def search_section(search: str | Path, holdout: str | Path | None = None,
                           "same objective): see `" + str(tables) + "` for the tables and their figures."]
             bt = (tab.get("best") or [None])[0]
             if isinstance(bt, dict):
-                lines.append("Best table: " + ", ".join(f"{k} {_fmt(bt.get(k))}" for k in
-                                                        ("objective", "polarization_mean", "polarization_after_arrival",
-                                                         "elongation_peak") if k in bt) + ".")
+                f = bt.get("figures", bt)
+                turns = bt.get("turns_deg")
+                lines.append(f"Best table (states 0-8 turn {turns} deg, eps {bt.get('eps')}): objective "
+                             f"{_fmt(bt.get('objective'))}; " + ", ".join(
+                                 f"{k} {_fmt(f.get(k))}" for k in ("polarization_aligned", "polarization_mean",
+                                                                   "polarization_after_arrival", "conflict_miss",
+                                                                   "entropy", "deterministic_rows", "elongation_peak")
+                                 if k in f) + ".")
     return lines + [""]
 
 

@@ -149,8 +149,10 @@ def register(sub) -> None:
     u.add_argument("--earlier-learning", metavar="CSV", help="an earlier stage's learning.csv to join in front")
     u.set_defaults(func=cmd_publish)
     from .reproduce_search import add_parser as add_search
+    from .reproduce_tables import add_parser as add_tables
 
     add_search(rsub)
+    add_tables(rsub)
     w = rsub.add_parser("report", help="REPRODUCTION.md from the calibration, protocol and queue results")
     w.add_argument("--calibration", required=True, metavar="PATH", help="calibration folder or calibration.json")
     w.add_argument("--protocol", metavar="PATH", help="protocol folder or protocol.json")
