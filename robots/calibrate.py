@@ -62,7 +62,16 @@ log = logging.getLogger(__name__)
 __all__ = ["CalibrationResult", "DEFAULT_TOLERANCES", "DEFAULT_DURATIONS", "calibrate", "cache_dir"]
 
 #: bump when the measurement changes, so that old cache entries are not reused
-CALIBRATION_VERSION = 1
+#: (2: eight robots at evenly spaced headings, health data per segment; issue 23)
+CALIBRATION_VERSION = 2
+
+#: robots driven at once, at evenly spaced start headings (drift depends on the heading)
+HEADINGS = 8
+
+#: the solver settings calibration climbs (iterations, residual threshold) when the drift at the
+#: given ones fails: Bullet stops early at its residual threshold, so the last rung runs every
+#: iteration (docs/physics.md, section 9)
+SOLVER_LADDER = ((30, 1e-7), (50, 1e-7), (100, 1e-7), (100, 0.0))
 
 #: relative (``*_rel``) or absolute tolerances: within ``pass`` PASS, within ``warn`` WARN, else FAIL
 DEFAULT_TOLERANCES: dict[str, float] = {
@@ -74,7 +83,21 @@ DEFAULT_TOLERANCES: dict[str, float] = {
     "turn_pass_rel": 0.02, "turn_warn_rel": 0.05,
     # --compare-iterations: WARN when doubling the solver iterations moves a figure more than this
     "compare_rel": 0.01, "compare_drift_deg_per_min": 0.25,
+    # health checks: each wheel carries at least this share of an equal split of the weight (FAIL
+    # below), the wheels together at least this share of it (WARN below)
+    "wheel_load_fail_share": 0.1, "wheel_load_warn_total": 0.5,
+    # the wheels turn through their commanded angle within this (relative) on every segment
+    "follow_pass_rel": 0.05, "follow_warn_rel": 0.2,
+    # the robot covers at least this share of the commanded distance / spin (FAIL below)
+    "moving_min_ratio": 0.5,
+    # tilt of the body z axis: WARN above this (FAIL above physics.tip_angle_deg)
+    "tilt_warn_deg": 10.0,
+    # the robots' measured tracks (or radii) differ by more than this (relative): WARN
+    "spread_warn_rel": 0.05,
 }
+
+#: the checks that say whether the derived figures mean anything at all
+HEALTH_CHECKS = ("collision_geometry", "wheels_on_ground", "upright", "wheels_follow_commands", "moving")
 
 #: seconds: settling before each segment (not measured), straight run, each spin, each arc
 DEFAULT_DURATIONS: dict[str, float] = {"settle_s": 1.0, "straight_s": 30.0, "spin_s": 5.0, "arc_s": 8.0}
@@ -110,6 +133,17 @@ class CalibrationResult:
         cache_key: the cache entry's key (sha256 hex).
         compare: with ``compare_iterations``: the run at doubled solver iterations (its
             iterations and measured figures); the comparison lines are in ``checks``.
+        solver: the solver settings the figures were measured with: ``chosen``
+            (solver_iterations, solver_residual_threshold), ``raised`` (calibration climbed
+            :data:`SOLVER_LADDER` because the drift failed at the given ones), ``tried`` (each
+            rung's drift, radius and track) and ``line``. ``pssim validate`` runs with ``chosen``.
+        contacts: per wheel, caster and link with file ``<contact>`` values, each contact
+            parameter's value in the engine and its source (file / setting / default).
+        health_ok: no health check failed (:data:`HEALTH_CHECKS`); when False the derived
+            figures are SKIP lines and not printed as measurements.
+        missing_collision: the collision meshes that were not found (:mod:`robots.prepare`).
+        diagnosis: one plain sentence on what went wrong or, for skid steer, what the measured
+            track is ("" when there is nothing to say).
     """
 
     robot: str
@@ -123,6 +157,11 @@ class CalibrationResult:
     cached: bool = False
     cache_key: str = ""
     compare: dict[str, Any] | None = None
+    solver: dict[str, Any] = field(default_factory=dict)
+    contacts: list[dict[str, Any]] = field(default_factory=list)
+    health_ok: bool = True
+    missing_collision: list[dict[str, Any]] = field(default_factory=list)
+    diagnosis: str = ""
 
     @property
     def lines(self) -> list[str]:
@@ -153,6 +192,9 @@ class CalibrationResult:
             "spread": m["spread"], "segments": m["segments"],
             "checks": self.checks, "tolerances": self.tolerances, "settings": self.settings,
             "cached": self.cached, "cache_key": self.cache_key, "compare": self.compare,
+            "solver": self.solver, "contacts": self.contacts, "health_ok": self.health_ok,
+            "missing_collision": self.missing_collision, "diagnosis": self.diagnosis,
+            "health": m.get("health"),
         }
         return _plain(out)
 
@@ -161,8 +203,8 @@ class CalibrationResult:
 def calibrate(robot: str | Path | RobotSpec, physics: PhysicsConfig | None = None, v: float | None = None,
               dt: float = 0.1, tolerances: dict[str, float] | None = None, cache: bool = True, *,
               robot_overrides: dict[str, Any] | None = None, compare_iterations: bool = False,
-              cache_path: str | Path | None = None, durations: dict[str, float] | None = None
-              ) -> CalibrationResult:
+              cache_path: str | Path | None = None, durations: dict[str, float] | None = None,
+              auto_solver: bool = True, allow_missing_collision: bool = False) -> CalibrationResult:
     """Drive one robot alone in PyBullet and measure its effective geometry and drive fidelity.
 
     Args:
@@ -181,6 +223,12 @@ def calibrate(robot: str | Path | RobotSpec, physics: PhysicsConfig | None = Non
             ``compare_rel`` (relative) or ``compare_drift_deg_per_min``.
         cache_path: the cache folder (default :func:`cache_dir`).
         durations: keys of :data:`DEFAULT_DURATIONS` to change (seconds).
+        auto_solver: when the drift fails at ``physics``' solver settings, climb
+            :data:`SOLVER_LADDER` until it passes and the figures stop moving (the result's
+            ``solver`` and ``settings["physics"]`` say what was used); False: measure only at
+            the given settings.
+        allow_missing_collision: a collision mesh that cannot be found is a WARN (first line)
+            instead of a FAIL.
 
     Returns:
         :class:`CalibrationResult` (``to_dict()`` for JSON).
@@ -208,23 +256,122 @@ def calibrate(robot: str | Path | RobotSpec, physics: PhysicsConfig | None = Non
     file_fig = _file_figures(spec, v, dt)
     folder = Path(cache_path) if cache_path is not None else cache_dir()
 
-    measured, cached, key = _measure_cached(spec, source, physics, float(v), float(dt), dur, cache, folder)
-    checks = _judge(file_fig, measured, tol, spec.skid_steer)
+    missing = _missing_collision(source)
+    measured, cached, key, physics, solver = _measure_climbing(spec, source, physics, float(v), float(dt), dur,
+                                                               cache, folder, tol, auto_solver)
+    health = _health_checks(measured, spec, physics, tol, missing, allow_missing_collision)
+    health_ok = not any(c["status"] == "FAIL" for c in health if c["check"] != "collision_geometry")
+    diagnosis = _diagnosis(health, measured, spec, health_ok)
+    if health_ok:
+        checks = health + _judge(file_fig, measured, tol, spec.skid_steer, diagnosis)
+    else:
+        failed = next(c["check"] for c in health if c["status"] == "FAIL" and c["check"] != "collision_geometry")
+        checks = health + [_check(name, "SKIP", None, None, None, None, f"not derived: {failed} failed")
+                           for name in ("radius_left", "radius_right", "track", "drift", "lateral_drift",
+                                        "speed_ratio", "turn_gain", "max_turn_per_period")]
+    if solver.get("line"):
+        checks.append(_check("solver", solver["status"], None, solver["chosen"], None, None, solver["line"]))
     compare = None
     if compare_iterations:
         ph2 = dataclasses.replace(physics, solver_iterations=min(1000, 2 * physics.solver_iterations))
         m2, _, _ = _measure_cached(spec, source, ph2, float(v), float(dt), dur, cache, folder)
         compare = {"solver_iterations": ph2.solver_iterations,
                    **{k: m2[k] for k in ("radius_m", "track_m", "drift_deg_per_min", "speed_ratio", "turn_gain")}}
-        checks += _compare_checks(measured, m2, physics.solver_iterations, ph2.solver_iterations, tol)
-    order = {"PASS": 0, "WARN": 1, "FAIL": 2}
+        if health_ok:
+            checks += _compare_checks(measured, m2, physics.solver_iterations, ph2.solver_iterations, tol)
+    order = {"PASS": 0, "SKIP": 0, "WARN": 1, "FAIL": 2}
     verdict = max((c["status"] for c in checks), key=order.__getitem__, default="PASS")
     settings = {"v": float(v), "dt": float(dt), "physics": physics.to_dict(), "durations": dur,
                 "arc_fractions": list(ARC_FRACTIONS), "skid_steer": spec.skid_steer,
-                "overrides": list(spec.overrides)}
+                "overrides": list(spec.overrides), "headings": HEADINGS,
+                "allow_missing_collision": bool(allow_missing_collision)}
     return CalibrationResult(robot=spec.name, urdf=str(source), settings=settings, file=file_fig,
                              measured=measured, tolerances=tol, checks=checks, verdict=verdict, cached=cached,
-                             cache_key=key, compare=compare)
+                             cache_key=key, compare=compare, solver=solver, contacts=measured.get("contacts", []),
+                             health_ok=health_ok, missing_collision=missing, diagnosis=diagnosis)
+
+
+def _missing_collision(source: Path) -> list[dict[str, Any]]:
+    """The collision meshes of the file that cannot be found (dropped by :mod:`robots.prepare`)."""
+    from .prepare import prepare_urdf
+
+    prep = prepare_urdf(source)
+    prep.cleanup()
+    return [dict(m) for m in prep.missing_collision]
+
+
+def _measure_climbing(spec, source, physics, v, dt, dur, cache, folder, tol, auto):
+    """Measure at ``physics``; while the straight-line drift fails its PASS tolerance (and the
+    robot is healthy), climb :data:`SOLVER_LADDER` from the first rung above the given settings
+    until the drift passes and radius and track stop moving (``compare_rel``). Returns (measured,
+    cached, key, the physics measured with, the solver record)."""
+    def rung_of(ph):
+        return (ph.solver_iterations, ph.solver_residual_threshold)
+
+    def row(ph, m):
+        return {"solver_iterations": ph.solver_iterations, "solver_residual_threshold": ph.solver_residual_threshold,
+                "drift_deg_per_min": m.get("drift_deg_per_min"), "radius_m": m.get("radius_m"),
+                "track_m": m.get("track_m")}
+
+    measured, cached, key = _measure_cached(spec, source, physics, v, dt, dur, cache, folder)
+    tried = [row(physics, measured)]
+    given = physics
+
+    def drift_ok(m):
+        d = m.get("drift_deg_per_min")
+        return d is not None and abs(d) <= tol["drift_pass_deg_per_min"]
+
+    def healthy(m):
+        return not any(c["status"] == "FAIL" for c in _health_checks(m, spec, physics, tol, [], True))
+
+    rungs = [r for r in SOLVER_LADDER if r[0] > given.solver_iterations
+             or (r[0] == given.solver_iterations and r[1] < given.solver_residual_threshold)]
+    prev = measured
+    while auto and rungs and healthy(measured) and not (drift_ok(measured) and _settled(tried, tol)):
+        it, thr = rungs.pop(0)
+        physics = dataclasses.replace(physics, solver_iterations=it, solver_residual_threshold=thr)
+        prev = measured
+        measured, cached, key = _measure_cached(spec, source, physics, v, dt, dur, cache, folder)
+        tried.append(row(physics, measured))
+    raised = rung_of(physics) != rung_of(given)
+
+    def name(ph):
+        return (f"{ph.solver_iterations} iterations" + ("" if ph.solver_residual_threshold == 1e-7 else
+                                                        f", residual threshold {ph.solver_residual_threshold:g}"))
+
+    first, last = tried[0], tried[-1]
+    if not auto:
+        line, status = "", "PASS"
+    elif not raised:
+        line = status = ""
+    else:
+        ok = drift_ok(measured)
+        status = "PASS" if ok else "WARN"
+        moved = ", ".join(f"{lbl} {(last[k] / prev_k - 1) * 100:+.2f}%" for lbl, k, prev_k in
+                          (("radius", "radius_m", prev.get("radius_m")), ("track", "track_m", prev.get("track_m")))
+                          if prev_k and last.get(k) is not None)
+        line = (f"solver raised from {name(given)} to {name(physics)}: drift {first['drift_deg_per_min']:+.3f} -> "
+                f"{last['drift_deg_per_min']:+.3f} deg/min over {HEADINGS} headings"
+                + (f" (last step moved {moved})" if moved else "")
+                + ("; pssim validate runs with these settings" if ok else
+                   "; the drift still fails at the top of the ladder"))
+    solver = {"chosen": {"solver_iterations": physics.solver_iterations,
+                         "solver_residual_threshold": physics.solver_residual_threshold},
+              "given": {"solver_iterations": given.solver_iterations,
+                        "solver_residual_threshold": given.solver_residual_threshold},
+              "raised": raised, "auto": bool(auto), "tried": tried, "line": line, "status": status or "PASS"}
+    return measured, cached, key, physics, solver
+
+
+def _settled(tried: list[dict], tol: dict[str, float]) -> bool:
+    """Radius and track moved less than ``compare_rel`` between the last two rungs (True with one)."""
+    if len(tried) < 2:
+        return True
+    a, b = tried[-2], tried[-1]
+    for k in ("radius_m", "track_m"):
+        if not (a.get(k) and b.get(k)) or abs(b[k] / a[k] - 1) > tol["compare_rel"]:
+            return False
+    return True
 
 
 # ---------------------------------------------------------------------------------------------
@@ -331,18 +478,38 @@ def _measure(spec: RobotSpec, physics: PhysicsConfig, v: float, dt: float, dur: 
     from ._pb import pb
     from .world import PyBulletWorld, robot_scenario
 
-    sc = robot_scenario(spec, 2, v=v, dt=dt, steps=10 ** 7, R0=1.5 * _SEPARATION, min_separation=_SEPARATION,
+    n = HEADINGS
+    sc = robot_scenario(spec, n, v=v, dt=dt, steps=10 ** 7, R0=5 * _SEPARATION, min_separation=0.75 * _SEPARATION,
                         target=(10 * _SEPARATION, 0.0))
     world = PyBulletWorld(sc, spec, physics, monitors=())
     try:
         world.reset(0)
-        cid, n = world.client, 2
+        cid = world.client
         if not hasattr(world, "_v") or np.shape(world._v) != (n,):
             raise RobotError("robots.world.PyBulletWorld has no per-robot speed command (_v): cannot spin in place")
+        # the robots on a circle _SEPARATION apart or more, at evenly spaced headings (offset so
+        # that none is axis-aligned: the drift depends on the heading)
+        ring = _SEPARATION / (2 * math.sin(math.pi / n)) + 1.0
+        for k, body in enumerate(world.body_ids):
+            pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
+            a = 2 * math.pi * k / n
+            yaw = a + math.pi / (2 * n)
+            origin = np.array([ring * math.cos(a), ring * math.sin(a)])
+            # the base's centre of mass sits off the root origin: place the root origin
+            q = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
+            R = np.array(pb.getMatrixFromQuaternion(q)).reshape(3, 3)
+            com = np.array([*origin, 0.0]) + R @ world._local_pos
+            pb.resetBasePositionAndOrientation(body, [com[0], com[1], pos[2]], q, physicsClientId=cid)
+        world._obs = world._read()
+        world._sent[:] = np.nan
+        world.apply_turns(np.zeros(n))
+        world.command = None
         left, right = list(world._left), list(world._right)
         signs = np.asarray(world._signs, dtype=float)
         nl = len(left)
         joints = left + right
+        ground = world.ground_id
+        wheel_names = list(spec.left_joints) + list(spec.right_joints)
 
         def sample():
             """(n, 2) axle midpoints, (n,) headings, (n,) mean left / right wheel angles."""
@@ -357,22 +524,45 @@ def _measure(spec: RobotSpec, physics: PhysicsConfig, v: float, dt: float, dur: 
                 heads[i] = math.atan2(obs.headings[i, 1], obs.headings[i, 0])
             return mids, heads, phl, phr
 
+        wheel_col = {j: w for w, j in enumerate(joints)}
+
+        def loads():
+            """(n, wheels) normal force of each wheel on the ground and (n,) that of every link
+            (Bullet reports the last sub-step's impulse over the engine's step: only the
+            shares are used)."""
+            out, tot = np.zeros((n, len(joints))), np.zeros(n)
+            for i, body in enumerate(world.body_ids):
+                for c in pb.getContactPoints(bodyA=body, bodyB=ground, physicsClientId=cid):
+                    tot[i] += c[9]
+                    w = wheel_col.get(c[3])
+                    if w is not None:
+                        out[i, w] += c[9]
+            return out, tot
+
         settle = max(0, round(dur["settle_s"] / dt))
         segs = []
         for seg in _segments(spec, v, dt, dur):
             world._v[:] = seg["v"]
             world.apply_turns(np.full(n, seg["turn"]))
             planned_per_period = float(world.command.planned_turn_rad[0])
+            cmd = world._sent.copy() * signs  # (n, joints) forward wheel speed commanded, rad/s
+            cmd_l, cmd_r = cmd[:, :nl].mean(axis=1), cmd[:, nl:].mean(axis=1)
             for _ in range(settle):
                 world.step()
             m0, h0, l0, r0 = sample()
             head_unwrapped = h0.copy()
             prev_m, prev_h = m0, h0
             ds = np.zeros(n)
+            load_sum, load_tot = np.zeros((n, len(joints))), np.zeros(n)
+            up_min = world.up_z.copy()
             periods = max(1, round(seg["seconds"] / dt))
             for _ in range(periods):
                 world.step()
                 m, h, _, _ = sample()
+                wl_, tot_ = loads()
+                load_sum += wl_
+                load_tot += tot_
+                up_min = np.minimum(up_min, world.up_z)
                 dh = np.angle(np.exp(1j * (h - prev_h)))
                 mid_h = prev_h + 0.5 * dh
                 d = m - prev_m
@@ -388,14 +578,26 @@ def _measure(spec: RobotSpec, physics: PhysicsConfig, v: float, dt: float, dur: 
                          "seconds": seconds, "planned_turn_per_period": planned_per_period,
                          "planned_turn": planned_per_period * periods,
                          "phi_left": (l1 - l0).tolist(), "phi_right": (r1 - r0).tolist(),
+                         "cmd_left": (cmd_l * seconds).tolist(), "cmd_right": (cmd_r * seconds).tolist(),
+                         "wheel_load_share": (load_sum / np.maximum(load_tot, 1e-300)[:, None]).tolist(),
+                         "up_min": up_min.tolist(),
                          "dtheta": dtheta.tolist(), "ds": ds.tolist(), "lateral": lateral.tolist()})
+        contacts = world.contacts
     finally:
         world.close()
-    return _derive(segs, spec.skid_steer, v, dt)
+    out = _derive(segs, spec.skid_steer, v, dt)
+    out["contacts"] = _plain(contacts)
+    out["wheels"] = wheel_names
+    return out
 
 
 def _derive(segs: list[dict[str, Any]], skid: bool, v: float, dt: float) -> dict[str, Any]:
     """Radii, track, drift, speed ratio and turn gains from the segments, per robot then mean."""
+    with np.errstate(all="ignore"):  # a robot that does not drive gives zeros: inf / nan, reported as None
+        return _derive_figures(segs, skid, v, dt)
+
+
+def _derive_figures(segs, skid, v, dt):
     n = len(segs[0]["ds"])
     per = []
     for i in range(n):
@@ -404,14 +606,14 @@ def _derive(segs: list[dict[str, Any]], skid: bool, v: float, dt: float) -> dict
         ds = np.array([s["ds"][i] for s in segs])
         th = np.array([s["dtheta"][i] for s in segs])
         st = segs[0]
-        Ls, Rs, dss, ths = st["phi_left"][i], st["phi_right"][i], st["ds"][i], st["dtheta"][i]
+        Ls, Rs, dss, ths = (np.float64(st[k][i]) for k in ("phi_left", "phi_right", "ds", "dtheta"))
         r_straight = dss / (0.5 * (Ls + Rs))
         turning = np.array([s["kind"] != "straight" for s in segs])
         rl = rr = r_straight
         for _ in range(4):  # track from the turns given the radii, radii from the straight run given the track
             # dtheta = (rr R - rl L) / b: one unknown (1/b), least squares over the turning segments
             x = rr * R[turning] - rl * L[turning]
-            inv_b = float(np.dot(x, th[turning]) / np.dot(x, x))
+            inv_b = np.float64(np.dot(x, th[turning])) / np.float64(np.dot(x, x))
             if skid:
                 break  # one radius for both sides (the side split is not observable through scrubbing wheels)
             # straight: rl L + rr R = 2 ds and rr R - rl L = b dtheta
@@ -424,7 +626,8 @@ def _derive(segs: list[dict[str, Any]], skid: bool, v: float, dt: float) -> dict
         gains = {s["name"]: s["dtheta"][i] / s["planned_turn"] for s in segs
                  if s["kind"] != "straight" and abs(s["planned_turn"]) > 0}
         arcs = [s for s in segs if s["kind"] == "arc"]
-        arc_gain = sum(abs(s["dtheta"][i]) for s in arcs) / sum(abs(s["planned_turn"]) for s in arcs)
+        arc_gain = np.float64(sum(abs(s["dtheta"][i]) for s in arcs)) / np.float64(sum(abs(s["planned_turn"])
+                                                                                      for s in arcs))
         full = [s for s in arcs if s["fraction"] == max(a["fraction"] for a in arcs)]
         max_turn = np.mean([abs(s["dtheta"][i]) / (s["seconds"] / dt) for s in full])
         per.append({"radius_left_m": float(rl), "radius_right_m": float(rr), "radius_m": float(0.5 * (rl + rr)),
@@ -432,7 +635,7 @@ def _derive(segs: list[dict[str, Any]], skid: bool, v: float, dt: float) -> dict
                     "spin_centre_offset_m": float(centre),
                     "drift_deg_per_min": math.degrees(st["dtheta"][i]) / straight_min,
                     "lateral_drift_m": float(st["lateral"][i]), "straight_distance_m": float(st["ds"][i]),
-                    "speed_ratio": st["ds"][i] / (v * st["seconds"]), "turn_gain": float(arc_gain),
+                    "speed_ratio": st["ds"][i] / (v * st["seconds"]), "turn_gain": arc_gain,
                     "turn_gain_by_segment": gains, "max_turn_per_period_deg": math.degrees(max_turn)})
     keys = [k for k in per[0] if k != "turn_gain_by_segment"]
     # means over the robots, but the drifts of the worse one (signed drifts of two robots may cancel)
@@ -447,6 +650,116 @@ def _derive(segs: list[dict[str, Any]], skid: bool, v: float, dt: float) -> dict
     return _plain(out)
 
 
+# -- health -----------------------------------------------------------------------------------
+def _health_checks(m: dict[str, Any], spec: RobotSpec, physics: PhysicsConfig, tol: dict[str, float],
+                   missing: list[dict[str, Any]], allow_missing: bool) -> list[dict[str, Any]]:
+    """Whether the measurement means anything: collision geometry present, every wheel on the
+    ground, the body upright, the wheels turning through their commanded angle, the robot moving.
+    Each line has a ``cause`` (a plain sentence)."""
+    out = []
+    if missing:
+        parts = "; ".join(f"link {x['link']!r} ({x['filename']}" + (", which now has no collision at all: other "
+                                                                      "robots drive through it)" if x["left"] == 0
+                                                                      else ")") for x in missing)
+        if allow_missing:
+            line = f"ALLOWED by --allow-missing-collision: collision mesh not found, dropped: {parts}"
+            st = "WARN"
+        else:
+            line = (f"collision mesh not found, dropped: {parts}; fix the path (ROS_PACKAGE_PATH, the package "
+                    "folder above the file) or pass --allow-missing-collision")
+            st = "FAIL"
+        c = _check("collision_geometry", st, None, len(missing), None, None, line)
+        c["cause"] = "collision geometry missing"
+        out.append(c)
+    segs = m["segments"]
+    names = m.get("wheels") or [f"wheel {k}" for k in range(len(segs[0]["wheel_load_share"][0]))]
+    # wheels on the ground: mean normal force on the straight run, as a share of the weight
+    st_seg = segs[0]
+    shares = np.array(st_seg["wheel_load_share"])  # (robots, wheels)
+    even = 1.0 / shares.shape[1]
+    worst_w = int(np.argmin(shares.min(axis=0)))
+    lo = float(shares.min())
+    total = float(shares.sum(axis=1).min())
+    if lo < tol["wheel_load_fail_share"] * even:
+        status, cause = "FAIL", (f"wheels not on the ground: wheel {names[worst_w]!r} carries {lo * 100:.1f}% of the "
+                                 f"weight (an even share is {even * 100:.0f}%): casters or the body hold it off "
+                                 "the ground")
+    elif total < tol["wheel_load_warn_total"]:
+        status, cause = "WARN", (f"the wheels carry only {total * 100:.0f}% of the weight: casters or the body "
+                                 "take the rest and steal traction")
+    else:
+        status, cause = "PASS", f"every wheel carries {lo * 100:.0f}% of the weight or more, together {total * 100:.0f}%"
+    out.append(dict(_check("wheels_on_ground", status, even, lo, None, tol["wheel_load_fail_share"], cause),
+                    cause=cause))
+    # upright: the largest tilt of the body z axis over every segment
+    up = min(min(sg["up_min"]) for sg in segs)
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, up))))
+    if tilt > physics.tip_angle_deg:
+        status, cause = "FAIL", f"tipped: the body leaned {tilt:.0f} deg from upright (limit {physics.tip_angle_deg:g})"
+    elif tilt > tol["tilt_warn_deg"]:
+        status, cause = "WARN", f"the body leaned {tilt:.1f} deg from upright (WARN above {tol['tilt_warn_deg']:g})"
+    else:
+        status, cause = "PASS", f"upright: the body leaned at most {tilt:.1f} deg"
+    out.append(dict(_check("upright", status, 0.0, tilt, None, physics.tip_angle_deg, cause), cause=cause))
+    # wheels follow their commands: turned angle / commanded angle, per side and segment
+    worst, where = 0.0, ""
+    ratio_at = 1.0
+    for sg in segs:
+        for side in ("left", "right"):
+            for phi, cmd in zip(sg[f"phi_{side}"], sg[f"cmd_{side}"]):
+                if abs(cmd) < 1e-9:
+                    continue
+                r = phi / cmd
+                if abs(r - 1) > worst:
+                    worst, where, ratio_at = abs(r - 1), f"{side} wheels on {sg['name']}", r
+    skid = " (skid steer: too little torque to skid the wheels sideways; raise it, e.g. --motor-force)" \
+        if spec.skid_steer and "spin" in where and ratio_at < 1 else ""
+    if worst > tol["follow_warn_rel"]:
+        status, cause = "FAIL", (f"stalled: the wheels do not follow their commands: the {where} turned "
+                                 f"{ratio_at * 100:.0f}% of the commanded angle{skid}")
+    elif worst > tol["follow_pass_rel"]:
+        status, cause = "WARN", f"the {where} turned {ratio_at * 100:.1f}% of the commanded angle{skid}"
+    else:
+        status, cause = "PASS", f"the wheels turned within {worst * 100:.1f}% of their commanded angle on every segment"
+    out.append(dict(_check("wheels_follow_commands", status, 1.0, ratio_at, ratio_at - 1, tol["follow_pass_rel"],
+                           cause), cause=cause))
+    # moving at all: distance on the straight run, heading change on the spins
+    dist = min(st_seg["ds"]) / (st_seg["v"] * st_seg["seconds"])
+    spins = [sg for sg in segs if sg["kind"] == "spin" and abs(sg["planned_turn"]) > 0]
+    spin = min((min(d / sg["planned_turn"] for d in sg["dtheta"]) for sg in spins), default=1.0)
+    if dist < tol["moving_min_ratio"]:
+        status, cause = "FAIL", (f"the robot does not drive: it covered {dist * 100:.0f}% of the commanded distance "
+                                 "on the straight run")
+    elif spin < tol["moving_min_ratio"]:
+        status, cause = "FAIL", (f"the robot does not turn: it spun through {spin * 100:.0f}% of the planned angle"
+                                 + (" (skid steer: too little torque to skid)" if spec.skid_steer else ""))
+    else:
+        status, cause = "PASS", (f"it drives ({dist * 100:.0f}% of the commanded distance) and turns "
+                                 f"({spin * 100:.0f}% of the planned spin)")
+    out.append(dict(_check("moving", status, 1.0, min(dist, spin), None, tol["moving_min_ratio"], cause),
+                    cause=cause))
+    m["health"] = {"wheel_load_share_min": lo, "wheel_load_total_min": total, "tilt_max_deg": tilt,
+                   "follow_worst": ratio_at, "distance_ratio_min": dist, "spin_ratio_min": spin}
+    return out
+
+
+def _diagnosis(health: list[dict[str, Any]], m: dict[str, Any], spec: RobotSpec, ok: bool) -> str:
+    """One sentence: the first failed health check's cause, or for skid steer what the measured
+    track is (an effective track when the wheels follow their commands, else too little torque)."""
+    if not ok:
+        return next(c["cause"] for c in health if c["status"] == "FAIL" and c["check"] != "collision_geometry")
+    if not spec.skid_steer:
+        return ""
+    follow = next(c for c in health if c["check"] == "wheels_follow_commands")
+    per = [p["track_m"] for p in m.get("per_robot", []) if p.get("track_m")]
+    spread = (max(per) - min(per)) if per else 0.0
+    if follow["status"] != "PASS":
+        return (f"skid steer: too little torque to skid: {follow['cause']}; the measured track "
+                f"{m['track_m'] * 1000:.0f} mm is the torque limit's, not an effective track: raise the torque")
+    return (f"skid steer: the wheels follow their commands, so the measured {m['track_m'] * 1000:.0f} mm is an "
+            f"effective track (the {len(per)} calibration robots agree within {spread * 1000:.0f} mm)")
+
+
 # -- verdicts ---------------------------------------------------------------------------------
 def _status(err: float, pass_tol: float, warn_tol: float) -> str:
     return "PASS" if err <= pass_tol else "WARN" if err <= warn_tol else "FAIL"
@@ -457,7 +770,8 @@ def _check(name, status, file, measured, error, tolerance, line) -> dict[str, An
             "tolerance": tolerance, "line": f"{status} {name}: {line}"}
 
 
-def _judge(f: dict[str, Any], m: dict[str, Any], tol: dict[str, float], skid: bool) -> list[dict[str, Any]]:
+def _judge(f: dict[str, Any], m: dict[str, Any], tol: dict[str, float], skid: bool,
+           diagnosis: str = "") -> list[dict[str, Any]]:
     out = []
     for key, label, ptol, wtol in (("radius_left_m", "wheel radius left", "radius_pass_rel", "radius_warn_rel"),
                                    ("radius_right_m", "wheel radius right", "radius_pass_rel", "radius_warn_rel"),
@@ -467,16 +781,31 @@ def _judge(f: dict[str, Any], m: dict[str, Any], tol: dict[str, float], skid: bo
         st = _status(abs(err), tol[ptol], tol[wtol])
         hint = ""
         if key == "track_m" and st != "PASS":
-            hint = f"; the drive turns with {f[key] * 1000:.1f} mm: pass track {m[key]:.4f} m as the " + \
-                   ("effective track override" if skid else "track override, or fix the file")
+            if skid and "too little torque" in diagnosis:
+                hint = f"; not an effective track: {diagnosis}"
+            else:
+                hint = f"; the drive turns with {f[key] * 1000:.1f} mm: pass track {m[key]:.4f} m as the " + \
+                       ("effective track override" if skid else "track override, or fix the file")
         out.append(_check(key.removesuffix("_m"), st, f[key], m[key], err, tol[ptol],
                           f"{label} file {f[key] * 1000:.2f} mm, measured {m[key] * 1000:.2f} mm "
                           f"({err * 100:+.2f}%, PASS within {tol[ptol] * 100:g}%, WARN within "
                           f"{tol[wtol] * 100:g}%){hint}"))
+    per = m.get("per_robot") or []
+    for key, label in (("track_m", "track"), ("radius_m", "wheel radius")):
+        vals = [p[key] for p in per if p.get(key) is not None]
+        if len(vals) >= 2 and m.get(key):
+            spread = max(vals) - min(vals)
+            rel = spread / abs(m[key])
+            st = "PASS" if rel <= tol["spread_warn_rel"] else "WARN"
+            out.append(_check(f"spread_{key.removesuffix('_m')}", st, None, spread, rel, tol["spread_warn_rel"],
+                              f"the {len(vals)} calibration robots' {label}s differ by {spread * 1000:.1f} mm "
+                              f"({rel * 100:.1f}%, {min(vals) * 1000:.1f} to {max(vals) * 1000:.1f} mm; WARN above "
+                              f"{tol['spread_warn_rel'] * 100:g}%)"
+                              + ("" if st == "PASS" else ": the figure depends on the start heading")))
     d = m["drift_deg_per_min"]
     st = _status(abs(d), tol["drift_pass_deg_per_min"], tol["drift_warn_deg_per_min"])
     out.append(_check("drift", st, 0.0, d, d, tol["drift_pass_deg_per_min"],
-                      f"straight-line yaw drift {d:+.3f} deg/min (PASS below {tol['drift_pass_deg_per_min']:g}, "
+                      f"straight-line yaw drift {d:+.3f} deg/min, the worst of {len(per) or 1} start headings (PASS below {tol['drift_pass_deg_per_min']:g}, "
                       f"WARN below {tol['drift_warn_deg_per_min']:g})"))
     lat, dist = m["lateral_drift_m"], max(abs(m["straight_distance_m"]), 1e-9)
     st = _status(abs(lat) / dist, tol["lateral_pass_rel"], tol["lateral_warn_rel"])

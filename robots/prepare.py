@@ -8,7 +8,11 @@ What PyBullet gets wrong with description files as vendors publish them, and wha
 - ``package://pkg/...`` (and relative) mesh paths it cannot find make ``loadURDF`` fail. Each
   mesh is looked up (``ROS_PACKAGE_PATH``, then the folders above the URDF: a folder named
   ``pkg``, a sibling ``pkg/``, or one whose ``package.xml`` names ``pkg``); found ones are
-  written as absolute paths, missing ones are dropped (visual and collision alike).
+  written as absolute paths, missing ones are dropped (visual and collision alike). A dropped
+  collision mesh is also listed in :attr:`PreparedURDF.missing_collision`: that part of the
+  robot no longer touches anything (a body whose only collision was that mesh is a ghost that
+  other robots drive through), so calibration and validation FAIL on it unless allowed
+  (``--allow-missing-collision``).
 - A link without ``<inertial>`` silently gets a mass of 1 kg. A massless root with no geometry
   and a single fixed child (the common ``base_footprint``) is removed and its child becomes
   the root; a massless leaf frame without geometry (sensor frames) is removed; any other
@@ -43,12 +47,24 @@ class PreparedURDF:
         source: the user's file (untouched).
         changes: one line per change made.
         tmpdir: a temporary folder this object owns (removed by :meth:`cleanup`), or None.
+        missing_collision: one dict per collision mesh that could not be found and was dropped:
+            link, filename, left (collision elements the link still has: 0 = the link no longer
+            collides at all).
     """
 
     path: Path
     source: Path
     changes: list[str] = field(default_factory=list)
     tmpdir: Path | None = None
+    missing_collision: list[dict] = field(default_factory=list)
+
+    def missing_collision_line(self) -> str:
+        """One line naming the links that lost collision geometry ("" when none did)."""
+        if not self.missing_collision:
+            return ""
+        parts = [f"link {m['link']!r} ({m['filename']}" + (", now without any collision)" if m["left"] == 0
+                                                            else ")") for m in self.missing_collision]
+        return "collision mesh not found, dropped: " + "; ".join(parts)
 
     def cleanup(self) -> None:
         if self.tmpdir is not None:
@@ -68,8 +84,10 @@ def _add_inertial(link, mass: float, inertia: float) -> None:
                      izz=f"{inertia:.6g}")
 
 
-def prepare_tree(tree: etree._ElementTree, urdf_dir: Path) -> tuple[etree._ElementTree, list[str]]:
-    """Return a prepared copy of a parsed URDF tree and the list of changes."""
+def prepare_tree(tree: etree._ElementTree, urdf_dir: Path, missing: list | None = None
+                 ) -> tuple[etree._ElementTree, list[str]]:
+    """Return a prepared copy of a parsed URDF tree and the list of changes (``missing``: a list
+    that gets one dict per dropped collision mesh, see :attr:`PreparedURDF.missing_collision`)."""
     tree = copy.deepcopy(tree)
     root = tree.getroot()
     changes: list[str] = []
@@ -85,6 +103,11 @@ def prepare_tree(tree: etree._ElementTree, urdf_dir: Path) -> tuple[etree._Eleme
             link = owner.getparent()
             link.remove(owner)
             changes.append(f"dropped {owner.tag} mesh {fn!r} of link {link.get('name')!r}: file not found")
+            if owner.tag == "collision" and missing is not None:
+                missing.append({"link": link.get("name"), "filename": fn, "left": -1, "_el": link})
+    for m in missing or []:
+        if "_el" in m:
+            m["left"] = len(m.pop("_el").findall("collision"))
     # massless links
     links = {l.get("name"): l for l in root.findall("link")}
     joints = root.findall("joint")
@@ -141,7 +164,8 @@ def prepare_urdf(path: str | Path, out_dir: str | Path | None = None) -> Prepare
     """
     path = Path(path)
     tree, substitutions = read_urdf(path)
-    prepared, changes = prepare_tree(tree, path.resolve().parent)
+    missing: list[dict] = []
+    prepared, changes = prepare_tree(tree, path.resolve().parent, missing)
     changes = substitutions + changes
     tmp = None
     if out_dir is None:
@@ -155,4 +179,4 @@ def prepare_urdf(path: str | Path, out_dir: str | Path | None = None) -> Prepare
     prepared.write(str(out), xml_declaration=True, encoding="utf-8", pretty_print=True)
     for line in changes:
         log.info("%s: %s", path.name, line)
-    return PreparedURDF(path=out, source=path, changes=changes, tmpdir=tmp)
+    return PreparedURDF(path=out, source=path, changes=changes, tmpdir=tmp, missing_collision=missing)

@@ -11,7 +11,8 @@ Settings follow ``docs/physics.md`` (measured for the e-puck): DIRECT mode, the 
 on every call, URDF_USE_INERTIA_FROM_FILE | URDF_USE_IMPLICIT_CYLINDER, wheels with lateral
 friction 1.0, casters and skids (every non-wheel link whose collision geometry, of any shape,
 reaches the wheels' contact plane: ``RobotSpec.ground_links``) with ``caster_friction`` (default
-0), and no collision groups: wheels and bodies collide with the ground and with other robots'
+0), unless the file's ``<contact>`` gives a link its own friction, which is kept unless a setting
+overrides it (:attr:`PyBulletWorld.contacts` says which won, per link), and no collision groups: wheels and bodies collide with the ground and with other robots'
 wheels and bodies; only a robot's links among themselves are skipped (PyBullet's default
 without self-collision) (:class:`~robots.physics.PhysicsConfig`).
 
@@ -49,7 +50,7 @@ from .drive import _wheel_speeds_into
 from .arena import build_arena_bodies
 from .errors import RobotError, SimulationError
 from .monitors import DriveCommand, Monitor, default_monitors, summarize
-from .physics import PhysicsConfig
+from .physics import BULLET_RESIDUAL_THRESHOLD, CONTACT_KEYS, PhysicsConfig, contact_plan, file_contacts
 from .prepare import PreparedURDF, prepare_urdf
 from .spec import RobotSpec, inspect_urdf, resolve_robot, shipped_robots
 
@@ -169,6 +170,10 @@ class PyBulletWorld(World):
         actuation, faults: the :class:`pssim.faults.Actuation` / :class:`pssim.faults.Faults`
             of the run (None when nominal), with what was drawn at reset.
         masses: (N,) each robot's total mass in the engine, kg (after any mass variation).
+        contacts: per wheel, caster and link with file ``<contact>`` values (valid after
+            :meth:`reset`): link, role, and per contact parameter (lateral_friction,
+            rolling_friction, spinning_friction, restitution) its value in the engine and its
+            source ("file", "setting", "pssim default", "PyBullet default").
         motor_force: the wheel motors' torque limit, N m (``physics.motor_force`` or the URDF
             effort, times ``actuation.motor_force_frac``), as applied in every physics step.
 
@@ -206,6 +211,9 @@ class PyBulletWorld(World):
         self.client = -1
         try:
             self.spec: RobotSpec = inspect_urdf(self.prepared.path, name=name, **overrides)
+            self._file_contacts = file_contacts(self.prepared.path)
+            if self.prepared.missing_collision:
+                log.warning("%s: %s", src.name, self.prepared.missing_collision_line())
             self._check_scenario()
             # the arena checked with the robot's own footprint as the clearance it needs
             self.arena = (None if self.arena_config is None else
@@ -224,6 +232,7 @@ class PyBulletWorld(World):
         self.command: DriveCommand | None = None
         self.up_z = np.ones(self._n)
         self.masses: np.ndarray | None = None
+        self.contacts: list[dict[str, Any]] = []
         self._obs: Observation | None = None
 
     # -- setup ------------------------------------------------------------------------------
@@ -257,6 +266,7 @@ class PyBulletWorld(World):
             info = pb.getJointInfo(body, i, physicsClientId=cid)
             by_name[info[1].decode()] = i
             link_index[info[12].decode()] = i
+        self._link_names = {i: name for name, i in link_index.items()}
         left = [by_name[j] for j in self.spec.left_joints]
         right = [by_name[j] for j in self.spec.right_joints]
         wheels = set(left + right)
@@ -267,6 +277,33 @@ class PyBulletWorld(World):
                 continue
             (casters if name in ground else others).append(i)
         return left, right, sorted(casters), sorted(others)
+
+    def _contact_plans(self, casters: list[int], others: list[int]) -> dict[int, dict[str, tuple[float, str]]]:
+        """{link index: :func:`robots.physics.contact_plan`} for the wheels, casters and any other
+        link whose file gives ``<contact>`` values (links of neither kind keep what PyBullet read)."""
+        names = self._link_names
+        plans = {}
+        for li in self._joints:
+            plans[li] = contact_plan("wheel", self._file_contacts.get(names[li], {}), self.physics)
+        for li in casters:
+            plans[li] = contact_plan("caster", self._file_contacts.get(names[li], {}), self.physics)
+        for li in others:
+            if names[li] in self._file_contacts:
+                plans[li] = contact_plan("body", self._file_contacts[names[li]], self.physics)
+        return plans
+
+    def _contact_report(self, plans) -> list[dict[str, Any]]:
+        """Per link: its role and, per contact parameter, the value in the engine (read back with
+        getDynamicsInfo) and where it came from."""
+        cid, b, out = self.client, self.body_ids[0], []
+        wheels, casters = set(self._joints), set(self._casters_idx)
+        for li in sorted(plans):
+            info = pb.getDynamicsInfo(b, li, physicsClientId=cid)
+            role = "wheel" if li in wheels else "caster" if li in casters else "body"
+            out.append({"link": self._link_names[li], "role": role,
+                        **{k: {"value": float(info[CONTACT_KEYS[k]]), "source": src}
+                           for k, (_, src) in plans[li].items()}})
+        return out
 
     def _build(self, pos: np.ndarray, heads: np.ndarray) -> None:
         cid, ph, sp = self.client, self.physics, self.spec
@@ -280,6 +317,8 @@ class PyBulletWorld(World):
             pb.setPhysicsEngineParameter(fixedTimeStep=ph.timestep, numSubSteps=0,
                                          numSolverIterations=ph.solver_iterations, enableConeFriction=0,
                                          deterministicOverlappingPairs=1, physicsClientId=cid)
+        if ph.solver_residual_threshold != BULLET_RESIDUAL_THRESHOLD:
+            pb.setPhysicsEngineParameter(solverResidualThreshold=ph.solver_residual_threshold, physicsClientId=cid)
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
         self.ground_id = pb.createMultiBody(0, plane, physicsClientId=cid)
         pb.changeDynamics(self.ground_id, -1, lateralFriction=1.0, physicsClientId=cid)
@@ -297,6 +336,7 @@ class PyBulletWorld(World):
                 raise RobotError(f"PyBullet cannot load {self.spec.urdf}: {exc}") from None
             self.body_ids.append(b)
         self._left, self._right, casters, others = self._classify_links(self.body_ids[0])
+        self._casters_idx = casters
         self._joints = self._left + self._right
         force = ph.motor_force if ph.motor_force is not None else sp.max_effort
         act = self.actuation
@@ -307,14 +347,19 @@ class PyBulletWorld(World):
         nl = len(self._left)
         self._signs = np.array(list(sp.left_signs) + list(sp.right_signs), dtype=float)
         self._nl = nl
+        # contact parameters: the file's <contact> values unless a setting overrides them (issue 23)
+        plans = self._contact_plans(casters, others)
+        names = {"lateral_friction": "lateralFriction", "rolling_friction": "rollingFriction",
+                 "spinning_friction": "spinningFriction", "restitution": "restitution"}
         for b in self.body_ids:
-            for j in self._joints:
-                pb.changeDynamics(b, j, lateralFriction=ph.wheel_friction, physicsClientId=cid)
-            for c in casters:
-                pb.changeDynamics(b, c, lateralFriction=ph.caster_friction, spinningFriction=0.0,
-                                  rollingFriction=0.0, physicsClientId=cid)
+            for li, plan in plans.items():
+                kw = {names[k]: val for k, (val, src) in plan.items() if src in ("setting", "pssim default")}
+                if kw:
+                    pb.changeDynamics(b, li, physicsClientId=cid, **kw)
+        self.contacts = self._contact_report(plans)
+        wheel_mu = float(np.mean([plans[j]["lateral_friction"][0] for j in self._joints]))
         if act is not None and (act.config.mass_spread_pct > 0 or act.config.wheel_friction_spread_pct > 0):
-            vary_bodies(cid, self.body_ids, self._joints, act.mass_factor, act.friction_factor, ph.wheel_friction,
+            vary_bodies(cid, self.body_ids, self._joints, act.mass_factor, act.friction_factor, wheel_mu,
                         vary_mass=act.config.mass_spread_pct > 0, vary_friction=act.config.wheel_friction_spread_pct > 0)
         self.masses = body_masses(cid, self.body_ids) if self.faults is not None else None
         # no collision groups: every link (wheels included) collides with the ground and with every

@@ -166,7 +166,8 @@ def _job(job: dict, progress=None) -> dict:
             "stopped": [] if flt is None else [int(i) for i in flt.stopped]}
 
 
-def _calibration(robot_path, overrides: dict, physics: PhysicsConfig, v: float, dt: float) -> dict | None:
+def _calibration(robot_path, overrides: dict, physics: PhysicsConfig, v: float, dt: float,
+                 allow_missing_collision: bool = False) -> dict | None:
     """The robot's calibration (cached by robots.calibrate), as {verdict, lines, result}; None when
     this tree has no robots.calibrate."""
     try:
@@ -174,7 +175,7 @@ def _calibration(robot_path, overrides: dict, physics: PhysicsConfig, v: float, 
     except ImportError:
         return None
     robot = load_robot(robot_path, **overrides) if overrides else robot_path
-    res = calibrate(robot, physics=physics, v=v, dt=dt, cache=True)
+    res = calibrate(robot, physics=physics, v=v, dt=dt, cache=True, allow_missing_collision=allow_missing_collision)
     d = res.to_dict() if hasattr(res, "to_dict") else dict(res)
     verdict = str(d.get("verdict", getattr(res, "verdict", "")) or "").upper()
     lines = getattr(res, "lines", None)
@@ -182,6 +183,19 @@ def _calibration(robot_path, overrides: dict, physics: PhysicsConfig, v: float, 
     if not lines:
         lines = [x.get("line") if isinstance(x, dict) else str(x) for x in d.get("verdicts", d.get("lines", []))]
     return {"verdict": verdict, "lines": [str(x) for x in lines if x], "result": d}
+
+
+def _calibrated_physics(calib: dict | None, physics: PhysicsConfig, notes: dict) -> PhysicsConfig:
+    """The physics the runs use: the calibration's solver settings when it raised them."""
+    solver = ((calib or {}).get("result") or {}).get("solver") or {}
+    chosen = solver.get("chosen") or {}
+    if not solver.get("raised") or not chosen:
+        return physics
+    new = dataclasses.replace(physics, solver_iterations=int(chosen["solver_iterations"]),
+                              solver_residual_threshold=float(chosen["solver_residual_threshold"]))
+    if new != physics:
+        notes["solver"] = (f"the runs use the solver settings calibration chose: {solver.get('line') or chosen}")
+    return new
 
 
 def _measured_track(calib: dict | None) -> float | None:
@@ -204,7 +218,7 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
              workers: int = 1, force: bool = False, short_run: str = "refuse", calibrate: bool = True,
              video: str | Path | None = None, perception: PerceptionConfig | None = None,
              arena: ArenaConfig | None = None, actuation: ActuationConfig | None = None,
-             faults: FaultConfig | None = None) -> dict:
+             faults: FaultConfig | None = None, allow_missing_collision: bool = False) -> dict:
     """Run one policy in both worlds on the same scenario and seeds; write and return the report.
 
     Args:
@@ -227,7 +241,11 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
             folder of yours pssim writes beside your files and refuses if one has a name it writes.
         short_run: what to do with ``steps`` too few for the twin to arrive: "refuse", "extend", "warn".
         calibrate: run :func:`robots.calibrate.calibrate` first (cached) when this tree has it;
-            a calibration FAIL makes the validation FAIL.
+            a calibration FAIL makes the validation FAIL. When calibration had to raise the
+            solver settings to keep the drift within its tolerance (``robots.calibrate``'s
+            ``solver``), the runs use what it chose (``scenario_notes["solver"]`` says so).
+        allow_missing_collision: a collision mesh that cannot be found is reported on the first
+            verdict line instead of failing the validation.
         video: a video of the run (the demo's side-by-side) for report.html: embedded when small
             enough, else linked (:mod:`evaluation.report`).
         perception, arena: ``[perception]`` and ``[arena]`` (docs/model.md, section 16).
@@ -290,22 +308,30 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
     faults.check_scenario(scenario)
     probe = PyBulletWorld(scenario, robot_path, physics, robot_overrides=overrides, arena=arena)
     prepared_changes = list(probe.prepared.changes)
+    missing_collision = list(probe.prepared.missing_collision)
+    missing_collision_line = probe.prepared.missing_collision_line()
     world_spec = probe.spec
     probe.close()
     out = None
     if out_dir is not None:
         out = prepare_output_dir(out_dir, force, ValidationError, command="validate", owned=FILES)
     calib = _calibration(robot_path if not isinstance(robot, RobotSpec) else robot, overrides, physics,
-                         scenario.v, scenario.dt) if calibrate else None
+                         scenario.v, scenario.dt, allow_missing_collision) if calibrate else None
+    physics = _calibrated_physics(calib, physics, notes)
     measured_track = _measured_track(calib)
+    healthy = bool(((calib or {}).get("result") or {}).get("health_ok", True))
+    if calib is not None and world_spec.skid_steer and not healthy:
+        notes["effective_track"] = ("skid steer: the calibrated track is not applied: "
+                                    + str(calib["result"].get("diagnosis") or "a calibration health check failed"))
     if (calib is not None and world_spec.skid_steer and "effective_track" not in overrides
-            and not isinstance(robot, RobotSpec) and measured_track):
+            and not isinstance(robot, RobotSpec) and measured_track and healthy):
         # skid steer turns about an effective track wider than the wheels' (scrubbing): the
         # drive uses the calibrated one, and the calibration is checked again with it
         overrides["effective_track"] = measured_track
         notes["effective_track"] = (f"skid steer: the drive uses the calibrated effective track "
                                     f"{measured_track * 1000:.1f} mm (geometric {world_spec.track * 1000:.1f} mm)")
-        calib = _calibration(robot_path, overrides, physics, scenario.v, scenario.dt)
+        calib = _calibration(robot_path, overrides, physics, scenario.v, scenario.dt, allow_missing_collision)
+        physics = _calibrated_physics(calib, physics, notes)
 
     sc_dict = scenario.to_dict()
     ph_dict = physics.to_dict()
@@ -350,6 +376,16 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         vlist.insert(0, _verdict("calibration", "robot calibration", outcome, tail, tolerance=None, kind="calibration",
                                  reason=None if outcome == PASS else "; ".join(
                                      ln for ln in calib["lines"] if ln.startswith(FAIL))))
+    if missing_collision:
+        line = missing_collision_line
+        if allow_missing_collision:
+            vlist.insert(0, _verdict("collision_geometry", "collision geometry", PASS,
+                                     f"ALLOWED by --allow-missing-collision: {line}", tolerance=None,
+                                     kind="robot file"))
+        else:
+            vlist.insert(0, _verdict("collision_geometry", "collision geometry", FAIL,
+                                     f"{line}; fix the path or pass --allow-missing-collision", tolerance=None,
+                                     kind="robot file", reason=line))
     user_robot = dict(world_spec.to_dict())
     user_robot["urdf"] = user_file
     report = {

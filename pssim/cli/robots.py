@@ -88,7 +88,8 @@ def _cmd_inspect(args) -> int:
     turn = spec.max_turn_per_period(v, args.dt)
     info = spec.to_dict()
     info.update({"v": v, "dt": args.dt, "max_turn_rate_rad_s": spec.max_turn_rate(v),
-                 "max_turn_per_period_deg": math.degrees(turn), "prepared_changes": prep.changes})
+                 "max_turn_per_period_deg": math.degrees(turn), "prepared_changes": prep.changes,
+                 "missing_collision": prep.missing_collision})
     if args.json:
         print(json.dumps(info))
         return 0
@@ -129,6 +130,14 @@ def _cmd_inspect(args) -> int:
     for c in prep.changes:
         if c not in spec.substitutions:
             print(f"  for PyBullet    {c}")
+    if prep.missing_collision:
+        print(f"  WARNING         {prep.missing_collision_line()}: calibrate and validate FAIL on it unless "
+              "--allow-missing-collision")
+    from robots.physics import file_contacts
+
+    for link, vals in file_contacts(resolve_robot(args.file)).items():
+        print(f"  contact         {link}: " + ", ".join(f"{k} {v:g}" for k, v in vals.items())
+              + " (from the file; physics.wheel_friction / caster_friction override it when set)")
     for w in spec.warnings:
         print(f"  WARNING         {w}")
     return 0
@@ -151,6 +160,8 @@ def _cmd_calibrate(args) -> int:
     physics = {}
     if args.solver_iterations is not None:
         physics["solver_iterations"] = args.solver_iterations
+    if args.solver_residual_threshold is not None:
+        physics["solver_residual_threshold"] = args.solver_residual_threshold
     if args.hz is not None:
         if not args.hz > 0:
             raise PssimError(f"--hz must be > 0, got {args.hz}")
@@ -164,24 +175,43 @@ def _cmd_calibrate(args) -> int:
             overrides[key] = val
     result = calibrate(args.robot, PhysicsConfig(**physics), v=args.v, dt=args.dt, tolerances=tol,
                        cache=not args.no_cache, robot_overrides=overrides,
-                       compare_iterations=args.compare_iterations)
+                       compare_iterations=args.compare_iterations, auto_solver=not args.fixed_solver,
+                       allow_missing_collision=args.allow_missing_collision)
     if args.json:
         print(json.dumps(result.to_dict()))
     else:
         d = result.to_dict()
         st = d["settings"]
+        ph = st["physics"]
+        thr = ph.get("solver_residual_threshold", 1e-7)
         print(f"calibration of {result.robot!r} ({result.urdf}) at {st['v']:g} m/s, period {st['dt']:g} s, "
-              f"{st['physics']['solver_iterations']} solver iterations" + (" (cached)" if result.cached else ""))
+              f"{ph['solver_iterations']} solver iterations" + ("" if thr == 1e-7 else f", residual threshold {thr:g}")
+              + f", {st.get('headings', 2)} start headings" + (" (cached)" if result.cached else ""))
+        if result.missing_collision:  # first, whatever else is said
+            print(result.checks[0]["line"])
         print(f"  {'':<28} {'file':>10} {'measured':>10}")
         rows = [("wheel radius, mm", d["radius_m"], 1000), ("  left, mm", d["radius_left_m"], 1000),
                 ("  right, mm", d["radius_right_m"], 1000), ("track, mm", d["track_m"], 1000),
                 ("largest turn per period, deg", d["max_turn_per_period_deg"], 1)]
+
+        def fig(x, k, fmt=".2f"):
+            return format(x * k, fmt) if (result.health_ok and x is not None) else "n/a"
+
         for label, fm, k in rows:
-            print(f"  {label:<28} {fm['file'] * k:>10.2f} {fm['measured'] * k:>10.2f}")
-        print(f"  yaw drift {d['drift_deg_per_min']:+.3f} deg/min, lateral drift {d['lateral_drift_m'] * 1000:+.1f} mm, "
-              f"speed ratio {d['speed_ratio']:.4f}, turn gain {d['turn_gain']:.4f}")
-        for line in result.lines:
+            print(f"  {label:<28} {fm['file'] * k:>10.2f} {fig(fm['measured'], k):>10}")
+        print(f"  yaw drift {fig(d['drift_deg_per_min'], 1, '+.3f')} deg/min, lateral drift "
+              f"{fig(d['lateral_drift_m'], 1000, '+.1f')} mm, speed ratio {fig(d['speed_ratio'], 1, '.4f')}, "
+              f"turn gain {fig(d['turn_gain'], 1, '.4f')}")
+        if not result.health_ok:
+            print("  (a health check failed: the derived figures mean nothing and are not shown)")
+        for c in result.contacts:
+            parts = [f"{k.replace('_friction', '')} {v['value']:g} ({v['source']})"
+                     for k, v in c.items() if isinstance(v, dict)]
+            print(f"  contact {c['role']:<6} {c['link']}: " + ", ".join(parts))
+        for line in result.lines[1 if result.missing_collision else 0:]:
             print(line)
+        if result.diagnosis:
+            print(f"diagnosis: {result.diagnosis}")
         print(result.verdict)
     return 1 if (args.strict and result.verdict == "FAIL") else 0
 
@@ -229,7 +259,7 @@ def _validate_settings(args) -> dict:
         if args.hz <= 0:
             raise PssimError(f"--hz must be > 0, got {args.hz}")
         physics["timestep"] = 1.0 / args.hz
-    for key in ("solver_iterations", "saturation", "motor_force"):
+    for key in ("solver_iterations", "solver_residual_threshold", "saturation", "motor_force"):
         if getattr(args, key) is not None:
             physics[key] = getattr(args, key)
     try:
@@ -261,7 +291,8 @@ def _cmd_validate(args) -> int:
                       sigma_deg=st["sigma"], tolerances=tol, progress=not (args.no_progress or args.json),
                       workers=args.workers, force=args.force, short_run=args.short_run,
                       calibrate=not args.no_calibrate, perception=st["perception"], arena=st["arena"],
-                      actuation=st["actuation"], faults=st["faults"])
+                      actuation=st["actuation"], faults=st["faults"],
+                      allow_missing_collision=args.allow_missing_collision)
     if args.json:
         agg = report["aggregate"]
         print(json.dumps({"outcome": report["outcome"], "passed": report["passed"], "out": args.out,
@@ -303,6 +334,13 @@ def register(subparsers) -> None:
     pc.add_argument("--solver-iterations", type=_positive_int("--solver-iterations"),
                     help="physics solver iterations (default: PhysicsConfig's)")
     pc.add_argument("--hz", type=float, help="physics rate (default 240)")
+    pc.add_argument("--solver-residual-threshold", type=float, metavar="R",
+                    help="Bullet's solverResidualThreshold (default 1e-7; 0 = run every iteration)")
+    pc.add_argument("--fixed-solver", action="store_true",
+                    help="measure only at the given solver settings (default: raise them while the drift fails, "
+                         "and report what was used; validate runs with it)")
+    pc.add_argument("--allow-missing-collision", action="store_true",
+                    help="a collision mesh that cannot be found is a WARN on the first line instead of a FAIL")
     pc.add_argument("--compare-iterations", action="store_true",
                     help="measure again at twice the solver iterations; WARN when radius, track or drift move")
     pc.add_argument("--tol", action="append", metavar="KEY=VALUE",
@@ -351,7 +389,11 @@ def register(subparsers) -> None:
     g.add_argument("--sigma", type=float, help="sensory noise, degrees (default 0)")
     g = pv.add_argument_group("physics")
     g.add_argument("--hz", type=float, help="physics rate (default 240)")
-    g.add_argument("--solver-iterations", type=int, help="constraint solver iterations per physics step (default 30)")
+    g.add_argument("--solver-iterations", type=int, help="constraint solver iterations per physics step (default 30; "
+                   "raised when the calibration raised it)")
+    g.add_argument("--solver-residual-threshold", type=float, help="Bullet's solverResidualThreshold (default 1e-7)")
+    g.add_argument("--allow-missing-collision", action="store_true",
+                   help="run a robot whose collision mesh cannot be found (said on the first verdict line)")
     g.add_argument("--saturation", choices=["curvature", "clip"],
                    help="at the wheel limit: keep the commanded curvature (slow down) or clip each wheel")
     g.add_argument("--motor-force", type=float, help="wheel torque limit, N m (default: the URDF's effort)")
