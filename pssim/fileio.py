@@ -34,6 +34,7 @@ from __future__ import annotations
 import csv
 import fnmatch
 import json
+import math
 import os
 import shutil
 from pathlib import Path
@@ -171,3 +172,149 @@ def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any] | Sequence[Any]
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)
+
+
+# -- bounded reading of untrusted input files --------------------------------------------------
+#: the default largest input file pssim reads whole (policy JSON, stress run files): 16 MiB
+MAX_INPUT_BYTES = 16 * 1024 * 1024
+#: the deepest nesting of arrays and objects accepted in an input JSON file (a policy file
+#: nests 4 deep; its free-form provenance may hold a configuration)
+MAX_JSON_DEPTH = 64
+#: the most digits of an integer literal accepted in an input JSON file
+MAX_JSON_INT_DIGITS = 100
+
+
+def byte_limit(env: str, default: int = MAX_INPUT_BYTES, error: type[PssimError] = PssimError) -> int:
+    """The size cap named by environment variable ``env`` (bytes, an integer >= 1), else ``default``."""
+    text = os.environ.get(env)
+    if text is None or not text.strip():
+        return default
+    try:
+        val = int(text.strip())
+    except ValueError:
+        val = 0
+    if val < 1:
+        raise error(f"{env} must be a number of bytes >= 1, got {text!r}")
+    return val
+
+
+def read_bounded_bytes(path: str | Path, *, limit: int, what: str = "file", error: type[PssimError] = PssimError,
+                       limit_env: str | None = None) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes, else ``error(one line)``.
+
+    Refused before anything is read: a missing path, a folder, anything that is not a regular
+    file (a FIFO, which would block, a device such as ``/dev/zero``, which never ends, a socket),
+    a file over ``limit`` bytes. The file is opened without blocking and read up to ``limit + 1``
+    bytes, so a file that grows (or lies about its size, as ``/proc`` files do) is refused too.
+    ``limit_env`` names the variable that sets the limit, for the message.
+    """
+    import stat as _stat
+
+    path = Path(path)
+    how = f" ({limit_env} sets it)" if limit_env else ""
+
+    def check(st) -> None:
+        if _stat.S_ISDIR(st.st_mode):
+            raise error(f"{what} {path} is a folder, not a file")
+        if not _stat.S_ISREG(st.st_mode):
+            kind = ("a FIFO" if _stat.S_ISFIFO(st.st_mode) else "a device" if _stat.S_ISCHR(st.st_mode)
+                    or _stat.S_ISBLK(st.st_mode) else "a socket" if _stat.S_ISSOCK(st.st_mode) else "not a file")
+            raise error(f"{what} {path} is {kind}, not a regular file")
+        if st.st_size > limit:
+            raise error(f"{what} {path} is {st.st_size} bytes, over the limit of {limit} bytes{how}")
+
+    try:
+        check(os.stat(path))
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise error(f"{what} {path} does not exist") from None
+    except NotADirectoryError:
+        raise error(f"{what} {path} does not exist (a part of the path is a file)") from None
+    except OSError as exc:
+        raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    try:
+        check(os.fstat(fd))  # the file opened is the one checked (not swapped for a FIFO since)
+        chunks, size = [], 0
+        while size <= limit:
+            chunk = os.read(fd, min(1 << 20, limit + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as exc:
+        raise error(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+    if size > limit:
+        raise error(f"{what} {path} is over the limit of {limit} bytes{how}")
+    return b"".join(chunks)
+
+
+def read_bounded_text(path: str | Path, *, limit: int, what: str = "file", error: type[PssimError] = PssimError,
+                      limit_env: str | None = None) -> str:
+    """:func:`read_bounded_bytes` decoded as UTF-8 (a byte-order mark is dropped); not UTF-8:
+    ``error(one line)`` naming the first bad byte."""
+    data = read_bounded_bytes(path, limit=limit, what=what, error=error, limit_env=limit_env)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {path} is not UTF-8 text (byte {exc.start})") from None
+
+
+def _json_depth(obj: Any) -> int:
+    """Nesting depth of parsed JSON (a scalar 0, ``[]`` 1), without recursion."""
+    deepest, stack = 0, [(obj, 1)]
+    while stack:
+        o, d = stack.pop()
+        if isinstance(o, (list, dict)):
+            deepest = max(deepest, d)
+            stack.extend((v, d + 1) for v in (o.values() if isinstance(o, dict) else o))
+    return deepest
+
+
+def parse_json_text(text: str, *, source: str, error: type[PssimError] = PssimError,
+                    max_depth: int = MAX_JSON_DEPTH) -> Any:
+    """``json.loads`` for untrusted text, every problem one line ``error(f"{source}: ...")``.
+
+    Refused: text that is not JSON; ``NaN``, ``Infinity`` and numbers beyond the float range
+    (``1e999``), which are not finite; integer literals of more than
+    :data:`MAX_JSON_INT_DIGITS` digits; nesting deeper than ``max_depth``.
+    """
+    class _Refused(Exception):
+        pass
+
+    def constant(name: str):
+        raise _Refused(f"{name} is not finite: JSON has no NaN or Infinity")
+
+    def number(s: str) -> float:
+        val = float(s)
+        if not math.isfinite(val):
+            raise _Refused(f"the number {s[:40]} is beyond the range of a float")
+        return val
+
+    def integer(s: str) -> int:
+        if len(s.lstrip("-")) > MAX_JSON_INT_DIGITS:
+            raise _Refused(f"an integer of {len(s.lstrip('-'))} digits (at most {MAX_JSON_INT_DIGITS})")
+        return int(s)
+
+    try:
+        data = json.loads(text, parse_constant=constant, parse_float=number, parse_int=integer)
+    except _Refused as exc:
+        raise error(f"{source}: {exc}") from None
+    except RecursionError:
+        raise error(f"{source}: JSON nested too deeply (at most {max_depth} levels)") from None
+    except json.JSONDecodeError as exc:
+        raise error(f"{source}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except ValueError as exc:
+        raise error(f"{source}: not valid JSON ({exc})") from None
+    if _json_depth(data) > max_depth:
+        raise error(f"{source}: JSON nested too deeply (at most {max_depth} levels)")
+    return data
+
+
+def load_json_file(path: str | Path, *, limit: int = MAX_INPUT_BYTES, what: str = "file",
+                   error: type[PssimError] = PssimError, max_depth: int = MAX_JSON_DEPTH,
+                   limit_env: str | None = None) -> Any:
+    """:func:`read_bounded_text` then :func:`parse_json_text` (messages name the path)."""
+    text = read_bounded_text(path, limit=limit, what=what, error=error, limit_env=limit_env)
+    return parse_json_text(text, source=str(path), error=error, max_depth=max_depth)
