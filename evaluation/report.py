@@ -21,8 +21,11 @@ A section is a dict; every key but ``heading`` is optional and shown in this ord
 start with PASS / FAIL / INCONCLUSIVE / WARN, or dicts with ``outcome`` and ``line``; each
 coloured by its outcome, HTML class ``verdict verdict-<outcome>``), ``tables`` (each
 ``{"rows": [dict, ...]}`` with optional ``headers`` and ``caption``, or ``{"headers": [...],
-"rows": [[...], ...]}``), ``figures`` (paths, relative paths resolved against ``out_dir``, or
-(path, caption) pairs) and ``video`` (a path or a (path, caption) pair).
+"rows": [[...], ...]}``), ``figures`` (paths, or (path, caption) pairs) and ``video`` (a path or a
+(path, caption) pair). A relative path names a file in ``out_dir`` (``"noise_sweep.png"``), unless
+``out_dir`` is relative too and the path already starts with it (``"demo_out/validation/validation.png"``
+for ``out_dir`` ``demo_out/validation``: a path built from a relative output folder, relative to the
+working directory).
 
 :func:`write_validation_report` and :func:`write_experiment_report` build the sections of
 ``pssim validate`` and ``pssim experiment``.
@@ -149,8 +152,14 @@ def _pair(item: Any) -> tuple[Any, str]:
 
 
 def _resolve(p: Any, out_dir: Path) -> Path:
+    """The file a section names: absolute as given; relative: in ``out_dir``, unless it was built
+    from a relative ``out_dir`` (``out_dir / "x.png"``, relative to the working directory)."""
     p = Path(p)
-    return p if p.is_absolute() else out_dir / p
+    if p.is_absolute():
+        return p
+    if not out_dir.is_absolute() and out_dir.parts and p.is_relative_to(out_dir):
+        return p
+    return out_dir / p
 
 
 def _figure_html(item: Any, out_dir: Path) -> str:
@@ -308,8 +317,13 @@ def validation_sections(report: dict, png: str | Path | None = None, video: str 
 def write_validation_report(report: dict, out_dir: str | Path, *, png: str | Path | None = None,
                             video: str | Path | None = None, video_limit: int = VIDEO_EMBED_LIMIT) -> Path:
     """``report.html`` of a validation run: outcome and paragraph, verdicts, calibration, the
-    figure, the video (when given), the tables."""
+    figure, the video (when given), the tables.
+
+    ``png`` and ``video`` are paths as the caller holds them (absolute, or relative to the working
+    directory, e.g. ``demo_out/side_by_side.mp4``), not relative to ``out_dir``."""
     name = report["robot"]["name"]
+    png = None if png is None else Path(png).absolute()
+    video = None if video is None else Path(video).absolute()
     return write_html_report(out_dir, f"Validation of a shared H-matrix on {name}: point agents vs PyBullet",
                              validation_sections(report, png, video), video_limit=video_limit)
 

@@ -113,3 +113,99 @@ def test_kinematic_world_cli(tmp_path, seeking_policy):
     assert proc.returncode == 0, proc.stderr
     frames, _ = read_video(tmp_path / "k.avi")
     assert len(frames) == 21 and frames[0].shape == (96, 128, 3)
+
+
+# -- the side-by-side panels are maps at one scale (issue 26, defect 2) --------------------------
+def _side_by_side_first_frame(tmp_path, monkeypatch, policy, n=12, size=(640, 480)):
+    """The two panels of the first side-by-side frame as rendered (before encoding); the
+    divider's column on each side is overwritten with white."""
+    from evaluation.render.video import VideoWriter
+
+    kept = []
+    write = VideoWriter.write
+
+    def keep(self, frame):
+        if self.path.name == "sbs.mp4":
+            kept.append(frame.copy())
+        return write(self, frame)
+
+    monkeypatch.setattr(VideoWriter, "write", keep)
+    sc = robot_scenario(load_robot("epuck"), n, steps=2)
+    render_pybullet(policy, sc, None, steps=2, opts=RenderOptions(width=size[0], height=size[1], every=2),
+                    side_by_side=tmp_path / "sbs.mp4")
+    w = size[0]
+    return kept[0][:, :w], kept[0][:, w:]
+
+
+def _peaks(profile, rel=0.5):
+    """Centres (weighted) of the runs of a 1D profile above ``rel`` of its maximum."""
+    on = profile > rel * profile.max()
+    out, i = [], 0
+    while i < len(on):
+        if on[i]:
+            j = i
+            while j < len(on) and on[j]:
+                j += 1
+            idx = np.arange(i, j)
+            out.append(float((idx * profile[i:j]).sum() / profile[i:j].sum()))
+            i = j
+        else:
+            i += 1
+    return np.array(out)
+
+
+def _grid_lines(panel, axis, rows, cols):
+    """Where the ground's world lines x = k * tile (axis 1) or y = k * tile (axis 0) are drawn,
+    in pixel-index coordinates: the twin's grid lines, or the checker edges of the PyBullet
+    ground (an edge between pixels i and i + 1 is at i + 0.5)."""
+    g = panel[rows, cols].astype(float).mean(axis=2)
+    if (np.abs(np.diff(g, axis=axis)) > 12).mean() > 0.05:  # a checker: its edges
+        prof = np.median(np.abs(np.diff(g, axis=axis)), axis=1 - axis)
+        return _peaks(prof) + 0.5 + (cols.start if axis == 1 else rows.start)
+    prof = np.median(g.max() - g, axis=1 - axis)  # thin dark lines on a light ground
+    return _peaks(prof) + (cols.start if axis == 1 else rows.start)
+
+
+def _blobs(panel, mask):
+    """Pixels of the mask's connected parts that lie on the light ground (not the legend's icons)."""
+    import cv2
+
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8))
+    gray = panel.astype(float).mean(axis=2)
+    keep = np.zeros_like(mask)
+    for i in range(1, n):
+        x, y, w, h, _ = stats[i]
+        box = (slice(max(y - 3, 0), y + h + 3), slice(max(x - 3, 0), x + w + 3))
+        around = gray[box][lab[box] != i]
+        if around.size and np.median(around) > 170:
+            keep |= lab == i
+    ys, xs = np.nonzero(keep)
+    return np.column_stack([xs, ys]).astype(float)
+
+
+def test_side_by_side_panels_map_the_same_world_points_to_the_same_pixels(tmp_path, monkeypatch, seeking_policy):
+    left, right = _side_by_side_first_frame(tmp_path, monkeypatch, seeking_policy)
+    # the same world lines (multiples of the ground tile) at the same pixels, at one spacing over the
+    # whole panel: top half and bottom half (a perspective view grows its squares down the frame)
+    for axis, bands in ((1, [(slice(110, 215), slice(20, 600)), (slice(215, 320), slice(20, 600))]),
+                        (0, [(slice(110, 300), slice(180, 330)), (slice(110, 300), slice(330, 480))])):
+        spacings = []
+        for rows, cols in bands:
+            a, b = _grid_lines(left, axis, rows, cols), _grid_lines(right, axis, rows, cols)
+            assert len(a) >= 8 and len(b) >= 8, (axis, a, b)
+            sa, sb = np.median(np.diff(a)), np.median(np.diff(b))
+            assert sb == pytest.approx(sa, rel=0.02), (axis, rows, cols, sa, sb)
+            spacings.append(sb)
+            # every line of the twin has the PyBullet ground's edge on it (within a pixel)
+            off = np.abs(b[None, :] - a[:, None]).min(axis=1)
+            assert off.max() <= 1.0, (axis, a, b)
+        assert spacings[1] == pytest.approx(spacings[0], rel=0.02)
+    # the robots where the twin's agents are (step 0: the same start positions in both worlds): the
+    # green bodies on the right, the blue triangles on the left
+    f = right.astype(int)
+    robots = _blobs(right, (f[..., 1] - f[..., 2] > 40) & (f[..., 1] - f[..., 0] > 40))
+    f = left.astype(int)
+    agents = _blobs(left, (f[..., 0] - f[..., 2] > 80) & (f[..., 0] - f[..., 1] > 40))
+    assert len(robots) > 12 * 10 and len(agents) > 12 * 10
+    width = left.shape[1]
+    assert np.abs(robots.mean(axis=0) - agents.mean(axis=0)).max() < 0.02 * width, (robots.mean(0), agents.mean(0))

@@ -3,6 +3,7 @@ parsed back with html.parser; and the training figure's parts."""
 
 import base64
 import csv
+from pathlib import Path
 from html.parser import HTMLParser
 
 import numpy as np
@@ -174,6 +175,53 @@ def test_validate_writes_report_html(tmp_path):
     assert len(parts.videos) == 1 and len(parts.sources) == 1
     assert "mp4v" in open(rep["files"]["html"]).read()  # the codec is named, with what it means for browsers
     assert external_references(parts) == [] and parts.scripts == 0
+
+
+def test_a_relative_output_folder_embeds_every_figure_and_the_video(tmp_path, monkeypatch):
+    """Issue 26, defect 1: ``pssim demo --out demo_out`` (relative) wrote a report that said its
+    figure and video "were not written" (their working-directory paths were joined onto the
+    output folder). Validate into a relative folder from another working directory, the video
+    given as the demo gives it (relative to the working directory)."""
+    import base64 as b64
+
+    from evaluation.validate import validate
+    from pssim.policy import Policy, target_seeking_H
+
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    out = Path("demo_out")
+    out.mkdir()
+    video = out / "side_by_side.mp4"
+    mp4 = b"\x00\x00\x00\x10stsd\x00\x00\x00\x00\x00\x00\x00\x01\x00\x00\x00\x50avc1" + b"\x07" * 64
+    video.write_bytes(mp4)
+    pol = Policy(target_seeking_H(15, turn=1, follow_neighbours_when_ahead=True))
+    rep = validate(pol, "epuck", n=8, seeds=1, steps=30, out_dir=out / "validation", progress=False,
+                   short_run="warn", calibrate=False, video=video)
+    html_path = Path(rep["files"]["html"])
+    assert html_path.resolve() == (work / "demo_out" / "validation" / "report.html")
+    text = html_path.read_text(encoding="utf-8")
+    parts = parse(html_path)
+    assert "was not written" not in text
+    # the one figure (validation.png) and the video, embedded byte for byte
+    assert len(parts.images) == 1 and png_decodes(parts.images[0])
+    assert b64.b64decode(parts.images[0].partition(",")[2]) == (out / "validation" / "validation.png").read_bytes()
+    assert len(parts.videos) == 1 and len(parts.sources) == 1 and parts.links == []
+    assert b64.b64decode(parts.sources[0].partition(",")[2]) == mp4
+    assert external_references(parts) == []
+
+
+def test_relative_section_paths_resolve_in_the_output_folder(tmp_path, monkeypatch, png_file):
+    """A bare name is a file of the output folder; a path built from a relative output folder
+    (``out / "x.png"``) names the same file, not ``out / out / "x.png"``."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "fig.png").write_bytes(png_file.read_bytes())
+    for name in ("fig.png", Path("run") / "fig.png", tmp_path / "run" / "fig.png"):
+        text = render_html("t", [{"heading": "F", "figures": [name]}], Path("run"))
+        parts = Parts()
+        parts.feed(text)
+        assert len(parts.images) == 1 and png_decodes(parts.images[0]), name
 
 
 def test_experiment_writes_report_html(tmp_path):

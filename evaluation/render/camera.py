@@ -24,7 +24,7 @@ in metres and seconds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -126,6 +126,104 @@ class CameraPose:
         """(viewMatrix, projectionMatrix) as the flat column-major lists PyBullet takes."""
         return (self.view_matrix().T.ravel().tolist(),
                 self.projection_matrix(width / height).T.ravel().tolist())
+
+
+@dataclass(frozen=True)
+class OrthoPose:
+    """A camera straight down with an orthographic projection: a true map of the ground.
+
+    ``center`` (2,) is the ground point drawn at pixel (width / 2, height / 2), ``scale`` the
+    pixels per world unit (the same everywhere in the frame, whatever the height of a point),
+    ``up`` (2,) the ground direction drawn upwards (north, +y, by default); ``eye_height`` is
+    where the camera sits above the ground (it only bounds the depth range: anything between
+    the ground and ``eye_height * (1 - 1e-3)`` is drawn).
+
+    Pixel coordinates are OpenCV's (pixel i is centred on x = i, as the 2D renderer's
+    :meth:`~evaluation.render.topdown.TopDownRenderer.project` and OpenCV drawing use them);
+    the projection is shifted by half a pixel so that the rasteriser, whose pixel i covers
+    [i, i + 1), puts a ground point on exactly the pixel :meth:`project` names.
+    """
+
+    center: np.ndarray
+    scale: float
+    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0]))
+    eye_height: float = 10.0
+
+    @property
+    def near(self) -> float:
+        return self.eye_height * 1e-3
+
+    @property
+    def far(self) -> float:
+        return self.eye_height * 2.0
+
+    def view_matrix(self) -> np.ndarray:
+        """4x4 world-to-camera matrix: eye above ``center`` looking down, ``up`` up the screen."""
+        c = np.asarray(self.center, float)
+        up = np.r_[_unit(np.asarray(self.up, float)), 0.0]
+        eye = np.r_[c, self.eye_height]
+        return CameraPose(eye, np.r_[c, 0.0], up).view_matrix()
+
+    def projection_matrix(self, width: int, height: int) -> np.ndarray:
+        """4x4 orthographic matrix (``glOrtho``) of a ``width`` x ``height`` frame at ``scale``."""
+        s = float(self.scale)
+        left = -(width / 2 + 0.5) / s
+        right = left + width / s
+        top = (height / 2 + 0.5) / s
+        bottom = top - height / s
+        n, f = self.near, self.far
+        m = np.zeros((4, 4))
+        m[0, 0], m[0, 3] = 2 / (right - left), -(right + left) / (right - left)
+        m[1, 1], m[1, 3] = 2 / (top - bottom), -(top + bottom) / (top - bottom)
+        m[2, 2], m[2, 3] = -2 / (f - n), -(f + n) / (f - n)
+        m[3, 3] = 1.0
+        return m
+
+    def project(self, points: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (n, 2) of world points (n, 3) or ground points (n, 2) through the
+        matrices PyBullet renders with, and a mask (all True: nothing is behind the camera)."""
+        p = np.asarray(points, float)
+        if p.shape[-1] == 2:
+            p = np.concatenate([p, np.zeros(p.shape[:-1] + (1,))], axis=-1)
+        flat = p.reshape(-1, 3)
+        clip = np.c_[flat, np.ones(len(flat))] @ (self.projection_matrix(width, height) @ self.view_matrix()).T
+        px = np.column_stack([(clip[:, 0] + 1) * 0.5 * width - 0.5, (1 - clip[:, 1]) * 0.5 * height - 0.5])
+        return px.reshape(p.shape[:-1] + (2,)), np.ones(p.shape[:-1], dtype=bool)
+
+    def ground_point(self, px: float, py: float, width: int, height: int) -> np.ndarray:
+        """The ground point (z = 0) drawn at pixel (px, py)."""
+        m = np.linalg.inv(self.projection_matrix(width, height) @ self.view_matrix())
+        ndc = np.array([2 * (px + 0.5) / width - 1, 1 - 2 * (py + 0.5) / height])
+        a = m @ np.r_[ndc, -1.0, 1.0]
+        b = m @ np.r_[ndc, 1.0, 1.0]
+        a, b = a[:3] / a[3], b[:3] / b[3]
+        s = -a[2] / (b[2] - a[2])
+        return (a + s * (b - a))[:2]
+
+    def pybullet_matrices(self, width: int, height: int) -> tuple[list[float], list[float]]:
+        """(viewMatrix, projectionMatrix) as the flat column-major lists PyBullet takes."""
+        return (self.view_matrix().T.ravel().tolist(), self.projection_matrix(width, height).T.ravel().tolist())
+
+
+class MapCamera:
+    """An orthographic top-down camera that shows the ground exactly as a 2D map does.
+
+    ``source`` is any object with ``center`` (2,), ``scale`` (pixels per world unit) and ``up``
+    (2,) attributes, read at every frame: a :class:`~evaluation.render.topdown.TopDownRenderer`
+    whose view was updated for this frame (the point-agent twin of a side-by-side video), so
+    that both panels map every world point to the same pixel, in every view (``fixed``,
+    ``follow``, ``topdown``, ``chase``). ``eye_height`` must clear the tallest body.
+    """
+
+    name = "map"
+
+    def __init__(self, source, *, eye_height: float = 10.0):
+        self.source = source
+        self.eye_height = float(eye_height)
+
+    def pose(self, t, positions, headings, target) -> OrthoPose:
+        src = self.source
+        return OrthoPose(np.array(src.center, float), float(src.scale), np.array(src.up, float), self.eye_height)
 
 
 class GroupTracker:

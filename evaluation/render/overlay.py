@@ -40,7 +40,11 @@ Projector = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 @dataclass(frozen=True)
 class OverlayStyle:
     trail: tuple[int, int, int] = (255, 170, 60)
-    box: tuple[int, int, int] = (0, 215, 255)
+    # a dark gold, not a light yellow: a 1-px line of (0, 215, 255) on the light ground differs from it
+    # almost only in colour, which H.264's 4:2:0 halves and quantises coarsely, so at CRF 23 the box of
+    # an earlier frame stayed behind as a faint orange rectangle where the box had moved on (measured on
+    # the demo's side-by-side); this colour is also darker than the ground, so it is coded and erased
+    box: tuple[int, int, int] = (0, 170, 230)
     target: tuple[int, int, int] = (40, 40, 230)
     text: tuple[int, int, int] = (255, 255, 255)
     panel: tuple[int, int, int] = (30, 30, 30)

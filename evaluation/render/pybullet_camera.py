@@ -26,7 +26,7 @@ from pssim.errors import PssimError
 from pssim.world import Observation
 
 from ._deps import quiet_fds, require_cv2, require_pybullet
-from .camera import DEFAULT_VIEW, CameraController, CameraPose, make_camera
+from .camera import DEFAULT_VIEW, CameraController, CameraPose, OrthoPose, make_camera
 from .overlay import Overlay
 
 log = logging.getLogger(__name__)
@@ -198,13 +198,18 @@ class PyBulletRenderer:
         overlay: overlay drawn on every frame (None for none).
         ground_tile: side of the ground's checker squares, metres.
         camera_kw: passed to :func:`make_camera` when ``camera`` is a name.
+        share: another renderer of the same world whose mirror scene (and backend) this one
+            reuses, so that one world can be filmed through two cameras (the perspective video
+            and the map-like panel of the side-by-side) without a second EGL context; the
+            renderer that built the mirror closes it.
 
     Attributes:
         backend: "egl" or "tiny", as chosen; backend_reason: why.
     """
 
     def __init__(self, client: int, width: int, height: int, *, camera: CameraController | str = DEFAULT_VIEW,
-                 backend: str = "auto", overlay: Overlay | None = None, ground_tile: float = 0.1, **camera_kw):
+                 backend: str = "auto", overlay: Overlay | None = None, ground_tile: float = 0.1,
+                 share: "PyBulletRenderer | None" = None, **camera_kw):
         if backend not in BACKENDS:
             raise RendererError(f"unknown renderer {backend!r}; choose one of {', '.join(BACKENDS)}")
         self.p = require_pybullet()
@@ -213,20 +218,27 @@ class PyBulletRenderer:
         camera_kw.setdefault("aspect", self.width / self.height)
         self.camera = make_camera(camera, **camera_kw) if isinstance(camera, str) else camera
         self.overlay = overlay
-        self.mirror = MirrorScene(client, use_egl=backend != "tiny", tile=ground_tile)
-        if self.mirror.plugin >= 0:
-            self.backend, self.backend_reason = "egl", self.mirror.reason
-        elif backend == "egl":
-            reason = self.mirror.reason
-            self.mirror.close()
-            raise RendererError(f"renderer egl requested but unavailable: {reason}")
-        elif backend == "tiny":
-            self.backend, self.backend_reason = "tiny", "TinyRenderer requested"
+        self._owns_mirror = share is None
+        if share is not None:
+            if share.mirror.source != client:
+                raise RendererError("a shared renderer must film the same PyBullet client")
+            self.mirror = share.mirror
+            self.backend, self.backend_reason = share.backend, share.backend_reason
         else:
-            self.backend, self.backend_reason = "tiny", f"TinyRenderer fallback: {self.mirror.reason}"
-        log.info("PyBullet rendering with %s (%s)", self.backend, self.backend_reason)
+            self.mirror = MirrorScene(client, use_egl=backend != "tiny", tile=ground_tile)
+            if self.mirror.plugin >= 0:
+                self.backend, self.backend_reason = "egl", self.mirror.reason
+            elif backend == "egl":
+                reason = self.mirror.reason
+                self.mirror.close()
+                raise RendererError(f"renderer egl requested but unavailable: {reason}")
+            elif backend == "tiny":
+                self.backend, self.backend_reason = "tiny", "TinyRenderer requested"
+            else:
+                self.backend, self.backend_reason = "tiny", f"TinyRenderer fallback: {self.mirror.reason}"
+            log.info("PyBullet rendering with %s (%s)", self.backend, self.backend_reason)
         self._renderer_flag = self.p.ER_BULLET_HARDWARE_OPENGL if self.backend == "egl" else self.p.ER_TINY_RENDERER
-        self.pose: CameraPose | None = None
+        self.pose: CameraPose | OrthoPose | None = None
         self.sync_seconds = 0.0
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -237,8 +249,9 @@ class PyBulletRenderer:
         """The ground point seen at a pixel of the last frame (the overlay's scale bar)."""
         return self.pose.ground_point(px, py, self.width, self.height)
 
-    def grab(self, pose: CameraPose) -> np.ndarray:
-        """The scene through ``pose`` as a (height, width, 3) BGR frame, no overlays."""
+    def grab(self, pose: CameraPose | OrthoPose) -> np.ndarray:
+        """The scene through ``pose`` (perspective or orthographic) as a (height, width, 3) BGR
+        frame, no overlays."""
         t0 = time.perf_counter()
         self.mirror.sync()
         self.sync_seconds += time.perf_counter() - t0
@@ -261,5 +274,7 @@ class PyBulletRenderer:
         return frame
 
     def close(self) -> None:
-        """Disconnect the mirror client (the world's client is left alone)."""
-        self.mirror.close()
+        """Disconnect the mirror client (the world's client is left alone); a renderer that
+        shares another's mirror leaves it to that one."""
+        if self._owns_mirror:
+            self.mirror.close()

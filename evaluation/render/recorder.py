@@ -4,8 +4,9 @@ Rendering stays out of the worlds' ``step``: :func:`pssim.rollout.rollout` calls
 observers' ``on_reset``/``on_step``/``on_close`` and a :class:`RenderRecorder` renders the
 world's current state when the step is one to show (Gymnasium's ``RecordVideo`` wrapper is the
 model). A *sink* is any callable ``sink(frame, obs)``: a :class:`VideoWriter`'s ``write`` via
-:class:`VideoSink`, or a :class:`SideBySideSink`, which puts a point-agent twin recorded
-beforehand by a :class:`StateRecorder` next to each frame at the same control step.
+:class:`VideoSink`. A :class:`SideBySideRenderer` puts a point-agent twin recorded beforehand
+by a :class:`StateRecorder` next to the physical world at the same control step, both panels
+at one map scale.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ import numpy as np
 
 from pssim.world import Observation, World
 
-from ._deps import require_cv2
 from .topdown import TopDownRenderer
 from .video import VideoWriter
 
@@ -123,36 +123,50 @@ class RenderRecorder:
             sink(frame, obs)
 
 
-class SideBySideSink:
-    """Left: the point-agent twin at the same step (with the robots as rings); right: the frame.
+class SideBySideRenderer:
+    """Left: the point-agent twin at the same control step (the robots as rings over it);
+    right: the physical world drawn through a map camera that reads the twin panel's view.
+
+    The twin panel is drawn first, which fixes (or moves) its view for this frame; the right
+    renderer's camera (a :class:`~evaluation.render.camera.MapCamera` on ``twin_renderer``)
+    then films the world straight down with an orthographic projection at the same centre,
+    scale and orientation, so both panels map every world point to the same pixel.
 
     Args:
-        writer: the side-by-side video, twice as wide as one panel.
         twin: the twin's kept states (a :class:`StateRecorder` filled by a rollout of the
             point-agent world with the same scenario and seed).
-        twin_renderer: draws the twin's panel (same height as the frames).
+        twin_renderer: draws the twin's panel.
+        right: renders the physical world's panel (``render(obs, extra_lines)``, same height),
+            e.g. a :class:`~evaluation.render.pybullet_camera.PyBulletRenderer` with a map camera.
         show_ghosts: draw the physical run's positions as rings over the twin.
+
+    ``overlay`` is the right panel's (the recorder feeds it every step); the twin's overlay is
+    fed the twin's state of every drawn frame.
     """
 
-    def __init__(self, writer: VideoWriter, twin: StateRecorder, twin_renderer: TopDownRenderer, *,
+    def __init__(self, twin: StateRecorder, twin_renderer: TopDownRenderer, right: FrameRenderer, *,
                  show_ghosts: bool = True):
-        self.cv2 = require_cv2()
-        self.writer, self.twin, self.twin_renderer = writer, twin, twin_renderer
+        self.twin, self.twin_renderer, self.right = twin, twin_renderer, right
         self.show_ghosts = show_ghosts
-        self.render_seconds = 0.0
 
-    def __call__(self, frame: np.ndarray, obs: Observation) -> None:
-        t0 = time.perf_counter()
+    @property
+    def overlay(self):
+        return self.right.overlay
+
+    def render(self, obs: Observation, extra_lines: tuple[str, ...] = ()) -> np.ndarray:
         twin_obs = self.twin.at(obs.t)
         ov = self.twin_renderer.overlay
         if ov is not None:
             ov.observe(twin_obs)
         left = self.twin_renderer.render(twin_obs, ghosts=obs.positions if self.show_ghosts else None)
-        right = frame
+        right = self.right.render(obs, extra_lines=extra_lines)
         if right.shape[0] != left.shape[0]:
-            h = left.shape[0]
-            right = self.cv2.resize(right, (int(round(right.shape[1] * h / right.shape[0])), h))
+            raise ValueError(f"side-by-side panels differ in height: {left.shape[0]} and {right.shape[0]} px")
         both = np.concatenate([left, right], axis=1)
         both[:, left.shape[1] - 1:left.shape[1] + 1] = 255  # a thin divider
-        self.render_seconds += time.perf_counter() - t0
-        self.writer.write(both)
+        return both
+
+    def close(self) -> None:
+        close = getattr(self.right, "close", None)
+        if close is not None:
+            close()

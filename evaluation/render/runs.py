@@ -5,8 +5,12 @@ frame rendered), opens the video writers (temporary files), runs the rollout(s) 
 recorders as observers and only then renames the videos into place. With ``side_by_side`` it
 first runs the point-agent twin (same scenario, same seed) and keeps its states every k steps,
 then runs the PyBullet world and writes, per frame, the twin's panel at the same control step
-next to the PyBullet frame. Both panels use the same view (by default ``fixed``: the whole run,
-north up, one scale for the video) and the same scale-bar length (the ground's checker square).
+next to a PyBullet panel filmed straight down through an orthographic camera that reads the
+twin panel's view (:class:`~evaluation.render.camera.MapCamera`): both panels are maps at one
+scale, centre and orientation, so a world point lands on the same pixel in both (by default the
+``fixed`` view: the whole run, north up, one scale for the video), with the same grid (the
+ground's checker square) and the same scale bar. The PyBullet video itself keeps its
+perspective camera (``opts.view``); when both are written the scene is filmed twice per frame.
 The result's ``codec`` is the codec actually written (``h264``, or ``mp4v`` when PyAV is
 missing, with ``codec_note`` saying why).
 """
@@ -28,10 +32,10 @@ from pssim.policy import Policy
 from pssim.rollout import rollout
 
 from ._deps import quiet_fds, require_cv2
-from .camera import DEFAULT_VIEW, check_view
+from .camera import DEFAULT_VIEW, MapCamera, check_view
 from .overlay import Overlay
 from .pybullet_camera import BACKENDS, PyBulletRenderer, RendererError
-from .recorder import RenderRecorder, SideBySideSink, StateRecorder, VideoSink
+from .recorder import RenderRecorder, SideBySideRenderer, StateRecorder, VideoSink
 from .topdown import TopDownRenderer
 from .video import VideoError, VideoWriter, check_output_path, check_size, resolve_codec
 
@@ -95,9 +99,10 @@ def _check_paths(opts: RenderOptions, *paths: Path | None) -> None:
 def _progress(total: int, desc: str, enabled: bool):
     if not enabled:
         return contextlib.nullcontext(None)
-    from tqdm import tqdm  # noqa: PLC0415 - a core dependency, imported where used
+    from pssim.runner import progress_bar  # noqa: PLC0415 - tqdm, imported where used
 
-    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True)
+    # timed from the first step: the first carries numba's compilation on a cold cache
+    return progress_bar(total, desc, "step", file=sys.stderr, leave=False)
 
 
 def _twin_overlay(scenario: ScenarioConfig, opts: RenderOptions, steps: int, label: str, unit: str,
@@ -186,37 +191,43 @@ def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | 
                                    progress=bar.update if bar else None)
             info["twin_summary"] = twin_res.summary()
         with contextlib.ExitStack() as stack:
-            sinks = []
             writers = {}
+            label = f"PyBullet  {scenario.N} x {robot_name}"
+            recorders: list[RenderRecorder] = []
+            made: dict[str, PyBulletRenderer] = {}  # the first renderer's mirror is shared
+
+            def pybullet_renderer(w, camera) -> PyBulletRenderer:
+                ov = Overlay(trail_length=opts.trail, arrival_radius=scenario.arrival_radius, dt=scenario.dt,
+                             time_unit="s", label=label, steps=steps, heading_radius=radius,
+                             heading_height=_body_top(w), agent_mark="arrow", scale_bar=(_bar(scenario), "m"))
+                r = PyBulletRenderer(w.client, opts.width, opts.height, camera=camera, backend=opts.backend,
+                                     overlay=ov, ground_tile=_tile(scenario), look_height=radius * 0.7,
+                                     min_radius=max(6 * radius, 0.5 * scenario.R0), share=made.get("first"))
+                made.setdefault("first", r)
+                info["renderer"], info["renderer_reason"] = r.backend, r.backend_reason
+                return r
+
             if out is not None:
                 writers["video"] = stack.enter_context(
                     VideoWriter(out, (opts.width, opts.height), opts.fps, opts.codec, overwrite=opts.overwrite))
-                sinks.append(VideoSink(writers["video"]))
-            sbs_sink = None
+                recorders.append(RenderRecorder(lambda w, o: pybullet_renderer(w, opts.view),
+                                                [VideoSink(writers["video"])], every=opts.every))
             if sbs is not None:
                 writers["side_by_side"] = stack.enter_context(
                     VideoWriter(sbs, (2 * opts.width, opts.height), opts.fps, opts.codec, overwrite=opts.overwrite))
                 twin_r = topdown_renderer(scenario, opts, steps, label="point-agent twin", agent_radius=radius,
                                           unit="m", grid_step=_tile(scenario), scale_length=_bar(scenario),
                                           ghosts=True)
-                sbs_sink = SideBySideSink(writers["side_by_side"], twin, twin_r)
-                sinks.append(sbs_sink)
-            label = f"PyBullet  {scenario.N} x {robot_name}"
 
-            def make(w, o):
-                height = _body_top(w)
-                ov = Overlay(trail_length=opts.trail, arrival_radius=scenario.arrival_radius, dt=scenario.dt,
-                             time_unit="s", label=label, steps=steps, heading_radius=radius,
-                             heading_height=height, agent_mark="arrow", scale_bar=(_bar(scenario), "m"))
-                r = PyBulletRenderer(w.client, opts.width, opts.height, camera=opts.view, backend=opts.backend,
-                                     overlay=ov, ground_tile=_tile(scenario), look_height=radius * 0.7,
-                                     min_radius=max(6 * radius, 0.5 * scenario.R0))
-                info["renderer"], info["renderer_reason"] = r.backend, r.backend_reason
-                return r
+                def side_by_side_renderer(w, o):
+                    cam = MapCamera(twin_r, eye_height=max(10.0, 20 * _body_top(w)))
+                    return SideBySideRenderer(twin, twin_r, pybullet_renderer(w, cam))
 
-            rec = RenderRecorder(make, sinks, every=opts.every)
+                recorders.append(RenderRecorder(side_by_side_renderer, [VideoSink(writers["side_by_side"])],
+                                                every=opts.every))
+            rec = recorders[0]
             with _progress(steps, f"PyBullet {scenario.N} x {robot_name}", progress) as bar:
-                res = rollout(world, policy, steps, seed, observers=[rec], progress=bar.update if bar else None)
+                res = rollout(world, policy, steps, seed, observers=recorders, progress=bar.update if bar else None)
         info["summary"] = res.summary()
         try:
             info["physics"] = world.physics_summary()
@@ -226,7 +237,7 @@ def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | 
         with quiet_fds(1):
             world.close()
     write_s = sum(w.write_seconds for w in writers.values())
-    render_s = rec.render_seconds + (sbs_sink.render_seconds if sbs_sink else 0.0)
+    render_s = sum(r.render_seconds for r in recorders)
     info.update({
         "frames": rec.frames,
         **_codec_info(writers.values()),
