@@ -18,7 +18,8 @@ API (stable; other modules code against it)::
   ``"tcp://10.0.0.5:8786"`` (workers need pssim installed at the same version, and the
   file system of any folder a job writes). dask is imported only when a scheduler is given;
   an unreachable scheduler or a missing dask raises :class:`ClusterError` before any job runs.
-- Progress: one tqdm bar on stderr (``progress=False`` hides it) of ``total`` units
+- Progress: one tqdm bar on stderr (``progress=False`` hides it; :func:`progress_bar`: not drawn before
+  its first unit, its ETA timed from it, so a cold numba cache does not show hours) of ``total`` units
   (default ``len(jobs)``), labelled ``desc`` and ``unit``. Without ``report`` the bar
   advances by one per finished job. With ``report=True`` the job function is called as
   ``fn(job, progress)`` where ``progress(n=1)`` advances the bar by ``n`` units (an episode,
@@ -46,7 +47,7 @@ from typing import Any, Callable, Sequence
 
 from .errors import PssimError
 
-__all__ = ["run_jobs", "ClusterError", "dask_client"]
+__all__ = ["run_jobs", "ClusterError", "dask_client", "progress_bar"]
 
 
 class ClusterError(PssimError):
@@ -137,11 +138,61 @@ def _dask_call(fn, job, report: bool):
 
 
 # -- the parent ---------------------------------------------------------------------------
-def _bar(total: int, desc: str, unit: str, enabled: bool):
-    from tqdm import tqdm
+_BAR_CLASS = None
 
-    return tqdm(total=total, desc=desc or None, unit=unit, disable=not enabled, dynamic_ncols=True,
-                smoothing=0.1, mininterval=0.5)
+#: seconds a bar waits before it is first drawn (a notice printed meanwhile gets its own line)
+BAR_DELAY_S = 0.5
+
+
+def _bar_class():
+    """tqdm's bar, timed from its first unit (made once; tqdm is imported where used)."""
+    global _BAR_CLASS
+    if _BAR_CLASS is None:
+        from tqdm import tqdm
+        from tqdm.std import EMA
+
+        class StartupTimedBar(tqdm):
+            """A tqdm bar whose rate and ETA leave out the time before its first unit.
+
+            The first unit of a pssim job carries the start-up: numba compiling the kernels on a
+            cold cache (~30 s), worker processes spawning, PyBullet loading. A plain bar divides
+            by that and shows an ETA of hours; this one counts the first unit, restarts the rate's
+            clock (elapsed stays the real time since the start) and shows "?" until the next
+            refresh has a rate of the work itself. It is not drawn before its first unit or
+            :data:`BAR_DELAY_S`, whichever is later, so a line printed while the kernels compile
+            (``pssim: compiling the numba kernels ...``) is not written into the bar's line.
+            """
+
+            _timed = False
+
+            def update(self, n=1):
+                if self._timed or self.disable or not n:
+                    return super().update(n)
+                self._timed = True
+                self.n += n
+                self.initial = self.n  # the fallback rate, (n - initial) / elapsed, starts at 0: "?"
+                self.last_print_n = self.n
+                self.last_print_t = self._time()
+                self._ema_dn, self._ema_dt = EMA(self.smoothing), EMA(self.smoothing)
+                self.refresh(lock_args=self.lock_args)
+                return True
+
+        _BAR_CLASS = StartupTimedBar
+    return _BAR_CLASS
+
+
+def progress_bar(total: int, desc: str = "", unit: str = "it", enabled: bool = True, **kw):
+    """The progress bar of every pssim command: tqdm on stderr, timed from its first unit (see
+    ``StartupTimedBar`` in :func:`_bar_class`), drawn after :data:`BAR_DELAY_S`; ``kw`` go to tqdm."""
+    kw.setdefault("dynamic_ncols", True)
+    kw.setdefault("smoothing", 0.1)
+    kw.setdefault("mininterval", 0.5)
+    kw.setdefault("delay", BAR_DELAY_S)
+    return _bar_class()(total=total, desc=desc or None, unit=unit, disable=not enabled, **kw)
+
+
+def _bar(total: int, desc: str, unit: str, enabled: bool):
+    return progress_bar(total, desc, unit, enabled)
 
 
 def run_jobs(fn: Callable[..., Any], jobs: Sequence[Any], *, workers: int = 1, scheduler: str | None = None,

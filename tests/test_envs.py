@@ -55,6 +55,59 @@ def test_registered_id_passes_check_env_with_its_spec():
     env.close()
 
 
+@pytest.mark.parametrize("angles", [False, True])
+def test_parallel_env_has_pettingzoos_global_state(angles):
+    """Issue 26, defect 5: ``state()`` (PettingZoo's global state) and its ``state_space``, checked by
+    parallel_api_test and PettingZoo's state_test (which also drives the AEC view of the env)."""
+    from pettingzoo.test import state_test
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    env = SwarmParallelEnv(SC, AG, angles=angles)
+    parallel_api_test(env, num_cycles=40)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "state space is infinite", "state is not NumPy" and the like
+        state_test(parallel_to_aec(SwarmParallelEnv(SC, AG, angles=angles)), SwarmParallelEnv(SC, AG, angles=angles),
+                   num_cycles=30)
+    env.reset(seed=3)
+    obs = env.task.observation
+    s = env.state()
+    n = SC.N
+    assert s.dtype == np.float32 and s.shape == (4 * n + 2,) == env.state_space.shape and s in env.state_space
+    assert s[:2 * n] == pytest.approx(obs.positions.ravel(), rel=1e-6)
+    assert s[2 * n:4 * n] == pytest.approx(obs.headings.ravel(), abs=1e-6)
+    assert s[4 * n:] == pytest.approx(np.asarray(obs.target), rel=1e-6)
+    env.step({a: 0 for a in env.agents})
+    assert not np.array_equal(env.state(), s)  # it follows the world
+    with pytest.raises(EnvError, match="reset"):
+        SwarmParallelEnv(SC, AG).state()
+    env.close()
+
+
+def test_both_gym_ids_are_registered_with_a_spec_and_their_episode_length():
+    import inspect
+
+    from robots.envs import pybullet_gym_env
+
+    from pssim.envs import GYM_MAX_EPISODE_STEPS, PYBULLET_GYM_ID, PYBULLET_GYM_MAX_EPISODE_STEPS
+
+    assert gym.spec(GYM_ID).max_episode_steps == GYM_MAX_EPISODE_STEPS == ScenarioConfig().steps
+    assert gym.spec(PYBULLET_GYM_ID).max_episode_steps == PYBULLET_GYM_MAX_EPISODE_STEPS
+    assert PYBULLET_GYM_MAX_EPISODE_STEPS == inspect.signature(pybullet_gym_env).parameters["steps"].default
+    env = gym.make(PYBULLET_GYM_ID, n=3, steps=6, render_mode="rgb_array")
+    assert env.spec.id == PYBULLET_GYM_ID and env.spec.max_episode_steps == PYBULLET_GYM_MAX_EPISODE_STEPS
+    assert isinstance(env.unwrapped, SwarmGymEnv) and env.unwrapped.task.steps == 6
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # with a spec: no "no spec" warning, and the checks that need one run
+        check_env(env.unwrapped)
+    env.reset(seed=0)
+    truncated, steps = False, 0
+    while not truncated:
+        _, _, _, truncated, _ = env.step(7)
+        steps += 1
+    assert steps == 6  # the env's own episode length (the scenario's), within the registered limit
+    env.close()
+
+
 # -- reward, percept and seeds are the reference model's --------------------------------------
 def test_reward_and_percept_equal_the_reference_on_the_same_positions():
     agent = AgentConfig(k=3, w_d=0.7, w_o=0.3, sigma_deg=15.0)

@@ -160,3 +160,41 @@ def test_a_killed_parent_takes_its_workers_with_it(tmp_path):
     for pid in alive:
         os.kill(pid, signal.SIGKILL)
     assert not alive, f"workers {alive} outlived their killed parent"
+
+
+def _eta_seconds(line):
+    import re
+
+    m = re.search(r"<((?:\d+:)?\d+:\d+|\?)", line)
+    assert m, line
+    if m.group(1) == "?":
+        return None
+    parts = [int(x) for x in m.group(1).split(":")]
+    return sum(v * 60 ** i for i, v in enumerate(reversed(parts)))
+
+
+def test_the_bar_is_timed_from_its_first_unit(monkeypatch):
+    """Issue 26, defect 4: on a cold numba cache the first step takes ~30 s (compiling); the bar
+    showed an ETA of hours and the compile notice was printed into the bar's line."""
+    import io
+
+    import tqdm.std
+
+    from pssim.runner import progress_bar
+
+    clock = [1000.0]
+    monkeypatch.setattr(tqdm.std, "time", lambda: clock[0])
+    out = io.StringIO()
+    bar = progress_bar(600, "point-agent twin", "step", file=out)
+    clock[0] += 30.0  # the kernels compile before the first step is done
+    assert out.getvalue() == ""  # nothing drawn yet: the compile notice printed now has its own line
+    bar.update(1)
+    assert "1/600" in out.getvalue() and _eta_seconds(out.getvalue().split("\r")[-1]) is None  # "?", not hours
+    for _ in range(20):  # then 10 steps every 0.5 s: 20 steps/s
+        clock[0] += 0.5
+        bar.update(10)
+    line = out.getvalue().split("\r")[-1]
+    eta = _eta_seconds(line)
+    assert eta == pytest.approx((600 - 201) / 20, abs=1.5), line
+    assert "00:40<" in line  # elapsed is still the real time, start-up included
+    bar.close()

@@ -24,6 +24,32 @@ def observation_space(angles: bool) -> spaces.Space:
                         "angles": spaces.Box(low=-np.pi, high=np.pi, shape=(2,), dtype=np.float32)})
 
 
+#: the largest float32: the state space's bound (finite, so PettingZoo's checks do not warn of infinity)
+_F32_MAX = float(np.finfo(np.float32).max)
+
+
+def state_space(n: int) -> spaces.Box:
+    """The global state of :func:`global_state`: ``4 n + 2`` float32 numbers."""
+    low = np.full(4 * n + 2, -_F32_MAX, dtype=np.float32)
+    high = np.full(4 * n + 2, _F32_MAX, dtype=np.float32)
+    low[2 * n:4 * n], high[2 * n:4 * n] = -1.0, 1.0  # the headings are unit vectors
+    return spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+def global_state(task: SwarmTask) -> np.ndarray:
+    """The world's state as one float32 vector (PettingZoo's ``state()``, for centralised
+    training): every agent's position (x0, y0, x1, y1, ...; world units), every heading as a
+    unit vector (cos, sin per agent), then the target's position."""
+    obs = task.observation
+    if obs is None:
+        raise EnvError("call reset() before state()")
+    x = np.concatenate([np.asarray(obs.positions, np.float64).ravel(),
+                        np.asarray(obs.headings, np.float64).ravel(), np.asarray(obs.target, np.float64).ravel()])
+    n = task.n
+    x[2 * n:4 * n] = np.clip(x[2 * n:4 * n], -1.0, 1.0)  # a unit vector's rounding never leaves the space
+    return np.clip(x, -_F32_MAX, _F32_MAX).astype(np.float32)
+
+
 def agent_observation(percept: Percept, i: int):
     """Agent i's observation: a new object every call (callers may keep and modify it)."""
     state = np.int64(percept.states[i])

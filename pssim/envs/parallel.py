@@ -8,7 +8,7 @@ import numpy as np
 
 from ..config import AgentConfig, ScenarioConfig
 from ._deps import ParallelEnv, spaces
-from ._shared import RENDER_MODES, Renderer, Rendering, agent_observation, observation_space
+from ._shared import RENDER_MODES, Renderer, Rendering, agent_observation, global_state, observation_space, state_space
 from .task import EnvError, SwarmTask, WorldArg
 
 
@@ -20,7 +20,9 @@ class SwarmParallelEnv(Rendering, ParallelEnv):
     ``Dict(state=Discrete(9), angles=Box(-pi, pi, (2,)))`` adding theta_n and theta_t in
     radians; each acts with ``Discrete(m)`` (action a turns by (a - (m-1)/2) dtheta) and earns
     the paper's reward (section 7). There is no terminal state: every agent is truncated after
-    ``scenario.steps`` steps and ``agents`` is then empty.
+    ``scenario.steps`` steps and ``agents`` is then empty. :meth:`state` is the global state
+    (``state_space``, a ``Box`` of ``4 N + 2`` float32: positions, headings as unit vectors, the
+    target), for centralised training.
 
     Args:
         scenario: the task (default the paper's); with ``world`` given, the world's.
@@ -48,6 +50,7 @@ class SwarmParallelEnv(Rendering, ParallelEnv):
         obs_space, act_space = observation_space(angles), spaces.Discrete(self.task.m)
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
         self.action_spaces = {a: act_space for a in self.possible_agents}
+        self.state_space = state_space(self.task.n)
         self.agents: list[str] = []
 
     def observation_space(self, agent: str) -> spaces.Space:
@@ -55,6 +58,11 @@ class SwarmParallelEnv(Rendering, ParallelEnv):
 
     def action_space(self, agent: str) -> spaces.Space:
         return self.action_spaces[self._check_agent(agent)]
+
+    def state(self) -> np.ndarray:
+        """The global state: x, y of every agent, cos, sin of every heading, the target's x, y
+        (float32, world units); after the last step, the final state."""
+        return global_state(self.task)
 
     def _check_agent(self, agent: str) -> str:
         if agent not in self._index:
