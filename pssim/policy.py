@@ -17,6 +17,19 @@ State s = 3 * s_n + s_t with s_n, s_t in {0: right, 1: aligned, 2: left} for the
 mean direction and the target direction relative to the agent's heading. Action a turns the
 heading by (a - (m-1)/2) * dtheta (positive = left, counter-clockwise). p(a|s) is
 h[s, a] / sum_b h[s, b]. Files are parsed with ``json`` only; nothing is ever unpickled.
+
+Reading a file (:meth:`Policy.load`) is bounded and validated before anything is used:
+
+- a regular file only (a folder, a FIFO, a device such as ``/dev/zero``: one line), of at most
+  :data:`MAX_POLICY_BYTES` (16 MiB; the environment variable ``PSSIM_MAX_POLICY_BYTES`` sets
+  another cap, in bytes), UTF-8, JSON nested at most :data:`pssim.fileio.MAX_JSON_DEPTH` deep,
+  without ``NaN`` / ``Infinity`` or numbers beyond the float range;
+- ``version`` 1, ``k`` an integer in [1, :data:`MAX_K`], ``m`` an odd integer in
+  [1, :data:`MAX_M`] (booleans are not numbers), ``dtheta_deg`` in (0, 180] degrees with the
+  largest turn (m - 1) / 2 * dtheta at most 180 degrees, ``theta_th_deg`` in [0, 180) degrees
+  (the ranges of :class:`pssim.config.AgentConfig`);
+- ``H``: 9 rows of m numbers, each finite and > 0, each row's sum finite (so every p(a|s) is a
+  probability); ``provenance`` an object.
 """
 
 from __future__ import annotations
@@ -24,6 +37,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import math
+import numbers
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -33,11 +47,18 @@ import numpy as np
 
 from .errors import PssimError
 from .fileio import atomic_write_text  # noqa: F401  (re-exported)
+from .fileio import byte_limit, load_json_file
 from .model.motion import action_turns_deg, action_turns_rad
 
 FORMAT = "pssim-policy"
 VERSION = 1
 SIDES = ("right", "aligned", "left")
+#: the largest policy file read, bytes (16 MiB; ``PSSIM_MAX_POLICY_BYTES`` sets another)
+MAX_POLICY_BYTES = 16 * 1024 * 1024
+MAX_POLICY_BYTES_ENV = "PSSIM_MAX_POLICY_BYTES"
+#: the most neighbours (k) and actions (m) a policy file may declare
+MAX_K = 10_000
+MAX_M = 1001
 
 
 class PolicyFileError(PssimError, ValueError):
@@ -129,21 +150,25 @@ class Policy:
         if data.get("format") != FORMAT:
             raise PolicyFileError(f"{source}: not a pssim policy file (format is {data.get('format')!r}, "
                                   f"expected {FORMAT!r})")
-        if data.get("version") != VERSION:
+        if not _is_int(data.get("version")) or data.get("version") != VERSION:
             raise PolicyFileError(f"{source}: unsupported policy file version {data.get('version')!r} "
                                   f"(this pssim reads version {VERSION})")
         for key in ("m", "k", "dtheta_deg", "theta_th_deg", "H"):
             if key not in data:
                 raise PolicyFileError(f"{source}: missing field {key!r}")
         m, k = data["m"], data["k"]
-        if not isinstance(m, int) or m < 1 or m % 2 == 0:
-            raise PolicyFileError(f"{source}: m must be a positive odd integer, got {m!r}")
-        if not isinstance(k, int) or k < 1:
-            raise PolicyFileError(f"{source}: k must be a positive integer, got {k!r}")
+        if not _is_int(m) or not 1 <= m <= MAX_M or m % 2 == 0:
+            raise PolicyFileError(f"{source}: m must be a positive odd integer (at most {MAX_M}), got {m!r}")
+        if not _is_int(k) or not 1 <= k <= MAX_K:
+            raise PolicyFileError(f"{source}: k must be a positive integer (at most {MAX_K}), got {k!r}")
         dtheta, theta_th = data["dtheta_deg"], data["theta_th_deg"]
-        for name, val in (("dtheta_deg", dtheta), ("theta_th_deg", theta_th)):
-            if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val) or val < 0:
-                raise PolicyFileError(f"{source}: {name} must be a non-negative number, got {val!r}")
+        if not _is_number(dtheta) or not 0 < dtheta <= 180:
+            raise PolicyFileError(f"{source}: dtheta_deg must be a number in (0, 180] degrees, got {dtheta!r}")
+        if (m - 1) / 2 * dtheta > 180:
+            raise PolicyFileError(f"{source}: the largest turn (m-1)/2*dtheta_deg = {(m - 1) / 2 * dtheta:g} deg "
+                                  "exceeds 180 deg")
+        if not _is_number(theta_th) or not 0 <= theta_th < 180:
+            raise PolicyFileError(f"{source}: theta_th_deg must be a number in [0, 180) degrees, got {theta_th!r}")
         H = data["H"]
         if (not isinstance(H, list) or len(H) != 9
                 or not all(isinstance(r, list) for r in H)):
@@ -151,12 +176,12 @@ class Policy:
         bad_rows = [i for i, r in enumerate(H) if len(r) != m]
         if bad_rows:
             raise PolicyFileError(f"{source}: H row {bad_rows[0]} has {len(H[bad_rows[0]])} entries, expected m = {m}")
-        try:
-            arr = np.array(H, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise PolicyFileError(f"{source}: H holds a value that is not a number") from None
-        if any(isinstance(x, bool) for r in H for x in r):
-            raise PolicyFileError(f"{source}: H holds a value that is not a number")
+        for r, row in enumerate(H):
+            for c, x in enumerate(row):
+                if not _is_number(x):
+                    what = "not finite" if isinstance(x, numbers.Real) and not isinstance(x, bool) else "not a number"
+                    raise PolicyFileError(f"{source}: H[{r}][{c}] = {_short(x)} is {what}")
+        arr = np.array(H, dtype=np.float64)
         _validate_h(arr, source, exc=PolicyFileError)
         prov = data.get("provenance", {})
         if not isinstance(prov, dict):
@@ -167,16 +192,8 @@ class Policy:
     def load(cls, path: str | Path) -> "Policy":
         """Read and validate a policy file; raises :class:`PolicyFileError` with one line."""
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise PolicyFileError(f"policy file {path} does not exist") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise PolicyFileError(f"cannot read policy file {path}: {exc}") from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise PolicyFileError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+        data = load_json_file(path, limit=byte_limit(MAX_POLICY_BYTES_ENV, MAX_POLICY_BYTES, PolicyFileError),
+                              what="policy file", error=PolicyFileError, limit_env=MAX_POLICY_BYTES_ENV)
         return cls.from_dict(data, source=str(path))
 
 
@@ -189,6 +206,29 @@ def _validate_h(H: np.ndarray, source: str, exc: type[Exception] = ValueError) -
     if not np.all(H > 0):
         r, c = np.argwhere(~(H > 0))[0]
         raise exc(f"{source}: H[{r}][{c}] = {float(H[r, c]):g} is not positive (edge weights must be > 0)")
+    with np.errstate(over="ignore"):
+        sums = H.sum(axis=1)
+    if not np.all(np.isfinite(sums)):
+        r = int(np.argwhere(~np.isfinite(sums))[0][0])
+        raise exc(f"{source}: H row {r} sums beyond the float range (entries up to {float(H[r].max()):g}); "
+                  "scale the row down (p(a|s) only depends on ratios)")
+
+
+def _is_int(x: Any) -> bool:
+    """An integer (numpy's too) and not a boolean (JSON ``true`` is not 1)."""
+    return isinstance(x, numbers.Integral) and not isinstance(x, (bool, np.bool_))
+
+
+def _is_number(x: Any) -> bool:
+    """A finite real number (numpy's too) and not a boolean."""
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_)) and math.isfinite(x)
+
+
+def _short(x: Any) -> str:
+    if isinstance(x, numbers.Real) and not isinstance(x, bool):
+        return repr(float(x))
+    text = json.dumps(x) if isinstance(x, (bool, type(None), str)) else f"a {type(x).__name__}"
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def target_seeking_H(m: int = 15, turn: int | None = None, follow_neighbours_when_ahead: bool = False,

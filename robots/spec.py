@@ -317,6 +317,15 @@ def _footprint(urdf, root: str) -> float:
     return best
 
 
+def _usable_limit(joint, attr: str) -> bool:
+    """Whether a joint's ``<limit attr>`` is there, finite and > 0."""
+    lim = getattr(joint.limit, attr, None) if joint.limit is not None else None
+    try:
+        return lim is not None and math.isfinite(float(lim)) and float(lim) > 0
+    except (TypeError, ValueError):
+        return False
+
+
 def inspect_urdf(path: str | Path, *, name: str | None = None, wheel_radius: float | None = None,
                  track: float | None = None, max_wheel_speed: float | None = None,
                  max_effort: float | None = None, left_joint: str | None = None,
@@ -483,10 +492,9 @@ def inspect_urdf(path: str | Path, *, name: str | None = None, wheel_radius: flo
             return float(override)
         vals = []
         for j in left + right:
-            lim = getattr(j.limit, attr, None) if j.limit is not None else None
-            if lim is None or not (lim > 0) or not math.isfinite(lim):
+            if not _usable_limit(j, attr):
                 return None
-            vals.append(float(lim))
+            vals.append(float(getattr(j.limit, attr)))
         return min(vals)
 
     w_max = limit_of("velocity", max_wheel_speed, "max_wheel_speed")
@@ -494,10 +502,10 @@ def inspect_urdf(path: str | Path, *, name: str | None = None, wheel_radius: flo
     lacking = [(what, flag) for val, what, flag in ((w_max, "velocity", "--max-wheel-speed RAD_PER_S"),
                                                     (effort, "effort", "--max-effort NEWTON_METRES")) if val is None]
     if lacking:
-        joint_name = next(j.name for j in left + right
-                          if j.limit is None or any(not (getattr(j.limit, w, None) or 0) > 0 for w, _ in lacking))
-        raise RobotError(f"{src}: wheel joint {joint_name!r} has no {' or '.join(w for w, _ in lacking)} limit; "
-                         f"give {' '.join(f for _, f in lacking)}")
+        joint_name = next((j.name for j in left + right if any(not _usable_limit(j, w) for w, _ in lacking)),
+                          (left + right)[0].name)
+        raise RobotError(f"{src}: wheel joint {joint_name!r} has no positive {' or '.join(w for w, _ in lacking)} "
+                         f"limit; give {' '.join(f for _, f in lacking)}")
 
     masses, massless = 0.0, []
     for link in urdf.robot.links:
@@ -568,8 +576,8 @@ def resolve_robot(name_or_path: str | Path) -> Path:
     if s in ships:
         return ships[s]
     p = Path(s)
-    if p.is_file():
-        return p
+    if p.is_file() or (p.exists() and (p.suffix.lower() == ".urdf" or "/" in s)):
+        return p  # a folder, FIFO or device is refused in one line when read (robots.urdf_io)
     if p.suffix.lower() == ".urdf" or "/" in s:
         raise RobotError(f"URDF file {s} does not exist")
     raise RobotError(f"unknown robot {s!r}; shipped robots: {', '.join(ships)} (or give a path to a .urdf file)")

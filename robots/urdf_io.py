@@ -13,11 +13,25 @@ the file), ``$(find PKG)`` (the package folder, found like ``package://``) and `
 Each one is reported; one that cannot be resolved is one line naming the element and the
 attribute (:class:`SubstitutionError`). Inside ``<gazebo>``, ``<transmission>`` and
 ``<ros2_control>`` (which pssim and PyBullet ignore) nothing is expanded or refused.
+
+Before anything reads it (:func:`check_urdf`, run by :func:`read_urdf`), a file must be:
+
+- a regular file (not a folder, a FIFO or a device) of at most :data:`MAX_URDF_BYTES`
+  (20 MiB; ``PSSIM_MAX_URDF_BYTES`` sets another cap, in bytes), XML nested at most
+  :data:`MAX_URDF_DEPTH` elements deep;
+- one kinematic tree: every joint names a declared ``<parent link>`` and ``<child link>``, not
+  the same one; no link is the child of two joints; exactly one root link; no loops;
+- made of finite numbers in range (:data:`NUMBER_RULES`): ``xyz`` / ``rpy`` / ``size`` /
+  ``scale`` three numbers each (extra ones are ignored, as PyBullet does), positions and
+  sizes within :data:`MAX_LENGTH_M`, radii, lengths, sizes and masses >= 0, the axis of a
+  moving joint not zero, joint limits, inertias and angles within :data:`MAX_LIMIT`. ``nan``,
+  ``inf``, ``1e999`` and words are refused, naming the element and the attribute.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
 import re
 from pathlib import Path
@@ -29,6 +43,13 @@ from .errors import RobotError
 log = logging.getLogger(__name__)
 
 MAX_URDF_BYTES = 20 * 1024 * 1024
+MAX_URDF_BYTES_ENV = "PSSIM_MAX_URDF_BYTES"
+#: the deepest element nesting accepted (a URDF nests 4 or 5 deep: robot/link/collision/geometry/box)
+MAX_URDF_DEPTH = 64
+#: the largest magnitude of a position or a size, metres
+MAX_LENGTH_M = 1e4
+#: the largest magnitude of any other number (joint limits, masses, inertias, angles)
+MAX_LIMIT = 1e12
 
 _SUBST = re.compile(r"\$\(([^()$]*)\)")  # innermost $(...) first
 _IGNORED_BLOCKS = ("gazebo", "transmission", "ros2_control")
@@ -199,13 +220,11 @@ def parse_urdf_xml(path: str | Path) -> etree._ElementTree:
         RobotError: the file is missing, too large, not XML, declares a DTD or entities, or
             its root is not ``<robot>``.
     """
+    from pssim.fileio import byte_limit, read_bounded_bytes
+
     path = Path(path)
-    if not path.is_file():
-        raise RobotError(f"URDF file {path} does not exist")
-    size = path.stat().st_size
-    if size > MAX_URDF_BYTES:
-        raise RobotError(f"{path}: {size} bytes is too large for a URDF (limit {MAX_URDF_BYTES})")
-    data = path.read_bytes()
+    data = read_bounded_bytes(path, limit=byte_limit(MAX_URDF_BYTES_ENV, MAX_URDF_BYTES, RobotError),
+                              what="URDF file", error=RobotError, limit_env=MAX_URDF_BYTES_ENV)
     try:
         doc = etree.fromstring(data, parser=_parser()).getroottree()
     except etree.XMLSyntaxError as exc:
@@ -223,14 +242,161 @@ def parse_urdf_xml(path: str | Path) -> etree._ElementTree:
         raise RobotError(f"{path}: refusing a URDF that uses XML entities")
     if root.tag != "robot":
         raise RobotError(f"{path}: root element is <{root.tag}>, expected <robot> (is this a URDF?)")
+    depth, stack = 0, [(root, 1)]
+    while stack:
+        el, d = stack.pop()
+        depth = max(depth, d)
+        if depth > MAX_URDF_DEPTH:
+            raise RobotError(f"{path}: elements nested more than {MAX_URDF_DEPTH} deep (is this a URDF?)")
+        stack.extend((c, d + 1) for c in el)
     return doc
 
 
+# -- the checks every URDF passes before use ---------------------------------------------------
+#: (element, attribute) -> (how many numbers, smallest, largest, what it is); ``None`` count:
+#: any number of values >= 1. Elements inside <gazebo>, <transmission>, <ros2_control> are
+#: not checked (pssim and PyBullet ignore them).
+NUMBER_RULES: dict[tuple[str, str], tuple[int | None, float, float, str]] = {
+    ("origin", "xyz"): (3, -MAX_LENGTH_M, MAX_LENGTH_M, "a position, metres"),
+    ("origin", "rpy"): (3, -MAX_LIMIT, MAX_LIMIT, "angles, radians"),
+    ("axis", "xyz"): (3, -MAX_LIMIT, MAX_LIMIT, "an axis"),
+    ("limit", "velocity"): (1, -MAX_LIMIT, MAX_LIMIT, "a speed limit"),
+    ("limit", "effort"): (1, -MAX_LIMIT, MAX_LIMIT, "an effort limit"),
+    ("limit", "lower"): (1, -MAX_LIMIT, MAX_LIMIT, "a joint limit"),
+    ("limit", "upper"): (1, -MAX_LIMIT, MAX_LIMIT, "a joint limit"),
+    ("cylinder", "radius"): (1, 0.0, MAX_LENGTH_M, "a radius, metres"),
+    ("cylinder", "length"): (1, 0.0, MAX_LENGTH_M, "a length, metres"),
+    ("sphere", "radius"): (1, 0.0, MAX_LENGTH_M, "a radius, metres"),
+    ("capsule", "radius"): (1, 0.0, MAX_LENGTH_M, "a radius, metres"),
+    ("capsule", "length"): (1, 0.0, MAX_LENGTH_M, "a length, metres"),
+    ("box", "size"): (3, 0.0, MAX_LENGTH_M, "sizes, metres"),
+    ("mesh", "scale"): (3, -MAX_LENGTH_M, MAX_LENGTH_M, "scale factors"),
+    ("mass", "value"): (1, 0.0, MAX_LIMIT, "a mass, kg"),
+    **{("inertia", k): (1, -MAX_LIMIT, MAX_LIMIT, "an inertia, kg m^2")
+       for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+    ("dynamics", "damping"): (1, -MAX_LIMIT, MAX_LIMIT, "a damping"),
+    ("dynamics", "friction"): (1, -MAX_LIMIT, MAX_LIMIT, "a friction"),
+    ("mimic", "multiplier"): (1, -MAX_LIMIT, MAX_LIMIT, "a multiplier"),
+    ("mimic", "offset"): (1, -MAX_LIMIT, MAX_LIMIT, "an offset"),
+    ("color", "rgba"): (4, -MAX_LIMIT, MAX_LIMIT, "a colour"),
+    **{("safety_controller", k): (1, -MAX_LIMIT, MAX_LIMIT, "a safety limit")
+       for k in ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity")},
+    ("calibration", "rising"): (1, -MAX_LIMIT, MAX_LIMIT, "a calibration"),
+    ("calibration", "falling"): (1, -MAX_LIMIT, MAX_LIMIT, "a calibration"),
+}
+_PARTS = {1: "one number", 3: "three numbers", 4: "four numbers"}
+
+
+def _in_ignored_block(el) -> bool:
+    cur = el
+    while cur is not None:
+        if isinstance(cur.tag, str) and etree.QName(cur).localname in _IGNORED_BLOCKS:
+            return True
+        cur = cur.getparent()
+    return False
+
+
+def _check_numbers(root, src: str) -> None:
+    for el in root.iter():
+        if not isinstance(el.tag, str):
+            continue
+        tag = etree.QName(el).localname
+        for attr, value in el.attrib.items():
+            rule = NUMBER_RULES.get((tag, attr))
+            if rule is None or _in_ignored_block(el):
+                continue
+            count, lo, hi, what = rule
+            where = f"{src}: {_where(el)} attribute {attr}={value[:60]!r}"
+            words = value.split()
+            try:
+                vals = [float(w) for w in words]
+            except ValueError:
+                vals = None
+            if vals is None or (count is not None and len(vals) < count) or not vals:
+                raise RobotError(f"{where} must be {_PARTS.get(count, 'numbers')} ({what})")
+            for v in vals:
+                if not math.isfinite(v):
+                    raise RobotError(f"{where} is not finite ({what})")
+                if not lo <= v <= hi:
+                    raise RobotError(f"{where} is out of range: {what} within [{lo:g}, {hi:g}]")
+            parent = el.getparent()
+            if (tag == "axis" and not any(vals) and parent is not None
+                    and parent.get("type") in ("continuous", "revolute", "prismatic")):
+                raise RobotError(f"{where}: the axis of a moving joint cannot be zero")
+
+
+def _check_tree(root, src: str) -> None:
+    """One kinematic tree: declared links, one root, no link with two parents, no loops."""
+    links = [el.get("name") for el in root.findall("link")]
+    if not links:
+        raise RobotError(f"{src}: declares no <link>: not a robot")
+    seen: set[str] = set()
+    for name in links:
+        if not name:
+            raise RobotError(f"{src}: a <link> has no name")
+        if name in seen:
+            raise RobotError(f"{src}: two links are named {name!r}")
+        seen.add(name)
+    parent_of: dict[str, str] = {}
+    children: dict[str, list[str]] = {}
+    jnames: set[str] = set()
+    for j in root.findall("joint"):
+        jn = j.get("name")
+        if not jn:
+            raise RobotError(f"{src}: a <joint> has no name")
+        if jn in jnames:
+            raise RobotError(f"{src}: two joints are named {jn!r}")
+        jnames.add(jn)
+        ends = {}
+        for end in ("parent", "child"):
+            el = j.find(end)
+            ends[end] = None if el is None else el.get("link")
+            if not ends[end]:
+                raise RobotError(f"{src}: joint {jn!r} has no <{end} link=...>")
+            if ends[end] not in seen:
+                raise RobotError(f"{src}: joint {jn!r} names {end} link {ends[end]!r}, which the file does not "
+                                 "declare")
+        parent, child = ends["parent"], ends["child"]
+        if parent == child:
+            raise RobotError(f"{src}: joint {jn!r} joins link {child!r} to itself (a loop)")
+        if child in parent_of:
+            raise RobotError(f"{src}: link {child!r} is the child of two joints ({parent_of[child]!r} and {jn!r}); "
+                             "a URDF is a tree")
+        parent_of[child] = jn
+        children.setdefault(parent, []).append(child)
+    roots = [n for n in links if n not in parent_of]
+    if not roots:
+        raise RobotError(f"{src}: every link is a joint's child, so the joints form a loop and there is no root link")
+    reached, todo = set(), list(roots)
+    while todo:
+        n = todo.pop()
+        if n not in reached:
+            reached.add(n)
+            todo.extend(children.get(n, ()))
+    loop = [n for n in links if n not in reached]
+    if loop:
+        raise RobotError(f"{src}: the joints form a loop through link {loop[0]!r} (a URDF is a tree)")
+    if len(roots) > 1:
+        raise RobotError(f"{src}: {len(roots)} root links ({', '.join(repr(r) for r in roots[:4])}): every link "
+                         "but the root must be a joint's child (connect or remove the others)")
+
+
+def check_urdf(tree: etree._ElementTree, path: str | Path) -> None:
+    """Refuse (:class:`RobotError`, one line) a URDF that is not one tree of declared links or
+    holds a number that is not finite or out of range (rules in the module docstring)."""
+    root = tree.getroot()
+    src = Path(path).name
+    _check_tree(root, src)
+    _check_numbers(root, src)
+
+
 def read_urdf(path: str | Path) -> tuple[etree._ElementTree, list[str]]:
-    """:func:`parse_urdf_xml` then :func:`expand_substitutions`: the tree and the expansions."""
+    """:func:`parse_urdf_xml`, :func:`expand_substitutions`, :func:`check_urdf`: the tree and the expansions."""
     path = Path(path)
     tree = parse_urdf_xml(path)
-    return tree, expand_substitutions(tree, path)
+    subs = expand_substitutions(tree, path)
+    check_urdf(tree, path)
+    return tree, subs
 
 
 def load_urdf(path: str | Path, tree: etree._ElementTree | None = None):

@@ -33,7 +33,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from pssim.fileio import json_default, prepare_output_dir
+from evaluation.validate.common import INCONCLUSIVE, PASS
+from evaluation.validate.verdicts import MIN_SEEDS
+from pssim.fileio import MAX_INPUT_BYTES, json_default, load_json_file, prepare_output_dir
 from pssim.policy import Policy, atomic_write_text, utc_now
 from pssim.runner import run_jobs
 
@@ -160,7 +162,7 @@ def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suit
         if out is not None:
             job["save"] = str(out / RUNS_DIR / f"c{job['config']:03d}_s{job['seed']}.json")
     if resume:
-        figures = [_load_run(Path(job["save"]), job["key"]) for job in jobs]
+        figures = [_load_run(Path(job["save"]), job["key"], job["seed"], job["config"]) for job in jobs]
     todo = [i for i, f in enumerate(figures) if f is None]
     if out is not None:
         (out / RUNS_DIR).mkdir(exist_ok=True)
@@ -218,12 +220,24 @@ def figures_job(job: dict, progress=None) -> dict:
     from evaluation.validate import _job
 
     f = job["figures"]
-    fig = run_figures(_job(job, progress), f["dt"], f["steps"], f["diameter"])
+    fig = _finite_or_none(run_figures(_job(job, progress), f["dt"], f["steps"], f["diameter"]))
     if job.get("save"):
         text = json.dumps({"format": RUN_FORMAT, "key": job["key"], "config": job["config"], "seed": job["seed"],
                            "figures": fig}, default=json_default)
         atomic_write_text(Path(job["save"]), text + "\n")
     return fig
+
+
+def _finite_or_none(fig: dict) -> dict:
+    """A run's figures with every non-finite number as None (not measured, as the statistics
+    read NaN anyway), so the run file is strict JSON and a resumed run reads like a fresh one."""
+    def clean(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, list):
+            return [x for x in (clean(x) for x in v) if x is not None]
+        return v
+    return {k: clean(v) for k, v in fig.items()}
 
 
 def _resume_dir(out_dir: str | Path) -> Path:
@@ -237,22 +251,88 @@ def _resume_dir(out_dir: str | Path) -> Path:
     return out
 
 
-def _load_run(path: Path, key: str) -> dict | None:
+def _load_run(path: Path, key: str, seed: int | None = None, config: int | None = None) -> dict | None:
     """A finished run's figures, None when it has no file; StressError when the file is another
-    run's (other settings) or unreadable."""
-    if not path.is_file():
+    run's (other settings), unreadable, or holds a figure that is not a number in its range
+    (:func:`check_run_figures`): a resumed report is built from these figures as they are."""
+    if not path.exists() and not path.is_symlink():
         return None
+    redo = "delete it to run that run again"
     try:
-        data = json.loads(path.read_text())
-        ok = isinstance(data, dict) and data.get("format") == RUN_FORMAT and isinstance(data.get("figures"), dict)
-    except (OSError, ValueError, UnicodeDecodeError):
-        ok = False
-    if not ok:
-        raise StressError(f"--resume: {path} is not a stress run file; delete it to run that run again")
+        data = load_json_file(path, limit=MAX_INPUT_BYTES, what="stress run file", error=StressError)
+    except StressError as exc:
+        why = str(exc).replace(f"{path}: ", "", 1).replace(f" {path}", "")
+        raise StressError(f"--resume: {path} is not a stress run file ({why}); {redo}") from None
+    if not (isinstance(data, dict) and data.get("format") == RUN_FORMAT and isinstance(data.get("figures"), dict)):
+        raise StressError(f"--resume: {path} is not a stress run file; {redo}")
     if data.get("key") != key:
         raise StressError(f"--resume: {path.parent.parent} holds runs made with other settings (policy, robot, suite, "
                           "seeds, robots or steps differ); give the same arguments or a new --out")
+    for name, want in (("seed", seed), ("config", config)):
+        if want is not None and (data.get(name) != want or isinstance(data.get(name), bool)
+                                 or (name == "seed" and data["figures"].get("seed") != want)):
+            raise StressError(f"--resume: {path} says {name} {data.get(name)!r}, its name says {want}; {redo}")
+    bad = check_run_figures(data["figures"])
+    if bad:
+        raise StressError(f"--resume: {path}: {bad}; {redo}")
     return data["figures"]
+
+
+#: the range of each per-run figure (:func:`evaluation.stress.curves.run_figures`): (low, high,
+#: integer); None is allowed for each (not measured), except where listed in _REQUIRED
+_FIGURE_RANGES = {
+    "healthy_arrived_fraction": (0, 1, False), "healthy_success": (0, 1, False), "success": (0, 1, False),
+    "arrived_fraction": (0, 1, False), "first_arrival_time_s": (0, math.inf, False),
+    "healthy_mean_arrival_s": (0, math.inf, False), "polarization_aligned": (0, 1, False),
+    "polarization_steady_mean": (0, 1, False), "elongation_steady": (0, math.inf, False),
+    "elongation_peak": (0, math.inf, False), "nav_contacts_per_robot_minute": (0, math.inf, False),
+    "nav_impact_speed_p95_m_s": (0, math.inf, False), "nav_min_distance_diameters": (0, math.inf, False),
+    "min_centre_distance_min_m": (0, math.inf, False), "nav_stuck_time_share": (0, 1, False),
+    "stuck_robots": (0, math.inf, True), "tipped_robots": (0, math.inf, True), "wall_s": (0, math.inf, False),
+    "healthy_robots": (0, math.inf, True), "seed": (0, math.inf, True),
+}
+_REQUIRED = ("seed", "first_arrival_time_s", "success")
+
+
+def check_run_figures(fig: dict) -> str | None:
+    """What is wrong with one run's figures (one phrase), or None: every figure the report
+    reads is there and None or a finite number in its range (booleans are not numbers), the
+    impact speeds a list of such numbers."""
+    def bad_number(v, lo, hi, integer) -> str | None:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return "not a number"
+        if not math.isfinite(v):
+            return "not finite"
+        if not lo <= v <= hi:
+            return f"outside [{lo:g}, {hi:g}]"
+        if integer and v != int(v):
+            return "not a whole number"
+        return None
+
+    for name, (lo, hi, integer) in _FIGURE_RANGES.items():
+        if name not in fig:
+            if name in _REQUIRED:
+                return f"figure {name!r} is missing"
+            continue
+        v = fig[name]
+        if v is None:
+            if name in _REQUIRED:
+                return f"figure {name!r} is null"
+            continue
+        why = bad_number(v, lo, hi, integer)
+        if why:
+            return f"figure {name!r} = {json.dumps(v, default=str)[:40]} is {why}"
+    speeds = fig.get("nav_impact_speeds_m_s", [])
+    if speeds is not None:
+        if not isinstance(speeds, list):
+            return "figure 'nav_impact_speeds_m_s' is not a list"
+        for v in speeds:
+            why = bad_number(v, 0, math.inf, False)
+            if why:
+                return f"figure 'nav_impact_speeds_m_s' holds {json.dumps(v, default=str)[:40]}, {why}"
+    if "first_arrival_censored" in fig and not isinstance(fig["first_arrival_censored"], bool):
+        return "figure 'first_arrival_censored' is not true or false"
+    return None
 
 
 def analyse(st: Suite, per_config: list[list[dict]], where: list[list[int]], thresholds: dict, *,
@@ -296,6 +376,8 @@ def analyse(st: Suite, per_config: list[list[dict]], where: list[list[int]], thr
                          "undecided_nominally": nominal[c]["outcome"] == "INCONCLUSIVE"}
         counted = [c for c, d in checks.items() if decides_curve(d)]
         overall = [worst([checks[c]["levels"][i]["outcome"] for c in counted]) for i in range(len(cols))]
+        if not any(c not in COUNT_CHECKS for c in counted):  # no check in force: no level PASSes
+            overall = [INCONCLUSIVE if o == PASS else o for o in overall]
         cv = curve(overall)
         failing = [] if cv["fails_at"] is None else [c for c in counted
                                                      if checks[c]["levels"][cv["fails_at"]]["outcome"] == "FAIL"]
@@ -303,6 +385,7 @@ def analyse(st: Suite, per_config: list[list[dict]], where: list[list[int]], thr
                       "values": [p.value(lv, diameter) for lv in p.levels],
                       "shown": [p.format(lv, diameter) for lv in p.levels], "configs": cols,
                       "stats": [stats[k] for k in cols], "checks": checks, "outcomes": overall, "curve": cv,
+                      "checks_in_force": counted,
                       "failing_checks": failing, "skipped_checks": list(p.skip_checks),
                       "decreasing": len(x) > 1 and x[-1] < x[0]})
     return {"nominal": {"stats": stats[0], "checks": nominal},
@@ -311,11 +394,17 @@ def analyse(st: Suite, per_config: list[list[dict]], where: list[list[int]], thr
             "perturbations": perts, "runs": per_config}
 
 
+#: checks that are counts without an interval: they can make a level FAIL, never alone PASS
+COUNT_CHECKS = ("tipped",)
+
+
 def decides_curve(check: dict) -> bool:
     """Whether a perturbation's check takes part in its curve: only a check that PASSes without
     perturbation can say where a perturbation breaks the policy (one already beyond its limit,
-    or undecided there, would FAIL at whichever level its seed noise dips)."""
-    return check["nominal"]["outcome"] == "PASS"
+    or undecided there, would FAIL at whichever level its seed noise dips). A count (the tipped
+    robots) undecided nominally only for too few seeds takes part too: it can still FAIL a level."""
+    nominal = check["nominal"]
+    return nominal["outcome"] == PASS or (nominal.get("check") in COUNT_CHECKS and nominal["outcome"] == INCONCLUSIVE)
 
 
 def _how(key: str) -> str:
@@ -347,7 +436,8 @@ def summary_text(report: dict) -> str:
     head = (f"{sc['N']} {report['robot']['name']} robots, {len(report['seeds'])} seeds of {report['steps']} steps "
             f"({report['steps'] * sc['dt']:g} s), suite {report['suite']['name']}.")
     nominal_fail = [c for c, d in report["nominal"]["checks"].items() if d["outcome"] == "FAIL"]
-    nominal_inc = [c for c, d in report["nominal"]["checks"].items() if d["outcome"] == "INCONCLUSIVE"]
+    nominal_inc = [c for c, d in report["nominal"]["checks"].items()
+                   if d["outcome"] == "INCONCLUSIVE" and c not in COUNT_CHECKS]
     parts = [head]
     if nominal_fail:
         parts.append("Without perturbation the policy already fails "
@@ -361,6 +451,13 @@ def summary_text(report: dict) -> str:
     for p in report["perturbations"]:
         cv, shown = p["curve"], p["shown"]
         way = "down to" if p["decreasing"] else "up to"
+        in_force = p.get("checks_in_force", [c for c, d in p["checks"].items() if decides_curve(d)])
+        if cv["fails_at"] is None and not any(c not in COUNT_CHECKS for c in in_force):
+            few = len(report["seeds"]) < MIN_SEEDS
+            other.append(f"{p['label']} is INCONCLUSIVE: no check is in force (each is undecided or fails without "
+                         "perturbation" + (f"; {len(report['seeds'])} seeds are fewer than the {MIN_SEEDS} an "
+                                           "interval needs" if few else "") + ")")
+            continue
         if cv["fails_at"] is not None:
             j = cv["fails_at"]
             why = "; ".join(check_line(c, p["checks"][c]["levels"][j]) for c in p["failing_checks"][:2])

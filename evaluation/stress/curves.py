@@ -8,7 +8,13 @@ The rule (docs/stress.md):
   resampling: :data:`evaluation.validate.verdicts.BOOTSTRAP_RESAMPLES` resamples, its fixed
   seed; the same resampled seeds at every level, since every level runs the same seeds).
   PASS when the interval lies wholly on the allowed side of the threshold, FAIL when wholly
-  beyond it, INCONCLUSIVE when it straddles it or with fewer than ``MIN_SEEDS`` seeds.
+  beyond it, INCONCLUSIVE when it straddles it or with fewer than ``MIN_SEEDS`` seeds (the
+  tipped count, which has no interval, FAILs beyond its limit on any number of seeds and
+  PASSes only on ``MIN_SEEDS`` or more).
+- **Checks in force**: a perturbation's curve counts only the checks that PASS without
+  perturbation. With none in force (each undecided or failing nominally, as with fewer than
+  ``MIN_SEEDS`` seeds) every level is INCONCLUSIVE: no "tolerated" without a check deciding it.
+  The tipped count alone cannot make a level PASS either (it says nothing about arrival).
 - **A curve** (one check over a perturbation's levels, mild to severe): it *tolerates* up to
   the last level of the leading run of PASSes and *fails at* the first FAIL; a PASS after a FAIL
   makes it non-monotone and is reported ("passes again at ...").
@@ -165,8 +171,12 @@ def check_level(check: str, point: float | None, lo: float, hi: float, n: int, b
             "side": "at most" if at_most else "at least"}
     if bound is None or point is None:
         return {**base, "outcome": INCONCLUSIVE, "reason": "not measured" if point is None else "no nominal figure"}
-    if check == "tipped":  # a count, no interval
-        return {**base, "outcome": PASS if point <= bound else FAIL, "reason": None}
+    if check == "tipped":  # a count, no interval: one tip too many fails on any number of seeds,
+        if point > bound:  # but none tipped on fewer than MIN_SEEDS seeds decides nothing
+            return {**base, "outcome": FAIL, "reason": "more tipped robots than allowed"}
+        if n < MIN_SEEDS:
+            return {**base, "outcome": INCONCLUSIVE, "reason": f"too few seeds ({n} < {MIN_SEEDS}) to pass"}
+        return {**base, "outcome": PASS, "reason": None}
     if n < MIN_SEEDS:
         return {**base, "outcome": INCONCLUSIVE, "reason": f"too few seeds ({n} < {MIN_SEEDS}) for a 95% interval"}
     low, high = (-math.inf, bound) if at_most else (bound, math.inf)

@@ -28,6 +28,20 @@ def positive_int(name: str):
     return _number(name, int, lambda v: v >= 1, ">= 1", "an integer")
 
 
+def nonneg_int(name: str):
+    """argparse type: an integer >= 0."""
+    return _number(name, int, lambda v: v >= 0, ">= 0", "an integer")
+
+
+#: the largest seed an option takes (numpy's legacy generators and many tools take 32 bits)
+MAX_SEED = 2**32 - 1
+
+
+def seed_int(name: str):
+    """argparse type: a seed, an integer in [0, 2**32 - 1] (numpy refuses negative seeds)."""
+    return _number(name, int, lambda v: 0 <= v <= MAX_SEED, f"an integer in [0, {MAX_SEED}]", "an integer")
+
+
 def positive_float(name: str):
     """argparse type: a finite number > 0 (a period, a speed, a length)."""
     return _number(name, float, lambda v: 0 < v < math.inf, "a finite number > 0", "a number")

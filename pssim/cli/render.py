@@ -10,6 +10,7 @@ import json
 import sys
 
 from ..errors import PssimError
+from .common import nonneg_int, positive_float, positive_int, seed_int
 
 VIEWS = ("fixed", "follow", "topdown", "chase")
 
@@ -18,13 +19,24 @@ class RenderOptionError(PssimError, ValueError):
     """A render/demo command-line value is malformed."""
 
 
+#: the smallest frame a video is drawn in (below it the overlays' legend no longer fits: 10x10
+#: broke the legend's drawing) and the largest (8K UHD, to bound memory)
+MIN_SIZE = (64, 48)
+MAX_SIZE = (7680, 4320)
+
+
 def parse_size(text: str) -> tuple[int, int]:
-    """'640x480' -> (640, 480); the sizes themselves are checked by the video writer."""
+    """'640x480' -> (640, 480), each side within :data:`MIN_SIZE` and :data:`MAX_SIZE`."""
     parts = str(text).lower().replace("*", "x").split("x")
     try:
         w, h = (int(p) for p in parts)
     except ValueError:
         raise RenderOptionError(f"--size must look like 640x480, got {text!r}") from None
+    if w <= 0 or h <= 0:
+        raise RenderOptionError(f"--size must be positive, got {text}")
+    if not (MIN_SIZE[0] <= w <= MAX_SIZE[0] and MIN_SIZE[1] <= h <= MAX_SIZE[1]):
+        raise RenderOptionError(f"--size must be from {MIN_SIZE[0]}x{MIN_SIZE[1]} (room for the overlays) to "
+                                f"{MAX_SIZE[0]}x{MAX_SIZE[1]}, got {text}")
     return w, h
 
 
@@ -38,7 +50,7 @@ def register(sub) -> None:
     p.add_argument("--robot", default="epuck", help="shipped robot name or URDF path (pybullet world; default epuck)")
     p.add_argument("--n", type=int, default=20, help="agents / robots (default 20)")
     p.add_argument("--steps", type=int, default=600, help="control steps (default 600)")
-    p.add_argument("--seed", type=int, default=0, help="scenario seed: start positions and headings (default 0)")
+    p.add_argument("--seed", type=seed_int("--seed"), default=0, help="scenario seed: start positions and headings (default 0)")
     p.add_argument("--preset", default="paper", help="scenario preset of the kinematic world (default paper)")
     p.add_argument("--out", required=True, help="video file (.mp4, .avi, .mkv)")
     p.add_argument("--side-by-side", metavar="FILE",
@@ -50,7 +62,7 @@ def register(sub) -> None:
                         "follows behind the group (default fixed)")
     p.add_argument("--renderer", default="auto", help="PyBullet renderer: auto (EGL plugin, else TinyRenderer), "
                                                         "egl, tiny (default auto)")
-    p.add_argument("--trail", type=int, default=30, help="trail length in frames (0 = none; default 30)")
+    p.add_argument("--trail", type=nonneg_int("--trail"), default=30, help="trail length in frames (0 = none; default 30)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -75,8 +87,8 @@ def register(sub) -> None:
 def _add_video_options(p) -> None:
     g = p.add_argument_group("video")
     g.add_argument("--size", default="640x480", help="frame size WIDTHxHEIGHT (default 640x480)")
-    g.add_argument("--fps", type=float, default=30.0, help="frames per second of the file (default 30)")
-    g.add_argument("--every", type=int, default=1, help="render every k-th control step (default 1)")
+    g.add_argument("--fps", type=positive_float("--fps"), default=30.0, help="frames per second of the file (default 30)")
+    g.add_argument("--every", type=positive_int("--every"), default=1, help="render every k-th control step (default 1)")
     g.add_argument("--codec", help="h264 (via PyAV; plays in browsers), mp4v, mjpg, xvid (.avi), ffv1 (.mkv) "
                                     "(default: h264 for .mp4/.mov/.mkv, falling back to mp4v with a warning "
                                     "when PyAV is missing; mjpg for .avi)")
