@@ -49,15 +49,61 @@ class OutputDirError(PssimError):
     """An output folder exists with content, is a file, or cannot be created."""
 
 
-def atomic_write_text(path: str | Path, text: str) -> None:
-    """Write a file via a temporary sibling and ``os.replace``, so readers never see half a file."""
+class WriteError(PssimError):
+    """A file could not be written (disk full, read-only folder, ...): one line naming it."""
+
+
+#: the lock file of an output folder in use (:mod:`pssim.folderlock`); not content of the folder
+LOCK_NAME = ".pssim-lock"
+
+
+def _fsync_dir(folder: Path, path: Path) -> None:
+    """Make a rename in ``folder`` durable (where the platform allows opening a folder and its
+    file system syncs folders; a real failure to sync is a :class:`WriteError` naming ``path``)."""
+    import errno
+
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError as exc:
+        if exc.errno not in (errno.EINVAL, errno.EBADF, errno.ENOTSUP, errno.EACCES):
+            raise _write_error(path, exc) from None
+    finally:
+        os.close(fd)
+
+
+def _write_error(path: Path, exc: OSError) -> WriteError:
+    return WriteError(f"cannot write {path}: {exc.strerror or exc.__class__.__name__}")
+
+
+def durable_replace(write, path: str | Path, mode: str = "w", **open_kw) -> None:
+    """Write ``path`` durably: ``write(fh)`` into a temporary sibling, flush, fsync, rename it
+    over ``path``, fsync the folder. On any OSError the temporary file is removed and a
+    :class:`WriteError` names ``path``; ``path`` itself is never left half written."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, mode, **open_kw) as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise _write_error(path, exc) from None
+    _fsync_dir(path.parent, path)
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write a file via a temporary sibling and ``os.replace``, so readers never see half a file
+    (fsynced, the rename too; :func:`durable_replace`)."""
+    durable_replace(lambda fh: fh.write(text), path, "w", encoding="utf-8")
 
 
 def json_default(o: Any) -> Any:
@@ -97,7 +143,7 @@ def prepare_output_dir(out: str | Path, force: bool = False, error: type[PssimEr
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise error(f"output path {out} exists and is not a folder")
-    entries = [p for p in out.iterdir() if p.name != MARKER] if out.is_dir() else []
+    entries = [p for p in out.iterdir() if p.name not in (MARKER, LOCK_NAME)] if out.is_dir() else []
     if entries:
         if not force:
             raise error(f"output folder {out} exists and is not empty; choose another or use --force")
@@ -161,17 +207,16 @@ def write_csv(path: str | Path, rows: Iterable[Mapping[str, Any] | Sequence[Any]
             w.writerow([_cell(r.get(k)) for k in fields] if isinstance(r, Mapping) else [_cell(v) for v in r])
 
     if append:
-        new = not path.exists() or path.stat().st_size == 0
-        with open(path, "a", newline="", encoding="utf-8") as fh:
-            emit(fh, new)
-            fh.flush()
+        try:
+            new = not path.exists() or path.stat().st_size == 0
+            with open(path, "a", newline="", encoding="utf-8") as fh:
+                emit(fh, new)
+                fh.flush()
+                os.fsync(fh.fileno())
+        except OSError as exc:
+            raise _write_error(path, exc) from None
         return
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", newline="", encoding="utf-8") as fh:
-        emit(fh, True)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    durable_replace(lambda fh: emit(fh, True), path, "w", newline="", encoding="utf-8")
 
 
 # -- bounded reading of untrusted input files --------------------------------------------------

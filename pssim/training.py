@@ -34,7 +34,8 @@ import numpy as np
 from . import __version__
 from .config import Config, ConfigError, dumps_toml
 from .errors import PssimError
-from .fileio import prepare_output_dir, write_csv
+from .fileio import LOCK_NAME, is_pssim_output, prepare_output_dir, write_csv
+from .folderlock import FolderLock
 from .metrics import average_certainty, average_entropy
 from .policy import Policy, atomic_write_text, utc_now
 from .runner import run_jobs
@@ -157,21 +158,28 @@ def _read_checkpoint(rdir: Path, m: int) -> tuple[int, np.ndarray | None]:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
         H = np.array(data["H"], dtype=np.float64)
-        done = int(data["episodes_done"])
-    except (ValueError, KeyError, TypeError) as exc:
-        raise TrainingDirError(f"{path}: unreadable checkpoint ({exc})") from None
+        done = data["episodes_done"]
+    except (ValueError, KeyError, TypeError, OverflowError) as exc:
+        raise TrainingDirError(f"{path}: unreadable checkpoint ({exc.__class__.__name__})") from None
+    if not isinstance(done, int) or isinstance(done, bool) or done < 0:
+        raise TrainingDirError(f"{path}: episodes_done must be a whole number >= 0, got {done!r}")
     if H.shape != (9, m) or not np.all(np.isfinite(H)) or not np.all(H > 0):
         raise TrainingDirError(f"{path}: checkpoint H has the wrong shape or invalid values")
     return done, H
 
 
 def _truncate_log(path: Path, rows: int) -> None:
-    """Keep the header and the first ``rows`` episode rows (rows after the last checkpoint go)."""
+    """Keep the header and the first ``rows`` episode rows (rows after the last checkpoint go).
+    A log with fewer complete rows than the checkpoint's episodes lost rows: refused."""
     if not path.exists():
         return
     with open(path, newline="", encoding="utf-8") as fh:
         lines = fh.readlines()
-    keep = lines[: rows + 1]
+    complete = [ln for ln in lines[1:] if ln.endswith("\n")]
+    if len(complete) < rows:
+        raise TrainingDirError(f"{path} holds {len(complete)} episodes but the checkpoint {rows}: the log lost "
+                               "rows; restore it, or start a new --out")
+    keep = lines[:1] + complete[:rows]
     atomic_write_text(path, "".join(keep))
 
 
@@ -273,6 +281,34 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
             "policy": str((rdir / "policy.json").relative_to(out))}
 
 
+def _flat_keys(d: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat_keys(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def config_edits(out: str | Path) -> tuple[Config, list[str]]:
+    """The folder's ``config.toml`` and the keys in which it differs from the manifest's
+    config (empty: not edited). A missing config.toml counts as not edited."""
+    out = Path(out)
+    old = read_training_config(out)
+    path = out / "config.toml"
+    if not path.is_file():
+        return old, []
+    import tomllib
+
+    try:
+        edited = Config.from_dict(tomllib.loads(path.read_text(encoding="utf-8")), source=str(path))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise TrainingDirError(f"{path}: unreadable ({exc.__class__.__name__})") from None
+    a, b = _flat_keys(old.to_dict()), _flat_keys(edited.to_dict())
+    return edited, sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+
+
 def read_training_config(out: str | Path) -> Config:
     """The config a training folder was trained with (its manifest.json)."""
     out = Path(out)
@@ -282,7 +318,18 @@ def read_training_config(out: str | Path) -> Config:
     try:
         return Config.from_dict(json.loads(manifest.read_text(encoding="utf-8"))["config"], source=str(manifest))
     except (ValueError, KeyError, TypeError) as exc:
-        raise TrainingDirError(f"{manifest}: unreadable ({exc})") from None
+        raise TrainingDirError(f"{manifest}: unreadable ({exc.__class__.__name__})") from None
+
+
+def resume_base(out: str | Path, accept_config: bool = False) -> Config:
+    """The config a resume continues: the manifest's, unless ``config.toml`` was edited, which
+    is refused naming the keys, or with ``accept_config`` taken as the new config."""
+    edited, keys = config_edits(out)
+    if keys and not accept_config:
+        shown = ", ".join(keys[:4]) + (f" and {len(keys) - 4} more" if len(keys) > 4 else "")
+        raise TrainingDirError(f"{Path(out) / 'config.toml'} was edited since the training began ({shown}); "
+                               "restore it, or resume with --accept-config to train on with the edit")
+    return edited if keys else read_training_config(out)
 
 
 def _fmt(val: Any) -> str:
@@ -291,7 +338,8 @@ def _fmt(val: Any) -> str:
     return f"{val:g}" if isinstance(val, float) else str(val)
 
 
-def resume_config(out: str | Path, overrides: list[tuple[str, str, str, Any]] = ()) -> Config:
+def resume_config(out: str | Path, overrides: list[tuple[str, str, str, Any]] = (),
+                  accept_config: bool = False) -> Config:
     """The config to resume the training in ``out`` with: the folder's own (its manifest,
     also written as ``config.toml``), changed only where ``overrides`` may grow it.
 
@@ -302,7 +350,7 @@ def resume_config(out: str | Path, overrides: list[tuple[str, str, str, Any]] = 
     more than a smaller number would say).
     """
     out = Path(out)
-    old = read_training_config(out)
+    old = resume_base(out, accept_config)
     data = old.to_dict()
     where = out / "config.toml"
     for label, sec, key, val in overrides:
@@ -319,7 +367,8 @@ def resume_config(out: str | Path, overrides: list[tuple[str, str, str, Any]] = 
     return Config.from_dict(data, source=str(where))
 
 
-def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, command: str | None) -> Config:
+def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, command: str | None,
+                    accept_config: bool = False) -> Config:
     """Check or create the training folder; returns the config to train with.
 
     A fresh folder gets a manifest. ``resume`` continues the folder's own config: agent,
@@ -330,8 +379,16 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
     training manifest).
     """
     manifest = out / "manifest.json"
+    record: dict[str, Any] = {}
     if resume:
-        old = read_training_config(out)
+        try:
+            record = json.loads(manifest.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            record = {}
+        edited, keys = config_edits(out)
+        old = resume_base(out, accept_config)
+        if keys:
+            record.setdefault("accepted_config", []).append({"at": utc_now(), "keys": keys, "command": command})
         if old.agent != cfg.agent or old.scenario != cfg.scenario or old.training.seed != cfg.training.seed:
             raise TrainingDirError(f"{out} was trained with a different agent/scenario/seed; "
                                    "resume with the same options (see its config.toml)")
@@ -343,18 +400,22 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
                      physics=old.physics)
     elif out.exists() and not out.is_dir():
         raise TrainingDirError(f"output path {out} exists and is not a folder")
-    elif out.exists() and any(out.iterdir()):
+    elif out.exists() and any(p.name != LOCK_NAME for p in out.iterdir()):
         if not force:
             raise TrainingDirError(f"output folder {out} exists and is not empty; use --resume to continue it "
                                    "or --force to replace it")
-        if not manifest.exists():
+        if not manifest.exists() and not is_pssim_output(out):
             raise TrainingDirError(f"output folder {out} is not a pssim training folder; refusing to delete it "
                                    "even with --force")
     if not resume:
         prepare_output_dir(out, force, TrainingDirError, command="train", owned=OWNED, known_pssim=manifest.exists())
-    atomic_write_text(manifest, json.dumps({"format": "pssim-training", "pssim_version": __version__,
-                                            "command": command, "created": utc_now(),
-                                            "config": cfg.to_dict()}, indent=1) + "\n")
+    if resume and record.get("created"):  # the original command and date stay; each resume is added
+        record.setdefault("resumed", []).append({"command": command, "at": utc_now(), "pssim_version": __version__})
+        record["config"] = cfg.to_dict()
+    else:
+        record = {"format": "pssim-training", "pssim_version": __version__, "command": command, "created": utc_now(),
+                  "config": cfg.to_dict()}
+    atomic_write_text(manifest, json.dumps(record, indent=1) + "\n")
     atomic_write_text(out / "config.toml", dumps_toml(cfg))
     return cfg
 
@@ -368,7 +429,7 @@ def _train_run_job(job: dict, progress) -> dict[str, Any]:
 def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = False, force: bool = False,
           backend: str = "kernel", command: str | None = None, progress: bool = True,
           scheduler: str | None = None, world: dict[str, Any] | None = None,
-          init: dict[str, Any] | None = None) -> dict[str, Any]:
+          init: dict[str, Any] | None = None, accept_config: bool = False) -> dict[str, Any]:
     """Train ``cfg.training.runs`` independent runs, in parallel processes; returns the summary.
 
     ``scheduler`` (``"local"`` or ``"tcp://HOST:8786"``) runs the runs on a dask.distributed
@@ -381,7 +442,20 @@ def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = Fals
     if world is not None:  # one line on a bad world spec, before the folder is made or a worker starts
         episode_function(backend, world)
         world_factory(world)
-    cfg = prepare_out_dir(out, cfg, resume=resume, force=force, command=command)
+    if out.exists() and not out.is_dir():
+        raise TrainingDirError(f"output path {out} exists and is not a folder")
+    if resume and not (out / "manifest.json").exists():
+        raise TrainingDirError(f"{out}: nothing to resume (no manifest.json)")
+    with FolderLock(out, f"pssim {command or 'train'}"):  # one writer per folder (kill -9 frees it)
+        return _train_locked(cfg, out, workers=workers, resume=resume, force=force, backend=backend, command=command,
+                             progress=progress, scheduler=scheduler, world=world, init=init,
+                             accept_config=accept_config)
+
+
+def _train_locked(cfg: Config, out: Path, *, workers: int, resume: bool, force: bool, backend: str,
+                  command: str | None, progress: bool, scheduler: str | None, world: dict[str, Any] | None,
+                  init: dict[str, Any] | None, accept_config: bool) -> dict[str, Any]:
+    cfg = prepare_out_dir(out, cfg, resume=resume, force=force, command=command, accept_config=accept_config)
     runs = cfg.training.runs
     workers = max(1, min(int(workers), runs))
     t0 = time.perf_counter()

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Config, ConfigError, load_preset, preset_names
-from .common import emit_json as _emit_json, positive_int as _positive_int
+from .common import emit_json as _emit_json, positive_int as _positive_int, seed_int
 from ..errors import PssimError
 from ..policy import Policy, default_policy_path, load_policy
 
@@ -188,9 +188,9 @@ def cmd_train(args) -> int:
     from ..training import resume_config, train
 
     if args.resume:  # the folder's own config; options may only repeat it (or grow episodes and runs)
-        from ..training import read_training_config
+        from ..training import resume_base
 
-        base = read_training_config(Path(args.out))
+        base = resume_base(Path(args.out), args.accept_config)
         given = _resolve(given_overrides(args), base)
         if args.preset is not None:
             preset = load_preset(args.preset)
@@ -199,7 +199,7 @@ def cmd_train(args) -> int:
             given = [(f"--preset {args.preset} ({sec}.{key} = {_shown(val)})", sec, key, val)
                      for sec in ("agent", "scenario", "training") for key, val in pdata[sec].items()
                      if (sec, key) not in explicit and not (sec == "training" and key in ("episodes", "runs"))] + given
-        cfg = resume_config(args.out, given)
+        cfg = resume_config(args.out, given, accept_config=args.accept_config)
     else:
         cfg = apply_overrides(load_preset(args.preset or "paper"), args)
         check_training_size(cfg, args)
@@ -219,9 +219,12 @@ def cmd_train(args) -> int:
         from robots.spec import load_robot
 
         cfg, limits = limit_agent(cfg, load_robot(args.robot), args.robot_speed, args.robot_period)
+    if args.accept_config and not args.resume:
+        raise PssimError("--accept-config applies only with --resume (it accepts an edited config.toml)")
     summary = train(cfg, args.out, workers=args.workers, resume=args.resume, force=args.force,
                     backend="interface" if world is not None else args.backend, command=_command_line(),
-                    progress=not args.no_progress, scheduler=args.scheduler, world=world, init=init)
+                    progress=not args.no_progress, scheduler=args.scheduler, world=world, init=init,
+                    accept_config=args.accept_config)
     try:  # learning curves of every run, where matplotlib is installed
         from evaluation.figures import plot_training
     except ImportError:
@@ -482,7 +485,7 @@ def register(sub) -> None:
                                     "config.toml, and a given preset must agree with it)")
     p.add_argument("--runs", type=_positive_int("--runs"), help="independent runs")
     p.add_argument("--episodes", type=_positive_int("--episodes"), help="episodes per run")
-    p.add_argument("--seed", type=int, help="root seed")
+    p.add_argument("--seed", type=seed_int("--seed"), help="root seed")
     p.add_argument("--snapshots", type=int, nargs="*", help="episodes at which to save H")
     p.add_argument("--checkpoint-every", type=_positive_int("--checkpoint-every"), help="episodes between checkpoints")
     p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes (default 1)")
@@ -490,6 +493,8 @@ def register(sub) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue the training in --out with its own config (options may only repeat it; "
                         "--episodes and --runs may grow)")
+    p.add_argument("--accept-config", action="store_true",
+                   help="with --resume: train on with an edited config.toml (the edit is recorded in the manifest)")
     p.add_argument("--force", action="store_true", help="replace an earlier training in --out")
     p.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
                    help="fused numba kernel (fast, the default) or the World-interface path (reference)")
@@ -517,7 +522,7 @@ def register(sub) -> None:
     p.add_argument("--policy", help="policy JSON (default: the shipped policy)")
     p.add_argument("--preset", default="paper", help="scenario: preset name or TOML path (default paper)")
     p.add_argument("--seeds", type=_positive_int("--seeds"), default=10, help="rollout seeds (default 10)")
-    p.add_argument("--first-seed", type=int, default=0, help="first rollout seed (default 0)")
+    p.add_argument("--first-seed", type=seed_int("--first-seed"), default=0, help="first rollout seed (default 0)")
     add_rollout_job_options(p)
     p.set_defaults(func=cmd_evaluate)
 
