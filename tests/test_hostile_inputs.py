@@ -266,8 +266,6 @@ def test_seed_options_refuse_negative_seeds():
     refused(["render", "--seed", "-1", "--out", "never.mp4"], "--seed must be an integer in [0, 4294967295], got -1")
 
 
-@pytest.mark.xfail(strict=True, reason="pssim/cli/core.py (not this change's file) must give evaluate's --first-seed "
-                                       "type=seed_int('--first-seed') from pssim.cli.common")
 def test_evaluate_refuses_a_negative_first_seed(tmp_path):
     refused(["evaluate", "--first-seed", "-5", "--seeds", "1", "--out", str(tmp_path / "o")], "--first-seed")
 

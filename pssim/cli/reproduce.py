@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..errors import PssimError
-from .common import emit_json, positive_int
+from .common import emit_json, positive_int, seed_int
 from .core import add_scheduler_option
 
 
@@ -105,7 +105,7 @@ def _common(c) -> None:
     c.add_argument("--n", type=positive_int("--n"), default=50, help="agents (default 50)")
     c.add_argument("--seeds", type=positive_int("--seeds"), default=10, help="evaluation seeds per run (default 10)")
     c.add_argument("--steps", type=positive_int("--steps"), default=10000, help="evaluation steps (default 10000)")
-    c.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    c.add_argument("--seed", type=seed_int("--seed"), default=0, help="training seed (default 0)")
     c.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel processes (default 2)")
     c.add_argument("--resume", action="store_true", help="continue the trainings in --out")
     c.add_argument("--force", action="store_true", help="replace a previous result in --out")

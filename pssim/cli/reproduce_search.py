@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import emit_json, positive_float, positive_int
+from .common import emit_json, positive_float, positive_int, seed_int
 from .core import add_scheduler_option
 
 
@@ -53,7 +53,7 @@ def add_parser(rsub) -> None:
     s.add_argument("--hours", type=positive_float("--hours"), default=2.0,
                    help="stop starting trials after this wall time (default 2)")
     s.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel trials (default 2)")
-    s.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
+    s.add_argument("--seed", type=seed_int("--seed"), default=0, help="the sampler's seed (default 0)")
     s.add_argument("--n", type=positive_int("--n"), default=None, help="agents (default: the paper's 50)")
     s.add_argument("--train-steps", type=positive_int("--train-steps"), default=None,
                    help="steps per training episode (default: the paper's 10000)")
