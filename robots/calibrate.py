@@ -327,7 +327,13 @@ def _measure_climbing(spec, source, physics, v, dt, dur, cache, folder, tol, aut
     rungs = [r for r in SOLVER_LADDER if r[0] > given.solver_iterations
              or (r[0] == given.solver_iterations and r[1] < given.solver_residual_threshold)]
     prev = measured
-    while auto and rungs and healthy(measured) and not (drift_ok(measured) and _settled(tried, tol)):
+    def solver_helps():  # a drift that hardly shrinks when the solver does more is not the solver's
+        if len(tried) < 2 or tried[-1]["drift_deg_per_min"] is None or tried[-2]["drift_deg_per_min"] is None:
+            return True
+        return abs(tried[-1]["drift_deg_per_min"]) < 0.75 * abs(tried[-2]["drift_deg_per_min"])
+
+    while (auto and rungs and healthy(measured) and solver_helps()
+           and not (drift_ok(measured) and _settled(tried, tol))):
         it, thr = rungs.pop(0)
         physics = dataclasses.replace(physics, solver_iterations=it, solver_residual_threshold=thr)
         prev = measured
@@ -354,7 +360,9 @@ def _measure_climbing(spec, source, physics, v, dt, dur, cache, folder, tol, aut
                 f"{last['drift_deg_per_min']:+.3f} deg/min over {HEADINGS} headings"
                 + (f" (last step moved {moved})" if moved else "")
                 + ("; pssim validate runs with these settings" if ok else
-                   "; the drift still fails at the top of the ladder"))
+                   "; the drift still fails: " + ("it hardly shrinks with more solver work, so the solver is "
+                                                  "not its cause" if rungs and not solver_helps()
+                                                  else "at the top of the ladder")))
     solver = {"chosen": {"solver_iterations": physics.solver_iterations,
                          "solver_residual_threshold": physics.solver_residual_threshold},
               "given": {"solver_iterations": given.solver_iterations,
@@ -702,23 +710,29 @@ def _health_checks(m: dict[str, Any], spec: RobotSpec, physics: PhysicsConfig, t
         status, cause = "PASS", f"upright: the body leaned at most {tilt:.1f} deg"
     out.append(dict(_check("upright", status, 0.0, tilt, None, physics.tip_angle_deg, cause), cause=cause))
     # wheels follow their commands: turned angle / commanded angle, per side and segment
+    # (the error over the faster side's commanded angle: an inner wheel commanded almost nothing
+    # on a tight arc gives no meaningful ratio of its own)
     worst, where = 0.0, ""
     ratio_at = 1.0
     for sg in segs:
-        for side in ("left", "right"):
-            for phi, cmd in zip(sg[f"phi_{side}"], sg[f"cmd_{side}"]):
-                if abs(cmd) < 1e-9:
-                    continue
-                r = phi / cmd
-                if abs(r - 1) > worst:
-                    worst, where, ratio_at = abs(r - 1), f"{side} wheels on {sg['name']}", r
+        for k in range(len(sg["phi_left"])):
+            scale = max(abs(sg["cmd_left"][k]), abs(sg["cmd_right"][k]))
+            if scale < 1e-9:
+                continue
+            for side in ("left", "right"):
+                phi, cmd = sg[f"phi_{side}"][k], sg[f"cmd_{side}"][k]
+                err = (phi - cmd) / scale
+                if abs(err) > worst:
+                    worst, where, ratio_at = abs(err), f"{side} wheels on {sg['name']}", 1 + err
     skid = " (skid steer: too little torque to skid the wheels sideways; raise it, e.g. --motor-force)" \
-        if spec.skid_steer and "spin" in where and ratio_at < 1 else ""
+        if spec.skid_steer and "spin" in where else ""
     if worst > tol["follow_warn_rel"]:
         status, cause = "FAIL", (f"stalled: the wheels do not follow their commands: the {where} turned "
-                                 f"{ratio_at * 100:.0f}% of the commanded angle{skid}")
+                                 f"{(ratio_at - 1) * 100:+.0f}% off the commanded angle (of the faster wheel's "
+                                 f"command){skid}")
     elif worst > tol["follow_pass_rel"]:
-        status, cause = "WARN", f"the {where} turned {ratio_at * 100:.1f}% of the commanded angle{skid}"
+        status, cause = "WARN", (f"the {where} turned {(ratio_at - 1) * 100:+.1f}% off the commanded angle (of the "
+                                 f"faster wheel's command){skid}")
     else:
         status, cause = "PASS", f"the wheels turned within {worst * 100:.1f}% of their commanded angle on every segment"
     out.append(dict(_check("wheels_follow_commands", status, 1.0, ratio_at, ratio_at - 1, tol["follow_pass_rel"],
