@@ -113,12 +113,12 @@ def policy_figures(pol: Policy) -> dict[str, Any]:
             "state6_action": r6["action"], "state6_turn_deg": r6["turn_deg"], "state6_p": r6["p"]}
 
 
-def _median(vals) -> float | None:
+def run_median(vals) -> float | None:
     v = [float(x) for x in vals if x is not None and not (isinstance(x, float) and math.isnan(x))]
     return float(np.median(v)) if v else None
 
 
-def _interval(vals) -> tuple[float | None, float | None]:
+def run_interval(vals) -> tuple[float | None, float | None]:
     v = [float(x) for x in vals if x is not None and not (isinstance(x, float) and math.isnan(x))]
     if not v:
         return None, None
@@ -136,7 +136,7 @@ def select_readings(names: Sequence[str] | None) -> list[Reading]:
     return [by[n] for n in names]
 
 
-def _config(base: Config, agent: dict, runs: int, episodes: int, steps: int, N: int, seed: int) -> Config:
+def calibration_config(base: Config, agent: dict, runs: int, episodes: int, steps: int, N: int, seed: int) -> Config:
     try:
         return base.replace(agent={**FIRST_READING, **agent}, scenario={"steps": int(steps), "N": int(N)},
                             training={"runs": int(runs), "episodes": int(episodes), "seed": int(seed),
@@ -145,7 +145,7 @@ def _config(base: Config, agent: dict, runs: int, episodes: int, steps: int, N: 
         raise CalibrationError(str(exc)) from None
 
 
-def _train(cfg: Config, tdir: Path, workers: int, progress: bool, scheduler: str | None) -> dict[str, Any]:
+def train_reading(cfg: Config, tdir: Path, workers: int, progress: bool, scheduler: str | None) -> dict[str, Any]:
     from pssim.training import train
 
     resume = (tdir / "manifest.json").exists()
@@ -178,12 +178,12 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {"runs": len(per_run), "rollouts": len(rows)}
     for k in POLICY_KEYS + ("state2_turn_deg", "state6_turn_deg"):
         vals = [per_run[r][k] for r in sorted(per_run)]
-        out[k] = _median(vals)
-        out[k + "_lo"], out[k + "_hi"] = _interval(vals)
+        out[k] = run_median(vals)
+        out[k + "_lo"], out[k + "_hi"] = run_interval(vals)
     for k in ROLLOUT_KEYS:
         vals = [float(r[k]) if r[k] is not None else None for r in rows]
-        out[k] = _median(vals)
-        out[k + "_lo"], out[k + "_hi"] = _interval(vals)
+        out[k] = run_median(vals)
+        out[k + "_lo"], out[k + "_hi"] = run_interval(vals)
     out["success_rate"] = float(np.mean([bool(r["success"]) for r in rows])) if rows else None
     return out
 
@@ -214,10 +214,10 @@ def run_calibration(out: str | Path, *, readings: Sequence[str] | None = None, r
         """items: (reading, setting, agent overrides) -> per (reading, setting) aggregate and rows."""
         pols: list[tuple[dict, Policy]] = []
         for rname, setting, agent in items:
-            cfg = _config(base, agent, runs, episodes, train_steps, N, seed)
+            cfg = calibration_config(base, agent, runs, episodes, train_steps, N, seed)
             folder = rname if setting == "moderate" else f"{rname}__{setting}"
             tdir = out / "train" / folder
-            summ = _train(cfg, tdir, workers, progress, scheduler)
+            summ = train_reading(cfg, tdir, workers, progress, scheduler)
             for pr in summ["per_run"]:
                 pol = Policy.load(tdir / pr["policy"])
                 pols.append(({"name": folder, "reading": rname, "setting": setting, "run": pr["run"]}, pol))

@@ -263,7 +263,7 @@ def _med(s: dict[str, Any] | None, f: str) -> float | None:
     return None if s is None or not isinstance(s.get(f), dict) else s[f]["median"]
 
 
-def _cell(s: dict[str, Any] | None, f: str, nd: int = 2) -> str:
+def format_cell(s: dict[str, Any] | None, f: str, nd: int = 2) -> str:
     if s is None or not isinstance(s.get(f), dict) or s[f]["median"] is None:
         return "-"
     d = s[f]
@@ -326,12 +326,12 @@ def experiment_claims(res: dict[str, Any], moderate: dict[str, Any] | None) -> l
         drop = None if pm is None or mod("polarization_mean") is None else mod("polarization_mean") - pm > TOL["polarization_coarse"]
         ok = near(0.56, coarse, "polarization_mean", TOL["polarization_coarse"])
         rows.append(("granularity", "coarse m: average alignment drops to 0.56", "0.56",
-                     f"m = 5: {_cell(coarse, 'polarization_mean')}; moderate {mod_cell('polarization_mean')}", sc,
+                     f"m = 5: {format_cell(coarse, 'polarization_mean')}; moderate {mod_cell('polarization_mean')}", sc,
                      _verdict(None if ok is None else bool(ok and drop))))
         rows.append(("granularity", "coarse m: peak elongation only 3.43", "3.43",
-                     f"m = 5: {_cell(coarse, 'elongation_peak')}", sc,
+                     f"m = 5: {format_cell(coarse, 'elongation_peak')}", sc,
                      _verdict(near(3.43, coarse, "elongation_peak", TOL["elongation"]))))
-        rows.append(("granularity", "fine m: strategy entropy 2.22", "2.22", f"m = 35: {_cell(fine, 'entropy')}", sc,
+        rows.append(("granularity", "fine m: strategy entropy 2.22", "2.22", f"m = 35: {format_cell(fine, 'entropy')}", sc,
                      _verdict(near(2.22, fine, "entropy", TOL["entropy"]))))
         vals = [(_med(coarse, "polarization_mean"), _med(fine, "polarization_mean"), mod("polarization_mean")),
                 (_med(coarse, "elongation_peak"), _med(fine, "elongation_peak"), mod("elongation_peak"))]
@@ -352,7 +352,7 @@ def experiment_claims(res: dict[str, Any], moderate: dict[str, Any] | None) -> l
             drop = None if pm is None or mod("polarization_mean") is None else mod("polarization_mean") - pm > TOL["polarization_coarse"]
             return None if ok is None else bool(ok and drop)
         rows.append(("weights", "distance-dominated weights: polarization drops to 0.46", "0.46",
-                     "; ".join(f"{n}: {_cell(s, 'polarization_mean')}" for n, s in cands.items())
+                     "; ".join(f"{n}: {format_cell(s, 'polarization_mean')}" for n, s in cands.items())
                      + f"; balanced {mod_cell('polarization_mean')}", sc + " (the paper's w_d was lost)",
                      _verdict(dd(cands["0.9:0.1"]), [dd(cands["1:0"])])))
         others = [s for s in w["settings"]]
@@ -393,8 +393,8 @@ def experiment_claims(res: dict[str, Any], moderate: dict[str, Any] | None) -> l
                      sc, _verdict(ok)))
         ok = (_med(hi, "polarization_aligned") or 0) < (_med(lo, "polarization_aligned") or 0) - TOL["polarization"]
         rows.append(("noise", "initial alignment takes longer with more noise (lower polarization at t = 100)",
-                     "slower", f"{lo['sigma_deg']:g} deg {_cell(lo, 'polarization_aligned')}; {hi['sigma_deg']:g} deg "
-                                f"{_cell(hi, 'polarization_aligned')}", sc, _verdict(ok)))
+                     "slower", f"{lo['sigma_deg']:g} deg {format_cell(lo, 'polarization_aligned')}; {hi['sigma_deg']:g} deg "
+                                f"{format_cell(hi, 'polarization_aligned')}", sc, _verdict(ok)))
     if "targets" in ex:
         t = ex["targets"]
         sc = _scale_text(t, True)
@@ -412,13 +412,13 @@ def experiment_claims(res: dict[str, Any], moderate: dict[str, Any] | None) -> l
                               [(_med(s, "polarization_steady_mean") or 0) >= 0.9 for s in moving])))
         rot = [s for s in t["settings"] if s["case"] in ("x_axis", "y_axis")]
         rows.append(("targets", "rotated targets: 100% success", "100%",
-                     "; ".join(f"{s['case']} {_cell(s, 'success')}" for s in rot), sc,
+                     "; ".join(f"{s['case']} {format_cell(s, 'success')}" for s in rot), sc,
                      _verdict(None if not rot else all((_med(s, "success") or 0) >= 1 - TOL["success"] for s in rot))))
         rows.append(("targets", "rotated targets: polarization converges to 1", "1",
-                     "; ".join(f"{s['case']} {_cell(s, 'polarization_steady_mean')}" for s in rot), sc,
+                     "; ".join(f"{s['case']} {format_cell(s, 'polarization_steady_mean')}" for s in rot), sc,
                      _verdict(None if not rot else all(near(1.0, s, "polarization_steady_mean", 0.05) for s in rot))))
         rows.append(("targets", "rotated targets: steady elongation about 6.5", "6.5",
-                     "; ".join(f"{s['case']} steady {_cell(s, 'elongation_steady')}, peak {_med(s, 'elongation_peak') or 0:.2f}"
+                     "; ".join(f"{s['case']} steady {format_cell(s, 'elongation_steady')}, peak {_med(s, 'elongation_peak') or 0:.2f}"
                                for s in rot), sc,
                      _verdict(None if not rot else all(near(6.5, s, "elongation_steady", TOL["elongation"]) for s in rot),
                               [all(near(6.5, s, "elongation_peak", TOL["elongation"]) for s in rot)] if rot else [])))
@@ -437,7 +437,7 @@ def experiment_claims(res: dict[str, Any], moderate: dict[str, Any] | None) -> l
             ok = not big["elongation_steady"]["ci_hi"] < ref["elongation_steady"]["ci_lo"]
         rows.append(("scale", "steady elongation does not degrade as N grows (largest N's median CI not wholly below "
                               "N = 50's)", "no degradation",
-                     "; ".join(f"N = {s['N']:g}: {_cell(s, 'elongation_steady')}" for s in sizes), sc,
+                     "; ".join(f"N = {s['N']:g}: {format_cell(s, 'elongation_steady')}" for s in sizes), sc,
                      _verdict(ok)))
     if "queue" in ex:
         q = ex["queue"]
@@ -447,7 +447,7 @@ def experiment_claims(res: dict[str, Any], moderate: dict[str, Any] | None) -> l
         vmax = max((_med(s, "elongation_peak") or 0) for s in vic) if vic else None
         ok = None if ps is None or vmax is None else (_med(ps, "elongation_peak") or 0) - vmax > TOL["elongation"]
         rows.append(("vicsek", "weighted Vicsek stays at a low elongation, well below PS's peak", "Vicsek << PS",
-                     f"PS {_cell(ps, 'elongation_peak')}; Vicsek w = " + ", ".join(
+                     f"PS {format_cell(ps, 'elongation_peak')}; Vicsek w = " + ", ".join(
                          f"{s['w']:g}: {_med(s, 'elongation_peak') or 0:.2f}" for s in vic), sc, _verdict(ok)))
         if ps is not None:
             cc = ps.get("ccw_share", {"ccw": 0, "n": 0})
@@ -457,21 +457,21 @@ def experiment_claims(res: dict[str, Any], moderate: dict[str, Any] | None) -> l
                          + (f" (binomial p = {p:.2f})" if p is not None else ""), sc,
                          _verdict(None if p is None else p > 0.05)))
             rows.append(("circling", "the group rotates around the target as one body (polarization 0.98)", "0.98",
-                         f"polarization after arrival {_cell(ps, 'polarization_after_arrival')}; centroid turn "
-                         f"{_cell(ps, 'circling_turn_rate_abs', 4)} rad/step; ring radius {_cell(ps, 'ring_radius', 0)}",
+                         f"polarization after arrival {format_cell(ps, 'polarization_after_arrival')}; centroid turn "
+                         f"{format_cell(ps, 'circling_turn_rate_abs', 4)} rad/step; ring radius {format_cell(ps, 'ring_radius', 0)}",
                          sc, _verdict(near(0.98, ps, "polarization_after_arrival", 0.1))))
     if "dqn" in ex:
         d = ex["dqn"]
         sc = _scale_text(d, False) + f" (= {d['scale'].get('agent_steps_per_run', 0):.3g} agent-steps per run, both)"
         dq, ps = _setting(d, model="DQN"), _setting(d, model="PS (same budget)")
         rows.append(("dqn", "DQN and PS both reach 100% navigation success", "100% / 100%",
-                     f"DQN {_cell(dq, 'success')}; PS {_cell(ps, 'success')}", sc,
+                     f"DQN {format_cell(dq, 'success')}; PS {format_cell(ps, 'success')}", sc,
                      _verdict(None if dq is None or ps is None else
                               (_med(dq, "success") or 0) >= 0.95 and (_med(ps, "success") or 0) >= 0.95)))
         ok = None if dq is None or ps is None else bool(near(8.1, dq, "elongation_peak", TOL["elongation"])
                                                         and near(8.3, ps, "elongation_peak", TOL["elongation"]))
         rows.append(("dqn", "similar final elongation: DQN 8.1, PS 8.3", "8.1 / 8.3",
-                     f"DQN {_cell(dq, 'elongation_peak')}; PS {_cell(ps, 'elongation_peak')}", sc, _verdict(ok)))
+                     f"DQN {format_cell(dq, 'elongation_peak')}; PS {format_cell(ps, 'elongation_peak')}", sc, _verdict(ok)))
         lc = d.get("learning", {})
         lp, ld = lc.get("PS") or {}, lc.get("DQN") or {}
         a, b = lp.get("agent_steps_to_90pct"), ld.get("agent_steps_to_90pct")

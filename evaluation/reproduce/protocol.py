@@ -36,8 +36,8 @@ from pssim.config import Config, load_preset
 from pssim.fileio import atomic_write_text, json_default, prepare_output_dir, write_csv
 from pssim.policy import Policy
 
-from .calibrate import (POLICY_KEYS, ROLLOUT_KEYS, CalibrationError, _config, evaluate_rows, _interval, _median,
-                        _train, select_readings)
+from .calibrate import (POLICY_KEYS, ROLLOUT_KEYS, CalibrationError, calibration_config, evaluate_rows, run_interval, run_median,
+                        train_reading, select_readings)
 from .targets import TARGETS, score
 
 OWNED = ("train", "runs.csv", "per_run.csv", "protocol.json", "learning.png", "learning.csv", "ecm_median.png")
@@ -61,7 +61,7 @@ def per_run_figures(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for k in POLICY_KEYS + ("state2_turn_deg", "state6_turn_deg"):
             row[k] = sel[0][k]
         for k in ROLLOUT_KEYS:
-            row[k] = _median([r[k] if k != "success" else float(bool(r[k])) for r in sel])
+            row[k] = run_median([r[k] if k != "success" else float(bool(r[k])) for r in sel])
         row["score"] = score({f.key: row.get(f.key) for f in TARGETS if f.stage == 1}, 1)["score"]
         out.append(row)
     return out
@@ -84,9 +84,9 @@ def distributions(per_run: list[dict[str, Any]]) -> dict[str, dict[str, float | 
     out = {}
     for k in DISTRIBUTION_KEYS:
         vals = [r.get(k) for r in per_run]
-        lo, hi = _interval(vals)
+        lo, hi = run_interval(vals)
         clo, chi = median_ci(vals)
-        out[k] = {"median": _median(vals), "lo": lo, "hi": hi, "ci_lo": clo, "ci_hi": chi}
+        out[k] = {"median": run_median(vals), "lo": lo, "hi": hi, "ci_lo": clo, "ci_hi": chi}
     return out
 
 
@@ -146,9 +146,9 @@ def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30,
                            training={"runs": int(runs), "episodes": int(episodes), "seed": int(seed),
                                      "snapshots": [], "checkpoint_every": 10})
     else:
-        cfg = _config(base, overrides, runs, episodes, train_steps, N, seed)
+        cfg = calibration_config(base, overrides, runs, episodes, train_steps, N, seed)
     tdir = out / "train"
-    summ = _train(cfg, tdir, workers, progress, scheduler)
+    summ = train_reading(cfg, tdir, workers, progress, scheduler)
     train_s = time.perf_counter() - t0
     pols = [({"name": rd_name, "reading": rd_name, "setting": "moderate", "run": pr["run"]},
              Policy.load(tdir / pr["policy"])) for pr in summ["per_run"]]

@@ -362,7 +362,7 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
             lines.append("| " + " | ".join(r) + " |")
         q = exps.get("experiments", {}).get("queue")
         if q is not None:
-            from .experiments import _cell as _dcell
+            from .experiments import format_cell as _dcell
 
             lines += ["", "### queue measures, every model on the same seeds", "",
                       "PS: median over the protocol's policies of each one's seed median [spread of the policies]; "
