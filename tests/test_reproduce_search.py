@@ -173,3 +173,20 @@ def test_report_gives_the_distance_to_the_nearest_rule_table(tmp_path):
     assert s["best"][0]["nearest_table"] == "table_01"
     assert s["best"][0]["table_distance"] == pytest.approx(0.0, abs=1e-12)
     assert "nearest rule table" in (tmp_path / "s" / "search.md").read_text()
+
+
+def test_protocol_runs_a_search_reading_in_its_own_scenario(tmp_path):
+    from evaluation.reproduce.holdout import trial_reading
+    from evaluation.reproduce.protocol import run_protocol
+
+    base = _base()
+    run_search(tmp_path / "s", trials=1, hours=0.5, workers=1, progress=False, rungs=RUNGS[:1], base=base,
+               candidates=[{"glow": "shared", "arrival_radius": 33.0}], N=SMALL["N"],
+               train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"])
+    row = trial_reading(tmp_path / "s", 0)
+    reading = json.loads(row["reading"])
+    s = run_protocol(tmp_path / "p", search_reading=reading, reading_label="search trial 0", runs=2, episodes=2,
+                     train_steps=100, N=10, seeds=2, steps=150, workers=1, progress=False, figures=False, base=base)
+    assert s["reading"] == "search trial 0"
+    assert s["config"]["agent"]["glow"] == "shared" and s["config"]["scenario"]["arrival_radius"] == 33.0
+    assert len(s["per_run"]) == 2 and s["shipped"]["run"] in (0, 1)

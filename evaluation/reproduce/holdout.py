@@ -49,25 +49,36 @@ def best_reading(search: str | Path, rank: int = 0) -> dict[str, Any]:
     return ranked[rank]
 
 
+def trial_reading(search: str | Path, trial: int) -> dict[str, Any]:
+    """Trial ``trial``'s row at the highest rung it reached (a reading frozen by its number)."""
+    rows = [r for r in trial_rows(load_study(Path(search))) if r["trial"] == int(trial)]
+    if not rows:
+        raise SearchError(f"{search}: no trial {trial} with results")
+    return max(rows, key=lambda r: r["rung"])
+
+
 def run_holdout(search: str | Path, out: str | Path, *, rank: int = 0, workers: int = 2, force: bool = False,
                 resume: bool = False, progress: bool = True, plan: dict[str, Any] | None = None,
-                only: list[str] | None = None) -> dict[str, Any]:
-    """Evaluate the held-out claims for the search's ``rank``-th best reading into ``out``."""
+                only: list[str] | None = None, trial: int | None = None,
+                policies: str | Path | None = None) -> dict[str, Any]:
+    """Evaluate the held-out claims for the search's ``rank``-th best reading (or trial
+    ``trial``) into ``out``; ``policies``: a folder of that reading's policies to use instead of
+    the trial's own (a protocol's ``train/run_*/policy.json`` or ``policies/``)."""
     from .experiments import experiment_claims, run_experiments
 
     search, out = Path(search), Path(out)
-    row = best_reading(search, rank)
+    row = best_reading(search, rank) if trial is None else trial_reading(search, trial)
     reading = json.loads(row["reading"])
     if not resume:
         prepare_output_dir(out, force, SearchError, command="reproduce holdout", owned=OWNED)
     pol_dir = out / "policies"
     pol_dir.mkdir(parents=True, exist_ok=True)
-    tdir = search / "trials" / row["key"]
-    files = sorted(tdir.glob("run_*/policy.json"))
+    tdir = search / "trials" / row["key"] if policies is None else Path(policies)
+    files = sorted(tdir.glob("run_*/policy.json")) or sorted(tdir.glob("*.json"))
     if not files:
         raise SearchError(f"{tdir}: no final policies")
     for f in files:
-        shutil.copyfile(f, pol_dir / f"{f.parent.name}.json")
+        shutil.copyfile(f, pol_dir / (f"{f.parent.name}.json" if f.name == "policy.json" else f.name))
     plan = json.loads(json.dumps(PLAN if plan is None else plan))
     saved = search / "search.toml"
     base = Config.from_dict(json.loads(saved.read_text())["base"]) if saved.is_file() else load_preset("paper")
@@ -103,4 +114,4 @@ def format_markdown(s: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["PLAN", "best_reading", "run_holdout", "format_markdown"]
+__all__ = ["PLAN", "best_reading", "trial_reading", "run_holdout", "format_markdown"]

@@ -123,13 +123,25 @@ def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30,
                  train_steps: int = 10000, N: int = 50, seeds: int = 10, first_seed: int = 1000,
                  steps: int = 10000, workers: int = 2, seed: int = 0, resume: bool = False, force: bool = False,
                  progress: bool = True, scheduler: str | None = None, figures: bool = True,
-                 base: Config | None = None) -> dict[str, Any]:
+                 base: Config | None = None, search_reading: dict[str, Any] | None = None,
+                 reading_label: str | None = None) -> dict[str, Any]:
+    """The paper's protocol: ``runs`` x ``episodes`` of one reading, every final H evaluated on
+    the same seeds, the shipped run chosen by :func:`median_run`.
+
+    The reading is the preset's own agent (``reading`` None), a calibration reading by name,
+    or ``search_reading``: a reading of ``pssim reproduce search`` (agent fields and the
+    arrival radius, :func:`.search.reading_config`), labelled ``reading_label``; it is then
+    evaluated in its own scenario (its arrival radius)."""
     for name, val, low in (("runs", runs, 1), ("episodes", episodes, 1), ("train_steps", train_steps, 1),
                            ("N", N, 2), ("seeds", seeds, 1), ("steps", steps, 101), ("workers", workers, 1)):
         if not isinstance(val, (int, np.integer)) or val < low:
             raise CalibrationError(f"{name} must be an integer >= {low}, got {val!r}")
     base = load_preset("paper") if base is None else base
-    if reading is None:  # the preset's own agent, as it is
+    if search_reading is not None:
+        if reading is not None:
+            raise CalibrationError("give a calibration reading or a search reading, not both")
+        rd_name, overrides = reading_label or "search", dict(search_reading)
+    elif reading is None:  # the preset's own agent, as it is
         rd_name, overrides = "preset", None
     else:
         (rd,) = select_readings([reading])
@@ -141,7 +153,13 @@ def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30,
     else:
         prepare_output_dir(out, force, CalibrationError, command="reproduce protocol", owned=OWNED)
     t0 = time.perf_counter()
-    if overrides is None:
+    if search_reading is not None:
+        from .search import Rung, reading_config
+
+        cfg = reading_config(base, overrides, Rung(int(runs), int(episodes), int(seeds)), N=N, steps=train_steps,
+                             seed=seed).replace(training={"checkpoint_every": 10})
+        base = cfg  # evaluated in the reading's own scenario (its arrival radius)
+    elif overrides is None:
         cfg = base.replace(scenario={"steps": int(train_steps), "N": int(N)},
                            training={"runs": int(runs), "episodes": int(episodes), "seed": int(seed),
                                      "snapshots": [], "checkpoint_every": 10})

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..errors import PssimError
-from .common import emit_json, positive_int, seed_int
+from .common import add_workers_option, emit_json, positive_int, seed_int
 from .core import add_scheduler_option
 
 
@@ -36,7 +36,17 @@ def cmd_calibrate(args) -> int:
 def cmd_protocol(args) -> int:
     from evaluation.reproduce.protocol import run_protocol
 
-    s = run_protocol(args.out, reading=args.reading, runs=args.runs, episodes=args.episodes,
+    search_reading = label = None
+    if args.search is not None:
+        import json
+
+        from evaluation.reproduce.holdout import best_reading, trial_reading
+
+        row = best_reading(args.search, args.search_rank) if args.search_trial is None else \
+            trial_reading(args.search, args.search_trial)
+        search_reading, label = json.loads(row["reading"]), f"search trial {row['trial']}"
+    s = run_protocol(args.out, reading=args.reading, search_reading=search_reading, reading_label=label,
+                     runs=args.runs, episodes=args.episodes,
                      train_steps=args.train_steps, N=args.n, seeds=args.seeds, steps=args.steps, workers=args.workers,
                      seed=args.seed, resume=args.resume, force=args.force, progress=not args.no_progress,
                      scheduler=args.scheduler)
@@ -84,6 +94,9 @@ def cmd_publish(args) -> int:
         files, src = publish(args.protocol, args.to, args.earlier_learning), args.protocol
     else:
         files, src = publish_experiments(args.experiments, args.to), args.experiments
+    if args.json:
+        emit_json({"from": str(src), "to": str(args.to), "files": [str(f) for f in files]})
+        return 0
     print(f"published {len(files)} files from {src} to {args.to}")
     return 0
 
@@ -91,9 +104,14 @@ def cmd_publish(args) -> int:
 def cmd_report(args) -> int:
     from evaluation.reproduce.report import build_report
 
-    build_report(args.calibration, args.protocol, args.queue, out=args.out, experiments=args.experiments,
-                 moderate=args.moderate, notes=args.notes, search=args.search, holdout=args.holdout,
-                 tables=args.tables)
+    res = build_report(args.calibration, args.protocol, args.queue, out=args.out, experiments=args.experiments,
+                       moderate=args.moderate, notes=args.notes, search=args.search, holdout=args.holdout,
+                       tables=args.tables)
+    if args.json:
+        inputs = {k: getattr(args, k) for k in ("calibration", "protocol", "queue", "experiments", "moderate", "notes",
+                                               "search", "holdout", "tables") if getattr(args, k) is not None}
+        emit_json({"out": str(args.out), "inputs": inputs, "chars": len(res) if isinstance(res, str) else None})
+        return 0
     print(f"wrote {args.out}")
     return 0
 
@@ -106,7 +124,7 @@ def _common(c) -> None:
     c.add_argument("--seeds", type=positive_int("--seeds"), default=10, help="evaluation seeds per run (default 10)")
     c.add_argument("--steps", type=positive_int("--steps"), default=10000, help="evaluation steps (default 10000)")
     c.add_argument("--seed", type=seed_int("--seed"), default=0, help="training seed (default 0)")
-    c.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel processes (default 2)")
+    add_workers_option(c, "parallel processes")
     c.add_argument("--resume", action="store_true", help="continue the trainings in --out")
     c.add_argument("--force", action="store_true", help="replace a previous result in --out")
     c.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -127,6 +145,9 @@ def register(sub) -> None:
     r = rsub.add_parser("protocol", help="the paper's protocol (30 x 5000 x 10,000 steps), every run evaluated")
     _common(r)
     r.add_argument("--reading", metavar="NAME", help="a calibration reading (default: the paper preset as it is)")
+    r.add_argument("--search", metavar="DIR", help="the best reading of a `reproduce search` folder by its fixed rule")
+    r.add_argument("--search-rank", type=int, default=0, help="with --search: which reading (0 = the best)")
+    r.add_argument("--search-trial", type=int, help="with --search: the reading of this trial number (frozen)")
     r.add_argument("--runs", type=positive_int("--runs"), default=30, help="training runs (default 30)")
     r.add_argument("--episodes", type=positive_int("--episodes"), default=5000, help="episodes per run (default 5000)")
     r.set_defaults(func=cmd_protocol)
@@ -136,7 +157,7 @@ def register(sub) -> None:
     x.add_argument("--policies", metavar="DIR", help="a protocol's policies/ folder (the frozen experiments use every one)")
     x.add_argument("--plan", metavar="TOML", help="the experiment plan (default: evaluation/reproduce/plan.toml)")
     x.add_argument("--only", type=_names, metavar="A,B", help="only these experiments (default: all in the plan)")
-    x.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel processes (default 2)")
+    add_workers_option(x, "parallel processes")
     x.add_argument("--resume", action="store_true", help="skip the experiments that finished in --out")
     x.add_argument("--no-progress", action="store_true", help="no progress bars")
     x.add_argument("--json", action="store_true", help="print the distributions as JSON")
@@ -147,6 +168,7 @@ def register(sub) -> None:
     u.add_argument("--experiments", metavar="DIR", help="a reproduce experiments output folder")
     u.add_argument("--to", required=True, metavar="DIR", help="where to put them (docs/results/protocol)")
     u.add_argument("--earlier-learning", metavar="CSV", help="an earlier stage's learning.csv to join in front")
+    u.add_argument("--json", action="store_true", help="print one JSON object on stdout: the files published")
     u.set_defaults(func=cmd_publish)
     from .reproduce_search import add_parser as add_search
     from .reproduce_tables import add_parser as add_tables
@@ -165,5 +187,6 @@ def register(sub) -> None:
     w.add_argument("--holdout", metavar="PATH", help="`reproduce holdout` folder or its holdout.json")
     w.add_argument("--tables", metavar="PATH", help="`reproduce tables` folder or its tables.json")
     w.add_argument("--out", default="REPRODUCTION.md", help="the Markdown file to write (default REPRODUCTION.md)")
+    w.add_argument("--json", action="store_true", help="print one JSON object on stdout: what was written from what")
     w.set_defaults(func=cmd_report)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import emit_json, positive_float, positive_int, seed_int
+from .common import add_workers_option, emit_json, positive_float, positive_int, seed_int
 from .core import add_scheduler_option
 
 
@@ -32,7 +32,8 @@ def cmd_search(args) -> int:
 def cmd_holdout(args) -> int:
     from evaluation.reproduce.holdout import run_holdout
 
-    s = run_holdout(args.search, args.out, rank=args.rank, workers=args.workers, force=args.force,
+    s = run_holdout(args.search, args.out, rank=args.rank, trial=args.trial, policies=args.policies,
+                    workers=args.workers, force=args.force,
                     resume=args.resume, progress=not args.no_progress,
                     only=[t.strip() for t in args.only.split(",")] if args.only else None)
     if args.json:
@@ -52,7 +53,7 @@ def add_parser(rsub) -> None:
                    help="stop when this many trials have finished, pruned or complete (default 200)")
     s.add_argument("--hours", type=positive_float("--hours"), default=2.0,
                    help="stop starting trials after this wall time (default 2)")
-    s.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel trials (default 2)")
+    add_workers_option(s, "parallel trials")
     s.add_argument("--seed", type=seed_int("--seed"), default=0, help="the sampler's seed (default 0)")
     s.add_argument("--n", type=positive_int("--n"), default=None, help="agents (default: the paper's 50)")
     s.add_argument("--train-steps", type=positive_int("--train-steps"), default=None,
@@ -72,8 +73,11 @@ def add_parser(rsub) -> None:
     h.add_argument("--search", required=True, metavar="DIR", help="a reproduce search folder")
     h.add_argument("--out", required=True, metavar="DIR", help="output folder (new or empty, unless --force)")
     h.add_argument("--rank", type=int, default=0, help="which reading by the search's rule (0 = the best)")
+    h.add_argument("--trial", type=int, help="the reading of this trial number instead of --rank")
+    h.add_argument("--policies", metavar="DIR", help="that reading's policies (a protocol's train/ folder) instead "
+                                                     "of the trial's own")
     h.add_argument("--only", metavar="A,B", help="only these experiments (noise, targets, scale, granularity)")
-    h.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel processes (default 2)")
+    add_workers_option(h, "parallel processes")
     h.add_argument("--resume", action="store_true", help="skip the experiments that finished in --out")
     h.add_argument("--force", action="store_true", help="replace a previous result in --out")
     h.add_argument("--no-progress", action="store_true", help="no progress bars")
