@@ -128,8 +128,9 @@ def format_summary(s: dict[str, Any]) -> str:
     lines = [f"demo written to {s['folder']}/ in {s['wall_seconds']:.0f} s "
              f"({s['n']} x {s['robot']}, {s['steps']} steps = {s['seconds_simulated']:.0f} s simulated; "
              f"renderer {s['renderer']}: {s['renderer_reason']})"]
-    for key, label in (("pybullet_video", "PyBullet video"), ("side_by_side_video", "side-by-side video"),
-                       ("markdown", "validation report"), ("summary", "summary")):
+    for key, label in (("html", "report (open this)"), ("pybullet_video", "PyBullet video"),
+                       ("side_by_side_video", "side-by-side video"), ("markdown", "validation report"),
+                       ("summary", "summary")):
         if key in s["files"]:
             lines.append(f"  {label:20s} {s['files'][key]}")
     for run, label in (("video_run", "PyBullet"), ("twin_run", "point-agent twin")):

@@ -69,7 +69,7 @@ def test_a_limit_aware_training_never_commands_an_infeasible_turn(tmp_path, epuc
 
 
 def test_robot_options_fail_in_one_line(tmp_path, capsys):
-    rc = main(["train", "--preset", "quick", "--robot", "epuck", "--robot-speed", "0.5", "--runs", "1",
+    rc = main(["train", "--preset", "quick", "--robot", "epuck", "--speed", "0.5", "--runs", "1",
                "--episodes", "1", "--out", str(tmp_path / "x"), "--no-progress"])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "cannot drive" in err[0]

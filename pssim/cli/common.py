@@ -149,3 +149,87 @@ def announce_compilation(command: str, stream):
         return _CompileNotice(stream)
     except Exception:  # noqa: BLE001 - numba without the event API: no notice rather than a crash
         return None
+
+
+# -- one name per concept (issue 26): deprecated spellings, the --workers default ------------------
+#: the release that drops the deprecated spellings below (they warn until then)
+DEPRECATED_UNTIL = "0.2"
+
+#: every deprecated spelling: (command, old, new); docs/cli.md lists the same table
+DEPRECATED_SPELLINGS = (
+    ("render", "--world kinematic", "--world point"),
+    ("validate", "--motor-force", "--max-effort"),
+    ("train", "--robot-speed", "--speed"),
+    ("train", "--robot-period", "--dt"),
+)
+
+
+def warn_deprecated(old: str, new: str, stream=None) -> None:
+    """One line on stderr: ``pssim: warning: OLD is deprecated; use NEW (...)``."""
+    import sys
+
+    print(f"pssim: warning: {old} is deprecated; use {new} (the old spelling goes in pssim {DEPRECATED_UNTIL})",
+          file=sys.stderr if stream is None else stream)
+
+
+class _DeprecatedAlias(argparse.Action):
+    """An old option spelling: stores into the new option's ``dest`` and warns on stderr."""
+
+    def __init__(self, option_strings, dest, new: str = "", **kw):
+        self.new = new
+        super().__init__(option_strings, dest, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        warn_deprecated(option_string, self.new)
+        setattr(namespace, self.dest, values)
+
+
+def add_deprecated_alias(p, old: str, new: str, dest: str, **kw) -> None:
+    """Add ``old`` as a hidden, warning alias of option ``new`` (same ``dest``; ``kw``: its type,
+    nargs, metavar). It sets no default of its own, so the new option's default stands."""
+    p.add_argument(old, dest=dest, action=_DeprecatedAlias, new=new, default=argparse.SUPPRESS,
+                   help=argparse.SUPPRESS, **kw)
+
+
+def world_choice(text: str) -> str:
+    """argparse type of ``--world``: ``point`` or ``pybullet``; the old ``kinematic`` warns and means ``point``."""
+    if text == "kinematic":
+        warn_deprecated("--world kinematic", "--world point")
+        return "point"
+    return text
+
+
+#: ``--workers`` on every command: 1 process unless asked (results never depend on it)
+DEFAULT_WORKERS = 1
+#: the most processes ``--workers auto`` starts
+AUTO_WORKERS_MAX = 8
+
+
+def auto_workers() -> int:
+    """What ``--workers auto`` means: the CPU count, at most :data:`AUTO_WORKERS_MAX`."""
+    import os
+
+    return max(1, min(os.cpu_count() or 1, AUTO_WORKERS_MAX))
+
+
+def workers_arg(name: str = "--workers"):
+    """argparse type of ``--workers``: an integer >= 1, or ``auto`` (:func:`auto_workers`)."""
+    whole = positive_int(name)
+
+    def conv(text: str) -> int:
+        if str(text).strip().lower() == "auto":
+            return auto_workers()
+        return whole(text)
+    return conv
+
+
+def add_workers_option(p, what: str = "parallel processes") -> None:
+    """``--workers N|auto``, default :data:`DEFAULT_WORKERS`, the same on every command."""
+    p.add_argument("--workers", type=workers_arg("--workers"), default=DEFAULT_WORKERS, metavar="N",
+                   help=f"{what}: a number, or auto for the CPU count (at most {AUTO_WORKERS_MAX}) "
+                        f"(default {DEFAULT_WORKERS}; results do not depend on it)")
+
+
+#: the first evaluation seed of every command with ``--first-seed``: held-out seeds, apart from
+#: training's root seed (0 by default)
+DEFAULT_FIRST_SEED = 1000

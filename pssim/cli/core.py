@@ -10,7 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Config, ConfigError, load_preset, preset_names
-from .common import emit_json as _emit_json, positive_int as _positive_int, seed_int
+from .common import (DEFAULT_FIRST_SEED, add_deprecated_alias, add_workers_option, emit_json as _emit_json,
+                     positive_float as _positive_float, positive_int as _positive_int, seed_int)
 from ..errors import PssimError
 from ..policy import Policy, default_policy_path, load_policy
 
@@ -49,7 +50,7 @@ _TRAINING_OPTIONS = (("--runs", "runs", "training", "runs"), ("--episodes", "epi
 
 def add_rollout_job_options(p) -> None:
     """Options of the commands that run frozen-policy rollouts into an output folder (evaluate, rank)."""
-    p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes (default 1)")
+    add_workers_option(p)
     p.add_argument("--out", required=True, help="output folder (new or empty, unless --force)")
     p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -218,7 +219,7 @@ def cmd_train(args) -> int:
         from robots.limits import limit_agent
         from robots.spec import load_robot
 
-        cfg, limits = limit_agent(cfg, load_robot(args.robot), args.robot_speed, args.robot_period)
+        cfg, limits = limit_agent(cfg, load_robot(args.robot), args.speed, args.dt)
     if args.accept_config and not args.resume:
         raise PssimError("--accept-config applies only with --resume (it accepts an edited config.toml)")
     summary = train(cfg, args.out, workers=args.workers, resume=args.resume, force=args.force,
@@ -488,7 +489,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=seed_int("--seed"), help="root seed")
     p.add_argument("--snapshots", type=int, nargs="*", help="episodes at which to save H")
     p.add_argument("--checkpoint-every", type=_positive_int("--checkpoint-every"), help="episodes between checkpoints")
-    p.add_argument("--workers", type=_positive_int("--workers"), default=1, help="parallel processes (default 1)")
+    add_workers_option(p)
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--resume", action="store_true",
                    help="continue the training in --out with its own config (options may only repeat it; "
@@ -511,9 +512,13 @@ def register(sub) -> None:
     p.add_argument("--init", metavar="POLICY", help="start every run from this policy's H instead of all ones")
     p.add_argument("--robot", metavar="NAME_OR_URDF",
                    help="train within this robot's limits: dtheta scaled so the largest turn is the robot's largest "
-                        "feasible turn per control period at --robot-speed (robots.limits)")
-    p.add_argument("--robot-speed", type=float, default=0.1, help="the robot's forward speed, m/s (default 0.1)")
-    p.add_argument("--robot-period", type=float, default=0.1, help="the robot's control period, s (default 0.1)")
+                        "feasible turn per control period at --speed (robots.limits)")
+    p.add_argument("--speed", dest="speed", type=_positive_float("--speed"), default=0.1,
+                   help="with --robot: the robot's forward speed, m/s, as validate's --speed (default 0.1)")
+    p.add_argument("--dt", dest="dt", type=_positive_float("--dt"), default=0.1,
+                   help="with --robot: the robot's control period, s, as validate's --dt (default 0.1)")
+    add_deprecated_alias(p, "--robot-speed", "--speed", "speed", type=_positive_float("--robot-speed"))
+    add_deprecated_alias(p, "--robot-period", "--dt", "dt", type=_positive_float("--robot-period"))
     add_scenario_overrides(p)
     add_scheduler_option(p)
     p.set_defaults(func=cmd_train)
@@ -522,7 +527,8 @@ def register(sub) -> None:
     p.add_argument("--policy", help="policy JSON (default: the shipped policy)")
     p.add_argument("--preset", default="paper", help="scenario: preset name or TOML path (default paper)")
     p.add_argument("--seeds", type=_positive_int("--seeds"), default=10, help="rollout seeds (default 10)")
-    p.add_argument("--first-seed", type=seed_int("--first-seed"), default=0, help="first rollout seed (default 0)")
+    p.add_argument("--first-seed", type=seed_int("--first-seed"), default=DEFAULT_FIRST_SEED,
+                   help=f"first rollout seed, as in pssim experiment (default {DEFAULT_FIRST_SEED})")
     add_rollout_job_options(p)
     p.set_defaults(func=cmd_evaluate)
 

@@ -21,7 +21,7 @@ import argparse
 from typing import Any
 from pathlib import Path
 
-from .common import _number, emit_json, seed_int, nonneg_float as _nonneg_float, positive_int as _pos_int
+from .common import DEFAULT_FIRST_SEED, _number, add_workers_option, emit_json, seed_int, nonneg_float as _nonneg_float, positive_int as _pos_int
 from ..config import ConfigError, load_preset
 from ..errors import PssimError
 
@@ -118,9 +118,10 @@ def register(sub) -> None:
     g.add_argument("--force", action="store_true", help="write into a non-empty output folder")
     g.add_argument("--preset", default="paper", help="base config: preset name or TOML path (default: paper)")
     g.add_argument("--seeds", type=_pos_int("--seeds"), default=3, help="evaluation seeds per setting (default 3)")
-    g.add_argument("--first-seed", type=seed_int("--first-seed"), default=1000, help="first evaluation seed (default 1000)")
+    g.add_argument("--first-seed", type=seed_int("--first-seed"), default=DEFAULT_FIRST_SEED,
+                   help=f"first evaluation seed, as in pssim evaluate (default {DEFAULT_FIRST_SEED})")
     g.add_argument("--steps", type=_pos_int("--steps"), default=6000, help="evaluation steps (default 6000)")
-    g.add_argument("--workers", type=_pos_int("--workers"), default=1, help="parallel processes (default 1)")
+    add_workers_option(g)
     g.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the rollouts on a dask.distributed cluster: 'local' or tcp://host:8786 (pssim[cluster])")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -10,7 +10,7 @@ import json
 import sys
 
 from ..errors import PssimError
-from .common import nonneg_int, positive_float, positive_int, seed_int
+from .common import nonneg_int, positive_float, positive_int, seed_int, world_choice
 
 VIEWS = ("fixed", "follow", "topdown", "chase")
 
@@ -45,13 +45,14 @@ def register(sub) -> None:
                        description="Render a frozen policy's run to a video with overlays (time, polarization, "
                                    "elongation, the motion-aligned box, the target, fading trails).")
     p.add_argument("--policy", help="policy file (default: the shipped default policy)")
-    p.add_argument("--world", choices=("pybullet", "kinematic"), default="pybullet",
-                   help="pybullet: robots in physics; kinematic: point agents (default pybullet)")
+    p.add_argument("--world", type=world_choice, choices=("pybullet", "point"), default="pybullet",
+                   help="pybullet: robots in physics; point: point agents, the world pssim train learns in "
+                        "(default pybullet; the old name kinematic still works and warns)")
     p.add_argument("--robot", default="epuck", help="shipped robot name or URDF path (pybullet world; default epuck)")
     p.add_argument("--n", type=int, default=20, help="agents / robots (default 20)")
     p.add_argument("--steps", type=int, default=600, help="control steps (default 600)")
     p.add_argument("--seed", type=seed_int("--seed"), default=0, help="scenario seed: start positions and headings (default 0)")
-    p.add_argument("--preset", default="paper", help="scenario preset of the kinematic world (default paper)")
+    p.add_argument("--preset", default="paper", help="scenario preset of the point world (default paper)")
     p.add_argument("--out", required=True, help="video file (.mp4, .avi, .mkv)")
     p.add_argument("--side-by-side", metavar="FILE",
                    help="also write the point-agent twin next to the PyBullet run (pybullet world)")
@@ -114,7 +115,7 @@ def cmd_render(args) -> int:
     policy = _load_policy(args.policy)
     if policy.k >= args.n:
         raise RenderOptionError(f"the policy looks at k = {policy.k} neighbours: --n must be larger than {policy.k}")
-    if args.world == "kinematic":
+    if args.world == "point":
         if args.side_by_side:
             raise RenderOptionError("--side-by-side pairs a PyBullet run with its twin: use --world pybullet")
         from ..config import load_preset

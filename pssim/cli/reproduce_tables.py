@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .common import emit_json, positive_int, seed_int
+from .common import add_workers_option, emit_json, positive_int, seed_int
 
 
 def _eps_list(text: str) -> list[float]:
@@ -87,7 +87,7 @@ def add_parser(rsub) -> argparse.ArgumentParser:
                    help="best deterministic tables re-scored at every eps in the final stage (default 12)")
     t.add_argument("--eps", type=_eps_list, default=[0.0, 0.01, 0.05], metavar="E,E",
                    help="near-deterministic mixing weights of the final stage (default 0,0.01,0.05)")
-    t.add_argument("--workers", type=positive_int("--workers"), default=2, help="parallel processes (default 2)")
+    add_workers_option(t, "parallel processes")
     t.add_argument("--seed", type=seed_int("--seed"), default=0, help="sampling seed of the screen (default 0)")
     t.add_argument("--resume", action="store_true", help="continue a search in --out from its evaluated.jsonl")
     t.add_argument("--force", action="store_true", help="replace a previous result in --out")

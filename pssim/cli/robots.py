@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 
-from .common import positive_float as _positive_float, positive_int as _positive_int
+from .common import (add_deprecated_alias, add_workers_option, positive_float as _positive_float,
+                     positive_int as _positive_int)
 from ..errors import PssimError
 
 
@@ -259,7 +259,7 @@ def _validate_settings(args) -> dict:
         if args.hz <= 0:
             raise PssimError(f"--hz must be > 0, got {args.hz}")
         physics["timestep"] = 1.0 / args.hz
-    for key in ("solver_iterations", "solver_residual_threshold", "saturation", "motor_force"):
+    for key in ("solver_iterations", "solver_residual_threshold", "saturation"):
         if getattr(args, key) is not None:
             physics[key] = getattr(args, key)
     try:
@@ -372,8 +372,7 @@ def register(subparsers) -> None:
     pv.add_argument("--no-calibrate", action="store_true", help="skip the robot's calibration (robots calibrate)")
     pv.add_argument("--out", required=True, help="output folder (must be empty unless --force)")
     pv.add_argument("--force", action="store_true", help="write into a non-empty output folder")
-    pv.add_argument("--workers", type=_positive_int("--workers"), default=min(os.cpu_count() or 1, 8),
-                    help="parallel processes (default: the CPU count, at most 8)")
+    add_workers_option(pv)
     pv.add_argument("--json", action="store_true", help="print one machine-readable summary on stdout")
     pv.add_argument("--strict", action="store_true", help="exit with status 1 unless the outcome is PASS "
                     "(a FAIL or INCONCLUSIVE verdict)")
@@ -396,7 +395,8 @@ def register(subparsers) -> None:
                    help="run a robot whose collision mesh cannot be found (said on the first verdict line)")
     g.add_argument("--saturation", choices=["curvature", "clip"],
                    help="at the wheel limit: keep the commanded curvature (slow down) or clip each wheel")
-    g.add_argument("--motor-force", type=float, help="wheel torque limit, N m (default: the URDF's effort)")
+    # the wheel torque limit is --max-effort (robot overrides, below), as in robots inspect and calibrate
+    add_deprecated_alias(g, "--motor-force", "--max-effort", "max_effort", type=_positive_float("--motor-force"))
     g = pv.add_argument_group("verdict tolerances")
     g.add_argument("--tol-polarization", type=float, help="absolute (default 0.05)")
     g.add_argument("--tol-elongation", type=float, help="relative, steady-window median (default 0.25)")

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
 
 from ..errors import PssimError
-from .common import positive_int as _positive_int
+from .common import add_workers_option, positive_int as _positive_int
 from .core import add_scheduler_option
 
 
@@ -64,8 +63,7 @@ def register(subparsers) -> None:
     p.add_argument("--resume", action="store_true",
                    help="go on with an interrupted suite in --out (same arguments): only the runs without a "
                         "file in OUT/runs/ run")
-    p.add_argument("--workers", type=_positive_int("--workers"), default=min(os.cpu_count() or 1, 8),
-                   help="parallel processes (default: the CPU count, at most 8)")
+    add_workers_option(p)
     add_scheduler_option(p)
     p.add_argument("--json", action="store_true", help="print one machine-readable summary on stdout")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
