@@ -5,6 +5,12 @@
 - ``training`` / ``frozen``: agent-steps per second of the fused kernel at N = 20 and 50,
   m = 15, paper defaults otherwise (one core, float64, the whole episode: navigation and
   circling the target);
+- ``knn_paths``: the compiled kNN's paths (AVX2 across agents, AVX2 per agent) alternating in
+  one process: the kNN alone on a recorded training episode and whole training episodes
+  (:func:`knn_path_rates`);
+- ``env``: the PettingZoo env at N = 1000 with the shipped policy acting, against the
+  World-interface rollout on the same seeds (:func:`env_rates`; needs the ``rl`` extra, else
+  left out);
 - ``reference``: the same figure for the reference model (:func:`pssim.model.run_episode`,
   numpy vectorised over agents, through the point-agent World), measured on a short run in
   the same process, and the ratio fast path / reference;
@@ -96,6 +102,93 @@ def kernel_rates(N: int, steps: int, reps: int, agent: AgentConfig | None = None
     t_eval = _best_time(lambda: evaluate_episode(Hl, ag, sc, np.random.SeedSequence(2)), reps)
     return {"N": N, "steps": steps, "train_agent_steps_per_s": N * steps / t_train,
             "frozen_agent_steps_per_s": N * steps / t_eval, "frozen_policy": "learned in one episode"}
+
+
+def knn_path_rates(N: int, steps: int, reps: int, paths=None) -> dict:
+    """The compiled kNN's paths (:func:`pssim.fast.cknn.set_isa`: "avx2" across agents, "avx2-rank"
+    per agent, "portable") alternating in this process, each on the same work: the kNN alone,
+    replayed warm along one recorded training episode from H = 1 (seed [1, 0, 0]), in ns per
+    agent-step, and whole training episodes from H = 1 (seeds [1, 0, 1 + r]), agent-steps/s; best
+    of ``reps`` by this thread's CPU time (steadier than the wall clock on a shared machine).
+    ``same_H``: every path trained the same H bit for bit."""
+    from .fast import cknn
+    from .fast.knn import knn_workspace, replay_brute
+
+    best = cknn.set_isa()
+    if paths is None:
+        paths = ("avx2-rank", "avx2") if best == "avx2" else ("portable",)
+    ag, sc = AgentConfig(), ScenarioConfig(N=N, steps=steps)
+    k = ag.k
+    tp = train_episode(np.ones((9, ag.m)), ag, sc, np.random.SeedSequence([1, 0, 0]), trace=True).trace["positions"]
+    xs, ys = np.ascontiguousarray(tp[:, :, 0]), np.ascontiguousarray(tp[:, :, 1])
+    knn_s = {p: math.inf for p in paths}
+    train_s = {p: math.inf for p in paths}
+    hashes: dict[str, set] = {p: set() for p in paths}
+    try:
+        for r in range(reps):
+            for p in paths:
+                cknn.set_isa(p)
+                nb, ws = np.zeros((N, k), np.int64), knn_workspace(N, k)[0]
+                replay_brute(xs[:2], ys[:2], k, nb, ws, np.zeros((1, 1)), False)
+                t = time.thread_time()
+                replay_brute(xs, ys, k, nb, ws, np.zeros((1, 1)), False)
+                knn_s[p] = min(knn_s[p], time.thread_time() - t)
+                H = np.ones((9, ag.m))
+                t = time.thread_time()
+                train_episode(H, ag, sc, np.random.SeedSequence([1, 0, 1 + r]))
+                train_s[p] = min(train_s[p], time.thread_time() - t)
+                hashes[p].add((r, H.tobytes()))
+    finally:
+        cknn.set_isa()
+    return {"N": N, "steps": steps, "reps": reps,
+            "paths": {p: {"knn_ns_per_agent_step": knn_s[p] / (N * xs.shape[0]) * 1e9,
+                          "train_agent_steps_per_s": N * steps / train_s[p]} for p in paths},
+            "same_H": all(hashes[p] == hashes[paths[0]] for p in paths)}
+
+
+def env_rates(N: int = 1000, steps: int = 30, reps: int = 3) -> dict:
+    """Agent-steps/s of the PettingZoo env (:class:`pssim.envs.SwarmParallelEnv`) with the shipped
+    policy acting (states read from the observation dict, actions drawn from H with the rollout's
+    action stream, a dict of actions back) and of the World-interface rollout
+    (``rollout(..., path="world")``) on the same seeds, alternating; best of ``reps`` by this
+    thread's CPU time. ``same_positions``: the env ended where the rollout did, every time."""
+    from .envs import SwarmParallelEnv
+    from .episode import rollout_seeds
+    from .model import sample_actions
+    from .policy import load_policy
+    from .rollout import rollout
+
+    pol = load_policy()
+    sc = ScenarioConfig(N=N, steps=steps)
+    env = SwarmParallelEnv(sc, AgentConfig(k=pol.k, m=pol.m, dtheta_deg=pol.dtheta_deg,
+                                           theta_th_deg=pol.theta_th_deg))
+    names = env.possible_agents
+
+    def run_env(seed):
+        act_rng = np.random.default_rng(rollout_seeds(seed)[1])
+        obs, _ = env.reset(seed=seed)
+        for _ in range(steps):
+            states = np.fromiter((obs[a] for a in names), np.int64, N)
+            acts = sample_actions(pol.H, states, act_rng.random(N))
+            obs, *_ = env.step(dict(zip(names, acts.tolist())))
+        return env.task.observation.positions
+
+    def run_world(seed):
+        return rollout(KinematicWorld(sc), pol, steps, seed, record_positions_every=steps, path="world").positions[-1]
+
+    run_env(100), run_world(100)  # compile / load the kernels
+    best = {"env": math.inf, "world": math.inf}
+    same = True
+    for r in range(reps):
+        out = {}
+        for name, fn in (("env", run_env), ("world", run_world)):
+            t = time.thread_time()
+            out[name] = fn(r)
+            best[name] = min(best[name], time.thread_time() - t)
+        same = same and np.array_equal(out["env"], out["world"])
+    env.close()
+    return {"N": N, "steps": steps, "reps": reps, "env_agent_steps_per_s": N * steps / best["env"],
+            "world_rollout_agent_steps_per_s": N * steps / best["world"], "same_positions": bool(same)}
 
 
 #: times one training and one frozen episode of a source tree (this one or a baseline) in a
@@ -435,10 +528,15 @@ def run_bench(quick: bool = False, baseline: str | None = None, large: bool | No
     }
     kern = [kernel_rates(N, steps, reps) for N in (20, 50)]
     result["kernel"] = kern
+    result["knn_paths"] = [knn_path_rates(N, steps, reps + 1) for N in (20, 50)]
     if baseline:
         result["baseline"] = {"path": baseline,
                               "rows": [compare_trees(baseline, N, steps, reps + 2) for N in (20, 50)]}
     result["evaluate_path"] = [evaluate_path_rates(N, steps, 3 if quick else 5) for N in (20, 50)]
+    try:
+        result["env"] = env_rates(1000, 20 if quick else 100, 3)
+    except ImportError:  # pettingzoo / gymnasium (the rl extra) not installed
+        pass
     ref_steps = 20 if quick else 100
     ref = {N: reference_rate(N, ref_steps) for N in (20, 50)}
     result["reference"] = [
@@ -482,6 +580,22 @@ def format_bench(res: dict) -> str:
     lines.append(f"{'fast path, frozen H':28s}{k20['frozen_agent_steps_per_s']:14,.0f}{k50['frozen_agent_steps_per_s']:14,.0f}")
     lines.append(f"{'reference model, learning':28s}{r20['agent_steps_per_s']:14,.0f}{r50['agent_steps_per_s']:14,.0f}")
     lines.append(f"{'fast path / reference':28s}{r20['kernel_train_over_reference']:14.0f}{r50['kernel_train_over_reference']:14.0f}")
+    if "knn_paths" in res:
+        kp = res["knn_paths"]
+        lines += ["", f"the compiled kNN's paths, alternating ({kp[0]['steps']} steps from H = 1; CPU time): "
+                      "kNN alone ns per agent-step, training agent-steps/s",
+                  f"{'':28s}{'N=20':>14s}{'N=50':>14s}"]
+        for p in kp[0]["paths"]:
+            lines.append(f"{'kNN ' + p + ', ns':28s}" + "".join(f"{row['paths'][p]['knn_ns_per_agent_step']:14.1f}"
+                                                            for row in kp))
+            lines.append(f"{'training, ' + p:28s}" + "".join(f"{row['paths'][p]['train_agent_steps_per_s']:14,.0f}"
+                                                            for row in kp))
+        lines.append(f"{'same H on every path':28s}" + "".join(f"{str(row['same_H']):>14s}" for row in kp))
+    if "env" in res:
+        e = res["env"]
+        lines += ["", f"PettingZoo env, N = {e['N']}, shipped policy acting ({e['steps']} steps; CPU time): "
+                      f"{e['env_agent_steps_per_s']:,.0f} agent-steps/s; World-interface rollout "
+                      f"{e['world_rollout_agent_steps_per_s']:,.0f}; same positions: {e['same_positions']}"]
     if "baseline" in res:
         lines += ["", f"against {res['baseline']['path']} (same run, alternating, H trained one episode first)"]
         for row in res["baseline"]["rows"]:

@@ -1,7 +1,8 @@
 """The compiled brute-force kNN (pssim/fast/_cknn.c) on every instruction set this CPU runs,
 against the reference pssim.model.knn_indices: the sets, their order, ties, the squared
 distances, and every path of the search (unchanged set, ranked candidates, a tie at the k-th
-distance, insertion above RANK_MAX candidates)."""
+distance, insertion above RANK_MAX candidates; on "avx2", the insertion across 4 agents per
+register, its masks over several 64-agent words and its tie resolution)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from pssim.fast import cknn
 from pssim.fast.knn import _knn_brute_all, knn, knn_workspace
 from pssim.model import knn_indices
 
-ISAS = ["portable"] + (["avx2"] if cknn.set_isa("avx2") == "avx2" else [])
+ISAS = ["portable"] + (["avx2-rank", "avx2"] if cknn.set_isa("avx2") == "avx2" else [])
 cknn.set_isa()
 
 
@@ -47,6 +48,8 @@ def test_the_instruction_set_switch_is_real():
     best = cknn.set_isa()
     assert best in ("portable", "avx2")
     assert cknn.set_isa("avx2") == best  # AVX2 where the CPU has it, else the portable code
+    assert cknn.set_isa("avx2-rank") == ("avx2-rank" if best == "avx2" else "portable")
+    cknn.set_isa()
 
 
 @pytest.mark.parametrize("n, k", [(2, 1), (5, 4), (8, 7), (20, 7), (50, 7), (51, 12), (200, 7), (300, 20)])
@@ -96,11 +99,12 @@ def test_any_previous_set_only_bounds_the_search(isa):
         _check(px, py, nb)
 
 
-def test_both_instruction_sets_give_the_same_sets_bit_for_bit():
+@pytest.mark.parametrize("n, k", [(50, 7), (20, 7), (9, 3), (70, 12), (130, 5)])
+def test_every_path_gives_the_same_sets_bit_for_bit(n, k):
+    """Step for step along one trajectory, each path from its own previous sets."""
     if len(ISAS) < 2:
         pytest.skip("this CPU runs one instruction set")
-    rng = np.random.default_rng(4)
-    n, k = 50, 7
+    rng = np.random.default_rng(4 + n + k)
     px, py = rng.uniform(0, 30, n), rng.uniform(0, 30, n)
     nbs = {i: np.zeros((n, k), np.int64) for i in ISAS}
     d2s = {i: np.zeros((n, k)) for i in ISAS}
@@ -108,9 +112,50 @@ def test_both_instruction_sets_give_the_same_sets_bit_for_bit():
         for i in ISAS:
             cknn.set_isa(i)
             _step(px, py, nbs[i], t > 0, d2s[i])
-        assert np.array_equal(nbs["portable"], nbs["avx2"]) and np.array_equal(d2s["portable"], d2s["avx2"])
+        for i in ISAS[1:]:
+            assert np.array_equal(nbs["portable"], nbs[i]) and np.array_equal(d2s["portable"], d2s[i]), (t, i)
         px, py = px + rng.normal(0, 0.5, n), py + rng.normal(0, 0.5, n)
+        if t == 100:
+            px, py = np.round(px), np.round(py)  # lattice ties from here on, kept by small steps
+        if t > 100:
+            px, py = np.round(px * 2) / 2, np.round(py * 2) / 2
     cknn.set_isa()
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6, 7, 8, 9, 13, 20, 31, 50, 63, 64, 65, 100, 128, 129, 191, 300])
+def test_every_k_up_to_12_equals_the_model(isa, n):
+    """Every group size against the 4 lanes (a partial last group), one and several 64-agent
+    mask words, every k the across-agents path compiles (1 to 12) and one above it."""
+    rng = np.random.default_rng(1000 + n)
+    spots = (rng.uniform(-50, 50, (n, 2)), np.round(rng.normal(0, 1.5, (n, 2))), rng.uniform(0, 1e-9, (n, 2)) + 1e6)
+    for k in list(range(1, min(n, 13))) + ([13] if n > 13 else []):
+        for pos in spots:
+            px, py = np.ascontiguousarray(pos[:, 0]), np.ascontiguousarray(pos[:, 1])
+            nb, d2 = np.zeros((n, k), np.int64), np.zeros((n, k))
+            _step(px, py, nb, False, d2)
+            _check(px, py, nb, d2)
+
+
+@pytest.mark.parametrize("n", [5, 16, 49, 50, 64, 65, 144])
+def test_lattices_and_coincident_points_tie_to_the_lower_index(isa, n):
+    """Square and hexagonal-ish lattices (every distance ties), all agents on one point, pairs of
+    coincident points, and a shuffled lattice (ties in no index order): the lower index wins."""
+    side = int(np.ceil(np.sqrt(n)))
+    g = np.array([(i % side, i // side) for i in range(n)], float)
+    rng = np.random.default_rng(n)
+    cases = [g, g * 0.5 + np.array([[0.5 * (i // side % 2), 0.0] for i in range(n)]), np.zeros((n, 2)),
+             np.repeat(rng.uniform(0, 5, ((n + 1) // 2, 2)), 2, axis=0)[:n], g[rng.permutation(n)]]
+    for pos in cases:
+        px, py = np.ascontiguousarray(pos[:, 0]), np.ascontiguousarray(pos[:, 1])
+        for k in (1, 2, 4, 7, 8, 12):
+            if k >= n:
+                continue
+            nb, d2 = np.zeros((n, k), np.int64), np.zeros((n, k))
+            _step(px, py, nb, False, d2)
+            _check(px, py, nb, d2)
+            nb2 = nb.copy()
+            _step(px, py, nb2, True, d2)  # warm from the exact sets: unchanged
+            _check(px, py, nb2, d2)
 
 
 def test_nan_positions_give_indices_in_range_not_a_crash(isa):
@@ -147,3 +192,42 @@ def test_a_stale_build_is_refused_with_the_fix():
     with pytest.raises(PssimError, match="out of date.*pip install"):
         cknn._check_version(SimpleNamespace(pssim_knn_version=OtherVersion()))
     cknn._check_version(cknn._lib)  # the library this checkout built
+
+
+@pytest.mark.parametrize("n", [20, 50])
+def test_a_training_episode_is_the_same_on_every_path(n):
+    """The fused training episode (pssim.fast.episode) on each path: the same H, positions and
+    headings bit for bit, and the same neighbour sets step for step (trace replayed)."""
+    from pssim.config import AgentConfig, ScenarioConfig
+    from pssim.episode import train_episode
+
+    ag, sc = AgentConfig(), ScenarioConfig(N=n, steps=1500)
+    out = {}
+    for i in ISAS:
+        cknn.set_isa(i)
+        H = np.ones((9, ag.m))
+        rec = train_episode(H, ag, sc, np.random.SeedSequence([1, 0, 0]), trace=True)
+        out[i] = (H, rec.positions, rec.headings, rec.trace["positions"])
+    cknn.set_isa()
+    for i in ISAS[1:]:
+        for a, b in zip(out["portable"], out[i]):
+            assert np.array_equal(a, b), i
+    tp = out["portable"][3]
+    for i in ISAS:  # the kNN alone along that trajectory, warm, against the model every 50 steps
+        cknn.set_isa(i)
+        nb = np.zeros((n, ag.k), np.int64)
+        for t in range(0, tp.shape[0]):
+            px, py = np.ascontiguousarray(tp[t, :, 0]), np.ascontiguousarray(tp[t, :, 1])
+            _step(px, py, nb, t > 0)
+            if t % 50 == 0 or t > tp.shape[0] - 20:
+                _check(px, py, nb)
+    cknn.set_isa()
+
+
+def test_the_bench_times_every_path_on_the_same_work():
+    from pssim.bench import knn_path_rates
+
+    res = knn_path_rates(20, 200, 1, paths=ISAS)
+    assert res["same_H"] is True and set(res["paths"]) == set(ISAS)
+    assert all(v["knn_ns_per_agent_step"] > 0 and v["train_agent_steps_per_s"] > 0 for v in res["paths"].values())
+    assert cknn.set_isa() == ISAS[-1]  # the best path again afterwards

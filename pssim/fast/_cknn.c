@@ -9,10 +9,25 @@
  * the k-th distance; otherwise candidates are ranked by (distance, index). Above RANK_MAX
  * candidates (the first step, or a forced brute force at large N) an insertion selection.
  *
- * Two instruction sets, chosen at run time, give the same sets bit for bit (same arithmetic;
- * built with -ffp-contract=off): a portable one, and on x86-64 with AVX2 one that packs the
- * candidates 4 at a time (movemask and a permutation table) and counts ranks in registers, 16
- * candidates per block, without horizontal sums. docs/speed.md records why (measured).
+ * Three paths, chosen at run time, give the same sets bit for bit (same arithmetic; built with
+ * -ffp-contract=off):
+ *  - portable (any CPU): the bound and the ranks above, in plain C;
+ *  - "avx2-rank" (x86-64 with AVX2): the same algorithm, the candidates packed 4 at a time
+ *    (movemask and a permutation table) and ranked in registers, 16 candidates per block;
+ *  - "avx2" (the default on AVX2, k <= VK_MAX): SIMD across agents, no previous set used. Four
+ *    query agents share a register, one per lane. Pass 1 scans every j once: the squared
+ *    distance of j to the 4 agents (the agent itself NaN, never kept), kept in a scratch row,
+ *    and each lane's k smallest distances in k sorted registers by a branch-free insertion,
+ *    B_s = min(max(B_(s-1), d), B_s) (operand order: a NaN d leaves every B_s unchanged). B_(k-1)
+ *    is the k-th smallest distance v. Pass 2 sets bit j of a lane's mask when d_j <= v, so the
+ *    set comes out in ascending index by counting trailing zeros. Exactly k bits: that is the
+ *    set. More (a tie at v): every j with d_j < v (there are #{s : B_s < v} of them) and the
+ *    lowest-index ones with d_j == v, the model's rule. Fewer: only with NaN positions.
+ *    With a previous set, the group first counts the others within each lane's bound (one pass
+ *    that also keeps the distances): lanes with exactly k keep their set; a lone changed lane
+ *    takes avx2-rank's search; two or more run the insertion over the kept distances.
+ *    Above k = VK_MAX or N = VERT_NMAX the avx2-rank path runs.
+ * docs/speed.md records why (measured).
  *
  * Not a Python module in use: PyInit__cknn only lets setuptools build it as an extension.
  */
@@ -32,10 +47,11 @@
 
 /* the interface's version: pssim/fast/cknn.py refuses a library built from another one (a stale
  * in-place build after a pull), raise it with any change to an exported signature or meaning */
-int64_t pssim_knn_version(void) { return 1; }
+int64_t pssim_knn_version(void) { return 2; }
 
-/* workspace (doubles) needed at n agents and k neighbours: row, cd, ci, rk (n + 16 each), bd, bi */
-int64_t pssim_knn_ws_size(int64_t n, int64_t k) { return 4 * (n + 16) + 2 * k + 8; }
+/* workspace (doubles) needed at n agents and k neighbours: row, cd, ci, rk (n + 16 each), bd, bi, then
+ * the avx2 path's distances (4 n) and masks (4 lanes of one 64-bit word per 64 agents) */
+int64_t pssim_knn_ws_size(int64_t n, int64_t k) { return 4 * (n + 16) + 2 * k + 8 + 4 * n + 4 * ((n + 63) / 64); }
 
 /* the workspace's parts (pssim_knn_ws_size): row, cd, ci, rk of n + 16 each, then bd, bi of k */
 static inline void split_ws(double *ws, int64_t n, int k, double **row, double **cd, int64_t **ci, int64_t **rk,
@@ -49,19 +65,21 @@ static inline void split_ws(double *ws, int64_t n, int k, double **row, double *
     *bi = (int64_t *)(*bd + k);
 }
 
-/* -1 undecided, 0 portable, 1 AVX2 */
+/* -1 undecided, 0 portable, 1 AVX2 ranks (previous-set bound), 2 AVX2 across agents */
 static int isa = -1;
 
 int64_t pssim_knn_isa(int64_t want)
 {
-    /* want: -1 the best this CPU has, 0 portable, 1 AVX2 (refused without it); returns the ISA in use */
+    /* want: -1 the best this CPU has, 0 portable, 1 avx2-rank, 2 avx2 (both refused without AVX2);
+     * returns the path in use */
     int have_avx2 = 0;
 #if PSSIM_X86
     __builtin_cpu_init();
     have_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt");
 #endif
-    if (want == 0 || (want == 1 && !have_avx2)) isa = 0;
-    else isa = have_avx2;
+    if (want == 0 || !have_avx2) isa = 0;
+    else if (want == 1) isa = 1;
+    else isa = 2;
     return isa;
 }
 
@@ -203,6 +221,55 @@ static const int32_t PACK_LUT[16][8] __attribute__((aligned(32))) = {
     {0, 1, 2, 3, 4, 5, 6, 7},
 };
 
+/* agent i's set when its previous one no longer holds (or there is none): the candidates d <= thr
+ * (vt, 4 lanes of thr) of row (its squared distances, row[i] = +inf, +inf padding to a multiple of 4)
+ * left-packed in ascending index, then ranked (or selected by insertion above RANK_MAX) */
+__attribute__((target("avx2,popcnt"))) static inline void rank_changed(int64_t n, int k, int64_t i, __m256d vt,
+                                                                const double *row, double *cd, int64_t *ci,
+                                                                int64_t *rk, double *bd, int64_t *bi, int64_t *nb)
+{
+    const int64_t n4 = (n + 3) & ~(int64_t)3;
+    /* left-pack the candidates (d <= thr, not i) in ascending index */
+    int cnt = 0;
+    __m256i jv = _mm256_set_epi64x(3, 2, 1, 0);
+    const __m256i four = _mm256_set1_epi64x(4);
+    for (int64_t j = 0; j < n4; j += 4) {
+        __m256d d = _mm256_loadu_pd(row + j);
+        int msk = _mm256_movemask_pd(_mm256_cmp_pd(d, vt, _CMP_LE_OQ));
+        if (i >= j && i < j + 4) msk &= ~(1 << (i - j));
+        if (j + 4 > n) msk &= (1 << (n - j)) - 1; /* padding lanes (d = inf <= thr = inf) */
+        __m256i p = _mm256_load_si256((const __m256i *)PACK_LUT[msk]);
+        _mm256_storeu_pd(cd + cnt, _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(d), p)));
+        _mm256_storeu_si256((__m256i *)(ci + cnt), _mm256_permutevar8x32_epi32(jv, p));
+        cnt += __builtin_popcount(msk);
+        jv = _mm256_add_epi64(jv, four);
+    }
+    if (cnt <= RANK_MAX) {
+        /* rk[q] = #{q2 : cd[q2] < cd[q]}: 16 candidates per block in registers */
+        const int c16 = (cnt + 15) & ~15;
+        for (int q = cnt; q < c16; q++) cd[q] = INFINITY;
+        for (int g = 0; g < c16; g += 16) {
+            const __m256d c0 = _mm256_loadu_pd(cd + g), c1 = _mm256_loadu_pd(cd + g + 4);
+            const __m256d c2 = _mm256_loadu_pd(cd + g + 8), c3 = _mm256_loadu_pd(cd + g + 12);
+            __m256i r0 = _mm256_setzero_si256(), r1 = r0, r2 = r0, r3 = r0;
+            for (int q2 = 0; q2 < cnt; q2++) {
+                const __m256d b = _mm256_broadcast_sd(cd + q2);
+                r0 = _mm256_sub_epi64(r0, _mm256_castpd_si256(_mm256_cmp_pd(b, c0, _CMP_LT_OQ)));
+                r1 = _mm256_sub_epi64(r1, _mm256_castpd_si256(_mm256_cmp_pd(b, c1, _CMP_LT_OQ)));
+                r2 = _mm256_sub_epi64(r2, _mm256_castpd_si256(_mm256_cmp_pd(b, c2, _CMP_LT_OQ)));
+                r3 = _mm256_sub_epi64(r3, _mm256_castpd_si256(_mm256_cmp_pd(b, c3, _CMP_LT_OQ)));
+            }
+            _mm256_storeu_si256((__m256i *)(rk + g), r0);
+            _mm256_storeu_si256((__m256i *)(rk + g + 4), r1);
+            _mm256_storeu_si256((__m256i *)(rk + g + 8), r2);
+            _mm256_storeu_si256((__m256i *)(rk + g + 12), r3);
+        }
+        keep_ranked(k, cnt, cd, ci, rk, nb);
+    } else {
+        keep_inserted(n, k, cnt, cd, ci, bd, bi, nb);
+    }
+}
+
 __attribute__((target("avx2,popcnt"))) static void knn_avx2(int64_t n, int k, const double *px, const double *py,
                                                      int64_t *nbrs, int have_prev, double *ws, double *nd2,
                                                      int want_d2)
@@ -232,49 +299,199 @@ __attribute__((target("avx2,popcnt"))) static void knn_avx2(int64_t n, int k, co
         int cnt = distances_counted(j, n, px, py, xi, yi, thr, row, (int)(cc[0] + cc[1] + cc[2] + cc[3]));
         cnt -= row[i] <= thr; /* the agent itself */
         row[i] = INFINITY;
-        if (!(have_prev && cnt == k)) {
-            /* left-pack the candidates (d <= thr, not i) in ascending index */
-            cnt = 0;
-            __m256i jv = _mm256_set_epi64x(3, 2, 1, 0);
-            const __m256i four = _mm256_set1_epi64x(4);
-            for (j = 0; j < n4; j += 4) {
-                __m256d d = _mm256_loadu_pd(row + j);
-                int msk = _mm256_movemask_pd(_mm256_cmp_pd(d, vt, _CMP_LE_OQ));
-                if (i >= j && i < j + 4) msk &= ~(1 << (i - j));
-                if (j + 4 > n) msk &= (1 << (n - j)) - 1; /* padding lanes (d = inf <= thr = inf) */
-                __m256i p = _mm256_load_si256((const __m256i *)PACK_LUT[msk]);
-                _mm256_storeu_pd(cd + cnt, _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(d), p)));
-                _mm256_storeu_si256((__m256i *)(ci + cnt), _mm256_permutevar8x32_epi32(jv, p));
-                cnt += __builtin_popcount(msk);
-                jv = _mm256_add_epi64(jv, four);
-            }
-            if (cnt <= RANK_MAX) {
-                /* rk[q] = #{q2 : cd[q2] < cd[q]}: 16 candidates per block in registers */
-                const int c16 = (cnt + 15) & ~15;
-                for (int q = cnt; q < c16; q++) cd[q] = INFINITY;
-                for (int g = 0; g < c16; g += 16) {
-                    const __m256d c0 = _mm256_loadu_pd(cd + g), c1 = _mm256_loadu_pd(cd + g + 4);
-                    const __m256d c2 = _mm256_loadu_pd(cd + g + 8), c3 = _mm256_loadu_pd(cd + g + 12);
-                    __m256i r0 = _mm256_setzero_si256(), r1 = r0, r2 = r0, r3 = r0;
-                    for (int q2 = 0; q2 < cnt; q2++) {
-                        const __m256d b = _mm256_broadcast_sd(cd + q2);
-                        r0 = _mm256_sub_epi64(r0, _mm256_castpd_si256(_mm256_cmp_pd(b, c0, _CMP_LT_OQ)));
-                        r1 = _mm256_sub_epi64(r1, _mm256_castpd_si256(_mm256_cmp_pd(b, c1, _CMP_LT_OQ)));
-                        r2 = _mm256_sub_epi64(r2, _mm256_castpd_si256(_mm256_cmp_pd(b, c2, _CMP_LT_OQ)));
-                        r3 = _mm256_sub_epi64(r3, _mm256_castpd_si256(_mm256_cmp_pd(b, c3, _CMP_LT_OQ)));
-                    }
-                    _mm256_storeu_si256((__m256i *)(rk + g), r0);
-                    _mm256_storeu_si256((__m256i *)(rk + g + 4), r1);
-                    _mm256_storeu_si256((__m256i *)(rk + g + 8), r2);
-                    _mm256_storeu_si256((__m256i *)(rk + g + 12), r3);
-                }
-                keep_ranked(k, cnt, cd, ci, rk, nb);
-            } else {
-                keep_inserted(n, k, cnt, cd, ci, bd, bi, nb);
-            }
-        }
+        if (!(have_prev && cnt == k)) rank_changed(n, k, i, vt, row, cd, ci, rk, bd, bi, nb);
         if (want_d2)
             for (int s = 0; s < k; s++) nd2[i * k + s] = row[nb[s]];
+    }
+}
+
+/* ---- the avx2 path: SIMD across agents (header) ---- */
+#define VK_MAX 12
+/* above this many agents the avx2-rank path (measured: 10-25% faster at N = 300 and 1000 while the
+ * sets are stable, docs/speed.md) */
+#define VERT_NMAX 256
+#define AVX2_FN __attribute__((target("avx2,popcnt")))
+#define AVX2_INLINE static inline __attribute__((always_inline, target("avx2,popcnt")))
+
+/* candidate j against the group's 4 agents: the squared distance d_ (NaN in the lane whose agent is j,
+ * via SELF), kept in D[j] */
+#define VERT_DIST(J, SELF)                                                                                   \
+    const __m256d dx_ = _mm256_sub_pd(_mm256_broadcast_sd(px + (J)), xi);                                   \
+    const __m256d dy_ = _mm256_sub_pd(_mm256_broadcast_sd(py + (J)), yi);                                   \
+    __m256d d_ = _mm256_add_pd(_mm256_mul_pd(dx_, dx_), _mm256_mul_pd(dy_, dy_));                           \
+    SELF;                                                                                                    \
+    _mm256_storeu_pd(D + 4 * (J), d_)
+
+/* the sorted insertion of the distances DV into B[0..K-1], one lane per agent */
+#define VERT_INSERT(DV)                                                                                      \
+    do {                                                                                                     \
+        _Pragma("GCC unroll 16") for (int s = K - 1; s > 0; s--) B[s] =                                      \
+            _mm256_min_pd(_mm256_max_pd(B[s - 1], (DV)), B[s]);                                              \
+        B[0] = _mm256_min_pd((DV), B[0]);                                                                    \
+    } while (0)
+
+/* the same loop body over j before the group, the group itself (its own lane NaN) and j after it */
+#define VERT_SCAN(BODY)                                                                                      \
+    do {                                                                                                     \
+        for (int64_t j = 0; j < i0; j++) { BODY((void)0); }                                                  \
+        for (int64_t j = i0; j < i0 + nl; j++) {                                                             \
+            BODY(d_ = _mm256_or_pd(d_, _mm256_castsi256_pd(_mm256_cmpeq_epi64(lanes, _mm256_set1_epi64x(j - i0))))); \
+        }                                                                                                    \
+        for (int64_t j = i0 + nl; j < n; j++) { BODY((void)0); }                                             \
+    } while (0)
+
+/* the set of lane l (agent i) from its masks M (ascending index), when they hold more or fewer than K
+ * bits: a tie at v = B_(K-1) (every d < v, then the lowest-index d == v), or NaN positions */
+static void vert_tie(const int K, int64_t W, int l, const double *D, const uint64_t *M, const double *Bs,
+                     int64_t *nb)
+{
+    const double v = Bs[4 * (K - 1) + l];
+    int lt = 0;
+    for (int s = 0; s < K; s++) lt += Bs[4 * s + l] < v;
+    const int need_eq = K - lt;
+    int c = 0, eq = 0;
+    for (int64_t w = 0; w < W && c < K; w++)
+        for (uint64_t m = M[4 * w + l]; m && c < K; m &= m - 1) {
+            const int64_t j = 64 * w + __builtin_ctzll(m);
+            const double d = D[4 * j + l];
+            if (d < v) nb[c++] = j;
+            else if (eq < need_eq) { nb[c++] = j; eq++; }
+        }
+    for (; c < K; c++) nb[c] = 0; /* fewer than K others with a distance: only with NaN positions */
+}
+
+AVX2_INLINE void knn_vert_k(const int K, int64_t n, const double *px, const double *py, int64_t *nbrs, int have_prev,
+                            double *ws, double *nd2, int want_d2)
+{
+    const int64_t W = (n + 63) >> 6;
+    double *row, *cd, *bd; /* the avx2-rank path's workspace, for a group's lone changed agent */
+    int64_t *ci, *rk, *bi;
+    split_ws(ws, n, K, &row, &cd, &ci, &rk, &bd, &bi);
+    double *D = ws + 4 * (n + 16) + 2 * K + 8; /* D[4 j + l]: squared distance of j to lane l's agent */
+    uint64_t *M = (uint64_t *)(D + 4 * n);     /* M[4 w + l]: bit j - 64 w set when D[4 j + l] <= v */
+    const int64_t n4 = (n + 3) & ~(int64_t)3;
+    const __m256i lanes = _mm256_set_epi64x(3, 2, 1, 0);
+    for (int64_t i0 = 0; i0 < n; i0 += 4) {
+        const int nl = n - i0 < 4 ? (int)(n - i0) : 4;
+        const int valid = (1 << nl) - 1;
+        /* the lanes' agents (past n: agent n - 1 again, never written); set_pd, not a stack array,
+         * whose 4 stores a 32-byte load would stall on */
+        const int64_t a1 = nl > 1 ? i0 + 1 : n - 1, a2 = nl > 2 ? i0 + 2 : n - 1, a3 = nl > 3 ? i0 + 3 : n - 1;
+        const __m256d xi = nl == 4 ? _mm256_loadu_pd(px + i0) : _mm256_set_pd(px[a3], px[a2], px[a1], px[i0]);
+        const __m256d yi = nl == 4 ? _mm256_loadu_pd(py + i0) : _mm256_set_pd(py[a3], py[a2], py[a1], py[i0]);
+        __m256d B[VK_MAX];
+#pragma GCC unroll 16
+        for (int s = 0; s < K; s++) B[s] = _mm256_set1_pd(INFINITY);
+        int kept = 0; /* lanes whose previous set is still exact */
+        if (have_prev) {
+            /* as the other paths: the largest distance to last step's set bounds the k-th; exactly K
+             * others within it are that set. One pass counts them and keeps the distances. */
+            const int64_t *n0 = nbrs + i0 * K, *n1 = nbrs + a1 * K, *n2 = nbrs + a2 * K, *n3 = nbrs + a3 * K;
+            __m256d vt = _mm256_setzero_pd(); /* prev_bound's arithmetic, 4 lanes */
+#pragma GCC unroll 16
+            for (int s = 0; s < K; s++) {
+                const __m256d dx = _mm256_sub_pd(_mm256_set_pd(px[n3[s]], px[n2[s]], px[n1[s]], px[n0[s]]), xi);
+                const __m256d dy = _mm256_sub_pd(_mm256_set_pd(py[n3[s]], py[n2[s]], py[n1[s]], py[n0[s]]), yi);
+                vt = _mm256_max_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), vt);
+            }
+            __m256i cnt = _mm256_setzero_si256();
+#define VERT_COUNT(SELF)                                                                                     \
+    VERT_DIST(j, SELF);                                                                                      \
+    cnt = _mm256_sub_epi64(cnt, _mm256_castpd_si256(_mm256_cmp_pd(d_, vt, _CMP_LE_OQ)))
+            VERT_SCAN(VERT_COUNT);
+#undef VERT_COUNT
+            kept = _mm256_movemask_pd(_mm256_castsi256_pd(_mm256_cmpeq_epi64(cnt, _mm256_set1_epi64x(K)))) & valid;
+            const int changed = valid & ~kept;
+            if (changed && !(changed & (changed - 1))) {
+                /* one agent of the group changed (most groups that change at all while the swarm
+                 * navigates): the per-agent search costs less than the group's insertion */
+                const int l = __builtin_ctz(changed);
+                const int64_t i = i0 + l;
+                double ta[4];
+                _mm256_storeu_pd(ta, vt);
+                const __m256d vx = _mm256_set1_pd(px[i]), vy = _mm256_set1_pd(py[i]);
+                int64_t j = 0;
+                for (; j + 4 <= n; j += 4) {
+                    const __m256d dx = _mm256_sub_pd(_mm256_loadu_pd(px + j), vx);
+                    const __m256d dy = _mm256_sub_pd(_mm256_loadu_pd(py + j), vy);
+                    _mm256_storeu_pd(row + j, _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)));
+                }
+                for (; j < n; j++) {
+                    const double dx = px[j] - px[i], dy = py[j] - py[i];
+                    row[j] = dx * dx + dy * dy;
+                }
+                for (; j < n4; j++) row[j] = INFINITY;
+                row[i] = INFINITY;
+                rank_changed(n, K, i, _mm256_set1_pd(ta[l]), row, cd, ci, rk, bd, bi, nbrs + i * K);
+                kept = valid;
+            } else if (changed) {
+                for (int64_t j = 0; j < n; j++) {
+                    const __m256d d = _mm256_loadu_pd(D + 4 * j);
+                    VERT_INSERT(d);
+                }
+            }
+        } else {
+            /* pass 1: the distances and the insertion in one scan */
+#define VERT_DIST_INSERT(SELF)                                                                               \
+    VERT_DIST(j, SELF);                                                                                      \
+    VERT_INSERT(d_)
+            VERT_SCAN(VERT_DIST_INSERT);
+#undef VERT_DIST_INSERT
+        }
+        if (kept != valid) {
+            /* pass 2: the masks of d_j <= v, 64 agents per word */
+            const __m256d v = B[K - 1];
+            for (int64_t w = 0; w < W; w++) {
+                __m256i acc = _mm256_setzero_si256(), bit = _mm256_set1_epi64x(1);
+                const int64_t je = 64 * w + 64 < n ? 64 * w + 64 : n;
+                for (int64_t j = 64 * w; j < je; j++) {
+                    const __m256i le =
+                        _mm256_castpd_si256(_mm256_cmp_pd(_mm256_loadu_pd(D + 4 * j), v, _CMP_LE_OQ));
+                    acc = _mm256_or_si256(acc, _mm256_and_si256(le, bit));
+                    bit = _mm256_add_epi64(bit, bit);
+                }
+                _mm256_storeu_si256((__m256i *)(M + 4 * w), acc);
+            }
+        }
+        for (int l = 0; l < nl; l++) {
+            const int64_t i = i0 + l;
+            int64_t *nb = nbrs + i * K;
+            if (!((kept >> l) & 1)) {
+                int tot = 0;
+                for (int64_t w = 0; w < W; w++) tot += __builtin_popcountll(M[4 * w + l]);
+                if (tot == K && W == 1) {
+                    uint64_t m = M[l];
+#pragma GCC unroll 16
+                    for (int c = 0; c < K; c++) {
+                        nb[c] = __builtin_ctzll(m);
+                        m &= m - 1;
+                    }
+                } else if (tot == K) {
+                    int c = 0;
+                    for (int64_t w = 0; c < K; w++)
+                        for (uint64_t m = M[4 * w + l]; m; m &= m - 1) nb[c++] = 64 * w + __builtin_ctzll(m);
+                } else {
+                    double Bs[4 * VK_MAX];
+                    for (int s = 0; s < K; s++) _mm256_storeu_pd(Bs + 4 * s, B[s]);
+                    vert_tie(K, W, l, D, M, Bs, nb);
+                }
+            }
+            if (want_d2)
+#pragma GCC unroll 16
+                for (int c = 0; c < K; c++) nd2[i * K + c] = D[4 * nb[c] + l];
+        }
+    }
+}
+
+/* K a compile-time constant: the B_s stay in registers and the insertion is unrolled */
+AVX2_FN static void knn_vert(int64_t n, int k, const double *px, const double *py, int64_t *nbrs, int have_prev,
+                             double *ws, double *nd2, int want_d2)
+{
+    switch (k) {
+#define VERT_CASE(KK) case KK: knn_vert_k(KK, n, px, py, nbrs, have_prev, ws, nd2, want_d2); break;
+        VERT_CASE(1) VERT_CASE(2) VERT_CASE(3) VERT_CASE(4) VERT_CASE(5) VERT_CASE(6)
+        VERT_CASE(7) VERT_CASE(8) VERT_CASE(9) VERT_CASE(10) VERT_CASE(11) VERT_CASE(12)
+#undef VERT_CASE
     }
 }
 #endif
@@ -287,7 +504,11 @@ void pssim_knn_brute(int64_t n, int64_t k, const double *px, const double *py, i
 {
     if (isa < 0) pssim_knn_isa(-1);
 #if PSSIM_X86
-    if (isa == 1) {
+    if (isa == 2 && k <= VK_MAX && n <= VERT_NMAX) {
+        knn_vert(n, (int)k, px, py, nbrs, have_prev != 0, ws, nd2, want_d2 != 0);
+        return;
+    }
+    if (isa >= 1) {
         knn_avx2(n, (int)k, px, py, nbrs, have_prev != 0, ws, nd2, want_d2 != 0);
         return;
     }

@@ -2,8 +2,8 @@
 
 The library is built at install (setup.py) and loaded into LLVM's symbol table here, so that
 numba code calls ``pssim_knn_brute`` by name (:data:`knn_brute_c`); a call by name, unlike a
-ctypes pointer, keeps numba's on-disk cache. :func:`set_isa` picks the instruction set (the
-tests run both).
+ctypes pointer, keeps numba's on-disk cache. :func:`set_isa` picks the path (the
+tests run each).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ def _library_path() -> str:
 
 
 #: the interface this module declares (pssim_knn_version in _cknn.c)
-VERSION = 1
+VERSION = 2
 
 
 def _check_version(lib) -> None:
@@ -55,13 +55,16 @@ knn_brute_c = types.ExternalFunction(
 #: int64 pssim_knn_ws_size(n, k): doubles of workspace pssim_knn_brute needs
 knn_ws_c = types.ExternalFunction("pssim_knn_ws_size", types.int64(types.int64, types.int64))
 
-ISA_NAMES = {0: "portable", 1: "avx2"}
+#: the kernel's paths (_cknn.c's header): "avx2" is SIMD across agents (k <= 12; above, avx2-rank's
+#: code), "avx2-rank" the per-agent search bounded by the previous set
+ISA_NAMES = {0: "portable", 1: "avx2-rank", 2: "avx2"}
 
 
 def set_isa(name: str | None = None) -> str:
-    """Use the instruction set ``name`` ("portable", "avx2"; None: the best this CPU has) and return
-    the one in use (AVX2 falls back to portable on a CPU without it)."""
-    want = {None: -1, "portable": 0, "avx2": 1}[name]
+    """Use the path ``name`` ("portable", "avx2-rank", "avx2"; None: the best this CPU has, "avx2"
+    where it has AVX2) and return the one in use (both AVX2 paths fall back to portable on a CPU
+    without it)."""
+    want = {None: -1, "portable": 0, "avx2-rank": 1, "avx2": 2}[name]
     return ISA_NAMES[int(_lib.pssim_knn_isa(want))]
 
 

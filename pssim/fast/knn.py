@@ -70,6 +70,15 @@ def knn_brute(px, py, k, out, nd2, want_d2):
 
 
 @njit(cache=True)
+def replay_brute(xs, ys, k, nbrs, ws, nd2, want_d2):
+    """The brute-force kNN along a recorded trajectory xs, ys (steps, N), each step warm from the
+    last (as an episode calls it); nbrs (N, k) ends with the last step's sets. For timing the kNN
+    alone (:func:`pssim.bench.knn_rates`)."""
+    for t in range(xs.shape[0]):
+        _knn_brute_all(xs[t], ys[t], k, nbrs, t > 0, ws, nd2, want_d2)
+
+
+@njit(cache=True)
 def _build_grid(px, py, per_cell, cell_of, items, start_buf, xs, ys):
     """Uniform grid over the bounding box with about ``per_cell`` agents per cell.
 
