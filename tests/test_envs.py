@@ -350,3 +350,53 @@ def test_example_trains_and_is_deterministic(capsys):
     assert Q.shape == (9, 15) and np.any(Q != 0)
     assert len(out["log"]) == 2 and out["log"][1]["epsilon"] < out["log"][0]["epsilon"]
     assert np.array_equal(np.array(main(args + ["--json"])["Q"]), Q)  # one seed, one table
+
+
+@pytest.mark.parametrize("n, sigma_deg", [(300, 0.0), (1000, 0.0), (450, 10.0)])
+def test_a_large_swarm_env_is_the_reference_percept_and_the_rollout(n, sigma_deg):
+    """The env's fast percept (compiled kNN, warm; the grid above 400 agents) against the
+    reference percept_states on the same positions and noise, and the env driven by the
+    policy's draws against the rollout (the World interface and the default path)."""
+    policy = load_policy()
+    sc = ScenarioConfig(N=n, steps=40)
+    agent = AgentConfig(k=policy.k, sigma_deg=sigma_deg)
+    env = SwarmParallelEnv(sc, agent)
+    seed = 3
+    _, act_ss, noise_ss = rollout_seeds(seed)
+    act_rng, noise_rng = np.random.default_rng(act_ss), np.random.default_rng(noise_ss)
+    obs, _ = env.reset(seed=seed)
+    for t in range(sc.steps):
+        states = np.array([obs[a] for a in env.possible_agents])
+        if t % 8 == 0 or t == sc.steps - 1:
+            o = env.task.observation
+            noise = noise_rng.normal(0.0, agent.sigma_rad, size=(n, 2)) if sigma_deg else None
+            ref = percept_states(o.positions, o.headings, o.target, agent.k, agent.theta_th_rad, noise)
+            assert np.array_equal(states, ref), t
+        elif sigma_deg:
+            noise_rng.normal(0.0, agent.sigma_rad, size=(n, 2))  # keep the noise stream in step
+        acts = sample_actions(policy.H, states, act_rng.random(n))
+        obs, *_ = env.step(dict(zip(env.possible_agents, acts)))
+    for path in ("world", "auto"):
+        ref = rollout(KinematicWorld(sc), policy, seed=seed, sigma_deg=sigma_deg, record_positions_every=sc.steps,
+                      path=path)
+        assert np.array_equal(env.task.observation.positions, ref.positions[-1]), path
+
+
+@pytest.mark.parametrize("bad", [True, np.bool_(False), 1.0, np.array([1]), "3", None])
+def test_actions_that_are_not_one_integer_are_refused_on_the_fast_check_too(bad):
+    env = SwarmParallelEnv(SC, AG)
+    env.reset(seed=0)
+    acts = {a: np.int64(7) for a in env.agents}  # numpy integers take the one-pass check
+    with pytest.raises(EnvError, match="action of agent_1 must be one integer index"):
+        env.step({**acts, "agent_1": bad})
+    with pytest.raises(EnvError, match="action of agent_1 must be one integer index"):
+        env.step({**acts, "agent_1": 2 ** 70})
+    obs, rew, *_ = env.step({**acts, "agent_1": np.array(3)})  # a 0-d integer array is one index
+    assert isinstance(obs["agent_0"], np.int64) and isinstance(rew["agent_0"], float)
+
+
+def test_the_env_bench_ends_where_the_rollout_does():
+    from pssim.bench import env_rates
+
+    res = env_rates(450, 5, 1)
+    assert res["same_positions"] is True and res["env_agent_steps_per_s"] > 0

@@ -12,6 +12,9 @@ from ._shared import RENDER_MODES, Renderer, Rendering, agent_observation, globa
 from .task import EnvError, SwarmTask, WorldArg
 
 
+_STATE_VALUES = [np.int64(s) for s in range(9)]
+
+
 class SwarmParallelEnv(Rendering, ParallelEnv):
     """N PS agents navigating to the target, as a PettingZoo parallel environment.
 
@@ -52,6 +55,7 @@ class SwarmParallelEnv(Rendering, ParallelEnv):
         self.action_spaces = {a: act_space for a in self.possible_agents}
         self.state_space = state_space(self.task.n)
         self.agents: list[str] = []
+        self._all_false = dict.fromkeys(self.possible_agents, False)
 
     def observation_space(self, agent: str) -> spaces.Space:
         return self.observation_spaces[self._check_agent(agent)]
@@ -71,6 +75,8 @@ class SwarmParallelEnv(Rendering, ParallelEnv):
 
     def _observations(self) -> dict[str, Any]:
         p = self.task.percept
+        if p.angles is None:  # agent_observation's np.int64 (immutable: one object per state value)
+            return dict(zip(self.possible_agents, map(_STATE_VALUES.__getitem__, p.states.tolist())))
         return {a: agent_observation(p, i) for i, a in enumerate(self.possible_agents)}
 
     def reset(self, seed: int | np.random.SeedSequence | None = None, options: dict | None = None):
@@ -84,22 +90,30 @@ class SwarmParallelEnv(Rendering, ParallelEnv):
                            else "the episode is over (every agent was truncated); call reset()")
         if not isinstance(actions, dict):
             raise EnvError(f"actions must be a dict {{agent: action index}}, got {type(actions).__name__}")
-        missing = [a for a in self.agents if a not in actions]
-        extra = [a for a in actions if a not in self._index]
-        if missing or extra:
+        if actions.keys() != self._index.keys():  # every agent is live until all are truncated
+            missing = [a for a in self.agents if a not in actions]
+            extra = [a for a in actions if a not in self._index]
             raise EnvError(f"actions must name every live agent once: missing {missing[:3]}"
                            f"{'...' if len(missing) > 3 else ''}, unknown {extra[:3]}")
-        vals = []
-        for a in self.possible_agents:
-            v = np.asarray(actions[a])
-            if v.shape != () or not np.issubdtype(v.dtype, np.integer):
-                raise EnvError(f"action of {a} must be one integer index, got {actions[a]!r}")
-            vals.append(int(v))
-        _, R, truncated = self.task.step(np.array(vals, dtype=np.int64))
+        vals = list(map(actions.__getitem__, self.possible_agents))
+        acts = None
+        if all(issubclass(t, (int, np.integer)) and not issubclass(t, (bool, np.bool_)) for t in set(map(type, vals))):
+            try:
+                acts = np.array(vals, dtype=np.int64)  # Python or numpy integers (the common case, one pass)
+            except OverflowError:  # beyond int64: the loop below names it
+                acts = None
+        if acts is None:
+            acts = np.empty(len(vals), dtype=np.int64)
+            for i, a in enumerate(self.possible_agents):
+                v = np.asarray(actions[a])
+                if v.shape != () or not np.issubdtype(v.dtype, np.integer):
+                    raise EnvError(f"action of {a} must be one integer index, got {actions[a]!r}")
+                acts[i] = int(v)
+        _, R, truncated = self.task.step(acts)
         obs = self._observations()
-        rewards = {a: float(R[i]) for i, a in enumerate(self.possible_agents)}
-        terminations = {a: False for a in self.possible_agents}
-        truncations = {a: truncated for a in self.possible_agents}
+        rewards = dict(zip(self.possible_agents, R.tolist()))
+        terminations = self._all_false.copy()  # a copy of a same-keyed dict: faster than building one
+        truncations = dict.fromkeys(self.possible_agents, True) if truncated else self._all_false.copy()
         infos = {a: {} for a in self.possible_agents}
         if truncated:
             self.agents = []

@@ -6,8 +6,12 @@ reference equations of :mod:`pssim.model` that turn the world's observations int
 learner sees and earns:
 
 - percept: :func:`pssim.model.percept_states` with the sensory noise of ``agent.sigma_deg``
-  (docs/model.md, section 2); the raw angles theta_n, theta_t (radians, noise added) from
-  :func:`pssim.model.signed_angle` and :func:`pssim.model.wrap_angle` on the same vectors;
+  (docs/model.md, section 2), computed on the fast path the World-interface rollout uses
+  (:mod:`pssim.fast`: the compiled kNN, warm from the last step's sets, the grid above
+  ``GRID_THRESHOLD`` agents, then :func:`pssim.fast.step.percept_all`), which gives the
+  reference's states bit for bit (tests/test_envs.py); the raw angles theta_n, theta_t
+  (radians, noise added) from :func:`pssim.model.signed_angle` and
+  :func:`pssim.model.wrap_angle` on the same vectors;
 - action a turns by :func:`pssim.model.action_turns_rad` ``[a]`` (section 3);
 - reward: :func:`pssim.model.rewards` per agent (section 7);
 - episodes end by truncation after ``scenario.steps`` steps (the paper has no early stop).
@@ -25,16 +29,37 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
+from numba import njit
 
 from ..config import AgentConfig, ScenarioConfig
 from ..errors import PssimError
+from ..fast.knn import GRID_THRESHOLD, _knn_brute_all, _knn_grid_all, knn_workspace
+from ..fast.step import percept_all
 from ..kinematic import KinematicWorld
-from ..model import (action_turns_rad, knn_indices, neighbour_sum, percept_states, agent_rewards, signed_angle,
-                     wrap_angle)
+from ..model import action_turns_rad, neighbour_sum, agent_rewards, signed_angle, wrap_angle
 from ..world import Observation, World
 
 N_STATES = 9
+
+
+@njit(cache=True)
+def _percept_fast(px, py, hx, hy, tx, ty, nbrs, warm, use_grid, cos_th, theta_th, noise, use_noise, states, kws):
+    """Every agent's neighbour set into nbrs (N, k) (warm: its rows hold last step's sets, a bound
+    only) and percept state into states (N,): the World-interface rollout's percept
+    (:func:`pssim.fast.decide.decide` without the action)."""
+    row, bd, bi, cell_of, items, start_buf, xs, ys = kws
+    k = nbrs.shape[1]
+    if use_grid:
+        _knn_grid_all(px, py, k, nbrs, warm, bd, bi, cell_of, items, start_buf, xs, ys, np.empty((1, 1)), False)
+    else:
+        _knn_brute_all(px, py, k, nbrs, warm, row, np.empty((1, 1)), False)
+    percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
+
+
+_NO_NOISE = np.zeros((1, 2))
 
 
 class EnvError(PssimError, ValueError):
@@ -109,6 +134,9 @@ class SwarmTask:
         self.act_rng: np.random.Generator | None = None
         self._noise_rng: np.random.Generator | None = None
         self._root: np.random.SeedSequence | None = None
+        self._nbrs = np.zeros((self.n, self.agent.k), dtype=np.int64)  # the fast percept's sets
+        self._warm = False
+        self._kws = knn_workspace(self.n, self.agent.k)
 
     # -- seeds ------------------------------------------------------------------------------
     def _episode_seeds(self, seed) -> tuple[np.random.SeedSequence, ...]:
@@ -129,6 +157,7 @@ class SwarmTask:
         self.act_rng = np.random.default_rng(act_ss)
         self._noise_rng = np.random.default_rng(noise_ss)
         self.t = 0
+        self._warm = False
         self.observation = self.world.reset(init_ss)
         self.percept = self._perceive(self.observation)
         return self.percept
@@ -136,15 +165,25 @@ class SwarmTask:
     def _perceive(self, obs: Observation) -> Percept:
         sigma = self.agent.sigma_rad
         noise = self._noise_rng.normal(0.0, sigma, size=(self.n, 2)) if sigma > 0 else None
-        states = percept_states(obs.positions, obs.headings, obs.target, self.agent.k, self.agent.theta_th_rad, noise)
+        p = np.asarray(obs.positions, dtype=np.float64)
+        h = np.asarray(obs.headings, dtype=np.float64)
+        if p.shape != (self.n, 2) or h.shape != (self.n, 2):
+            raise EnvError(f"the world observed positions {p.shape} and headings {h.shape}, not ({self.n}, 2)")
+        states = np.empty(self.n, dtype=np.int64)
+        th = self.agent.theta_th_rad
+        _percept_fast(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), np.ascontiguousarray(h[:, 0]),
+                      np.ascontiguousarray(h[:, 1]), float(obs.target[0]), float(obs.target[1]), self._nbrs,
+                      self._warm, self.n > GRID_THRESHOLD, math.cos(th), th,
+                      _NO_NOISE if noise is None else noise, noise is not None, states, self._kws)
+        self._warm = True
         angles = None
         if self.angles:
-            u = neighbour_sum(obs.headings, knn_indices(obs.positions, self.agent.k))
+            u = neighbour_sum(obs.headings, self._nbrs)
             w = np.asarray(obs.target, dtype=np.float64)[None, :] - obs.positions
             angles = np.column_stack([signed_angle(obs.headings, u), signed_angle(obs.headings, w)])
             if noise is not None:
                 angles = wrap_angle(angles + noise)
-        return Percept(states.astype(np.int64), angles)
+        return Percept(states, angles)
 
     def check_actions(self, actions) -> np.ndarray:
         """(N,) int64 action indices, or :class:`EnvError` naming the first bad one."""
