@@ -413,10 +413,15 @@ def inspect_urdf(path: str | Path, *, name: str | None = None, wheel_radius: flo
         d = origin_in_root(left[0]) - origin_in_root(right[0])
         if abs(d[1]) < 1e-6:
             raise RobotError(f"{src}: wheel joints {left[0].name!r} and {right[0].name!r} are not side by side")
-        off_axis = math.hypot(d[0], d[2])
-        if off_axis > 0.05 * abs(d[1]) + 1e-4:
+        tol = 0.05 * abs(d[1]) + 1e-4
+        if abs(d[0]) > tol:  # one wheel ahead of the other: no common axis at all
             raise RobotError(f"{src}: wheel joints {left[0].name!r} and {right[0].name!r} are not on a common axis "
-                             f"(offset {off_axis * 1000:.1f} mm)")
+                             f"(offset {math.hypot(d[0], d[2]) * 1000:.1f} mm)")
+        # a height offset is allowed where both wheels still touch the ground (unequal wheels on
+        # parallel axles): checked once the radii are known, below
+        z_offset = float(d[2]) if abs(d[2]) > tol else 0.0
+    else:
+        z_offset = 0.0
     if origin_in_root(left[0])[1] < origin_in_root(right[0])[1]:
         left, right = right, left  # user named them the other way round: sides follow position
         log.warning("%s: left/right wheel joints swapped to match their positions (left = +y)", src)
@@ -462,6 +467,16 @@ def inspect_urdf(path: str | Path, *, name: str | None = None, wheel_radius: flo
     if abs(r_left - r_right) > 1e-6 * max(r_left, r_right):
         warn(f"left and right wheel radii differ: {r_left * 1000:.2f} mm and {r_right * 1000:.2f} mm "
              f"({(r_right - r_left) / min(r_left, r_right) * 100:+.2f}%); each side's speed is converted with its "
+             "own radius")
+    if z_offset:
+        ground = [float((shapes[j.name].centre[2] if shapes[j.name] is not None else origin_in_root(j)[2]) - rad)
+                  for j, rad in ((left[0], r_left), (right[0], r_right))]
+        if abs(ground[0] - ground[1]) > 1e-3:
+            raise RobotError(f"{src}: wheel joints {left[0].name!r} and {right[0].name!r} are not on a common axis "
+                             f"(height offset {abs(z_offset) * 1000:.1f} mm, and the wheels' lowest points differ by "
+                             f"{abs(ground[0] - ground[1]) * 1000:.1f} mm: one wheel would not touch the ground)")
+        warn(f"wheel axles parallel but not common: height offset {abs(z_offset) * 1000:.1f} mm (radii "
+             f"{r_left * 1000:.2f} and {r_right * 1000:.2f} mm, both touch the ground); each side converted with its "
              "own radius")
     r = 0.5 * (r_left + r_right)
 

@@ -229,3 +229,21 @@ def test_skid_steer_with_too_little_torque_is_told_apart_from_an_effective_track
     assert strong.health_ok and "effective track" in strong.diagnosis
     assert _check(strong, "spread_track")["status"] in ("PASS", "WARN")
     json.dumps(strong.to_dict())
+
+
+def test_unequal_wheels_on_parallel_axles_are_allowed_with_a_warning(tmp_path):
+    """Issue 23 item 7: wheels of 30 and 35 mm, each joint at its own radius (a 5 mm height
+    offset), both touching the ground: read, warned, each side converted with its own radius.
+    The same offset with equal wheels (one wheel in the air) is still refused."""
+    from robots.spec import RobotError, inspect_urdf
+    from robot_urdfs import robot, wheel
+
+    ok = robot(wheel("left_wheel", 0.04, geometry='<cylinder radius="0.030" length="0.005"/>', z=0.030),
+               wheel("right_wheel", -0.04, geometry='<cylinder radius="0.035" length="0.005"/>', z=0.035))
+    spec = inspect_urdf(write(tmp_path, "unequal.urdf", ok))
+    assert spec.wheel_radius_left_m == pytest.approx(0.030) and spec.wheel_radius_right_m == pytest.approx(0.035)
+    assert any("axles parallel but not common" in w for w in spec.warnings)
+    bad = robot(wheel("left_wheel", 0.04, geometry='<cylinder radius="0.030" length="0.005"/>', z=0.030),
+                wheel("right_wheel", -0.04, geometry='<cylinder radius="0.030" length="0.005"/>', z=0.035))
+    with pytest.raises(RobotError, match="would not touch the ground"):
+        inspect_urdf(write(tmp_path, "lifted.urdf", bad))
