@@ -8,6 +8,9 @@
   ``pssim/SwarmNavPyBullet-v0`` (robots in PyBullet, ``robots.envs.pybullet_gym_env``), each with
   ``max_episode_steps`` its default episode length (``gymnasium.make(..., max_episode_steps=S)``
   for a scenario of S steps).
+- :class:`SwarmVectorEnv`: B independent point-agent swarms x N agents as arrays in one
+  Gymnasium ``VectorEnv`` (the VMAS style), stepped in one numba call; swarm b equals a
+  separate :class:`SwarmParallelEnv` on the same seed (``pssim.envs.vector``).
 - :class:`SwarmTask`: the numpy task both are built on (world, seeds, percept, reward).
 - :class:`DotRenderer`: the numpy-only frames of ``render_mode="rgb_array"``.
 
@@ -22,6 +25,7 @@ from .parallel import SwarmParallelEnv
 from .render import DotRenderer
 from .single import SwarmGymEnv
 from .task import EnvError, Percept, SwarmTask
+from .vector import SwarmVectorEnv
 
 GYM_ID = "pssim/SwarmNav-v0"
 PYBULLET_GYM_ID = "pssim/SwarmNavPyBullet-v0"
@@ -45,4 +49,4 @@ def parallel_env(*args, **kwargs) -> SwarmParallelEnv:
 
 
 __all__ = ["DotRenderer", "EnvError", "GYM_ID", "GYM_MAX_EPISODE_STEPS", "MissingExtraError", "PYBULLET_GYM_ID",
-           "PYBULLET_GYM_MAX_EPISODE_STEPS", "Percept", "SwarmGymEnv", "SwarmParallelEnv", "SwarmTask", "parallel_env"]
+           "PYBULLET_GYM_MAX_EPISODE_STEPS", "Percept", "SwarmGymEnv", "SwarmParallelEnv", "SwarmTask", "SwarmVectorEnv", "parallel_env"]
