@@ -81,7 +81,14 @@ def controller_spec(ctrl: Any) -> dict[str, Any]:
                 "k": ctrl.k, "theta_th_deg": ctrl.theta_th_deg}
     if isinstance(ctrl, DQNController):
         return {"kind": "dqn", "weights": ctrl.to_dict(), "mode": ctrl.mode, "temperature": ctrl.temperature}
-    raise ExperimentError(f"no plain-data form for controller {type(ctrl).__name__}")
+    from .controllers import CheckedController
+
+    if isinstance(ctrl, CheckedController):  # a user's module:Class (load_controller): rebuilt from its spec
+        return dict(ctrl.spec)
+    if callable(getattr(ctrl, "decide", None)) and hasattr(ctrl, "m"):  # any other protocol object, pickled
+        return {"kind": "object", "object": ctrl}
+    raise ExperimentError(f"no plain-data form for controller {type(ctrl).__name__} (a controller needs m and "
+                          "decide(obs, act_rng, noise); evaluation/experiments/controllers.py)")
 
 
 def build_controller(spec: dict[str, Any]):
@@ -102,6 +109,12 @@ def build_controller(spec: dict[str, Any]):
         w = spec["weights"]
         return DQNController(MLP.from_dict(w["network"]), w["k"], w["dtheta_deg"], w["theta_th_deg"],
                              spec["mode"], spec["temperature"], w.get("provenance"))
+    if kind == "custom":
+        from .controllers import load_controller
+
+        return load_controller(spec["spec"], spec.get("kwargs"))
+    if kind == "object":
+        return spec["object"]
     raise ExperimentError(f"unknown controller kind {kind!r}")
 
 

@@ -295,11 +295,67 @@ def _pybullet_training(args, cfg: Config) -> tuple[Config, dict[str, Any], dict[
     return out, world, init
 
 
+def add_controller_options(p) -> None:
+    """``--controller module:Class`` and ``--controller-args JSON`` (docs/controllers.md)."""
+    p.add_argument("--controller", metavar="MODULE:CLASS",
+                   help="your own controller instead of a PS policy: an importable module or a .py file and a class "
+                        "with m and decide(obs, act_rng, noise) -> (turns, states, actions) (docs/controllers.md; "
+                        "example: examples/vicsek_controller.py:VicsekRule)")
+    p.add_argument("--controller-args", metavar="JSON", help="keyword arguments of --controller as a JSON object")
+
+
+def controller_arg(args):
+    """The checked controller of ``--controller`` (None without it); refuses it beside ``--policy``."""
+    if getattr(args, "controller", None) is None:
+        if getattr(args, "controller_args", None):
+            raise PssimError("--controller-args needs --controller")
+        return None
+    if getattr(args, "policy", None):
+        raise PssimError("give --policy or --controller, not both")
+    from evaluation.experiments.controllers import load_controller, parse_controller_args
+
+    return load_controller(args.controller, parse_controller_args(args.controller_args))
+
+
+def _evaluate_controller(ctrl, cfg: Config, args) -> int:
+    """``pssim evaluate --controller``: the frozen sweep of one case (per_seed.csv, table.csv,
+    summary.json, report.html), in the plain point-agent world of the preset's scenario."""
+    from evaluation.experiments.sweep import Case, METRICS, frozen_sweep
+
+    nominal = Config()
+    extra = [sec for sec in ("perception", "arena", "actuation", "faults") if getattr(cfg, sec) != getattr(nominal, sec)]
+    if extra:
+        raise PssimError(f"--controller runs in the plain point-agent world; the preset's [{extra[0]}] is not "
+                         "applied to it (use a preset without it)")
+    if ctrl.k >= cfg.scenario.N:
+        raise PssimError(f"the controller looks at k = {ctrl.k} neighbours: N must be larger than {ctrl.k}")
+    case = Case({"controller": ctrl.name}, ctrl, cfg.scenario, cfg.agent.sigma_deg, label=ctrl.name)
+    s = frozen_sweep("evaluate", args.out, [case], seeds=args.seeds, first_seed=args.first_seed,
+                     steps=cfg.scenario.steps, workers=args.workers, scheduler=args.scheduler,
+                     progress=not args.no_progress, force=args.force, figures=True, x_key=None, x_label="",
+                     summary={"controller": ctrl.describe()})
+    if args.json:
+        _emit_json({**s, "out": str(args.out)})
+        return 0
+    row = s["table"][0]
+    print(f"evaluated controller {ctrl.name} on {row['n']} seed(s) x {cfg.scenario.steps} steps "
+          f"(N = {cfg.scenario.N}) -> {args.out}")
+    for key in METRICS[:10]:
+        v = row.get(key)
+        if v is not None:
+            print(f"  {key:28s} median {v:9.3f}  [{row[key + '_lo']:.3f}, {row[key + '_hi']:.3f}]")
+    print(f"  files: {', '.join(s['files'].values())}")
+    return 0
+
+
 def cmd_evaluate(args) -> int:
     from evaluation.evaluate import evaluate_policy
 
-    policy = _policy_arg(args.policy)
+    ctrl = controller_arg(args)
     cfg = apply_overrides(load_preset(args.preset), args)
+    if ctrl is not None:
+        return _evaluate_controller(ctrl, cfg, args)
+    policy = _policy_arg(args.policy)
     out = Path(args.out)
     summary = evaluate_policy(policy, cfg.scenario, args.seeds, cfg.scenario.steps, out,
                               sigma_deg=cfg.agent.sigma_deg, workers=args.workers, first_seed=args.first_seed,
@@ -530,6 +586,7 @@ def register(sub) -> None:
     p.add_argument("--first-seed", type=seed_int("--first-seed"), default=DEFAULT_FIRST_SEED,
                    help=f"first rollout seed, as in pssim experiment (default {DEFAULT_FIRST_SEED})")
     add_rollout_job_options(p)
+    add_controller_options(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("rank", help="evaluate every snapshot of a training folder on the same seeds and rank them")

@@ -45,6 +45,9 @@ def register(sub) -> None:
                        description="Render a frozen policy's run to a video with overlays (time, polarization, "
                                    "elongation, the motion-aligned box, the target, fading trails).")
     p.add_argument("--policy", help="policy file (default: the shipped default policy)")
+    from .core import add_controller_options
+
+    add_controller_options(p)
     p.add_argument("--world", type=world_choice, choices=("pybullet", "point"), default="pybullet",
                    help="pybullet: robots in physics; point: point agents, the world pssim train learns in "
                         "(default pybullet; the old name kinematic still works and warns)")
@@ -112,9 +115,14 @@ def cmd_render(args) -> int:
     if args.steps < 1:
         raise RenderOptionError(f"--steps must be >= 1, got {args.steps}")
     progress = not (args.no_progress or args.json) and sys.stderr.isatty()
-    policy = _load_policy(args.policy)
-    if policy.k >= args.n:
-        raise RenderOptionError(f"the policy looks at k = {policy.k} neighbours: --n must be larger than {policy.k}")
+    from .core import controller_arg
+
+    ctrl = controller_arg(args)
+    policy = ctrl if ctrl is not None else _load_policy(args.policy)
+    k = getattr(policy, "k", 0)
+    if k >= args.n:
+        raise RenderOptionError(f"the {'controller' if ctrl is not None else 'policy'} looks at k = {k} neighbours: "
+                                f"--n must be larger than {k}")
     if args.world == "point":
         if args.side_by_side:
             raise RenderOptionError("--side-by-side pairs a PyBullet run with its twin: use --world pybullet")
