@@ -11,7 +11,9 @@ Inside an episode both reuse the previous step's neighbour sets: the largest cur
 distance to last step's k neighbours bounds the k-th distance from above, so only agents
 within it are candidates (exact, not an approximation). When exactly k agents are within
 it the set is unchanged; otherwise the candidates are ranked (brute force) or selected by
-insertion (grid).
+insertion (grid). On AVX2 the brute force runs 4 agents per register (``_cknn.c``'s "avx2"
+path: the bound checked per group of 4, a branch-free insertion across agents where sets
+changed; docs/speed.md).
 """
 
 from __future__ import annotations
