@@ -42,7 +42,9 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
+from .batch import SweepResult, parameter_grid, run_sweep
 from .common import ExperimentError
+from .controllers import Controller, ControllerError, load_controller
 from .dqn import dqn_comparison
 from .granularity import granularity_sweep
 from .group_size import group_size_scaling
@@ -103,7 +105,8 @@ def format_summary(summary: dict[str, Any], out: str = "") -> str:
     return "\n".join(lines)
 
 
-__all__ = ["granularity_sweep", "reward_weight_sweep", "noise_robustness", "target_generalization",
+__all__ = ["run_sweep", "SweepResult", "parameter_grid", "Controller", "ControllerError", "load_controller",
+           "granularity_sweep", "reward_weight_sweep", "noise_robustness", "target_generalization",
            "group_size_scaling", "vicsek_comparison", "dqn_comparison", "queue_comparison", "ExperimentError", "RUNNERS", "EXPERIMENTS",
            "DEFAULT_WEIGHTS", "Case", "batch_run", "aggregate_rows", "plot_sweep", "format_summary", "METRICS",
            "POLICY_METRICS", "INTERVAL"]
