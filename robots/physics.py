@@ -60,8 +60,8 @@ class PhysicsConfig:
             link whose collision geometry (box, cylinder, sphere or mesh) reaches within
             ``robots.spec.GROUND_TOLERANCE_M`` of the wheels' contact plane (``RobotSpec.ground_links``).
             Default 0: a skid that drags steals traction and yaws the robot (a box skid at
-            PyBullet's default 0.5 veered 22 degrees in 60 s, issue 8); spinning and rolling
-            friction of those links are 0 as well. A caster whose URDF ``<contact>`` gives its
+            PyBullet's default 0.5 veered 68 degrees and 2.0 m in 30 s at 0.1 m/s, docs/physics.md
+            section 2); spinning and rolling friction of those links are 0 as well. A caster whose URDF ``<contact>`` gives its
             friction keeps the file's values unless this setting overrides them.
         contact_overrides: which of ``wheel_friction`` / ``caster_friction`` override the file's
             ``<contact>`` values. A setting whose value differs from its default always does; one

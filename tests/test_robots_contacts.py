@@ -94,13 +94,13 @@ def test_box_skid_is_a_frictionless_skid_by_default(tmp_path):
     assert "base_link" not in s.ground_links  # 4 mm above the ground
     yaw, lateral, friction = _drive(p, 300)
     assert len(friction) == 2 and all(f == 0.0 for f in friction.values())
-    assert np.all(np.abs(yaw) < 3) and np.all(np.abs(lateral) < 0.1)  # measured: 1.1 degrees, 56 mm in 3 m
+    assert np.all(np.abs(yaw) < 3) and np.all(np.abs(lateral) < 0.1)  # measured: 0.9 degrees, 52 mm in 3 m
 
 
 def test_caster_friction_makes_a_dragging_skid_veer(tmp_path):
     yaw, lateral, friction = _drive(_skid_robot(tmp_path), 300, PhysicsConfig(caster_friction=0.5))
     assert all(f == 0.5 for f in friction.values())
-    assert np.all(np.abs(yaw) > 10) and np.all(np.abs(lateral) > 0.5)  # measured: 53 degrees, 2 m
+    assert np.all(np.abs(yaw) > 10) and np.all(np.abs(lateral) > 0.5)  # measured: 68 degrees, 2.0 m (docs/physics.md)
 
 
 def test_mesh_and_cylinder_skids_are_found_by_their_lowest_point(tmp_path):
