@@ -266,8 +266,8 @@ def write_html_report(out_dir: str | Path, title: str, sections: Sequence[dict],
 # -- validation -----------------------------------------------------------------------------------
 def validation_sections(report: dict, png: str | Path | None = None, video: str | Path | None = None) -> list[dict]:
     """The sections of a validation report (:func:`evaluation.validate.validate`'s dict)."""
-    from .validate.common import _num
-    from .validate.writing import _COMPARED, _PHYSICS, _fmt, markdown_report
+    from .validate.common import fmt_num
+    from .validate.writing import COMPARED, PHYSICS_FIGURES, fmt_stat, markdown_report  # the tables validation.md shows
 
     agg = report["aggregate"]
     # the setting bullets are validation.md's, without Markdown marks
@@ -293,21 +293,21 @@ def validation_sections(report: dict, png: str | Path | None = None, video: str 
     if video is not None:
         secs.append({"heading": "Video", "video": (video, "the point-agent twin (left) and the PyBullet run "
                                                           "(right), time-aligned by control step")})
-    side = [[label, _fmt(agg["kinematic"].get(key), unit), _fmt(agg["pybullet"].get(key), unit)]
-            for key, label, unit in _COMPARED]
-    side.append(["mean forward speed, navigating", _fmt(agg["kinematic"].get("nav_mean_speed_m_s"), "m/s"),
-                 _fmt(agg["pybullet"].get("nav_mean_speed_m_s"), "m/s")])
+    side = [[label, fmt_stat(agg["kinematic"].get(key), unit), fmt_stat(agg["pybullet"].get(key), unit)]
+            for key, label, unit in COMPARED]
+    side.append(["mean forward speed, navigating", fmt_stat(agg["kinematic"].get("nav_mean_speed_m_s"), "m/s"),
+                 fmt_stat(agg["pybullet"].get("nav_mean_speed_m_s"), "m/s")])
     side.append(["closest pair, 5th percentile, navigating",
-                 _fmt(agg["kinematic"].get("nav_min_centre_distance_p5_m"), "m"),
-                 _fmt(agg["pybullet"].get("nav_min_centre_distance_p5_m"), "m")])
-    phys = [[label, _fmt(agg["pybullet"].get("nav_" + key)), _fmt(agg["pybullet"].get(key))] for key, label in _PHYSICS]
-    phys.append(["wall time per seed, s", "", _fmt(agg["pybullet"].get("wall_s"))])
+                 fmt_stat(agg["kinematic"].get("nav_min_centre_distance_p5_m"), "m"),
+                 fmt_stat(agg["pybullet"].get("nav_min_centre_distance_p5_m"), "m")])
+    phys = [[label, fmt_stat(agg["pybullet"].get("nav_" + key)), fmt_stat(agg["pybullet"].get(key))] for key, label in PHYSICS_FIGURES]
+    phys.append(["wall time per seed, s", "", fmt_stat(agg["pybullet"].get("wall_s"))])
     secs.append({"heading": "Tables", "tables": [
         {"caption": "Side by side (mean ± sample sd over seeds, median and range)",
          "headers": ["metric", "point agents", "PyBullet"], "rows": side},
         {"caption": "Physics only", "headers": ["metric", "PyBullet, navigation (until the first arrival)",
                                                 "PyBullet, whole run"], "rows": phys}],
-        "text": "Tolerances: " + ", ".join(f"{k} {_num(v)}" for k, v in report["tolerances"].items()) + "."})
+        "text": "Tolerances: " + ", ".join(f"{k} {fmt_num(v)}" for k, v in report["tolerances"].items()) + "."})
     if report.get("prepared_changes"):
         secs.append({"heading": "Changes made to load the URDF (a prepared copy; the file itself is untouched)",
                      "items": list(report["prepared_changes"])})

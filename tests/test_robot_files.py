@@ -194,14 +194,14 @@ def test_calibration_raises_the_solver_until_the_drift_passes(tmp_path):
 
 
 def test_validate_runs_with_the_solver_calibration_chose():
-    from evaluation.validate import _calibrated_physics
+    from evaluation.validate.calibration import calibrated_physics
 
     notes: dict = {}
     calib = {"result": {"solver": {"raised": True, "line": "solver raised from 30 iterations to 50",
                                    "chosen": {"solver_iterations": 50, "solver_residual_threshold": 1e-7}}}}
-    ph = _calibrated_physics(calib, PhysicsConfig(), notes)
+    ph = calibrated_physics(calib, PhysicsConfig(), notes)
     assert ph.solver_iterations == 50 and "solver raised" in notes["solver"]
-    assert _calibrated_physics({"result": {"solver": {"raised": False}}}, PhysicsConfig(), {}) == PhysicsConfig()
+    assert calibrated_physics({"result": {"solver": {"raised": False}}}, PhysicsConfig(), {}) == PhysicsConfig()
 
 
 def test_residual_threshold_is_a_setting():

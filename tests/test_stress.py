@@ -161,7 +161,7 @@ def test_shipped_suites_parse_and_level_zero_is_the_nominal_run():
 
 # -- the same seed gives the same perturbed run ---------------------------------------------------------
 def test_same_seed_same_perturbed_run():
-    from evaluation.validate import _job
+    from evaluation.validate import run_job
     from evaluation.validate.scenario import decidable_scenario
     from pssim.policy import load_policy
     from robots.physics import PhysicsConfig
@@ -172,7 +172,7 @@ def test_same_seed_same_perturbed_run():
            "robot": {"path": "epuck", "overrides": {}}, "physics": PhysicsConfig().to_dict(), "steps": 30,
            "sigma_deg": 0.0, "perception": {"model": "range_bearing", "range_m": 1000.0, "packet_loss": 0.4},
            "actuation": {"wheel_gain_noise_pct": 10.0}, "faults": {"stop_share": 0.25, "stop_time_s": 1.0}}
-    a, b, c = _job({**job, "seed": 3}), _job({**job, "seed": 3}), _job({**job, "seed": 4})
+    a, b, c = run_job({**job, "seed": 3}), run_job({**job, "seed": 3}), run_job({**job, "seed": 4})
     assert a["series"] == b["series"] and a["arrival_step"] == b["arrival_step"] and a["stopped"] == b["stopped"]
     assert len(a["stopped"]) == 2
     assert a["series"]["polarization"] != c["series"]["polarization"]

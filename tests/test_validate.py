@@ -187,7 +187,7 @@ def test_nobody_arriving_is_inconclusive_and_strict_exits_1(tmp_path, capsys):
 
 
 def test_calibration_runs_first_and_its_failure_fails_the_validation(monkeypatch):
-    import evaluation.validate as val
+    import evaluation.validate.plan as val
 
     calls = []
 
@@ -196,7 +196,7 @@ def test_calibration_runs_first_and_its_failure_fails_the_validation(monkeypatch
         return {"verdict": FAIL, "lines": ["PASS track: fine", "FAIL drift: straight-line yaw drift 3 deg/min"],
                 "result": {}}
 
-    monkeypatch.setattr(val, "_calibration", fake)
+    monkeypatch.setattr(val, "robot_calibration", fake)
     r = validate(target_seeker(), "epuck", n=8, seeds=1, steps=20, target=(0.6, 0.6), progress=False,
                  short_run="warn")
     assert calls and r["verdicts"][0]["check"] == "calibration" and r["verdicts"][0]["outcome"] == FAIL

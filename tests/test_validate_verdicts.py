@@ -15,7 +15,7 @@ from evaluation.validate import (
     MIN_SEEDS,
     PASS,
     ValidationError,
-    _stat,
+    seed_stat,
     bootstrap_interval,
     decidable_scenario,
     decide,
@@ -214,15 +214,15 @@ def test_bootstrap_is_seeded_and_holds_95_percent_of_the_resamples():
 
 
 def test_sample_standard_deviation():
-    st = _stat([1.0, 2.0, 3.0, None])
+    st = seed_stat([1.0, 2.0, 3.0, None])
     assert st["std"] == pytest.approx(1.0) and st["n"] == 3 and st["median"] == 2.0  # ddof=1: 1, ddof=0: 0.816
-    assert _stat([5.0])["std"] is None
+    assert seed_stat([5.0])["std"] is None
 
 
 def _report(pyb=None, twin=None, n=10, **extra):
     runs = _runs(pyb, twin, n)
     vs = verdicts(runs, DEFAULT_TOLERANCES, v=V, diameter=DIAM)
-    agg = {w: {k: _stat([s.get(k) for s in runs[w]]) for k in runs[w][0]} for w in runs}
+    agg = {w: {k: seed_stat([s.get(k) for s in runs[w]]) for k in runs[w][0]} for w in runs}
     rep = {"verdicts": vs, "aggregate": agg, "robot": {"name": "kilobot", "track": 0.024, "wheel_radius": 0.005},
            "outcome": overall(vs), "seeds": list(range(n)), "scenario": {"v": V, "dt": 0.1},
            "physics": {"saturation": "curvature"}, "max_turn_per_period_deg": 2.5, "largest_commanded_turn_deg": 35,

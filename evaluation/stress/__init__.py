@@ -11,7 +11,7 @@ lists perturbations, each one config field of ``[perception]``, ``[actuation]``,
 or ``[arena]`` with levels from mild to severe. Every level runs in PyBullet on the seeds of
 the nominal run (common random numbers: docs/model.md section 16, docs/physics.md section 17),
 all runs in parallel through :func:`pssim.runner.run_jobs` (local processes or a dask
-scheduler), each run by :func:`evaluation.validate._job`, the validation's own job. The
+scheduler), each run by :func:`evaluation.validate.run_job`, the validation's own job. The
 scenario is the validation's (:func:`evaluation.validate.decidable_scenario`: sized by the
 robot, long enough for the twin to arrive). Checks, curves and the crossing rule:
 :mod:`evaluation.stress.curves`. Files (:data:`FILES`): ``stress.json``, ``stress.md`` (a
@@ -35,8 +35,8 @@ import numpy as np
 
 from evaluation.validate.common import INCONCLUSIVE, PASS
 from evaluation.validate.verdicts import MIN_SEEDS
-from pssim.fileio import MAX_INPUT_BYTES, json_default, load_json_file, prepare_output_dir
-from pssim.policy import Policy, atomic_write_text, utc_now
+from pssim.fileio import MAX_INPUT_BYTES, atomic_write_text, json_default, load_json_file, prepare_output_dir
+from pssim.policy import Policy, utc_now
 from pssim.runner import run_jobs
 
 from .curves import (CHECK_FIGURE, FIGURES, bound_of, check_level, crossing, crossing_interval, curve,
@@ -215,12 +215,12 @@ def run_key(job: dict) -> str:
 
 
 def figures_job(job: dict, progress=None) -> dict:
-    """One stress run in a worker: the validation's rollout (:func:`evaluation.validate._job`),
+    """One stress run in a worker: the validation's rollout (:func:`evaluation.validate.run_job`),
     reduced to its figures (:func:`run_figures`), written to ``job["save"]`` when given."""
-    from evaluation.validate import _job
+    from evaluation.validate import run_job
 
     f = job["figures"]
-    fig = _finite_or_none(run_figures(_job(job, progress), f["dt"], f["steps"], f["diameter"]))
+    fig = _finite_or_none(run_figures(run_job(job, progress), f["dt"], f["steps"], f["diameter"]))
     if job.get("save"):
         text = json.dumps({"format": RUN_FORMAT, "key": job["key"], "config": job["config"], "seed": job["seed"],
                            "figures": fig}, default=json_default)

@@ -59,11 +59,10 @@ CHECK_FIGURE = {"healthy_arrived": "healthy_arrived_fraction", "healthy_success"
                 "arrival_time": "first_arrival_time_s", "contacts": "nav_contacts_per_robot_minute",
                 "impact_speed": "nav_impact_speeds_m_s", "min_distance": "nav_min_distance_diameters",
                 "stuck": "nav_stuck_time_share", "tipped": "tipped_robots"}
-_HOW = {k: how for k, _, how in FIGURES}
 
 
 def run_figures(result: dict, dt: float, steps: int, diameter: float) -> dict:
-    """The stress figures of one PyBullet run (a :func:`evaluation.validate._job` result).
+    """The stress figures of one PyBullet run (a :func:`evaluation.validate.run_job` result).
 
     Healthy robots are those that never stop (``faults.stop_*``); one-way turners and pushed
     robots count as healthy, they can still arrive. ``first_arrival_time_s`` is the run length

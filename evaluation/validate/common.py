@@ -10,7 +10,13 @@ from pssim.errors import PssimError
 
 PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
 WORLDS = ("kinematic", "pybullet")
-_SERIES = ("polarization", "elongation", "centroid_distance")
+#: the report's format and version (``validation.json``)
+FORMAT = "pssim-validation"
+VERSION = 2
+#: what validate writes into its folder (``force`` removes these and nothing else)
+FILES = ("validation.json", "validation.md", "validation.png", "timeseries.csv", "report.html")
+#: the per-step series each run records (the timeseries file and figure)
+SERIES = ("polarization", "elongation", "centroid_distance")
 
 
 class ValidationError(PssimError, ValueError):
@@ -18,7 +24,7 @@ class ValidationError(PssimError, ValueError):
 
 
 # -- numbers in lines: rounded, never None ------------------------------------------------------
-def _num(x, digits: int = 3) -> str:
+def fmt_num(x, digits: int = 3) -> str:
     """A number for a verdict line: 3 significant digits, 'n/a' for a missing one."""
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "n/a"
@@ -33,7 +39,8 @@ def _num(x, digits: int = 3) -> str:
     return s if "e" not in s else f"{x:.{digits}e}"
 
 
-def _pct(x) -> str:
+def fmt_pct(x) -> str:
+    """A share as a whole percentage for a verdict line, 'n/a' for a missing one."""
     return "n/a" if x is None else f"{100 * float(x):.0f}%"
 
 

@@ -7,7 +7,7 @@ from typing import Callable
 
 import numpy as np
 
-from .common import FAIL, INCONCLUSIVE, PASS, _num
+from .common import FAIL, INCONCLUSIVE, PASS, fmt_num
 
 DEFAULT_TOLERANCES = {
     # twin vs PyBullet, paired by seed (absolute for polarization and success, relative otherwise)
@@ -33,7 +33,7 @@ BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 20240
 
 # -- statistics ------------------------------------------------------------------------------------
-def _stat(values: list) -> dict:
+def seed_stat(values: list) -> dict:
     """Mean, sample standard deviation (ddof=1; None below 2 values), median and range over seeds."""
     vals = [float(v) for v in values if v is not None and not isinstance(v, (list, dict))]
     if not vals:
@@ -74,7 +74,7 @@ def decide(lo: float, hi: float, low: float, high: float) -> str:
 
 # -- the verdicts ----------------------------------------------------------------------------------
 #: (check, label, tolerance, kind, unit): twin vs PyBullet on a per-seed figure
-_PAIRED = (
+PAIRED = (
     ("polarization_aligned", "polarization at t=100", "polarization", "absolute", ""),
     ("polarization_steady_mean", "polarization, steady window", "polarization", "absolute", ""),
     ("elongation_steady", "elongation, steady window", "elongation", "relative", ""),
@@ -83,7 +83,7 @@ _PAIRED = (
     ("mean_path_to_arrival", "path until arrival", "path", "relative", " m"),
     ("nav_mean_speed_m_s", "speed ratio PyBullet/twin", "speed_ratio", "ratio", " m/s"),
 )
-_ARRIVAL_KEYS = ("first_arrival_s", "mean_path_to_arrival")
+ARRIVAL_KEYS = ("first_arrival_s", "mean_path_to_arrival")
 
 
 def _values(runs: list[dict], key: str) -> list:
@@ -94,7 +94,7 @@ def _values(runs: list[dict], key: str) -> list:
     return out
 
 
-def _verdict(check, label, outcome, line_tail, *, tolerance, kind, twin=None, pybullet=None, statistic=None,
+def make_verdict(check, label, outcome, line_tail, *, tolerance, kind, twin=None, pybullet=None, statistic=None,
              interval=None, reason=None, n=0) -> dict:
     line = f"{outcome} {label}: {line_tail}"
     return {"check": check, "label": label, "outcome": outcome, "passed": outcome == PASS, "twin": twin,
@@ -114,20 +114,20 @@ def _paired_verdict(check, label, tol_key, kind, unit, twin_runs, pyb_runs, tol)
     p_mean = float(np.mean([b for b in p_all if b is not None])) if npb else None
     what = {"absolute": "difference", "relative": "relative difference", "ratio": "ratio"}[kind]
     low, high = (1 - t, 1 + t) if kind == "ratio" else (-t, t)
-    tol_text = f"1 ± {_num(t)}" if kind == "ratio" else f"±{_num(t)}"
+    tol_text = f"1 ± {fmt_num(t)}" if kind == "ratio" else f"±{fmt_num(t)}"
     common = dict(tolerance=t, kind=kind, twin=k_mean, pybullet=p_mean)
-    head = f"twin {_num(k_mean)}{unit if k_mean is not None else ''}, PyBullet {_num(p_mean)}{unit if p_mean is not None else ''}"
+    head = f"twin {fmt_num(k_mean)}{unit if k_mean is not None else ''}, PyBullet {fmt_num(p_mean)}{unit if p_mean is not None else ''}"
     if nk == 0 and npb == 0:
-        why = "nobody arrived in either world" if check in _ARRIVAL_KEYS else "not measured in either world"
-        return _verdict(check, label, INCONCLUSIVE, f"{why} ({n_seeds} seeds)", reason=why, n=0, **common)
+        why = "nobody arrived in either world" if check in ARRIVAL_KEYS else "not measured in either world"
+        return make_verdict(check, label, INCONCLUSIVE, f"{why} ({n_seeds} seeds)", reason=why, n=0, **common)
     if (nk >= MIN_SEEDS and npb == 0) or (npb >= MIN_SEEDS and nk == 0):
         missing = "PyBullet" if npb == 0 else "the twin"
-        why = (f"{'nobody arrived' if check in _ARRIVAL_KEYS else 'not measured'} in {missing} in any seed, "
+        why = (f"{'nobody arrived' if check in ARRIVAL_KEYS else 'not measured'} in {missing} in any seed, "
                f"the other world in {max(nk, npb)} of {n_seeds}")
-        return _verdict(check, label, FAIL, f"{head}; {why}", reason=why, n=0, **common)
+        return make_verdict(check, label, FAIL, f"{head}; {why}", reason=why, n=0, **common)
     if len(pairs) < MIN_SEEDS:
         why = f"too few seeds with both figures ({len(pairs)} < {MIN_SEEDS}) for a 95% interval"
-        return _verdict(check, label, INCONCLUSIVE, f"{head}; {why}", reason=why, n=len(pairs), **common)
+        return make_verdict(check, label, INCONCLUSIVE, f"{head}; {why}", reason=why, n=len(pairs), **common)
     k = np.array([a for a, _ in pairs])
     p = np.array([b for _, b in pairs])
     if kind == "absolute":
@@ -135,8 +135,8 @@ def _paired_verdict(check, label, tol_key, kind, unit, twin_runs, pyb_runs, tol)
         fn = lambda idx: p[idx].mean(axis=1) - k[idx].mean(axis=1)  # noqa: E731
     else:
         if not k.mean() > 0:
-            why = f"the twin's mean is {_num(float(k.mean()))}: no relative difference"
-            return _verdict(check, label, INCONCLUSIVE, f"{head}; {why}", reason=why, n=len(pairs), **common)
+            why = f"the twin's mean is {fmt_num(float(k.mean()))}: no relative difference"
+            return make_verdict(check, label, INCONCLUSIVE, f"{head}; {why}", reason=why, n=len(pairs), **common)
         off = 0.0 if kind == "ratio" else 1.0
         point = float(p.mean() / k.mean() - off)
 
@@ -147,10 +147,10 @@ def _paired_verdict(check, label, tol_key, kind, unit, twin_runs, pyb_runs, tol)
     lo, hi = bootstrap_interval(fn, len(pairs))
     outcome = decide(lo, hi, low, high)
     rel = {PASS: "within", FAIL: "outside", INCONCLUSIVE: "straddles"}[outcome]
-    tail = (f"{head}; {what} {_num(point)} (95% CI {_num(lo)} to {_num(hi)}, {len(pairs)} seeds) "
+    tail = (f"{head}; {what} {fmt_num(point)} (95% CI {fmt_num(lo)} to {fmt_num(hi)}, {len(pairs)} seeds) "
             f"{rel} {tol_text}")
-    return _verdict(check, label, outcome, tail, statistic=point, interval=(lo, hi), n=len(pairs),
-                    reason=None if outcome == PASS else f"{what} {_num(point)} against {tol_text}", **common)
+    return make_verdict(check, label, outcome, tail, statistic=point, interval=(lo, hi), n=len(pairs),
+                    reason=None if outcome == PASS else f"{what} {fmt_num(point)} against {tol_text}", **common)
 
 
 def _threshold_verdict(check, label, values, tol_value, *, at_most: bool, scale: float = 1.0, unit: str = "",
@@ -166,20 +166,20 @@ def _threshold_verdict(check, label, values, tol_value, *, at_most: bool, scale:
     low, high = (-math.inf, bound) if at_most else (bound, math.inf)
     common = dict(tolerance=tol_value, kind="at most" if at_most else "at least")
     seeds = [v for v in values if v is not None]
-    limit = f"{side} {_num(bound)}{unit}"
+    limit = f"{side} {fmt_num(bound)}{unit}"
     if len(seeds) < MIN_SEEDS:
         why = f"too few seeds ({len(seeds)} < {MIN_SEEDS}) for a 95% interval"
         if pooled is not None:
             cat = np.concatenate([np.asarray(v, dtype=np.float64) for v in seeds]) if seeds else np.zeros(0)
-            got = _num(pooled(cat)) + unit if cat.size else "no contact"
+            got = fmt_num(pooled(cat)) + unit if cat.size else "no contact"
         else:
-            got = _num(float(np.mean(seeds))) + unit if seeds else "n/a"
-        return _verdict(check, label, INCONCLUSIVE, f"{shown} {got}; {why} (limit {limit})", reason=why,
+            got = fmt_num(float(np.mean(seeds))) + unit if seeds else "n/a"
+        return make_verdict(check, label, INCONCLUSIVE, f"{shown} {got}; {why} (limit {limit})", reason=why,
                         n=len(seeds), **common)
     if pooled is not None:
         lists = [np.asarray(v, dtype=np.float64) for v in seeds]
         if not sum(a.size for a in lists):
-            return _verdict(check, label, PASS, f"{empty_passes or 'nothing measured'} ({len(seeds)} seeds, limit {limit})",
+            return make_verdict(check, label, PASS, f"{empty_passes or 'nothing measured'} ({len(seeds)} seeds, limit {limit})",
                             statistic=None, n=len(seeds), **common)
         point = pooled(np.concatenate(lists))
 
@@ -197,9 +197,9 @@ def _threshold_verdict(check, label, values, tol_value, *, at_most: bool, scale:
         resamples = BOOTSTRAP_RESAMPLES
     lo, hi = bootstrap_interval(fn, len(seeds), resamples=resamples)
     outcome = decide(lo, hi, low, high)
-    tail = (f"{shown} {_num(point)}{unit} (95% CI {_num(lo)} to {_num(hi)}, {len(seeds)} seeds), limit {limit}")
-    return _verdict(check, label, outcome, tail, pybullet=point, statistic=point, interval=(lo, hi), n=len(seeds),
-                    reason=None if outcome == PASS else f"{shown} {_num(point)}{unit} against {limit}", **common)
+    tail = (f"{shown} {fmt_num(point)}{unit} (95% CI {fmt_num(lo)} to {fmt_num(hi)}, {len(seeds)} seeds), limit {limit}")
+    return make_verdict(check, label, outcome, tail, pybullet=point, statistic=point, interval=(lo, hi), n=len(seeds),
+                    reason=None if outcome == PASS else f"{shown} {fmt_num(point)}{unit} against {limit}", **common)
 
 
 def verdicts(runs: dict[str, list[dict]], tol: dict, *, v: float, diameter: float) -> list[dict]:
@@ -212,7 +212,7 @@ def verdicts(runs: dict[str, list[dict]], tol: dict, *, v: float, diameter: floa
         diameter: the robot's body diameter, m (the minimum-distance limit is in diameters).
     """
     k, p = runs["kinematic"], runs["pybullet"]
-    out = [_paired_verdict(check, label, tk, kind, unit, k, p, tol) for check, label, tk, kind, unit in _PAIRED]
+    out = [_paired_verdict(check, label, tk, kind, unit, k, p, tol) for check, label, tk, kind, unit in PAIRED]
     out.append(_threshold_verdict("contacts_per_robot_minute", "robot-robot contacts per robot-minute, navigating",
                                   _values(p, "nav_contacts_per_robot_minute"), tol["contacts"], at_most=True))
     out.append(_threshold_verdict(
@@ -230,20 +230,20 @@ def verdicts(runs: dict[str, list[dict]], tol: dict, *, v: float, diameter: floa
     vals = [r for r in ratios if r is not None]
     if len(vals) < MIN_SEEDS:
         why = f"too few seeds ({len(vals)} < {MIN_SEEDS}) for a 95% interval"
-        got = _num(float(np.mean(vals))) if vals else "n/a"
-        vt = _verdict("turn_achieved_over_planned", "achieved / planned turn", INCONCLUSIVE,
-                      f"mean {got}; {why} (tolerance 1 ± {_num(tol['turn'])})", tolerance=tol["turn"], kind="ratio",
+        got = fmt_num(float(np.mean(vals))) if vals else "n/a"
+        vt = make_verdict("turn_achieved_over_planned", "achieved / planned turn", INCONCLUSIVE,
+                      f"mean {got}; {why} (tolerance 1 ± {fmt_num(tol['turn'])})", tolerance=tol["turn"], kind="ratio",
                       pybullet=float(np.mean(vals)) if vals else None, reason=why, n=len(vals))
     else:
         a = np.array(vals)
         lo, hi = bootstrap_interval(lambda idx: a[idx].mean(axis=1), len(vals))
         outcome = decide(lo, hi, 1 - tol["turn"], 1 + tol["turn"])
         rel = {PASS: "within", FAIL: "outside", INCONCLUSIVE: "straddles"}[outcome]
-        vt = _verdict("turn_achieved_over_planned", "achieved / planned turn", outcome,
-                      f"mean {_num(float(a.mean()))} (95% CI {_num(lo)} to {_num(hi)}, {len(vals)} seeds) {rel} "
-                      f"1 ± {_num(tol['turn'])}", tolerance=tol["turn"], kind="ratio", pybullet=float(a.mean()),
+        vt = make_verdict("turn_achieved_over_planned", "achieved / planned turn", outcome,
+                      f"mean {fmt_num(float(a.mean()))} (95% CI {fmt_num(lo)} to {fmt_num(hi)}, {len(vals)} seeds) {rel} "
+                      f"1 ± {fmt_num(tol['turn'])}", tolerance=tol["turn"], kind="ratio", pybullet=float(a.mean()),
                       statistic=float(a.mean()), interval=(lo, hi), n=len(vals),
-                      reason=None if outcome == PASS else f"ratio {_num(float(a.mean()))} against 1 ± {_num(tol['turn'])}")
+                      reason=None if outcome == PASS else f"ratio {fmt_num(float(a.mean()))} against 1 ± {fmt_num(tol['turn'])}")
     out.append(vt)
     out.append(_threshold_verdict("stuck_time_share", "robot time stuck (share)", _values(p, "nav_stuck_time_share"),
                                   tol["stuck"], at_most=True))
@@ -251,12 +251,12 @@ def verdicts(runs: dict[str, list[dict]], tol: dict, *, v: float, diameter: floa
     tipped = int(sum(x for x in tipped_vals if x is not None))
     measured = sum(x is not None for x in tipped_vals)
     if measured == 0:
-        out.append(_verdict("tipped_robots", "tipped robots", INCONCLUSIVE, "not measured", tolerance=tol["tipped"],
+        out.append(make_verdict("tipped_robots", "tipped robots", INCONCLUSIVE, "not measured", tolerance=tol["tipped"],
                             kind="count", reason="not measured"))
     else:
         outcome = PASS if tipped <= tol["tipped"] else FAIL
-        out.append(_verdict("tipped_robots", "tipped robots", outcome,
-                            f"{tipped} in {measured} seeds (allowed {_num(tol['tipped'])})", tolerance=tol["tipped"],
+        out.append(make_verdict("tipped_robots", "tipped robots", outcome,
+                            f"{tipped} in {measured} seeds (allowed {fmt_num(tol['tipped'])})", tolerance=tol["tipped"],
                             kind="count", pybullet=tipped, statistic=tipped, n=measured,
                             reason=None if outcome == PASS else f"{tipped} tipped"))
     return out

@@ -1,18 +1,26 @@
-"""What a validation writes: the plain-language paragraph, validation.md, timeseries.csv, validation.png."""
+"""What a validation writes: the plain-language paragraph, validation.md, timeseries.csv,
+validation.png, report.html and validation.json (:func:`write_validation`, the last step of
+:func:`evaluation.validate.validate`), and the tables and number formats :mod:`evaluation.report`
+shares."""
 
 from __future__ import annotations
 
+import json
+import logging
 import os
 from pathlib import Path
 
 import numpy as np
 
-from pssim.fileio import write_csv
+from pssim.fileio import atomic_write_text, json_default, write_csv
 
-from .common import _SERIES, FAIL, INCONCLUSIVE, PASS, WORLDS, _num, _pct
-from .verdicts import _ARRIVAL_KEYS, _PAIRED, MIN_SEEDS
+from .common import SERIES, FAIL, INCONCLUSIVE, PASS, WORLDS, fmt_num, fmt_pct
+from .verdicts import ARRIVAL_KEYS, PAIRED, MIN_SEEDS
 
-_COMPARED = (  # (key in summaries, label, unit)
+log = logging.getLogger(__name__)
+
+#: the figures compared between the worlds in the side-by-side table
+COMPARED = (  # (key in summaries, label, unit)
     ("polarization_aligned", "polarization at t=100", ""),
     ("polarization_steady_mean", "polarization, steady window mean", ""),
     ("elongation_steady", "elongation, steady-window median", ""),
@@ -25,7 +33,8 @@ _COMPARED = (  # (key in summaries, label, unit)
     ("mean_path_length", "mean path length, whole run", "m"),
     ("final_centroid_distance", "final centroid distance to target", "m"),
 )
-_PHYSICS = (
+#: the PyBullet-only figures (key, label), each reported over the navigation and the whole run
+PHYSICS_FIGURES = (
     ("contacts_per_robot_minute", "robot-robot contacts per robot-minute"),
     ("impact_speed_median_m_s", "impact speed, median (m/s)"),
     ("impact_speed_p95_m_s", "impact speed, 95th percentile (m/s)"),
@@ -81,8 +90,8 @@ def explain(report: dict) -> str:
     if contacts_fail:
         c = pmean("nav_contacts_per_robot_minute")
         imp = by.get("impact_speed_p95", {}).get("statistic")
-        contact_text = (f"robots touched each other {_num(c)} times per robot-minute while navigating"
-                        + (f", at up to {_num(imp)} m/s (95th percentile)" if imp is not None else "")
+        contact_text = (f"robots touched each other {fmt_num(c)} times per robot-minute while navigating"
+                        + (f", at up to {fmt_num(imp)} m/s (95th percentile)" if imp is not None else "")
                         + ": the twin's point agents pass through one another, robots cannot")
     # a turn larger than planned cannot come from pushing: the robot model is off; a smaller one
     # with failing contacts is most likely the pushing
@@ -115,14 +124,14 @@ def explain(report: dict) -> str:
         causes.append(f"the robots drove at {ratio_v:.0%} of the twin's speed"
                       + (" (pushing in contacts)" if contacts_fail else " (motor effort, slip or crowding)"))
     if out("stuck_time_share") == FAIL:
-        causes.append(f"robots spent {_pct(pmean('nav_stuck_time_share'))} of the navigation stuck")
+        causes.append(f"robots spent {fmt_pct(pmean('nav_stuck_time_share'))} of the navigation stuck")
     if out("tipped_robots") == FAIL:
         causes.append(f"{by['tipped_robots'].get('pybullet')} robots tipped over")
     if causes:
         parts.append("Dominant cause: " + causes[0] + ".")
         if len(causes) > 1:
             parts.append("Also: " + "; ".join(causes[1:]) + ".")
-    nobody = all(by.get(c, {}).get("reason") == "nobody arrived in either world" for c in _ARRIVAL_KEYS)
+    nobody = all(by.get(c, {}).get("reason") == "nobody arrived in either world" for c in ARRIVAL_KEYS)
     if nobody:
         sc = report["scenario"]
         need = report.get("scenario_notes", {}).get("twin_needs_steps")
@@ -132,7 +141,7 @@ def explain(report: dict) -> str:
     if n_seeds < MIN_SEEDS:
         parts.append(f"With {n_seeds} seed{'s' if n_seeds != 1 else ''} there is no 95% interval (at least "
                      f"{MIN_SEEDS} are needed), so most checks are INCONCLUSIVE; run more seeds.")
-    swarm = [c for c, *_ in _PAIRED if c != "nav_mean_speed_m_s"]
+    swarm = [c for c, *_ in PAIRED if c != "nav_mean_speed_m_s"]
     held = [by[c]["label"] for c in swarm if out(c) == PASS]
     failed = [by[c]["label"] for c in swarm if out(c) == FAIL]
     open_ = [by[c]["label"] for c in swarm if out(c) == INCONCLUSIVE]
@@ -144,8 +153,8 @@ def explain(report: dict) -> str:
         parts.append("Undecided (the interval straddles the tolerance, or not measurable): " + ", ".join(open_) + ".")
     if not causes and outcome == PASS:
         parts.append(f"The {name} executes the policy as the twin does: commands beyond the wheel limit "
-                     f"{_pct(sat)}, speed {_pct(ratio_v)} of the twin's, contacts "
-                     f"{_num(pmean('nav_contacts_per_robot_minute'))} per robot-minute while navigating.")
+                     f"{fmt_pct(sat)}, speed {fmt_pct(ratio_v)} of the twin's, contacts "
+                     f"{fmt_num(pmean('nav_contacts_per_robot_minute'))} per robot-minute while navigating.")
     if report.get("scenario_notes", {}).get("short_run"):
         parts.append("Run length: " + report["scenario_notes"]["short_run"] + ".")
     if report.get("scenario_notes", {}).get("effective_track"):
@@ -154,13 +163,14 @@ def explain(report: dict) -> str:
 
 
 # -- files -------------------------------------------------------------------------------------------
-def _fmt(st: dict, unit: str = "") -> str:
+def fmt_stat(st: dict, unit: str = "") -> str:
+    """A table cell of a :func:`~evaluation.validate.verdicts.seed_stat`: mean ± sd (median, range), 'n/a' when empty."""
     if st is None or st.get("mean") is None:
         return "n/a"
     u = f" {unit}" if unit else ""
     if st.get("std") is None:
-        return f"{_num(st['mean'], 4)}{u} (1 seed)"
-    return f"{_num(st['mean'], 4)} ± {_num(st['std'], 2)}{u} (median {_num(st['median'])}, {_num(st['min'])}-{_num(st['max'])})"
+        return f"{fmt_num(st['mean'], 4)}{u} (1 seed)"
+    return f"{fmt_num(st['mean'], 4)} ± {fmt_num(st['std'], 2)}{u} (median {fmt_num(st['median'])}, {fmt_num(st['min'])}-{fmt_num(st['max'])})"
 
 
 def _perturbation_lines(report: dict) -> list[str]:
@@ -209,19 +219,19 @@ def markdown_report(report: dict) -> str:
         lines += [f"- {ln}" for ln in cal.get("lines", [])]
     lines += ["", "## Side by side (mean ± sample sd over seeds, median and range)", "",
               "| metric | point agents | PyBullet |", "|---|---|---|"]
-    for key, label, unit in _COMPARED:
-        lines.append(f"| {label} | {_fmt(agg['kinematic'].get(key), unit)} | {_fmt(agg['pybullet'].get(key), unit)} |")
-    lines.append(f"| mean forward speed, navigating | {_fmt(agg['kinematic'].get('nav_mean_speed_m_s'), 'm/s')} | "
-                 f"{_fmt(agg['pybullet'].get('nav_mean_speed_m_s'), 'm/s')} |")
+    for key, label, unit in COMPARED:
+        lines.append(f"| {label} | {fmt_stat(agg['kinematic'].get(key), unit)} | {fmt_stat(agg['pybullet'].get(key), unit)} |")
+    lines.append(f"| mean forward speed, navigating | {fmt_stat(agg['kinematic'].get('nav_mean_speed_m_s'), 'm/s')} | "
+                 f"{fmt_stat(agg['pybullet'].get('nav_mean_speed_m_s'), 'm/s')} |")
     lines.append(f"| closest pair, 5th percentile, navigating | "
-                 f"{_fmt(agg['kinematic'].get('nav_min_centre_distance_p5_m'), 'm')} | "
-                 f"{_fmt(agg['pybullet'].get('nav_min_centre_distance_p5_m'), 'm')} |")
+                 f"{fmt_stat(agg['kinematic'].get('nav_min_centre_distance_p5_m'), 'm')} | "
+                 f"{fmt_stat(agg['pybullet'].get('nav_min_centre_distance_p5_m'), 'm')} |")
     lines += ["", "## Physics only", "",
               "| metric | PyBullet, navigation (until the first arrival) | PyBullet, whole run |", "|---|---|---|"]
-    for key, label in _PHYSICS:
-        lines.append(f"| {label} | {_fmt(agg['pybullet'].get('nav_' + key))} | {_fmt(agg['pybullet'].get(key))} |")
-    lines.append(f"| wall time per seed, s | | {_fmt(agg['pybullet'].get('wall_s'))} |")
-    lines += ["", "Tolerances: " + ", ".join(f"{k} {_num(v)}" for k, v in report["tolerances"].items()) + "."]
+    for key, label in PHYSICS_FIGURES:
+        lines.append(f"| {label} | {fmt_stat(agg['pybullet'].get('nav_' + key))} | {fmt_stat(agg['pybullet'].get(key))} |")
+    lines.append(f"| wall time per seed, s | | {fmt_stat(agg['pybullet'].get('wall_s'))} |")
+    lines += ["", "Tolerances: " + ", ".join(f"{k} {fmt_num(v)}" for k, v in report["tolerances"].items()) + "."]
     if report["prepared_changes"]:
         lines += ["", "## Changes made to load the URDF (a prepared copy; the file itself is untouched)", ""]
         lines += [f"- {c}" for c in report["prepared_changes"]]
@@ -235,11 +245,12 @@ def markdown_report(report: dict) -> str:
     return "\n".join(lines)
 
 
-def _write_csv(path: Path, means: dict, dt: float) -> None:
+def write_timeseries_csv(path: Path, means: dict, dt: float) -> None:
+    """timeseries.csv: per step, each world's mean over seeds of every :data:`SERIES`."""
     n = len(means["kinematic"]["polarization"])
-    write_csv(path, ([i, f"{i * dt:.6g}"] + [f"{means[wld][k][i]:.6g}" for wld in WORLDS for k in _SERIES]
+    write_csv(path, ([i, f"{i * dt:.6g}"] + [f"{means[wld][k][i]:.6g}" for wld in WORLDS for k in SERIES]
                      for i in range(n)),
-              ["step", "time_s"] + [f"{wld}_{k}" for wld in WORLDS for k in _SERIES])
+              ["step", "time_s"] + [f"{wld}_{k}" for wld in WORLDS for k in SERIES])
 
 
 def _median_or_none(values) -> float | None:
@@ -247,7 +258,9 @@ def _median_or_none(values) -> float | None:
     return float(np.median(vals)) if vals else None
 
 
-def _write_png(path: Path, series: dict, runs: dict, dt: float, name: str) -> None:
+def write_timeseries_png(path: Path, series: dict, runs: dict, dt: float, name: str) -> None:
+    """validation.png: both worlds' series over time (every seed and the mean), arrivals and the
+    twin's steady window marked (needs matplotlib: ImportError without it)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -259,7 +272,7 @@ def _write_png(path: Path, series: dict, runs: dict, dt: float, name: str) -> No
     windows = [s.get("steady_window") for s in runs["kinematic"] if s.get("steady_window")]
     steady = (float(np.median([w[0] for w in windows])) * dt, float(np.median([w[1] for w in windows])) * dt) \
         if windows else None
-    for ax, key, ylabel in zip(axes, _SERIES, ("polarization", "elongation ratio", "centroid distance to target (m)")):
+    for ax, key, ylabel in zip(axes, SERIES, ("polarization", "elongation ratio", "centroid distance to target (m)")):
         if steady is not None:
             ax.axvspan(*steady, color="0.85", alpha=0.6, lw=0, label="steady window (twin, median)")
         for w in WORLDS:
@@ -284,3 +297,31 @@ def _write_png(path: Path, series: dict, runs: dict, dt: float, name: str) -> No
     fig.savefig(tmp, dpi=110)
     plt.close(fig)
     os.replace(tmp, path)
+
+
+def write_validation(report: dict, out: Path, series: dict, video=None) -> dict:
+    """Write a judged report's files into the prepared folder ``out`` (:data:`~evaluation.validate.common.FILES`):
+    timeseries.csv and validation.png from ``series`` (:func:`evaluation.validate.judge.series_of`),
+    validation.md, report.html (with ``video``) and, last, validation.json. Fills and returns
+    ``report["files"]`` (no "png" without matplotlib)."""
+    dt, name = report["scenario"]["dt"], report["robot"]["name"]
+    files = {"json": out / "validation.json", "markdown": out / "validation.md",
+             "png": out / "validation.png", "csv": out / "timeseries.csv"}
+    report["files"] = {k: str(v) for k, v in files.items()}
+    means = {w: {k: np.mean(np.array(series[w][k]), axis=0) for k in SERIES} for w in WORLDS}
+    write_timeseries_csv(files["csv"], means, dt)
+    try:
+        write_timeseries_png(files["png"], series, report["runs"], dt, name)
+    except ImportError:  # matplotlib is optional
+        log.warning("matplotlib is not installed: no validation.png")
+        report["files"].pop("png")
+    atomic_write_text(files["markdown"], markdown_report(report))
+    from ..report import write_validation_report  # noqa: PLC0415
+
+    report["files"]["html"] = str(write_validation_report(report, out, png=report["files"].get("png"), video=video))
+    atomic_write_text(files["json"], json.dumps(report, indent=1, default=json_default) + "\n")
+    return report["files"]
+
+
+__all__ = ["COMPARED", "PHYSICS_FIGURES", "explain", "markdown_report", "fmt_stat", "write_timeseries_csv",
+           "write_timeseries_png", "write_validation"]
