@@ -18,4 +18,14 @@ This package may import the core (``pssim``); the core never imports it.
 from .errors import RobotError
 from .spec import RobotSpec, inspect_urdf, resolve_robot, shipped_robots
 
-__all__ = ["RobotError", "RobotSpec", "inspect_urdf", "resolve_robot", "shipped_robots"]
+
+def require_physics() -> None:
+    """Import what the PyBullet features need (lxml, yourdfpy, pybullet: the ``physics`` extra);
+    raises the ImportError of the first one missing (its ``name`` says which)."""
+    import lxml  # noqa: F401, PLC0415
+    import yourdfpy  # noqa: F401, PLC0415
+
+    from ._pb import pb  # noqa: F401, PLC0415  (pybullet, without its banner)
+
+
+__all__ = ["RobotError", "RobotSpec", "inspect_urdf", "resolve_robot", "shipped_robots", "require_physics"]

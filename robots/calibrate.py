@@ -55,7 +55,7 @@ import numpy as np
 
 from .errors import RobotError
 from .physics import PHYSICS_VERSION, PhysicsConfig
-from .spec import RobotSpec, load_robot, resolve_robot, shipped_robots
+from .spec import RobotSpec, load_robot, resolve_robot
 
 log = logging.getLogger(__name__)
 
@@ -493,27 +493,18 @@ def _measure(spec: RobotSpec, physics: PhysicsConfig, v: float, dt: float, dur: 
     try:
         world.reset(0)
         cid = world.client
-        if not hasattr(world, "_v") or np.shape(world._v) != (n,):
-            raise RobotError("robots.world.PyBulletWorld has no per-robot speed command (_v): cannot spin in place")
+        if np.shape(world.speed_command) != (n,):
+            raise RobotError("robots.world.PyBulletWorld has no per-robot speed command: cannot spin in place")
         # the robots on a circle _SEPARATION apart or more, at evenly spaced headings (offset so
         # that none is axis-aligned: the drift depends on the heading)
         ring = _SEPARATION / (2 * math.sin(math.pi / n)) + 1.0
-        for k, body in enumerate(world.body_ids):
-            pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
-            a = 2 * math.pi * k / n
-            yaw = a + math.pi / (2 * n)
-            origin = np.array([ring * math.cos(a), ring * math.sin(a)])
-            # the base's centre of mass sits off the root origin: place the root origin
-            q = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
-            R = np.array(pb.getMatrixFromQuaternion(q)).reshape(3, 3)
-            com = np.array([*origin, 0.0]) + R @ world._local_pos
-            pb.resetBasePositionAndOrientation(body, [com[0], com[1], pos[2]], q, physicsClientId=cid)
-        world._obs = world._read()
-        world._sent[:] = np.nan
+        angles = [2 * math.pi * k / n for k in range(n)]
+        world.place_robots([(ring * math.cos(a), ring * math.sin(a)) for a in angles],
+                           [a + math.pi / (2 * n) for a in angles])
         world.apply_turns(np.zeros(n))
         world.command = None
-        left, right = list(world._left), list(world._right)
-        signs = np.asarray(world._signs, dtype=float)
+        left, right = world.wheel_joints
+        signs = world.wheel_signs
         nl = len(left)
         joints = left + right
         ground = world.ground_id
@@ -522,7 +513,7 @@ def _measure(spec: RobotSpec, physics: PhysicsConfig, v: float, dt: float, dur: 
         def sample():
             """(n, 2) axle midpoints, (n,) headings, (n,) mean left / right wheel angles."""
             mids, heads, phl, phr = np.empty((n, 2)), np.empty(n), np.empty(n), np.empty(n)
-            obs = world._obs
+            obs = world.observe()
             for i, body in enumerate(world.body_ids):
                 ls = pb.getLinkStates(body, joints, physicsClientId=cid)
                 pts = np.array([s[4][:2] for s in ls])
@@ -550,10 +541,10 @@ def _measure(spec: RobotSpec, physics: PhysicsConfig, v: float, dt: float, dur: 
         settle = max(0, round(dur["settle_s"] / dt))
         segs = []
         for seg in _segments(spec, v, dt, dur):
-            world._v[:] = seg["v"]
+            world.set_speed_command(seg["v"])
             world.apply_turns(np.full(n, seg["turn"]))
             planned_per_period = float(world.command.planned_turn_rad[0])
-            cmd = world._sent.copy() * signs  # (n, joints) forward wheel speed commanded, rad/s
+            cmd = world.wheel_commands  # (n, joints) forward wheel speed commanded, rad/s
             cmd_l, cmd_r = cmd[:, :nl].mean(axis=1), cmd[:, nl:].mean(axis=1)
             for _ in range(settle):
                 world.step()
@@ -875,8 +866,3 @@ def _plain(x):
     if isinstance(x, np.bool_):
         return bool(x)
     return x
-
-
-def shipped_names() -> list[str]:
-    """The shipped robots' names (for the CLI's help)."""
-    return list(shipped_robots())

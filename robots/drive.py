@@ -28,7 +28,7 @@ SATURATION_MODES = ("curvature", "clip")
 
 
 @njit(cache=True)
-def _wheel_speeds_into(v, turn_rad, T, r_left, r_right, track, max_wheel_speed, clip, wl, wr, saturated, planned):
+def wheel_speeds_into(v, turn_rad, T, r_left, r_right, track, max_wheel_speed, clip, wl, wr, saturated, planned):
     """:func:`wheel_speeds` into preallocated (N,) arrays (v: (N,) speeds; r_left, r_right: the
     sides' wheel radii). The world calls it every control period; a numba loop costs a few
     microseconds where a dozen numpy calls on (N,) arrays cost about 15."""
@@ -92,8 +92,8 @@ def wheel_speeds(v: float | np.ndarray, turn_rad: np.ndarray, T: float, wheel_ra
     wl, wr, planned = np.empty(n), np.empty(n), np.empty(n)
     saturated = np.empty(n, dtype=np.bool_)
     r_left, r_right = _radii(wheel_radius)
-    _wheel_speeds_into(speed, flat, float(T), r_left, r_right, float(track), float(max_wheel_speed),
-                       mode == "clip", wl, wr, saturated, planned)
+    wheel_speeds_into(speed, flat, float(T), r_left, r_right, float(track), float(max_wheel_speed),
+                      mode == "clip", wl, wr, saturated, planned)
     return wl.reshape(shape), wr.reshape(shape), saturated.reshape(shape), planned.reshape(shape)
 
 

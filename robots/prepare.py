@@ -33,7 +33,7 @@ from pathlib import Path
 from lxml import etree
 
 from .errors import RobotError
-from .urdf_io import find_package, read_urdf, resolve_mesh  # noqa: F401 (re-exported)
+from .urdf_io import read_urdf, resolve_mesh
 
 log = logging.getLogger(__name__)
 

@@ -42,11 +42,12 @@ from pssim.arena import Arena
 from pssim.config import ActuationConfig, ArenaConfig, FaultConfig, ScenarioConfig
 from pssim.faults import make_actuation, make_faults
 from pssim.perception import Perception
-from pssim.world import Observation, World, as_seed_sequence, initial_state, target_at
+from pssim.model import initial_state, target_at
+from pssim.world import Observation, World, as_seed_sequence
 
 from ._pb import pb
 from .actuation import body_masses, perturb_wheels, push_forces, vary_bodies
-from .drive import _wheel_speeds_into
+from .drive import wheel_speeds_into
 from .arena import build_arena_bodies
 from .errors import RobotError, SimulationError
 from .monitors import DriveCommand, Monitor, default_monitors, summarize
@@ -419,9 +420,9 @@ class PyBulletWorld(World):
         saturated = np.empty(n, dtype=np.bool_)
         flt, act = self.faults, self.actuation
         drive_turn = turn_rad if flt is None else flt.turns(turn_rad, self.t)
-        _wheel_speeds_into(self._v, drive_turn, float(self.scenario.dt), float(sp.wheel_radius_left_m),
-                           float(sp.wheel_radius_right_m), float(sp.effective_track_m), float(sp.max_wheel_speed),
-                           self.physics.saturation == "clip", wl, wr, saturated, planned)
+        wheel_speeds_into(self._v, drive_turn, float(self.scenario.dt), float(sp.wheel_radius_left_m),
+                          float(sp.wheel_radius_right_m), float(sp.effective_track_m), float(sp.max_wheel_speed),
+                          self.physics.saturation == "clip", wl, wr, saturated, planned)
         if act is not None:
             perturb_wheels(wl, wr, act.gain_noise(self.t), act.speed_factor(self.t), act.radius_factor,
                            float(sp.max_wheel_speed))
@@ -544,6 +545,49 @@ class PyBulletWorld(World):
                 i, j = idx[a], idx[b]
                 pairs.add((i, j) if i < j else (j, i))
         return pairs
+
+    # -- per-robot speed and wheel state (robots.calibrate drives single robots through these) --
+    @property
+    def speed_command(self) -> np.ndarray:
+        """Each robot's forward speed command, m/s, shape (N,): a copy (the scenario's v until set)."""
+        return self._v.copy()
+
+    def set_speed_command(self, v) -> None:
+        """Set the robots' forward speed command, m/s (a number or an (N,) array); the next
+        :meth:`apply_turns` uses it."""
+        self._v[:] = v
+
+    @property
+    def wheel_joints(self) -> tuple[list[int], list[int]]:
+        """(left, right) wheel joint indices, the same in every body."""
+        return list(self._left), list(self._right)
+
+    @property
+    def wheel_signs(self) -> np.ndarray:
+        """+1 or -1 per wheel joint (the left joints, then the right): a joint's angle or velocity
+        times its sign is the wheel's forward one. A copy."""
+        return self._signs.copy()
+
+    @property
+    def wheel_commands(self) -> np.ndarray:
+        """(N, wheel joints) forward wheel speed last commanded, rad/s (left joints, then right;
+        NaN before a robot's first command)."""
+        return self._sent * self._signs
+
+    def place_robots(self, xy, yaw) -> None:
+        """Teleport robot i's root origin to ``xy[i]`` (metres, at its present height), heading
+        ``yaw[i]`` (radians). The observation is read again and the wheel targets last sent are
+        forgotten, so the next :meth:`apply_turns` commands every robot."""
+        cid = self.client
+        for i, body in enumerate(self.body_ids):
+            pos, _ = pb.getBasePositionAndOrientation(body, physicsClientId=cid)
+            # the base's centre of mass sits off the root origin: PyBullet places the former
+            q = pb.getQuaternionFromEuler([0.0, 0.0, float(yaw[i])])
+            R = np.array(pb.getMatrixFromQuaternion(q)).reshape(3, 3)
+            com = np.array([float(xy[i][0]), float(xy[i][1]), 0.0]) + R @ self._local_pos
+            pb.resetBasePositionAndOrientation(body, [com[0], com[1], pos[2]], q, physicsClientId=cid)
+        self._obs = self._read()
+        self._sent[:] = np.nan
 
     @property
     def footprint_radius(self) -> float:

@@ -10,7 +10,7 @@ from typing import Any
 from ..fileio import json_default
 
 
-def _number(name: str, cast, ok, must: str, kind: str):
+def checked_number(name: str, cast, ok, must: str, kind: str):
     """argparse type: ``cast(text)`` accepted when ``ok(value)``, else one line naming the option."""
     def conv(text: str):
         try:
@@ -25,12 +25,12 @@ def _number(name: str, cast, ok, must: str, kind: str):
 
 def positive_int(name: str):
     """argparse type: an integer >= 1."""
-    return _number(name, int, lambda v: v >= 1, ">= 1", "an integer")
+    return checked_number(name, int, lambda v: v >= 1, ">= 1", "an integer")
 
 
 def nonneg_int(name: str):
     """argparse type: an integer >= 0."""
-    return _number(name, int, lambda v: v >= 0, ">= 0", "an integer")
+    return checked_number(name, int, lambda v: v >= 0, ">= 0", "an integer")
 
 
 #: the largest seed an option takes (numpy's legacy generators and many tools take 32 bits)
@@ -39,17 +39,17 @@ MAX_SEED = 2**32 - 1
 
 def seed_int(name: str):
     """argparse type: a seed, an integer in [0, 2**32 - 1] (numpy refuses negative seeds)."""
-    return _number(name, int, lambda v: 0 <= v <= MAX_SEED, f"an integer in [0, {MAX_SEED}]", "an integer")
+    return checked_number(name, int, lambda v: 0 <= v <= MAX_SEED, f"an integer in [0, {MAX_SEED}]", "an integer")
 
 
 def positive_float(name: str):
     """argparse type: a finite number > 0 (a period, a speed, a length)."""
-    return _number(name, float, lambda v: 0 < v < math.inf, "a finite number > 0", "a number")
+    return checked_number(name, float, lambda v: 0 < v < math.inf, "a finite number > 0", "a number")
 
 
 def nonneg_float(name: str):
     """argparse type: a finite number >= 0."""
-    return _number(name, float, lambda v: 0 <= v < math.inf, "a finite number >= 0", "a number")
+    return checked_number(name, float, lambda v: 0 <= v < math.inf, "a finite number >= 0", "a number")
 
 
 def emit_json(obj: Any) -> None:
@@ -61,7 +61,7 @@ def emit_json(obj: Any) -> None:
 #: fast path, and the robots layer's kernels for the PyBullet commands
 _FAST_KERNELS = (("pssim.fast.episode", "episode_loop"), ("pssim.fast.decide", "decide"),
                  ("pssim.fast.measure", "measure_step"), ("pssim.fast.rollout", "rollout_loop"))
-_ROBOT_KERNELS = (("robots.drive", "_wheel_speeds_into"), ("robots.world", "_read_poses"))
+_ROBOT_KERNELS = (("robots.drive", "wheel_speeds_into"), ("robots.world", "_read_poses"))
 _COMPILING = {"train": _FAST_KERNELS[:1], "evaluate": _FAST_KERNELS[1:], "rank": _FAST_KERNELS[1:],
               "experiment": _FAST_KERNELS, "bench": _FAST_KERNELS,
               "validate": _FAST_KERNELS[1:] + _ROBOT_KERNELS, "render": _FAST_KERNELS[1:] + _ROBOT_KERNELS,

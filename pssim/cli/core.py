@@ -226,14 +226,9 @@ def cmd_train(args) -> int:
                     backend="interface" if world is not None else args.backend, command=_command_line(),
                     progress=not args.no_progress, scheduler=args.scheduler, world=world, init=init,
                     accept_config=args.accept_config)
-    try:  # learning curves of every run, where matplotlib is installed
-        from evaluation.figures import plot_training
-    except ImportError:
-        pass
-    else:
-        out = Path(args.out)
-        plot_training(sorted(out.glob("run_*/log.csv")), out / "training.png")
-        summary["training_png"] = str(out / "training.png")
+    png = _training_figure(Path(args.out))
+    if png is not None:
+        summary["training_png"] = png
     if limits is not None:
         summary["robot_limits"] = limits
         from ..fileio import atomic_write_text, json_default
@@ -253,6 +248,17 @@ def cmd_train(args) -> int:
             print(f"  run {r['run']:3d}: entropy {r['entropy']:.3f}  certainty {r['certainty']:.3f}  "
                   f"deterministic rows {r['deterministic_rows']}  {Path(args.out) / r['policy']}")
     return 0
+
+
+def _training_figure(out: Path) -> str | None:
+    """``training.png`` (the learning curves of every run in ``out``) where matplotlib is
+    installed: its path, else None."""
+    try:
+        from evaluation.figures import plot_training
+    except ImportError:
+        return None
+    plot_training(sorted(out.glob("run_*/log.csv")), out / "training.png")
+    return str(out / "training.png")
 
 
 # -- evaluate -----------------------------------------------------------------------------

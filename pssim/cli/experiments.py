@@ -21,7 +21,7 @@ import argparse
 from typing import Any
 from pathlib import Path
 
-from .common import DEFAULT_FIRST_SEED, _number, add_workers_option, emit_json, seed_int, nonneg_float as _nonneg_float, positive_int as _pos_int
+from .common import DEFAULT_FIRST_SEED, checked_number, add_workers_option, emit_json, seed_int, nonneg_float as _nonneg_float, positive_int as _pos_int
 from ..config import ConfigError, load_preset
 from ..errors import PssimError
 
@@ -201,11 +201,11 @@ def register(sub) -> None:
                         help="queue or convergence: PS, a target seeker and Vicsek over w on the same seeds "
                              "(elongation, longitudinal order, circling)")
     # ranges checked by argparse, before the experiments' import compiles a kernel (one line on bad input)
-    e.add_argument("--w", type=_number("--w", float, lambda v: 0 <= v <= 1, "in [0, 1]", "a number"), nargs="+",
+    e.add_argument("--w", type=checked_number("--w", float, lambda v: 0 <= v <= 1, "in [0, 1]", "a number"), nargs="+",
                    default=[0.0, 0.1, 0.25, 0.5, 0.75, 1.0],
                    help="Vicsek target weights, each in [0, 1] (default 0 0.1 0.25 0.5 0.75 1)")
     e.add_argument("--seeker-theta-max", default=35.0,
-                   type=_number("--seeker-theta-max", float, lambda v: 0 < v <= 180, "in (0, 180]", "a number"),
+                   type=checked_number("--seeker-theta-max", float, lambda v: 0 < v <= 180, "in (0, 180]", "a number"),
                    help="the target seeker's largest turn per step, degrees, in (0, 180] (default 35)")
     e.add_argument("--noise-width", type=_nonneg_float("--noise-width"), default=10.0,
                    help="Vicsek uniform direction-noise width eta_v, degrees (default 10)")

@@ -19,11 +19,12 @@ class _MissingDependency(PssimError):
     pass
 
 
-def _need_physics():
+def need_physics() -> None:
+    """Refuse, in one line, a command that needs the physics extra when it is not installed."""
     try:
-        import lxml  # noqa: F401
-        import yourdfpy  # noqa: F401
-        from robots._pb import pb  # noqa: F401  (pybullet, without its banner)
+        from robots import require_physics
+
+        require_physics()
     except ImportError as exc:
         raise _MissingDependency(f"this command needs the physics extra ({exc.name} is missing): "
                                  "pip install 'pssim[physics]'") from None
@@ -53,7 +54,7 @@ def _default_v(spec) -> float:
 
 
 def _cmd_list(args) -> int:
-    _need_physics()
+    need_physics()
     from robots.spec import load_robot, shipped_robots
 
     rows = []
@@ -75,7 +76,7 @@ def _cmd_list(args) -> int:
 
 
 def _cmd_inspect(args) -> int:
-    _need_physics()
+    need_physics()
     from robots.prepare import prepare_urdf
     from robots.spec import load_robot, resolve_robot
 
@@ -144,7 +145,7 @@ def _cmd_inspect(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    _need_physics()
+    need_physics()
     from robots.calibrate import DEFAULT_TOLERANCES, calibrate
     from robots.physics import PhysicsConfig
 
@@ -276,7 +277,7 @@ def _validate_settings(args) -> dict:
 
 
 def _cmd_validate(args) -> int:
-    _need_physics()
+    need_physics()
     from evaluation.validate import validate
 
     from ..policy import load_policy

@@ -11,7 +11,7 @@ from .core import add_scheduler_option
 
 
 def _cmd_stress(args) -> int:
-    from .robots import _need_physics
+    from .robots import need_physics
 
     from evaluation.stress.suite import load_suite, suites_text
 
@@ -22,7 +22,7 @@ def _cmd_stress(args) -> int:
         raise PssimError("stress needs --out DIR (or --show-suite NAME)")
     if args.quick and args.suite not in (None, "quick"):
         raise PssimError(f"--quick runs the quick suite; it cannot be combined with --suite {args.suite}")
-    _need_physics()
+    need_physics()
     from evaluation.stress import stress
 
     from ..policy import load_policy
