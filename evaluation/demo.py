@@ -26,7 +26,8 @@ from typing import Any
 
 from pssim.fileio import prepare_output_dir
 from pssim.errors import PssimError
-from pssim.policy import Policy, atomic_write_text, load_policy
+from pssim.fileio import atomic_write_text
+from pssim.policy import Policy, load_policy
 
 from .render.runs import RenderOptions, render_pybullet
 

@@ -26,7 +26,8 @@ from pssim.errors import PssimError
 from pssim.fileio import prepare_output_dir, write_csv
 from pssim.kinematic import KinematicWorld
 from pssim.perception import make_perception
-from pssim.policy import Policy, atomic_write_text
+from pssim.fileio import atomic_write_text
+from pssim.policy import Policy
 from pssim.rollout import RolloutResult, rollout
 from pssim.runner import run_jobs
 

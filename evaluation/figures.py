@@ -15,7 +15,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from pssim.policy import Policy, action_turns_deg, state_name  # noqa: E402
+from pssim.model import action_turns_deg  # noqa: E402
+from pssim.policy import Policy, state_name  # noqa: E402
 
 
 def _median_or_none(values) -> float | None:

@@ -51,6 +51,7 @@ import numpy as np
 from . import __version__
 from .errors import PssimError
 from .fileio import atomic_write_text, prepare_output_dir, write_csv
+from .model import action_turns_deg
 from .policy import Policy, state_name
 
 #: format -> the one file it writes
@@ -119,7 +120,7 @@ def c_header(policy: Policy, *, source: str | None = None, thresholds: np.ndarra
     T = integer_thresholds(policy.H) if thresholds is None else np.asarray(thresholds)
     if T.shape != (9, m):
         raise ExportError(f"thresholds must have shape (9, {m}), got {T.shape}")
-    turns_deg = (np.arange(m) - (m - 1) / 2) * policy.dtheta_deg
+    turns_deg = action_turns_deg(m, policy.dtheta_deg)
     deg_int = [int(round(float(t))) for t in turns_deg]
     deg_exact = all(abs(d - float(t)) < 1e-9 for d, t in zip(deg_int, turns_deg))
     mrad = [int(round(math.radians(float(t)) * 1000.0)) for t in turns_deg]

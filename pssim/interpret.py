@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from .metrics import average_certainty, average_entropy, probability_table, row_entropies
-from .policy import Policy, action_turns_deg, state_name
+from .model import action_turns_deg, average_certainty, average_entropy, probability_table, row_entropies
+from .policy import Policy, state_name
 
 CONFLICT_STATES = (2, 6)
 DETERMINISTIC_P = 0.95

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import ScenarioConfig
-from .model.motion import initial_state, target_at  # noqa: F401  (the start state and target of every world)
 
 
 @dataclass(frozen=True)
@@ -63,7 +62,7 @@ class World(abc.ABC):
 
     @abc.abstractmethod
     def reset(self, seed: int | np.random.SeedSequence) -> Observation:
-        """Place the group as :func:`initial_state` does for this seed; return the observation."""
+        """Place the group as :func:`pssim.model.initial_state` does for this seed; return the observation."""
 
     @abc.abstractmethod
     def observe(self) -> Observation:

@@ -1,7 +1,7 @@
 """A conformance checker of the :class:`~pssim.world.World` interface, run on every world.
 
 Like Gymnasium's env checker: :func:`check_world` builds fresh worlds with a factory and checks
-shapes and types, unit headings, the start state of :func:`~pssim.world.initial_state`,
+shapes and types, unit headings, the start state of :func:`~pssim.model.initial_state`,
 same-seed determinism of ``reset`` and ``step`` (bit for bit), that ``observe`` returns copies,
 that the step counter advances, the turn sign convention (+ = left / counter-clockwise), and
 that a wrong number of turns is refused. It imports nothing but the core.
@@ -13,7 +13,8 @@ from typing import Callable
 
 import numpy as np
 
-from .world import Observation, World, initial_state
+from .model import initial_state
+from .world import Observation, World
 
 
 class WorldCheckError(AssertionError):

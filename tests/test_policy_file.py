@@ -3,7 +3,8 @@ import json
 import numpy as np
 import pytest
 
-from pssim.policy import Policy, PolicyFileError, action_turns_deg, load_policy, state_name
+from pssim.model import action_turns_deg
+from pssim.policy import Policy, PolicyFileError, load_policy, state_name
 
 
 def test_state_names_match_paper_examples():

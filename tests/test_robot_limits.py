@@ -11,7 +11,8 @@ import pytest
 
 from pssim.cli import main
 from pssim.config import load_preset
-from pssim.policy import Policy, action_turns_deg
+from pssim.model import action_turns_deg
+from pssim.policy import Policy
 from pssim.rollout import rollout
 from robots.errors import RobotError
 from robots.limits import MARGIN_DEG, feasible_turn_deg, limit_agent

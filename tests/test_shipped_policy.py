@@ -13,7 +13,8 @@ import pytest
 from pssim.config import load_preset
 from pssim.interpret import inspect_policy
 from pssim.kinematic import KinematicWorld
-from pssim.policy import action_turns_deg, default_policy_path, load_policy
+from pssim.model import action_turns_deg
+from pssim.policy import default_policy_path, load_policy
 from pssim.rollout import rollout
 
 

@@ -7,7 +7,7 @@ projection, so the same code draws on both:
 
 - a text panel: time, step, polarization, elongation ratio (and any extra lines);
 - the bounding box aligned with the group's mean heading (the box whose length over width is
-  the elongation ratio, :func:`pssim.metrics.aligned_box`);
+  the elongation ratio, :func:`pssim.model.aligned_box`);
 - the target and its arrival circle, or an arrow at the frame's edge when it is off screen;
 - fading trails: the last ``trail_length`` frames of every agent, older parts fainter;
 - optional heading arrows scaled to the robots' bodies (``heading_radius``), for frames whose
@@ -29,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 
-from pssim.metrics import aligned_box, elongation, polarization
+from pssim.model import aligned_box, elongation, polarization
 from pssim.world import Observation
 
 from ._deps import require_cv2

@@ -14,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import logging
-import math
 import os
 import tempfile
 import time
@@ -89,11 +88,6 @@ def _write_ground(folder: Path, tile: float, tiles: int) -> tuple[str, str]:
     png = folder / "ground.png"
     cv2.imwrite(str(png), tex)
     return str(obj), str(png)
-
-
-def _nice(x: float) -> float:
-    e = 10 ** math.floor(math.log10(x))
-    return min((m * e for m in (1, 2, 5, 10) if m * e >= x), default=10 * e)
 
 
 class MirrorScene:

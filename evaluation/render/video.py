@@ -69,7 +69,6 @@ CODECS: dict[str, Codec] = {
     "xvid": Codec("XVID", (".avi",), "MPEG-4 part 2 in AVI", name="xvid"),
     "ffv1": Codec("FFV1", (".mkv", ".avi"), "lossless; large, slow to write", name="ffv1"),
 }
-DEFAULT_CODEC = "h264"
 FALLBACK_CODEC = "mp4v"
 _BY_EXTENSION = {".mp4": "h264", ".mov": "h264", ".avi": "mjpg", ".mkv": "h264"}
 #: x264 settings: ``veryfast`` keeps encoding well under the renderer's time (benchmarks/bench_render.py)

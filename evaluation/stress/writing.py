@@ -7,7 +7,7 @@ import logging
 import math
 from pathlib import Path
 
-from pssim.policy import atomic_write_text
+from pssim.fileio import atomic_write_text
 
 from .curves import CHECK_FIGURE, FIGURES
 from .suite import CHECKS

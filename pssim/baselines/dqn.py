@@ -43,7 +43,9 @@ from ..config import AgentConfig, ScenarioConfig
 from ..errors import PssimError
 from ..episode import episode_seeds
 from ..model import percept_states, polarization, agent_rewards
-from ..policy import Policy, action_turns_deg, atomic_write_text
+from ..fileio import atomic_write_text
+from ..model import action_turns_deg
+from ..policy import Policy
 
 FORMAT = "pssim-dqn"
 N_STATES = 9
