@@ -190,3 +190,15 @@ def test_protocol_runs_a_search_reading_in_its_own_scenario(tmp_path):
     assert s["reading"] == "search trial 0"
     assert s["config"]["agent"]["glow"] == "shared" and s["config"]["scenario"]["arrival_radius"] == 33.0
     assert len(s["per_run"]) == 2 and s["shipped"]["run"] in (0, 1)
+
+
+def test_a_trial_killed_at_a_later_rung_runs_again_from_its_first(tmp_path):
+    """A recovered trial starts at rung 0 while its folder already holds a later rung's
+    training: it is retrained from scratch (the same seeds: the same figures), not refused."""
+    base = _base()
+    cfg_hi = reading_config(base, {}, RUNGS[1], N=SMALL["N"], steps=SMALL["train_steps"])
+    cfg_lo = reading_config(base, {}, RUNGS[0], N=SMALL["N"], steps=SMALL["train_steps"])
+    a = evaluate_reading(cfg_lo, tmp_path / "fresh", RUNGS[0], eval_steps=SMALL["eval_steps"])
+    evaluate_reading(cfg_hi, tmp_path / "ahead", RUNGS[1], eval_steps=SMALL["eval_steps"])
+    b = evaluate_reading(cfg_lo, tmp_path / "ahead", RUNGS[0], eval_steps=SMALL["eval_steps"])
+    assert a["figures"] == b["figures"]

@@ -136,11 +136,16 @@ def evaluate_reading(cfg: Config, tdir: Path, rung: Rung, *, eval_steps: int | N
     """Train ``cfg`` into ``tdir`` (resuming what is there), evaluate every final H on the
     rung's seeds; returns the figures (medians as :func:`.calibrate.aggregate`), the group
     errors, the objective and the per-run policy figures."""
-    from pssim.training import train
+    from pssim.training import read_training_config, train
 
     t0 = time.perf_counter()
     resume = (tdir / "manifest.json").exists()
-    summ = train(cfg, tdir, workers=1, resume=resume, progress=progress, command="reproduce search")
+    force = False
+    if resume:  # a trial killed at a later rung and run again: its folder is ahead of this rung
+        have = read_training_config(tdir).training
+        if have.episodes > cfg.training.episodes or have.runs > cfg.training.runs:
+            resume, force = False, True  # the same seeds retrain it exactly
+    summ = train(cfg, tdir, workers=1, resume=resume, force=force, progress=progress, command="reproduce search")
     t_train = time.perf_counter() - t0
     pols = [({"name": tdir.name, "run": pr["run"]}, Policy.load(tdir / pr["policy"])) for pr in summ["per_run"]]
     seeds = list(range(FIRST_EVAL_SEED, FIRST_EVAL_SEED + rung.seeds))
@@ -243,7 +248,7 @@ def _search_job(job: dict[str, Any], progress=None) -> dict[str, Any]:
                     if t.state in (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)]
         if len(finished) >= int(job["trials"]):
             break
-        study.optimize(fn, n_trials=1, catch=(SearchError,))
+        study.optimize(fn, n_trials=1, catch=(PssimError,))  # one bad trial is recorded as failed, not fatal
         n_done += 1
         if progress is not None:
             progress(1)
