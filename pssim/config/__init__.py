@@ -12,6 +12,8 @@ Three sections, each a frozen dataclass:
   wheel gain noise and radius bias, torque limits, a speed drop, per-robot mass and friction;
   robots that stop, turn one way or are pushed (docs/physics.md, section 17); their defaults
   change nothing.
+- :class:`SafetyConfig` (``[safety]``, optional): proximity sensors and the avoidance layer
+  (docs/physics.md, section 18); off by default (the point-agent training world).
 
 Presets are TOML files with the sections ``[agent]``, ``[scenario]`` and ``[training]``
 (see ``pssim/presets/paper.toml``), and optionally ``[robot]`` and ``[physics]`` for the
@@ -38,10 +40,12 @@ from .actuation import FAULT_KINDS, ONE_WAY_DIRECTIONS, ActuationConfig, FaultCo
 from .agent import AFTER_ARRIVAL, EPISODE_END, GLOW, REWARD_BASELINE, AgentConfig
 from .arena import WALL_SHAPES, ArenaConfig
 from .base import ConfigError, Table, check
+from .safety import SENSOR_PRESETS, SafetyConfig
 from .sensing import MAX_LATENCY_STEPS, PERCEPTION_MODELS, PerceptionConfig
 from .task import ScenarioConfig, TrainingConfig
 
-SECTIONS = ("agent", "scenario", "training", "robot", "physics", "perception", "arena", "actuation", "faults")
+SECTIONS = ("agent", "scenario", "training", "robot", "physics", "perception", "arena", "actuation", "faults",
+            "safety")
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,7 @@ class Config:
     arena: ArenaConfig = field(default_factory=ArenaConfig)
     actuation: ActuationConfig = field(default_factory=ActuationConfig)
     faults: FaultConfig = field(default_factory=FaultConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
         check(self.agent.k < self.scenario.N,
@@ -83,7 +88,7 @@ class Config:
             out["perception"] = self.perception.to_dict()
         if self.arena != ArenaConfig():
             out["arena"] = self.arena.to_dict()
-        for name, default in (("actuation", ActuationConfig()), ("faults", FaultConfig())):
+        for name, default in (("actuation", ActuationConfig()), ("faults", FaultConfig()), ("safety", SafetyConfig())):
             if getattr(self, name) != default:  # [actuation], [faults]: only when not the defaults
                 out[name] = getattr(self, name).to_dict()
         return out
@@ -109,6 +114,7 @@ class Config:
             arena=ArenaConfig.from_dict(data.get("arena", {}), source=f"{source} [arena]"),
             actuation=ActuationConfig.from_dict(data.get("actuation", {}), source=f"{source} [actuation]"),
             faults=FaultConfig.from_dict(data.get("faults", {}), source=f"{source} [faults]"),
+            safety=SafetyConfig.from_dict(data.get("safety", {}), source=f"{source} [safety]"),
             **tables,
         )
 
@@ -202,6 +208,6 @@ __all__ = ["AgentConfig", "ScenarioConfig", "TrainingConfig", "PerceptionConfig"
 
 
 __all__ = ["Config", "AgentConfig", "ScenarioConfig", "TrainingConfig", "PerceptionConfig", "ArenaConfig",
-           "ActuationConfig", "FaultConfig", "Table", "ConfigError", "SECTIONS", "AFTER_ARRIVAL", "EPISODE_END",
+           "ActuationConfig", "FaultConfig", "SafetyConfig", "SENSOR_PRESETS", "Table", "ConfigError", "SECTIONS", "AFTER_ARRIVAL", "EPISODE_END",
            "REWARD_BASELINE", "GLOW", "PERCEPTION_MODELS", "MAX_LATENCY_STEPS", "WALL_SHAPES", "FAULT_KINDS",
            "ONE_WAY_DIRECTIONS", "load_preset", "preset_names", "preset_info", "dumps_toml"]

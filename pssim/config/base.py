@@ -121,8 +121,9 @@ def indices(val: Any, name: str) -> tuple:
 
 SECTION_NAMES = {"AgentConfig": "agent", "ScenarioConfig": "scenario", "TrainingConfig": "training",
                   "PerceptionConfig": "perception", "ArenaConfig": "arena", "ActuationConfig": "actuation",
-                  "FaultConfig": "faults"}
-SECTIONS = ("agent", "scenario", "training", "robot", "physics", "perception", "arena", "actuation", "faults")
+                  "FaultConfig": "faults", "SafetyConfig": "safety"}
+SECTIONS = ("agent", "scenario", "training", "robot", "physics", "perception", "arena", "actuation", "faults",
+            "safety")
 
 
 def section_dict(obj: Any) -> dict[str, Any]:

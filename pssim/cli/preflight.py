@@ -1,0 +1,34 @@
+"""``pssim preflight ROBOT --policy P --out DIR`` (:mod:`evaluation.preflight`)."""
+
+from __future__ import annotations
+
+import sys
+
+
+def cmd_preflight(args) -> int:
+    from evaluation.preflight import preflight
+    s = preflight(args.robot, args.policy, args.out, seeds=args.seeds, suite=args.suite, n=args.n,
+                  progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+    print(s["verdict"])
+    for f in s["findings"]:
+        print(f"  [{f['severity']}] {f['section']}: {f['text']}")
+    print(f"wrote {args.out}/report.html")
+    return 0 if s["verdict"] == "ready" else 1
+
+
+def register(sub) -> None:
+    p = sub.add_parser("preflight", help="calibrate, validate, stress, export and firmware-check a policy on a robot",
+                       description="Calibrate, validate (10 seeds, avoidance layer on), the default stress suite, "
+                                   "export, firmware in the loop; one report.html with a plain verdict. Resumes "
+                                   "after an interruption (rerun with the same --out). Time on 2 cores: about "
+                                   "the validation's (10 seeds x 2 worlds) plus the stress suite's, tens of minutes "
+                                   "for 20 e-pucks; --seeds 2 --suite quick: a few minutes. Exit 0 when ready, "
+                                   "1 otherwise.")
+    p.add_argument("robot", help="a shipped robot's name or a URDF path")
+    p.add_argument("--policy", help="policy JSON (default: the shipped policy)")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--suite", default="default", help="stress suite: default or quick")
+    p.add_argument("--n", type=int, default=20, help="robots")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_preflight)
