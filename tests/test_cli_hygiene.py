@@ -221,8 +221,10 @@ def test_a_one_wheel_urdf_gives_one_line_without_library_log_lines(tmp_path):
     res = subprocess.run([sys.executable, "-m", "pssim", "robots", "inspect", str(path)], capture_output=True,
                          text=True, cwd=ROOT)
     assert res.returncode == 2
-    assert res.stderr.splitlines() == ["pssim: error: one.urdf: only one wheel joint ('w_joint'): a differential "
-                                       "drive needs two"], res.stderr
+    # the stray link that makes yourdfpy log a warning is now refused by pssim's own tree check,
+    # in one line of its own words (no library log line before it)
+    assert res.stderr.splitlines() == ["pssim: error: one.urdf: 2 root links ('base_link', 'stray'): every link but "
+                                       "the root must be a joint's child (connect or remove the others)"], res.stderr
 
 
 def test_the_billion_laughs_urdf_is_refused_in_pssims_words(tmp_path, capsys):
