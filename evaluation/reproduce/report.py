@@ -196,7 +196,7 @@ def search_section(search: str | Path, holdout: str | Path | None = None,
              f"number and the training readings of docs/model.md 6.1 at once, with successive halving over "
              f"{len(rungs)} rungs ({rung_text}; runs x episodes). "
              f"Coverage: {trials} trials ({', '.join(f'{k.lower()} {v}' for k, v in sorted(cov['trials'].items()))}), "
-             f"{cov['cpu_hours']:.1f} CPU-hours, {cov['episodes']} episodes trained "
+             f"{cov['cpu_hours']:.1f} worker-hours (trial wall time, one core each), {cov['episodes']} episodes trained "
              f"(the calibration study: 84,000). The best reading by the rule fixed before the search "
              f"({srch['rule']}) is trial {best.get('trial')}: `{best.get('reading')}`.", "",
              "A verdict needs the figure within the tolerance of the paper's (half a scale unit) for the best "

@@ -437,8 +437,9 @@ PAPER_ROW = {"polarization_aligned": 0.99, "success_rate": 1.0, "polarization_me
 def format_markdown(summary: dict[str, Any]) -> str:
     cov = summary["coverage"]
     lines = ["# Reproduction search (issue 21)", "",
-             f"Trials: {cov['trials']}; CPU-hours {cov['cpu_hours']:.2f}; episodes trained {cov['episodes']}.", "",
-             "| rung | runs x episodes | eval seeds | trials | CPU-hours |", "|---|---|---|---|---|"]
+             f"Trials: {cov['trials']}; worker-hours {cov['cpu_hours']:.2f} (the trials' wall time, one core each; "
+             f"on a shared machine the CPU time is less); episodes trained {cov['episodes']}.", "",
+             "| rung | runs x episodes | eval seeds | trials | worker-hours |", "|---|---|---|---|---|"]
     for k, v in cov["per_rung"].items():
         lines.append(f"| {k} | {v['runs']} x {v['episodes']} | {v['seeds']} | {v['trials']} | "
                      f"{v['cpu_seconds'] / 3600:.2f} |")
