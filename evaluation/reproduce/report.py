@@ -173,7 +173,7 @@ def _dist(paper, value) -> float:
 
 
 def search_section(search: str | Path, holdout: str | Path | None = None,
-                   tables: str | Path | None = None) -> list[str]:
+                   tables: str | Path | None = None, protocol: str | Path | None = None) -> list[str]:
     """Section 0 of REPRODUCTION.md: the reading search's verdict on each central claim, its
     coverage, the best reading's held-out claims and the rule tables that give the figures."""
     sp = Path(search)
@@ -205,7 +205,34 @@ def search_section(search: str | Path, holdout: str | Path | None = None,
              "trial (a different reading per column: no single reading is claimed by it).", "",
              "| claim | paper | best reading | verdict | closest of any trial | scale |", "|---|---|---|---|---|---|"]
     rows = srch.get("top_rung") or srch.get("best") or []
-    for label, key, paper, tol in CENTRAL:
+    prot = None
+    if protocol is not None:
+        pp = Path(protocol)
+        prot = _load(pp / "protocol.json" if pp.is_dir() else pp, "pssim-protocol")
+    if prot is not None:
+        sc = prot["scale"]
+        pscale = (f"protocol of {prot['reading']}: {sc['runs']} runs x {sc['episodes']} episodes x "
+                  f"{sc['train_steps']} steps, {len(sc['eval_seeds'])} seeds each")
+        lines[-4] = ("Verdicts come from the best reading's own protocol (its runs trained anew, every final H on the "
+                     "same seeds): *reproduced* when the paper's value lies in the bootstrap 95% interval of the median "
+                     "over runs or within half a scale unit of it (the rule of section 2). The search's figure (its "
+                     "highest rung, few runs) is beside it: a reading chosen as the best of many is flattered by its "
+                     "own selection, which its protocol corrects. The closest-of-any-trial column is a different "
+                     "reading per row: no single reading is claimed by it.")
+        lines[-2:] = ["| claim | paper | best reading (search) | its protocol: median [spread of runs]; median's 95% CI "
+                      "| verdict (protocol) | closest of any trial | scale |", "|---|---|---|---|---|---|---|"]
+        for label, key, paper, tol in CENTRAL:
+            d = prot["distributions"].get(key) or {}
+            ok = matches(paper, d.get("median"), d.get("ci_lo"), d.get("ci_hi"), tol)
+            closest = min(rows, key=lambda r: _dist(paper, r.get(key)), default=None)
+            ptxt = f"{paper[0]:g}-{paper[1]:g}" if isinstance(paper, tuple) else f"{paper:g}"
+            ctxt = "-" if closest is None else f"{_fmt(closest.get(key))} (trial {closest['trial']})"
+            cell = (f"{_cell(d.get('median'), d.get('lo'), d.get('hi'))}; CI {_fmt(d.get('ci_lo'))}-{_fmt(d.get('ci_hi'))}"
+                    if d else "-")
+            lines.append(f"| {label} | {ptxt} | {_fmt(best.get(key))} | {cell} | "
+                         f"{'reproduced' if ok else 'not reproduced' if ok is not None else 'not measured'} | "
+                         f"{ctxt} | {pscale} |")
+    for label, key, paper, tol in (CENTRAL if prot is None else ()):
         val = best.get(key)
         closest = min(rows, key=lambda r: _dist(paper, r.get(key)), default=None)
         ptxt = f"{paper[0]:g}-{paper[1]:g}" if isinstance(paper, tuple) else f"{paper:g}"
@@ -242,7 +269,7 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
                  out: str | Path | None = None, experiments: str | Path | None = None,
                  moderate: str | Path | None = None, notes: str | Path | None = None,
                  search: str | Path | None = None, holdout: str | Path | None = None,
-                 tables: str | Path | None = None) -> str:
+                 tables: str | Path | None = None, search_protocol: str | Path | None = None) -> str:
     cal = _load(calibration, "pssim-calibration")
     prot = _load(protocol, "pssim-protocol")
     que = _load(queue)
@@ -262,7 +289,7 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
              "the figure's scale of it (a drop claimed against the moderate setting must also be a drop here); "
              "*depends on a lost number* when another reading of the lost numbers reproduces it; else *not "
              "reproduced*.", "",
-             *(search_section(search, holdout, tables) if search is not None else []),
+             *(search_section(search, holdout, tables, search_protocol) if search is not None else []),
              "## 1. Calibration of the lost numbers", "",
              f"{len(readings)} readings, each {sc['runs']} runs x {sc['episodes']} episodes x {sc['train_steps']} "
              f"steps at N = {sc['N']}, every final H evaluated on {len(sc['eval_seeds'])} seeds x "

@@ -106,10 +106,10 @@ def cmd_report(args) -> int:
 
     res = build_report(args.calibration, args.protocol, args.queue, out=args.out, experiments=args.experiments,
                        moderate=args.moderate, notes=args.notes, search=args.search, holdout=args.holdout,
-                       tables=args.tables)
+                       tables=args.tables, search_protocol=args.search_protocol)
     if args.json:
         inputs = {k: getattr(args, k) for k in ("calibration", "protocol", "queue", "experiments", "moderate", "notes",
-                                               "search", "holdout", "tables") if getattr(args, k) is not None}
+                                               "search", "holdout", "tables", "search_protocol") if getattr(args, k) is not None}
         emit_json({"out": str(args.out), "inputs": inputs, "chars": len(res) if isinstance(res, str) else None})
         return 0
     print(f"wrote {args.out}")
@@ -185,6 +185,8 @@ def register(sub) -> None:
                                                       "moderate m = 15 / balanced reference of the contrast claims)")
     w.add_argument("--search", metavar="PATH", help="`reproduce search` folder or its search.json (section 0)")
     w.add_argument("--holdout", metavar="PATH", help="`reproduce holdout` folder or its holdout.json")
+    w.add_argument("--search-protocol", metavar="PATH", help="the protocol of the search's best reading "
+                                                            "(`reproduce protocol --search`): section 0's verdicts")
     w.add_argument("--tables", metavar="PATH", help="`reproduce tables` folder or its tables.json")
     w.add_argument("--out", default="REPRODUCTION.md", help="the Markdown file to write (default REPRODUCTION.md)")
     w.add_argument("--json", action="store_true", help="print one JSON object on stdout: what was written from what")
