@@ -1,5 +1,5 @@
 """``pssim validate`` with the avoidance layer and with firmware in the loop, through
-:func:`evaluation.validate.validate` as it is (docs/physics.md, section 18).
+:func:`evaluation.validate.validate` as it is (docs/physics.md, section 19).
 
 :func:`validate_safe` calls the public ``validate(...)`` with its worlds swapped for the ones
 with the layer: the PyBullet job gets :class:`robots.safety.SafePyBulletWorld` (and, with

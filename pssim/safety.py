@@ -1,4 +1,4 @@
-"""Proximity sensing and the avoidance layer, the same law in every world (docs/physics.md, section 18).
+"""Proximity sensing and the avoidance layer, the same law in every world (docs/physics.md, section 19).
 
 Between the policy's turn and the wheels sits a layer that sees only the robot's proximity
 readings (distances from its body edge along a few fixed directions, as infrared sensors

@@ -1,4 +1,4 @@
-"""Proximity sensing in PyBullet and the avoidance layer on the robots (docs/physics.md, section 18).
+"""Proximity sensing in PyBullet and the avoidance layer on the robots (docs/physics.md, section 19).
 
 :class:`ProximitySensors` casts every robot's sensor rays in one ``rayTestBatch`` per update:
 from the body edge (the footprint radius) along each sensor direction, at the height of the

@@ -13,7 +13,7 @@ Three sections, each a frozen dataclass:
   robots that stop, turn one way or are pushed (docs/physics.md, section 17); their defaults
   change nothing.
 - :class:`SafetyConfig` (``[safety]``, optional): proximity sensors and the avoidance layer
-  (docs/physics.md, section 18); off by default (the point-agent training world).
+  (docs/physics.md, section 19); off by default (the point-agent training world).
 
 Presets are TOML files with the sections ``[agent]``, ``[scenario]`` and ``[training]``
 (see ``pssim/presets/paper.toml``), and optionally ``[robot]`` and ``[physics]`` for the

@@ -1,5 +1,5 @@
 """``[safety]``: proximity sensors and the avoidance layer between the policy's turn and the
-wheels (docs/physics.md, section 18; :mod:`pssim.safety` is the law, the same in both worlds).
+wheels (docs/physics.md, section 19; :mod:`pssim.safety` is the law, the same in both worlds).
 
 Lengths are metres (the robot's world); the defaults ask for the robot's own sensor preset
 (``sensors = "auto"``: the e-puck's eight infrared sensors on the e-puck, a ring derived from
