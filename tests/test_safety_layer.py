@@ -59,7 +59,7 @@ def twin(n_pos, heads, safety, steps=60):
 
 def test_twin_pass_through_is_bit_identical_when_nothing_is_near():
     pol = load_policy(None)
-    sc = ScenarioConfig(N=8, R0=3.0, target=(8.0, 8.0), v=0.1, dt=0.1, steps=150, arrival_radius=0.2,
+    sc = ScenarioConfig(N=12, R0=3.0, target=(8.0, 8.0), v=0.1, dt=0.1, steps=150, arrival_radius=0.2,
                         min_separation=1.0)
     g = geo()
     a = rollout(KinematicWorld(sc), pol, 150, 3, path="world")
@@ -130,7 +130,7 @@ def test_pybullet_pass_through_is_bit_identical():
     from robots.safety import SafePyBulletWorld
     from robots.world import PyBulletWorld
     pol = load_policy(None)
-    sc = ScenarioConfig(N=8, R0=3.0, target=(6.0, 6.0), v=0.1, dt=0.1, steps=40, arrival_radius=0.2,
+    sc = ScenarioConfig(N=12, R0=3.0, target=(6.0, 6.0), v=0.1, dt=0.1, steps=40, arrival_radius=0.2,
                         min_separation=1.0)
     w0 = PyBulletWorld(sc, "epuck")
     a = rollout(w0, pol, 40, 1)
