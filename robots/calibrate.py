@@ -62,8 +62,9 @@ log = logging.getLogger(__name__)
 __all__ = ["CalibrationResult", "DEFAULT_TOLERANCES", "DEFAULT_DURATIONS", "calibrate", "cache_dir"]
 
 #: bump when the measurement changes, so that old cache entries are not reused
-#: (2: eight robots at evenly spaced headings, health data per segment; issue 23)
-CALIBRATION_VERSION = 2
+#: (2: eight robots at evenly spaced headings, health data per segment; issue 23;
+#: 3: the health checks' contact forces as finally measured, so no entry of an earlier draft is reused)
+CALIBRATION_VERSION = 3
 
 #: robots driven at once, at evenly spaced start headings (drift depends on the heading)
 HEADINGS = 8
@@ -796,14 +797,14 @@ def _judge(f: dict[str, Any], m: dict[str, Any], tol: dict[str, float], skid: bo
                           f"({err * 100:+.2f}%, PASS within {tol[ptol] * 100:g}%, WARN within "
                           f"{tol[wtol] * 100:g}%){hint}"))
     per = m.get("per_robot") or []
-    for key, label in (("track_m", "track"), ("radius_m", "wheel radius")):
+    for key, label in (("track_m", "tracks"), ("radius_m", "wheel radii")):
         vals = [p[key] for p in per if p.get(key) is not None]
         if len(vals) >= 2 and m.get(key):
             spread = max(vals) - min(vals)
             rel = spread / abs(m[key])
             st = "PASS" if rel <= tol["spread_warn_rel"] else "WARN"
             out.append(_check(f"spread_{key.removesuffix('_m')}", st, None, spread, rel, tol["spread_warn_rel"],
-                              f"the {len(vals)} calibration robots' {label}s differ by {spread * 1000:.1f} mm "
+                              f"the {len(vals)} calibration robots' {label} differ by {spread * 1000:.1f} mm "
                               f"({rel * 100:.1f}%, {min(vals) * 1000:.1f} to {max(vals) * 1000:.1f} mm; WARN above "
                               f"{tol['spread_warn_rel'] * 100:g}%)"
                               + ("" if st == "PASS" else ": the figure depends on the start heading")))
