@@ -15,6 +15,8 @@ import subprocess
 import sys
 from fractions import Fraction
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -172,9 +174,10 @@ def test_c_header_matches_python(tmp_path, which):
     differ = c_state != py_state
     expected = expected_percept_disagreements(policy, tn, tt)
     assert np.array_equal(differ, expected), (np.flatnonzero(differ)[:10], np.flatnonzero(expected)[:10])
-    if which == "shipped":          # 10 deg: the float32 threshold rounds below, no case differs
+    th64 = math.radians(policy.theta_th_deg)
+    if float(np.float32(th64)) <= th64:  # the float32 threshold rounds below: no case may differ
         assert not differ.any()
-    else:                           # chosen to round above: exactly the on-threshold cases differ
+    else:                           # it rounds above (random_m5 is chosen so): exactly the on-threshold cases differ
         assert differ.sum() > 0
         th32 = float(np.float32(math.radians(policy.theta_th_deg)))
         assert np.all((np.abs(tn[differ]) == th32) | (np.abs(tt[differ]) == th32))
@@ -198,8 +201,10 @@ def test_planted_table_error_is_caught(tmp_path):
 
 @needs_cc
 def test_planted_percept_threshold_error_is_caught(tmp_path):
-    """The percept threshold moved up by one float32 step must make the state comparison fail."""
-    policy = load_policy()
+    """The percept threshold moved up by one float32 step must make the state comparison fail
+    (on a 10 deg threshold, whose float32 value rounds below: before the move no case differs)."""
+    shipped = load_policy()
+    policy = Policy(shipped.H, k=shipped.k, dtheta_deg=shipped.dtheta_deg, theta_th_deg=10.0)
     header = c_header(policy)
     th32 = np.float32(math.radians(policy.theta_th_deg))
     line = next(ln for ln in header.splitlines() if ln.startswith("#define PSSIM_THETA_TH_RAD "))
@@ -230,7 +235,9 @@ def test_action_path_needs_no_floating_point(tmp_path):
 
 
 def test_header_documents_itself():
-    policy = load_policy()
+    # the needles are the previous default's (k 7, 5 deg steps, 10 deg threshold), kept in docs/results
+    policy = load_policy(Path(__file__).resolve().parents[1] / "docs" / "results" /
+                         "previous_default_policy_cos_before_run6.json")
     text = c_header(policy, source="shipped default")
     for needle in ("PSSIM_M 15", "PSSIM_K 7", "PSSIM_THETA_TH_RAD 0.17453292f", "neighbours right / target left",
                    "floor(2^32", "UINT32_MAX", "pssim_state(float theta_n, float theta_t)",
