@@ -202,3 +202,16 @@ def test_a_trial_killed_at_a_later_rung_runs_again_from_its_first(tmp_path):
     evaluate_reading(cfg_hi, tmp_path / "ahead", RUNGS[1], eval_steps=SMALL["eval_steps"])
     b = evaluate_reading(cfg_lo, tmp_path / "ahead", RUNGS[0], eval_steps=SMALL["eval_steps"])
     assert a["figures"] == b["figures"]
+
+
+def test_publish_copies_the_study_and_the_best_policies_not_the_trainings(tmp_path):
+    from evaluation.reproduce.search import publish
+
+    base = _base()
+    run_search(tmp_path / "s", trials=2, hours=0.5, workers=1, progress=False, rungs=RUNGS[:1], base=base,
+               candidates=OTHERS, N=SMALL["N"], train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"])
+    files = publish(tmp_path / "s", tmp_path / "pub", top=1)
+    assert {"study.db", "trials.csv", "search.json", "search.md", "search.toml"} <= set(files)
+    assert len([f for f in files if f.startswith("policies/")]) == RUNGS[0].runs
+    assert not (tmp_path / "pub" / "trials").exists()
+    assert write_report(tmp_path / "pub")["coverage"]["trials"] == {"COMPLETE": 2}  # the study reads from the copy

@@ -414,6 +414,30 @@ def write_report(out: str | Path, tables: str | Path | None = None) -> dict[str,
     return summary
 
 
+def publish(out: str | Path, dest: str | Path, top: int = 5) -> list[str]:
+    """The small, committable form of a search: its study (``study.db``: a later session resumes
+    the study from it; trials whose training folders are gone train again), ``search.toml``,
+    ``trials.csv``, ``search.json``, ``search.md``, and the final policies of the ``top`` best
+    readings (``policies/trial_NNNN_run_RRR.json``). Never the training folders."""
+    import shutil
+
+    out, dest = Path(out), Path(dest)
+    summary = write_report(out)
+    dest.mkdir(parents=True, exist_ok=True)
+    files = []
+    for name in ("study.db", "search.toml", "trials.csv", "search.json", "search.md"):
+        if (out / name).is_file():
+            shutil.copyfile(out / name, dest / name)
+            files.append(name)
+    (dest / "policies").mkdir(exist_ok=True)
+    for r in summary["best"][:top]:
+        for f in sorted((out / "trials" / str(r["key"])).glob("run_*/policy.json")):
+            name = f"policies/trial_{r['trial']:04d}_{f.parent.name}.json"
+            shutil.copyfile(f, dest / name)
+            files.append(name)
+    return files
+
+
 def _last_rungs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Each trial's highest rung row (its training folder holds that many episodes per run)."""
     top: dict[int, dict[str, Any]] = {}
@@ -468,4 +492,4 @@ def format_markdown(summary: dict[str, Any]) -> str:
 
 
 __all__ = ["RUNGS", "Rung", "SearchError", "CandidateSpace", "suggest", "reading_config", "reading_key", "evaluate_reading",
-           "run_search", "write_report", "load_study", "trial_rows", "best_rows"]
+           "run_search", "write_report", "load_study", "publish", "trial_rows", "best_rows"]

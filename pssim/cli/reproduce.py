@@ -88,9 +88,14 @@ def cmd_publish(args) -> int:
     from evaluation.reproduce.experiments import publish as publish_experiments
     from evaluation.reproduce.protocol import publish
 
-    if (args.protocol is None) == (args.experiments is None):
-        raise PssimError("reproduce publish: give one of --protocol DIR or --experiments DIR")
-    if args.protocol is not None:
+    given = [a for a in (args.protocol, args.experiments, args.search) if a is not None]
+    if len(given) != 1:
+        raise PssimError("reproduce publish: give one of --protocol DIR, --experiments DIR or --search DIR")
+    if args.search is not None:
+        from evaluation.reproduce.search import publish as publish_search
+
+        files, src = publish_search(args.search, args.to), args.search
+    elif args.protocol is not None:
         files, src = publish(args.protocol, args.to, args.earlier_learning), args.protocol
     else:
         files, src = publish_experiments(args.experiments, args.to), args.experiments
@@ -166,6 +171,7 @@ def register(sub) -> None:
                                         "committing; never the raw training folder")
     u.add_argument("--protocol", metavar="DIR", help="a reproduce protocol output folder")
     u.add_argument("--experiments", metavar="DIR", help="a reproduce experiments output folder")
+    u.add_argument("--search", metavar="DIR", help="a reproduce search folder (its study, tables and best policies)")
     u.add_argument("--to", required=True, metavar="DIR", help="where to put them (docs/results/protocol)")
     u.add_argument("--earlier-learning", metavar="CSV", help="an earlier stage's learning.csv to join in front")
     u.add_argument("--json", action="store_true", help="print one JSON object on stdout: the files published")
