@@ -27,7 +27,11 @@ from pssim.policy import state_name
 
 
 def make_env(world: str, n: int, steps: int, sigma_deg: float):
-    agent = AgentConfig(k=min(7, n - 1), sigma_deg=sigma_deg)
+    from pssim.policy import load_policy
+
+    others = load_policy()  # the others follow the shipped policy: the learner gets its action set
+    agent = AgentConfig(k=min(others.k, n - 1), m=others.m, dtheta_deg=others.dtheta_deg,
+                        theta_th_deg=others.theta_th_deg, sigma_deg=sigma_deg)
     if world == "pybullet":
         from robots.envs import pybullet_gym_env
 

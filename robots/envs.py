@@ -45,8 +45,14 @@ def pybullet_world_factory(robot: str | Path | RobotSpec = "epuck", n: int = 20,
 
 
 def _agent(agent: AgentConfig | None, n: int) -> AgentConfig:
-    # the paper's agent, with k clipped below the group size (3 robots see 2 neighbours)
-    return AgentConfig(k=min(7, n - 1)) if agent is None else agent
+    # the shipped policy's agent (its action set, so the others can follow it), with k clipped
+    # below the group size (3 robots see 2 neighbours)
+    if agent is not None:
+        return agent
+    from pssim.policy import load_policy
+
+    pol = load_policy()
+    return AgentConfig(k=min(pol.k, n - 1), m=pol.m, dtheta_deg=pol.dtheta_deg, theta_th_deg=pol.theta_th_deg)
 
 
 def pybullet_parallel_env(robot: str | Path | RobotSpec = "epuck", n: int = 20, *, steps: int = 3000,

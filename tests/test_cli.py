@@ -196,7 +196,7 @@ def test_presets_list_and_print_validate_epuck():
 
 def test_validate_preset_runs_and_bad_keys_fail(tmp_path):
     out = tmp_path / "val"
-    proc = run("validate", "--preset", "validate_epuck", "--n", "8", "--steps", "20", "--seeds", "1",
+    proc = run("validate", "--preset", "validate_epuck", "--n", "9", "--steps", "20", "--seeds", "1",
                "--target", "0.6", "0.6", "--out", str(out), "--no-progress", "--json", "--short-run", "warn",
                "--no-calibrate", "--workers", "1")
     assert proc.returncode == 0, proc.stderr
@@ -208,6 +208,6 @@ def test_validate_preset_runs_and_bad_keys_fail(tmp_path):
     for section, bad in (("[physics]", "bogus_gravity = 1.0"), ("[robot]", 'colour = "red"')):
         f = tmp_path / f"bad_{bad.split()[0]}.toml"
         f.write_text(text.replace(section, f"{section}\n{bad}", 1))
-        assert_clean_error(run("validate", "--preset", str(f), "--n", "8", "--steps", "5", "--seeds", "1",
+        assert_clean_error(run("validate", "--preset", str(f), "--n", "9", "--steps", "5", "--seeds", "1",
                                "--out", str(tmp_path / "x")), bad.split()[0])
     assert not (tmp_path / "x").exists()

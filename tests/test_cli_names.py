@@ -49,7 +49,7 @@ def test_a_deprecated_alias_keeps_the_new_option_default(capsys):
 
 def test_old_world_name_renders_the_point_world(tmp_path, capsys):
     """End to end: --world kinematic still writes the point-agent video."""
-    pytest.importorskip("cv2")
+    import cv2  # noqa: F401  (declared in the video extra: a missing one fails)
     out = tmp_path / "run.avi"
     rc = main(["render", "--world", "kinematic", "--n", "10", "--steps", "3", "--size", "64x48", "--out", str(out),
                "--codec", "mjpg", "--json", "--no-progress"])

@@ -110,7 +110,7 @@ def test_evaluate_a_controller_from_a_file_on_two_workers_as_on_one(tmp_path, ca
 
 
 def test_render_a_controller_in_the_point_world(tmp_path, capsys):
-    pytest.importorskip("cv2")
+    import cv2  # noqa: F401  (declared in the video extra: a missing one fails)
     out = tmp_path / "v.avi"
     rc = main(["render", "--world", "point", "--controller", EXAMPLE, "--n", "8", "--steps", "4", "--size", "64x48",
                "--codec", "mjpg", "--out", str(out), "--json", "--no-progress"])

@@ -27,7 +27,8 @@ from pssim.rollout import rollout
 
 ROOT = Path(__file__).resolve().parents[1]
 SC = ScenarioConfig(N=6, R0=30.0, target=(60.0, 40.0), steps=25)
-AG = AgentConfig(k=3)
+# the shipped policy's action set, so that the others can follow it (the env refuses a mismatch)
+AG = AgentConfig(k=3, dtheta_deg=load_policy().dtheta_deg, theta_th_deg=load_policy().theta_th_deg)
 
 
 # -- the libraries' own checks ---------------------------------------------------------------
@@ -150,8 +151,8 @@ def test_noise_free_angles_are_the_signed_angles_to_neighbours_and_target():
 
 def test_parallel_env_driven_by_the_policy_draws_is_the_rollout():
     policy = load_policy()
-    sc = ScenarioConfig(N=8, R0=40.0, target=(100.0, -50.0), steps=60)
-    env = SwarmParallelEnv(sc, AgentConfig(k=policy.k))
+    sc = ScenarioConfig(N=10, R0=40.0, target=(100.0, -50.0), steps=60)
+    env = SwarmParallelEnv(sc, AgentConfig(k=policy.k, dtheta_deg=policy.dtheta_deg, theta_th_deg=policy.theta_th_deg))
     act_rng = np.random.default_rng(rollout_seeds(7)[1])
     obs, _ = env.reset(seed=7)
     for _ in range(sc.steps):
@@ -165,8 +166,8 @@ def test_parallel_env_driven_by_the_policy_draws_is_the_rollout():
 
 def test_gym_view_others_follow_h_with_the_rollout_stream():
     policy = load_policy()
-    sc = ScenarioConfig(N=8, R0=40.0, target=(100.0, -50.0), steps=60)
-    env = SwarmGymEnv(sc, AgentConfig(k=policy.k), policy=policy, learner=3)
+    sc = ScenarioConfig(N=10, R0=40.0, target=(100.0, -50.0), steps=60)
+    env = SwarmGymEnv(sc, AgentConfig(k=policy.k, dtheta_deg=policy.dtheta_deg, theta_th_deg=policy.theta_th_deg), policy=policy, learner=3)
     act_rng = np.random.default_rng(rollout_seeds(4)[1])
     s, _ = env.reset(seed=4)
     truncated = False
@@ -247,8 +248,8 @@ def test_dot_renderer_marks_a_far_target_on_the_edge():
     (lambda: SwarmParallelEnv(SC, AG, world="kinematic"), "world must be a pssim.world.World"),
     (lambda: SwarmParallelEnv(SC, AG, world=lambda: 3), "factory returned int"),
     (lambda: SwarmParallelEnv(ScenarioConfig(N=7), AG, world=KinematicWorld(SC)), "scenario differs"),
-    (lambda: SwarmGymEnv(SC, AgentConfig(k=3, m=5)), "policy has m = 15 actions, the env agent.m = 5"),
-    (lambda: SwarmGymEnv(SC, AgentConfig(k=3, dtheta_deg=2.0)), "multiples of 5 deg"),
+    (lambda: SwarmGymEnv(SC, AgentConfig(k=3, m=5, dtheta_deg=AG.dtheta_deg)), "policy has m = 15 actions, the env agent.m = 5"),
+    (lambda: SwarmGymEnv(SC, AgentConfig(k=3, dtheta_deg=2.0)), "multiples of 8.26965 deg"),
     (lambda: SwarmGymEnv(SC, AG, policy=np.zeros((9, 15))), "positive numbers"),
     (lambda: SwarmGymEnv(SC, AG, learner=6), r"learner must be an agent index in 0..5"),
 ])
@@ -290,7 +291,7 @@ def test_bad_calls_are_one_line():
 def test_a_target_seeking_learner_earns_more_than_a_turning_one():
     """The reward has the paper's sign: heading for the target pays, circling away does not."""
     H = target_seeking_H(15)
-    env = SwarmGymEnv(SC, AG, policy=Policy(H))
+    env = SwarmGymEnv(SC, AG, policy=Policy(H, dtheta_deg=AG.dtheta_deg, theta_th_deg=AG.theta_th_deg))
     means = {}
     for name, choose in (("seek", lambda s: int(np.argmax(H[s]))), ("circle", lambda s: 14)):
         s, _ = env.reset(seed=9)
@@ -359,7 +360,7 @@ def test_a_large_swarm_env_is_the_reference_percept_and_the_rollout(n, sigma_deg
     policy's draws against the rollout (the World interface and the default path)."""
     policy = load_policy()
     sc = ScenarioConfig(N=n, steps=40)
-    agent = AgentConfig(k=policy.k, sigma_deg=sigma_deg)
+    agent = AgentConfig(k=policy.k, dtheta_deg=policy.dtheta_deg, theta_th_deg=policy.theta_th_deg, sigma_deg=sigma_deg)
     env = SwarmParallelEnv(sc, agent)
     seed = 3
     _, act_ss, noise_ss = rollout_seeds(seed)

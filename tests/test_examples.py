@@ -36,7 +36,7 @@ def test_the_tutorial_trains_evaluates_validates_and_exports(tmp_path, capsys):
 
 
 def test_the_api_reference_builds_from_the_docstrings(tmp_path):
-    pytest.importorskip("pdoc")
+    import pdoc  # noqa: F401  (declared in the docs extra: a missing one fails)
     r = subprocess.run([sys.executable, "-m", "pdoc", "-o", str(tmp_path), "pssim.envs", "evaluation.experiments"],
                        capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert r.returncode == 0, r.stderr

@@ -4,7 +4,7 @@ picks the same actions as the Python controller step for step, no compiler is on
 import numpy as np
 import pytest
 
-pytest.importorskip("pybullet")
+import pybullet  # noqa: E402,F401  (declared in the physics extra)
 
 from pssim.config.safety import SafetyConfig
 from pssim.export import c_header, export_policy, integer_thresholds

@@ -39,7 +39,7 @@ def test_stress_failure_is_a_limit():
     assert s["verdict"].startswith("ready with limits: fails under stress")
 
 
-pytest.importorskip("pybullet")
+import pybullet  # noqa: E402,F401  (declared in the physics extra)
 
 
 def test_firmware_table_shifted_by_one_turns_the_verdict(tmp_path):

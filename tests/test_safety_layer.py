@@ -98,7 +98,7 @@ def test_twin_head_on_pair_stops_short_with_the_layer():
             assert closest < 0.07
 
 
-pybullet = pytest.importorskip("pybullet")
+import pybullet  # noqa: E402  (declared in the physics extra)
 
 
 def _staged_pair(on):

@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 
-pytest.importorskip("gymnasium")
-pytest.importorskip("pettingzoo")
+import gymnasium  # noqa: E402,F401  (declared in the rl extra)
+import pettingzoo  # noqa: E402,F401
 
 from pssim.config import AgentConfig, ScenarioConfig  # noqa: E402
 from pssim.envs import EnvError, SwarmParallelEnv, SwarmVectorEnv  # noqa: E402

@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import sys
 
+from .common import emit_json, positive_int
+
 
 def cmd_preflight(args) -> int:
     from evaluation.preflight import preflight
     s = preflight(args.robot, args.policy, args.out, seeds=args.seeds, suite=args.suite, n=args.n,
                   progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+    if args.json:
+        emit_json(s)
+        return 0 if s["verdict"] == "ready" else 1
     print(s["verdict"])
     for f in s["findings"]:
         print(f"  [{f['severity']}] {f['section']}: {f['text']}")
@@ -26,9 +31,11 @@ def register(sub) -> None:
                                    "1 otherwise.")
     p.add_argument("robot", help="a shipped robot's name or a URDF path")
     p.add_argument("--policy", help="policy JSON (default: the shipped policy)")
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--suite", default="default", help="stress suite: default or quick")
-    p.add_argument("--n", type=int, default=20, help="robots")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (rerun with the same one to resume)")
+    p.add_argument("--seeds", type=positive_int("--seeds"), default=10, help="validation seeds (default 10)")
+    p.add_argument("--suite", default="default", choices=["default", "quick"],
+                   help="stress suite: default or quick (default: default)")
+    p.add_argument("--n", type=positive_int("--n"), default=20, help="robots (default 20)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=cmd_preflight)

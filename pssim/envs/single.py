@@ -53,7 +53,11 @@ class SwarmGymEnv(Rendering, gymnasium.Env):
                  world: WorldArg = None, policy: Policy | np.ndarray | None = None, learner: int = 0,
                  angles: bool = False, render_mode: str | None = None, renderer: Renderer | None = None):
         self._init_render(render_mode, renderer)
-        agent = AgentConfig() if agent is None else agent
+        if policy is None:
+            policy = load_policy()
+        if agent is None:  # the agent the others' policy was learned for (k, m, dtheta, theta_th)
+            agent = (AgentConfig(k=policy.k, m=policy.m, dtheta_deg=policy.dtheta_deg, theta_th_deg=policy.theta_th_deg)
+                     if isinstance(policy, Policy) else AgentConfig())
         if not isinstance(agent, AgentConfig):
             raise EnvError(f"agent must be a pssim.config.AgentConfig, got {type(agent).__name__}")
         H = _policy_h(policy, agent)
