@@ -18,7 +18,7 @@ from robots._pb import pb  # noqa: F401  (the physics extra; conftest fails loud
 TINY = """
 name = "tiny"
 [settings]
-n = 8
+n = 9
 seeds = 3
 target_seconds = 10
 [thresholds]
@@ -218,7 +218,7 @@ def test_small_suite_end_to_end(tmp_path, capsys):
     assert {p.name for p in out.iterdir()} - {".pssim-output.json"} == {"stress.json", "stress.md", "stress_latency.png",
                                                                       "runs"}
     rep = json.loads((out / "stress.json").read_text())
-    assert rep["seeds"] == [0, 1, 2] and rep["cost"]["runs"] == 9 and rep["scenario"]["N"] == 8
+    assert rep["seeds"] == [0, 1, 2] and rep["cost"]["runs"] == 9 and rep["scenario"]["N"] == 9
     assert rep["steps"] == 400 and rep["scenario"]["target"] == [1.0, 1.0]  # target_seconds = 10
     assert rep["nominal"]["checks"]["healthy_arrived"]["outcome"] == "PASS"
     p = rep["perturbations"][0]
@@ -288,7 +288,7 @@ def test_bad_suite_is_one_line_exit_2(tmp_path, capsys, body, words):
 @pytest.mark.parametrize("argv, words", [
     (["--suite", "nope"], "unknown suite 'nope'"),
     (["--quick", "--suite", "default"], "--quick runs the quick suite"),
-    (["--quick", "--n", "5"], "n must be larger than 7"),
+    (["--quick", "--n", "5"], "n must be larger than 8"),
 ])
 def test_bad_arguments_are_one_line_exit_2(tmp_path, capsys, argv, words):
     rc = main(["stress", *argv, "--out", str(tmp_path / "o"), "--no-progress"])
