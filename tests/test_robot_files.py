@@ -124,7 +124,7 @@ def test_missing_collision_is_the_first_verdict_of_a_validation(tmp_path):
     from pssim.policy import load_policy
 
     path = _ghost_file(tmp_path)
-    kw = dict(n=8, seeds=1, steps=20, target=(1.5, 1.5), progress=False, calibrate=False, short_run="warn")
+    kw = dict(n=9, seeds=1, steps=20, target=(1.5, 1.5), progress=False, calibrate=False, short_run="warn")
     rep = validate(load_policy(None), str(path), **kw)
     assert rep["verdicts"][0]["check"] == "collision_geometry" and rep["verdicts"][0]["outcome"] == "FAIL"
     assert rep["outcome"] == "FAIL"

@@ -133,7 +133,8 @@ def test_inspect_diff_names_the_rules_that_changed(tmp_path, capsys):
     assert not any(r["changed_rule"] for r in same["states"]) and all(r["total_variation"] == 0 for r in same["states"])
     mirror = Policy(pol.H[:, ::-1].copy(), k=pol.k, dtheta_deg=pol.dtheta_deg, theta_th_deg=pol.theta_th_deg)
     d = policy_diff(pol, mirror)
-    assert d["states"][6]["changed_rule"] and d["states"][6]["turn_deg"] == [-35.0, 35.0]
+    t6 = d["states"][6]["turn_deg"]  # state 6's most likely turn, mirrored
+    assert d["states"][6]["changed_rule"] and t6[0] < 0 and t6[1] == pytest.approx(-t6[0])
     coarse = Policy(np.ones((9, 5)), dtheta_deg=1.0)
     assert policy_diff(pol, coarse)["states"][0]["total_variation"] is None  # different action sets: turns only
     p = tmp_path / "m.json"

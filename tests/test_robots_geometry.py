@@ -128,7 +128,7 @@ def test_husky_validates_at_a_tiny_size(tmp_path, capsys):
     from pssim.cli import main
 
     out = tmp_path / "v"
-    args = ["validate", "--robot", HUSKY, "--n", "8", "--seeds", "1", "--steps", "10", "--out", str(out),
+    args = ["validate", "--robot", HUSKY, "--n", "9", "--seeds", "1", "--steps", "10", "--out", str(out),
             "--no-progress"]
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
