@@ -280,20 +280,84 @@ def _drain(q, bar, seen: list) -> None:
         bar.update(n)
 
 
-def _dask_map(client, fn, jobs, report: bool, bar) -> list[Any]:
-    from distributed import as_completed
+#: seconds without a single dask worker before the run says so (``PSSIM_DASK_NO_WORKERS_S``)
+NO_WORKERS_WARN_S = 60.0
 
+
+def _env_seconds(name: str, default: float | None) -> float | None:
+    raw = os.environ.get(name)
+    if raw is None or raw == "":
+        return default
+    try:
+        val = float(raw)
+    except ValueError:
+        raise ClusterError(f"{name} must be a number of seconds, got {raw!r}") from None
+    if not val > 0:
+        raise ClusterError(f"{name} must be > 0 seconds, got {raw!r}")
+    return val
+
+
+def cluster_failure(exc: BaseException) -> ClusterError:
+    """A lost scheduler or connection as one line (the jobs that finished are kept where they write)."""
+    return ClusterError(f"lost the dask scheduler ({exc.__class__.__name__}); the jobs that finished are kept: "
+                        "run the same command again with --resume once the cluster is back")
+
+
+def _dask_map(client, fn, jobs, report: bool, bar) -> list[Any]:
+    """Submit every job, collect results in job order. While no worker is connected for
+    ``PSSIM_DASK_NO_WORKERS_S`` seconds (default 60) it warns once on the log; past
+    ``PSSIM_DASK_DEADLINE_S`` (default: none) it stops with a :class:`ClusterError`; a lost
+    scheduler is a :class:`ClusterError` too (:func:`cluster_failure`)."""
+    import logging
+    import time
+
+    from distributed import wait
+
+    log = logging.getLogger(__name__)
+    warn_after = _env_seconds("PSSIM_DASK_NO_WORKERS_S", NO_WORKERS_WARN_S)
+    deadline = _env_seconds("PSSIM_DASK_DEADLINE_S", None)
+    t0 = time.monotonic()
+    idle_since: float | None = None
+    warned = False
     futures = [client.submit(_dask_call, fn, job, report, pure=False) for job in jobs]
     index = {f.key: i for i, f in enumerate(futures)}
     out: list[Any] = [None] * len(jobs)
+    pending = set(futures)
     try:
-        for fut in as_completed(futures):
-            res, n = fut.result()
-            if isinstance(res, _Failed):
-                res.reraise()
-            out[index[fut.key]] = res
-            bar.update(n if report else 1)
-    except BaseException:
+        while pending:
+            try:
+                done, pending = wait(list(pending), timeout=1.0, return_when="FIRST_COMPLETED")
+            except TimeoutError:  # nothing finished within the second: check the cluster below
+                done = set()
+            for fut in done:
+                res, n = fut.result()
+                if isinstance(res, _Failed):
+                    res.reraise()
+                out[index[fut.key]] = res
+                bar.update(n if report else 1)
+            if not pending:
+                break
+            now = time.monotonic()
+            if not client.scheduler_info().get("workers"):
+                idle_since = now if idle_since is None else idle_since
+                if not warned and now - idle_since >= warn_after:
+                    log.warning("no dask worker has been connected for %.0f s; %d jobs wait (start workers, or stop "
+                                "with Ctrl-C: the folder resumes)", now - idle_since, len(pending))
+                    warned = True
+            else:
+                idle_since = None
+            if deadline is not None and now - t0 > deadline:
+                raise ClusterError(f"the dask run passed its deadline of {deadline:g} s (PSSIM_DASK_DEADLINE_S) with "
+                                   f"{len(pending)} of {len(jobs)} jobs unfinished; run it again with --resume")
+    except (PssimError, KeyboardInterrupt):
+        with contextlib.suppress(Exception):
+            client.cancel(futures, force=True)
+        raise
+    except (OSError, TimeoutError) as exc:  # distributed's CommClosedError is an OSError
+        raise cluster_failure(exc) from None
+    except Exception as exc:
+        if exc.__class__.__name__ in ("CommClosedError", "StreamClosedError", "CancelledError"):
+            raise cluster_failure(exc) from None
         with contextlib.suppress(Exception):
             client.cancel(futures, force=True)
         raise

@@ -198,3 +198,36 @@ def test_the_bar_is_timed_from_its_first_unit(monkeypatch):
     assert eta == pytest.approx((600 - 201) / 20, abs=1.5), line
     assert "00:40<" in line  # elapsed is still the real time, start-up included
     bar.close()
+
+
+def _double(x):
+    return 2 * x
+
+
+def test_a_dask_run_without_workers_warns_and_stops_at_its_deadline(monkeypatch, caplog):
+    """Issue 25: with every worker gone the run says so after PSSIM_DASK_NO_WORKERS_S and stops
+    at PSSIM_DASK_DEADLINE_S with one line, instead of waiting forever without a word."""
+    from distributed import Client, LocalCluster
+
+    from pssim.runner import ClusterError, _dask_map
+
+    class Bar:
+        def update(self, n):
+            pass
+
+    monkeypatch.setenv("PSSIM_DASK_NO_WORKERS_S", "1")
+    monkeypatch.setenv("PSSIM_DASK_DEADLINE_S", "3")
+    with LocalCluster(n_workers=0, dashboard_address=":0") as cluster, Client(cluster) as client:
+        with caplog.at_level("WARNING"), pytest.raises(ClusterError, match="deadline of 3 s .* 2 of 2 jobs"):
+            _dask_map(client, _double, [1, 2], False, Bar())
+    assert "no dask worker has been connected" in caplog.text
+
+
+def test_a_lost_scheduler_is_one_line():
+    from pssim.runner import cluster_failure
+
+    class CommClosedError(OSError):
+        pass
+    err = cluster_failure(CommClosedError("in <TCP>: Stream is closed"))
+    assert "lost the dask scheduler (CommClosedError)" in str(err) and "--resume" in str(err)
+    assert "\n" not in str(err)
