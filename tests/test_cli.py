@@ -201,7 +201,7 @@ def test_validate_preset_runs_and_bad_keys_fail(tmp_path):
                "--no-calibrate", "--workers", "1")
     assert proc.returncode == 0, proc.stderr
     rep = json.loads((out / "validation.json").read_text())
-    assert rep["robot"]["name"] == "epuck" and rep["scenario"]["N"] == 8 and rep["steps"] == 20
+    assert rep["robot"]["name"] == "epuck" and rep["scenario"]["N"] == 9 and rep["steps"] == 20
     assert abs(rep["physics"]["timestep"] - 1 / 240) < 1e-15 and rep["scenario"]["R0"] == 0.5
     from pssim.config import load_preset
     text = (load_preset.__globals__["resources"].files("pssim.presets") / "validate_epuck.toml").read_text()
