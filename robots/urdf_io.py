@@ -151,13 +151,7 @@ def expand_substitutions(tree: etree._ElementTree, path: Path) -> list[str]:
     args = None
     done: list[str] = []
 
-    def skip(el) -> bool:
-        cur = el
-        while cur is not None:
-            if isinstance(cur.tag, str) and etree.QName(cur).localname in _IGNORED_BLOCKS:
-                return True
-            cur = cur.getparent()
-        return False
+    skip = _in_ignored_block
 
     for el in root.iter():
         if not isinstance(el.tag, str):
