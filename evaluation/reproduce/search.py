@@ -414,7 +414,7 @@ def write_report(out: str | Path, tables: str | Path | None = None) -> dict[str,
     return summary
 
 
-def publish(out: str | Path, dest: str | Path, top: int = 5) -> list[str]:
+def publish(out: str | Path, dest: str | Path, top: int = 5, tables: str | Path | None = None) -> list[str]:
     """The small, committable form of a search: its study (``study.db``: a later session resumes
     the study from it; trials whose training folders are gone train again), ``search.toml``,
     ``trials.csv``, ``search.json``, ``search.md``, and the final policies of the ``top`` best
@@ -422,7 +422,7 @@ def publish(out: str | Path, dest: str | Path, top: int = 5) -> list[str]:
     import shutil
 
     out, dest = Path(out), Path(dest)
-    summary = write_report(out)
+    summary = write_report(out, tables=tables)
     dest.mkdir(parents=True, exist_ok=True)
     files = []
     for name in ("study.db", "search.toml", "trials.csv", "search.json", "search.md"):

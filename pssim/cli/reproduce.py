@@ -94,7 +94,7 @@ def cmd_publish(args) -> int:
     if args.search is not None:
         from evaluation.reproduce.search import publish as publish_search
 
-        files, src = publish_search(args.search, args.to), args.search
+        files, src = publish_search(args.search, args.to, tables=args.tables), args.search
     elif args.protocol is not None:
         files, src = publish(args.protocol, args.to, args.earlier_learning), args.protocol
     else:
@@ -172,6 +172,8 @@ def register(sub) -> None:
     u.add_argument("--protocol", metavar="DIR", help="a reproduce protocol output folder")
     u.add_argument("--experiments", metavar="DIR", help="a reproduce experiments output folder")
     u.add_argument("--search", metavar="DIR", help="a reproduce search folder (its study, tables and best policies)")
+    u.add_argument("--tables", metavar="DIR", help="with --search: a `reproduce tables` folder; each best reading's "
+                                                   "distance to the nearest rule table")
     u.add_argument("--to", required=True, metavar="DIR", help="where to put them (docs/results/protocol)")
     u.add_argument("--earlier-learning", metavar="CSV", help="an earlier stage's learning.csv to join in front")
     u.add_argument("--json", action="store_true", help="print one JSON object on stdout: the files published")
