@@ -174,6 +174,7 @@ def test_probability_log_survives_resume(tmp_path):
     assert a == b and len(a.splitlines()) == 6
 
 
+@pytest.mark.slow  # a second real kill -9 (tests/test_training.py has one); the injected-row resume test stays
 def test_probability_log_after_a_real_kill(tmp_path):
     """SIGKILL a training mid-run and resume it: probabilities.csv is the uninterrupted run's, byte for byte."""
     import signal

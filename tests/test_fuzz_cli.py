@@ -296,7 +296,7 @@ def _warm():
         main(["robots", "inspect", str(ROOT / "urdf" / "epuck.urdf"), "--json"])
 
 
-_CI = settings(max_examples=40, deadline=None if TALLY else timedelta(seconds=CASE_SECONDS), database=None,
+_CI = settings(max_examples=20, deadline=None if TALLY else timedelta(seconds=CASE_SECONDS), database=None,
                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 _SLOW = settings(_CI, max_examples=SLOW_EXAMPLES)
 

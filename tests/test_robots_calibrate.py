@@ -97,6 +97,7 @@ def test_tolerances_decide_drift_and_unknown_ones_are_refused(tmp_path):
         _run("epuck", tmp_path, tolerances={"radius": 0.1})
 
 
+@pytest.mark.slow  # 19 s: two full calibrations at 10 and 100 iterations (CI's 10-minute budget)
 def test_compare_iterations_warns_when_results_move(tmp_path):
     r = _run("epuck", tmp_path, compare_iterations=True, tolerances={"compare_rel": 0.0,
                                                                     "compare_drift_deg_per_min": 0.0})
