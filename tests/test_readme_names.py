@@ -25,9 +25,7 @@ TOP = ("pssim", "robots", "evaluation", "docs", "tests", "benchmarks", "urdf", "
 
 #: README names that are stale today but sit on lines someone else owns right now: each entry
 #: is (name as resolved, why). Fix the README line, then remove the entry.
-KNOWN_STALE = {
-    "pssim/config.py": "the pssim/ layout line predates the pssim.config package (pssim/config/)",
-}
+KNOWN_STALE: dict[str, str] = {}
 
 _OPTION = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]*")
 _CODE = re.compile(r"`([^`]+)`")
