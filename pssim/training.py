@@ -321,15 +321,21 @@ def read_training_config(out: str | Path) -> Config:
         raise TrainingDirError(f"{manifest}: unreadable ({exc.__class__.__name__})") from None
 
 
-def resume_base(out: str | Path, accept_config: bool = False) -> Config:
-    """The config a resume continues: the manifest's, unless ``config.toml`` was edited, which
-    is refused naming the keys, or with ``accept_config`` taken as the new config."""
+def _checked_edits(out: str | Path, accept_config: bool) -> tuple[Config, list[str]]:
+    """:func:`config_edits`, refused when edited unless ``accept_config`` (an unedited
+    config.toml equals the manifest's config, so the one returned is the one to continue)."""
     edited, keys = config_edits(out)
     if keys and not accept_config:
         shown = ", ".join(keys[:4]) + (f" and {len(keys) - 4} more" if len(keys) > 4 else "")
         raise TrainingDirError(f"{Path(out) / 'config.toml'} was edited since the training began ({shown}); "
                                "restore it, or resume with --accept-config to train on with the edit")
-    return edited if keys else read_training_config(out)
+    return edited, keys
+
+
+def resume_base(out: str | Path, accept_config: bool = False) -> Config:
+    """The config a resume continues: the manifest's, unless ``config.toml`` was edited, which
+    is refused naming the keys, or with ``accept_config`` taken as the new config."""
+    return _checked_edits(out, accept_config)[0]
 
 
 def _fmt(val: Any) -> str:
@@ -385,8 +391,7 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
             record = json.loads(manifest.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             record = {}
-        edited, keys = config_edits(out)
-        old = resume_base(out, accept_config)
+        old, keys = _checked_edits(out, accept_config)  # config.toml read once
         if keys:
             record.setdefault("accepted_config", []).append({"at": utc_now(), "keys": keys, "command": command})
         if old.agent != cfg.agent or old.scenario != cfg.scenario or old.training.seed != cfg.training.seed:

@@ -199,46 +199,45 @@ def search_section(search: str | Path, holdout: str | Path | None = None,
              f"{cov['cpu_hours']:.1f} worker-hours (trial wall time, one core each), {cov['episodes']} episodes trained "
              f"(the calibration study: 84,000). The best reading by the rule fixed before the search "
              f"({srch['rule']}) is trial {best.get('trial')}: `{best.get('reading')}`.", "",
-             "A verdict needs the figure within the tolerance of the paper's (half a scale unit) for the best "
-             "reading; *not found* says the search's coverage did not find it, which is not a proof that no "
-             "reading gives it. The last column is the closest value any trial at that rung reached, with its "
-             "trial (a different reading per column: no single reading is claimed by it).", "",
-             "| claim | paper | best reading | verdict | closest of any trial | scale |", "|---|---|---|---|---|---|"]
+             ]
     rows = srch.get("top_rung") or srch.get("best") or []
     prot = None
     if protocol is not None:
         pp = Path(protocol)
         prot = _load(pp / "protocol.json" if pp.is_dir() else pp, "pssim-protocol")
-    if prot is not None:
+    if prot is None:
+        lines += ["A verdict needs the figure within the tolerance of the paper's (half a scale unit) for the best "
+                  "reading; *not found* says the search's coverage did not find it, which is not a proof that no "
+                  "reading gives it. The last column is the closest value any trial at that rung reached, with its "
+                  "trial (a different reading per column: no single reading is claimed by it).", "",
+                  "| claim | paper | best reading | verdict | closest of any trial | scale |", "|---|---|---|---|---|---|"]
+    else:
         sc = prot["scale"]
-        pscale = (f"protocol of {prot['reading']}: {sc['runs']} runs x {sc['episodes']} episodes x "
-                  f"{sc['train_steps']} steps, {len(sc['eval_seeds'])} seeds each")
-        lines[-4] = ("Verdicts come from the best reading's own protocol (its runs trained anew, every final H on the "
-                     "same seeds): *reproduced* when the paper's value lies in the bootstrap 95% interval of the median "
-                     "over runs or within half a scale unit of it (the rule of section 2). The search's figure (its "
-                     "highest rung, few runs) is beside it: a reading chosen as the best of many is flattered by its "
-                     "own selection, which its protocol corrects. The closest-of-any-trial column is a different "
-                     "reading per row: no single reading is claimed by it.")
-        lines[-2:] = ["| claim | paper | best reading (search) | its protocol: median [spread of runs]; median's 95% CI "
-                      "| verdict (protocol) | closest of any trial | scale |", "|---|---|---|---|---|---|---|"]
-        for label, key, paper, tol in CENTRAL:
-            d = prot["distributions"].get(key) or {}
-            ok = matches(paper, d.get("median"), d.get("ci_lo"), d.get("ci_hi"), tol)
-            closest = min(rows, key=lambda r: _dist(paper, r.get(key)), default=None)
-            ptxt = f"{paper[0]:g}-{paper[1]:g}" if isinstance(paper, tuple) else f"{paper:g}"
-            ctxt = "-" if closest is None else f"{_fmt(closest.get(key))} (trial {closest['trial']})"
-            cell = (f"{_cell(d.get('median'), d.get('lo'), d.get('hi'))}; CI {_fmt(d.get('ci_lo'))}-{_fmt(d.get('ci_hi'))}"
-                    if d else "-")
-            lines.append(f"| {label} | {ptxt} | {_fmt(best.get(key))} | {cell} | "
-                         f"{'reproduced' if ok else 'not reproduced' if ok is not None else 'not measured'} | "
-                         f"{ctxt} | {pscale} |")
-    for label, key, paper, tol in (CENTRAL if prot is None else ()):
-        val = best.get(key)
+        scale = (f"protocol of {prot['reading']}: {sc['runs']} runs x {sc['episodes']} episodes x "
+                 f"{sc['train_steps']} steps, {len(sc['eval_seeds'])} seeds each")
+        lines += ["Verdicts come from the best reading's own protocol (its runs trained anew, every final H on the "
+                  "same seeds): *reproduced* when the paper's value lies in the bootstrap 95% interval of the median "
+                  "over runs or within half a scale unit of it (the rule of section 2). The search's figure (its "
+                  "highest rung, few runs) is beside it: a reading chosen as the best of many is flattered by its "
+                  "own selection, which its protocol corrects. The closest-of-any-trial column is a different "
+                  "reading per row: no single reading is claimed by it.", "",
+                  "| claim | paper | best reading (search) | its protocol: median [spread of runs]; median's 95% CI "
+                  "| verdict (protocol) | closest of any trial | scale |", "|---|---|---|---|---|---|---|"]
+    for label, key, paper, tol in CENTRAL:
         closest = min(rows, key=lambda r: _dist(paper, r.get(key)), default=None)
         ptxt = f"{paper[0]:g}-{paper[1]:g}" if isinstance(paper, tuple) else f"{paper:g}"
-        verdict = "reproduced at search scale" if _near(paper, val, tol) else "not found"
         ctxt = "-" if closest is None else f"{_fmt(closest.get(key))} (trial {closest['trial']})"
-        lines.append(f"| {label} | {ptxt} | {_fmt(val)} | {verdict} | {ctxt} | {scale} |")
+        if prot is None:
+            verdict = "reproduced at search scale" if _near(paper, best.get(key), tol) else "not found"
+            lines.append(f"| {label} | {ptxt} | {_fmt(best.get(key))} | {verdict} | {ctxt} | {scale} |")
+            continue
+        d = prot["distributions"].get(key) or {}
+        ok = matches(paper, d.get("median"), d.get("ci_lo"), d.get("ci_hi"), tol)
+        cell = (f"{_cell(d.get('median'), d.get('lo'), d.get('hi'))}; CI {_fmt(d.get('ci_lo'))}-{_fmt(d.get('ci_hi'))}"
+                if d else "-")
+        lines.append(f"| {label} | {ptxt} | {_fmt(best.get(key))} | {cell} | "
+                     f"{'reproduced' if ok else 'not reproduced' if ok is not None else 'not measured'} | "
+                     f"{ctxt} | {scale} |")
     if hold is not None:
         held = [c for c in hold["claims"]]
         n_ok = sum(c["verdict"] == "reproduced" for c in held)
@@ -389,7 +388,7 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
             lines.append("| " + " | ".join(r) + " |")
         q = exps.get("experiments", {}).get("queue")
         if q is not None:
-            from .experiments import format_cell as _dcell
+            from .experiments import format_cell
 
             lines += ["", "### queue measures, every model on the same seeds", "",
                       "PS: median over the protocol's policies of each one's seed median [spread of the policies]; "
@@ -399,9 +398,9 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
                       "after arrival | centroid turn after arrival (rad/step) |", "|---|---|---|---|---|---|"]
             for st in q["settings"]:
                 name = st["model"] if st.get("w") in (None, "") else f"{st['model']} w = {st['w']:g}"
-                lines.append(f"| {name} | {_dcell(st, 'longitudinal_order_steady', 3)} | {_dcell(st, 'elongation_steady')} | "
-                             f"{_dcell(st, 'elongation_peak')} | {_dcell(st, 'polarization_after_arrival')} | "
-                             f"{_dcell(st, 'circling_turn_rate_abs', 4)} |")
+                lines.append(f"| {name} | {format_cell(st, 'longitudinal_order_steady', 3)} | {format_cell(st, 'elongation_steady')} | "
+                             f"{format_cell(st, 'elongation_peak')} | {format_cell(st, 'polarization_after_arrival')} | "
+                             f"{format_cell(st, 'circling_turn_rate_abs', 4)} |")
         figs = []
         base = Path(experiments) if Path(experiments).is_dir() else Path(experiments).parent
         for name in exps.get("experiments", {}):

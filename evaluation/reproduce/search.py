@@ -341,17 +341,23 @@ def trial_rows(study) -> list[dict[str, Any]]:
     return rows
 
 
-def best_rows(rows: list[dict[str, Any]]) -> tuple[int | None, list[dict[str, Any]]]:
-    """The fixed rule: among each trial's highest rung, the rows at the highest rung reached;
-    sorted by objective (ties: lower trial). Returns (that rung, rows)."""
+def _last_rungs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each trial's highest rung row (its training folder holds that many episodes per run)."""
     top: dict[int, dict[str, Any]] = {}
     for r in rows:
         if r["trial"] not in top or r["rung"] > top[r["trial"]]["rung"]:
             top[r["trial"]] = r
+    return list(top.values())
+
+
+def best_rows(rows: list[dict[str, Any]]) -> tuple[int | None, list[dict[str, Any]]]:
+    """The fixed rule: among each trial's highest rung, the rows at the highest rung reached;
+    sorted by objective (ties: lower trial). Returns (that rung, rows)."""
+    top = _last_rungs(rows)
     if not top:
         return None, []
-    hi = max(r["rung"] for r in top.values())
-    sel = sorted((r for r in top.values() if r["rung"] == hi), key=lambda r: (r["objective"], r["trial"]))
+    hi = max(r["rung"] for r in top)
+    sel = sorted((r for r in top if r["rung"] == hi), key=lambda r: (r["objective"], r["trial"]))
     return hi, sel
 
 
@@ -436,15 +442,6 @@ def publish(out: str | Path, dest: str | Path, top: int = 5, tables: str | Path 
             shutil.copyfile(f, dest / name)
             files.append(name)
     return files
-
-
-def _last_rungs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Each trial's highest rung row (its training folder holds that many episodes per run)."""
-    top: dict[int, dict[str, Any]] = {}
-    for r in rows:
-        if r["trial"] not in top or r["rung"] > top[r["trial"]]["rung"]:
-            top[r["trial"]] = r
-    return list(top.values())
 
 
 def _f(v: Any, nd: int = 2) -> str:

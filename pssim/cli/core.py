@@ -10,8 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Config, ConfigError, load_preset, preset_names
-from .common import (DEFAULT_FIRST_SEED, add_deprecated_alias, add_workers_option, emit_json as _emit_json,
-                     positive_float as _positive_float, positive_int as _positive_int, seed_int)
+from .common import (DEFAULT_FIRST_SEED, add_deprecated_alias, add_workers_option, emit_json,
+                     positive_float, positive_int, seed_int)
 from ..errors import PssimError
 from ..policy import Policy, default_policy_path, load_policy
 
@@ -235,7 +235,7 @@ def cmd_train(args) -> int:
 
         atomic_write_text(Path(args.out) / "robot_limits.json", json.dumps(limits, indent=1, default=json_default) + "\n")
     if args.json:
-        _emit_json(summary)
+        emit_json(summary)
     else:
         print(f"trained {summary['runs']} run(s) x {summary['episodes']} episodes in {summary['wall_seconds']:.1f} s "
               f"-> {args.out}")
@@ -341,7 +341,7 @@ def _evaluate_controller(ctrl, cfg: Config, args) -> int:
                      progress=not args.no_progress, force=args.force, figures=True, x_key=None, x_label="",
                      summary={"controller": ctrl.describe()})
     if args.json:
-        _emit_json({**s, "out": str(args.out)})
+        emit_json({**s, "out": str(args.out)})
         return 0
     row = s["table"][0]
     print(f"evaluated controller {ctrl.name} on {row['n']} seed(s) x {cfg.scenario.steps} steps "
@@ -371,7 +371,7 @@ def cmd_evaluate(args) -> int:
     if args.json:
         brief = {k: v for k, v in summary.items() if k != "per_seed"}
         brief["out"] = str(out)
-        _emit_json(brief)
+        emit_json(brief)
     else:
         s = summary
         print(f"evaluated {s['n_seeds']} seed(s) x {s['steps']} steps (N = {cfg.scenario.N}) -> {out}")
@@ -400,7 +400,7 @@ def cmd_rank(args) -> int:
                         sigma_deg=cfg.agent.sigma_deg, workers=args.workers, progress=not args.no_progress,
                         scheduler=args.scheduler, force=args.force)
     if args.json:
-        _emit_json({**res, "out": str(out)})
+        emit_json({**res, "out": str(out)})
         return 0
     print(f"ranked {len(res['ranking'])} policies of {args.train_dir} on {args.seeds} seed(s) x {res['steps']} steps "
           f"-> {out}")
@@ -432,7 +432,7 @@ def cmd_inspect(args) -> int:
 
         d = policy_diff(policy, _policy_arg(args.diff))
         if args.json:
-            _emit_json(d)
+            emit_json(d)
         else:
             print(format_diff(d))
         return 0
@@ -454,7 +454,7 @@ def cmd_inspect(args) -> int:
     if args.diagnostics:
         info["diagnostics"] = _inspect_diagnostics(policy, args)
     if args.json:
-        _emit_json(info)
+        emit_json(info)
         return 0
     prov = policy.provenance
     print(f"policy: {prov.get('source')}")
@@ -516,7 +516,7 @@ def cmd_bench(args) -> int:
         raise PssimError(f"--baseline {args.baseline}: not the root of a pssim source tree (no pssim/__init__.py)")
     res = run_bench(quick=args.quick, baseline=args.baseline, large=True if args.large else None)
     if args.json:
-        _emit_json(res)
+        emit_json(res)
     else:
         print(format_bench(res))
     return 0
@@ -528,13 +528,13 @@ def cmd_presets(args) -> int:
     if args.name:
         cfg = load_preset(args.name)
         if args.json:
-            _emit_json({**preset_info(args.name), "config": cfg.to_dict()})
+            emit_json({**preset_info(args.name), "config": cfg.to_dict()})
         else:
             print(dumps_toml(cfg), end="")
         return 0
     infos = [preset_info(name) for name in preset_names()]
     if args.json:
-        _emit_json({"presets": infos})
+        emit_json({"presets": infos})
     else:
         width = max(len(i["name"]) for i in infos)
         for i in infos:
@@ -546,11 +546,11 @@ def register(sub) -> None:
     p = sub.add_parser("train", help="train independent PS runs in the point-agent world")
     p.add_argument("--preset", help="preset name or TOML path (default: paper; with --resume: the folder's "
                                     "config.toml, and a given preset must agree with it)")
-    p.add_argument("--runs", type=_positive_int("--runs"), help="independent runs")
-    p.add_argument("--episodes", type=_positive_int("--episodes"), help="episodes per run")
+    p.add_argument("--runs", type=positive_int("--runs"), help="independent runs")
+    p.add_argument("--episodes", type=positive_int("--episodes"), help="episodes per run")
     p.add_argument("--seed", type=seed_int("--seed"), help="root seed")
     p.add_argument("--snapshots", type=int, nargs="*", help="episodes at which to save H")
-    p.add_argument("--checkpoint-every", type=_positive_int("--checkpoint-every"), help="episodes between checkpoints")
+    p.add_argument("--checkpoint-every", type=positive_int("--checkpoint-every"), help="episodes between checkpoints")
     add_workers_option(p)
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--resume", action="store_true",
@@ -575,12 +575,12 @@ def register(sub) -> None:
     p.add_argument("--robot", metavar="NAME_OR_URDF",
                    help="train within this robot's limits: dtheta scaled so the largest turn is the robot's largest "
                         "feasible turn per control period at --speed (robots.limits)")
-    p.add_argument("--speed", dest="speed", type=_positive_float("--speed"), default=0.1,
+    p.add_argument("--speed", dest="speed", type=positive_float("--speed"), default=0.1,
                    help="with --robot: the robot's forward speed, m/s, as validate's --speed (default 0.1)")
-    p.add_argument("--dt", dest="dt", type=_positive_float("--dt"), default=0.1,
+    p.add_argument("--dt", dest="dt", type=positive_float("--dt"), default=0.1,
                    help="with --robot: the robot's control period, s, as validate's --dt (default 0.1)")
-    add_deprecated_alias(p, "--robot-speed", "--speed", "speed", type=_positive_float("--robot-speed"))
-    add_deprecated_alias(p, "--robot-period", "--dt", "dt", type=_positive_float("--robot-period"))
+    add_deprecated_alias(p, "--robot-speed", "--speed", "speed", type=positive_float("--robot-speed"))
+    add_deprecated_alias(p, "--robot-period", "--dt", "dt", type=positive_float("--robot-period"))
     add_scenario_overrides(p)
     add_scheduler_option(p)
     p.set_defaults(func=cmd_train)
@@ -588,7 +588,7 @@ def register(sub) -> None:
     p = sub.add_parser("evaluate", help="evaluate a frozen policy over seeds in the point-agent world")
     p.add_argument("--policy", help="policy JSON (default: the shipped policy)")
     p.add_argument("--preset", default="paper", help="scenario: preset name or TOML path (default paper)")
-    p.add_argument("--seeds", type=_positive_int("--seeds"), default=10, help="rollout seeds (default 10)")
+    p.add_argument("--seeds", type=positive_int("--seeds"), default=10, help="rollout seeds (default 10)")
     p.add_argument("--first-seed", type=seed_int("--first-seed"), default=DEFAULT_FIRST_SEED,
                    help=f"first rollout seed, as in pssim experiment (default {DEFAULT_FIRST_SEED})")
     add_rollout_job_options(p)
@@ -598,7 +598,7 @@ def register(sub) -> None:
     p = sub.add_parser("rank", help="evaluate every snapshot of a training folder on the same seeds and rank them")
     p.add_argument("train_dir", help="a folder written by pssim train")
     p.add_argument("--preset", default="paper", help="scenario: preset name or TOML path (default paper)")
-    p.add_argument("--seeds", type=_positive_int("--seeds"), default=3, help="rollout seeds per policy (default 3)")
+    p.add_argument("--seeds", type=positive_int("--seeds"), default=3, help="rollout seeds per policy (default 3)")
     add_rollout_job_options(p)
     p.set_defaults(func=cmd_rank)
 
@@ -612,12 +612,12 @@ def register(sub) -> None:
                    help="learning diagnostics from frozen rollouts: per-state visits before / after the agent's own "
                         "arrival, the mean |target angle| there, and the reward spread between actions (the one-step "
                         "reward every action would have earned at sampled visits)")
-    p.add_argument("--seeds", type=_positive_int("--seeds"), help="--diagnostics: rollout seeds 0..N-1 (default 2)")
-    p.add_argument("--steps", type=_positive_int("--steps"),
+    p.add_argument("--seeds", type=positive_int("--seeds"), help="--diagnostics: rollout seeds 0..N-1 (default 2)")
+    p.add_argument("--steps", type=positive_int("--steps"),
                    help="--diagnostics: steps per rollout (default: the preset's, 10,000 for paper)")
     p.add_argument("--preset", help="--diagnostics: scenario and reward readings, a preset name or TOML path "
                                     "(default paper; k, m, dtheta and theta_th are the policy's)")
-    p.add_argument("--sample", type=_positive_int("--sample"),
+    p.add_argument("--sample", type=positive_int("--sample"),
                    help="--diagnostics: visits per state, phase and seed for the reward spread (default 1000)")
     p.set_defaults(func=cmd_inspect)
 

@@ -21,7 +21,7 @@ import argparse
 from typing import Any
 from pathlib import Path
 
-from .common import DEFAULT_FIRST_SEED, checked_number, add_workers_option, emit_json, seed_int, nonneg_float as _nonneg_float, positive_int as _pos_int
+from .common import DEFAULT_FIRST_SEED, checked_number, add_workers_option, emit_json, seed_int, nonneg_float, positive_int
 from ..config import ConfigError, load_preset
 from ..errors import PssimError
 
@@ -117,10 +117,10 @@ def register(sub) -> None:
     g.add_argument("--out", required=True, help="output folder (new or empty, unless --force)")
     g.add_argument("--force", action="store_true", help="write into a non-empty output folder")
     g.add_argument("--preset", default="paper", help="base config: preset name or TOML path (default: paper)")
-    g.add_argument("--seeds", type=_pos_int("--seeds"), default=3, help="evaluation seeds per setting (default 3)")
+    g.add_argument("--seeds", type=positive_int("--seeds"), default=3, help="evaluation seeds per setting (default 3)")
     g.add_argument("--first-seed", type=seed_int("--first-seed"), default=DEFAULT_FIRST_SEED,
                    help=f"first evaluation seed, as in pssim evaluate (default {DEFAULT_FIRST_SEED})")
-    g.add_argument("--steps", type=_pos_int("--steps"), default=6000, help="evaluation steps (default 6000)")
+    g.add_argument("--steps", type=positive_int("--steps"), default=6000, help="evaluation steps (default 6000)")
     add_workers_option(g)
     g.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the rollouts on a dask.distributed cluster: 'local' or tcp://host:8786 (pssim[cluster])")
@@ -128,7 +128,7 @@ def register(sub) -> None:
     g.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
 
     with_n = argparse.ArgumentParser(add_help=False)
-    with_n.add_argument("--n", type=_pos_int("--n"), help="evaluation group size N (default: the preset's)")
+    with_n.add_argument("--n", type=positive_int("--n"), help="evaluation group size N (default: the preset's)")
 
     pol = argparse.ArgumentParser(add_help=False)
     pol.add_argument("--policy", help="PS policy JSON, or a folder of them to evaluate every one (for example a "
@@ -136,10 +136,10 @@ def register(sub) -> None:
 
     tr = argparse.ArgumentParser(add_help=False)
     t = tr.add_argument_group("training scale (small by default; the paper: 30 runs x 5000 episodes x 10000 steps)")
-    t.add_argument("--runs", type=_pos_int("--runs"), default=2, help="independent training runs per setting (default 2)")
-    t.add_argument("--episodes", type=_pos_int("--episodes"), default=100, help="training episodes per run (default 100)")
-    t.add_argument("--train-steps", type=_pos_int("--train-steps"), default=2000, help="steps per training episode (default 2000)")
-    t.add_argument("--train-n", type=_pos_int("--train-n"), help="training group size (default: the preset's)")
+    t.add_argument("--runs", type=positive_int("--runs"), default=2, help="independent training runs per setting (default 2)")
+    t.add_argument("--episodes", type=positive_int("--episodes"), default=100, help="training episodes per run (default 100)")
+    t.add_argument("--train-steps", type=positive_int("--train-steps"), default=2000, help="steps per training episode (default 2000)")
+    t.add_argument("--train-n", type=positive_int("--train-n"), help="training group size (default: the preset's)")
     t.add_argument("--train-seed", type=int, default=0, help="root seed of the training (default 0)")
     t.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
                    help="fused numba kernel (fast, the default) or the World-interface path (reference)")
@@ -153,46 +153,46 @@ def register(sub) -> None:
                    help="W_D:W_O pairs (default 1:0 0.9:0.1 0.7:0.3 0.5:0.5 0.3:0.7 0:1)")
 
     e = esub.add_parser("noise", parents=[common, with_n, pol], help="Fig 18: frozen policy under sensory noise")
-    e.add_argument("--sigmas", type=_nonneg_float("--sigmas"), nargs="+", default=[0, 5, 10, 20, 30],
+    e.add_argument("--sigmas", type=nonneg_float("--sigmas"), nargs="+", default=[0, 5, 10, 20, 30],
                    help="noise standard deviations, degrees (default 0 5 10 20 30)")
 
     e = esub.add_parser("targets", parents=[common, with_n, pol], help="Figs 20-22: rotated and moving targets")
     e.add_argument("--moving-velocity", type=float, nargs=2, default=[0.2, -0.2], metavar=("VX", "VY"),
                    help="velocity of the moving target, per step (default 0.2 -0.2)")
     e.add_argument("--distance", type=float, default=4243.0, help="target distance from the origin (default 4243)")
-    e.add_argument("--moving-speeds", type=_nonneg_float("--moving-speeds"), nargs="+", metavar="S",
+    e.add_argument("--moving-speeds", type=nonneg_float("--moving-speeds"), nargs="+", metavar="S",
                    help="sweep the moving target's lost speed: one case per speed (per step, below v), along the "
                         "direction of --moving-velocity")
 
     e = esub.add_parser("scale", parents=[common, pol], help="Fig 23: frozen policy at larger N")
-    e.add_argument("--sizes", type=_pos_int("--sizes"), nargs="+", default=[50, 100, 200],
+    e.add_argument("--sizes", type=positive_int("--sizes"), nargs="+", default=[50, 100, 200],
                    help="group sizes N (default 50 100 200)")
     e.add_argument("--scale-radius", action="store_true", help="grow the start radius as sqrt(N / 50)")
 
     e = esub.add_parser("vicsek", parents=[common, with_n, pol], help="Figs 12-13: weighted Vicsek over w vs PS")
     e.add_argument("--w", type=float, nargs="+", default=[0.0, 0.1, 0.25, 0.5, 0.75, 1.0], help="target weights (default 0 0.1 0.25 0.5 0.75 1)")
-    e.add_argument("--noise-width", type=_nonneg_float("--noise-width"), default=10.0, help="Vicsek uniform direction-noise width eta_v, degrees (default 10)")
+    e.add_argument("--noise-width", type=nonneg_float("--noise-width"), default=10.0, help="Vicsek uniform direction-noise width eta_v, degrees (default 10)")
     e.add_argument("--clip-turn", type=float, help="clip the Vicsek turn to +- this many degrees (default: unbounded)")
     e.add_argument("--form", choices=["convex", "additive"], default="convex",
                    help="convex: (1-w) n + w t (default); additive: n + w t")
-    e.add_argument("--sigma", type=_nonneg_float("--sigma"), default=0.0, help="sensory noise, degrees (default 0)")
+    e.add_argument("--sigma", type=nonneg_float("--sigma"), default=0.0, help="sensory noise, degrees (default 0)")
     e.add_argument("--no-ps", action="store_true", help="Vicsek only (no PS policy needed)")
 
     e = esub.add_parser("dqn", parents=[common, with_n, pol], help="Table 2 / Fig 14: DQN vs PS")
-    e.add_argument("--episodes", type=_pos_int("--episodes"), default=20, help="training episodes (DQN and PS; default 20)")
-    e.add_argument("--train-steps", type=_pos_int("--train-steps"), default=1000,
+    e.add_argument("--episodes", type=positive_int("--episodes"), default=20, help="training episodes (DQN and PS; default 20)")
+    e.add_argument("--train-steps", type=positive_int("--train-steps"), default=1000,
                    help="steps per training episode (default 1000)")
-    e.add_argument("--train-n", type=_pos_int("--train-n"), help="training group size (default: the preset's)")
+    e.add_argument("--train-n", type=positive_int("--train-n"), help="training group size (default: the preset's)")
     e.add_argument("--train-seed", type=int, default=0, help="root seed of the training (default 0)")
     e.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
                    help="PS training: fused numba kernel (fast, the default) or the World-interface path")
-    e.add_argument("--runs", type=_pos_int("--runs"), default=1,
+    e.add_argument("--runs", type=positive_int("--runs"), default=1,
                    help="independent DQN runs, and as many PS runs with the same budget (default 1)")
     e.add_argument("--lr", type=float, help="DQN learning rate (default 0.001)")
     e.add_argument("--discount", type=float, help="DQN discount factor, in [0, 1) (default 0.9)")
-    e.add_argument("--target-sync", type=_pos_int("--target-sync"),
+    e.add_argument("--target-sync", type=positive_int("--target-sync"),
                    help="DQN updates between target-network copies (default 500)")
-    e.add_argument("--batch-size", type=_pos_int("--batch-size"), help="DQN minibatch size (default 64)")
+    e.add_argument("--batch-size", type=positive_int("--batch-size"), help="DQN minibatch size (default 64)")
     e.add_argument("--mode", choices=["greedy", "softmax"], default="greedy",
                    help="DQN action choice when evaluated: greedy (default) or softmax")
     e.add_argument("--no-ps-train", action="store_true", help="skip PS training with the same budget")
@@ -207,7 +207,7 @@ def register(sub) -> None:
     e.add_argument("--seeker-theta-max", default=35.0,
                    type=checked_number("--seeker-theta-max", float, lambda v: 0 < v <= 180, "in (0, 180]", "a number"),
                    help="the target seeker's largest turn per step, degrees, in (0, 180] (default 35)")
-    e.add_argument("--noise-width", type=_nonneg_float("--noise-width"), default=10.0,
+    e.add_argument("--noise-width", type=nonneg_float("--noise-width"), default=10.0,
                    help="Vicsek uniform direction-noise width eta_v, degrees (default 10)")
     e.add_argument("--clip-turn", type=float, help="clip the Vicsek turn to +- this many degrees (default: unbounded)")
 
