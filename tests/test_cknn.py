@@ -14,7 +14,7 @@ import pytest
 
 from pssim.errors import PssimError
 from pssim.fast import cknn
-from pssim.fast.knn import _knn_brute_all, knn, knn_workspace
+from pssim.fast.knn import knn_brute_all, knn, knn_workspace
 from pssim.model import knn_indices
 
 ISAS = ["portable"] + (["avx2-rank", "avx2"] if cknn.set_isa("avx2") == "avx2" else [])
@@ -32,7 +32,7 @@ def _step(px, py, nb, warm, d2=None):
     n, k = nb.shape
     ws = knn_workspace(n, k)
     want = d2 is not None
-    _knn_brute_all(px, py, k, nb, warm, ws[0], d2 if want else np.zeros((1, 1)), want)
+    knn_brute_all(px, py, k, nb, warm, ws[0], d2 if want else np.zeros((1, 1)), want)
 
 
 def _check(px, py, nb, d2=None):
@@ -173,7 +173,7 @@ def test_non_contiguous_coordinates_are_refused_in_one_line():
     pos = np.random.default_rng(0).uniform(0, 1, (20, 2))
     ws = knn_workspace(20, 3)
     with pytest.raises(ValueError, match="C-contiguous"):
-        _knn_brute_all(pos[:, 0], pos[:, 1], 3, np.zeros((20, 3), np.int64), False, ws[0], np.zeros((1, 1)), False)
+        knn_brute_all(pos[:, 0], pos[:, 1], 3, np.zeros((20, 3), np.int64), False, ws[0], np.zeros((1, 1)), False)
 
 
 def test_a_missing_build_says_how_to_fix_it(monkeypatch):

@@ -13,7 +13,7 @@ import pytest
 
 from pssim.config import AgentConfig, ScenarioConfig
 from pssim.episode import evaluate_episode, train_episode
-from pssim.fast.knn import _knn_brute_all, _knn_grid_all, knn, knn_workspace
+from pssim.fast.knn import knn_brute_all, knn_grid_all, knn, knn_workspace
 from pssim.fast.step import bin_noisy, h_update, percept_all, pick_action, row_cumsums, wrap_angle
 from pssim.model import glow_update, knn_indices, percept_states, sample_actions
 from pssim.model import h_update as model_h_update
@@ -71,9 +71,9 @@ def test_the_knn_squared_distances_are_the_range_tests_own_along_a_trajectory():
     for t in range(60):
         ref = knn_indices(np.column_stack([px, py]), k)
         row, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
-        _knn_brute_all(px, py, k, nb[False], t > 0, row, d2[False], True)
+        knn_brute_all(px, py, k, nb[False], t > 0, row, d2[False], True)
         row, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
-        _knn_grid_all(px, py, k, nb[True], t > 0, bd, bi, cell_of, items, start_buf, xs, ys, d2[True], True)
+        knn_grid_all(px, py, k, nb[True], t > 0, bd, bi, cell_of, items, start_buf, xs, ys, d2[True], True)
         for g in (False, True):
             assert np.array_equal(nb[g], ref)
             j = nb[g]
@@ -100,9 +100,9 @@ def test_warm_knn_equals_the_model_along_a_trajectory():
     for t in range(60):
         ref = knn_indices(np.column_stack([px, py]), k)
         row, bd, bi, cell_of, items, start_buf, xs, ys = ws[False]
-        _knn_brute_all(px, py, k, nb[False], t > 0, row, np.zeros((1, 1)), False)
+        knn_brute_all(px, py, k, nb[False], t > 0, row, np.zeros((1, 1)), False)
         row, bd, bi, cell_of, items, start_buf, xs, ys = ws[True]
-        _knn_grid_all(px, py, k, nb[True], t > 0, bd, bi, cell_of, items, start_buf, xs, ys,
+        knn_grid_all(px, py, k, nb[True], t > 0, bd, bi, cell_of, items, start_buf, xs, ys,
                       np.zeros((1, 1)), False)
         for g in (False, True):
             assert np.array_equal(nb[g], ref)

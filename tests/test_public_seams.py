@@ -22,12 +22,6 @@ PACKAGES = ("pssim", "robots", "evaluation")
 #: the importing file (or the module that would have to export the name publicly) belongs to
 #: someone else right now. Remove an entry when its files are free; never add one for new code.
 ALLOWED = {
-    # pssim/fast/* and pssim/envs/* are being reworked by others (the C kNN, the batched env):
-    # the fused kernels and the environments take the kNN kernels by their private names
-    ("pssim/fast/", "pssim.fast.knn", "_knn_brute_all"),
-    ("pssim/fast/", "pssim.fast.knn", "_knn_grid_all"),
-    ("pssim/envs/", "pssim.fast.knn", "_knn_brute_all"),
-    ("pssim/envs/", "pssim.fast.knn", "_knn_grid_all"),
     # pssim/cli/core.py is being changed by others: its policy loader is still private
     ("pssim/cli/experiments.py", "pssim.cli.core", "_policy_arg"),
 }

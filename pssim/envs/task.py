@@ -36,7 +36,7 @@ from numba import njit
 
 from ..config import AgentConfig, ScenarioConfig
 from ..errors import PssimError
-from ..fast.knn import GRID_THRESHOLD, _knn_brute_all, _knn_grid_all, knn_workspace
+from ..fast.knn import GRID_THRESHOLD, knn_brute_all, knn_grid_all, knn_workspace
 from ..fast.step import percept_all
 from ..kinematic import KinematicWorld
 from ..model import action_turns_rad, neighbour_sum, agent_rewards, signed_angle, wrap_angle
@@ -53,9 +53,9 @@ def _percept_fast(px, py, hx, hy, tx, ty, nbrs, warm, use_grid, cos_th, theta_th
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     k = nbrs.shape[1]
     if use_grid:
-        _knn_grid_all(px, py, k, nbrs, warm, bd, bi, cell_of, items, start_buf, xs, ys, np.empty((1, 1)), False)
+        knn_grid_all(px, py, k, nbrs, warm, bd, bi, cell_of, items, start_buf, xs, ys, np.empty((1, 1)), False)
     else:
-        _knn_brute_all(px, py, k, nbrs, warm, row, np.empty((1, 1)), False)
+        knn_brute_all(px, py, k, nbrs, warm, row, np.empty((1, 1)), False)
     percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
 
 

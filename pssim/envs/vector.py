@@ -3,7 +3,7 @@
 :class:`SwarmVectorEnv` holds B point-agent swarms as (B, N) arrays and steps all of them in
 one numba call (:func:`_step_all`): the turn and move of docs/model.md section 3, the reward of
 section 7 and the percept of section 2 with the fast path's brute-force kNN
-(:func:`pssim.fast.knn._knn_brute_all`, warm from each swarm's last neighbour sets) and
+(:func:`pssim.fast.knn.knn_brute_all`, warm from each swarm's last neighbour sets) and
 :func:`pssim.fast.step.percept_all`, looping over the swarms inside the compiled function.
 
 Swarm b is, on the same seed, the same episode as a :class:`~pssim.envs.SwarmParallelEnv` (or
@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit
 
 from ..config import AgentConfig, ScenarioConfig
-from ..fast.knn import _knn_brute_all, knn_workspace
+from ..fast.knn import knn_brute_all, knn_workspace
 from ..fast.step import percept_all
 from ..model.motion import action_turns_rad, initial_state
 from ._deps import gymnasium, spaces
@@ -101,7 +101,7 @@ def _step_all(px, py, hx, hy, actions, cos_tab, sin_tab, step, tprev, tx0, ty0, 
             py[b, i] = ny
             hx[b, i] = nhx
             hy[b, i] = nhy
-        _knn_brute_all(px[b], py[b], k, nbrs[b], True, ws, nd2, False)
+        knn_brute_all(px[b], py[b], k, nbrs[b], True, ws, nd2, False)
         percept_all(px[b], py[b], hx[b], hy[b], nbrs[b], ntx, nty, cos_th, theta_th, noise[b], use_noise, states[b])
 
 
@@ -111,7 +111,7 @@ def _perceive_fresh(px, py, hx, hy, which, tx, ty, nbrs, ws, k, cos_th, theta_th
     nd2 = np.empty((1, 1))
     for j in range(which.shape[0]):
         b = which[j]
-        _knn_brute_all(px[b], py[b], k, nbrs[b], False, ws, nd2, False)
+        knn_brute_all(px[b], py[b], k, nbrs[b], False, ws, nd2, False)
         percept_all(px[b], py[b], hx[b], hy[b], nbrs[b], tx[j], ty[j], cos_th, theta_th, noise[b], use_noise,
                     states[b])
 

@@ -1,5 +1,5 @@
 /* The brute-force k nearest neighbours of the fast path, compiled: the one implementation of
- * pssim.fast.knn._knn_brute_all (the numba loops call it by name, pssim/fast/cknn.py).
+ * pssim.fast.knn.knn_brute_all (the numba loops call it by name, pssim/fast/cknn.py).
  *
  * The sets are pssim.model.knn_indices': the k nearest *other* agents by squared distance
  * dx*dx + dy*dy, ties to the lower index, each set in ascending index. With a previous set the

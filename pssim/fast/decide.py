@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .knn import _knn_brute_all, _knn_grid_all
+from .knn import knn_brute_all, knn_grid_all
 from .step import percept_all, pick_action, row_cumsums
 
 
@@ -27,10 +27,10 @@ def decide(px, py, hx, hy, tx, ty, nbrs, use_grid, cos_th, theta_th, noise, use_
     ns, m = H.shape
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     if use_grid:
-        _knn_grid_all(px, py, k, nbrs, False, bd, bi, cell_of, items, start_buf, xs, ys, np.empty((1, 1)),
+        knn_grid_all(px, py, k, nbrs, False, bd, bi, cell_of, items, start_buf, xs, ys, np.empty((1, 1)),
                       False)
     else:
-        _knn_brute_all(px, py, k, nbrs, False, row, np.empty((1, 1)), False)
+        knn_brute_all(px, py, k, nbrs, False, row, np.empty((1, 1)), False)
     percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
     cum = np.empty(ns * m)
     row_cumsums(H.reshape(ns * m), cum, ns, m)

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .knn import _knn_brute_all, _knn_grid_all
+from .knn import knn_brute_all, knn_grid_all
 from .sense import draw_step, ring_states, sense_ring
 from .step import RENORM_EXP, glow_mark, h_update, percept_all, pick_action, renormalise_glow, reward, turn_move
 from .step import row_cumsums
@@ -112,10 +112,10 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         # neighbour sets (a direct call per method: a dispatching helper in between, inlined or
         # not, measured 3-10% slower at N = 20)
         if use_grid:
-            _knn_grid_all(px, py, k, nbrs, have_nbrs[0] != 0, bd, bi, cell_of, items, start_buf, xs, ys,
+            knn_grid_all(px, py, k, nbrs, have_nbrs[0] != 0, bd, bi, cell_of, items, start_buf, xs, ys,
                           nd2, want_d2)
         else:
-            _knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, nd2, want_d2)
+            knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, nd2, want_d2)
         have_nbrs[0] = 1
         if perceive:
             size = lat + 1

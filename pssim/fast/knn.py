@@ -2,8 +2,8 @@
 
 The k nearest *other* agents by squared distance ``dx*dx + dy*dy``, ties to the lower index,
 each set sorted by ascending index. Two methods give identical sets: brute force
-(:func:`_knn_brute_all`, O(N^2) per step, fastest for the paper's N = 50; compiled C,
-``pssim/fast/_cknn.c``, called from numba by name) and a uniform grid (:func:`_knn_grid_all`,
+(:func:`knn_brute_all`, O(N^2) per step, fastest for the paper's N = 50; compiled C,
+``pssim/fast/_cknn.c``, called from numba by name) and a uniform grid (:func:`knn_grid_all`,
 numba, about two agents per cell, O(N) per step at a fixed density) used above
 ``GRID_THRESHOLD`` agents.
 
@@ -38,7 +38,7 @@ GRID_THRESHOLD = 400
 
 
 @njit(cache=True, inline="always")
-def _knn_brute_all(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
+def knn_brute_all(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
     """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place. With
     ``want_d2`` also each neighbour's squared distance into nd2 (N, k) (the range test of a
     range-and-bearing percept, :mod:`pssim.fast.sense`; the kNN computes them anyway).
@@ -53,7 +53,7 @@ def _knn_brute_all(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
     n = px.shape[0]
     if not (px.flags.c_contiguous and py.flags.c_contiguous and nbrs.flags.c_contiguous
             and (nd2.flags.c_contiguous or not want_d2)):
-        raise ValueError("_knn_brute_all: px, py, nbrs and nd2 must be C-contiguous")
+        raise ValueError("knn_brute_all: px, py, nbrs and nd2 must be C-contiguous")
     need = knn_ws_c(n, k)
     if ws.shape[0] < need:
         ws = np.empty(need)
@@ -68,7 +68,7 @@ def knn_brute(px, py, k, out, nd2, want_d2):
     """k nearest other agents of every agent by brute force; out (N, k) int64, ascending index
     (and their squared distances into nd2 (N, k) with ``want_d2``)."""
     n = px.shape[0]
-    _knn_brute_all(px, py, k, out, False, np.empty(knn_ws_c(n, k)), nd2, want_d2)
+    knn_brute_all(px, py, k, out, False, np.empty(knn_ws_c(n, k)), nd2, want_d2)
 
 
 @njit(cache=True)
@@ -77,7 +77,7 @@ def replay_brute(xs, ys, k, nbrs, ws, nd2, want_d2):
     last (as an episode calls it); nbrs (N, k) ends with the last step's sets. For timing the kNN
     alone (:func:`pssim.bench.knn_rates`)."""
     for t in range(xs.shape[0]):
-        _knn_brute_all(xs[t], ys[t], k, nbrs, t > 0, ws, nd2, want_d2)
+        knn_brute_all(xs[t], ys[t], k, nbrs, t > 0, ws, nd2, want_d2)
 
 
 @njit(cache=True)
@@ -144,8 +144,8 @@ def _build_grid(px, py, per_cell, cell_of, items, start_buf, xs, ys):
 
 
 @njit(cache=True)
-def _knn_grid_all(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2):
-    """Grid kNN of every agent (the same sets as :func:`_knn_brute_all`); nbrs in place, and with
+def knn_grid_all(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2):
+    """Grid kNN of every agent (the same sets as :func:`knn_brute_all`); nbrs in place, and with
     ``want_d2`` the squared distances into nd2 (N, k), computed as the brute force computes them.
 
     Bound on the k-th distance: last step's set (``have_prev``) or the k nearest inside the
@@ -259,7 +259,7 @@ def _knn_grid_all(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf,
 def knn_grid(px, py, k, out, nd2, want_d2):
     """k nearest other agents via a uniform grid; out (N, k) int64, ascending index (== knn_brute)."""
     n = px.shape[0]
-    _knn_grid_all(px, py, k, out, False, np.empty(k), np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64),
+    knn_grid_all(px, py, k, out, False, np.empty(k), np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64),
                   np.empty(n, dtype=np.int64), np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n), nd2,
                   want_d2)
 
@@ -295,7 +295,7 @@ def knn(positions: np.ndarray, k: int, method: str = "auto", d2: bool = False):
 
 def knn_workspace(n: int, k: int) -> tuple[np.ndarray, ...]:
     """Scratch arrays at N agents and k neighbours, allocated once per episode: (row, bd, bi,
-    cell_of, items, start_buf, xs, ys); row is :func:`_knn_brute_all`'s workspace (the compiled
-    kernel's), the rest :func:`_knn_grid_all`'s."""
+    cell_of, items, start_buf, xs, ys); row is :func:`knn_brute_all`'s workspace (the compiled
+    kernel's), the rest :func:`knn_grid_all`'s."""
     return (np.empty(ws_size(n, k)), np.empty(k), np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64),
             np.empty(n, dtype=np.int64), np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .knn import _knn_brute_all, _knn_grid_all
+from .knn import knn_brute_all, knn_grid_all
 from .measure import measure_step, order_from_nearest
 from .sense import draw_step, ring_states, sense_ring
 from .step import percept_all, pick_action, row_cumsums, turn_move
@@ -78,10 +78,10 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
     out2 = np.empty(2)
     if t0 == 0:
         if use_grid:
-            _knn_grid_all(px, py, k, nbrs, False, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
+            knn_grid_all(px, py, k, nbrs, False, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
                           want_d2)
         else:
-            _knn_brute_all(px, py, k, nbrs, False, row, nd2, want_d2)
+            knn_brute_all(px, py, k, nbrs, False, row, nd2, want_d2)
         _nearest_of_sets(px, py, nbrs, nn)
         _measure(0, P, Hd, tx, ty, 0.0, 0.0, False, Pold, False, arrival, path, path_at_arrival, arrival_r2, eps,
                  cent, pol, elo, cdist, centroid, order, tdist, nn, out, out2, rec_every, rec_p, rec_h)
@@ -115,10 +115,10 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
         # the new positions' neighbour sets, bounded by the last ones (a direct call per method,
         # as in the fused episode)
         if use_grid:
-            _knn_grid_all(px, py, k, nbrs, True, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
+            knn_grid_all(px, py, k, nbrs, True, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
                           want_d2)
         else:
-            _knn_brute_all(px, py, k, nbrs, True, row, nd2, want_d2)
+            knn_brute_all(px, py, k, nbrs, True, row, nd2, want_d2)
         _nearest_of_sets(px, py, nbrs, nn)
         _measure(t + 1, P, Hd, tx + vx * dt * (t + 1), ty + vy * dt * (t + 1), cent[0], cent[1], True, Pold, True,
                  arrival, path, path_at_arrival, arrival_r2, eps, cent, pol, elo, cdist, centroid, order, tdist,
