@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from evaluation.experiments.common import ExperimentError, resolve_policies
-from evaluation.reproduce.experiments import (ORDER, _binom_two_sided, _spearman, experiment_claims, load_plan,
-                                              setting_distributions, ExperimentsError)
+from evaluation.reproduce.claims import _binom_two_sided, _spearman, experiment_claims
+from evaluation.reproduce.experiments import ORDER, ExperimentsError, load_plan, setting_distributions
 from pssim.cli import main
 from pssim.policy import Policy
 

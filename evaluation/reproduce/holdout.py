@@ -5,7 +5,7 @@ takes the best reading by the search's fixed rule (:func:`.search.best_rows`). I
 policies (every run at the highest rung it reached) go through the paper's frozen experiments
 (noise, rotated and moving targets, group size), and the reading is trained again at coarse
 and fine granularity. The experiment code and verdict rules are those of ``pssim reproduce
-experiments`` (:func:`.experiments.run_experiments`, :func:`.experiments.experiment_claims`).
+experiments`` (:func:`.experiments.run_experiments`, :func:`.claims.experiment_claims`).
 The evaluation scenario is the reading's own (its arrival radius). Granularity holds the
 reading's largest turn ``(m - 1) / 2 * dtheta`` fixed, as the paper's sweep holds 35 deg fixed.
 
@@ -64,7 +64,8 @@ def run_holdout(search: str | Path, out: str | Path, *, rank: int = 0, workers: 
     """Evaluate the held-out claims for the search's ``rank``-th best reading (or trial
     ``trial``) into ``out``; ``policies``: a folder of that reading's policies to use instead of
     the trial's own (a protocol's ``train/run_*/policy.json`` or ``policies/``)."""
-    from .experiments import experiment_claims, run_experiments
+    from .claims import experiment_claims
+    from .experiments import run_experiments
 
     search, out = Path(search), Path(out)
     row = best_reading(search, rank) if trial is None else trial_reading(search, trial)

@@ -367,7 +367,7 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
     if prot is not None:
         lines += _rule_table(Path(protocol) if Path(protocol).is_dir() else Path(protocol).parent, prot)
     if exps is not None:
-        from .experiments import experiment_claims
+        from .claims import experiment_claims
 
         claims = experiment_claims(exps, None if mod is None else mod["distributions"])
         lines += ["", "## 3. The paper's other experiments with the adopted reading", "",
@@ -388,7 +388,7 @@ def build_report(calibration: str | Path, protocol: str | Path | None = None, qu
             lines.append("| " + " | ".join(r) + " |")
         q = exps.get("experiments", {}).get("queue")
         if q is not None:
-            from .experiments import format_cell
+            from .claims import format_cell
 
             lines += ["", "### queue measures, every model on the same seeds", "",
                       "PS: median over the protocol's policies of each one's seed median [spread of the policies]; "
