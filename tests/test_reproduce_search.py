@@ -139,7 +139,7 @@ def test_holdout_runs_the_held_out_claims_for_the_best_reading(tmp_path):
 
 
 def test_report_section_gives_each_central_claim_a_verdict_that_can_fail(tmp_path):
-    from evaluation.reproduce.report import search_section
+    from evaluation.reproduce.report_search import search_section
 
     def write(best):
         srch = {"format": "pssim-reproduce-search", "rule": "r", "rungs": [{"runs": 1, "episodes": 2, "seeds": 3}],

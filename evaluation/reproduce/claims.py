@@ -154,8 +154,8 @@ def _noise_claims(n: dict[str, Any], ref: Reference) -> list[tuple[str, ...]]:
     hi = max(sig, key=lambda s: s["sigma_deg"])
     lo = min(sig, key=lambda s: s["sigma_deg"])
     ok = all((_med(s, "polarization_steady_mean") or 0) >= 0.9 for s in sig)
-    rows.append(("noise", f"polarization stays high up to the largest noise (our threshold 0.9; the paper's "
-                          f"numbers were lost)", "high",
+    rows.append(("noise", "polarization stays high up to the largest noise (our threshold 0.9; the paper's "
+                          "numbers were lost)", "high",
                  "; ".join(f"{s['sigma_deg']:g} deg {_med(s, 'polarization_steady_mean') or 0:.2f}" for s in sig),
                  sc, _verdict(ok)))
     x = [s["sigma_deg"] for s in sig]
