@@ -25,6 +25,8 @@ from pssim.fast.step import percept_all
 from pssim.kinematic import KinematicWorld
 from pssim.model import FixedRandom, aligned_box, elongation, glow_update, percept_states, polarization, run_episode
 from robots import calibrate as cal
+from robots.calibration_figures import derive
+from robots.calibration_judge import judge
 
 
 def _measure(p, h, prev_c=None):
@@ -129,10 +131,10 @@ def _synthetic_segments(drift_rad=(0.01, -0.03), lateral=(0.004, -0.001)):
     return segs
 
 
-# Mutation caught: in _derive `math.degrees(st["dtheta"][i]) / straight_min` -> `st["dtheta"][i] / straight_min`
+# Mutation caught: in robots.calibration_figures `math.degrees(st["dtheta"][i]) / straight_min` -> `st["dtheta"][i] / straight_min`
 # (drift in rad/min), or the minutes taken as seconds.
 def test_calibration_drift_is_in_degrees_per_minute():
-    m = cal._derive(_synthetic_segments(drift_rad=(0.02, 0.02)), False, V, DT)
+    m = derive(_synthetic_segments(drift_rad=(0.02, 0.02)), False, V, DT)
     # 0.02 rad in 30 s = 1.1459 deg in half a minute = 2.2918 deg/min
     assert m["drift_deg_per_min"] == pytest.approx(math.degrees(0.02) / 0.5, rel=1e-12)
     assert [p["drift_deg_per_min"] for p in m["per_robot"]] == pytest.approx([math.degrees(0.02) * 2] * 2, rel=1e-12)
@@ -142,14 +144,14 @@ def test_calibration_drift_is_in_degrees_per_minute():
     # and the verdict is judged in those units: 2.29 deg/min is beyond the 2.0 deg/min WARN limit
     spec_fig = {"radius_left_m": R_WHEEL, "radius_right_m": R_WHEEL, "track_m": TRACK,
                 "max_turn_per_period_deg": m["max_turn_per_period_deg"]}
-    drift = next(c for c in cal._judge(spec_fig, m, cal.DEFAULT_TOLERANCES, False) if c["check"] == "drift")
+    drift = next(c for c in judge(spec_fig, m, cal.DEFAULT_TOLERANCES, False) if c["check"] == "drift")
     assert drift["status"] == "FAIL" and "+2.292 deg/min" in drift["line"]
 
 
-# Mutation caught: in _derive `max((p[k] for p in per), key=abs)` -> `min(..., key=abs)` (the better
+# Mutation caught: in robots.calibration_figures `max((p[k] for p in per), key=abs)` -> `min(..., key=abs)` (the better
 # robot's drift), or a mean of the two (signed drifts cancel).
 def test_calibration_keeps_the_worse_robots_drift():
-    m = cal._derive(_synthetic_segments(drift_rad=(0.01, -0.03), lateral=(0.004, -0.001)), False, V, DT)
+    m = derive(_synthetic_segments(drift_rad=(0.01, -0.03), lateral=(0.004, -0.001)), False, V, DT)
     per = [p["drift_deg_per_min"] for p in m["per_robot"]]
     assert per == pytest.approx([math.degrees(0.01) * 2, math.degrees(-0.03) * 2], rel=1e-12)
     assert m["drift_deg_per_min"] == pytest.approx(math.degrees(-0.03) * 2, rel=1e-12)  # robot 1, sign kept
