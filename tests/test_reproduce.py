@@ -3,14 +3,15 @@ calibration and protocol commands end to end at a tiny scale."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
 import numpy as np
 import pytest
 
-from evaluation.reproduce.calibrate import (FIRST_READING, READINGS, CalibrationError, aggregate, run_calibration,
-                                            select_readings)
+from evaluation.reproduce.calibrate import (FIRST_READING, READINGS, CalibrationError, StudyScale, aggregate,
+                                            run_calibration, select_readings)
 from evaluation.reproduce.protocol import distributions, median_run, run_protocol
 from evaluation.reproduce.targets import BY_KEY, CAP, TARGETS, conflict_miss, score
 from pssim.cli import main
@@ -94,11 +95,21 @@ def test_aggregate_uses_one_value_per_run_for_policy_figures():
     assert d["entropy"]["median"] == 1.0 and d["entropy"]["lo"] == pytest.approx(0.05)
 
 
-TINY = dict(runs=2, episodes=2, train_steps=200, N=12, seeds=2, steps=300, workers=1, progress=False)
+TINY = StudyScale(runs=2, episodes=2, train_steps=200, N=12, seeds=2, steps=300, workers=1)
+
+
+@pytest.mark.parametrize("field, value, low", [("runs", 0, 1), ("episodes", 0, 1), ("train_steps", 0, 1), ("N", 1, 2),
+                                               ("seeds", 0, 1), ("steps", 100, 101), ("workers", 0, 1),
+                                               ("runs", 2.0, 1)])
+def test_a_study_scale_below_its_floor_is_one_line(field, value, low):
+    with pytest.raises(CalibrationError, match=f"^{field} must be an integer >= {low}, got {value!r}$"):
+        StudyScale(**{field: value})
+    ok = StudyScale(**{field: low if isinstance(value, int) else 2})  # the floor itself is allowed
+    assert ok.eval_seeds == list(range(1000, 1000 + ok.seeds))
 
 
 def test_calibration_end_to_end_tiny(tmp_path):
-    s = run_calibration(tmp_path / "c", readings=["base", "sign"], top=1, **TINY)
+    s = run_calibration(tmp_path / "c", TINY, readings=["base", "sign"], top=1, progress=False)
     assert s["adopted"] in ("base", "sign")
     assert {t["reading"] for t in s["readings"]} == {"base", "sign"}
     withs2 = [t for t in s["readings"] if "stage2" in t]
@@ -112,14 +123,14 @@ def test_calibration_end_to_end_tiny(tmp_path):
     pol = json.loads((tmp_path / "c" / "train" / f"{withs2[0]['reading']}__fine" / "run_000" / "policy.json").read_text())
     assert len(pol["H"][0]) == 35
     # resuming a finished study trains nothing more and gives the same table
-    s2 = run_calibration(tmp_path / "c", readings=["base", "sign"], top=1, resume=True, **TINY)
+    s2 = run_calibration(tmp_path / "c", TINY, readings=["base", "sign"], top=1, resume=True, progress=False)
     assert [t["score_all"] for t in s2["readings"]] == [t["score_all"] for t in s["readings"]]
     with pytest.raises(CalibrationError, match="not empty"):
-        run_calibration(tmp_path / "c", readings=["base"], top=0, **TINY)
+        run_calibration(tmp_path / "c", TINY, readings=["base"], top=0, progress=False)
 
 
 def test_protocol_end_to_end_tiny(tmp_path):
-    s = run_protocol(tmp_path / "p", reading="sign", figures=True, **TINY)
+    s = run_protocol(tmp_path / "p", TINY, reading="sign", figures=True, progress=False)
     assert s["reading"] == "sign" and s["config"]["agent"]["distance_reward"] == "sign"
     assert len(s["per_run"]) == 2
     assert s["shipped"]["run"] == median_run({r["run"]: r["score"] for r in s["per_run"]})
@@ -129,7 +140,8 @@ def test_protocol_end_to_end_tiny(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "p" / "learning.csv")))
     assert rows and rows[0]["runs"] == "2" and rows[0]["episode_to"] == "2"
     # a resumed protocol may grow the episodes (the paper's 5000 over several sessions)
-    s2 = run_protocol(tmp_path / "p", reading="sign", resume=True, figures=False, **{**TINY, "episodes": 3})
+    s2 = run_protocol(tmp_path / "p", dataclasses.replace(TINY, episodes=3), reading="sign", resume=True, figures=False,
+                      progress=False)
     assert s2["scale"]["episodes"] == 3
     logs = (tmp_path / "p" / "train" / "run_000" / "log.csv").read_text().splitlines()
     assert len(logs) == 1 + 3
@@ -161,8 +173,8 @@ def test_report_verdicts_use_the_medians_interval_and_need_a_contrast(tmp_path):
     assert matches((7.9, 8.3), 8.0, None, None, 0.0) is True and matches(0.9, None, None, None, 1) is None
     assert verdict(False, [None, True]) == "depends on a lost number"
     assert verdict(False, [False, None]) == "not reproduced" and verdict(None, []) == "not measured"
-    cal = run_calibration(tmp_path / "c", readings=["base", "sign"], top=1, **TINY)
-    prot = run_protocol(tmp_path / "p", reading="base", figures=False, **TINY)
+    cal = run_calibration(tmp_path / "c", TINY, readings=["base", "sign"], top=1, progress=False)
+    prot = run_protocol(tmp_path / "p", TINY, reading="base", figures=False, progress=False)
     text = build_report(tmp_path / "c", tmp_path / "p", None, out=tmp_path / "R.md")
     assert "median's 95% CI" in text and (tmp_path / "R.md").read_text() == text
     assert "mean polarization drops" in text and "(moderate setting:" in text

@@ -185,8 +185,11 @@ def test_protocol_runs_a_search_reading_in_its_own_scenario(tmp_path):
                train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"])
     row = trial_reading(tmp_path / "s", 0)
     reading = json.loads(row["reading"])
-    s = run_protocol(tmp_path / "p", search_reading=reading, reading_label="search trial 0", runs=2, episodes=2,
-                     train_steps=100, N=10, seeds=2, steps=150, workers=1, progress=False, figures=False, base=base)
+    from evaluation.reproduce.calibrate import StudyScale
+
+    scale = StudyScale(runs=2, episodes=2, train_steps=100, N=10, seeds=2, steps=150, workers=1)
+    s = run_protocol(tmp_path / "p", scale, search_reading=reading, reading_label="search trial 0", progress=False,
+                     figures=False, base=base)
     assert s["reading"] == "search trial 0"
     assert s["config"]["agent"]["glow"] == "shared" and s["config"]["scenario"]["arrival_radius"] == 33.0
     assert len(s["per_run"]) == 2 and s["shipped"]["run"] in (0, 1)

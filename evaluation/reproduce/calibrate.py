@@ -53,6 +53,36 @@ class Reading:
     why: str
 
 
+@dataclass(frozen=True)
+class StudyScale:
+    """The scale of a calibration or protocol study: ``runs`` independent runs of ``episodes``
+    episodes of ``train_steps`` steps at ``N`` agents (training seed ``seed``), every final H
+    evaluated on ``seeds`` rollouts of ``steps`` steps (seeds ``first_seed``, ``first_seed + 1``,
+    ...), with ``workers`` processes. Checked when made: one :class:`CalibrationError` line."""
+
+    runs: int = 4
+    episodes: int = 1000
+    train_steps: int = 10000
+    N: int = 50
+    seeds: int = 10
+    first_seed: int = 1000
+    steps: int = 10000
+    workers: int = 2
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, low in (("runs", 1), ("episodes", 1), ("train_steps", 1), ("N", 2), ("seeds", 1), ("steps", 101),
+                          ("workers", 1)):
+            val = getattr(self, name)
+            if not isinstance(val, (int, np.integer)) or val < low:
+                raise CalibrationError(f"{name} must be an integer >= {low}, got {val!r}")
+
+    @property
+    def eval_seeds(self) -> list[int]:
+        """The evaluation seeds, the same for every run."""
+        return list(range(int(self.first_seed), int(self.first_seed) + int(self.seeds)))
+
+
 #: the agent every reading starts from: docs/model.md's first reading (the ``paper`` preset
 #: before the calibration), spelled out so that a reading means the same after the preset moves
 FIRST_READING: dict[str, Any] = {
@@ -188,17 +218,47 @@ def aggregate(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def run_calibration(out: str | Path, *, readings: Sequence[str] | None = None, runs: int = 4, episodes: int = 1000,
-                    train_steps: int = 10000, N: int = 50, seeds: int = 10, first_seed: int = 1000,
-                    steps: int = 10000, top: int = 3, workers: int = 2, seed: int = 0, resume: bool = False,
-                    force: bool = False, progress: bool = True, scheduler: str | None = None,
-                    base: Config | None = None) -> dict[str, Any]:
+def train_and_evaluate(items: list[tuple[str, str, dict]], out: Path, base: Config, scale: StudyScale,
+                       progress: bool, scheduler: str | None) -> dict[tuple[str, str], dict[str, Any]]:
+    """Train every (reading, setting, agent overrides) of ``items`` into ``out/train`` and
+    evaluate every final H on the scale's seeds: per (reading, setting), its aggregate and rows."""
+    pols: list[tuple[dict, Policy]] = []
+    for rname, setting, agent in items:
+        cfg = calibration_config(base, agent, scale.runs, scale.episodes, scale.train_steps, scale.N, scale.seed)
+        folder = rname if setting == "moderate" else f"{rname}__{setting}"
+        tdir = out / "train" / folder
+        summ = train_reading(cfg, tdir, scale.workers, progress, scheduler)
+        for pr in summ["per_run"]:
+            pol = Policy.load(tdir / pr["policy"])
+            pols.append(({"name": folder, "reading": rname, "setting": setting, "run": pr["run"]}, pol))
+    rows = evaluate_rows(pols, base, scale.N, scale.eval_seeds, scale.steps, scale.workers, progress, scheduler,
+                         desc="calibration: evaluate")
+    res: dict[tuple[str, str], dict[str, Any]] = {}
+    for rname, setting, _ in items:
+        sel = [r for r in rows if r["reading"] == rname and r["setting"] == setting]
+        res[(rname, setting)] = {"aggregate": aggregate(sel), "rows": sel}
+    return res
+
+
+def _stage1_entry(r: Reading, agg: dict[str, Any]) -> dict[str, Any]:
+    figs = {f.key: agg.get(f.key) for f in TARGETS if f.stage == 1}
+    return {"reading": r.name, "overrides": r.agent, "why": r.why, **agg, "figures": figs,
+            "score_stage1": score(figs, 1)["score"]}
+
+
+def _add_stage2(t: dict[str, Any], s2: dict[tuple[str, str], dict[str, Any]]) -> None:
+    t["stage2"] = {sname: s2[(t["reading"], sname)]["aggregate"] for sname in SETTINGS}
+    for sname, key, tkey in STAGE2_FIGURES:
+        t["figures"][tkey] = t["stage2"][sname].get(key)
+    t["score_stage2"] = score(t["figures"], 2)["score"]
+
+
+def run_calibration(out: str | Path, scale: StudyScale = StudyScale(), *, readings: Sequence[str] | None = None,
+                    top: int = 3, resume: bool = False, force: bool = False, progress: bool = True,
+                    scheduler: str | None = None, base: Config | None = None) -> dict[str, Any]:
     """Train, evaluate and score every reading (stage 1), then the ``top`` best in stage 2."""
-    for name, val, low in (("runs", runs, 1), ("episodes", episodes, 1), ("train_steps", train_steps, 1),
-                           ("N", N, 2), ("seeds", seeds, 1), ("steps", steps, 101), ("top", top, 0),
-                           ("workers", workers, 1)):
-        if not isinstance(val, (int, np.integer)) or val < low:
-            raise CalibrationError(f"{name} must be an integer >= {low}, got {val!r}")
+    if not isinstance(top, (int, np.integer)) or top < 0:
+        raise CalibrationError(f"top must be an integer >= 0, got {top!r}")
     chosen = select_readings(readings)
     base = load_preset("paper") if base is None else base
     out = Path(out)
@@ -207,45 +267,16 @@ def run_calibration(out: str | Path, *, readings: Sequence[str] | None = None, r
             raise CalibrationError(f"{out}: nothing to resume (no train/ folder)")
     else:
         prepare_output_dir(out, force, CalibrationError, command="reproduce calibrate", owned=OWNED)
-    seed_list = list(range(int(first_seed), int(first_seed) + int(seeds)))
     t0 = time.perf_counter()
-
-    def stage(items: list[tuple[str, str, dict]]) -> dict[tuple[str, str], dict[str, Any]]:
-        """items: (reading, setting, agent overrides) -> per (reading, setting) aggregate and rows."""
-        pols: list[tuple[dict, Policy]] = []
-        for rname, setting, agent in items:
-            cfg = calibration_config(base, agent, runs, episodes, train_steps, N, seed)
-            folder = rname if setting == "moderate" else f"{rname}__{setting}"
-            tdir = out / "train" / folder
-            summ = train_reading(cfg, tdir, workers, progress, scheduler)
-            for pr in summ["per_run"]:
-                pol = Policy.load(tdir / pr["policy"])
-                pols.append(({"name": folder, "reading": rname, "setting": setting, "run": pr["run"]}, pol))
-        rows = evaluate_rows(pols, base, N, seed_list, steps, workers, progress, scheduler,
-                         desc="calibration: evaluate")
-        res: dict[tuple[str, str], dict[str, Any]] = {}
-        for rname, setting, _ in items:
-            sel = [r for r in rows if r["reading"] == rname and r["setting"] == setting]
-            res[(rname, setting)] = {"aggregate": aggregate(sel), "rows": sel}
-        return res
-
-    s1 = stage([(r.name, "moderate", r.agent) for r in chosen])
-    table: dict[str, dict[str, Any]] = {}
-    for r in chosen:
-        agg = s1[(r.name, "moderate")]["aggregate"]
-        figs = {f.key: agg.get(f.key) for f in TARGETS if f.stage == 1}
-        table[r.name] = {"reading": r.name, "overrides": r.agent, "why": r.why, **agg, "figures": figs,
-                         "score_stage1": score(figs, 1)["score"]}
+    s1 = train_and_evaluate([(r.name, "moderate", r.agent) for r in chosen], out, base, scale, progress, scheduler)
+    table = {r.name: _stage1_entry(r, s1[(r.name, "moderate")]["aggregate"]) for r in chosen}
     ranked = sorted(chosen, key=lambda r: (table[r.name]["score_stage1"] is None, table[r.name]["score_stage1"] or 0))
     finalists = ranked[:top]
-    s2 = stage([(r.name, sname, {**r.agent, **sover}) for r in finalists for sname, sover in SETTINGS.items()]) \
+    s2 = train_and_evaluate([(r.name, sname, {**r.agent, **sover}) for r in finalists
+                             for sname, sover in SETTINGS.items()], out, base, scale, progress, scheduler) \
         if finalists else {}
     for r in finalists:
-        t = table[r.name]
-        t["stage2"] = {sname: s2[(r.name, sname)]["aggregate"] for sname in SETTINGS}
-        for sname, key, tkey in STAGE2_FIGURES:
-            t["figures"][tkey] = t["stage2"][sname].get(key)
-        t["score_stage2"] = score(t["figures"], 2)["score"]
+        _add_stage2(table[r.name], s2)
     for r in chosen:
         t = table[r.name]
         sc = score(t["figures"])
@@ -257,9 +288,9 @@ def run_calibration(out: str | Path, *, readings: Sequence[str] | None = None, r
         "format": "pssim-calibration", "adopted": best.name,
         "rule": f"lowest mean capped error over every figure, among the {len(best_pool)} readings with "
                 f"stage-2 figures" if finalists else "lowest stage-1 score",
-        "scale": {"runs": runs, "episodes": episodes, "train_steps": train_steps, "N": N, "eval_seeds": seed_list,
-                  "eval_steps": steps, "top": top, "training_seed": seed, "workers": workers,
-                  "wall_seconds": time.perf_counter() - t0},
+        "scale": {"runs": scale.runs, "episodes": scale.episodes, "train_steps": scale.train_steps, "N": scale.N,
+                  "eval_seeds": scale.eval_seeds, "eval_steps": scale.steps, "top": top, "training_seed": scale.seed,
+                  "workers": scale.workers, "wall_seconds": time.perf_counter() - t0},
         "targets": [{"key": f.key, "paper": f.paper, "scale": f.scale, "what": f.what, "stage": f.stage}
                     for f in TARGETS],
         "settings": SETTINGS, "readings": [table[r.name] for r in ranked],
@@ -320,8 +351,8 @@ def format_markdown(summary: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["FIRST_READING", "READINGS", "READING_NAMES", "SETTINGS", "run_calibration", "policy_figures", "aggregate",
-           "format_markdown", "CalibrationError", "BY_KEY"]
+__all__ = ["FIRST_READING", "READINGS", "READING_NAMES", "SETTINGS", "StudyScale", "run_calibration",
+           "train_and_evaluate", "policy_figures", "aggregate", "format_markdown", "CalibrationError", "BY_KEY"]
 
 
 def plot_calibration(summary: dict[str, Any], path: str | Path) -> Path:

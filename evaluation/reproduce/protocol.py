@@ -36,12 +36,14 @@ from pssim.config import Config, load_preset
 from pssim.fileio import atomic_write_text, json_default, prepare_output_dir, write_csv
 from pssim.policy import Policy
 
-from .calibrate import (POLICY_KEYS, ROLLOUT_KEYS, CalibrationError, calibration_config, evaluate_rows, run_interval, run_median,
-                        train_reading, select_readings)
+from .calibrate import (POLICY_KEYS, ROLLOUT_KEYS, CalibrationError, StudyScale, calibration_config, evaluate_rows,
+                        run_interval, run_median, select_readings, train_reading)
 from .targets import TARGETS, score
 
 OWNED = ("train", "runs.csv", "per_run.csv", "protocol.json", "learning.png", "learning.csv", "ecm_median.png")
 DISTRIBUTION_KEYS = POLICY_KEYS + ("state2_turn_deg", "state6_turn_deg") + ROLLOUT_KEYS + ("score",)
+#: the paper's protocol: 30 runs x 5000 episodes x 10,000 steps at N = 50, 10 evaluation seeds
+PAPER_SCALE = StudyScale(runs=30, episodes=5000)
 
 
 def median_run(scores: dict[int, float]) -> int:
@@ -119,33 +121,60 @@ def learning_curves(tdir: Path, every: int = 10) -> list[dict[str, Any]]:
     return out
 
 
-def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30, episodes: int = 5000,
-                 train_steps: int = 10000, N: int = 50, seeds: int = 10, first_seed: int = 1000,
-                 steps: int = 10000, workers: int = 2, seed: int = 0, resume: bool = False, force: bool = False,
-                 progress: bool = True, scheduler: str | None = None, figures: bool = True,
-                 base: Config | None = None, search_reading: dict[str, Any] | None = None,
+def _reading(reading: str | None, search_reading: dict[str, Any] | None,
+             reading_label: str | None) -> tuple[str, dict[str, Any] | None]:
+    """The protocol's reading: (its name, its agent overrides; None for the preset's own agent)."""
+    if search_reading is not None:
+        if reading is not None:
+            raise CalibrationError("give a calibration reading or a search reading, not both")
+        return reading_label or "search", dict(search_reading)
+    if reading is None:  # the preset's own agent, as it is
+        return "preset", None
+    (rd,) = select_readings([reading])
+    return rd.name, rd.agent
+
+
+def protocol_config(base: Config, overrides: dict[str, Any] | None, scale: StudyScale,
+                    search: bool = False) -> Config:
+    """The training config of the protocol: the preset's own agent (``overrides`` None), a
+    calibration reading's overrides, or (``search``) a search reading with its arrival radius."""
+    if search:
+        from .search import Rung, reading_config
+
+        return reading_config(base, overrides, Rung(int(scale.runs), int(scale.episodes), int(scale.seeds)),
+                              N=scale.N, steps=scale.train_steps, seed=scale.seed).replace(
+                                  training={"checkpoint_every": 10})
+    if overrides is None:
+        return base.replace(scenario={"steps": int(scale.train_steps), "N": int(scale.N)},
+                            training={"runs": int(scale.runs), "episodes": int(scale.episodes),
+                                      "seed": int(scale.seed), "snapshots": [], "checkpoint_every": 10})
+    return calibration_config(base, overrides, scale.runs, scale.episodes, scale.train_steps, scale.N, scale.seed)
+
+
+def _write_figures(out: Path, tdir: Path, rd_name: str, scale: StudyScale, ecm_median: list,
+                   first: Policy) -> None:
+    from evaluation.figures import plot_heatmap, plot_training
+
+    plot_training(sorted(tdir.glob("run_*/log.csv")), out / "learning.png",
+                  title=f"{rd_name}: {scale.runs} runs x {scale.episodes} episodes, median and 95% of runs")
+    med = Policy(np.maximum(np.array(ecm_median), 1e-9), k=first.k, dtheta_deg=first.dtheta_deg,
+                 theta_th_deg=first.theta_th_deg)
+    plot_heatmap(med, out / "ecm_median.png", title=f"median p(a|s) over {scale.runs} runs")
+
+
+def run_protocol(out: str | Path, scale: StudyScale = PAPER_SCALE, *, reading: str | None = None,
+                 resume: bool = False, force: bool = False, progress: bool = True, scheduler: str | None = None,
+                 figures: bool = True, base: Config | None = None, search_reading: dict[str, Any] | None = None,
                  reading_label: str | None = None) -> dict[str, Any]:
-    """The paper's protocol: ``runs`` x ``episodes`` of one reading, every final H evaluated on
-    the same seeds, the shipped run chosen by :func:`median_run`.
+    """The paper's protocol: ``scale.runs`` x ``scale.episodes`` of one reading, every final H
+    evaluated on the same seeds, the shipped run chosen by :func:`median_run`.
 
     The reading is the preset's own agent (``reading`` None), a calibration reading by name,
     or ``search_reading``: a reading of ``pssim reproduce search`` (agent fields and the
     arrival radius, :func:`.search.reading_config`), labelled ``reading_label``; it is then
     evaluated in its own scenario (its arrival radius)."""
-    for name, val, low in (("runs", runs, 1), ("episodes", episodes, 1), ("train_steps", train_steps, 1),
-                           ("N", N, 2), ("seeds", seeds, 1), ("steps", steps, 101), ("workers", workers, 1)):
-        if not isinstance(val, (int, np.integer)) or val < low:
-            raise CalibrationError(f"{name} must be an integer >= {low}, got {val!r}")
     base = load_preset("paper") if base is None else base
-    if search_reading is not None:
-        if reading is not None:
-            raise CalibrationError("give a calibration reading or a search reading, not both")
-        rd_name, overrides = reading_label or "search", dict(search_reading)
-    elif reading is None:  # the preset's own agent, as it is
-        rd_name, overrides = "preset", None
-    else:
-        (rd,) = select_readings([reading])
-        rd_name, overrides = rd.name, rd.agent
+    rd_name, overrides = _reading(reading, search_reading, reading_label)
     out = Path(out)
     if resume:
         if not (out / "train" / "manifest.json").exists():
@@ -153,34 +182,27 @@ def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30,
     else:
         prepare_output_dir(out, force, CalibrationError, command="reproduce protocol", owned=OWNED)
     t0 = time.perf_counter()
+    cfg = protocol_config(base, overrides, scale, search=search_reading is not None)
     if search_reading is not None:
-        from .search import Rung, reading_config
-
-        cfg = reading_config(base, overrides, Rung(int(runs), int(episodes), int(seeds)), N=N, steps=train_steps,
-                             seed=seed).replace(training={"checkpoint_every": 10})
         base = cfg  # evaluated in the reading's own scenario (its arrival radius)
-    elif overrides is None:
-        cfg = base.replace(scenario={"steps": int(train_steps), "N": int(N)},
-                           training={"runs": int(runs), "episodes": int(episodes), "seed": int(seed),
-                                     "snapshots": [], "checkpoint_every": 10})
-    else:
-        cfg = calibration_config(base, overrides, runs, episodes, train_steps, N, seed)
     tdir = out / "train"
-    summ = train_reading(cfg, tdir, workers, progress, scheduler)
+    summ = train_reading(cfg, tdir, scale.workers, progress, scheduler)
     train_s = time.perf_counter() - t0
     pols = [({"name": rd_name, "reading": rd_name, "setting": "moderate", "run": pr["run"]},
              Policy.load(tdir / pr["policy"])) for pr in summ["per_run"]]
-    seed_list = list(range(int(first_seed), int(first_seed) + int(seeds)))
-    rows = evaluate_rows(pols, base, N, seed_list, steps, workers, progress, scheduler, desc="protocol: evaluate")
+    seed_list = scale.eval_seeds
+    rows = evaluate_rows(pols, base, scale.N, seed_list, scale.steps, scale.workers, progress, scheduler,
+                         desc="protocol: evaluate")
     per_run = per_run_figures(rows)
     dist = distributions(per_run)
     chosen = median_run({r["run"]: r["score"] for r in per_run if r["score"] is not None})
     P = np.array([p.probabilities() for _, p in pols])
     summary = {
         "format": "pssim-protocol", "reading": rd_name, "overrides": overrides, "config": cfg.to_dict(),
-        "scale": {"runs": runs, "episodes": episodes, "train_steps": train_steps, "N": N, "eval_seeds": seed_list,
-                  "eval_steps": steps, "training_seed": seed, "workers": workers,
-                  "train_seconds": summ.get("wall_seconds", train_s), "wall_seconds": time.perf_counter() - t0},
+        "scale": {"runs": scale.runs, "episodes": scale.episodes, "train_steps": scale.train_steps, "N": scale.N,
+                  "eval_seeds": seed_list, "eval_steps": scale.steps, "training_seed": scale.seed,
+                  "workers": scale.workers, "train_seconds": summ.get("wall_seconds", train_s),
+                  "wall_seconds": time.perf_counter() - t0},
         "statistic": "per run: policy figures of its final H, medians of its rollouts; over runs: median, "
                      "2.5-97.5 percentile spread of the runs (lo, hi) and a bootstrap 95% interval of the median "
                      "(ci_lo, ci_hi; 2000 resamples, seed 0)",
@@ -196,13 +218,7 @@ def run_protocol(out: str | Path, *, reading: str | None = None, runs: int = 30,
     write_csv(out / "per_run.csv", per_run)
     write_csv(out / "learning.csv", learning_curves(tdir))
     if figures:
-        from evaluation.figures import plot_heatmap, plot_training
-
-        plot_training(sorted(tdir.glob("run_*/log.csv")), out / "learning.png",
-                      title=f"{rd_name}: {runs} runs x {episodes} episodes, median and 95% of runs")
-        med = Policy(np.maximum(np.array(summary["ecm"]["median"]), 1e-9), k=pols[0][1].k,
-                     dtheta_deg=pols[0][1].dtheta_deg, theta_th_deg=pols[0][1].theta_th_deg)
-        plot_heatmap(med, out / "ecm_median.png", title=f"median p(a|s) over {runs} runs")
+        _write_figures(out, tdir, rd_name, scale, summary["ecm"]["median"], pols[0][1])
     atomic_write_text(out / "protocol.json", json.dumps(summary, indent=1, default=json_default) + "\n")
     return summary
 

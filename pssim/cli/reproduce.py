@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
-
 from ..errors import PssimError
 from .common import add_workers_option, emit_json, positive_int, seed_int
 from .core import add_scheduler_option
@@ -13,12 +11,18 @@ def _names(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
+def _scale(args):
+    """The study's scale from the options ``_common`` adds, ``--runs`` and ``--episodes``."""
+    from evaluation.reproduce.calibrate import StudyScale
+
+    return StudyScale(runs=args.runs, episodes=args.episodes, train_steps=args.train_steps, N=args.n,
+                      seeds=args.seeds, steps=args.steps, workers=args.workers, seed=args.seed)
+
+
 def cmd_calibrate(args) -> int:
     from evaluation.reproduce.calibrate import run_calibration
 
-    summary = run_calibration(args.out, readings=args.readings, runs=args.runs, episodes=args.episodes,
-                              train_steps=args.train_steps, N=args.n, seeds=args.seeds, steps=args.steps,
-                              top=args.top, workers=args.workers, seed=args.seed, resume=args.resume,
+    summary = run_calibration(args.out, _scale(args), readings=args.readings, top=args.top, resume=args.resume,
                               force=args.force, progress=not args.no_progress, scheduler=args.scheduler)
     if args.json:
         emit_json({"adopted": summary["adopted"], "scale": summary["scale"],
@@ -45,11 +49,8 @@ def cmd_protocol(args) -> int:
         row = best_reading(args.search, args.search_rank) if args.search_trial is None else \
             trial_reading(args.search, args.search_trial)
         search_reading, label = json.loads(row["reading"]), f"search trial {row['trial']}"
-    s = run_protocol(args.out, reading=args.reading, search_reading=search_reading, reading_label=label,
-                     runs=args.runs, episodes=args.episodes,
-                     train_steps=args.train_steps, N=args.n, seeds=args.seeds, steps=args.steps, workers=args.workers,
-                     seed=args.seed, resume=args.resume, force=args.force, progress=not args.no_progress,
-                     scheduler=args.scheduler)
+    s = run_protocol(args.out, _scale(args), reading=args.reading, search_reading=search_reading, reading_label=label,
+                     resume=args.resume, force=args.force, progress=not args.no_progress, scheduler=args.scheduler)
     if args.json:
         emit_json({k: s[k] for k in ("reading", "scale", "distributions", "shipped")})
         return 0
