@@ -1,6 +1,7 @@
 """Each experiment end to end at toy size, the sweep runner (rows, median and 95% interval, parallel =
 serial, controllers as plain data), and the experiment CLI's error handling."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -13,8 +14,8 @@ from pssim.policy import Policy, target_seeking_H
 
 
 
-TOY = dict(seeds=1, steps=40, progress=False)
-TRAIN = dict(runs=1, episodes=2, train_steps=20, backend="interface")
+TOY = E.RunSettings(seeds=1, steps=40, progress=False)
+TRAIN = E.TrainSettings(runs=1, episodes=2, train_steps=20, backend="interface")
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +34,7 @@ def _files(out, *names):
 
 
 def test_granularity_sweep(tmp_path, toy_cfg):
-    res = E.granularity_sweep(tmp_path / "g", [3, 5], cfg=toy_cfg, **TRAIN, **TOY)
+    res = E.granularity_sweep(tmp_path / "g", [3, 5], cfg=toy_cfg, run=TOY, train=TRAIN)
     assert [t["m"] for t in res["table"]] == [3, 5]
     assert all(t["entropy"] is not None for t in res["table"])
     _files(tmp_path / "g", "per_seed.csv", "table.csv", "summary.json", "policies.csv",
@@ -42,19 +43,19 @@ def test_granularity_sweep(tmp_path, toy_cfg):
 
 
 def test_reward_weight_sweep(tmp_path, toy_cfg):
-    res = E.reward_weight_sweep(tmp_path / "w", [(1.0, 0.0), (0.5, 0.5)], cfg=toy_cfg, **TRAIN, **TOY)
+    res = E.reward_weight_sweep(tmp_path / "w", [(1.0, 0.0), (0.5, 0.5)], cfg=toy_cfg, run=TOY, train=TRAIN)
     assert [t["weights"] for t in res["table"]] == ["1/0", "0.5/0.5"]
     _files(tmp_path / "w", "table.csv", "weights_sweep.png")
 
 
 def test_frozen_experiments(tmp_path, toy_cfg, toy_policy):
-    r = E.noise_robustness(tmp_path / "n", [0, 20], policy=toy_policy, cfg=toy_cfg, **TOY)
+    r = E.noise_robustness(tmp_path / "n", [0, 20], policy=toy_policy, cfg=toy_cfg, run=TOY)
     assert [t["sigma_deg"] for t in r["table"]] == [0.0, 20.0]
-    r = E.target_generalization(tmp_path / "t", policy=toy_policy, cfg=toy_cfg, **TOY)
+    r = E.target_generalization(tmp_path / "t", policy=toy_policy, cfg=toy_cfg, run=TOY)
     assert [t["case"] for t in r["table"]] == ["training", "x_axis", "y_axis", "moving"]
-    r = E.group_size_scaling(tmp_path / "s", [8, 16], policy=toy_policy, cfg=toy_cfg, **TOY)
+    r = E.group_size_scaling(tmp_path / "s", [8, 16], policy=toy_policy, cfg=toy_cfg, run=TOY)
     assert [t["N"] for t in r["table"]] == [8, 16]
-    r = E.vicsek_comparison(tmp_path / "v", [0.0, 1.0], policy=toy_policy, cfg=toy_cfg, **TOY)
+    r = E.vicsek_comparison(tmp_path / "v", [0.0, 1.0], policy=toy_policy, cfg=toy_cfg, run=TOY)
     assert [(t["model"], t["w"]) for t in r["table"]] == [("PS", None), ("vicsek", 0.0), ("vicsek", 1.0)]
     for d, name in (("n", "noise"), ("t", "targets"), ("s", "scale"), ("v", "vicsek")):
         _files(tmp_path / d, "per_seed.csv", "table.csv", "summary.json", f"{name}_sweep.png",
@@ -62,7 +63,7 @@ def test_frozen_experiments(tmp_path, toy_cfg, toy_policy):
 
 
 def test_queue_comparison(tmp_path, toy_cfg, toy_policy):
-    r = E.queue_comparison(tmp_path / "q", [0.0, 1.0], policy=toy_policy, cfg=toy_cfg, **TOY)
+    r = E.queue_comparison(tmp_path / "q", [0.0, 1.0], policy=toy_policy, cfg=toy_cfg, run=TOY)
     assert [(t["model"], t["w"]) for t in r["table"]] == [("PS", None), ("seeker", None), ("vicsek", 0.0),
                                                           ("vicsek", 1.0)]
     for k in ("longitudinal_order_steady", "longitudinal_order_mean", "elongation_steady", "elongation_peak"):
@@ -74,8 +75,8 @@ def test_queue_comparison(tmp_path, toy_cfg, toy_policy):
 
 
 def test_dqn_comparison(tmp_path, toy_cfg, toy_policy):
-    res = E.dqn_comparison(tmp_path / "d", policy=toy_policy, cfg=toy_cfg, episodes=2, train_steps=30,
-                           dqn_options={"warmup": 32, "batch_size": 16}, backend="interface", **TOY)
+    res = E.dqn_comparison(tmp_path / "d", policy=toy_policy, cfg=toy_cfg, dqn_options={"warmup": 32, "batch_size": 16},
+                           run=TOY, train=E.TrainSettings(runs=1, episodes=2, train_steps=30, backend="interface"))
     assert res["dqn"]["n_params"] == 5775 and res["ps"]["n_params"] == 135
     assert [t["model"] for t in res["table"]] == ["DQN", "PS (same budget)", "PS (given policy)"]
     _files(tmp_path / "d", "dqn.json", "dqn_log.csv", "dqn_learning.png", "table.csv")
@@ -86,8 +87,8 @@ def test_out_dir_protection(tmp_path, toy_cfg, toy_policy):
     out.mkdir()
     (out / "keep.txt").write_text("x")
     with pytest.raises(E.ExperimentError, match="not empty"):
-        E.noise_robustness(out, [0], policy=toy_policy, cfg=toy_cfg, figures=False, **TOY)
-    E.noise_robustness(out, [0], policy=toy_policy, cfg=toy_cfg, force=True, figures=False, **TOY)
+        E.noise_robustness(out, [0], policy=toy_policy, cfg=toy_cfg, run=dataclasses.replace(TOY, figures=False))
+    E.noise_robustness(out, [0], policy=toy_policy, cfg=toy_cfg, run=dataclasses.replace(TOY, force=True, figures=False))
     assert (out / "keep.txt").read_text() == "x"
 
 
@@ -130,6 +131,48 @@ def test_cli_bad_input_exits_2_with_one_line(argv, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("pssim: error:") and "\n" not in err
     assert not (tmp_path / "X").exists()  # nothing created on bad input
+
+
+@pytest.mark.parametrize("kind, fields, match", [
+    (E.RunSettings, {"seeds": 0}, "seeds must be >= 1"),
+    (E.RunSettings, {"seeds": []}, "no evaluation seeds"),
+    (E.RunSettings, {"seeds": "3"}, "seeds must be a count"),
+    (E.RunSettings, {"seeds": [1, 2.5]}, "each seed must be an integer"),
+    (E.RunSettings, {"steps": 0}, "steps must be an integer >= 1"),
+    (E.RunSettings, {"workers": 0}, "workers must be an integer >= 1"),
+    (E.RunSettings, {"N": 8.5}, "N must be an integer"),
+    (E.RunSettings, {"scheduler": 3}, "scheduler must be an address"),
+    (E.RunSettings, {"progress": "no"}, "progress must be True or False"),
+    (E.TrainSettings, {"runs": 0}, "runs must be an integer >= 1"),
+    (E.TrainSettings, {"episodes": 1.5}, "episodes must be an integer >= 1"),
+    (E.TrainSettings, {"backend": "gpu"}, "backend must be one of kernel, interface"),
+])
+def test_settings_are_checked_when_made(kind, fields, match):
+    with pytest.raises(E.ExperimentError, match=match):
+        kind(**fields)
+
+
+def test_settings_are_frozen_and_keywords_lay_over_them():
+    from evaluation.experiments.settings import settings_from
+
+    run = E.RunSettings(seeds=[5, np.int64(7)], steps=np.int64(30))
+    assert run.seeds == (5, 7) and type(run.steps) is int and run.seed_list == [5, 7]
+    assert E.RunSettings(seeds=2, first_seed=10).seed_list == [10, 11]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        run.steps = 10
+    got, train = settings_from("f", {"steps": 9, "episodes": 4}, run, E.RunSettings(), None, E.TrainSettings(runs=1))
+    assert (got.seeds, got.steps, train.runs, train.episodes) == ((5, 7), 9, 1, 4)
+    assert settings_from("f", {}, None, E.RunSettings(seeds=10), None)[0].seeds == 10  # the caller's default
+    with pytest.raises(TypeError, match=r"f\(\) got an unexpected keyword argument 'episodes'"):
+        settings_from("f", {"episodes": 4}, None, E.RunSettings())  # no training fields without a train default
+    with pytest.raises(E.ExperimentError, match="run= takes a RunSettings"):
+        settings_from("f", {}, E.TrainSettings(), E.RunSettings())
+
+
+def test_scale_refuses_an_evaluation_n(tmp_path, toy_policy):
+    with pytest.raises(E.ExperimentError, match="sweeps N"):
+        E.group_size_scaling(tmp_path / "s", [8], policy=toy_policy, run=E.RunSettings(N=8))
+    assert not (tmp_path / "s").exists()
 
 
 def test_aggregate_rows_median_and_95_interval_not_mean_or_best():
@@ -218,11 +261,11 @@ def test_table_is_the_distribution_over_seeds(tmp_path, toy_cfg, toy_policy):
 
 
 def test_force_reruns_into_its_own_folder(tmp_path, toy_cfg, toy_policy):
-    kw = dict(policy=toy_policy, cfg=toy_cfg, progress=False, **{k: v for k, v in TOY.items() if k != "progress"})
+    kw = dict(policy=toy_policy, cfg=toy_cfg, run=TOY)
     E.noise_robustness(tmp_path / "o", [0, 10], **kw)
     with pytest.raises(E.ExperimentError, match="not empty"):
         E.noise_robustness(tmp_path / "o", [0], **kw)
-    res = E.noise_robustness(tmp_path / "o", [0], force=True, **kw)
+    res = E.noise_robustness(tmp_path / "o", [0], force=True, **kw)  # a keyword laid over run
     assert len(res["table"]) == 1
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["table"] == res["table"]
 

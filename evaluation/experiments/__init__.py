@@ -30,9 +30,13 @@ Training experiments also keep ``train/<setting>/`` (logs, policies) and ``polic
 Rollouts (and training runs) go through :func:`pssim.runner.run_jobs`: ``workers`` local
 processes or a dask cluster (``scheduler``), with the same results.
 
-Small scale by default: training ``runs=2`` x ``episodes=100`` x ``train_steps=2000``,
-evaluation ``seeds=3`` x ``steps=6000``. The paper trains 30 runs x 5000 episodes x 10,000
-steps at N = 50; every number is an argument. Figures per run are
+How every experiment runs is one :class:`.settings.RunSettings` (``run=``: evaluation seeds,
+steps, group size N, workers, scheduler, progress, force, figures), and how the training ones
+train one :class:`.settings.TrainSettings` (``train=``: runs, episodes, train_steps, train_n,
+train_seed, backend); both are frozen and checked when made, and their fields may also be given
+as keywords. Small scale by default: training ``runs=2`` x ``episodes=100`` x
+``train_steps=2000``, evaluation ``seeds=3`` x ``steps=6000``. The paper trains 30 runs x 5000
+episodes x 10,000 steps at N = 50; every number is a setting. Figures per run are
 :meth:`pssim.rollout.RolloutResult.summary`: polarization at t = 100 and over the steady
 window, the steady-window median elongation (t = 100 to 80% of the first arrival), the peak
 elongation before the first arrival, arrivals and success (every agent arrived).
@@ -51,6 +55,7 @@ from .group_size import group_size_scaling
 from .noise import noise_robustness
 from .plots import plot_sweep
 from .queue import queue_comparison
+from .settings import RunSettings, TrainSettings
 from .sweep import INTERVAL, METRICS, POLICY_METRICS, Case, aggregate_rows, batch_run
 from .targets import target_generalization
 from .vicsek import vicsek_comparison
@@ -109,4 +114,4 @@ __all__ = ["run_sweep", "SweepResult", "parameter_grid", "Controller", "Controll
            "granularity_sweep", "reward_weight_sweep", "noise_robustness", "target_generalization",
            "group_size_scaling", "vicsek_comparison", "dqn_comparison", "queue_comparison", "ExperimentError", "RUNNERS", "EXPERIMENTS",
            "DEFAULT_WEIGHTS", "Case", "batch_run", "aggregate_rows", "plot_sweep", "format_summary", "METRICS",
-           "POLICY_METRICS", "INTERVAL"]
+           "POLICY_METRICS", "INTERVAL", "RunSettings", "TrainSettings"]

@@ -100,12 +100,6 @@ def check_steps(steps: int) -> int:
     return int(steps)
 
 
-def check_workers(workers: int) -> int:
-    if not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ExperimentError(f"workers must be an integer >= 1, got {workers!r}")
-    return int(workers)
-
-
 def nonempty(name: str, values: Sequence) -> list:
     values = list(values)
     if not values:

@@ -12,15 +12,19 @@ from pssim.config import Config
 
 from .common import (ExperimentError, base_config, check_policy_fits, eval_scenario, nonempty, policy_set_summary,
                      resolve_policies, run_extra)
+from .settings import RunSettings, settings_from
 from .sweep import Case, frozen_sweep
 
 
 def group_size_scaling(out: str | Path, sizes: Sequence[int] = (50, 100, 200), *, policy=None,
-                       cfg: Config | None = None, scale_radius: bool = False, seeds: int | Sequence[int] = 3,
-                       first_seed: int = 1000, steps: int = 6000, workers: int = 1, scheduler: str | None = None,
-                       progress: bool = True, force: bool = False, figures: bool = True) -> dict[str, Any]:
+                       cfg: Config | None = None, scale_radius: bool = False, run: RunSettings | None = None,
+                       **options: Any) -> dict[str, Any]:
     """``scale_radius`` grows R0 as sqrt(N / 50) (constant density); the paper does not say, so the
-    default keeps the preset's R0."""
+    default keeps the preset's R0. ``run``: :class:`.settings.RunSettings` (or its fields as
+    keywords) without N, the swept setting."""
+    run, _ = settings_from("group_size_scaling", options, run, RunSettings())
+    if run.N is not None:
+        raise ExperimentError(f"the scale experiment sweeps N over its sizes; do not set N (got {run.N})")
     pols = resolve_policies(policy)
     base = base_config(cfg)
     cases = []
@@ -31,8 +35,7 @@ def group_size_scaling(out: str | Path, sizes: Sequence[int] = (50, 100, 200), *
             check_policy_fits(pol, int(n))
         over = {"R0": base.scenario.R0 * math.sqrt(n / 50)} if scale_radius else {}
         scen = eval_scenario(base, int(n), **over)
-        cases += [Case({"N": int(n), "R0": scen.R0}, pol, scen, 0.0, f"N = {n}", extra=run_extra(run))
-                  for run, pol in pols]
-    return frozen_sweep("scale", out, cases, seeds=seeds, first_seed=first_seed, steps=steps, workers=workers,
-                        scheduler=scheduler, progress=progress, force=force, figures=figures, x_key="N",
-                        x_label="group size N", summary=policy_set_summary(pols, scale_radius=scale_radius))
+        cases += [Case({"N": int(n), "R0": scen.R0}, pol, scen, 0.0, f"N = {n}", extra=run_extra(run_no))
+                  for run_no, pol in pols]
+    return frozen_sweep("scale", out, cases, run=run, x_key="N", x_label="group size N",
+                        summary=policy_set_summary(pols, scale_radius=scale_radius))

@@ -35,12 +35,15 @@ import numpy as np
 
 from pssim.config import Config
 
-from .common import (ExperimentError, base_config, check_policy_fits, check_steps, eval_scenario, finite, nonempty,
-                     prepare, resolve_policies, run_extra, seed_list)
+from .common import (ExperimentError, base_config, check_policy_fits, eval_scenario, finite, nonempty, prepare,
+                     resolve_policies, run_extra)
+from .settings import RunSettings, settings_from
 from .sweep import METRICS, Case, aggregate_rows, batch_run, group_by_label, write_outputs
 
 #: the isotropic-cloud value of the longitudinal order, E|cos| = 2/pi
 ISOTROPIC_ORDER = 2.0 / math.pi
+#: the queue experiment's default run: more seeds and longer runs than the others (issue 9)
+QUEUE_RUN = RunSettings(seeds=10, steps=10000)
 #: what the queue table puts first (the rest of METRICS follows)
 QUEUE_METRICS = ["elongation_steady", "elongation_peak", "longitudinal_order_steady", "longitudinal_order_mean",
                  "polarization_aligned", "polarization_steady_mean", "polarization_mean",
@@ -50,10 +53,8 @@ QUEUE_METRICS = ["elongation_steady", "elongation_peak", "longitudinal_order_ste
 
 def queue_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.25, 0.5, 0.75, 1.0), *,
                      policy=None, seeker_theta_max_deg: float = 35.0, noise_width_deg: float = 10.0,
-                     theta_max_deg: float | None = None, cfg: Config | None = None,
-                     seeds: int | Sequence[int] = 10, first_seed: int = 1000, steps: int = 10000,
-                     N: int | None = None, workers: int = 1, scheduler: str | None = None, progress: bool = True,
-                     force: bool = False, figures: bool = True) -> dict[str, Any]:
+                     theta_max_deg: float | None = None, cfg: Config | None = None, run: RunSettings | None = None,
+                     **options: Any) -> dict[str, Any]:
     """PS, the target seeker and Vicsek at each w on the same seeds; the queue table.
 
     Args:
@@ -61,18 +62,19 @@ def queue_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.2
         policy: PS policy (object or file; None = the shipped default).
         seeker_theta_max_deg: the seeker's largest turn per step, degrees.
         noise_width_deg, theta_max_deg: the Vicsek direction-noise width and optional turn clip.
+        run: :class:`.settings.RunSettings` (or its fields as keywords); default :data:`QUEUE_RUN`.
     """
     from pssim.baselines.seeker import SeekerController, SeekerConfigError
     from pssim.baselines.vicsek import VicsekConfigError, VicsekController
 
+    run, _ = settings_from("queue_comparison", options, run, QUEUE_RUN)
     base = base_config(cfg)
-    scen = eval_scenario(base, N)
+    scen = eval_scenario(base, run.N)
     pols = resolve_policies(policy)
     for _, p in pols:
         check_policy_fits(p, scen.N)
     pol = pols[0][1]
-    seeds_ = seed_list(seeds, first_seed)
-    steps = check_steps(steps)
+    seeds_ = run.seed_list
     k = pol.k
     try:
         seeker = SeekerController(theta_max_deg=finite("seeker_theta_max_deg", seeker_theta_max_deg), k=k,
@@ -82,13 +84,12 @@ def queue_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.2
                    for w in nonempty("w_values", w_values)]
     except (SeekerConfigError, VicsekConfigError) as e:
         raise ExperimentError(str(e)) from None
-    cases = [Case({"model": "PS", "w": None}, p, scen, 0.0, "PS", extra=run_extra(run)) for run, p in pols]
+    cases = [Case({"model": "PS", "w": None}, p, scen, 0.0, "PS", extra=run_extra(run_no)) for run_no, p in pols]
     cases += [Case({"model": "seeker", "w": None}, seeker, scen, 0.0,
                   f"target seeker (theta_max {seeker.theta_max_deg:g} deg)")]
     cases += [Case({"model": "vicsek", "w": w}, c, scen, 0.0, f"Vicsek w = {w:g}") for w, c in vicseks]
-    out = prepare(out, "queue", force)  # every argument is checked before the folder is made
-    rows, groups = batch_run(cases, seeds_, steps, workers=workers, scheduler=scheduler, progress=progress,
-                             desc="queue")
+    out = prepare(out, "queue", run.force)  # every argument is checked before the folder is made
+    rows, groups = batch_run(cases, seeds_, run.steps, **run.jobs_options(), desc="queue")
     metrics = QUEUE_METRICS + [m for m in METRICS if m not in QUEUE_METRICS]
     table = aggregate_rows(rows, ["model", "w"], metrics)
     summary: dict[str, Any] = {
@@ -96,7 +97,7 @@ def queue_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.2
         "policies": len(pols),
         "seeker": seeker.describe(),
         "vicsek": {"noise_width_deg": noise_width_deg, "theta_max_deg": theta_max_deg, "form": "convex", "k": k},
-        "scale": {"N": scen.N, "eval_seeds": seeds_, "eval_steps": steps},
+        "scale": {"N": scen.N, "eval_seeds": seeds_, "eval_steps": run.steps},
         "isotropic_longitudinal_order": ISOTROPIC_ORDER,
         "notes": [f"longitudinal order: 1 = single file, {ISOTROPIC_ORDER:.3f} = isotropic cloud (2/pi), "
                   "0 = line abreast (docs/model.md section 15)",
@@ -105,9 +106,9 @@ def queue_comparison(out: str | Path, w_values: Sequence[float] = (0.0, 0.1, 0.2
     }
     merged, labels = group_by_label(cases, groups)
     plots = [lambda o: _plot_queue(table, o / "queue_sweep.png"),
-             lambda o: _plot_order_timeseries(merged, labels, o / "queue_order_timeseries.png")] if figures else []
+             lambda o: _plot_order_timeseries(merged, labels, o / "queue_order_timeseries.png")] if run.figures else []
     return write_outputs(out, "queue", summary, rows, table, groups=merged, labels=labels, x_key=None,
-                         figures=figures, extra_plots=plots)
+                         figures=run.figures, extra_plots=plots)
 
 
 def _name(t: dict[str, Any]) -> str:
@@ -168,4 +169,4 @@ def _plot_order_timeseries(groups: list[list], labels: list[str], path: Path) ->
     return {"order_timeseries_png": path.name}
 
 
-__all__ = ["queue_comparison", "ISOTROPIC_ORDER", "QUEUE_METRICS"]
+__all__ = ["queue_comparison", "ISOTROPIC_ORDER", "QUEUE_METRICS", "QUEUE_RUN"]

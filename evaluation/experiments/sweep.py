@@ -34,7 +34,8 @@ from pssim.policy import Policy
 from pssim.rollout import RolloutResult, rollout
 from pssim.runner import run_jobs
 
-from .common import ExperimentError, check_steps, prepare, seed_list
+from .common import ExperimentError, prepare
+from .settings import RunSettings, settings_from
 
 log = logging.getLogger(__name__)
 
@@ -247,24 +248,23 @@ def write_outputs(out: Path, name: str, summary: dict[str, Any], rows: list[dict
     return summary
 
 
-def frozen_sweep(name: str, out: str | Path, cases: Sequence[Case], *, seeds, first_seed: int, steps: int,
-                 workers: int, scheduler: str | None, progress: bool, force: bool, figures: bool,
+def frozen_sweep(name: str, out: str | Path, cases: Sequence[Case], *, run: RunSettings | None = None,
                  x_key: str | None, x_label: str, summary: dict[str, Any], log_x: bool = False,
-                 extra_plots=()) -> dict[str, Any]:
-    """A sweep of frozen controllers: check the seeds and steps, prepare ``out``, run, aggregate, write.
+                 extra_plots=(), **options: Any) -> dict[str, Any]:
+    """A sweep of frozen controllers on ``run`` (:class:`.settings.RunSettings`; its fields may also
+    come as keywords, ``seeds=2, steps=400``): prepare ``out``, run, aggregate, write.
 
     Call it after every other argument is checked: the folder is created here.
     """
-    seeds_ = seed_list(seeds, first_seed)
-    steps = check_steps(steps)
-    out = prepare(out, name, force)
-    rows, groups = batch_run(cases, seeds_, steps, workers=workers, scheduler=scheduler, progress=progress,
-                             desc=name)
+    run, _ = settings_from("frozen_sweep", options, run, RunSettings())
+    seeds_ = run.seed_list
+    out = prepare(out, name, run.force)
+    rows, groups = batch_run(cases, seeds_, run.steps, **run.jobs_options(), desc=name)
     table = aggregate_rows(rows, list(cases[0].fields), METRICS)
-    summary.setdefault("scale", {}).update({"eval_seeds": seeds_, "eval_steps": steps})
+    summary.setdefault("scale", {}).update({"eval_seeds": seeds_, "eval_steps": run.steps})
     merged, labels = group_by_label(cases, groups)
     return write_outputs(out, name, summary, rows, table, groups=merged, labels=labels, x_key=x_key,
-                         x_label=x_label, figures=figures, log_x=log_x, extra_plots=extra_plots)
+                         x_label=x_label, figures=run.figures, log_x=log_x, extra_plots=extra_plots)
 
 
 __all__ = ["frozen_sweep", "Case", "METRICS", "POLICY_METRICS", "INTERVAL", "batch_run", "aggregate_rows", "group_by_label",

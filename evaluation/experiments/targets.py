@@ -10,15 +10,14 @@ from pssim.config import Config
 
 from .common import (ExperimentError, base_config, check_policy_fits, eval_scenario, finite, policy_set_summary,
                      resolve_policies, run_extra)
+from .settings import RunSettings, settings_from
 from .sweep import Case, frozen_sweep
 
 
 def target_generalization(out: str | Path, *, policy=None, cfg: Config | None = None,
                           moving_velocity: tuple[float, float] = (0.2, -0.2), distance: float = 4243.0,
-                          moving_speeds: Sequence[float] | None = None,
-                          seeds: int | Sequence[int] = 3, first_seed: int = 1000, steps: int = 6000,
-                          N: int | None = None, workers: int = 1, scheduler: str | None = None,
-                          progress: bool = True, force: bool = False, figures: bool = True) -> dict[str, Any]:
+                          moving_speeds: Sequence[float] | None = None, run: RunSettings | None = None,
+                          **options: Any) -> dict[str, Any]:
     """Cases: "training" (the config's target, the paper's (3000, 3000)); "x_axis" (distance, 0) and
     "y_axis" (0, distance), rotations at the paper's distance 4243; "moving", the training target
     moving at ``moving_velocity`` per step. The paper's velocity was lost; the default (0.2, -0.2)
@@ -26,8 +25,10 @@ def target_generalization(out: str | Path, *, policy=None, cfg: Config | None = 
 
     ``moving_speeds`` sweeps the lost speed instead: one "moving" case per speed (per step, each
     below the agents' speed v), all along the direction of ``moving_velocity``. ``policy``: one
-    policy or a set (:func:`.common.resolve_policies`), each evaluated in every case.
+    policy or a set (:func:`.common.resolve_policies`), each evaluated in every case; ``run``:
+    :class:`.settings.RunSettings` (or its fields as keywords).
     """
+    run, _ = settings_from("target_generalization", options, run, RunSettings())
     pols = resolve_policies(policy)
     base = base_config(cfg)
     vx, vy = (finite("moving velocity", x) for x in moving_velocity)
@@ -55,13 +56,12 @@ def target_generalization(out: str | Path, *, policy=None, cfg: Config | None = 
     specs += [("moving", train_target, vel) for vel in velocities]
     cases = []
     for label, tgt, vel in specs:
-        scen = eval_scenario(base, N, target=tgt, target_velocity=vel)
+        scen = eval_scenario(base, run.N, target=tgt, target_velocity=vel)
         speed = math.hypot(*vel)
         name = label if (label != "moving" or len(velocities) == 1) else f"moving {speed:.3g}"
-        for run, pol in pols:
+        for run_no, pol in pols:
             check_policy_fits(pol, scen.N)
             cases.append(Case({"case": name, "target_x": tgt[0], "target_y": tgt[1], "vx": vel[0], "vy": vel[1],
-                               "speed": speed}, pol, scen, 0.0, name, extra=run_extra(run)))
-    return frozen_sweep("targets", out, cases, seeds=seeds, first_seed=first_seed, steps=steps, workers=workers,
-                        scheduler=scheduler, progress=progress, force=force, figures=figures, x_key="case",
-                        x_label="target", summary=policy_set_summary(pols, N=cases[0].scenario.N))
+                               "speed": speed}, pol, scen, 0.0, name, extra=run_extra(run_no)))
+    return frozen_sweep("targets", out, cases, run=run, x_key="case", x_label="target",
+                        summary=policy_set_summary(pols, N=cases[0].scenario.N))

@@ -8,18 +8,20 @@ from typing import Any, Sequence
 from pssim.config import Config
 
 from .common import ExperimentError, finite, nonempty
+from .settings import RunSettings, TrainSettings, settings_from
 from .trained import train_and_evaluate
 
 DEFAULT_WEIGHTS = ((1.0, 0.0), (0.9, 0.1), (0.7, 0.3), (0.5, 0.5), (0.3, 0.7), (0.0, 1.0))
 
 
 def reward_weight_sweep(out: str | Path, pairs: Sequence[tuple[float, float]] = DEFAULT_WEIGHTS, *,
-                        cfg: Config | None = None, runs: int = 2, episodes: int = 100, train_steps: int = 2000,
-                        train_n: int | None = None, train_seed: int = 0, backend: str = "kernel",
-                        seeds: int | Sequence[int] = 3, first_seed: int = 1000, steps: int = 6000,
-                        N: int | None = None, workers: int = 1, scheduler: str | None = None,
-                        progress: bool = True, force: bool = False, figures: bool = True) -> dict[str, Any]:
-    """R = w_d (distance gain) + w_o (heading towards the target), for each pair."""
+                        cfg: Config | None = None, run: RunSettings | None = None, train: TrainSettings | None = None,
+                        **options: Any) -> dict[str, Any]:
+    """R = w_d (distance gain) + w_o (heading towards the target), for each pair.
+
+    ``train`` (:class:`.settings.TrainSettings`) and ``run`` (:class:`.settings.RunSettings`), or
+    their fields as keywords: the training scale and the evaluation."""
+    run, train = settings_from("reward_weight_sweep", options, run, RunSettings(), train, TrainSettings())
     pairs = nonempty("pairs", pairs)
     settings = []
     for p in pairs:
@@ -30,8 +32,5 @@ def reward_weight_sweep(out: str | Path, pairs: Sequence[tuple[float, float]] = 
         wd, wo = finite("w_d", wd), finite("w_o", wo)
         settings.append(({"w_d": wd, "w_o": wo, "weights": f"{wd:g}/{wo:g}"}, {"w_d": wd, "w_o": wo},
                          f"wd{wd:g}_wo{wo:g}"))
-    return train_and_evaluate("weights", settings, out, cfg=cfg, runs=runs, episodes=episodes,
-                              train_steps=train_steps, train_n=train_n, train_seed=train_seed, backend=backend,
-                              seeds=seeds, first_seed=first_seed, steps=steps, N=N, workers=workers,
-                              scheduler=scheduler, progress=progress, force=force, figures=figures,
-                              x_key="weights", x_label="w_d / w_o")
+    return train_and_evaluate("weights", settings, out, cfg=cfg, run=run, train=train, x_key="weights",
+                              x_label="w_d / w_o")

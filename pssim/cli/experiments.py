@@ -45,15 +45,19 @@ def _emit(summary: dict[str, Any], args) -> None:
         print(format_summary(summary, str(args.out)))
 
 
-def _common(args) -> dict[str, Any]:
-    return {"cfg": load_preset(args.preset), "seeds": args.seeds, "first_seed": args.first_seed, "steps": args.steps,
-            "workers": args.workers, "scheduler": args.scheduler, "progress": not args.no_progress,
-            "force": args.force}
+def _settings(args) -> dict[str, Any]:
+    """The preset, and ``run`` (and for the training experiments ``train``) settings from the options."""
+    from evaluation.experiments import RunSettings, TrainSettings
 
-
-def _training(args) -> dict[str, Any]:
-    return {"runs": args.runs, "episodes": args.episodes, "train_steps": args.train_steps, "train_n": args.train_n,
-            "train_seed": args.train_seed, "backend": args.backend}
+    kw: dict[str, Any] = {"cfg": load_preset(args.preset),
+                          "run": RunSettings(seeds=args.seeds, first_seed=args.first_seed, steps=args.steps,
+                                             N=getattr(args, "n", None), workers=args.workers,
+                                             scheduler=args.scheduler, progress=not args.no_progress,
+                                             force=args.force)}
+    if args.experiment in ("granularity", "weights", "dqn"):
+        kw["train"] = TrainSettings(runs=args.runs, episodes=args.episodes, train_steps=args.train_steps,
+                                    train_n=args.train_n, train_seed=args.train_seed, backend=args.backend)
+    return kw
 
 
 def _policy_kw(args) -> dict[str, Any]:
@@ -71,13 +75,11 @@ def cmd_experiment(args) -> int:
     pairs = [_parse_pair(p) for p in args.pairs] if name == "weights" else None  # before any kernel compiles
     from evaluation import experiments as E
 
-    kw = _common(args)
-    if name != "scale":
-        kw["N"] = args.n
+    kw = _settings(args)
     if name == "granularity":
-        res = E.granularity_sweep(args.out, args.m, args.theta_max, **kw, **_training(args))
+        res = E.granularity_sweep(args.out, args.m, args.theta_max, **kw)
     elif name == "weights":
-        res = E.reward_weight_sweep(args.out, pairs, **kw, **_training(args))
+        res = E.reward_weight_sweep(args.out, pairs, **kw)
     elif name == "noise":
         res = E.noise_robustness(args.out, args.sigmas, **kw, **_policy_kw(args))
     elif name == "targets":
@@ -97,21 +99,16 @@ def cmd_experiment(args) -> int:
         pol = _policy_kw(args) if args.policy else {}
         opts = {k: v for k, v in (("lr", args.lr), ("discount", args.discount), ("target_sync", args.target_sync),
                                   ("batch_size", args.batch_size)) if v is not None}
-        res = E.dqn_comparison(args.out, episodes=args.episodes, train_steps=args.train_steps, train_n=args.train_n,
-                               train_seed=args.train_seed, runs=args.runs, dqn_options=opts, mode=args.mode,
-                               train_ps=not args.no_ps_train, backend=args.backend, **kw, **pol)
+        res = E.dqn_comparison(args.out, dqn_options=opts, mode=args.mode, train_ps=not args.no_ps_train, **kw,
+                               **pol)
     else:  # pragma: no cover - argparse restricts the names
         raise PssimError(f"unknown experiment {name!r}")
     _emit(res, args)
     return 0
 
 
-def register(sub) -> None:
-    p = sub.add_parser("experiment", help="run one of the paper's experiments (granularity, weights, noise, "
-                                          "targets, scale, vicsek, dqn, queue)")
-    esub = p.add_subparsers(dest="experiment", metavar="NAME", parser_class=type(p))
-    esub.required = True
-
+def _parents() -> dict[str, argparse.ArgumentParser]:
+    """The option groups the experiments share: evaluation and output, --n, --policy, training scale."""
     common = argparse.ArgumentParser(add_help=False)
     g = common.add_argument_group("evaluation and output")
     g.add_argument("--out", required=True, help="output folder (new or empty, unless --force)")
@@ -143,20 +140,30 @@ def register(sub) -> None:
     t.add_argument("--train-seed", type=int, default=0, help="root seed of the training (default 0)")
     t.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
                    help="fused numba kernel (fast, the default) or the World-interface path (reference)")
+    return {"common": common, "with_n": with_n, "pol": pol, "tr": tr}
 
-    e = esub.add_parser("granularity", parents=[common, with_n, tr], help="Table 3: train and evaluate over m")
+
+def _add_training(esub, P: dict[str, argparse.ArgumentParser]) -> None:
+    """granularity and weights: train PS at each setting, then evaluate."""
+    e = esub.add_parser("granularity", parents=[P["common"], P["with_n"], P["tr"]],
+                        help="Table 3: train and evaluate over m")
     e.add_argument("--m", type=int, nargs="+", default=[3, 5, 9, 15, 25, 35], help="action counts (odd, >= 3; default 3 5 9 15 25 35)")
     e.add_argument("--theta-max", type=float, default=35.0, help="fixed largest turn theta_max_deg, degrees (default 35)")
 
-    e = esub.add_parser("weights", parents=[common, with_n, tr], help="Table 4: train and evaluate over (w_d, w_o)")
+    e = esub.add_parser("weights", parents=[P["common"], P["with_n"], P["tr"]],
+                        help="Table 4: train and evaluate over (w_d, w_o)")
     e.add_argument("--pairs", nargs="+", default=["1:0", "0.9:0.1", "0.7:0.3", "0.5:0.5", "0.3:0.7", "0:1"],
                    help="W_D:W_O pairs (default 1:0 0.9:0.1 0.7:0.3 0.5:0.5 0.3:0.7 0:1)")
 
-    e = esub.add_parser("noise", parents=[common, with_n, pol], help="Fig 18: frozen policy under sensory noise")
+
+def _add_frozen(esub, P: dict[str, argparse.ArgumentParser]) -> None:
+    """noise, targets, scale and vicsek: frozen controllers over one swept setting."""
+    frozen = [P["common"], P["with_n"], P["pol"]]
+    e = esub.add_parser("noise", parents=frozen, help="Fig 18: frozen policy under sensory noise")
     e.add_argument("--sigmas", type=nonneg_float("--sigmas"), nargs="+", default=[0, 5, 10, 20, 30],
                    help="noise standard deviations, degrees (default 0 5 10 20 30)")
 
-    e = esub.add_parser("targets", parents=[common, with_n, pol], help="Figs 20-22: rotated and moving targets")
+    e = esub.add_parser("targets", parents=frozen, help="Figs 20-22: rotated and moving targets")
     e.add_argument("--moving-velocity", type=float, nargs=2, default=[0.2, -0.2], metavar=("VX", "VY"),
                    help="velocity of the moving target, per step (default 0.2 -0.2)")
     e.add_argument("--distance", type=float, default=4243.0, help="target distance from the origin (default 4243)")
@@ -164,12 +171,12 @@ def register(sub) -> None:
                    help="sweep the moving target's lost speed: one case per speed (per step, below v), along the "
                         "direction of --moving-velocity")
 
-    e = esub.add_parser("scale", parents=[common, pol], help="Fig 23: frozen policy at larger N")
+    e = esub.add_parser("scale", parents=[P["common"], P["pol"]], help="Fig 23: frozen policy at larger N")
     e.add_argument("--sizes", type=positive_int("--sizes"), nargs="+", default=[50, 100, 200],
                    help="group sizes N (default 50 100 200)")
     e.add_argument("--scale-radius", action="store_true", help="grow the start radius as sqrt(N / 50)")
 
-    e = esub.add_parser("vicsek", parents=[common, with_n, pol], help="Figs 12-13: weighted Vicsek over w vs PS")
+    e = esub.add_parser("vicsek", parents=frozen, help="Figs 12-13: weighted Vicsek over w vs PS")
     e.add_argument("--w", type=float, nargs="+", default=[0.0, 0.1, 0.25, 0.5, 0.75, 1.0], help="target weights (default 0 0.1 0.25 0.5 0.75 1)")
     e.add_argument("--noise-width", type=nonneg_float("--noise-width"), default=10.0, help="Vicsek uniform direction-noise width eta_v, degrees (default 10)")
     e.add_argument("--clip-turn", type=float, help="clip the Vicsek turn to +- this many degrees (default: unbounded)")
@@ -178,7 +185,10 @@ def register(sub) -> None:
     e.add_argument("--sigma", type=nonneg_float("--sigma"), default=0.0, help="sensory noise, degrees (default 0)")
     e.add_argument("--no-ps", action="store_true", help="Vicsek only (no PS policy needed)")
 
-    e = esub.add_parser("dqn", parents=[common, with_n, pol], help="Table 2 / Fig 14: DQN vs PS")
+
+def _add_dqn(esub, P: dict[str, argparse.ArgumentParser]) -> None:
+    """dqn: the DQN baseline against PS with the same budget (its own training options)."""
+    e = esub.add_parser("dqn", parents=[P["common"], P["with_n"], P["pol"]], help="Table 2 / Fig 14: DQN vs PS")
     e.add_argument("--episodes", type=positive_int("--episodes"), default=20, help="training episodes (DQN and PS; default 20)")
     e.add_argument("--train-steps", type=positive_int("--train-steps"), default=1000,
                    help="steps per training episode (default 1000)")
@@ -197,7 +207,10 @@ def register(sub) -> None:
                    help="DQN action choice when evaluated: greedy (default) or softmax")
     e.add_argument("--no-ps-train", action="store_true", help="skip PS training with the same budget")
 
-    e = esub.add_parser("queue", parents=[common, with_n, pol],
+
+def _add_queue(esub, P: dict[str, argparse.ArgumentParser]) -> None:
+    """queue: PS, a target seeker and Vicsek over w on the same seeds."""
+    e = esub.add_parser("queue", parents=[P["common"], P["with_n"], P["pol"]],
                         help="queue or convergence: PS, a target seeker and Vicsek over w on the same seeds "
                              "(elongation, longitudinal order, circling)")
     # ranges checked by argparse, before the experiments' import compiles a kernel (one line on bad input)
@@ -211,6 +224,15 @@ def register(sub) -> None:
                    help="Vicsek uniform direction-noise width eta_v, degrees (default 10)")
     e.add_argument("--clip-turn", type=float, help="clip the Vicsek turn to +- this many degrees (default: unbounded)")
 
+
+def register(sub) -> None:
+    p = sub.add_parser("experiment", help="run one of the paper's experiments (granularity, weights, noise, "
+                                          "targets, scale, vicsek, dqn, queue)")
+    esub = p.add_subparsers(dest="experiment", metavar="NAME", parser_class=type(p))
+    esub.required = True
+    parents = _parents()
+    for add in (_add_training, _add_frozen, _add_dqn, _add_queue):  # the order of pssim experiment --help
+        add(esub, parents)
     for name in ("granularity", "weights", "noise", "targets", "scale", "vicsek", "dqn", "queue"):
         esub.choices[name].set_defaults(func=cmd_experiment)
 
