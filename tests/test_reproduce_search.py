@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from evaluation.reproduce import objective as obj
-from evaluation.reproduce.search import (CandidateSpace, Rung, SearchError, evaluate_reading, reading_config,
-                                         reading_key, run_search, suggest, write_report)
+from evaluation.reproduce.search import (CandidateSpace, Rung, SearchError, TrialScale, evaluate_reading,
+                                         reading_config, reading_key, run_search, suggest)
+from evaluation.reproduce.search_report import write_report
 from pssim.config import load_preset
 
 RUNGS = (Rung(1, 3, 2), Rung(1, 6, 2))
@@ -65,17 +66,15 @@ def test_search_recovers_a_planted_reading(tmp_path):
     cfg = reading_config(base, PLANTED, top, N=SMALL["N"], steps=SMALL["train_steps"], seed=11)
     planted = evaluate_reading(cfg, tmp_path / "planted", top, eval_steps=SMALL["eval_steps"])
     groups = obj.planted_groups(planted["figures"])
-    s = run_search(tmp_path / "s", trials=3, hours=0.5, workers=1, progress=False, rungs=RUNGS, base=base,
-                   candidates=OTHERS + [PLANTED], groups=groups, N=SMALL["N"], train_steps=SMALL["train_steps"],
-                   eval_steps=SMALL["eval_steps"])
+    s = run_search(tmp_path / "s", TrialScale(RUNGS, **SMALL), trials=3, hours=0.5, workers=1, progress=False, base=base,
+                   candidates=OTHERS + [PLANTED], groups=groups)
     ranked = [json.loads(r["reading"]) for r in s["best"]]
     assert ranked[0] == PLANTED, s["best"]
     rows = (tmp_path / "s" / "trials.csv").read_text().splitlines()
     assert len(rows) >= 1 + 3  # a header and at least one row per trial
     # resume: the study grows, nothing is retrained from scratch
-    s2 = run_search(tmp_path / "s", trials=3, hours=0.5, workers=1, progress=False, rungs=RUNGS, base=base,
-                    candidates=OTHERS + [PLANTED], groups=groups, N=SMALL["N"],
-                    train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"], resume=True)
+    s2 = run_search(tmp_path / "s", TrialScale(RUNGS, **SMALL), trials=3, hours=0.5, workers=1, progress=False, base=base,
+                    candidates=OTHERS + [PLANTED], groups=groups, resume=True)
     assert s2["coverage"]["trials"] == s["coverage"]["trials"]  # already 3 finished: nothing new
 
 
@@ -86,6 +85,12 @@ def test_search_refuses_bad_options(tmp_path):
         run_search(tmp_path / "x", trials=0, progress=False)
     with pytest.raises(SearchError, match="hours"):
         run_search(tmp_path / "x", hours=float("nan"), progress=False)
+    for bad in ({"N": 0}, {"train_steps": 2.5}, {"eval_steps": True}):
+        with pytest.raises(SearchError, match=f"^{next(iter(bad))} must be an integer >= 1"):
+            TrialScale(**bad)
+    with pytest.raises(SearchError, match="^rungs must be"):
+        TrialScale(rungs=())
+    assert TrialScale(list(RUNGS)).rungs == RUNGS  # kept as a tuple: the scale cannot change under a search
     with pytest.raises(SearchError, match="no study.db"):
         write_report(tmp_path)
     (tmp_path / "busy").mkdir()
@@ -126,8 +131,8 @@ def test_holdout_runs_the_held_out_claims_for_the_best_reading(tmp_path):
     from evaluation.reproduce.holdout import run_holdout
 
     base = _base()
-    run_search(tmp_path / "s", trials=2, hours=0.5, workers=1, progress=False, rungs=RUNGS, base=base,
-               candidates=OTHERS, N=SMALL["N"], train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"])
+    run_search(tmp_path / "s", TrialScale(RUNGS, **SMALL), trials=2, hours=0.5, workers=1, progress=False, base=base,
+               candidates=OTHERS)
     plan = {"evaluation": {"seeds": 2, "first_seed": 1000, "steps": 150}, "noise": {"sigmas": [0, 20]},
             "scale": {"sizes": [10, 20]}}
     s = run_holdout(tmp_path / "s", tmp_path / "h", workers=1, progress=False, plan=plan)
@@ -161,8 +166,8 @@ def test_report_gives_the_distance_to_the_nearest_rule_table(tmp_path):
     from pssim.policy import Policy
 
     base = _base()
-    run_search(tmp_path / "s", trials=1, hours=0.5, workers=1, progress=False, rungs=RUNGS[:1], base=base,
-               candidates=[{}], N=SMALL["N"], train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"])
+    run_search(tmp_path / "s", TrialScale(RUNGS[:1], **SMALL), trials=1, hours=0.5, workers=1, progress=False, base=base,
+               candidates=[{}])
     best = tmp_path / "tabs" / "best"
     best.mkdir(parents=True)
     Policy(symmetric_table([9, 5, 9, 9], 15) + 1e-9).save(best / "table_00.json")
@@ -180,9 +185,8 @@ def test_protocol_runs_a_search_reading_in_its_own_scenario(tmp_path):
     from evaluation.reproduce.protocol import run_protocol
 
     base = _base()
-    run_search(tmp_path / "s", trials=1, hours=0.5, workers=1, progress=False, rungs=RUNGS[:1], base=base,
-               candidates=[{"glow": "shared", "arrival_radius": 33.0}], N=SMALL["N"],
-               train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"])
+    run_search(tmp_path / "s", TrialScale(RUNGS[:1], **SMALL), trials=1, hours=0.5, workers=1, progress=False, base=base,
+               candidates=[{"glow": "shared", "arrival_radius": 33.0}])
     row = trial_reading(tmp_path / "s", 0)
     reading = json.loads(row["reading"])
     from evaluation.reproduce.calibrate import StudyScale
@@ -208,11 +212,11 @@ def test_a_trial_killed_at_a_later_rung_runs_again_from_its_first(tmp_path):
 
 
 def test_publish_copies_the_study_and_the_best_policies_not_the_trainings(tmp_path):
-    from evaluation.reproduce.search import publish
+    from evaluation.reproduce.search_report import publish
 
     base = _base()
-    run_search(tmp_path / "s", trials=2, hours=0.5, workers=1, progress=False, rungs=RUNGS[:1], base=base,
-               candidates=OTHERS, N=SMALL["N"], train_steps=SMALL["train_steps"], eval_steps=SMALL["eval_steps"])
+    run_search(tmp_path / "s", TrialScale(RUNGS[:1], **SMALL), trials=2, hours=0.5, workers=1, progress=False, base=base,
+               candidates=OTHERS)
     files = publish(tmp_path / "s", tmp_path / "pub", top=1)
     assert {"study.db", "trials.csv", "search.json", "search.md", "search.toml"} <= set(files)
     assert len([f for f in files if f.startswith("policies/")]) == RUNGS[0].runs

@@ -1,7 +1,7 @@
 """The claims held out of the search's objective, for the search's best reading (issue 21).
 
 A reading found by searching is a fit until claims outside the objective hold too. This module
-takes the best reading by the search's fixed rule (:func:`.search.best_rows`). Its final
+takes the best reading by the search's fixed rule (:func:`.search_report.best_rows`). Its final
 policies (every run at the highest rung it reached) go through the paper's frozen experiments
 (noise, rotated and moving targets, group size), and the reading is trained again at coarse
 and fine granularity. The experiment code and verdict rules are those of ``pssim reproduce
@@ -27,7 +27,8 @@ from typing import Any
 from pssim.config import Config, load_preset
 from pssim.fileio import atomic_write_text, json_default, prepare_output_dir
 
-from .search import RUNGS, SearchError, best_rows, load_study, reading_config, trial_rows
+from .search import RUNGS, SearchError, load_study, reading_config
+from .search_report import best_rows, trial_rows
 
 OWNED = ("policies", "experiments", "holdout.json", "holdout.md")
 

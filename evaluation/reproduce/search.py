@@ -9,7 +9,8 @@ each rung it reports the objective of :mod:`.objective` and Optuna's successive-
 pruner stops the trials that are not in the best third of their rung. A trial's training
 folder grows from rung to rung (``pssim train --resume``), so no episode is trained twice.
 
-Layout of ``out``::
+The report (``trials.csv``, ``search.json``, ``search.md``, the fixed rule) is
+:mod:`.search_report`'s. Layout of ``out``::
 
     study.db          the Optuna study (SQLite, RDB storage): resumes after a kill, across days
     trials/<key>/     one pssim training folder per reading (key: a hash of its parameters,
@@ -40,7 +41,7 @@ import numpy as np
 
 from pssim.config import Config, load_preset
 from pssim.errors import PssimError
-from pssim.fileio import atomic_write_text, json_default, prepare_output_dir, write_csv
+from pssim.fileio import atomic_write_text, prepare_output_dir
 from pssim.policy import Policy
 
 from . import objective as obj
@@ -60,6 +61,32 @@ class Rung:
 
 #: the fidelities: a trial trains ``runs`` x ``episodes`` and evaluates each final H on ``seeds``
 RUNGS: tuple[Rung, ...] = (Rung(2, 100, 4), Rung(2, 400, 6), Rung(4, 1500, 10))
+
+
+@dataclass(frozen=True)
+class TrialScale:
+    """How every trial of a search trains and is evaluated: its ``rungs`` (:data:`RUNGS`), the
+    agents ``N``, the steps per training episode ``train_steps`` and the evaluation steps
+    ``eval_steps`` (None: the paper scenario's). A resumed search must have the same. Checked
+    when made: one :class:`SearchError` line."""
+
+    rungs: Sequence[Rung] = RUNGS
+    N: int | None = None
+    train_steps: int | None = None
+    eval_steps: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rungs", tuple(self.rungs))
+        if not self.rungs or not all(isinstance(r, Rung) for r in self.rungs):
+            raise SearchError(f"rungs must be one or more Rung(runs, episodes, seeds), got {self.rungs!r}")
+        for name in ("N", "train_steps", "eval_steps"):
+            val = getattr(self, name)
+            if val is not None and (isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1):
+                raise SearchError(f"{name} must be an integer >= 1 (or None: the paper's), got {val!r}")
+
+    def settings(self) -> dict[str, Any]:
+        """The trials' settings as the search's plan (``search.toml``) records them."""
+        return {"N": self.N, "train_steps": self.train_steps, "eval_steps": self.eval_steps, "seed": 0}
 FIRST_EVAL_SEED = 1000
 OWNED = ("study.db", "study.db-journal", "trials", "trials.csv", "search.json", "search.md", "search.toml")
 
@@ -268,28 +295,8 @@ def _recover(study) -> int:
     return n
 
 
-def run_search(out: str | Path, *, trials: int = 200, hours: float = 2.0, workers: int = 2, seed: int = 0,
-               resume: bool = False, force: bool = False, progress: bool = True, scheduler: str | None = None,
-               rungs: Sequence[Rung] = RUNGS, N: int | None = None, train_steps: int | None = None,
-               eval_steps: int | None = None, base: Config | None = None,
-               candidates: Sequence[Mapping[str, Any]] | None = None, groups=None) -> dict[str, Any]:
-    """Run (or resume) the search for at most ``trials`` finished trials or ``hours`` of wall
-    time, then write trials.csv, search.json and search.md; returns the summary.
-
-    ``candidates``: search only these readings, each queued once in the given order (else
-    the whole :func:`suggest` space); ``groups``: a planted target vector
-    (:func:`.objective.planted_groups`) instead of the paper's."""
-    from pssim.runner import run_jobs
-
-    for name, val, low in (("trials", trials, 1), ("workers", workers, 1)):
-        if not isinstance(val, (int, np.integer)) or isinstance(val, bool) or val < low:
-            raise SearchError(f"{name} must be an integer >= {low}, got {val!r}")
-    if not (isinstance(hours, (int, float)) and math.isfinite(hours) and hours > 0):
-        raise SearchError(f"hours must be a positive number, got {hours!r}")
-    out = Path(out)
-    base = load_preset("paper") if base is None else base
-    settings = {"N": N, "train_steps": train_steps, "eval_steps": eval_steps, "seed": 0}
-    plan = {"rungs": [r.__dict__ for r in rungs], "settings": settings, "base": base.to_dict()}
+def _prepare(out: Path, plan: dict[str, Any], resume: bool, force: bool) -> None:
+    """A new search's folder and plan, or a check that the search to resume ran with this plan."""
     if resume:
         if not (out / "study.db").is_file():
             raise SearchError(f"{out}: nothing to resume (no study.db)")
@@ -300,6 +307,33 @@ def run_search(out: str | Path, *, trials: int = 200, hours: float = 2.0, worker
     else:
         prepare_output_dir(out, force, SearchError, command="reproduce search", owned=OWNED)
         atomic_write_text(out / "search.toml", json.dumps(plan, indent=1) + "\n")
+
+
+def run_search(out: str | Path, scale: TrialScale = TrialScale(), *, trials: int = 200, hours: float = 2.0,
+               workers: int = 2, seed: int = 0, resume: bool = False, force: bool = False, progress: bool = True,
+               scheduler: str | None = None, base: Config | None = None,
+               candidates: Sequence[Mapping[str, Any]] | None = None, groups=None) -> dict[str, Any]:
+    """Run (or resume) the search for at most ``trials`` finished trials or ``hours`` of wall
+    time, every trial at ``scale``, then write trials.csv, search.json and search.md; returns
+    the summary.
+
+    ``candidates``: search only these readings, each queued once in the given order (else
+    the whole :func:`suggest` space); ``groups``: a planted target vector
+    (:func:`.objective.planted_groups`) instead of the paper's."""
+    from pssim.runner import run_jobs
+
+    from .search_report import write_report
+
+    for name, val, low in (("trials", trials, 1), ("workers", workers, 1)):
+        if not isinstance(val, (int, np.integer)) or isinstance(val, bool) or val < low:
+            raise SearchError(f"{name} must be an integer >= {low}, got {val!r}")
+    if not (isinstance(hours, (int, float)) and math.isfinite(hours) and hours > 0):
+        raise SearchError(f"hours must be a positive number, got {hours!r}")
+    out = Path(out)
+    base = load_preset("paper") if base is None else base
+    settings = scale.settings()
+    plan = {"rungs": [r.__dict__ for r in scale.rungs], "settings": settings, "base": base.to_dict()}
+    _prepare(out, plan, resume, force)
     study = _study(out, seed, create=True)
     recovered = _recover(study) if resume else 0
     if candidates is not None and not resume:
@@ -319,174 +353,5 @@ def run_search(out: str | Path, *, trials: int = 200, hours: float = 2.0, worker
     return summary
 
 
-# -- the report ---------------------------------------------------------------------------
-def trial_rows(study) -> list[dict[str, Any]]:
-    """One row per (trial, rung reached), from the study's user attributes."""
-    rows = []
-    for t in study.get_trials(deepcopy=False):
-        reading = t.user_attrs.get("reading")
-        if reading is None:
-            continue
-        for r in range(16):
-            res = t.user_attrs.get(f"rung_{r}")
-            if res is None:
-                break
-            row = {"trial": t.number, "state": t.state.name, "rung": r, "key": t.user_attrs.get("key"),
-                   "runs": res["runs"], "episodes": res["episodes"], "seeds": res["seeds"],
-                   "objective": res["objective"], **{f"error_{g}": res["errors"][g] for g in obj.GROUP_NAMES},
-                   **{k: res["figures"].get(k) for k in res["figures"]},
-                   "train_seconds": res["train_seconds"], "eval_seconds": res["eval_seconds"],
-                   "reading": json.dumps(reading, default=float)}
-            rows.append(row)
-    return rows
-
-
-def _last_rungs(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Each trial's highest rung row (its training folder holds that many episodes per run)."""
-    top: dict[int, dict[str, Any]] = {}
-    for r in rows:
-        if r["trial"] not in top or r["rung"] > top[r["trial"]]["rung"]:
-            top[r["trial"]] = r
-    return list(top.values())
-
-
-def best_rows(rows: list[dict[str, Any]]) -> tuple[int | None, list[dict[str, Any]]]:
-    """The fixed rule: among each trial's highest rung, the rows at the highest rung reached;
-    sorted by objective (ties: lower trial). Returns (that rung, rows)."""
-    top = _last_rungs(rows)
-    if not top:
-        return None, []
-    hi = max(r["rung"] for r in top)
-    sel = sorted((r for r in top if r["rung"] == hi), key=lambda r: (r["objective"], r["trial"]))
-    return hi, sel
-
-
-def table_distances(out: Path, rows: Sequence[dict[str, Any]], tables: str | Path) -> None:
-    """Each row's learned H against the rule tables of ``pssim reproduce tables`` (``tables``:
-    its folder): the median over the row's final policies of the distance to the nearest table
-    (mean total variation per state, :func:`.tables.table_distance`) and that table's name, so a
-    reader sees whether learning approaches a table that gives the paper's figures."""
-    from .tables import load_tables, nearest_table
-
-    tabs = load_tables(tables)
-    for r in rows:
-        pols = [Policy.load(f) for f in sorted((out / "trials" / str(r["key"])).glob("run_*/policy.json"))]
-        near = [nearest_table(p, tabs) for p in pols if p.m == tabs[0][1].m]
-        if near:
-            r["table_distance"] = float(np.median([n["distance"] for n in near]))
-            names = [n["name"] for n in near]
-            r["nearest_table"] = max(set(names), key=names.count)
-
-
-def write_report(out: str | Path, tables: str | Path | None = None) -> dict[str, Any]:
-    """trials.csv, search.json and search.md from the study in ``out`` (with ``tables``, a
-    ``reproduce tables`` folder: each best reading's distance to the nearest rule table)."""
-    out = Path(out)
-    study = load_study(out)
-    rows = trial_rows(study)
-    write_csv(out / "trials.csv", rows)
-    per_rung: dict[int, dict[str, Any]] = {}
-    cpu = 0.0
-    for r in rows:
-        d = per_rung.setdefault(r["rung"], {"trials": 0, "runs": r["runs"], "episodes": r["episodes"],
-                                            "seeds": r["seeds"], "cpu_seconds": 0.0})
-        d["trials"] += 1
-        d["cpu_seconds"] += r["train_seconds"] + r["eval_seconds"]
-        cpu += r["train_seconds"] + r["eval_seconds"]
-    states: dict[str, int] = {}
-    for t in study.get_trials(deepcopy=False):
-        states[t.state.name] = states.get(t.state.name, 0) + 1
-    hi, ranked = best_rows(rows)
-    if tables is not None:
-        table_distances(out, ranked[:5], tables)
-    front_rows = []
-    if ranked:
-        pts = [[r[f"error_{g}"] for g in obj.GROUP_NAMES] for r in ranked]
-        front_rows = [ranked[i] for i in obj.pareto_front(pts)]
-    plan = json.loads((out / "search.toml").read_text()) if (out / "search.toml").is_file() else {}
-    summary = {
-        "format": "pssim-reproduce-search", "rule": "lowest objective among the trials that reached the highest "
-        "rung reached; ties to the lower trial", "rungs": plan.get("rungs"), "settings": plan.get("settings"),
-        "coverage": {"trials": states, "per_rung": {str(k): v for k, v in sorted(per_rung.items())},
-                     "cpu_hours": cpu / 3600.0,
-                     "episodes": int(sum(r["runs"] * r["episodes"] for r in _last_rungs(rows)))},
-        "objective": {g: [{"key": t.key, "paper": t.paper, "scale": t.scale} for t in terms]
-                      for g, terms in obj.GROUPS.items()},
-        "highest_rung": hi, "best": ranked[:5], "pareto_front": front_rows,
-        "top_rung": [{k: r.get(k) for k in ("trial", "objective") + obj.FIGURE_KEYS} for r in ranked],
-    }
-    atomic_write_text(out / "search.json", json.dumps(summary, indent=1, default=json_default) + "\n")
-    atomic_write_text(out / "search.md", format_markdown(summary))
-    return summary
-
-
-def publish(out: str | Path, dest: str | Path, top: int = 5, tables: str | Path | None = None) -> list[str]:
-    """The small, committable form of a search: its study (``study.db``: a later session resumes
-    the study from it; trials whose training folders are gone train again), ``search.toml``,
-    ``trials.csv``, ``search.json``, ``search.md``, and the final policies of the ``top`` best
-    readings (``policies/trial_NNNN_run_RRR.json``). Never the training folders."""
-    import shutil
-
-    out, dest = Path(out), Path(dest)
-    summary = write_report(out, tables=tables)
-    dest.mkdir(parents=True, exist_ok=True)
-    files = []
-    for name in ("study.db", "search.toml", "trials.csv", "search.json", "search.md"):
-        if (out / name).is_file():
-            shutil.copyfile(out / name, dest / name)
-            files.append(name)
-    (dest / "policies").mkdir(exist_ok=True)
-    for r in summary["best"][:top]:
-        for f in sorted((out / "trials" / str(r["key"])).glob("run_*/policy.json")):
-            name = f"policies/trial_{r['trial']:04d}_{f.parent.name}.json"
-            shutil.copyfile(f, dest / name)
-            files.append(name)
-    return files
-
-
-def _f(v: Any, nd: int = 2) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "-"
-    return f"{v:.{nd}f}" if isinstance(v, float) else str(v)
-
-
-PAPER_ROW = {"polarization_aligned": 0.99, "success_rate": 1.0, "polarization_mean": 0.95,
-             "polarization_after_arrival": 0.98, "conflict_miss": 0.0, "entropy": 0.44, "deterministic_rows": 6,
-             "elongation_peak": "7.9-8.3"}
-
-
-def format_markdown(summary: dict[str, Any]) -> str:
-    cov = summary["coverage"]
-    lines = ["# Reproduction search (issue 21)", "",
-             f"Trials: {cov['trials']}; worker-hours {cov['cpu_hours']:.2f} (the trials' wall time, one core each; "
-             f"on a shared machine the CPU time is less); episodes trained {cov['episodes']}.", "",
-             "| rung | runs x episodes | eval seeds | trials | worker-hours |", "|---|---|---|---|---|"]
-    for k, v in cov["per_rung"].items():
-        lines.append(f"| {k} | {v['runs']} x {v['episodes']} | {v['seeds']} | {v['trials']} | "
-                     f"{v['cpu_seconds'] / 3600:.2f} |")
-    keys = list(PAPER_ROW)
-    head = ["trial", "objective"] + [f"err {g}" for g in obj.GROUP_NAMES] + keys
-    lines += ["", f"Rule: {summary['rule']}. Highest rung reached: {summary['highest_rung']}.", "",
-              "## Best readings", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head),
-              "| paper | 0 | " + " | ".join("0" for _ in obj.GROUP_NAMES) + " | "
-              + " | ".join(str(PAPER_ROW[k]) for k in keys) + " |"]
-    for r in summary["best"]:
-        lines.append("| " + " | ".join([str(r["trial"]), _f(r["objective"])] +
-                                       [_f(r[f"error_{g}"]) for g in obj.GROUP_NAMES] +
-                                       [_f(r.get(k)) for k in keys]) + " |")
-    near = [r for r in summary["best"] if "table_distance" in r]
-    if near:
-        lines += ["", "Distance of each best reading's learned H to the nearest rule table of `reproduce tables` "
-                      "(median over its runs; mean total variation per state, 0 = the table, 1 = no state alike):", ""]
-        lines += [f"- trial {r['trial']}: {r['table_distance']:.2f} to {r['nearest_table']}" for r in near]
-    lines += ["", "## Pareto front over the four groups (at the highest rung)", ""]
-    for r in summary["pareto_front"]:
-        errs = ", ".join(f"{g} {r[f'error_{g}']:.2f}" for g in obj.GROUP_NAMES)
-        lines.append(f"- trial {r['trial']} ({errs}): `{r['reading']}`")
-    lines += ["", "Readings of the best:", ""]
-    lines += [f"- trial {r['trial']}: `{r['reading']}`" for r in summary["best"]]
-    return "\n".join(lines) + "\n"
-
-
 __all__ = ["RUNGS", "Rung", "SearchError", "CandidateSpace", "suggest", "reading_config", "reading_key", "evaluate_reading",
-           "run_search", "write_report", "load_study", "publish", "trial_rows", "best_rows"]
+           "run_search", "load_study", "make_pruner", "TrialScale"]

@@ -93,7 +93,7 @@ def cmd_publish(args) -> int:
     if len(given) != 1:
         raise PssimError("reproduce publish: give one of --protocol DIR, --experiments DIR or --search DIR")
     if args.search is not None:
-        from evaluation.reproduce.search import publish as publish_search
+        from evaluation.reproduce.search_report import publish as publish_search
 
         files, src = publish_search(args.search, args.to, tables=args.tables), args.search
     elif args.protocol is not None:

@@ -7,14 +7,15 @@ from .core import add_scheduler_option
 
 
 def cmd_search(args) -> int:
-    from evaluation.reproduce.search import run_search, write_report
+    from evaluation.reproduce.search import TrialScale, run_search
+    from evaluation.reproduce.search_report import write_report
 
     if args.report_only:
         s = write_report(args.out, tables=args.tables)
     else:
-        s = run_search(args.out, trials=args.trials, hours=args.hours, workers=args.workers, seed=args.seed,
-                       resume=args.resume, force=args.force, progress=not args.no_progress, scheduler=args.scheduler,
-                       N=args.n, train_steps=args.train_steps, eval_steps=args.steps)
+        s = run_search(args.out, TrialScale(N=args.n, train_steps=args.train_steps, eval_steps=args.steps),
+                       trials=args.trials, hours=args.hours, workers=args.workers, seed=args.seed,
+                       resume=args.resume, force=args.force, progress=not args.no_progress, scheduler=args.scheduler)
     if args.json:
         emit_json(s)
         return 0
