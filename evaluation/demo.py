@@ -93,8 +93,8 @@ def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSet
                              opts=opts, side_by_side=sbs, progress=progress)
     # the demo's run is short and on few seeds: validate keeps its length (with a warning) and its
     # verdicts say INCONCLUSIVE where 2 seeds or a run without arrivals cannot decide
-    report = validate(policy, settings.robot, settings.n, settings.seeds, settings.steps, val_dir,
-                      progress=progress, workers=settings.workers, force=True, short_run="warn", video=sbs)
+    report = validate(policy, settings.robot, n=settings.n, seeds=settings.seeds, steps=settings.steps,
+                      out_dir=val_dir, progress=progress, workers=settings.workers, force=True, short_run="warn", video=sbs)
     summary = {
         "folder": str(out),
         "files": {"pybullet_video": str(video), "side_by_side_video": str(sbs), **report.get("files", {})},

@@ -4,9 +4,10 @@ Steps, each written to ``DIR/steps/NAME.json`` when it finishes (a rerun with th
 skips the finished ones, so an interrupted preflight resumes where it stopped):
 
 1. ``calibrate``: :func:`robots.calibrate.calibrate` (PASS / WARN / FAIL);
-2. ``validate``: :func:`evaluation.safety.validate_safe` at ``seeds`` seeds with the avoidance
+2. ``validate``: :func:`evaluation.validate.validate` at ``seeds`` seeds with the avoidance
    layer on (``DIR/validate``);
-3. ``stress``: :func:`evaluation.stress.stress` with ``suite`` (``default``; ``quick`` for tests);
+3. ``stress``: :func:`evaluation.stress.stress` with ``suite`` (``default``; ``quick`` for tests),
+   the layer on;
 4. ``export``: ``pssim_policy.h`` (``DIR/firmware``);
 5. ``firmware``: that header and the layer compiled (system C compiler), run beside the Python
    controller on one seed: the actions must agree step for step.
@@ -51,90 +52,125 @@ def _save(out: Path, name: str, data: dict) -> dict:
 
 
 def preflight(robot: str, policy_path: str | None, out_dir: str | Path, *, seeds: int = 10, suite: str = "default",
-              n: int = 20, steps: int | None = None, progress: bool = False, log=None) -> dict:
-    """Run the steps (skipping finished ones), write ``report.html`` and ``preflight.json``; return the summary."""
-    from pssim.export import export_policy
-    from pssim.policy import load_policy
-    from pssim.rollout import PSController, rollout
+              n: int = 20, steps: int | None = None, progress: bool = False, log=None, controller: Any = None,
+              workers: int = 1) -> dict:
+    """Run the steps (skipping finished ones), write ``report.html`` and ``preflight.json``; return the summary.
 
+    ``controller``: a controller of the protocol (docs/controllers.md) instead of the policy of
+    ``policy_path``: calibrate, validate and stress run it; export and firmware do not apply
+    (they are a PS policy's) and say so."""
+    from pssim.policy import load_policy
+
+    if controller is not None and policy_path is not None:
+        raise PreflightError("give a policy or a controller, not both")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    policy = load_policy(policy_path)
+    decider = controller if controller is not None else load_policy(policy_path)
     say = log or (lambda s: None)
     t0 = time.perf_counter()
+    ctx = {"robot": robot, "decider": decider, "policy_path": policy_path, "out": out, "seeds": seeds,
+           "suite": suite, "n": n, "steps": steps, "progress": progress, "workers": workers, "say": say}
     res: dict[str, Any] = {}
-
-    # 1. calibrate
-    res["calibrate"] = _done(out, "calibrate")
-    if res["calibrate"] is None:
-        say("preflight: calibrate")
-        from robots.calibrate import calibrate
-        try:
-            cal = calibrate(robot)
-            res["calibrate"] = _save(out, "calibrate", {"verdict": cal.verdict,
-                                                        "checks": [{k: c.get(k) for k in ("check", "status", "line")}
-                                                                   for c in cal.checks]})
-        except PssimError as exc:
-            res["calibrate"] = _save(out, "calibrate", {"verdict": "FAIL", "checks": [], "error": str(exc)})
-    # 2. validate with the layer
-    res["validate"] = _done(out, "validate")
-    if res["validate"] is None:
-        say(f"preflight: validate ({seeds} seeds, avoidance layer on)")
-        from evaluation.safety import validate_safe
-        try:
-            rep = validate_safe(policy, robot, safety=SafetyConfig(enabled=True), n=n, seeds=seeds, steps=steps,
-                                out_dir=out / "validate", force=True, progress=progress, short_run="extend")
-            res["validate"] = _save(out, "validate", {"outcome": rep["outcome"], "summary": rep.get("summary", ""),
-                                                      "safety": rep["safety"],
-                                                      "verdicts": [{k: v.get(k) for k in ("check", "label", "outcome", "line")}
-                                                                   for v in rep["verdicts"]]})
-        except PssimError as exc:
-            res["validate"] = _save(out, "validate", {"outcome": "FAIL", "verdicts": [], "error": str(exc)})
-    # 3. stress
-    res["stress"] = _done(out, "stress")
-    if res["stress"] is None:
-        say(f"preflight: stress suite {suite!r}")
-        from evaluation.stress import stress
-        try:
-            rep = stress(policy, robot, suite, seeds=min(seeds, 3) if suite == "quick" else None, n=n, steps=steps,
-                         out_dir=out / "stress", force=True, progress=progress)
-            res["stress"] = _save(out, "stress", {"summary": rep.get("summary", ""),
-                                                  "fails_at": {p["name"] if "name" in p else str(i): p.get("curve", {}).get("fails_at_value", p.get("curve", {}).get("fails_at"))
-                                                               for i, p in enumerate(rep.get("perturbations", []))}})
-        except PssimError as exc:
-            res["stress"] = _save(out, "stress", {"summary": "", "error": str(exc)})
-    # 4. export
-    res["export"] = _done(out, "export")
-    if res["export"] is None:
-        say("preflight: export")
-        paths = export_policy(policy, "c", out / "firmware", force=True, source=policy_path or "shipped default")
-        res["export"] = _save(out, "export", {"files": [str(p) for p in paths]})
-    # 5. firmware in the loop (shadow: the same observations and draws)
-    res["firmware"] = _done(out, "firmware")
-    if res["firmware"] is None:
-        say("preflight: firmware in the loop")
-        from robots.firmware import FirmwareController, FirmwareError, ShadowController, compile_firmware
-        from robots.safety import SafePyBulletWorld, robot_geometry
-        from robots.spec import inspect_urdf, resolve_robot
-        from robots.world import robot_scenario
-        try:
-            spec = inspect_urdf(resolve_robot(robot), name=robot if "/" not in robot else None)
-            geo = robot_geometry(SafetyConfig(enabled=True), spec)
-            fw = compile_firmware(out / "firmware", geo, build_dir=out / "firmware" / "build")
-            sc = robot_scenario(spec, n=min(n, 10), steps=200)
-            w = SafePyBulletWorld(sc, robot, safety=SafetyConfig(enabled=True))
-            sh = ShadowController(PSController(policy), FirmwareController(fw, policy.k))
-            rollout(w, sh, 200, 0)
-            w.close()
-            res["firmware"] = _save(out, "firmware", {**sh.result(), "library": str(fw.path)})
-        except FirmwareError as exc:
-            res["firmware"] = _save(out, "firmware", {"error": str(exc)})
+    for name, step in zip(STEPS, (_calibrate, _validate, _stress, _export, _firmware)):
+        res[name] = _done(out, name)
+        if res[name] is None:
+            res[name] = _save(out, name, step(ctx))
     summary = judge(res)
     summary["wall_s_this_run"] = time.perf_counter() - t0
     (out / "preflight.json").write_text(json.dumps({"summary": summary, "steps": res}, indent=1, default=str),
                                         encoding="utf-8")
-    (out / "report.html").write_text(report_html(robot, policy_path, summary, res), encoding="utf-8")
+    who = policy_path if controller is None else f"controller {getattr(controller, 'name', type(controller).__name__)}"
+    (out / "report.html").write_text(report_html(robot, who, summary, res), encoding="utf-8")
     return summary
+
+
+def _calibrate(ctx: dict) -> dict:
+    ctx["say"]("preflight: calibrate")
+    from robots.calibrate import calibrate
+    try:
+        cal = calibrate(ctx["robot"])
+        return {"verdict": cal.verdict, "checks": [{k: c.get(k) for k in ("check", "status", "line")}
+                                                   for c in cal.checks]}
+    except PssimError as exc:
+        return {"verdict": "FAIL", "checks": [], "error": str(exc)}
+
+
+def _validate(ctx: dict) -> dict:
+    """The validation with the avoidance layer on (what goes on the robots)."""
+    ctx["say"](f"preflight: validate ({ctx['seeds']} seeds, avoidance layer on)")
+    from evaluation.validate import validate
+    try:
+        rep = validate(ctx["decider"], ctx["robot"], n=ctx["n"], seeds=ctx["seeds"], steps=ctx["steps"],
+                       out_dir=ctx["out"] / "validate", force=True, progress=ctx["progress"], short_run="extend",
+                       workers=ctx["workers"], safety=SafetyConfig(enabled=True))
+        return {"outcome": rep["outcome"], "summary": rep.get("summary", ""), "safety": rep["safety"],
+                "verdicts": [{k: v.get(k) for k in ("check", "label", "outcome", "line")} for v in rep["verdicts"]]}
+    except PssimError as exc:
+        return {"outcome": "FAIL", "verdicts": [], "error": str(exc)}
+
+
+def _stress(ctx: dict) -> dict:
+    """The stress suite with the layer on."""
+    ctx["say"](f"preflight: stress suite {ctx['suite']!r}")
+    from evaluation.stress import stress
+    try:
+        rep = stress(ctx["decider"], ctx["robot"], ctx["suite"],
+                     seeds=min(ctx["seeds"], 3) if ctx["suite"] == "quick" else None, n=ctx["n"], steps=ctx["steps"],
+                     out_dir=ctx["out"] / "stress", force=True, progress=ctx["progress"], workers=ctx["workers"],
+                     safety=SafetyConfig(enabled=True))
+        fails = {p.get("name", str(i)): p.get("curve", {}).get("fails_at_value", p.get("curve", {}).get("fails_at"))
+                 for i, p in enumerate(rep.get("perturbations", []))}
+        return {"summary": rep.get("summary", ""), "safety": rep["safety"]["line"], "fails_at": fails}
+    except PssimError as exc:
+        return {"summary": "", "error": str(exc)}
+
+
+def _not_a_policy(ctx: dict) -> dict | None:
+    from pssim.policy import Policy
+
+    if isinstance(ctx["decider"], Policy):
+        return None
+    return {"skipped": "a controller, not a PS policy: there is no rule table to export or compile"}
+
+
+def _export(ctx: dict) -> dict:
+    skip = _not_a_policy(ctx)
+    if skip is not None:
+        return skip
+    ctx["say"]("preflight: export")
+    from pssim.export import export_policy
+
+    paths = export_policy(ctx["decider"], "c", ctx["out"] / "firmware", force=True,
+                          source=ctx["policy_path"] or "shipped default")
+    return {"files": [str(p) for p in paths]}
+
+
+def _firmware(ctx: dict) -> dict:
+    """Firmware in the loop, shadowed: the C and the Python controller on the same observations
+    and draws, one seed; the actions must agree step for step."""
+    skip = _not_a_policy(ctx)
+    if skip is not None:
+        return skip
+    ctx["say"]("preflight: firmware in the loop")
+    from pssim.rollout import PSController, rollout
+    from robots.firmware import FirmwareController, FirmwareError, ShadowController, compile_firmware
+    from robots.safety import SafePyBulletWorld, robot_geometry
+    from robots.spec import inspect_urdf, resolve_robot
+    from robots.world import robot_scenario
+
+    robot, policy, out = ctx["robot"], ctx["decider"], ctx["out"]
+    try:
+        spec = inspect_urdf(resolve_robot(robot), name=robot if "/" not in robot else None)
+        geo = robot_geometry(SafetyConfig(enabled=True), spec)
+        fw = compile_firmware(out / "firmware", geo, build_dir=out / "firmware" / "build")
+        sc = robot_scenario(spec, n=min(ctx["n"], 10), steps=200)
+        w = SafePyBulletWorld(sc, robot, safety=SafetyConfig(enabled=True))
+        sh = ShadowController(PSController(policy), FirmwareController(fw, policy.k))
+        rollout(w, sh, 200, 0)
+        w.close()
+        return {**sh.result(), "library": str(fw.path)}
+    except FirmwareError as exc:
+        return {"error": str(exc)}
 
 
 def judge(res: dict) -> dict:
@@ -172,7 +208,9 @@ def judge(res: dict) -> dict:
         else:
             found.append((0, "stress", "holds at every stress level"))
     fw = res["firmware"]
-    if fw.get("error"):
+    if fw.get("skipped"):
+        found.append((0, "firmware", f"firmware not applicable: {fw['skipped']}"))
+    elif fw.get("error"):
         found.append((1, "firmware", f"firmware not checked: {fw['error']}"))
     elif fw.get("action_mismatches", 0) > 0:
         found.append((2, "firmware", f"firmware disagrees with Python: {fw['action_mismatches']} of {fw['decisions']} "

@@ -339,7 +339,8 @@ def test_stress_tipped_count_alone_does_not_make_a_perturbation_tolerated():
     ({"seed": 7}, "says seed"),
 ])
 def test_stress_resume_validates_run_files(tmp_path, change, needle):
-    from evaluation.stress import RUN_FORMAT, StressError, _load_run
+    from evaluation.stress import StressError
+    from evaluation.stress.runfiles import RUN_FORMAT, load_run as _load_run
 
     fig = {**_runs([1.0])[0], "first_arrival_time_s": 10.0, "success": 1.0, **change}
     f = tmp_path / "runs" / "c000_s0.json"
@@ -351,7 +352,7 @@ def test_stress_resume_validates_run_files(tmp_path, change, needle):
 
 
 def test_stress_resume_keeps_a_good_run_file(tmp_path):
-    from evaluation.stress import RUN_FORMAT, _load_run
+    from evaluation.stress.runfiles import RUN_FORMAT, load_run as _load_run
 
     fig = {**_runs([0.5])[0], "first_arrival_time_s": 10.0, "success": 0.0, "healthy_mean_arrival_s": None}
     f = tmp_path / "c000_s0.json"

@@ -28,11 +28,7 @@ ALLOWED = {
 
 
 #: (reading file, private attribute): reach-ins tolerated today, on the same terms as ALLOWED.
-ATTRIBUTES_ALLOWED = {
-    # evaluation/safety.py is someone else's, in progress: it swaps validate's world factory
-    # (evaluation.validate.job._world) until [safety] is a ValidationSettings field
-    ("evaluation/safety.py", "_world"),
-}
+ATTRIBUTES_ALLOWED: set = set()
 
 
 def allowed(file: str, module: str, name: str) -> tuple[str, str, str] | None:

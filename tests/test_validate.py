@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from pssim.config.safety import SafetyConfig
 from evaluation.validate import FAIL, INCONCLUSIVE, PASS, ValidationError, validate
 from robots.spec import resolve_robot
 from pssim.cli import main
@@ -144,7 +145,9 @@ def test_validate_json_on_stdout(tmp_path, capsys):
 
 # -- each verdict can fail on physics: staged robots ------------------------------------------------
 def _staged(policy=None, **kw):
-    args = dict(n=8, seeds=3, steps=150, target=(0.6, 0.6), progress=False, calibrate=False, workers=1)
+    # the verdicts' teeth on the bare robots: the avoidance layer (on by default) is off here
+    args = dict(n=8, seeds=3, steps=150, target=(0.6, 0.6), progress=False, calibrate=False, workers=1,
+                safety=SafetyConfig(enabled=False))
     args.update(kw)
     return validate(policy or target_seeker(), "epuck", **args)
 
@@ -169,11 +172,19 @@ def test_a_slowed_robot_fails_the_speed_ratio():
     assert "wheel limit" in r["summary"] and "slowed the robots to" in r["summary"]
 
 
-def test_a_dense_start_fails_the_contacts():
+def test_a_dense_start_fails_the_contacts_and_the_layer_mends_it():
     r = _staged(R0=0.18, min_separation=0.0703)  # 8 e-pucks packed at one diameter
     got = _outcomes(r)
     assert got["contacts_per_robot_minute"] == FAIL
     assert "Dominant cause: robots touched each other" in r["summary"]
+    assert r["safety"]["line"] == "avoidance layer: off" and r["safety"]["acted_share_pybullet"] is None
+    # the same start with the layer (validate's default): it acts, and the contacts no longer fail
+    on = _staged(R0=0.18, min_separation=0.0703, safety=None)
+    assert on["safety"]["enabled"] and on["safety"]["line"].startswith("avoidance layer: on (8 proximity sensors")
+    assert on["safety"]["acted_share_pybullet"] > 0 and on["safety"]["acted_share_kinematic"] > 0
+    assert _outcomes(on)["contacts_per_robot_minute"] != FAIL
+    assert on["aggregate"]["pybullet"]["nav_contacts_per_robot_minute"]["mean"] < \
+        r["aggregate"]["pybullet"]["nav_contacts_per_robot_minute"]["mean"]
 
 
 def test_nobody_arriving_is_inconclusive_and_strict_exits_1(tmp_path, capsys):

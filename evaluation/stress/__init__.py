@@ -24,6 +24,7 @@ runs in flight, and refuses a folder whose runs were made with other settings.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -35,20 +36,18 @@ import numpy as np
 
 from evaluation.validate.common import INCONCLUSIVE, PASS
 from evaluation.validate.verdicts import MIN_SEEDS
-from pssim.fileio import MAX_INPUT_BYTES, atomic_write_text, json_default, load_json_file, prepare_output_dir
+from pssim.fileio import atomic_write_text, json_default, prepare_output_dir
 from pssim.policy import Policy, utc_now
 from pssim.runner import run_jobs
 
 from .curves import (CHECK_FIGURE, FIGURES, bound_of, check_level, crossing, crossing_interval, curve,
                      numeric_levels, resample_index, run_figures, statistic, summarize_level, worst)
+from .runfiles import RUN_FORMAT, RUNS_DIR, finite_or_none, load_run, resume_dir
 from .suite import CHECKS, Perturbation, StressError, Suite, Threshold, load_suite, resolve_levels, suite_names
 
 FORMAT = "pssim-stress"
 VERSION = 1
 FILES = ("stress.json", "stress.md", "stress_*.png", "runs")
-#: the folder (in --out) holding each finished run's figures
-RUNS_DIR = "runs"
-RUN_FORMAT = "pssim-stress-run"
 #: the seconds of robot time one control step of one robot costs, for estimates when nothing was
 #: measured yet (20 e-pucks, 240 Hz, 24 sub-steps: measured 1.4 ms on the loaded 2-core machine)
 DEFAULT_ROBOT_STEP_S = 1.4e-3
@@ -83,60 +82,154 @@ def estimate_wall_s(configs: int, seeds: int, n: int, steps: int, workers: int,
     return math.ceil(runs / workers) * n * steps * robot_step_s
 
 
-def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suite = "default", *,
-           seeds: int | Sequence[int] | None = None, n: int | None = None, steps: int | None = None,
-           out_dir: str | Path | None = None, workers: int = 1, scheduler: str | None = None,
-           progress: bool = True, force: bool = False, physics=None, robot_overrides: dict | None = None,
-           sigma_deg: float = 0.0, resume: bool = False) -> dict:
-    """Run a stress suite and write its report; returns the report dict (``stress.json``).
+@dataclasses.dataclass(frozen=True)
+class StressSettings:
+    """Everything a stress suite takes besides the policy, the robot and the suite.
 
-    Args:
-        policy: the frozen policy.
-        robot: a shipped robot's name or any differential-drive URDF.
-        suite: a shipped suite's name ("default", "quick"), a TOML path or a :class:`Suite`.
-        seeds: a count (seeds 0..S-1) or a list; default the suite's.
-        n, steps: robots and control steps (default the suite's; steps 0 or None: the
+    Attributes:
+        seeds: a count (seeds 0..S-1) or a list; None: the suite's.
+        n, steps: robots and control steps (None: the suite's; steps 0 or None: the
             validation's run length for the robot).
         out_dir: where to write (empty or absent unless ``force``); None writes nothing.
         workers, scheduler: :func:`pssim.runner.run_jobs`'s.
+        progress: a progress bar on stderr.
+        force: write into a non-empty pssim output folder.
         physics, robot_overrides: :class:`robots.physics.PhysicsConfig` and URDF overrides.
+        sigma_deg: sensory noise on the perceived angles, degrees.
         resume: keep the runs already in ``out_dir/runs`` (made with the same settings) and run
             only the others; the report is then the same as an uninterrupted suite's.
+        safety: ``[safety]``, the avoidance layer on the robots (docs/physics.md, section 19);
+            None or disabled: off (the suite's published baselines are without it).
+        firmware: a folder ``pssim export --format c`` wrote: the C policy and layer drive the
+            robots (needs the layer on and a PS policy).
+    """
+
+    seeds: int | Sequence[int] | None = None
+    n: int | None = None
+    steps: int | None = None
+    out_dir: str | Path | None = None
+    workers: int = 1
+    scheduler: str | None = None
+    progress: bool = True
+    force: bool = False
+    physics: Any = None
+    robot_overrides: dict | None = None
+    sigma_deg: float = 0.0
+    resume: bool = False
+    safety: Any = None
+    firmware: str | Path | None = None
+
+
+def stress(policy: Any, robot: str | Path = "epuck", suite: str | Path | Suite = "default",
+           settings: StressSettings | None = None, **fields: Any) -> dict:
+    """Run a stress suite and write its report; returns the report dict (``stress.json``).
+
+    ``policy`` is the frozen policy or any controller of the protocol (docs/controllers.md),
+    ``robot`` a shipped robot's name or any differential-drive URDF, ``suite`` a shipped
+    suite's name ("default", "quick"), a TOML path or a :class:`Suite`; ``settings`` a
+    :class:`StressSettings` and ``fields`` its fields by name (they replace the settings').
 
     Raises:
         StressError (and RobotError): a bad suite, level, threshold or argument, before any run.
     """
-    from robots.physics import PhysicsConfig
-    from robots.spec import load_robot, resolve_robot
+    from robots.spec import load_robot
 
     t0 = time.perf_counter()
+    known = {f.name for f in dataclasses.fields(StressSettings)}
+    if set(fields) - known:
+        raise StressError(f"stress() got an unknown setting {sorted(set(fields) - known)[0]!r}; "
+                          f"known: {', '.join(sorted(known))}")
+    s = dataclasses.replace(settings or StressSettings(), **fields)
     st = suite if isinstance(suite, Suite) else load_suite(suite)
-    n = st.n if n is None else n
+    n, seed_list = _checked(s, st, policy)
+    overrides = dict(s.robot_overrides or {})
+    spec = load_robot(robot, **overrides)
+    scenario, notes, diameter, levels = plan(st, spec, n, s.steps)
+    thresholds = {c: st.thresholds.get(c) for c in CHECKS if st.thresholds.get(c) is not None}
+    out = _out_dir(s)
+    physics = s.physics or _physics()
+    layer = _layer(s, policy, spec)
+    configs, where = unique_configs(levels)
+    jobs = stress_jobs(policy, robot, overrides, scenario, physics, configs, seed_list, diameter, s.sigma_deg,
+                       layer, out)
+    figures, runs_wall, todo = _run(jobs, s, out, f"stress {st.name} {spec.name}", scenario.steps)
+    per_config: list[list[dict]] = [[] for _ in configs]
+    for job, fig in zip(jobs, figures):
+        per_config[job["config"]].append(fig)
+    report = analyse(st, per_config, where, thresholds, v=scenario.v, diameter=diameter)
+    report.update(_header(policy, robot, spec, diameter, overrides, scenario, notes, physics, seed_list, st, configs,
+                          s, layer))
+    report["cost"] = _cost(per_config, len(jobs), len(configs), len(jobs) - len(todo), runs_wall, n, scenario.steps)
+    report["summary"] = summary_text(report)
+    report["wall_s"] = time.perf_counter() - t0
+    if out is not None:
+        from .writing import write_report
+
+        write_report(report, out)
+        report["wall_s"] = time.perf_counter() - t0
+        atomic_write_text(out / "stress.json", json.dumps(report, indent=1, default=json_default) + "\n")
+    return report
+
+
+def _physics():
+    from robots.physics import PhysicsConfig
+
+    return PhysicsConfig()
+
+
+def _checked(s: StressSettings, st: Suite, policy) -> tuple[int, list[int]]:
+    """The robots and the seed list, checked against the policy (StressError)."""
+    n = st.n if s.n is None else s.n
     if not (isinstance(n, int) and n >= 2):
         raise StressError(f"n must be an integer >= 2, got {n!r}")
-    if policy.k >= n:
-        raise StressError(f"the policy looks at k = {policy.k} neighbours: n must be larger than {policy.k}")
-    seeds = st.seeds if seeds is None else seeds
-    seed_list = list(range(int(seeds))) if isinstance(seeds, (int, np.integer)) else [int(s) for s in seeds]
-    if not seed_list or any(s < 0 for s in seed_list) or len(set(seed_list)) != len(seed_list):
+    k = int(getattr(policy, "k", 0) or 0)
+    if k >= n:
+        what = "policy" if isinstance(policy, Policy) else "controller"
+        raise StressError(f"the {what} looks at k = {k} neighbours: n must be larger than {k}")
+    seeds = st.seeds if s.seeds is None else s.seeds
+    seed_list = list(range(int(seeds))) if isinstance(seeds, (int, np.integer)) else [int(x) for x in seeds]
+    if not seed_list or any(x < 0 for x in seed_list) or len(set(seed_list)) != len(seed_list):
         raise StressError("seeds must be a positive count or a list of distinct non-negative seeds")
-    if not (isinstance(workers, int) and workers >= 1):
-        raise StressError(f"workers must be a positive integer, got {workers!r}")
-    overrides = dict(robot_overrides or {})
-    spec = load_robot(robot, **overrides)
-    scenario, notes, diameter, levels = plan(st, spec, n, steps)
-    thresholds = {c: st.thresholds.get(c) for c in CHECKS if st.thresholds.get(c) is not None}
-    out = None
-    if resume and out_dir is None:
+    if not (isinstance(s.workers, int) and s.workers >= 1):
+        raise StressError(f"workers must be a positive integer, got {s.workers!r}")
+    if s.resume and s.out_dir is None:
         raise StressError("--resume needs --out: the folder of the interrupted suite")
-    if resume and force:
+    if s.resume and s.force:
         raise StressError("--resume keeps the finished runs and --force clears them: choose one")
-    if out_dir is not None:
-        out = _resume_dir(out_dir) if resume else prepare_output_dir(out_dir, force, StressError, command="stress",
-                                                                     owned=FILES)
-    physics = physics or PhysicsConfig()
+    return n, seed_list
 
-    # unique configurations: the nominal one first; a level equal to the field's default is it
+
+def _out_dir(s: StressSettings) -> Path | None:
+    if s.out_dir is None:
+        return None
+    if s.resume:
+        return resume_dir(s.out_dir)
+    return prepare_output_dir(s.out_dir, s.force, StressError, command="stress", owned=FILES)
+
+
+def _layer(s: StressSettings, policy, spec) -> dict:
+    """The jobs' avoidance layer: ``{"safety": geometry dict}`` (and ``"firmware"``: the compiled
+    library) when it is on, else empty (the jobs, and their run keys, as without it)."""
+    if s.safety is None or not s.safety.enabled:
+        if s.firmware is not None:
+            raise StressError("--firmware runs the policy with the avoidance layer in C: it needs --safety on")
+        return {}
+    from robots.safety import robot_geometry
+
+    geo = robot_geometry(s.safety, spec)
+    out = {"safety": geo.to_dict()}
+    if s.firmware is not None:
+        from robots.firmware import compile_firmware
+
+        if not isinstance(policy, Policy):
+            raise StressError("--firmware runs an exported PS policy: it does not take --controller")
+        out["firmware"] = str(compile_firmware(s.firmware, geo).path)
+    return out
+
+
+def unique_configs(levels: list[list[dict]]) -> tuple[list[dict], list[list[int]]]:
+    """The unique configurations (the nominal one first; a level equal to the field's default is
+    it) and, per perturbation and level, the index of its configuration."""
     keys: dict[str, int] = {"{}": 0}
     configs: list[dict] = [{}]
     where: list[list[int]] = []
@@ -148,57 +241,73 @@ def stress(policy: Policy, robot: str | Path = "epuck", suite: str | Path | Suit
                 keys[key] = len(configs)
                 configs.append(over)
             where[-1].append(keys[key])
-    sc_dict, pol_dict, ph_dict = scenario.to_dict(), policy.to_dict(), physics.to_dict()
+    return configs, where
+
+
+def stress_jobs(policy, robot, overrides: dict, scenario, physics, configs: list[dict], seed_list: list[int],
+                diameter: float, sigma_deg: float, layer: dict, out: Path | None) -> list[dict]:
+    """One :func:`figures_job` per configuration and seed, keyed (:func:`run_key`) and, with an
+    output folder, saved under ``runs/``."""
+    from evaluation.validate import controller_fields
+
+    sc_dict, ph_dict = scenario.to_dict(), physics.to_dict()
     rob = {"path": str(robot), "overrides": overrides}
-    jobs = [{"kind": "pybullet", "seed": s, "scenario": sc_dict, "policy": pol_dict, "robot": rob,
+    decider = controller_fields(policy)
+    jobs = [{"kind": "pybullet", "seed": s, "scenario": sc_dict, **decider, "robot": rob,
              "physics": ph_dict, "steps": scenario.steps, "sigma_deg": sigma_deg,
              "perception": over.get("perception", {}), "arena": over.get("arena", {}),
              "actuation": over.get("actuation", {}), "faults": over.get("faults", {}), "config": c,
-             "figures": {"dt": scenario.dt, "steps": scenario.steps, "diameter": diameter}}
+             "figures": {"dt": scenario.dt, "steps": scenario.steps, "diameter": diameter}, **layer}
             for c, over in enumerate(configs) for s in seed_list]
-    figures: list[dict | None] = [None] * len(jobs)
     for job in jobs:
         job["key"] = run_key(job)
         if out is not None:
             job["save"] = str(out / RUNS_DIR / f"c{job['config']:03d}_s{job['seed']}.json")
-    if resume:
-        figures = [_load_run(Path(job["save"]), job["key"], job["seed"], job["config"]) for job in jobs]
+    return jobs
+
+
+def _run(jobs: list[dict], s: StressSettings, out: Path | None, desc: str, steps: int):
+    """Every job without a finished run file (all of them unless resuming): (figures per job,
+    the runs' wall time, the indices that ran)."""
+    figures: list[dict | None] = [None] * len(jobs)
+    if s.resume:
+        figures = [load_run(Path(job["save"]), job["key"], job["seed"], job["config"]) for job in jobs]
     todo = [i for i, f in enumerate(figures) if f is None]
     if out is not None:
         (out / RUNS_DIR).mkdir(exist_ok=True)
     t_runs = time.perf_counter()
-    results = run_jobs(figures_job, [jobs[i] for i in todo], workers=workers, scheduler=scheduler,
-                       desc=f"stress {st.name} {spec.name}", unit="step", progress=progress,
-                       total=len(todo) * scenario.steps, report=True)
-    runs_wall = time.perf_counter() - t_runs
+    results = run_jobs(figures_job, [jobs[i] for i in todo], workers=s.workers, scheduler=s.scheduler, desc=desc,
+                       unit="step", progress=s.progress, total=len(todo) * steps, report=True)
     for i, res in zip(todo, results):
         figures[i] = res
-    per_config: list[list[dict]] = [[] for _ in configs]
-    for job, fig in zip(jobs, figures):
-        per_config[job["config"]].append(fig)
-    report = analyse(st, per_config, where, thresholds, v=scenario.v, diameter=diameter)
-    run_s = [r["wall_s"] for runs in per_config for r in runs if r.get("wall_s")]
-    robot_step_s = float(np.mean(run_s)) / (n * scenario.steps) if run_s else None
-    report.update({
-        "format": FORMAT, "version": VERSION, "created": utc_now(),
-        "robot": {"name": spec.name, "urdf": str(resolve_robot(robot)), "diameter_m": diameter,
-                  "overrides": overrides},
-        "scenario": sc_dict, "scenario_notes": notes, "physics": ph_dict, "seeds": seed_list, "steps": scenario.steps,
-        "policy": {"k": policy.k, "m": policy.m, "dtheta_deg": policy.dtheta_deg, "provenance": policy.provenance},
-        "suite": st.to_dict(), "configs": configs, "workers": workers, "scheduler": scheduler,
-        "cost": {"runs": len(jobs), "configs": len(configs), "runs_resumed": len(jobs) - len(todo),
-                 "runs_wall_s": runs_wall,
-                 "run_wall_s_mean": float(np.mean(run_s)) if run_s else None, "robot_step_s": robot_step_s},
-    })
-    report["summary"] = summary_text(report)
-    report["wall_s"] = time.perf_counter() - t0
-    if out is not None:
-        from .writing import write_report
+    return figures, time.perf_counter() - t_runs, todo
 
-        write_report(report, out)
-        report["wall_s"] = time.perf_counter() - t0
-        atomic_write_text(out / "stress.json", json.dumps(report, indent=1, default=json_default) + "\n")
-    return report
+
+def _header(policy, robot, spec, diameter, overrides, scenario, notes, physics, seed_list, st, configs, s,
+            layer) -> dict:
+    from evaluation.validate.judge import decider_block
+    from robots.spec import resolve_robot
+
+    block, _ = decider_block(policy, {"pybullet": [], "kinematic": []})
+    block.pop("theta_th_deg", None)
+    geo_line = "avoidance layer: off"
+    if layer:
+        from pssim.safety import SafetyGeometry
+
+        geo_line = SafetyGeometry.from_dict(layer["safety"]).line()
+    return {"format": FORMAT, "version": VERSION, "created": utc_now(),
+            "robot": {"name": spec.name, "urdf": str(resolve_robot(robot)), "diameter_m": diameter,
+                      "overrides": overrides},
+            "scenario": scenario.to_dict(), "scenario_notes": notes, "physics": physics.to_dict(), "seeds": seed_list,
+            "steps": scenario.steps, "policy": block, "safety": {"line": geo_line, "firmware": layer.get("firmware")},
+            "suite": st.to_dict(), "configs": configs, "workers": s.workers, "scheduler": s.scheduler}
+
+
+def _cost(per_config, runs: int, configs: int, resumed: int, runs_wall: float, n: int, steps: int) -> dict:
+    run_s = [r["wall_s"] for rs in per_config for r in rs if r.get("wall_s")]
+    return {"runs": runs, "configs": configs, "runs_resumed": resumed, "runs_wall_s": runs_wall,
+            "run_wall_s_mean": float(np.mean(run_s)) if run_s else None,
+            "robot_step_s": float(np.mean(run_s)) / (n * steps) if run_s else None}
 
 
 def run_key(job: dict) -> str:
@@ -220,119 +329,12 @@ def figures_job(job: dict, progress=None) -> dict:
     from evaluation.validate import run_job
 
     f = job["figures"]
-    fig = _finite_or_none(run_figures(run_job(job, progress), f["dt"], f["steps"], f["diameter"]))
+    fig = finite_or_none(run_figures(run_job(job, progress), f["dt"], f["steps"], f["diameter"]))
     if job.get("save"):
         text = json.dumps({"format": RUN_FORMAT, "key": job["key"], "config": job["config"], "seed": job["seed"],
                            "figures": fig}, default=json_default)
         atomic_write_text(Path(job["save"]), text + "\n")
     return fig
-
-
-def _finite_or_none(fig: dict) -> dict:
-    """A run's figures with every non-finite number as None (not measured, as the statistics
-    read NaN anyway), so the run file is strict JSON and a resumed run reads like a fresh one."""
-    def clean(v):
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, list):
-            return [x for x in (clean(x) for x in v) if x is not None]
-        return v
-    return {k: clean(v) for k, v in fig.items()}
-
-
-def _resume_dir(out_dir: str | Path) -> Path:
-    from pssim.fileio import is_pssim_output
-
-    out = Path(out_dir)
-    if not out.is_dir():
-        raise StressError(f"--resume: {out} is not a folder; start the suite without --resume")
-    if not is_pssim_output(out) or not (out / RUNS_DIR).is_dir():
-        raise StressError(f"--resume: {out} holds no stress runs to resume (no {RUNS_DIR}/ written by pssim stress)")
-    return out
-
-
-def _load_run(path: Path, key: str, seed: int | None = None, config: int | None = None) -> dict | None:
-    """A finished run's figures, None when it has no file; StressError when the file is another
-    run's (other settings), unreadable, or holds a figure that is not a number in its range
-    (:func:`check_run_figures`): a resumed report is built from these figures as they are."""
-    if not path.exists() and not path.is_symlink():
-        return None
-    redo = "delete it to run that run again"
-    try:
-        data = load_json_file(path, limit=MAX_INPUT_BYTES, what="stress run file", error=StressError)
-    except StressError as exc:
-        why = str(exc).replace(f"{path}: ", "", 1).replace(f" {path}", "")
-        raise StressError(f"--resume: {path} is not a stress run file ({why}); {redo}") from None
-    if not (isinstance(data, dict) and data.get("format") == RUN_FORMAT and isinstance(data.get("figures"), dict)):
-        raise StressError(f"--resume: {path} is not a stress run file; {redo}")
-    if data.get("key") != key:
-        raise StressError(f"--resume: {path.parent.parent} holds runs made with other settings (policy, robot, suite, "
-                          "seeds, robots or steps differ); give the same arguments or a new --out")
-    for name, want in (("seed", seed), ("config", config)):
-        if want is not None and (data.get(name) != want or isinstance(data.get(name), bool)
-                                 or (name == "seed" and data["figures"].get("seed") != want)):
-            raise StressError(f"--resume: {path} says {name} {data.get(name)!r}, its name says {want}; {redo}")
-    bad = check_run_figures(data["figures"])
-    if bad:
-        raise StressError(f"--resume: {path}: {bad}; {redo}")
-    return data["figures"]
-
-
-#: the range of each per-run figure (:func:`evaluation.stress.curves.run_figures`): (low, high,
-#: integer); None is allowed for each (not measured), except where listed in _REQUIRED
-_FIGURE_RANGES = {
-    "healthy_arrived_fraction": (0, 1, False), "healthy_success": (0, 1, False), "success": (0, 1, False),
-    "arrived_fraction": (0, 1, False), "first_arrival_time_s": (0, math.inf, False),
-    "healthy_mean_arrival_s": (0, math.inf, False), "polarization_aligned": (0, 1, False),
-    "polarization_steady_mean": (0, 1, False), "elongation_steady": (0, math.inf, False),
-    "elongation_peak": (0, math.inf, False), "nav_contacts_per_robot_minute": (0, math.inf, False),
-    "nav_impact_speed_p95_m_s": (0, math.inf, False), "nav_min_distance_diameters": (0, math.inf, False),
-    "min_centre_distance_min_m": (0, math.inf, False), "nav_stuck_time_share": (0, 1, False),
-    "stuck_robots": (0, math.inf, True), "tipped_robots": (0, math.inf, True), "wall_s": (0, math.inf, False),
-    "healthy_robots": (0, math.inf, True), "seed": (0, math.inf, True),
-}
-_REQUIRED = ("seed", "first_arrival_time_s", "success")
-
-
-def check_run_figures(fig: dict) -> str | None:
-    """What is wrong with one run's figures (one phrase), or None: every figure the report
-    reads is there and None or a finite number in its range (booleans are not numbers), the
-    impact speeds a list of such numbers."""
-    def bad_number(v, lo, hi, integer) -> str | None:
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            return "not a number"
-        if not math.isfinite(v):
-            return "not finite"
-        if not lo <= v <= hi:
-            return f"outside [{lo:g}, {hi:g}]"
-        if integer and v != int(v):
-            return "not a whole number"
-        return None
-
-    for name, (lo, hi, integer) in _FIGURE_RANGES.items():
-        if name not in fig:
-            if name in _REQUIRED:
-                return f"figure {name!r} is missing"
-            continue
-        v = fig[name]
-        if v is None:
-            if name in _REQUIRED:
-                return f"figure {name!r} is null"
-            continue
-        why = bad_number(v, lo, hi, integer)
-        if why:
-            return f"figure {name!r} = {json.dumps(v, default=str)[:40]} is {why}"
-    speeds = fig.get("nav_impact_speeds_m_s", [])
-    if speeds is not None:
-        if not isinstance(speeds, list):
-            return "figure 'nav_impact_speeds_m_s' is not a list"
-        for v in speeds:
-            why = bad_number(v, 0, math.inf, False)
-            if why:
-                return f"figure 'nav_impact_speeds_m_s' holds {json.dumps(v, default=str)[:40]}, {why}"
-    if "first_arrival_censored" in fig and not isinstance(fig["first_arrival_censored"], bool):
-        return "figure 'first_arrival_censored' is not true or false"
-    return None
 
 
 def analyse(st: Suite, per_config: list[list[dict]], where: list[list[int]], thresholds: dict, *,
@@ -488,5 +490,5 @@ def summary_text(report: dict) -> str:
     return " ".join(parts)
 
 
-__all__ = ["stress", "analyse", "run_key", "figures_job", "summary_text", "estimate_wall_s", "plan", "load_suite", "suite_names",
+__all__ = ["stress", "StressSettings", "analyse", "run_key", "figures_job", "summary_text", "estimate_wall_s", "plan", "load_suite", "suite_names",
            "StressError", "Suite", "Perturbation", "Threshold", "FILES"]

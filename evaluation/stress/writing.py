@@ -39,12 +39,23 @@ def _cross(p: dict, c: str) -> str:
     return f"{one(d['crossing'])} ({one(lo)} to {one(hi)})"
 
 
+def _decider_text(report: dict) -> str:
+    """What drove the robots: the policy or controller, and the avoidance layer (and firmware)."""
+    pol = report.get("policy", {})
+    who = (f"Controller `{pol['controller']}`" if "controller" in pol else
+           f"Policy m = {pol.get('m')}, dtheta = {pol.get('dtheta_deg')} deg, k = {pol.get('k')}")
+    safety = report.get("safety", {"line": "avoidance layer: off"})
+    fw = f"; firmware in the loop ({Path(safety['firmware']).name})" if safety.get("firmware") else ""
+    return f"{who}; {safety['line']}{fw}."
+
+
 def markdown(report: dict) -> str:
     sc, rob = report["scenario"], report["robot"]
     lines = [f"# Stress suite `{report['suite']['name']}`: {rob['name']}", "", report["summary"], "",
              f"Scenario: {sc['N']} robots, target ({sc['target'][0]:g}, {sc['target'][1]:g}) m, v = {sc['v']:g} m/s, "
              f"dt = {sc['dt']:g} s, {report['steps']} steps; seeds {report['seeds']} (the same at every level); "
              + _cost_text(report["cost"], report["workers"]), "",
+             _decider_text(report), "",
              "Rule: a check PASSes at a level when the 95% bootstrap interval over seeds lies wholly on the allowed "
              "side of its limit, FAILs when wholly beyond, else INCONCLUSIVE. A perturbation tolerates up to the last "
              "level of its leading run of PASSes (all checks together) and fails at its first FAIL. The crossing is "

@@ -56,19 +56,18 @@ own PyBullet client); the progress bar counts control steps. The output folder f
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
-from pssim.config import ActuationConfig, ArenaConfig, FaultConfig, PerceptionConfig
 from pssim.policy import Policy
-from robots.physics import PhysicsConfig
 from robots.spec import RobotSpec
 
 from .common import FAIL, FILES, FORMAT, INCONCLUSIVE, PASS, SERIES, VERSION, WORLDS, ValidationError
-from .job import NavigationSnapshot, run_job
+from .job import NavigationSnapshot, controller_fields, job_decider, run_job
 from .judge import aggregate, judge, runs_of, series_of
-from .plan import ValidationPlan, ValidationSettings, plan_validation
+from .plan import VALIDATE_SAFETY, ValidationPlan, ValidationSettings, plan_validation
 from .run import run_validation, validation_jobs
 from .scenario import DEFAULT_LENGTH_FACTOR, SHORT_RUN, TARGET_SECONDS, TRAVEL_MARGIN, decidable_scenario
 from .verdicts import (BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, DEFAULT_TOLERANCES, MIN_SEEDS, bootstrap_interval,
@@ -76,25 +75,23 @@ from .verdicts import (BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, DEFAULT_TOLERANCES, 
 from .writing import explain, markdown_report, write_validation
 
 
-def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 20, seeds: int | Sequence[int] = 10,
-             steps: int | None = None, out_dir: str | Path | None = None, *, v: float | None = None,
-             dt: float = 0.1, R0: float | None = None, target: tuple[float, float] | None = None,
-             arrival_radius: float | None = None, min_separation: float | None = None,
-             physics: PhysicsConfig | None = None, robot_overrides: dict[str, Any] | None = None,
-             sigma_deg: float = 0.0, tolerances: dict[str, float] | None = None, progress: bool = True,
-             workers: int = 1, force: bool = False, short_run: str = "refuse", calibrate: bool = True,
-             video: str | Path | None = None, perception: PerceptionConfig | None = None,
-             arena: ArenaConfig | None = None, actuation: ActuationConfig | None = None,
-             faults: FaultConfig | None = None, allow_missing_collision: bool = False) -> dict:
+def validate(policy: Policy | Any, robot: str | Path | RobotSpec = "epuck",
+             settings: ValidationSettings | None = None, **fields: Any) -> dict:
     """Run one policy in both worlds on the same scenario and seeds; write and return the report.
 
-    ``policy`` is the frozen policy (:func:`pssim.policy.load_policy`), ``robot`` a shipped
-    robot's name, a path to any differential-drive URDF, or a RobotSpec; every other argument
-    is the :class:`ValidationSettings` field of its name (documented there).
+    ``policy`` is the frozen policy (:func:`pssim.policy.load_policy`) or any controller of the
+    protocol (docs/controllers.md: ``m`` and ``decide``; a PS ``Policy`` is one), ``robot`` a
+    shipped robot's name, a path to any differential-drive URDF, or a RobotSpec; ``settings`` a
+    :class:`ValidationSettings`, and ``fields`` its fields by name (``n=20, seeds=10,
+    out_dir="val"``, ...; they replace the ones of ``settings``; documented there). The
+    avoidance layer is on unless ``safety`` says otherwise (:data:`VALIDATE_SAFETY`).
 
     Returns:
         The report: ``format``, ``version``, ``created``, ``robot`` (RobotSpec dict, ``urdf`` =
-        the user's file), ``scenario``, ``scenario_notes``, ``physics``, ``policy``, ``seeds``,
+        the user's file), ``scenario``, ``scenario_notes``, ``physics``, ``policy`` (a PS policy's
+        k, m, dtheta_deg, theta_th_deg, provenance; a controller's name, k, m, describe),
+        ``safety`` (the layer: geometry, ``line``, ``acted_share_pybullet`` and
+        ``_kinematic``, ``sensor_ms_per_step``, ``firmware``), ``seeds``,
         ``steps``, ``runs`` ({world: [per-seed summary]}), ``aggregate`` ({world: {metric:
         {mean, std (ddof=1), median, min, max, n, values}}}), ``verdicts`` (list of {check,
         label, outcome, passed, twin, pybullet, statistic, interval, tolerance, kind, reason,
@@ -106,24 +103,22 @@ def validate(policy: Policy, robot: str | Path | RobotSpec = "epuck", n: int = 2
         RobotError, ValidationError: bad robot, scenario or arguments (one-line messages).
     """
     t_start = time.perf_counter()
-    settings = ValidationSettings(
-        n=n, seeds=seeds, steps=steps, out_dir=out_dir, v=v, dt=dt, R0=R0, target=target,
-        arrival_radius=arrival_radius, min_separation=min_separation, physics=physics,
-        robot_overrides=robot_overrides, sigma_deg=sigma_deg, tolerances=tolerances, progress=progress,
-        workers=workers, force=force, short_run=short_run, calibrate=calibrate, video=video,
-        perception=perception, arena=arena, actuation=actuation, faults=faults,
-        allow_missing_collision=allow_missing_collision)
+    known = {f.name for f in dataclasses.fields(ValidationSettings)}
+    unknown = sorted(set(fields) - known)
+    if unknown:
+        raise ValidationError(f"validate() got an unknown setting {unknown[0]!r}; known: {', '.join(sorted(known))}")
+    settings = dataclasses.replace(settings or ValidationSettings(), **fields)
     plan = plan_validation(policy, robot, settings)
     results = run_validation(plan)
     report = judge(plan, results)
     report["wall_s"] = time.perf_counter() - t_start
     if plan.out is not None:
-        write_validation(report, plan.out, series_of(results), video=video)
+        write_validation(report, plan.out, series_of(results), video=settings.video)
     return report
 
 
-__all__ = ["validate", "ValidationSettings", "ValidationPlan", "plan_validation", "validation_jobs", "run_validation",
-           "run_job", "NavigationSnapshot", "judge", "runs_of", "series_of", "aggregate", "write_validation",
+__all__ = ["validate", "ValidationSettings", "VALIDATE_SAFETY", "ValidationPlan", "plan_validation", "validation_jobs", "run_validation",
+           "run_job", "NavigationSnapshot", "controller_fields", "job_decider", "judge", "runs_of", "series_of", "aggregate", "write_validation",
            "verdicts", "decidable_scenario", "bootstrap_interval", "decide", "overall", "explain", "markdown_report",
            "seed_stat", "DEFAULT_TOLERANCES", "MIN_SEEDS", "BOOTSTRAP_RESAMPLES", "BOOTSTRAP_SEED", "SHORT_RUN",
            "DEFAULT_LENGTH_FACTOR", "TARGET_SECONDS", "TRAVEL_MARGIN", "FILES", "FORMAT", "VERSION", "SERIES",

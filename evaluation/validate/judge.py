@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from pssim.policy import utc_now
+from pssim.policy import Policy, utc_now
 
 from .common import FAIL, FORMAT, PASS, SERIES, VERSION, WORLDS
 from .plan import ValidationPlan
@@ -12,7 +12,8 @@ from .verdicts import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, MIN_SEEDS, make_verdi
 from .writing import COMPARED, PHYSICS_FIGURES, explain
 
 #: figures aggregated in both worlds besides :data:`~evaluation.validate.writing.COMPARED`
-EXTRA_AGGREGATES = ("wall_s", "nav_mean_speed_m_s", "nav_min_centre_distance_p5_m", "min_centre_distance_min_m")
+EXTRA_AGGREGATES = ("wall_s", "nav_mean_speed_m_s", "nav_min_centre_distance_p5_m", "min_centre_distance_min_m",
+                    "safety_acted_share")
 
 
 def _ordered(results: list[dict]) -> list[dict]:
@@ -80,21 +81,55 @@ def robot_verdicts(plan: ValidationPlan) -> list[dict]:
     return out
 
 
+def decider_block(decider, runs: dict) -> tuple[dict, float | None]:
+    """The report's ``policy`` block and largest commanded turn (degrees per period): a PS
+    policy's m x dtheta, a controller's description and the largest turn it returned."""
+    if isinstance(decider, Policy):
+        return ({"k": decider.k, "m": decider.m, "dtheta_deg": decider.dtheta_deg,
+                 "theta_th_deg": decider.theta_th_deg, "provenance": decider.provenance},
+                (decider.m - 1) / 2 * decider.dtheta_deg)
+    desc = decider.describe() if callable(getattr(decider, "describe", None)) else {}
+    turns = [r["largest_turn_deg"] for w in WORLDS for r in runs[w] if r.get("largest_turn_deg") is not None]
+    return ({"controller": getattr(decider, "name", type(decider).__name__), "k": int(getattr(decider, "k", 0) or 0),
+             "m": int(decider.m), "describe": desc}, max(turns) if turns else None)
+
+
+def safety_block(plan: ValidationPlan, runs: dict) -> dict:
+    """The report's ``safety``: the layer's geometry and one line, how often it acted in each
+    world (mean share of robot-periods over seeds), what the sensors cost, and the firmware."""
+    geo = plan.safety
+    out = {**(geo.describe() if geo is not None else {"enabled": False}),
+           "line": geo.line() if geo is not None else "avoidance layer: off"}
+    for w in WORLDS:
+        vals = [r.get("safety_acted_share") for r in runs[w] if r.get("safety_acted_share") is not None]
+        out[f"acted_share_{w}"] = sum(vals) / len(vals) if vals else None
+    cost = [r.get("sensor_ms_per_step") for r in runs["pybullet"] if r.get("sensor_ms_per_step")]
+    out["sensor_ms_per_step"] = sum(cost) / len(cost) if cost else None
+    out["firmware"] = plan.firmware
+    if plan.firmware is not None:
+        runs_pb = runs["pybullet"]
+        out["firmware_decisions"] = sum(r.get("firmware_decisions", 0) for r in runs_pb)
+        out["firmware_action_mismatches"] = sum(r.get("firmware_action_mismatches", 0) for r in runs_pb)
+    if plan.notes.get("safety"):
+        out["line"] += f" ({plan.notes['safety']})"
+    return out
+
+
 def _report(plan: ValidationPlan, runs: dict, agg: dict, vlist: list[dict]) -> dict:
-    sc, pol, spec, s = plan.scenario, plan.policy, plan.spec, plan.settings
+    sc, spec, s = plan.scenario, plan.spec, plan.settings
+    policy_block, largest_turn = decider_block(plan.policy, runs)
     user_robot = dict(spec.to_dict())
     user_robot["urdf"] = plan.user_file
     return {
         "format": FORMAT, "version": VERSION, "created": utc_now(),
         "robot": user_robot, "robot_argument": plan.robot_path,
         "scenario": sc.to_dict(), "scenario_notes": plan.notes, "physics": plan.physics.to_dict(),
-        "policy": {"k": pol.k, "m": pol.m, "dtheta_deg": pol.dtheta_deg, "theta_th_deg": pol.theta_th_deg,
-                   "provenance": pol.provenance},
+        "policy": policy_block, "safety": safety_block(plan, runs),
         "perception": plan.perception.to_dict(), "arena": plan.arena.to_dict(),
         "actuation": plan.actuation.to_dict(), "faults": plan.faults.to_dict(),
         "sigma_deg": s.sigma_deg, "seeds": plan.seeds, "steps": sc.steps, "workers": s.workers,
         "max_turn_per_period_deg": math.degrees(spec.max_turn_per_period(sc.v, sc.dt)),
-        "largest_commanded_turn_deg": (pol.m - 1) / 2 * pol.dtheta_deg,
+        "largest_commanded_turn_deg": largest_turn,
         "diameter_m": 2 * spec.footprint_radius,
         "tolerances": plan.tolerances, "min_seeds": MIN_SEEDS,
         "bootstrap": {"resamples": BOOTSTRAP_RESAMPLES, "seed": BOOTSTRAP_SEED, "level": 0.95},
@@ -118,4 +153,5 @@ def judge(plan: ValidationPlan, results: list[dict]) -> dict:
     return report
 
 
-__all__ = ["judge", "runs_of", "series_of", "aggregate", "robot_verdicts", "EXTRA_AGGREGATES"]
+__all__ = ["judge", "runs_of", "series_of", "aggregate", "robot_verdicts", "decider_block", "safety_block",
+           "EXTRA_AGGREGATES"]

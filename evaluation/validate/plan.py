@@ -16,8 +16,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from pssim.config import ActuationConfig, ArenaConfig, FaultConfig, PerceptionConfig, ScenarioConfig
+from pssim.config.safety import SafetyConfig
 from pssim.fileio import prepare_output_dir
 from pssim.policy import Policy
+from pssim.safety import SafetyGeometry, point_geometry
 from robots.physics import PhysicsConfig
 from robots.spec import RobotSpec, load_robot, resolve_robot
 from robots.world import PyBulletWorld
@@ -61,6 +63,13 @@ class ValidationSettings:
             both worlds with the same draws (the twin gets the robot's track).
         allow_missing_collision: a collision mesh that cannot be found is reported on the first
             verdict line instead of failing the validation.
+        safety: ``[safety]`` (docs/physics.md, section 19), the avoidance layer in both worlds. None:
+            the default where robots are validated, the layer on (:data:`VALIDATE_SAFETY`), unless
+            ``actuation`` or ``faults`` are set, which the twin does not combine with it (then off,
+            and ``scenario_notes["safety"]`` says so). Every report names it.
+        firmware: a folder ``pssim export --format c`` wrote: its header and the layer in C are
+            compiled (system C compiler) and drive the PyBullet robots (percept in, wheel command
+            out); the twin keeps the Python policy and layer. Needs a PS policy and the layer.
     """
 
     n: int = 20
@@ -88,6 +97,12 @@ class ValidationSettings:
     actuation: ActuationConfig | None = None
     faults: FaultConfig | None = None
     allow_missing_collision: bool = False
+    safety: SafetyConfig | None = None
+    firmware: str | Path | None = None
+
+
+#: the [safety] where robots are validated: the layer on, the robot's own sensors
+VALIDATE_SAFETY = SafetyConfig(enabled=True)
 
 
 @dataclasses.dataclass
@@ -99,7 +114,9 @@ class ValidationPlan:
     overrides the runs use (the calibrated effective track of a skid steer included);
     ``physics`` the settings the runs use (the calibration's solver settings when it raised
     them); ``notes`` how the scenario and physics were chosen; ``out`` the prepared output
-    folder (None: write nothing).
+    folder (None: write nothing); ``safety`` the layer's geometry in both worlds
+    (:class:`pssim.safety.SafetyGeometry`, ``enabled`` False when off) and ``firmware`` the
+    compiled library's path (None: the Python controller).
     """
 
     policy: Policy
@@ -122,6 +139,8 @@ class ValidationPlan:
     missing_collision_line: str
     calibration: dict | None
     out: Path | None
+    safety: SafetyGeometry | None = None
+    firmware: str | None = None
 
 
 def checked_tolerances(tolerances: dict[str, float] | None) -> dict[str, float]:
@@ -195,11 +214,50 @@ def _check_counts(s: ValidationSettings) -> None:
         raise ValidationError(f"workers must be a positive integer, got {s.workers!r}")
 
 
-def _check_swarm(policy: Policy, n) -> None:
+def _check_swarm(policy, n) -> None:
     if not isinstance(n, int) or n < 2:
         raise ValidationError(f"n must be an integer >= 2, got {n!r}")
-    if policy.k >= n:
-        raise ValidationError(f"the policy looks at k = {policy.k} neighbours: n must be larger than {policy.k}")
+    k = int(getattr(policy, "k", 0) or 0)
+    what = "policy" if isinstance(policy, Policy) else "controller"
+    if k >= n:
+        raise ValidationError(f"the {what} looks at k = {k} neighbours: n must be larger than {k}")
+    if not isinstance(policy, Policy) and not callable(getattr(policy, "decide", None)):
+        raise ValidationError(f"validate needs a Policy or a controller with m and decide(), got {type(policy).__name__}")
+
+
+def _safety(s: ValidationSettings, actuation, faults, notes: dict) -> SafetyConfig:
+    """The [safety] the runs use: ``s.safety``, or the layer on (:data:`VALIDATE_SAFETY`) unless
+    [actuation] or [faults] are set (the twin does not combine them with it yet)."""
+    perturbed = [name for name, cfg in (("actuation", actuation), ("faults", faults)) if cfg != type(cfg)()]
+    if s.safety is None:
+        if perturbed:
+            notes["safety"] = (f"the avoidance layer is off: the point-agent twin does not combine it with "
+                               f"[{'] and ['.join(perturbed)}] yet")
+            return SafetyConfig(enabled=False)
+        return VALIDATE_SAFETY
+    if not isinstance(s.safety, SafetyConfig):
+        raise ValidationError(f"safety must be a SafetyConfig, got {type(s.safety).__name__}")
+    if s.safety.enabled and perturbed:
+        raise ValidationError(f"the avoidance layer cannot run with [{'] and ['.join(perturbed)}] in the twin yet: "
+                              "turn it off (--safety off, or [safety] enabled = false)")
+    return s.safety
+
+
+def _firmware(s: ValidationSettings, policy, geo: SafetyGeometry) -> str | None:
+    """Compile ``s.firmware`` with the layer of ``geo``; the library's path (None without firmware)."""
+    if s.firmware is None:
+        return None
+    from robots.firmware import compile_firmware
+
+    if not isinstance(policy, Policy):
+        raise ValidationError("--firmware drives the robots with an exported PS policy: it does not take --controller")
+    if not geo.enabled:
+        raise ValidationError("--firmware runs the policy with the avoidance layer in C: it needs the layer on")
+    fw = compile_firmware(s.firmware, geo)
+    if fw.m != policy.m:
+        raise ValidationError(f"{s.firmware}: the firmware has m = {fw.m} actions, the policy {policy.m}: "
+                              "export the policy you validate")
+    return str(fw.path)
 
 
 def plan_validation(policy: Policy, robot: str | Path | RobotSpec, settings: ValidationSettings) -> ValidationPlan:
@@ -223,7 +281,14 @@ def plan_validation(policy: Policy, robot: str | Path | RobotSpec, settings: Val
     actuation, faults = s.actuation or ActuationConfig(), s.faults or FaultConfig()
     actuation.check_scenario(scenario)
     faults.check_scenario(scenario)
+    safety = _safety(s, actuation, faults, notes)
     world_spec, found = _probe(scenario, robot_path, physics, overrides, arena)
+    from robots.safety import robot_geometry
+
+    # the body edges are measured (ray casts on the robot alone) only when the layer runs
+    # (the robot as the user's file says it: the probe's spec names a prepared copy, gone now)
+    geo = robot_geometry(safety, spec) if safety.enabled else point_geometry(safety, spec)
+    firmware = _firmware(s, policy, geo)
     out = None
     if s.out_dir is not None:
         out = prepare_output_dir(s.out_dir, s.force, ValidationError, command="validate", owned=FILES)
@@ -234,7 +299,7 @@ def plan_validation(policy: Policy, robot: str | Path | RobotSpec, settings: Val
     return ValidationPlan(policy=policy, settings=s, robot_path=robot_path, user_file=user_file, spec=world_spec,
                           scenario=scenario, notes=notes, physics=physics, overrides=overrides, seeds=seeds,
                           tolerances=tol, perception=perception, arena=arena, actuation=actuation, faults=faults,
-                          calibration=calib, out=out, **found)
+                          calibration=calib, out=out, safety=geo, firmware=firmware, **found)
 
 
-__all__ = ["ValidationSettings", "ValidationPlan", "plan_validation", "checked_tolerances", "seed_list"]
+__all__ = ["ValidationSettings", "ValidationPlan", "VALIDATE_SAFETY", "plan_validation", "checked_tolerances", "seed_list"]

@@ -7,7 +7,7 @@ import dataclasses
 
 from pssim.runner import run_jobs
 
-from .job import run_job
+from .job import controller_fields, run_job
 from .plan import ValidationPlan
 
 
@@ -17,16 +17,20 @@ def validation_jobs(plan: ValidationPlan) -> list[dict]:
     The twin keeps the robot's footprint radius clear of walls and obstacles, and gets the
     robot's effective track for the actuation's wheel errors.
     """
-    sc_dict, ph_dict, pol_dict = plan.scenario.to_dict(), plan.physics.to_dict(), plan.policy.to_dict()
+    sc_dict, ph_dict = plan.scenario.to_dict(), plan.physics.to_dict()
     rob = {"path": plan.robot_path, "overrides": plan.overrides}
     twin_arena = dataclasses.replace(plan.arena, agent_radius_m=max(plan.arena.agent_radius_m,
                                                                     plan.spec.footprint_radius))
-    return [{"kind": kind, "seed": s, "scenario": sc_dict, "policy": pol_dict, "robot": rob, "physics": ph_dict,
+    decider = controller_fields(plan.policy)
+    layer = {} if plan.safety is None or not plan.safety.enabled else {"safety": plan.safety.to_dict()}
+    if plan.firmware is not None:
+        layer["firmware"] = plan.firmware
+    return [{"kind": kind, "seed": s, "scenario": sc_dict, **decider, "robot": rob, "physics": ph_dict,
              "steps": plan.scenario.steps, "sigma_deg": plan.settings.sigma_deg,
              "perception": plan.perception.to_dict(),
              "arena": (plan.arena if kind == "pybullet" else twin_arena).to_dict(),
              "actuation": plan.actuation.to_dict(), "faults": plan.faults.to_dict(),
-             "track_m": plan.spec.effective_track_m}
+             "track_m": plan.spec.effective_track_m, **layer}
             for s in plan.seeds for kind in ("pybullet", "kinematic")]
 
 

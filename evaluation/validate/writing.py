@@ -110,7 +110,7 @@ def explain(report: dict) -> str:
     if sat is not None and out("saturated_fraction") == FAIL:
         s = (f"{sat:.0%} of commands exceeded the {name}'s wheel limit (it turns at most "
              f"{report['max_turn_per_period_deg']:.3g} deg per period at {report['scenario']['v']:g} m/s; the policy "
-             f"asks up to {report['largest_commanded_turn_deg']:g} deg)")
+             f"asks up to {_turn(report['largest_commanded_turn_deg'])} deg)")
         if slow:
             how = ("keeping the curvature" if report["physics"].get("saturation") == "curvature" else "clipping the wheels")
             s += f"; {how} slowed the robots to {ratio_v:.0%} of the twin's speed"
@@ -187,6 +187,36 @@ def _perturbation_lines(report: dict) -> list[str]:
     return out
 
 
+def _turn(deg) -> str:
+    return "n/a" if deg is None else f"{deg:g}"
+
+
+def decider_line(report: dict) -> str:
+    """The report's line on what decided: the PS policy's m, dtheta and k, or the controller."""
+    pol = report["policy"]
+    tail = (f"largest commanded turn {_turn(report['largest_commanded_turn_deg'])} deg per period, "
+            f"the robot's largest at v: {report['max_turn_per_period_deg']:.3g} deg.")
+    if "controller" in pol:
+        return f"- Controller: `{pol['controller']}` (k = {pol['k']}, m = {pol['m']}); {tail}"
+    return f"- Policy: m = {pol['m']}, dtheta = {pol['dtheta_deg']:g} deg, k = {pol['k']}; {tail}"
+
+
+def _acted_text(safety: dict) -> str:
+    parts = []
+    for w, name in (("pybullet", "PyBullet"), ("kinematic", "the twin")):
+        share = safety.get(f"acted_share_{w}")
+        if share is not None:
+            parts.append(f"{100 * share:.2f}% of robot-periods in {name}")
+    text = f"; it acted in {' and '.join(parts)}" if parts else ""
+    if safety.get("sensor_ms_per_step"):
+        text += f"; sensors {safety['sensor_ms_per_step']:.3f} ms per control step"
+    if safety.get("firmware"):
+        text += (f"; firmware in the loop: the C policy and layer `{Path(safety['firmware']).name}` drove the robots, "
+                 f"and the Python policy, deciding alongside, chose another action in "
+                 f"{safety.get('firmware_action_mismatches')} of {safety.get('firmware_decisions')} decisions")
+    return text
+
+
 def markdown_report(report: dict) -> str:
     """The Markdown text of a validation report."""
     r, sc, agg = report["robot"], report["scenario"], report["aggregate"]
@@ -200,9 +230,9 @@ def markdown_report(report: dict) -> str:
         f"target ({sc['target'][0]:g}, {sc['target'][1]:g}) m, v = {sc['v']:g} m/s, T = {sc['dt']:g} s, "
         f"{report['steps']} steps ({report['steps'] * sc['dt']:g} s; the twin needs about "
         f"{report['scenario_notes'].get('twin_needs_steps', 'n/a')}), arrival radius {sc['arrival_radius']:.3g} m.",
-        f"- Policy: m = {report['policy']['m']}, dtheta = {report['policy']['dtheta_deg']:g} deg, k = "
-        f"{report['policy']['k']}; largest commanded turn {report['largest_commanded_turn_deg']:g} deg per period, "
-        f"the robot's largest at v: {report['max_turn_per_period_deg']:.3g} deg.",
+        decider_line(report),
+        f"- Safety: {report.get('safety', {}).get('line', 'avoidance layer: off')}"
+        + _acted_text(report.get("safety", {})) + ".",
         f"- Physics: {1 / report['physics']['timestep']:g} Hz, {report['physics']['solver_iterations']} solver "
         f"iterations, saturation `{report['physics']['saturation']}`.",
         f"- Seeds: {report['seeds']}; sensory noise {report['sigma_deg']:g} deg. Intervals: percentile bootstrap, "

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import sys
 
-from .common import emit_json, positive_int
+from .common import add_workers_option, emit_json, positive_int
 
 
 def cmd_preflight(args) -> int:
     from evaluation.preflight import preflight
+
+    from .core import controller_arg
     s = preflight(args.robot, args.policy, args.out, seeds=args.seeds, suite=args.suite, n=args.n,
-                  progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr))
+                  progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr),
+                  controller=controller_arg(args), workers=args.workers)
     if args.json:
         emit_json(s)
         return 0 if s["verdict"] == "ready" else 1
@@ -31,6 +34,10 @@ def register(sub) -> None:
                                    "1 otherwise.")
     p.add_argument("robot", help="a shipped robot's name or a URDF path")
     p.add_argument("--policy", help="policy JSON (default: the shipped policy)")
+    from .core import add_controller_options
+
+    add_controller_options(p)
+    add_workers_option(p)
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (rerun with the same one to resume)")
     p.add_argument("--seeds", type=positive_int("--seeds"), default=10, help="validation seeds (default 10)")
     p.add_argument("--suite", default="default", choices=["default", "quick"],

@@ -273,33 +273,69 @@ def _validate_settings(args) -> dict:
     # [actuation] and [faults] (docs/physics.md, section 17)
     out["actuation"] = cfg.actuation if cfg is not None else None
     out["faults"] = cfg.faults if cfg is not None else None
+    out["safety"] = cfg.safety if cfg is not None else None  # [safety] (docs/physics.md, section 19)
     return out
+
+
+def safety_arg(args, preset_safety=None, default=None):
+    """The [safety] of ``--safety on|off`` (and a preset's [safety] when it turns the layer on):
+    None leaves the command's default."""
+    from ..config.safety import SafetyConfig
+
+    base = preset_safety if preset_safety is not None and preset_safety.enabled else None
+    choice = getattr(args, "safety", None)
+    if choice is None:
+        return base if base is not None else default
+    if choice == "off":
+        return SafetyConfig(enabled=False)
+    return base if base is not None else SafetyConfig(enabled=True)
+
+
+def add_safety_options(p, default: str) -> None:
+    """``--safety on|off`` and ``--firmware DIR`` (docs/physics.md, section 19)."""
+    g = p.add_argument_group("avoidance layer and firmware (docs/physics.md, section 19)")
+    g.add_argument("--safety", choices=["on", "off"],
+                   help=f"the avoidance layer under the policy: proximity sensors, slow down and turn away "
+                        f"(default {default}; a preset's [safety] with enabled = true sets its sensors)")
+    g.add_argument("--firmware", metavar="DIR",
+                   help="drive the PyBullet robots through the C that `pssim export --format c --out DIR` wrote, "
+                        "with the layer in C, compiled here with the system C compiler (needs the layer on)")
+
+
+def decider_arg(args):
+    """The policy of ``--policy`` or the controller of ``--controller`` (one of them)."""
+    from ..policy import load_policy
+    from .core import controller_arg
+
+    ctrl = controller_arg(args)
+    if ctrl is not None and getattr(args, "firmware", None):
+        raise PssimError("--firmware runs an exported PS policy: it does not take --controller")
+    return ctrl if ctrl is not None else load_policy(args.policy)
 
 
 def _cmd_validate(args) -> int:
     need_physics()
-    from evaluation.validate import validate
+    from evaluation.validate import ValidationSettings, validate
 
-    from ..policy import load_policy
-
-    policy = load_policy(args.policy)
+    policy = decider_arg(args)
     st = _validate_settings(args)
     tol = {key: getattr(args, opt) for opt, key in _TOL_OPTIONS.items()}
-    report = validate(policy, st["robot"], n=st["n"], seeds=args.seeds, steps=st["steps"], out_dir=args.out,
-                      v=st["v"], dt=st["dt"], R0=st["r0"], target=None if st["target"] is None else tuple(st["target"]),
-                      arrival_radius=st["arrival_radius"], min_separation=st["min_separation"],
-                      physics=st["physics"], robot_overrides=st["overrides"],
-                      sigma_deg=st["sigma"], tolerances=tol, progress=not (args.no_progress or args.json),
-                      workers=args.workers, force=args.force, short_run=args.short_run,
-                      calibrate=not args.no_calibrate, perception=st["perception"], arena=st["arena"],
-                      actuation=st["actuation"], faults=st["faults"],
-                      allow_missing_collision=args.allow_missing_collision)
+    settings = ValidationSettings(
+        n=st["n"], seeds=args.seeds, steps=st["steps"], out_dir=args.out, v=st["v"], dt=st["dt"], R0=st["r0"],
+        target=None if st["target"] is None else tuple(st["target"]), arrival_radius=st["arrival_radius"],
+        min_separation=st["min_separation"], physics=st["physics"], robot_overrides=st["overrides"],
+        sigma_deg=st["sigma"], tolerances=tol, progress=not (args.no_progress or args.json), workers=args.workers,
+        force=args.force, short_run=args.short_run, calibrate=not args.no_calibrate, perception=st["perception"],
+        arena=st["arena"], actuation=st["actuation"], faults=st["faults"],
+        allow_missing_collision=args.allow_missing_collision, safety=safety_arg(args, st["safety"]),
+        firmware=args.firmware)
+    report = validate(policy, st["robot"], settings)
     if args.json:
         agg = report["aggregate"]
         print(json.dumps({"outcome": report["outcome"], "passed": report["passed"], "out": args.out,
                           "files": report["files"], "robot": report["robot"]["name"],
                           "robot_file": report["robot"]["urdf"], "seeds": report["seeds"], "steps": report["steps"],
-                          "summary": report["summary"],
+                          "summary": report["summary"], "safety": report["safety"]["line"],
                           "verdicts": [{k: v[k] for k in ("check", "outcome", "twin", "pybullet", "difference",
                                                             "interval", "tolerance", "passed", "line")}
                                        for v in report["verdicts"]],
@@ -308,6 +344,7 @@ def _cmd_validate(args) -> int:
     else:
         for v in report["verdicts"]:
             print(v["line"])
+        print(report["safety"]["line"])
         print(f"{report['outcome']}: report in {args.out}/validation.md")
     return 1 if (args.strict and report["outcome"] != "PASS") else 0
 
@@ -358,6 +395,10 @@ def register(subparsers) -> None:
 
     pv = subparsers.add_parser("validate", help="run one policy in the point-agent twin and in PyBullet, side by side")
     pv.add_argument("--policy", help="policy file (default: the shipped policy)")
+    from .core import add_controller_options
+
+    add_controller_options(pv)
+    add_safety_options(pv, "on, unless the preset sets [actuation] or [faults]")
     pv.add_argument("--preset", metavar="FILE.toml",
                     help="a validation scenario as a preset (name or TOML file with [scenario], [robot], [physics], "
                          "e.g. validate_epuck); options given here win over it")

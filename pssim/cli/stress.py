@@ -25,15 +25,15 @@ def _cmd_stress(args) -> int:
     need_physics()
     from evaluation.stress import stress
 
-    from ..policy import load_policy
+    from .robots import decider_arg, safety_arg
 
-    policy = load_policy(args.policy)
+    policy = decider_arg(args)
     suite = load_suite("quick" if args.quick else (args.suite or "default"))
     report = stress(policy, args.robot, suite, seeds=args.seeds, n=args.n, steps=args.steps, out_dir=args.out,
                     workers=args.workers, scheduler=args.scheduler, progress=not (args.no_progress or args.json),
-                    force=args.force, resume=args.resume)
+                    force=args.force, resume=args.resume, safety=safety_arg(args), firmware=args.firmware)
     if args.json:
-        print(json.dumps({"out": args.out, "summary": report["summary"], "files": report.get("files"),
+        print(json.dumps({"out": args.out, "summary": report["summary"], "safety": report["safety"]["line"], "files": report.get("files"),
                           "wall_s": report["wall_s"], "cost": report["cost"],
                           "perturbations": [{"name": p["name"], "levels": p["levels"], "outcomes": p["outcomes"],
                                              "tolerated": p["curve"]["tolerated"], "fails_at": p["curve"]["fails_at"],
@@ -49,6 +49,11 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("stress", help="a policy on robots under perturbations (perception, actuation, "
                                              "faults, arena): pass/fail curves per perturbation")
     p.add_argument("--policy", help="policy file (default: the shipped policy)")
+    from .core import add_controller_options
+    from .robots import add_safety_options
+
+    add_controller_options(p)
+    add_safety_options(p, "off, as the published suite baselines")
     p.add_argument("--robot", default="epuck", help="shipped robot name or URDF path (default epuck)")
     p.add_argument("--suite", help="a shipped suite (default, quick) or a suite TOML file (default: default)")
     p.add_argument("--quick", action="store_true", help="the quick suite (2 perturbations x 2 levels, 8 robots, "
