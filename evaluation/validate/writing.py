@@ -54,45 +54,42 @@ PHYSICS_FIGURES = (
 
 
 # -- the plain-language paragraph --------------------------------------------------------------------
-def explain(report: dict) -> str:
-    """The opening paragraph of validation.md: what held, what did not, and the likely cause.
+class _Facts:
+    """A report's verdicts by check and its PyBullet means, as :func:`explain`'s parts read them."""
 
-    Causes are named in the order in which one leads to the next: a robot model that does not
-    turn as planned (track, wheel radius), commands beyond the wheel limit, the speed lost to
-    them, contacts and stuck robots, and only then the swarm figures they move.
-    """
-    by = {v["check"]: v for v in report["verdicts"]}
-    agg = report["aggregate"]
-    name = report["robot"]["name"]
-    outcome = report["outcome"]
-    counts = {o: sum(v["outcome"] == o for v in report["verdicts"]) for o in (PASS, FAIL, INCONCLUSIVE)}
-    n_seeds = len(report["seeds"])
-    parts = [f"Verdict: {outcome} ({counts[PASS]} checks passed, {counts[FAIL]} failed, "
-             f"{counts[INCONCLUSIVE]} inconclusive, {n_seeds} seeds)."]
+    def __init__(self, report: dict):
+        self.report = report
+        self.by = {v["check"]: v for v in report["verdicts"]}
+        self.agg = report["aggregate"]
+        self.name = report["robot"]["name"]
 
-    def pmean(key):
-        st = agg["pybullet"].get(key) or {}
-        return st.get("mean")
+    def pmean(self, key):
+        return (self.agg["pybullet"].get(key) or {}).get("mean")
 
-    def out(check):
-        return by.get(check, {}).get("outcome")
+    def out(self, check):
+        return self.by.get(check, {}).get("outcome")
 
-    causes: list[str] = []
+
+def _contact_text(f: _Facts) -> str | None:
+    if not (f.out("contacts_per_robot_minute") == FAIL or f.out("impact_speed_p95") == FAIL):
+        return None
+    imp = f.by.get("impact_speed_p95", {}).get("statistic")
+    return (f"robots touched each other {fmt_num(f.pmean('nav_contacts_per_robot_minute'))} times per robot-minute "
+            "while navigating" + (f", at up to {fmt_num(imp)} m/s (95th percentile)" if imp is not None else "")
+            + ": the twin's point agents pass through one another, robots cannot")
+
+
+def _model_causes(f: _Facts) -> tuple[list[str], str | None]:
+    """The calibration and turn causes, and the contact text when it was not folded into the turn."""
+    report, causes = f.report, []
     cal = report.get("calibration")
     if cal and cal.get("verdict") == FAIL:
         failing = [ln.split(" ", 1)[1] for ln in cal.get("lines", []) if ln.startswith(FAIL)]
-        causes.append(f"the {name} alone failed its calibration ({'; '.join(failing) or 'see below'}): it does not "
+        causes.append(f"the {f.name} alone failed its calibration ({'; '.join(failing) or 'see below'}): it does not "
                       "drive as its file says, so the swarm figures below rest on a robot model that is off")
-    turn = pmean("nav_turn_achieved_over_planned")
-    contacts_fail = out("contacts_per_robot_minute") == FAIL or out("impact_speed_p95") == FAIL
-    turn_fail = out("turn_achieved_over_planned") == FAIL and turn is not None
-    contact_text = None
-    if contacts_fail:
-        c = pmean("nav_contacts_per_robot_minute")
-        imp = by.get("impact_speed_p95", {}).get("statistic")
-        contact_text = (f"robots touched each other {fmt_num(c)} times per robot-minute while navigating"
-                        + (f", at up to {fmt_num(imp)} m/s (95th percentile)" if imp is not None else "")
-                        + ": the twin's point agents pass through one another, robots cannot")
+    turn = f.pmean("nav_turn_achieved_over_planned")
+    turn_fail = f.out("turn_achieved_over_planned") == FAIL and turn is not None
+    contact_text = _contact_text(f)
     # a turn larger than planned cannot come from pushing: the robot model is off; a smaller one
     # with failing contacts is most likely the pushing
     if turn_fail and turn < 1 and contact_text:
@@ -103,12 +100,19 @@ def explain(report: dict) -> str:
                       f"model (track {report['robot']['track'] * 1000:.1f} mm, wheel radius "
                       f"{report['robot']['wheel_radius'] * 1000:.1f} mm) does not match how the body moves; check the "
                       "track and wheel radius (pssim robots calibrate)")
-    sat = pmean("nav_saturated_fraction")
-    ratio_v = by.get("nav_mean_speed_m_s", {}).get("statistic")
-    arr_v = by.get("first_arrival_s", {})
-    slow = out("nav_mean_speed_m_s") in (FAIL, INCONCLUSIVE) and ratio_v is not None and ratio_v < 1
-    if sat is not None and out("saturated_fraction") == FAIL:
-        s = (f"{sat:.0%} of commands exceeded the {name}'s wheel limit (it turns at most "
+    return causes, contact_text
+
+
+def _causes(f: _Facts) -> list[str]:
+    """The causes, in the order in which one leads to the next (:func:`explain`)."""
+    report = f.report
+    causes, contact_text = _model_causes(f)
+    sat = f.pmean("nav_saturated_fraction")
+    ratio_v = f.by.get("nav_mean_speed_m_s", {}).get("statistic")
+    arr_v = f.by.get("first_arrival_s", {})
+    slow = f.out("nav_mean_speed_m_s") in (FAIL, INCONCLUSIVE) and ratio_v is not None and ratio_v < 1
+    if sat is not None and f.out("saturated_fraction") == FAIL:
+        s = (f"{sat:.0%} of commands exceeded the {f.name}'s wheel limit (it turns at most "
              f"{report['max_turn_per_period_deg']:.3g} deg per period at {report['scenario']['v']:g} m/s; the policy "
              f"asks up to {_turn(report['largest_commanded_turn_deg'])} deg)")
         if slow:
@@ -121,18 +125,20 @@ def explain(report: dict) -> str:
     if contact_text:
         causes.append(contact_text)
     if slow:
+        contacts_fail = f.out("contacts_per_robot_minute") == FAIL or f.out("impact_speed_p95") == FAIL
         causes.append(f"the robots drove at {ratio_v:.0%} of the twin's speed"
                       + (" (pushing in contacts)" if contacts_fail else " (motor effort, slip or crowding)"))
-    if out("stuck_time_share") == FAIL:
-        causes.append(f"robots spent {fmt_pct(pmean('nav_stuck_time_share'))} of the navigation stuck")
-    if out("tipped_robots") == FAIL:
-        causes.append(f"{by['tipped_robots'].get('pybullet')} robots tipped over")
-    if causes:
-        parts.append("Dominant cause: " + causes[0] + ".")
-        if len(causes) > 1:
-            parts.append("Also: " + "; ".join(causes[1:]) + ".")
-    nobody = all(by.get(c, {}).get("reason") == "nobody arrived in either world" for c in ARRIVAL_KEYS)
-    if nobody:
+    if f.out("stuck_time_share") == FAIL:
+        causes.append(f"robots spent {fmt_pct(f.pmean('nav_stuck_time_share'))} of the navigation stuck")
+    if f.out("tipped_robots") == FAIL:
+        causes.append(f"{f.by['tipped_robots'].get('pybullet')} robots tipped over")
+    return causes
+
+
+def _decidability(f: _Facts, n_seeds: int) -> list[str]:
+    """Why figures could not be decided: nobody arrived, too few seeds."""
+    report, parts = f.report, []
+    if all(f.by.get(c, {}).get("reason") == "nobody arrived in either world" for c in ARRIVAL_KEYS):
         sc = report["scenario"]
         need = report.get("scenario_notes", {}).get("twin_needs_steps")
         parts.append(f"Nobody arrived in either world within {report['steps']} steps ({report['steps'] * sc['dt']:g} s), "
@@ -141,25 +147,53 @@ def explain(report: dict) -> str:
     if n_seeds < MIN_SEEDS:
         parts.append(f"With {n_seeds} seed{'s' if n_seeds != 1 else ''} there is no 95% interval (at least "
                      f"{MIN_SEEDS} are needed), so most checks are INCONCLUSIVE; run more seeds.")
+    return parts
+
+
+def _swarm(f: _Facts, n_seeds: int, causes: list[str]) -> list[str]:
+    """The swarm figures that held, differed and stayed open; the all-clear; the scenario notes."""
+    report, parts = f.report, []
     swarm = [c for c, *_ in PAIRED if c != "nav_mean_speed_m_s"]
-    held = [by[c]["label"] for c in swarm if out(c) == PASS]
-    failed = [by[c]["label"] for c in swarm if out(c) == FAIL]
-    open_ = [by[c]["label"] for c in swarm if out(c) == INCONCLUSIVE]
+    held = [f.by[c]["label"] for c in swarm if f.out(c) == PASS]
+    failed = [f.by[c]["label"] for c in swarm if f.out(c) == FAIL]
+    open_ = [f.by[c]["label"] for c in swarm if f.out(c) == INCONCLUSIVE]
     if held:
         parts.append("The swarm figures that held (the interval inside the tolerance): " + ", ".join(held) + ".")
     if failed:
         parts.append("Differing beyond the tolerance: " + ", ".join(failed) + ".")
     if open_ and n_seeds >= MIN_SEEDS:
         parts.append("Undecided (the interval straddles the tolerance, or not measurable): " + ", ".join(open_) + ".")
-    if not causes and outcome == PASS:
-        parts.append(f"The {name} executes the policy as the twin does: commands beyond the wheel limit "
-                     f"{fmt_pct(sat)}, speed {fmt_pct(ratio_v)} of the twin's, contacts "
-                     f"{fmt_num(pmean('nav_contacts_per_robot_minute'))} per robot-minute while navigating.")
-    if report.get("scenario_notes", {}).get("short_run"):
-        parts.append("Run length: " + report["scenario_notes"]["short_run"] + ".")
-    if report.get("scenario_notes", {}).get("effective_track"):
-        parts.append("Drive: " + report["scenario_notes"]["effective_track"] + ".")
-    return " ".join(parts)
+    if not causes and report["outcome"] == PASS:
+        parts.append(f"The {f.name} executes the policy as the twin does: commands beyond the wheel limit "
+                     f"{fmt_pct(f.pmean('nav_saturated_fraction'))}, speed "
+                     f"{fmt_pct(f.by.get('nav_mean_speed_m_s', {}).get('statistic'))} of the twin's, contacts "
+                     f"{fmt_num(f.pmean('nav_contacts_per_robot_minute'))} per robot-minute while navigating.")
+    notes = report.get("scenario_notes", {})
+    if notes.get("short_run"):
+        parts.append("Run length: " + notes["short_run"] + ".")
+    if notes.get("effective_track"):
+        parts.append("Drive: " + notes["effective_track"] + ".")
+    return parts
+
+
+def explain(report: dict) -> str:
+    """The opening paragraph of validation.md: what held, what did not, and the likely cause.
+
+    Causes are named in the order in which one leads to the next: a robot model that does not
+    turn as planned (track, wheel radius), commands beyond the wheel limit, the speed lost to
+    them, contacts and stuck robots, and only then the swarm figures they move.
+    """
+    f = _Facts(report)
+    counts = {o: sum(v["outcome"] == o for v in report["verdicts"]) for o in (PASS, FAIL, INCONCLUSIVE)}
+    n_seeds = len(report["seeds"])
+    parts = [f"Verdict: {report['outcome']} ({counts[PASS]} checks passed, {counts[FAIL]} failed, "
+             f"{counts[INCONCLUSIVE]} inconclusive, {n_seeds} seeds)."]
+    causes = _causes(f)
+    if causes:
+        parts.append("Dominant cause: " + causes[0] + ".")
+        if len(causes) > 1:
+            parts.append("Also: " + "; ".join(causes[1:]) + ".")
+    return " ".join(parts + _decidability(f, n_seeds) + _swarm(f, n_seeds, causes))
 
 
 # -- files -------------------------------------------------------------------------------------------
