@@ -7,6 +7,12 @@ the first of three seed sequences, one uniform per agent and step from the secon
 sensory noise (only when sigma > 0) from the third; numpy draws them a chunk of steps at a
 time, which gives the same numbers as drawing them step by step. Then
 :func:`pssim.fast.episode.episode_loop` runs the chunk.
+
+With ``agent.precision == "float32"`` the loop runs on float32 state (docs/speed.md): H is
+rounded to float32 for the episode and written back (exactly) into the caller's float64 H;
+positions, headings and the float parameters are rounded once; the uniforms are drawn as
+float32 (numpy's 24-bit ``random(dtype=float32)``, other numbers than the float64 stream's) and
+the sensory noise drawn as float64 and rounded. The result record's arrays are float64.
 """
 
 from __future__ import annotations
@@ -75,6 +81,18 @@ def _use_grid(knn_method: str, n: int) -> bool:
     raise ValueError(f"unknown kNN method {knn_method!r}")
 
 
+#: the agent config's precisions and their dtypes
+PRECISIONS = {"float64": np.float64, "float32": np.float32}
+
+
+def precision_dtype(agent) -> type:
+    """np.float64 or np.float32: the dtype of the agent config's ``precision`` (float64 without one)."""
+    p = getattr(agent, "precision", "float64")
+    if p not in PRECISIONS:
+        raise ValueError(f"agent.precision must be 'float64' or 'float32', got {p!r}")
+    return PRECISIONS[p]
+
+
 def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None = None, learn: bool = True,
                      knn_method: str = "auto", trace: bool = False, glow: str = "auto", init_state=None,
                      random_numbers: tuple[np.ndarray, np.ndarray | None] | None = None,
@@ -99,6 +117,9 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
     if not (H.dtype == np.float64 and H.flags.c_contiguous):
         raise ValueError("H must be a C-contiguous float64 array (it is updated in place)")
     steps = scenario.steps if steps is None else int(steps)
+    f = precision_dtype(agent)
+    f32 = f is np.float32
+    Hw = H.astype(np.float32) if f32 else H  # the loop's H: float64 in place, or a float32 copy
     init_ss, act_ss, noise_ss = split_seeds(seed)
     if init_state is None:
         pos, head = initial_state(scenario, np.random.default_rng(init_ss))
@@ -108,9 +129,9 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
     use_noise = sigma > 0 if random_numbers is None else random_numbers[1] is not None
     lazy = learn and _glow_mode(glow, agent.eta)
     turns = action_turns_rad(m, agent.dtheta_deg)
-    cos_a, sin_a = np.cos(turns), np.sin(turns)
-    px, py = np.ascontiguousarray(pos[:, 0]), np.ascontiguousarray(pos[:, 1])
-    hx, hy = np.ascontiguousarray(head[:, 0]), np.ascontiguousarray(head[:, 1])
+    cos_a, sin_a = np.cos(turns).astype(f), np.sin(turns).astype(f)
+    px, py = np.ascontiguousarray(pos[:, 0], dtype=f), np.ascontiguousarray(pos[:, 1], dtype=f)
+    hx, hy = np.ascontiguousarray(head[:, 0], dtype=f), np.ascontiguousarray(head[:, 1], dtype=f)
     rules = training_rules(agent) if learn else np.zeros(4, dtype=np.int64)
     if rules[0] == 2 and perception is not None and not getattr(perception, "exact", False):
         raise ValueError("after_arrival = 'remove' needs the exact percept (no perception model)")
@@ -120,11 +141,11 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
     arrived = np.zeros(n, dtype=np.int64)
     status = np.zeros(2, dtype=np.int64)
     rows = 1 if rules[3] == 1 else n
-    G = np.zeros((rows, (9 * m + 7) // 8 * 8)) if learn else np.zeros((1, 1))
+    G = np.zeros((rows, (9 * m + 7) // 8 * 8), dtype=f) if learn else np.zeros((1, 1), dtype=f)
     nbrs = np.zeros((n, k), dtype=np.int64)
     have_nbrs = np.zeros(1, dtype=np.int64)
-    kws = knn_workspace(n, k)
-    scale, acc, dprev = np.ones(2), np.zeros(1), np.empty(n)
+    kws = knn_workspace(n, k, f)
+    scale, acc, dprev = np.ones(2, dtype=f), np.zeros(1), np.empty(n, dtype=f)
     scount, acount = np.zeros(9, dtype=np.int64), np.zeros(m, dtype=np.int64)
     tx, ty = scenario.target
     vx, vy = scenario.target_velocity
@@ -135,22 +156,23 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
     kp = KernelPerception(perception, as_seed_sequence(init_ss), n, k)
     if trace:
         tp, th, tsa = np.empty((steps, n, 2)), np.empty((steps, n, 2)), np.empty((steps, n, 2), dtype=np.int64)
-    no_noise, no_trace, no_trace_i = np.zeros((chunk, 1, 2)), np.zeros((1, 1, 2)), np.zeros((1, 1, 2), dtype=np.int64)
+    no_noise, no_trace = np.zeros((chunk, 1, 2), dtype=f), np.zeros((1, 1, 2))
+    no_trace_i = np.zeros((1, 1, 2), dtype=np.int64)
     t = 0
     while t < steps:
         c = min(chunk, steps - t)
         if random_numbers is None:
-            nz = noise_rng.normal(0.0, sigma, size=(c, n, 2)) if use_noise else no_noise
-            U = act_rng.random((c, n))
+            nz = noise_rng.normal(0.0, sigma, size=(c, n, 2)).astype(f, copy=False) if use_noise else no_noise
+            U = act_rng.random((c, n), dtype=f)
         else:
-            U = np.ascontiguousarray(random_numbers[0][t:t + c], dtype=np.float64)
-            nz = np.ascontiguousarray(random_numbers[1][t:t + c], dtype=np.float64) if use_noise else no_noise
-        episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, nz, use_noise, cos_a, sin_a,
-                     float(tx), float(ty), float(vx), float(vy), float(scenario.dt), float(scenario.v * scenario.dt),
-                     t, c, math.cos(agent.theta_th_rad), float(agent.theta_th_rad), learn,
-                     1.0 - agent.eta, lazy, float(agent.gamma) if agent.gamma_per == "step" else 0.0,
-                     float(agent.h_min), float(n) if agent.reward_aggregation == "mean" else 1.0,
-                     float(agent.w_d), float(agent.w_o), agent.distance_reward == "sign",
+            U = np.ascontiguousarray(random_numbers[0][t:t + c], dtype=f)
+            nz = np.ascontiguousarray(random_numbers[1][t:t + c], dtype=f) if use_noise else no_noise
+        episode_loop(Hw, px, py, hx, hy, G, nbrs, have_nbrs, U, nz, use_noise, cos_a, sin_a,
+                     float(tx), float(ty), float(vx), float(vy), float(scenario.dt), f(scenario.v * scenario.dt),
+                     t, c, f(math.cos(agent.theta_th_rad)), f(agent.theta_th_rad), learn,
+                     f(1.0 - agent.eta), lazy, f(agent.gamma) if agent.gamma_per == "step" else f(0.0),
+                     f(agent.h_min), f(n) if agent.reward_aggregation == "mean" else f(1.0),
+                     f(agent.w_d), f(agent.w_o), agent.distance_reward == "sign",
                      agent.cosine_heading == "before", _use_grid(knn_method, n), scale, acc, dprev, scount, acount,
                      arrived, rules, rstate, status, trace,
                      tp[t:t + c] if trace else no_trace, th[t:t + c] if trace else no_trace,
@@ -158,9 +180,12 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
         t += int(status[0])
         if status[1]:
             break
+    if f32 and learn:
+        H[...] = Hw
     if learn and agent.gamma_per == "episode":
         H[...] = episode_damping(H, agent.gamma, agent.h_min)
-    pos, head = np.column_stack([px, py]), np.column_stack([hx, hy])
+    pos = np.column_stack([px, py]).astype(np.float64, copy=False)
+    head = np.column_stack([hx, hy]).astype(np.float64, copy=False)
     keep = arrived == 0 if rules[0] == 2 else np.ones(n, dtype=bool)  # removed agents have left
     dist = np.hypot(*(target_at(scenario, t)[None, :] - pos[keep]).T)
     if trace:

@@ -38,7 +38,8 @@ _AGENT_OPTIONS = (("--k", "k", "agent", "k"), ("--m", "m", "agent", "m"), ("--dt
                   ("--reward-aggregation", "reward_aggregation", "agent", "reward_aggregation"),
                   ("--gamma-per", "gamma_per", "agent", "gamma_per"),
                   ("--distance-reward", "distance_reward", "agent", "distance_reward"),
-                  ("--cosine-heading", "cosine_heading", "agent", "cosine_heading"))
+                  ("--cosine-heading", "cosine_heading", "agent", "cosine_heading"),
+                  ("--precision", "precision", "agent", "precision"))
 _SCENARIO_OPTIONS = (("--sigma", "sigma", "agent", "sigma_deg"), ("--n", "n", "scenario", "N"),
                      ("--steps", "steps", "scenario", "steps"), ("--r0", "r0", "scenario", "R0"),
                      ("--target", "target", "scenario", "target"),
@@ -76,6 +77,8 @@ def add_agent_options(p) -> None:
                    help="distance term: (d_prev - d_now) / (v dt) or its sign")
     g.add_argument("--cosine-heading", choices=["after", "before"],
                    help="orientation term: heading after this step's move, or the one perceived with")
+    g.add_argument("--precision", choices=["float64", "float32"],
+                   help="fast-path arithmetic: float64 (equal to the model) or float32 (docs/speed.md)")
 
 
 def add_scenario_options(p) -> None:

@@ -13,6 +13,8 @@ AFTER_ARRIVAL = ("learn", "stop", "remove")
 EPISODE_END = ("steps", "first_arrival", "last_arrival")
 REWARD_BASELINE = ("none", "running_mean", "cone")
 GLOW = ("agent", "shared")
+#: the fast path's arithmetic (AgentConfig.precision; the first is the default)
+PRECISION = ("float64", "float32")
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,10 @@ class AgentConfig(Section):
         glow: "agent" (each agent its own glow matrix, the default) or "shared" (one
             G-matrix damped once per step and marked by every learning agent, H updated
             with the sum of their rewards).
+
+    precision: the fast path's arithmetic (training and frozen fast episodes): "float64"
+        (the default, equal to :mod:`pssim.model` on fixed random numbers) or "float32"
+        (statistically equal, faster; docs/speed.md). The reference model is float64 always.
     """
 
     k: int = 7
@@ -81,6 +87,7 @@ class AgentConfig(Section):
     reward_baseline: str = "none"
     baseline_rate: float = 0.01
     glow: str = "agent"
+    precision: str = "float64"
 
     def __post_init__(self) -> None:
         check(isinstance(self.k, int) and self.k >= 1, f"agent.k must be an integer >= 1, got {self.k!r}")
@@ -106,6 +113,7 @@ class AgentConfig(Section):
                               ("reward_baseline", REWARD_BASELINE), ("glow", GLOW)):
             val = getattr(self, name)
             check(val in allowed, f"agent.{name} must be one of {', '.join(repr(a) for a in allowed)}, got {val!r}")
+        check(self.precision in PRECISION, f"agent.precision must be 'float64' or 'float32', got {self.precision!r}")
         check(isinstance(self.baseline_rate, (int, float)) and not isinstance(self.baseline_rate, bool)
                and 0.0 < self.baseline_rate <= 1.0, f"agent.baseline_rate must be in (0, 1], got {self.baseline_rate!r}")
 

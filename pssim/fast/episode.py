@@ -8,6 +8,14 @@ drawing the random numbers and the result record are the caller's (:mod:`pssim.e
 Per step: neighbour sets, percept states, then per agent: action, turn and move, reward and
 glow; then the H update (learning only). Headings are rotated by per-action cos/sin
 computed once with numpy from :func:`pssim.model.action_turns_rad`.
+
+Precision: the loop compiles once per dtype of the state. With float32 H, positions, headings,
+glow, rewards and the float scalars (step, cos_th, theta_th, q, gamma, h_min, div_n, w_d, w_o,
+scale; the caller's :func:`pssim.episode.run_fast_episode` casts them) every per-agent and H
+operation is float32 (constants by :func:`pssim.fast.step.fl`). Deliberately float64 in either:
+the target's position (tx + vx dt t, cast to the state's type once per step), the reward sum
+``acc`` (reported, not learned from), the running-mean baseline's scalars ``rstate`` and the
+arrival test's radius.
 """
 
 from __future__ import annotations
@@ -19,8 +27,8 @@ from numba import njit
 
 from .knn import knn_brute_all, knn_grid_all
 from .sense import draw_step, ring_states, sense_ring
-from .step import RENORM_EXP, glow_mark, h_update, percept_all, pick_action, renormalise_glow, reward, turn_move
-from .step import row_cumsums
+from .step import fl, glow_mark, h_update, percept_all, pick_action, renorm_limit, renormalise_glow, reward
+from .step import row_cumsums, turn_move
 
 #: where a removed agent is parked (after_arrival "remove"): far beyond any scenario's extent
 PARK = 1e12
@@ -79,11 +87,14 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
     nsm = ns * m
     want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
-    upd = np.empty(G.shape[1])
-    R = np.empty(n)
+    upd = np.empty(G.shape[1], G.dtype)
+    R = np.empty(n, px.dtype)
     states = np.empty(n, dtype=np.int64)
     acts = np.empty(n, dtype=np.int64)
-    cum = np.empty(nsm)
+    cum = np.empty(nsm, H.dtype)
+    zero = fl(0.0, px)
+    one = fl(1.0, scale)
+    renorm = renorm_limit(G)
     Hf = H.reshape(nsm)
     row_cumsums(Hf, cum, ns, m)
     c = scale[0]
@@ -91,8 +102,8 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
     racc = acc[0]
     if t0 == 0:
         for i in range(n):
-            ax = tx - px[i]
-            ay = ty - py[i]
+            ax = fl(tx, px) - px[i]
+            ay = fl(ty, px) - py[i]
             dprev[i] = math.sqrt(ax * ax + ay * ay)
     after = rules[0] if learn else 0
     end = rules[1] if learn else 0
@@ -105,10 +116,10 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
     status[1] = 0
     for ls in range(nsteps):
         t = t0 + ls
-        tx0 = tx + vx * dt * t
-        ty0 = ty + vy * dt * t
-        tx1 = tx + vx * dt * (t + 1)
-        ty1 = ty + vy * dt * (t + 1)
+        tx0 = fl(tx + vx * dt * t, px)
+        ty0 = fl(ty + vy * dt * t, px)
+        tx1 = fl(tx + vx * dt * (t + 1), px)
+        ty1 = fl(ty + vy * dt * (t + 1), px)
         # neighbour sets (a direct call per method: a dispatching helper in between, inlined or
         # not, measured 3-10% slower at N = 20)
         if use_grid:
@@ -133,7 +144,7 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
                 G[0, e] = q * G[0, e]
         for i in range(n):
             if after == 2 and arrived[i] != 0:  # removed: out of the world
-                R[i] = 0.0
+                R[i] = zero
                 acts[i] = 0
                 continue
             s = states[i]
@@ -156,13 +167,13 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
                 else:
                     r = reward(dprev[i], d_now, nhx * wx + nhy * wy, d_now, w_d, w_o, step, sign_dist)
                 if base_mode == 2 and not (nhx * wx + nhy * wy >= cos_th * d_now or d_now == 0.0):
-                    r = 0.0  # the target is outside the aligned cone after the move
+                    r = zero  # the target is outside the aligned cone after the move
                 racc += r
                 learner = after == 0 or arrived[i] == 0
-                R[i] = r if learner else 0.0
+                R[i] = r if learner else zero
                 if shared:
                     if learner:
-                        G[0, s * m + a] += c if lazy else 1.0
+                        G[0, s * m + a] += c if lazy else one
                 else:
                     glow_mark(G, i, s * m + a, q, c, lazy)
             dprev[i] = d_now
@@ -185,17 +196,17 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
                         R[i] = R[i] - b
                 rstate[2] = b + rate * (mean - b)
         if shared:
-            tot = 0.0
+            tot = zero
             for i in range(n):
                 tot += R[i]
             R[0] = tot
-            h_update(Hf, G, R[:1], upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else 1.0)
+            h_update(Hf, G, R[:1], upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else one)
         elif learn:
-            h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else 1.0)
-            if lazy and c > 2.0 ** RENORM_EXP:
-                renormalise_glow(G, ic)
-                c = 1.0
-                ic = 1.0
+            h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else one)
+        if learn and lazy and c > renorm:  # the shared glow too (before: its scale overflowed after ~1024 steps)
+            renormalise_glow(G, ic)
+            c = one
+            ic = one
         if do_trace:
             for i in range(n):
                 trace_sa[ls, i, 0] = states[i]

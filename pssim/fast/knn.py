@@ -14,6 +14,11 @@ it the set is unchanged; otherwise the candidates are ranked (brute force) or se
 insertion (grid). On AVX2 the brute force runs 4 agents per register (``_cknn.c``'s "avx2"
 path: the bound checked per group of 4, a branch-free insertion across agents where sets
 changed; docs/speed.md).
+
+float32 positions (the agent config's ``precision``): both methods copy them into float64
+scratch (exactly) and run the float64 kernels above, so the sets are the model's sets of the
+float32 positions and there is one implementation of each method. A float32 kNN in numba was
+measured and not kept (docs/speed.md).
 """
 
 from __future__ import annotations
@@ -21,7 +26,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from .cknn import knn_brute_c, knn_ws_c, ws_size
 
@@ -39,6 +45,34 @@ GRID_THRESHOLD = 400
 
 @njit(cache=True, inline="always")
 def knn_brute_all(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
+    """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place (see
+    :func:`knn_brute_f64`). float32 positions are first copied into the last 2N doubles of
+    ``ws`` (:func:`knn_workspace` with ``np.float32`` makes room for them); the choice is made
+    when numba compiles the caller. nd2 is float64 either way."""
+    _brute_by_dtype(px, py, k, nbrs, have_prev, ws, nd2, want_d2)
+
+
+def _brute_by_dtype(px, py, k, nbrs, have_prev, ws, nd2, want_d2):  # pragma: no cover - compiled only
+    raise NotImplementedError("compiled code only (knn_brute_all)")
+
+
+@overload(_brute_by_dtype, inline="always")
+def _brute_by_dtype_impl(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
+    if px.dtype == types.float32:
+        def impl(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
+            n = px.shape[0]
+            base = ws.shape[0] - 2 * n
+            for i in range(n):
+                ws[base + i] = px[i]
+                ws[base + n + i] = py[i]
+            knn_brute_f64(ws[base:base + n], ws[base + n:], k, nbrs, have_prev, ws, nd2, want_d2)
+        return impl
+    return lambda px, py, k, nbrs, have_prev, ws, nd2, want_d2: knn_brute_f64(px, py, k, nbrs, have_prev, ws, nd2,
+                                                                               want_d2)
+
+
+@njit(cache=True, inline="always")
+def knn_brute_f64(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
     """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place. With
     ``want_d2`` also each neighbour's squared distance into nd2 (N, k) (the range test of a
     range-and-bearing percept, :mod:`pssim.fast.sense`; the kNN computes them anyway).
@@ -143,8 +177,38 @@ def _build_grid(px, py, per_cell, cell_of, items, start_buf, xs, ys):
     return xmin, ymin, inv, cs, nx, ny, start
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def knn_grid_all(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2):
+    """Grid kNN of every agent (see :func:`knn_grid_f64`). float32 positions are first copied
+    into the last 2N doubles of ``bd`` (:func:`knn_workspace` with ``np.float32``)."""
+    _grid_by_dtype(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2)
+
+
+def _grid_by_dtype(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
+                   want_d2):  # pragma: no cover - compiled only
+    raise NotImplementedError("compiled code only (knn_grid_all)")
+
+
+@overload(_grid_by_dtype, inline="always")
+def _grid_by_dtype_impl(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2):
+    if px.dtype == types.float32:
+        def impl(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2):
+            n = px.shape[0]
+            base = bd.shape[0] - 2 * n
+            for i in range(n):
+                bd[base + i] = px[i]
+                bd[base + n + i] = py[i]
+            knn_grid_f64(bd[base:base + n], bd[base + n:], k, nbrs, have_prev, bd, bi, cell_of, items, start_buf,
+                         xs, ys, nd2, want_d2)
+        return impl
+
+    def impl64(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2):
+        knn_grid_f64(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2)
+    return impl64
+
+
+@njit(cache=True)
+def knn_grid_f64(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, xs, ys, nd2, want_d2):
     """Grid kNN of every agent (the same sets as :func:`knn_brute_all`); nbrs in place, and with
     ``want_d2`` the squared distances into nd2 (N, k), computed as the brute force computes them.
 
@@ -269,7 +333,7 @@ def knn(positions: np.ndarray, k: int, method: str = "auto", d2: bool = False):
     ``d2`` the pair (indices, (N, k) squared distances ``dx*dx + dy*dy``).
 
     Args:
-        positions: (N, 2) float64.
+        positions: (N, 2) float64 (float32 positions are the same numbers in float64).
         k: neighbours, 1 <= k < N.
         method: "brute", "grid" or "auto" (grid above ``GRID_THRESHOLD`` agents).
     """
@@ -293,9 +357,12 @@ def knn(positions: np.ndarray, k: int, method: str = "auto", d2: bool = False):
 
 
 
-def knn_workspace(n: int, k: int) -> tuple[np.ndarray, ...]:
+def knn_workspace(n: int, k: int, dtype=np.float64) -> tuple[np.ndarray, ...]:
     """Scratch arrays at N agents and k neighbours, allocated once per episode: (row, bd, bi,
     cell_of, items, start_buf, xs, ys); row is :func:`knn_brute_all`'s workspace (the compiled
-    kernel's), the rest :func:`knn_grid_all`'s."""
-    return (np.empty(ws_size(n, k)), np.empty(k), np.empty(k, dtype=np.int64), np.empty(n, dtype=np.int64),
-            np.empty(n, dtype=np.int64), np.empty(4 * n + 17, dtype=np.int64), np.empty(n), np.empty(n))
+    kernel's), the rest :func:`knn_grid_all`'s. For float32 positions (``dtype``) row and bd
+    have 2N more doubles at their ends: the positions' float64 copies. All float64."""
+    extra = 2 * n if np.dtype(dtype) == np.dtype(np.float32) else 0
+    return (np.empty(ws_size(n, k) + extra), np.empty(k + extra), np.empty(k, dtype=np.int64),
+            np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(4 * n + 17, dtype=np.int64),
+            np.empty(n), np.empty(n))

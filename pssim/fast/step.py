@@ -12,7 +12,10 @@ Each is the compiled form of one equation of :mod:`pssim.model` (docs/model.md):
 Scalar helpers are ``inline="always"`` (a non-inlined call passing arrays costs atomic
 reference counting, more than the work in a per-agent loop); per-step helpers take arrays
 and are plain calls once per step (inlining :func:`h_update` measured about 10% slower at
-N = 20). Everything is float64 without ``fastmath``.
+N = 20). Everything is float64 without ``fastmath``, or float32 when the state is (the
+agent config's ``precision``, docs/speed.md): numba compiles each kernel once per dtype, and
+every float constant is written :func:`fl` (the state's float type), so a float32 kernel has
+no float64 arithmetic in it; the float64 kernels are unchanged.
 
 Lazily scaled glow (used when 1 - eta is a power of two, as at the paper's eta = 0.5): each
 agent's glow is stored as G_i * c with c = (1-eta)^-t, so the per-step damping of all N*9*m
@@ -28,7 +31,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 TWO_PI = 2 * np.pi
 PI = np.pi
@@ -36,21 +40,72 @@ PI = np.pi
 RENORM_EXP = 512
 #: at a renormalisation, lazily scaled glow below 2**FLUSH_EXP becomes 0
 FLUSH_EXP = -960
+#: the same two for float32 glow (largest finite 2**128, smallest normal 2**-126): an entry
+#: below 2**-100 adds under 2**-97 to an H entry of at least h_min, far below its half-ulp
+RENORM_EXP32 = 32
+FLUSH_EXP32 = -90
+
+
+def _float_of(like):
+    """The numba float type of ``like`` (an array's dtype or a scalar's type); float64 otherwise."""
+    t = like.dtype if isinstance(like, types.Array) else like
+    return types.float32 if t == types.float32 else types.float64
+
+
+def fl(x, like):
+    """``x`` as the float type of ``like`` (an array or a scalar): float32 with float32 data,
+    else float64. In compiled code a typing-time choice (no run-time cost); every float constant
+    of the kernels that take float32 state is written this way (a bare ``0.0`` is float64 and
+    would promote the arithmetic it meets)."""
+    return np.float32(x) if np.asarray(like).dtype == np.float32 else np.float64(x)
+
+
+@overload(fl, inline="always")
+def _fl(x, like):
+    if _float_of(like) == types.float32:
+        return lambda x, like: np.float32(x)
+    return lambda x, like: np.float64(x)
+
+
+def renorm_limit(G):
+    """The lazy glow's renormalisation threshold 2**RENORM_EXP (2**RENORM_EXP32 for float32 G)."""
+    return 2.0 ** (RENORM_EXP32 if np.asarray(G).dtype == np.float32 else RENORM_EXP)
+
+
+@overload(renorm_limit, inline="always")
+def _renorm_limit(G):
+    if _float_of(G) == types.float32:
+        return lambda G: np.float32(2.0 ** RENORM_EXP32)
+    return lambda G: 2.0 ** RENORM_EXP
+
+
+def flush_limit(G):
+    """Renormalised glow below this becomes 0: 2**FLUSH_EXP (2**FLUSH_EXP32 for float32 G)."""
+    return 2.0 ** (FLUSH_EXP32 if np.asarray(G).dtype == np.float32 else FLUSH_EXP)
+
+
+@overload(flush_limit, inline="always")
+def _flush_limit(G):
+    if _float_of(G) == types.float32:
+        return lambda G: np.float32(2.0 ** FLUSH_EXP32)
+    return lambda G: 2.0 ** FLUSH_EXP
 
 
 @njit(cache=True, inline="always")
 def wrap_angle(theta):
     """Into (-pi, pi], as :func:`pssim.model.wrap_angle` (np.mod(theta + pi, 2 pi) - pi, -pi -> pi)."""
-    x = theta + PI
-    mod = np.fmod(x, TWO_PI)
+    pi = fl(PI, theta)
+    two_pi = fl(TWO_PI, theta)
+    x = theta + pi
+    mod = np.fmod(x, two_pi)
     if mod != 0.0:
         if mod < 0.0:
-            mod += TWO_PI
+            mod += two_pi
     else:
-        mod = 0.0
-    out = mod - PI
-    if out == -PI:
-        out = PI
+        mod = fl(0.0, theta)
+    out = mod - pi
+    if out == -pi:
+        out = pi
     return out
 
 
@@ -93,8 +148,8 @@ def percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise
     n = px.shape[0]
     k = nbrs.shape[1]
     for i in range(n):
-        ux = 0.0
-        uy = 0.0
+        ux = fl(0.0, hx)
+        uy = fl(0.0, hx)
         for s in range(k):
             j = nbrs[i, s]
             ux += hx[j]
@@ -103,14 +158,15 @@ def percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise
             out[i] = percept_state(hx[i], hy[i], ux, uy, tx - px[i], ty - py[i], cos_th, theta_th,
                                    noise[i, 0], noise[i, 1], True)
         else:
-            out[i] = percept_state(hx[i], hy[i], ux, uy, tx - px[i], ty - py[i], cos_th, theta_th, 0.0, 0.0, False)
+            out[i] = percept_state(hx[i], hy[i], ux, uy, tx - px[i], ty - py[i], cos_th, theta_th, fl(0.0, hx),
+                                   fl(0.0, hx), False)
 
 
 @njit(cache=True)
 def row_cumsums(Hf, cum, ns, m):
     """cum[s*m + a] = h[s,0] + ... + h[s,a], added left to right (Hf, cum: flat (ns*m,))."""
     for s in range(ns):
-        run = 0.0
+        run = fl(0.0, Hf)
         for a in range(m):
             run += Hf[s * m + a]
             cum[s * m + a] = run
@@ -138,10 +194,10 @@ def turn_move(px, py, hx, hy, c, s, step):
 def reward(d_prev, d_now, dot, d_cos, w_d, w_o, step, sign_dist):
     """w_d D + w_o cos with cos = dot / d_cos (0 when d_cos = 0, on the target) and
     D = (d_prev - d_now) / step, or its sign with ``sign_dist`` (pssim.model.rewards)."""
-    o = dot / d_cos if d_cos != 0.0 else 0.0
+    o = dot / d_cos if d_cos != 0.0 else fl(0.0, dot)
     if sign_dist:
         dd = d_prev - d_now
-        return w_d * (1.0 if dd > 0.0 else (-1.0 if dd < 0.0 else 0.0)) + w_o * o
+        return w_d * (fl(1.0, dd) if dd > 0.0 else (fl(-1.0, dd) if dd < 0.0 else fl(0.0, dd))) + w_o * o
     return w_d * (d_prev - d_now) / step + w_o * o
 
 
@@ -157,7 +213,7 @@ def glow_mark(G, i, idx, q, c, lazy):
     else:
         for e in range(G.shape[1]):
             G[i, e] = q * G[i, e]
-        G[i, idx] += 1.0
+        G[i, idx] += fl(1.0, G)
 
 
 @njit(cache=True)
@@ -173,7 +229,7 @@ def h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
     n = G.shape[0]
     nsmp = G.shape[1]
     for e in range(nsmp):
-        upd[e] = 0.0
+        upd[e] = fl(0.0, upd)
     i = 0
     while i + 4 <= n:
         r0 = R[i]
@@ -194,11 +250,12 @@ def h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
     if div_n != 1.0:
         for e in range(ns * m):
             upd[e] = upd[e] / div_n
+    one = fl(1.0, Hf)
     for s in range(ns):
-        run = 0.0
+        run = fl(0.0, Hf)
         for a in range(m):
             e = s * m + a
-            h = (Hf[e] - gamma * (Hf[e] - 1.0)) + upd[e]
+            h = (Hf[e] - gamma * (Hf[e] - one)) + upd[e]
             h = h if h > h_min else h_min
             Hf[e] = h
             run += h
@@ -207,8 +264,10 @@ def h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
 
 @njit(cache=True)
 def renormalise_glow(G, inv_c):
-    """Lazily scaled glow back to scale 1; entries below 2**FLUSH_EXP become 0."""
+    """Lazily scaled glow back to scale 1; entries below 2**FLUSH_EXP (float32: 2**FLUSH_EXP32)
+    become 0."""
+    lim = flush_limit(G)
     for i in range(G.shape[0]):
         for e in range(G.shape[1]):
             g = G[i, e] * inv_c
-            G[i, e] = g if g >= 2.0 ** FLUSH_EXP else 0.0
+            G[i, e] = g if g >= lim else fl(0.0, G)
