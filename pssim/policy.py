@@ -46,8 +46,7 @@ from typing import Any
 import numpy as np
 
 from .errors import PssimError
-from .fileio import atomic_write_text  # noqa: F401  (re-exported)
-from .fileio import byte_limit, load_json_file
+from .fileio import atomic_write_text, byte_limit, load_json_file
 from .model.motion import action_turns_deg, action_turns_rad
 
 FORMAT = "pssim-policy"

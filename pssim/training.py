@@ -32,12 +32,13 @@ from typing import Any, Callable
 import numpy as np
 
 from . import __version__
-from .config import Config, ConfigError, dumps_toml
+from .config import Config, ConfigError, dumps_toml, read_toml_file
 from .errors import PssimError
-from .fileio import LOCK_NAME, is_pssim_output, prepare_output_dir, write_csv
+from .fileio import (LOCK_NAME, MAX_INPUT_BYTES, atomic_write_text, byte_limit, is_pssim_output, load_json_file,
+                     parse_json_text, prepare_output_dir, read_bounded_text, write_csv)
 from .folderlock import FolderLock
-from .metrics import average_certainty, average_entropy
-from .policy import Policy, atomic_write_text, utc_now
+from .model.metrics import average_certainty, average_entropy
+from .policy import Policy, utc_now
 from .runner import run_jobs
 
 log = logging.getLogger(__name__)
@@ -50,6 +51,11 @@ PROB_FILE = "probabilities.csv"
 
 #: what a training writes into its folder (``--force`` removes these and nothing else)
 OWNED = ("run_*", "manifest.json", "config.toml", "summary.json", "training.png", "probabilities.png")
+
+#: the largest log.csv / probabilities.csv a resume reads back (bytes; 5000 episodes of m = 15
+#: write about 6 MB of probabilities); the environment variable sets another
+MAX_LOG_BYTES = 256 * 1024 * 1024
+MAX_LOG_BYTES_ENV = "PSSIM_MAX_LOG_BYTES"
 
 #: training options that may grow on resume (more episodes, more runs); every other must match
 GROWABLE = ("episodes", "runs")
@@ -155,32 +161,65 @@ def _read_checkpoint(rdir: Path, m: int) -> tuple[int, np.ndarray | None]:
     path = rdir / "checkpoint.json"
     if not path.exists():
         return 0, None
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-        H = np.array(data["H"], dtype=np.float64)
-        done = data["episodes_done"]
-    except (ValueError, KeyError, TypeError, OverflowError) as exc:
-        raise TrainingDirError(f"{path}: unreadable checkpoint ({exc.__class__.__name__})") from None
+    what = f"{path}: unreadable checkpoint"
+    data = parse_json_text(read_bounded_text(path, limit=MAX_INPUT_BYTES, what="checkpoint", error=TrainingDirError),
+                           source=what, error=TrainingDirError)
+    if not isinstance(data, dict) or "H" not in data or "episodes_done" not in data:
+        raise TrainingDirError(f"{what} (expected an object with episodes_done and H)")
+    done, rows = data["episodes_done"], data["H"]
     if not isinstance(done, int) or isinstance(done, bool) or done < 0:
-        raise TrainingDirError(f"{path}: episodes_done must be a whole number >= 0, got {done!r}")
-    if H.shape != (9, m) or not np.all(np.isfinite(H)) or not np.all(H > 0):
-        raise TrainingDirError(f"{path}: checkpoint H has the wrong shape or invalid values")
+        raise TrainingDirError(f"{path}: episodes_done must be a whole number >= 0, got {_short(done)}")
+    if not (isinstance(rows, list) and len(rows) == 9
+            and all(isinstance(r, list) and len(r) == m
+                    and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in r) for r in rows)):
+        raise TrainingDirError(f"{path}: checkpoint H must be 9 rows of m = {m} numbers")
+    H = np.array(rows, dtype=np.float64)
+    if not np.all(np.isfinite(H)) or not np.all(H > 0):
+        raise TrainingDirError(f"{path}: checkpoint H has the wrong shape or invalid values (not all finite and > 0)")
     return done, H
 
 
-def _truncate_log(path: Path, rows: int) -> None:
+def _short(val: Any) -> str:
+    text = json.dumps(val)
+    return text if len(text) <= 40 else text[:40] + "..."
+
+
+def _csv_lines(path: Path, header: list[str]) -> list[str]:
+    """The lines of a log the training wrote, its header checked: one line on anything else."""
+    text = read_bounded_text(path, limit=byte_limit(MAX_LOG_BYTES_ENV, MAX_LOG_BYTES, TrainingDirError), what="log",
+                             error=TrainingDirError, limit_env=MAX_LOG_BYTES_ENV)
+    lines = text.splitlines(keepends=True)
+    if not lines or lines[0].rstrip("\r\n") != ",".join(header):
+        raise TrainingDirError(f"{path}: not the log this training writes (its header differs); restore it, "
+                               "or start a new --out")
+    return lines
+
+
+def _episode(line: str) -> int | None:
+    """The episode number a complete log line starts with, else None."""
+    head = line.split(",", 1)[0]
+    return int(head) if head.isdigit() and len(head) < 19 and line.endswith("\n") else None
+
+
+def _truncate_log(path: Path, rows: int, *, write: bool = True) -> None:
     """Keep the header and the first ``rows`` episode rows (rows after the last checkpoint go).
-    A log with fewer complete rows than the checkpoint's episodes lost rows: refused."""
+    A log with fewer complete rows than the checkpoint's episodes lost rows: refused; so are
+    rows out of order. ``write=False``: only the checks."""
     if not path.exists():
+        if rows:
+            raise TrainingDirError(f"{path} is missing but the checkpoint holds {rows} episodes: restore it, "
+                                   "or start a new --out")
         return
-    with open(path, newline="", encoding="utf-8") as fh:
-        lines = fh.readlines()
+    lines = _csv_lines(path, LOG_FIELDS)
     complete = [ln for ln in lines[1:] if ln.endswith("\n")]
     if len(complete) < rows:
         raise TrainingDirError(f"{path} holds {len(complete)} episodes but the checkpoint {rows}: the log lost "
                                "rows; restore it, or start a new --out")
-    keep = lines[:1] + complete[:rows]
-    atomic_write_text(path, "".join(keep))
+    if [_episode(ln) for ln in complete[:rows]] != list(range(1, rows + 1)):
+        raise TrainingDirError(f"{path}: its first {rows} rows are not episodes 1 to {rows} in order; restore it, "
+                               "or start a new --out")
+    if write:
+        atomic_write_text(path, "".join(lines[:1] + complete[:rows]))
 
 
 def probability_fields(m: int) -> list[str]:
@@ -195,19 +234,32 @@ def probability_row(episode: int, H: np.ndarray) -> list[str]:
     return [str(episode)] + [f"{p:.6g}" for p in P.ravel()]
 
 
-def _truncate_episodes(path: Path, done: int) -> None:
+def _truncate_episodes(path: Path, done: int, m: int, *, write: bool = True) -> None:
     """Keep the header and the rows of episodes 1..``done`` (the rows after the last checkpoint,
-    and a line a killed process left half written, go), as :func:`_truncate_log` does for log.csv."""
+    and a line a killed process left half written, go), as :func:`_truncate_log` does for log.csv;
+    a header that is not this training's, or kept rows that are not consecutive up to ``done``, are refused."""
     if not path.exists():
         return
-    with open(path, newline="", encoding="utf-8") as fh:
-        lines = fh.readlines()
+    lines = _csv_lines(path, probability_fields(m))
+    keep = [ln for ln in lines[1:] if (e := _episode(ln)) is not None and e <= done]
+    episodes = [_episode(ln) for ln in keep]  # from 1, or from a resume of a folder older than the file
+    if episodes and episodes != list(range(episodes[0], done + 1)):
+        raise TrainingDirError(f"{path}: its rows up to the checkpoint are not consecutive episodes ending at {done}; "
+                               "restore it, or start a new --out")
+    if write:
+        atomic_write_text(path, "".join(lines[:1] + keep))
 
-    def episode(line: str) -> int | None:
-        head = line.split(",", 1)[0]
-        return int(head) if head.isdigit() and line.endswith("\n") else None
-    keep = lines[:1] + [ln for ln in lines[1:] if (e := episode(ln)) is not None and e <= done]
-    atomic_write_text(path, "".join(keep))
+
+def check_resumable(rdir: Path, cfg: Config) -> None:
+    """Refuse, before anything is written, a run folder a resume of ``cfg`` could not continue:
+    its checkpoint, its logs against the checkpoint (the checks of :func:`train_run`, reading only)."""
+    done, H = _read_checkpoint(rdir, cfg.agent.m)
+    if done > cfg.training.episodes:  # the policy's provenance must not claim fewer episodes than H holds
+        raise TrainingDirError(f"{rdir / 'checkpoint.json'} holds {done} episodes, more than the "
+                               f"{cfg.training.episodes} asked for; resume with --episodes {done} or more")
+    if H is not None and done:
+        _truncate_log(rdir / "log.csv", done, write=False)
+        _truncate_episodes(rdir / PROB_FILE, done, cfg.agent.m, write=False)
 
 
 def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel", command: str | None = None,
@@ -224,17 +276,15 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
     rdir = _run_dir(out, run)
     (rdir / "snapshots").mkdir(parents=True, exist_ok=True)
     episodes = cfg.training.episodes
+    check_resumable(rdir, cfg)
     done, H = _read_checkpoint(rdir, cfg.agent.m)
-    if done > episodes:  # the policy's provenance must not claim fewer episodes than H holds
-        raise TrainingDirError(f"{rdir / 'checkpoint.json'} holds {done} episodes, more than the {episodes} "
-                               f"asked for; resume with --episodes {done} or more")
     if H is None:
         H = np.ones((9, cfg.agent.m)) if init is None else np.array(init["H"], dtype=np.float64)
         if H.shape != (9, cfg.agent.m):
             raise TrainingDirError(f"the initial H has shape {H.shape}, the config's m = {cfg.agent.m} needs (9, {cfg.agent.m})")
         done = 0
     log_path = rdir / "log.csv"
-    if done == 0 or not log_path.exists():
+    if done == 0:
         write_csv(log_path, [], LOG_FIELDS)
     else:
         _truncate_log(log_path, done)
@@ -242,7 +292,7 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
     if done == 0 or not prob_path.exists():
         write_csv(prob_path, [], prob_fields)
     else:
-        _truncate_episodes(prob_path, done)
+        _truncate_episodes(prob_path, done, cfg.agent.m)
     if progress is not None and done:
         progress(done)
     fn = episode_function(backend, world)
@@ -299,12 +349,10 @@ def config_edits(out: str | Path) -> tuple[Config, list[str]]:
     path = out / "config.toml"
     if not path.is_file():
         return old, []
-    import tomllib
-
     try:
-        edited = Config.from_dict(tomllib.loads(path.read_text(encoding="utf-8")), source=str(path))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise TrainingDirError(f"{path}: unreadable ({exc.__class__.__name__})") from None
+        edited = Config.from_dict(read_toml_file(path), source=str(path))
+    except ConfigError as exc:
+        raise TrainingDirError(f"{path}: unreadable ({exc})") from None
     a, b = _flat_keys(old.to_dict()), _flat_keys(edited.to_dict())
     return edited, sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
 
@@ -315,10 +363,13 @@ def read_training_config(out: str | Path) -> Config:
     manifest = out / "manifest.json"
     if not manifest.exists():
         raise TrainingDirError(f"{out}: nothing to resume (no manifest.json)")
+    data = load_json_file(manifest, what="manifest", error=TrainingDirError)
+    if not isinstance(data, dict) or not isinstance(data.get("config"), dict):
+        raise TrainingDirError(f"{manifest}: unreadable (no config object)")
     try:
-        return Config.from_dict(json.loads(manifest.read_text(encoding="utf-8"))["config"], source=str(manifest))
-    except (ValueError, KeyError, TypeError) as exc:
-        raise TrainingDirError(f"{manifest}: unreadable ({exc.__class__.__name__})") from None
+        return Config.from_dict(data["config"], source=str(manifest))
+    except ConfigError as exc:
+        raise TrainingDirError(f"{manifest}: unreadable ({exc})") from None
 
 
 def _checked_edits(out: str | Path, accept_config: bool) -> tuple[Config, list[str]]:
@@ -387,11 +438,8 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
     manifest = out / "manifest.json"
     record: dict[str, Any] = {}
     if resume:
-        try:
-            record = json.loads(manifest.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            record = {}
-        old, keys = _checked_edits(out, accept_config)  # config.toml read once
+        old, keys = _checked_edits(out, accept_config)  # config.toml read once (the manifest checked)
+        record = load_json_file(manifest, what="manifest", error=TrainingDirError)
         if keys:
             record.setdefault("accepted_config", []).append({"at": utc_now(), "keys": keys, "command": command})
         if old.agent != cfg.agent or old.scenario != cfg.scenario or old.training.seed != cfg.training.seed:
@@ -403,6 +451,8 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
                                        f"cannot shrink to {getattr(cfg.training, key)} (use a new folder)")
         cfg = Config(agent=old.agent, scenario=old.scenario, training=cfg.training, robot=old.robot,
                      physics=old.physics)
+        for run in range(cfg.training.runs):  # before the manifest and config.toml are rewritten
+            check_resumable(_run_dir(out, run), cfg)
     elif out.exists() and not out.is_dir():
         raise TrainingDirError(f"output path {out} exists and is not a folder")
     elif out.exists() and any(p.name != LOCK_NAME for p in out.iterdir()):

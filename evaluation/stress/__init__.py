@@ -186,10 +186,13 @@ def _checked(s: StressSettings, st: Suite, policy) -> tuple[int, list[int]]:
     if k >= n:
         what = "policy" if isinstance(policy, Policy) else "controller"
         raise StressError(f"the {what} looks at k = {k} neighbours: n must be larger than {k}")
-    seeds = st.seeds if s.seeds is None else s.seeds
-    seed_list = list(range(int(seeds))) if isinstance(seeds, (int, np.integer)) else [int(x) for x in seeds]
-    if not seed_list or any(x < 0 for x in seed_list) or len(set(seed_list)) != len(seed_list):
-        raise StressError("seeds must be a positive count or a list of distinct non-negative seeds")
+    from evaluation.validate import ValidationError
+    from evaluation.validate.plan import seed_list as checked_seeds
+
+    try:
+        seed_list = checked_seeds(st.seeds if s.seeds is None else s.seeds)
+    except ValidationError as exc:
+        raise StressError(str(exc)) from None
     if not (isinstance(s.workers, int) and s.workers >= 1):
         raise StressError(f"workers must be a positive integer, got {s.workers!r}")
     if s.resume and s.out_dir is None:
