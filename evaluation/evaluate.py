@@ -31,6 +31,9 @@ from pssim.policy import Policy
 from pssim.rollout import RolloutResult, rollout
 from pssim.runner import run_jobs
 
+from .experiments.common import ExperimentError
+from .experiments.settings import RunSettings, settings_from
+
 log = logging.getLogger(__name__)
 
 
@@ -85,11 +88,9 @@ def _check_fits(policy: Policy, scenario: ScenarioConfig) -> None:
 
 
 def evaluate_policy(policy: Policy, scenario: ScenarioConfig, seeds: int | list[int], steps: int, out: str | Path,
-                    *, sigma_deg: float = 0.0, workers: int = 1, first_seed: int = 0, figures: bool = True,
-                    progress: bool = True, record_every: int = 10, scheduler: str | None = None,
-                    force: bool = False, perception: PerceptionConfig | None = None,
+                    *, sigma_deg: float = 0.0, record_every: int = 10, perception: PerceptionConfig | None = None,
                     arena: ArenaConfig | None = None, actuation: ActuationConfig | None = None,
-                    faults: FaultConfig | None = None) -> dict[str, Any]:
+                    faults: FaultConfig | None = None, **options: Any) -> dict[str, Any]:
     """Run ``seeds`` frozen rollouts and write the time series, summaries and figures into ``out``.
 
     ``perception`` and ``arena`` (docs/model.md, section 16; None or the defaults: the paper's
@@ -97,9 +98,13 @@ def evaluate_policy(policy: Policy, scenario: ScenarioConfig, seeds: int | list[
     17: in the point world the wheel gain and radius noise, the speed drop and the faults act;
     torque, mass and friction act in PyBullet only) are checked against the scenario first.
 
-    ``out`` must be new or empty, or a pssim output folder with ``force``
-    (:func:`pssim.fileio.prepare_output_dir`); ``scheduler`` as in :func:`pssim.runner.run_jobs`.
+    ``options``, how it runs, are fields of :class:`evaluation.experiments.RunSettings`, checked
+    there: ``first_seed`` (default 0: seeds ``first_seed`` .. ``first_seed + seeds - 1`` when
+    ``seeds`` is a count), ``workers`` (1), ``scheduler`` (as in :func:`pssim.runner.run_jobs`),
+    ``progress`` (True), ``figures`` (True) and ``force``: ``out`` must be new or empty, or a
+    pssim output folder with ``force`` (:func:`pssim.fileio.prepare_output_dir`).
     """
+    run = _evaluate_settings(seeds, steps, options)
     _check_fits(policy, scenario)
     perception, arena = perception or PerceptionConfig(), arena or ArenaConfig()
     actuation, faults = actuation or ActuationConfig(), faults or FaultConfig()
@@ -108,33 +113,47 @@ def evaluate_policy(policy: Policy, scenario: ScenarioConfig, seeds: int | list[
     nominal = (perception == PerceptionConfig() and arena == ArenaConfig() and actuation == ActuationConfig()
                and faults == FaultConfig())
     extra = [] if nominal else [perception.to_dict(), arena.to_dict(), actuation.to_dict(), faults.to_dict()]
-    seed_list = list(range(first_seed, first_seed + seeds)) if isinstance(seeds, int) else list(seeds)
-    out = prepare_output_dir(out, force, EvaluationError, command="evaluate", owned=EVALUATE_FILES)
+    out = prepare_output_dir(out, run.force, EvaluationError, command="evaluate", owned=EVALUATE_FILES)
     scen = scenario.to_dict()
-    jobs = [(policy.to_dict(), scen, steps, s, sigma_deg, record_every, *extra) for s in seed_list]
-    results: list[RolloutResult] = run_jobs(_one, jobs, workers=workers, scheduler=scheduler, desc="evaluate",
-                                            unit="seed", progress=progress)
+    jobs = [(policy.to_dict(), scen, run.steps, s, sigma_deg, record_every, *extra) for s in run.seed_list]
+    results: list[RolloutResult] = run_jobs(_one, jobs, **run.jobs_options(), desc="evaluate", unit="seed")
     write_timeseries(results, out / "timeseries.csv")
     per_seed = [r.summary() for r in results]
     write_csv(out / "per_seed.csv", per_seed)
     agg = aggregate(results)
-    summary = {"policy": policy.provenance.get("source", None), "scenario": scen, "steps": steps,
+    summary = {"policy": policy.provenance.get("source", None), "scenario": scen, "steps": run.steps,
                "sigma_deg": sigma_deg, **agg, "per_seed": per_seed, "files": {}}
     if extra:
         summary["perception"], summary["arena"], summary["actuation"], summary["faults"] = extra
     summary["files"] = {"timeseries": "timeseries.csv", "per_seed": "per_seed.csv"}
-    if figures:
-        try:
-            from .figures import plot_timeseries, plot_trajectories
-        except ImportError:  # pragma: no cover - matplotlib missing
-            log.warning("matplotlib is not installed: no figures (pip install pssim[figures])")
-        else:
-            plot_timeseries(results, out / "polarization_elongation.png")
-            plot_trajectories(results[0], scenario, out / "trajectories.png")
-            summary["files"].update({"timeseries_png": "polarization_elongation.png",
-                                     "trajectories_png": "trajectories.png"})
+    if run.figures:
+        summary["files"].update(_figures(results, scenario, out))
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     return summary
+
+
+def _evaluate_settings(seeds: int | list[int], steps: int, options: dict[str, Any]) -> RunSettings:
+    """The run of :func:`evaluate_policy`: ``seeds`` and ``steps`` with ``options`` laid over them
+    (first seed 0 unless given; no N, the scenario's); a bad value is one EvaluationError line."""
+    if "N" in options:
+        raise TypeError("evaluate_policy() got an unexpected keyword argument 'N' (the scenario sets N)")
+    try:
+        default = RunSettings(seeds=seeds, first_seed=0, steps=steps)
+        return settings_from("evaluate_policy", options, None, default)[0]
+    except ExperimentError as exc:
+        raise EvaluationError(str(exc)) from None
+
+
+def _figures(results: list[RolloutResult], scenario: ScenarioConfig, out: Path) -> dict[str, str]:
+    """The time-series and trajectory PNGs (none without matplotlib); their names for the summary."""
+    try:
+        from .figures import plot_timeseries, plot_trajectories
+    except ImportError:  # pragma: no cover - matplotlib missing
+        log.warning("matplotlib is not installed: no figures (pip install pssim[figures])")
+        return {}
+    plot_timeseries(results, out / "polarization_elongation.png")
+    plot_trajectories(results[0], scenario, out / "trajectories.png")
+    return {"timeseries_png": "polarization_elongation.png", "trajectories_png": "trajectories.png"}
 
 
 def write_timeseries(results: list[RolloutResult], path: Path) -> None:

@@ -169,6 +169,21 @@ def test_settings_are_frozen_and_keywords_lay_over_them():
         settings_from("f", {}, E.TrainSettings(), E.RunSettings())
 
 
+def test_evaluate_policy_checks_its_run_options_before_any_rollout(tmp_path, toy_cfg, toy_policy):
+    from evaluation.evaluate import EvaluationError, evaluate_policy
+
+    args = (toy_policy, toy_cfg.scenario)
+    for seeds, steps, opts, match in ((0, 10, {}, "seeds must be >= 1"), (1, 0, {}, "steps must be"),
+                                      (1, 10, {"workers": 0}, "workers must be"),
+                                      (1, 10, {"figures": "yes"}, "figures must be True or False")):
+        with pytest.raises(EvaluationError, match=match):
+            evaluate_policy(*args, seeds, steps, tmp_path / "e", **opts)
+    for bad in ({"N": 8}, {"episodes": 3}):
+        with pytest.raises(TypeError, match=f"unexpected keyword argument '{next(iter(bad))}'"):
+            evaluate_policy(*args, 1, 10, tmp_path / "e", **bad)
+    assert not (tmp_path / "e").exists()
+
+
 def test_scale_refuses_an_evaluation_n(tmp_path, toy_policy):
     with pytest.raises(E.ExperimentError, match="sweeps N"):
         E.group_size_scaling(tmp_path / "s", [8], policy=toy_policy, run=E.RunSettings(N=8))
