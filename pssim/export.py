@@ -114,6 +114,98 @@ def _comment_text(val: Any, limit: int = 160) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
+#: the header's comment from THE STEP on (after the policy's provenance): the C API and its rules
+_STEP_TEXT = """\
+ *
+ * THE STEP (pssim docs/model.md, sections 2-4):
+ *   int s = pssim_state(theta_n, theta_t);   angles in radians, see PERCEPT
+ *   int a = pssim_action(s, u);              u: a uniform 32-bit random number
+ *   turn the heading by pssim_turn_mrad[a] milliradians (positive = left), then drive on.
+ * A robot without a 32-bit generator can join four uniform bytes into u.
+ *
+ * PERCEPT. theta_n is the signed angle from the robot's heading to the sum of the headings
+ * of its PSSIM_K = {k} nearest neighbours, theta_t the one to the target: radians in
+ * (-pi, pi], counter-clockwise positive (a positive angle is on the left). Add any sensor
+ * noise first and wrap the result into (-pi, pi]. Each angle gets a bin: PSSIM_RIGHT (0) if
+ * theta < -PSSIM_THETA_TH_RAD, PSSIM_ALIGNED (1) if |theta| <= PSSIM_THETA_TH_RAD (the
+ * boundary is aligned; so is NaN), PSSIM_LEFT (2) if theta > PSSIM_THETA_TH_RAD.
+ * The state is 3 * (neighbour bin) + (target bin):
+{states}
+ * PSSIM_THETA_TH_RAD is the float32 nearest radians(PSSIM_THETA_TH_DEG); pssim itself bins in
+ * float64, so an angle exactly on that float32 value may bin differently there.
+ *
+ * ACTION. Action a (0 .. PSSIM_M-1) turns the heading by (a - (PSSIM_M-1)/2) * PSSIM_DTHETA_DEG
+ * degrees: pssim_turn_deg[a] ({deg_note}) or pssim_turn_mrad[a]
+ * (milliradians, rounded to the nearest). PSSIM_STRAIGHT is the action that goes straight.
+ *
+ * SAMPLING (integers only). pssim_threshold[s][a] = min(floor(2^32 * c[s][a] / c[s][M-1]),
+ * UINT32_MAX) for a < M-1, where c[s][a] = h[s][0] + ... + h[s][a] are the float64 running
+ * sums of the policy's H row, left to right, and the floor is exact. The last column is
+ * UINT32_MAX and stands for 2^32: pssim_action never compares it and returns M-1 when no
+ * earlier threshold exceeds u. pssim_action(s, u) is the smallest a with u < threshold[s][a],
+ * so a uniform u draws a with probability (T[s][a] - T[s][a-1]) / 2^32 (T[s][-1] = 0),
+ * within 2^-32 of p(a|s) = h[s][a] / sum_b h[s][b]. Against pssim's float draw
+ * (pssim.model.sample_actions with u in [0, 1)) and u = floor(u_float * 2^32): the same action,
+ * except when u_float lies less than one integer step below a threshold; then this picks a
+ * later action. The Python twin is pssim.export.integer_action.
+ *
+ * C99; no dynamic memory; pssim_action uses no floating point. Define PSSIM_NO_FLOAT to leave
+ * out pssim_state, the only float code. The tables are static const, one copy in each file
+ * that includes this header. To keep the table in AVR flash (Kilobot), define before the
+ * #include: PSSIM_TABLE_ATTR as PROGMEM and PSSIM_READ_THRESHOLD(s, a) as
+ * pgm_read_dword(&pssim_threshold[s][a]).
+ */
+#ifndef PSSIM_POLICY_H
+#define PSSIM_POLICY_H
+
+#include <stdint.h>
+"""
+
+#: the bin names and the table attribute hooks (after the numeric #defines)
+_MACROS = """\
+#define PSSIM_RIGHT 0
+#define PSSIM_ALIGNED 1
+#define PSSIM_LEFT 2
+
+#ifndef PSSIM_TABLE_ATTR
+#define PSSIM_TABLE_ATTR
+#endif
+#ifndef PSSIM_READ_THRESHOLD
+#define PSSIM_READ_THRESHOLD(s, a) (pssim_threshold[(s)][(a)])
+#endif
+"""
+
+#: the header's functions (after the tables): the percept state and the integer action draw
+_FUNCTIONS = """\
+#ifndef PSSIM_NO_FLOAT
+static inline int pssim_bin(float theta)
+{
+    if (theta > PSSIM_THETA_TH_RAD) return PSSIM_LEFT;
+    if (theta < -PSSIM_THETA_TH_RAD) return PSSIM_RIGHT;
+    return PSSIM_ALIGNED;
+}
+
+/* percept state 0..8 from the neighbour and target angles (radians in (-pi, pi], + = left) */
+static inline int pssim_state(float theta_n, float theta_t)
+{
+    return 3 * pssim_bin(theta_n) + pssim_bin(theta_t);
+}
+#endif
+
+/* action 0..PSSIM_M-1 for a state and a uniform 32-bit random number; -1 for a bad state */
+static inline int pssim_action(int state, uint32_t u)
+{
+    int a;
+    if (state < 0 || state >= PSSIM_STATES) return -1;
+    for (a = 0; a < PSSIM_M - 1; ++a)
+        if (u < PSSIM_READ_THRESHOLD(state, a)) return a;
+    return PSSIM_M - 1;
+}
+
+#endif /* PSSIM_POLICY_H */
+"""
+
+
 def c_header(policy: Policy, *, source: str | None = None, thresholds: np.ndarray | None = None) -> str:
     """The text of ``pssim_policy.h`` (C99). ``thresholds`` replaces the table (tests plant errors with it)."""
     m = policy.m
@@ -123,79 +215,39 @@ def c_header(policy: Policy, *, source: str | None = None, thresholds: np.ndarra
     turns_deg = action_turns_deg(m, policy.dtheta_deg)
     deg_int = [int(round(float(t))) for t in turns_deg]
     deg_exact = all(abs(d - float(t)) < 1e-9 for d, t in zip(deg_int, turns_deg))
-    mrad = [int(round(math.radians(float(t)) * 1000.0)) for t in turns_deg]
-    th_rad = math.radians(policy.theta_th_deg)
-    th32 = float(np.float32(th_rad))
-    sha = hashlib.sha256(policy_json_text(policy).encode("utf-8")).hexdigest()
-    prob = policy.probabilities()
-
-    prov_lines = []
-    if source:
-        prov_lines.append(f" *   source: {_comment_text(source)}")
-    prov_lines.append(f" *   sha256 of the policy file (pssim export --format json): {sha}")
-    for key, val in policy.provenance.items():
-        if isinstance(val, (str, int, float, bool)) and key != "source":
-            prov_lines.append(f" *   {_comment_text(key, 40)}: {_comment_text(val)}")
-    sel = policy.provenance.get("selection")
-    if isinstance(sel, dict) and isinstance(sel.get("command"), str):
-        prov_lines.append(f" *   selected by: {_comment_text(sel['command'])}")
-
-    state_lines = [f" *     {s}  {state_name(s)}" for s in range(9)]
     deg_note = ("exact" if deg_exact else
                 f"rounded to whole degrees; the exact turn is (a - {(m - 1) // 2}) * PSSIM_DTHETA_DEG")
+    head = ["/* pssim_policy.h: a Projective Simulation swarm-navigation policy, for a microcontroller.", " *",
+            f" * Generated by pssim {__version__} (`pssim export POLICY --format c --out DIR`); do not edit,",
+            " * export again. The same policy always gives the same file. The policy:"]
+    states = "\n".join(f" *     {s}  {state_name(s)}" for s in range(9))
+    text = "\n".join(head + _provenance_lines(policy, source)) + "\n"
+    text += _STEP_TEXT.format(k=policy.k, states=states, deg_note=deg_note) + "\n"
+    text += "\n".join(_define_lines(policy)) + "\n" + _MACROS + "\n"
+    mrad = [int(round(math.radians(float(t)) * 1000.0)) for t in turns_deg]
+    text += "\n".join(_table_lines(policy, T, deg_int, mrad)) + "\n\n"
+    return text + _FUNCTIONS
 
-    L: list[str] = []
-    add = L.append
-    add("/* pssim_policy.h: a Projective Simulation swarm-navigation policy, for a microcontroller.")
-    add(" *")
-    add(f" * Generated by pssim {__version__} (`pssim export POLICY --format c --out DIR`); do not edit,")
-    add(" * export again. The same policy always gives the same file. The policy:")
-    L.extend(prov_lines)
-    add(" *")
-    add(" * THE STEP (pssim docs/model.md, sections 2-4):")
-    add(" *   int s = pssim_state(theta_n, theta_t);   angles in radians, see PERCEPT")
-    add(" *   int a = pssim_action(s, u);              u: a uniform 32-bit random number")
-    add(" *   turn the heading by pssim_turn_mrad[a] milliradians (positive = left), then drive on.")
-    add(" * A robot without a 32-bit generator can join four uniform bytes into u.")
-    add(" *")
-    add(" * PERCEPT. theta_n is the signed angle from the robot's heading to the sum of the headings")
-    add(f" * of its PSSIM_K = {policy.k} nearest neighbours, theta_t the one to the target: radians in")
-    add(" * (-pi, pi], counter-clockwise positive (a positive angle is on the left). Add any sensor")
-    add(" * noise first and wrap the result into (-pi, pi]. Each angle gets a bin: PSSIM_RIGHT (0) if")
-    add(" * theta < -PSSIM_THETA_TH_RAD, PSSIM_ALIGNED (1) if |theta| <= PSSIM_THETA_TH_RAD (the")
-    add(" * boundary is aligned; so is NaN), PSSIM_LEFT (2) if theta > PSSIM_THETA_TH_RAD.")
-    add(" * The state is 3 * (neighbour bin) + (target bin):")
-    L.extend(state_lines)
-    add(" * PSSIM_THETA_TH_RAD is the float32 nearest radians(PSSIM_THETA_TH_DEG); pssim itself bins in")
-    add(" * float64, so an angle exactly on that float32 value may bin differently there.")
-    add(" *")
-    add(" * ACTION. Action a (0 .. PSSIM_M-1) turns the heading by (a - (PSSIM_M-1)/2) * PSSIM_DTHETA_DEG")
-    add(f" * degrees: pssim_turn_deg[a] ({deg_note}) or pssim_turn_mrad[a]")
-    add(" * (milliradians, rounded to the nearest). PSSIM_STRAIGHT is the action that goes straight.")
-    add(" *")
-    add(" * SAMPLING (integers only). pssim_threshold[s][a] = min(floor(2^32 * c[s][a] / c[s][M-1]),")
-    add(" * UINT32_MAX) for a < M-1, where c[s][a] = h[s][0] + ... + h[s][a] are the float64 running")
-    add(" * sums of the policy's H row, left to right, and the floor is exact. The last column is")
-    add(" * UINT32_MAX and stands for 2^32: pssim_action never compares it and returns M-1 when no")
-    add(" * earlier threshold exceeds u. pssim_action(s, u) is the smallest a with u < threshold[s][a],")
-    add(" * so a uniform u draws a with probability (T[s][a] - T[s][a-1]) / 2^32 (T[s][-1] = 0),")
-    add(" * within 2^-32 of p(a|s) = h[s][a] / sum_b h[s][b]. Against pssim's float draw")
-    add(" * (pssim.model.sample_actions with u in [0, 1)) and u = floor(u_float * 2^32): the same action,")
-    add(" * except when u_float lies less than one integer step below a threshold; then this picks a")
-    add(" * later action. The Python twin is pssim.export.integer_action.")
-    add(" *")
-    add(" * C99; no dynamic memory; pssim_action uses no floating point. Define PSSIM_NO_FLOAT to leave")
-    add(" * out pssim_state, the only float code. The tables are static const, one copy in each file")
-    add(" * that includes this header. To keep the table in AVR flash (Kilobot), define before the")
-    add(" * #include: PSSIM_TABLE_ATTR as PROGMEM and PSSIM_READ_THRESHOLD(s, a) as")
-    add(" * pgm_read_dword(&pssim_threshold[s][a]).")
-    add(" */")
-    add("#ifndef PSSIM_POLICY_H")
-    add("#define PSSIM_POLICY_H")
-    add("")
-    add("#include <stdint.h>")
-    add("")
-    mant, _, expo = float.hex(th32).partition("p")
+
+def _provenance_lines(policy: Policy, source: str | None) -> list[str]:
+    """The comment lines naming the policy: its source, the policy file's sha256, its provenance."""
+    sha = hashlib.sha256(policy_json_text(policy).encode("utf-8")).hexdigest()
+    lines = [f" *   source: {_comment_text(source)}"] if source else []
+    lines.append(f" *   sha256 of the policy file (pssim export --format json): {sha}")
+    for key, val in policy.provenance.items():
+        if isinstance(val, (str, int, float, bool)) and key != "source":
+            lines.append(f" *   {_comment_text(key, 40)}: {_comment_text(val)}")
+    sel = policy.provenance.get("selection")
+    if isinstance(sel, dict) and isinstance(sel.get("command"), str):
+        lines.append(f" *   selected by: {_comment_text(sel['command'])}")
+    return lines
+
+
+def _define_lines(policy: Policy) -> list[str]:
+    """The numeric #defines, their comments aligned: sizes, the straight action, the angles."""
+    m = policy.m
+    th_rad = math.radians(policy.theta_th_deg)
+    mant, _, expo = float.hex(float(np.float32(th_rad))).partition("p")
     th_hex = f"{mant.rstrip('0').rstrip('.')}p{expo}"
     defines = [
         ("PSSIM_STATES", "9", "percept states"),
@@ -207,64 +259,29 @@ def c_header(policy: Policy, *, source: str | None = None, thresholds: np.ndarra
         ("PSSIM_THETA_TH_RAD", _c_float(th_rad), f"the same in radians: float32 {th_hex}"),
     ]
     width = max(len(f"#define {n} {v}") for n, v, _ in defines) + 2
-    for n, v, note in defines:
-        add(f"#define {n} {v}".ljust(width) + f"/* {note} */")
-    add("#define PSSIM_RIGHT 0")
-    add("#define PSSIM_ALIGNED 1")
-    add("#define PSSIM_LEFT 2")
-    add("")
-    add("#ifndef PSSIM_TABLE_ATTR")
-    add("#define PSSIM_TABLE_ATTR")
-    add("#endif")
-    add("#ifndef PSSIM_READ_THRESHOLD")
-    add("#define PSSIM_READ_THRESHOLD(s, a) (pssim_threshold[(s)][(a)])")
-    add("#endif")
-    add("")
-    add("/* turn of each action: degrees, milliradians; positive = left (counter-clockwise) */")
-    add(f"static const int32_t pssim_turn_deg[PSSIM_M] = {{{', '.join(str(d) for d in deg_int)}}};")
-    add(f"static const int32_t pssim_turn_mrad[PSSIM_M] = {{{', '.join(str(r) for r in mrad)}}};")
-    add("")
-    add("/* cumulative thresholds, one row per state (p(a|s) of each row in the comment above it) */")
-    add("static const uint32_t pssim_threshold[PSSIM_STATES][PSSIM_M] PSSIM_TABLE_ATTR = {")
+    return [f"#define {n} {v}".ljust(width) + f"/* {note} */" for n, v, note in defines]
+
+
+def _table_lines(policy: Policy, T: np.ndarray, deg_int: list[int], mrad: list[int]) -> list[str]:
+    """The turn tables and the threshold table, each state's row under its p(a|s) comment."""
+    prob = policy.probabilities()
+    lines = ["/* turn of each action: degrees, milliradians; positive = left (counter-clockwise) */",
+             f"static const int32_t pssim_turn_deg[PSSIM_M] = {{{', '.join(str(d) for d in deg_int)}}};",
+             f"static const int32_t pssim_turn_mrad[PSSIM_M] = {{{', '.join(str(r) for r in mrad)}}};", "",
+             "/* cumulative thresholds, one row per state (p(a|s) of each row in the comment above it) */",
+             "static const uint32_t pssim_threshold[PSSIM_STATES][PSSIM_M] PSSIM_TABLE_ATTR = {"]
     for s in range(9):
-        add(f"    /* {s}: {state_name(s)}; p = {' '.join(f'{p:.3f}' for p in prob[s])} */")
+        lines.append(f"    /* {s}: {state_name(s)}; p = {' '.join(f'{p:.3f}' for p in prob[s])} */")
         vals = [f"{int(t)}u" for t in T[s]]
-        chunks = [", ".join(vals[i:i + 6]) for i in range(0, m, 6)]
-        add("    {" + ",\n     ".join(chunks) + "},")
-    add("};")
-    add("")
-    add("#ifndef PSSIM_NO_FLOAT")
-    add("static inline int pssim_bin(float theta)")
-    add("{")
-    add("    if (theta > PSSIM_THETA_TH_RAD) return PSSIM_LEFT;")
-    add("    if (theta < -PSSIM_THETA_TH_RAD) return PSSIM_RIGHT;")
-    add("    return PSSIM_ALIGNED;")
-    add("}")
-    add("")
-    add("/* percept state 0..8 from the neighbour and target angles (radians in (-pi, pi], + = left) */")
-    add("static inline int pssim_state(float theta_n, float theta_t)")
-    add("{")
-    add("    return 3 * pssim_bin(theta_n) + pssim_bin(theta_t);")
-    add("}")
-    add("#endif")
-    add("")
-    add("/* action 0..PSSIM_M-1 for a state and a uniform 32-bit random number; -1 for a bad state */")
-    add("static inline int pssim_action(int state, uint32_t u)")
-    add("{")
-    add("    int a;")
-    add("    if (state < 0 || state >= PSSIM_STATES) return -1;")
-    add("    for (a = 0; a < PSSIM_M - 1; ++a)")
-    add("        if (u < PSSIM_READ_THRESHOLD(state, a)) return a;")
-    add("    return PSSIM_M - 1;")
-    add("}")
-    add("")
-    add("#endif /* PSSIM_POLICY_H */")
-    return "\n".join(L) + "\n"
+        chunks = [", ".join(vals[i:i + 6]) for i in range(0, policy.m, 6)]
+        lines.append("    {" + ",\n     ".join(chunks) + "},")
+    lines.append("};")
+    return lines
 
 
 def csv_fields(policy: Policy) -> list[str]:
     """Header of the CSV table: state, name, then one column per action named by its turn."""
-    turns = (np.arange(policy.m) - (policy.m - 1) / 2) * policy.dtheta_deg
+    turns = action_turns_deg(policy.m, policy.dtheta_deg)
     return ["state", "name"] + [f"{float(t):+g} deg" if t else "0 deg" for t in turns]
 
 
