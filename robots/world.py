@@ -36,7 +36,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from pssim.arena import Arena
 from pssim.config import ActuationConfig, ArenaConfig, FaultConfig, ScenarioConfig
@@ -51,86 +50,16 @@ from .drive import wheel_speeds_into
 from .arena import build_arena_bodies
 from .errors import RobotError, SimulationError
 from .monitors import DriveCommand, Monitor, default_monitors, summarize
-from .physics import BULLET_RESIDUAL_THRESHOLD, CONTACT_KEYS, PhysicsConfig, contact_plan, file_contacts
+from .physics import PhysicsConfig, file_contacts
 from .prepare import PreparedURDF, prepare_urdf
 from .spec import RobotSpec, inspect_urdf, resolve_robot, shipped_robots
+from .world_build import (apply_contacts, classify_links, configure_engine, contact_plans, contact_report, load_bodies,
+                          root_inertial_frame)
+from .world_kernels import motor_targets, read_poses
 
 __all__ = ["PhysicsConfig", "PyBulletWorld", "robot_scenario"]
 
 log = logging.getLogger(__name__)
-
-@njit(cache=True)
-def _read_poses(st, lp, lq_inv, rotate, lim_d, lim_v2, pos, head, speeds, up):
-    """Poses from the (N, 10) state rows [centre of mass 3, quaternion 4 (x, y, z, w), linear
-    velocity 3] of :meth:`PyBulletWorld._read`.
-
-    The root link's frame is the inertial frame times the inverse local inertial transform
-    (lp: local inertial position, lq_inv: the inverse of its rotation, applied when ``rotate``):
-    origin = com - R lp. Writes positions (N, 2), unit headings (N, 2: the body x axis in the
-    plane), speeds along them (N,) and up (N,: the z component of the body z axis).
-
-    Returns (0, -1) or, on a physics blow-up, (kind, robot): kind 1 = a non-finite value,
-    2 = a body beyond ``lim_d`` on some axis, 3 = faster than sqrt(lim_v2); the outputs are
-    then incomplete.
-    """
-    n = st.shape[0]
-    for i in range(n):
-        for j in range(10):
-            if not math.isfinite(st[i, j]):
-                return 1, i
-    for i in range(n):
-        if abs(st[i, 0]) > lim_d or abs(st[i, 1]) > lim_d or abs(st[i, 2]) > lim_d:
-            return 2, i
-    for i in range(n):
-        vx, vy, vz = st[i, 7], st[i, 8], st[i, 9]
-        if vx * vx + vy * vy + vz * vz > lim_v2:
-            return 3, i
-    for i in range(n):
-        x, y, z, w = st[i, 3], st[i, 4], st[i, 5], st[i, 6]
-        if rotate:  # link frame rotation = inertial rotation * inverse(local inertial rotation)
-            x2, y2, z2, w2 = lq_inv[0], lq_inv[1], lq_inv[2], lq_inv[3]
-            x, y, z, w = (w * x2 + x * w2 + y * z2 - z * y2, w * y2 - x * z2 + y * w2 + z * x2,
-                          w * z2 + x * y2 - y * x2 + z * w2, w * w2 - x * x2 - y * y2 - z * z2)
-        # the columns of the rotation matrix: body x, y and z axes
-        xa0 = 1 - 2 * (y * y + z * z)
-        xa1 = 2 * (x * y + w * z)
-        ya0 = 2 * (x * y - w * z)
-        ya1 = 1 - 2 * (x * x + z * z)
-        za0 = 2 * (x * z + w * y)
-        za1 = 2 * (y * z - w * x)
-        pos[i, 0] = st[i, 0] - xa0 * lp[0] - ya0 * lp[1] - za0 * lp[2]
-        pos[i, 1] = st[i, 1] - xa1 * lp[0] - ya1 * lp[1] - za1 * lp[2]
-        up[i] = 1 - 2 * (x * x + y * y)
-        norm = math.sqrt(xa0 * xa0 + xa1 * xa1)
-        if norm < 1e-12:
-            norm = 1.0
-        hx = xa0 / norm
-        hy = xa1 / norm
-        head[i, 0] = hx
-        head[i, 1] = hy
-        speeds[i] = st[i, 7] * hx + st[i, 8] * hy
-    return 0, -1
-
-
-@njit(cache=True)
-def _motor_targets(wl, wr, signs, nl, sent, changed):
-    """The per-joint motor targets (N, 2 nl): left wheel speeds times the left joints' signs,
-    then the right ones, written into ``sent`` (the targets last sent). ``changed`` gets the
-    robots whose targets differ bit for bit from the previous ones (NaN: none sent yet);
-    returns their count."""
-    nch = 0
-    for i in range(wl.shape[0]):
-        same = True
-        for j in range(2 * nl):
-            x = (wl[i] if j < nl else wr[i]) * signs[j]
-            y = sent[i, j]
-            if not (x == y and math.copysign(1.0, x) == math.copysign(1.0, y)):
-                same = False
-            sent[i, j] = x
-        if not same:
-            changed[nch] = i
-            nch += 1
-    return nch
 
 
 class PyBulletWorld(World):
@@ -254,89 +183,13 @@ class PyBulletWorld(World):
         if turn < 1.0:
             log.warning("robot %s at v = %g m/s can turn only %.2f deg per %.3g s period", sp.name, sc.v, turn, sc.dt)
 
-    def _classify_links(self, body: int) -> tuple[list[int], list[int], list[int], list[int]]:
-        """(left wheel joint indices, right ones, caster/skid link indices, other link indices).
-
-        Casters and skids are the spec's ``ground_links``: every non-wheel link, of any shape,
-        whose collision geometry comes within ``GROUND_TOLERANCE_M`` of the wheels' contact
-        plane (index -1 is the root link)."""
-        cid = self.client
-        by_name = {}
-        link_index = {self.spec.root_link: -1}
-        for i in range(pb.getNumJoints(body, physicsClientId=cid)):
-            info = pb.getJointInfo(body, i, physicsClientId=cid)
-            by_name[info[1].decode()] = i
-            link_index[info[12].decode()] = i
-        self._link_names = {i: name for name, i in link_index.items()}
-        left = [by_name[j] for j in self.spec.left_joints]
-        right = [by_name[j] for j in self.spec.right_joints]
-        wheels = set(left + right)
-        ground = set(self.spec.ground_links)
-        casters, others = [], []
-        for name, i in link_index.items():
-            if i in wheels:
-                continue
-            (casters if name in ground else others).append(i)
-        return left, right, sorted(casters), sorted(others)
-
-    def _contact_plans(self, casters: list[int], others: list[int]) -> dict[int, dict[str, tuple[float, str]]]:
-        """{link index: :func:`robots.physics.contact_plan`} for the wheels, casters and any other
-        link whose file gives ``<contact>`` values (links of neither kind keep what PyBullet read)."""
-        names = self._link_names
-        plans = {}
-        for li in self._joints:
-            plans[li] = contact_plan("wheel", self._file_contacts.get(names[li], {}), self.physics)
-        for li in casters:
-            plans[li] = contact_plan("caster", self._file_contacts.get(names[li], {}), self.physics)
-        for li in others:
-            if names[li] in self._file_contacts:
-                plans[li] = contact_plan("body", self._file_contacts[names[li]], self.physics)
-        return plans
-
-    def _contact_report(self, plans) -> list[dict[str, Any]]:
-        """Per link: its role and, per contact parameter, the value in the engine (read back with
-        getDynamicsInfo) and where it came from."""
-        cid, b, out = self.client, self.body_ids[0], []
-        wheels, casters = set(self._joints), set(self._casters_idx)
-        for li in sorted(plans):
-            info = pb.getDynamicsInfo(b, li, physicsClientId=cid)
-            role = "wheel" if li in wheels else "caster" if li in casters else "body"
-            out.append({"link": self._link_names[li], "role": role,
-                        **{k: {"value": float(info[CONTACT_KEYS[k]]), "source": src}
-                           for k, (_, src) in plans[li].items()}})
-        return out
-
     def _build(self, pos: np.ndarray, heads: np.ndarray) -> None:
         cid, ph, sp = self.client, self.physics, self.spec
-        pb.resetSimulation(physicsClientId=cid)
-        pb.setGravity(0, 0, -9.81, physicsClientId=cid)
-        if ph.engine_substeps:
-            pb.setPhysicsEngineParameter(fixedTimeStep=self.scenario.dt, numSubSteps=self.substeps,
-                                         numSolverIterations=ph.solver_iterations, enableConeFriction=0,
-                                         deterministicOverlappingPairs=1, physicsClientId=cid)
-        else:
-            pb.setPhysicsEngineParameter(fixedTimeStep=ph.timestep, numSubSteps=0,
-                                         numSolverIterations=ph.solver_iterations, enableConeFriction=0,
-                                         deterministicOverlappingPairs=1, physicsClientId=cid)
-        if ph.solver_residual_threshold != BULLET_RESIDUAL_THRESHOLD:
-            pb.setPhysicsEngineParameter(solverResidualThreshold=ph.solver_residual_threshold, physicsClientId=cid)
-        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
-        self.ground_id = pb.createMultiBody(0, plane, physicsClientId=cid)
-        pb.changeDynamics(self.ground_id, -1, lateralFriction=1.0, physicsClientId=cid)
+        self.ground_id = configure_engine(cid, ph, self.scenario.dt, self.substeps)
         self.arena_ids = [] if self.arena is None else build_arena_bodies(self.arena_config, cid)
-        z0 = -sp.contact_z_m + 1e-4  # the wheels' lowest point 0.1 mm above the ground
-        flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
         self.body_ids = []
-        for i in range(self._n):
-            yaw = math.atan2(heads[i, 1], heads[i, 0])
-            q = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
-            try:
-                b = pb.loadURDF(str(self.prepared.path), [pos[i, 0], pos[i, 1], z0], q, flags=flags,
-                                physicsClientId=cid)
-            except pb.error as exc:
-                raise RobotError(f"PyBullet cannot load {self.spec.urdf}: {exc}") from None
-            self.body_ids.append(b)
-        self._left, self._right, casters, others = self._classify_links(self.body_ids[0])
+        self.body_ids = load_bodies(cid, str(self.prepared.path), sp, pos, heads)
+        self._left, self._right, casters, others, self._link_names = classify_links(cid, self.body_ids[0], sp)
         self._casters_idx = casters
         self._joints = self._left + self._right
         force = ph.motor_force if ph.motor_force is not None else sp.max_effort
@@ -349,15 +202,9 @@ class PyBulletWorld(World):
         self._signs = np.array(list(sp.left_signs) + list(sp.right_signs), dtype=float)
         self._nl = nl
         # contact parameters: the file's <contact> values unless a setting overrides them (issue 23)
-        plans = self._contact_plans(casters, others)
-        names = {"lateral_friction": "lateralFriction", "rolling_friction": "rollingFriction",
-                 "spinning_friction": "spinningFriction", "restitution": "restitution"}
-        for b in self.body_ids:
-            for li, plan in plans.items():
-                kw = {names[k]: val for k, (val, src) in plan.items() if src in ("setting", "pssim default")}
-                if kw:
-                    pb.changeDynamics(b, li, physicsClientId=cid, **kw)
-        self.contacts = self._contact_report(plans)
+        plans = contact_plans(self._link_names, self._joints, casters, others, self._file_contacts, ph)
+        apply_contacts(cid, self.body_ids, plans)
+        self.contacts = contact_report(cid, self.body_ids[0], plans, self._link_names, self._joints, casters)
         wheel_mu = float(np.mean([plans[j]["lateral_friction"][0] for j in self._joints]))
         if act is not None and (act.config.mass_spread_pct > 0 or act.config.wheel_friction_spread_pct > 0):
             vary_bodies(cid, self.body_ids, self._joints, act.mass_factor, act.friction_factor, wheel_mu,
@@ -367,11 +214,7 @@ class PyBulletWorld(World):
         # link of the other robots; a robot's own links never collide with each other (the URDF is
         # loaded without URDF_USE_SELF_COLLISION), which is the one filtering a wheel needs
         self._casters = casters
-        info = pb.getDynamicsInfo(self.body_ids[0], -1, physicsClientId=cid)
-        self._local_pos = np.array(info[3], dtype=float)
-        lq = np.array(info[4], dtype=float)
-        self._rotate = not (np.allclose(lq, [0, 0, 0, 1]) or np.allclose(lq, [0, 0, 0, -1]))
-        self._local_orn_inv = np.array([-lq[0], -lq[1], -lq[2], lq[3]])
+        self._local_pos, self._local_orn_inv, self._rotate = root_inertial_frame(cid, self.body_ids[0])
         self._body_index = {b: i for i, b in enumerate(self.body_ids)}
         self._lim_v2 = float((ph.blowup_speed_factor * self.spec.max_speed) ** 2)
         # the wheel targets last sent (NaN: none yet, so that every robot gets its first command)
@@ -436,7 +279,7 @@ class PyBulletWorld(World):
         # only robots whose targets changed get a new command: re-sending the same velocity
         # motor command (same targets, same forces) sets the same motor state in Bullet
         sent = self._sent
-        nch = _motor_targets(wl, wr, self._signs, self._nl, sent, self._changed)
+        nch = motor_targets(wl, wr, self._signs, self._nl, sent, self._changed)
         cid, joints, forces, mode = self.client, self._joints, self._forces, pb.VELOCITY_CONTROL
         set_motors, bodies = pb.setJointMotorControlArray, self.body_ids
         for i in self._changed[:nch].tolist():
@@ -514,7 +357,7 @@ class PyBulletWorld(World):
         n = self._n
         st = np.array(flat, dtype=np.float64).reshape(n, 10)
         pos, head, speeds, up = np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n)
-        kind, bad = _read_poses(st, self._local_pos, self._local_orn_inv, self._rotate,
+        kind, bad = read_poses(st, self._local_pos, self._local_orn_inv, self._rotate,
                                 float(self.physics.blowup_distance), self._lim_v2, pos, head, speeds, up)
         if kind:
             raise self._blowup(kind, bad, st)

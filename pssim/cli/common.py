@@ -61,7 +61,7 @@ def emit_json(obj: Any) -> None:
 #: fast path, and the robots layer's kernels for the PyBullet commands
 _FAST_KERNELS = (("pssim.fast.episode", "episode_loop"), ("pssim.fast.decide", "decide"),
                  ("pssim.fast.measure", "measure_step"), ("pssim.fast.rollout", "rollout_loop"))
-_ROBOT_KERNELS = (("robots.drive", "wheel_speeds_into"), ("robots.world", "_read_poses"))
+_ROBOT_KERNELS = (("robots.drive", "wheel_speeds_into"), ("robots.world_kernels", "read_poses"))
 _COMPILING = {"train": _FAST_KERNELS[:1], "evaluate": _FAST_KERNELS[1:], "rank": _FAST_KERNELS[1:],
               "experiment": _FAST_KERNELS, "bench": _FAST_KERNELS,
               "validate": _FAST_KERNELS[1:] + _ROBOT_KERNELS, "render": _FAST_KERNELS[1:] + _ROBOT_KERNELS,
