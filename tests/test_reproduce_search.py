@@ -162,7 +162,7 @@ def test_report_section_gives_each_central_claim_a_verdict_that_can_fail(tmp_pat
 
 
 def test_report_gives_the_distance_to_the_nearest_rule_table(tmp_path):
-    from evaluation.reproduce.tables import symmetric_table
+    from evaluation.reproduce.rule_tables import symmetric_table
     from pssim.policy import Policy
 
     base = _base()

@@ -10,12 +10,19 @@ import numpy as np
 import pytest
 
 from evaluation.reproduce.objective import objective
-from evaluation.reproduce.tables import (TableSearchError, full_actions, load_tables, nearest_table, run_table_search,
-                                         symmetric_table, table_distance)
+from evaluation.reproduce.rule_tables import (TableSearchError, full_actions, load_tables, nearest_table,
+                                              symmetric_table, table_distance)
+from evaluation.reproduce.tables import TableSearchSettings, run_table_search
 from pssim.cli.reproduce_tables import add_parser, cmd_tables
 from pssim.policy import Policy
 
-TINY = dict(N=12, steps=200, screen_steps=200, seeds=1, screen_seeds=1, workers=1, progress=False)
+TINY = dict(N=12, steps=200, screen_steps=200, seeds=1, screen_seeds=1)
+
+
+def search(out, score_fn=None, resume=False, force=False, **settings):
+    """``run_table_search`` at the tiny scale, one process, no progress bars."""
+    return run_table_search(out, TableSearchSettings(**{**TINY, **settings}), workers=1, progress=False,
+                            resume=resume, force=force, score_fn=score_fn)
 
 
 @pytest.mark.parametrize("spread", ["uniform", "neighbours"])
@@ -100,8 +107,8 @@ def test_the_search_finds_a_planted_table(tmp_path):
         assert set(figures) >= {"polarization_aligned", "elongation_peak"}
         return float(sum(abs(a - b) for a, b in zip(table["actions"], planted))) + 0.1 * table["eps"]
 
-    s = run_table_search(tmp_path / "t", samples=3, starts=2, passes=3, finalists=3, eps_values=(0.0, 0.05),
-                         score_fn=planted_score, **TINY)
+    s = search(tmp_path / "t", samples=3, starts=2, passes=3, finalists=3, eps_values=(0.0, 0.05),
+               score_fn=planted_score)
     assert tuple(s["best"][0]["actions4"]) == planted and s["best"][0]["eps"] == 0.0
     assert s["best"][0]["score"] == 0.0
     assert planted not in {tuple(r["actions4"]) for r in s["final"][1:] if r["eps"] == 0.0}
@@ -118,30 +125,30 @@ def test_the_search_finds_a_planted_table(tmp_path):
     assert json.loads((out / "tables.json").read_text())["best"][0]["actions4"] == list(planted)
     assert "| 1 " in (out / "tables.md").read_text()
     # resume replays the search from the cache: no rollout runs again, the same answer
-    r = run_table_search(out, samples=3, starts=2, passes=3, finalists=3, eps_values=(0.0, 0.05),
-                         score_fn=planted_score, resume=True, **TINY)
+    r = search(out, samples=3, starts=2, passes=3, finalists=3, eps_values=(0.0, 0.05), score_fn=planted_score,
+               resume=True)
     assert r["budget"]["rollouts_run"] == 0 and r["budget"]["reused_from_resume"] > 0
     assert r["best"][0]["actions4"] == s["best"][0]["actions4"]
 
 
 def test_the_folder_is_never_overwritten_without_force_and_never_a_users_file(tmp_path):
-    kw = dict(samples=2, starts=0, finalists=1, eps_values=(0.0,), **TINY)
+    kw = dict(samples=2, starts=0, finalists=1, eps_values=(0.0,))
     out = tmp_path / "t"
-    run_table_search(out, **kw)
+    search(out, **kw)
     with pytest.raises(TableSearchError, match="not empty"):
-        run_table_search(out, **kw)
-    s = run_table_search(out, force=True, **kw)
+        search(out, **kw)
+    s = search(out, force=True, **kw)
     assert s["budget"]["tables_per_stage"] == {"screen": 2, "local": 0, "final": 1}
     mine = tmp_path / "user"
     mine.mkdir()
     (mine / "tables.csv").write_text("precious\n")
     with pytest.raises(TableSearchError, match="did not write"):
-        run_table_search(mine, force=True, **kw)
+        search(mine, force=True, **kw)
     assert (mine / "tables.csv").read_text() == "precious\n"
     with pytest.raises(TableSearchError, match="nothing to resume"):
-        run_table_search(tmp_path / "none", resume=True, **kw)
+        search(tmp_path / "none", resume=True, **kw)
     with pytest.raises(TableSearchError, match="N = 5"):
-        run_table_search(tmp_path / "small", **{**kw, "N": 5})
+        search(tmp_path / "small", **{**kw, "N": 5})
 
 
 def test_the_command_runs_and_its_options_state_their_defaults(tmp_path, capsys):
@@ -163,3 +170,17 @@ def test_the_command_runs_and_its_options_state_their_defaults(tmp_path, capsys)
     assert res["budget"]["space"] == 15 ** 4
     with pytest.raises(SystemExit):
         p.parse_args(["tables", "--out", "x", "--m", "14"])
+
+
+def test_the_search_settings_refuse_a_bad_value_in_one_line():
+    for bad, msg in (({"m": 14}, "^m must be odd"), ({"m": 1}, "^m must be an integer >= 3"),
+                     ({"eps_values": (1.0,)}, "^eps values"), ({"eps_values": ()}, "^eps values"),
+                     ({"spread": "x"}, "^spread must be one of"), ({"starts": -1}, "^starts must be"),
+                     ({"N": 1}, "^N must be"), ({"screen_steps": 1}, "^screen_steps must be"),
+                     ({"samples": True}, "^samples must be")):
+        with pytest.raises(TableSearchError, match=msg):
+            TableSearchSettings(**bad)
+    s = TableSearchSettings(steps=300, eps_values=[0, 0.5])
+    assert s.screen_rollout_steps == 300 and s.eps_values == (0.0, 0.5)
+    assert s.screen_seed_list() == [11000, 11001] and s.final_seed_list() == list(range(1000, 1010))
+    assert TableSearchSettings(screen_steps=50).screen_rollout_steps == 50

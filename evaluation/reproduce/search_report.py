@@ -67,9 +67,9 @@ def best_rows(rows: list[dict[str, Any]]) -> tuple[int | None, list[dict[str, An
 def table_distances(out: Path, rows: Sequence[dict[str, Any]], tables: str | Path) -> None:
     """Each row's learned H against the rule tables of ``pssim reproduce tables`` (``tables``:
     its folder): the median over the row's final policies of the distance to the nearest table
-    (mean total variation per state, :func:`.tables.table_distance`) and that table's name, so a
+    (mean total variation per state, :func:`.rule_tables.table_distance`) and that table's name, so a
     reader sees whether learning approaches a table that gives the paper's figures."""
-    from .tables import load_tables, nearest_table
+    from .rule_tables import load_tables, nearest_table
 
     tabs = load_tables(tables)
     for r in rows:

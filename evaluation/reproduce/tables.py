@@ -1,19 +1,8 @@
 """Which hand-set rule tables give the paper's figures (issue 21, item 2): ``pssim reproduce tables``.
 
-A *rule table* is a frozen policy whose 9 x m probability table is fixed by hand, not
-learned. The search is over the **mirror-symmetric** tables (docs/model.md section 3:
-mirroring the plane maps state ``s`` to ``8 - s`` and action ``a`` to ``m - 1 - a``):
-
-- a *deterministic* table is fixed by the actions of states 0, 1, 2, 3 (``actions4``);
-  states 5..8 are their mirrors (``a(8 - s) = m - 1 - a(s)``) and the self-mirror state 4
-  (neighbours and target both aligned) goes straight, ``a = (m - 1) / 2``;
-- a *near-deterministic* table mixes each deterministic row with noise:
-  ``p(.|s) = (1 - eps) * onehot(a(s)) + eps * uniform(m)`` (``spread="uniform"``: the
-  table's own action keeps ``1 - eps + eps / m``, every other action ``eps / m``), or
-  ``(1 - eps) * onehot(a(s)) + eps / 2 * (onehot(a - 1) + onehot(a + 1))``
-  (``spread="neighbours"``; at an edge action the one neighbour takes all of ``eps``). Both
-  keep the mirror symmetry. Entries that are 0 get the floor ``1e-9`` (H must be positive),
-  then each row is normalised again.
+A *rule table* is a frozen, mirror-symmetric 9 x m probability table fixed by hand
+(:mod:`.rule_tables`: deterministic tables fixed by the actions of states 0-3, ``actions4``,
+and their near-deterministic mixtures with weight ``eps``).
 
 The space with m = 15 holds 15^4 = 50,625 deterministic tables, too many to roll out at
 full scale, so the search is staged (every stage's size and seeds are fixed by the
@@ -52,8 +41,8 @@ Layout of ``out``::
                      Pareto front) as policy files (XX = rank in the final stage, 01 = best)
     evaluated.jsonl  the cache of scored tables (``--resume`` replays the search from it)
 
-:func:`table_distance` and :func:`nearest_table` compare a learned policy with these tables
-(mean total variation distance over the 9 rows).
+The stages' sizes and seeds are a :class:`TableSearchSettings`. :func:`.rule_tables.table_distance`
+and :func:`.rule_tables.nearest_table` compare a learned policy with the tables found.
 """
 
 from __future__ import annotations
@@ -61,142 +50,30 @@ from __future__ import annotations
 import json
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from pssim.config import Config, load_preset
-from pssim.errors import PssimError
 from pssim.fileio import atomic_write_text, json_default, prepare_output_dir, write_csv
 from pssim.interpret import decision_rules
 from pssim.model.motion import action_turns_deg
-from pssim.policy import Policy
 
 from .calibrate import aggregate, evaluate_rows
 from .objective import FIGURE_KEYS, GROUP_NAMES, GROUPS, group_errors, objective, pareto_front
+from .rule_tables import FLOOR, SPREADS, TableSearchError, full_actions, table_label, table_policy
 
-FLOOR = 1e-9
-SPREADS = ("uniform", "neighbours")
 OWNED = ("tables.csv", "tables.json", "tables.md", "best", "evaluated.jsonl")
 SCREEN_SEED_OFFSET = 10000
+
 #: the paper's figures as the Markdown shows them (FIGURE_KEYS order, plus the conflict turns)
 PAPER_TEXT = {"polarization_aligned": "0.99", "success_rate": "1.0", "polarization_mean": "0.95",
               "polarization_after_arrival": "0.98", "conflict_miss": "0", "entropy": "0.44",
               "deterministic_rows": "6", "elongation_peak": "7.9-8.3"}
 
 
-class TableSearchError(PssimError, ValueError):
-    """A table-search option is invalid or its folder is in the way (one line)."""
-
-
-# -- tables ----------------------------------------------------------------------------------
-def full_actions(actions4: Sequence[int], m: int) -> list[int]:
-    """The 9 states' actions of the mirror-symmetric table fixed by states 0..3's actions."""
-    a4 = [int(a) for a in actions4]
-    mid = (m - 1) // 2
-    return a4 + [mid] + [m - 1 - a for a in reversed(a4)]
-
-
-def symmetric_table(actions4: Sequence[int], m: int = 15, eps: float = 0.0, spread: str = "uniform",
-                    floor: float = FLOOR) -> np.ndarray:
-    """The (9, m) probability table (rows sum to 1, every entry > 0: a valid H) of the
-    mirror-symmetric table whose states 0, 1, 2, 3 take ``actions4`` (module docstring)."""
-    if not isinstance(m, (int, np.integer)) or m < 3 or m % 2 == 0:
-        raise TableSearchError(f"m must be an odd integer >= 3, got {m!r}")
-    if len(actions4) != 4 or any(not isinstance(a, (int, np.integer)) or not 0 <= a < m for a in actions4):
-        raise TableSearchError(f"actions4 must be 4 actions in 0..{m - 1}, got {list(actions4)!r}")
-    if not (isinstance(eps, (int, float, np.floating)) and 0.0 <= float(eps) < 1.0):
-        raise TableSearchError(f"eps must be a number in [0, 1), got {eps!r}")
-    if spread not in SPREADS:
-        raise TableSearchError(f"spread must be one of {', '.join(SPREADS)}, got {spread!r}")
-    eps = float(eps)
-    P = np.zeros((9, m))
-    for s, a in enumerate(full_actions(actions4, m)[:5]):
-        row = np.zeros(m)
-        row[a] = 1.0 - eps
-        if spread == "uniform":
-            row += eps / m
-        else:
-            nb = [b for b in (a - 1, a + 1) if 0 <= b < m]
-            for b in nb:
-                row[b] += eps / len(nb)
-        P[s] = row
-    P = np.maximum(P, floor)
-    P[:5] /= P[:5].sum(axis=1, keepdims=True)
-    P[5:] = P[3::-1, ::-1]  # exact mirror: row 8 - s is row s reversed
-    return P
-
-
-def _probabilities(x: Any) -> np.ndarray:
-    if isinstance(x, Policy):
-        return x.probabilities()
-    if isinstance(x, Mapping):  # a policy file's dict or a summary's table entry
-        if "H" in x:
-            return _probabilities(np.asarray(x["H"], dtype=float))
-        raise TableSearchError("a table given as a dict needs its 'H'")
-    A = np.asarray(x, dtype=float)
-    if A.ndim != 2 or A.shape[0] != 9 or not np.all(np.isfinite(A)) or np.any(A < 0) or np.any(A.sum(1) <= 0):
-        raise TableSearchError(f"a table must be a (9, m) array of non-negative weights, got shape {A.shape}")
-    return A / A.sum(axis=1, keepdims=True)
-
-
-def table_distance(H_or_P: Any, table: Any) -> float:
-    """Mean total variation distance over the 9 states between two tables:
-    ``mean_s 0.5 * sum_a |p(a|s) - q(a|s)|``, in [0, 1]; 0 only for the same probabilities.
-
-    Either argument is an H or probability table (9, m) (rows are normalised), a Policy, or a
-    policy dict (its ``H``); ``table`` may also be the 4 actions of a deterministic
-    mirror-symmetric table (then with the m of the first argument). One state whose rule
-    differs completely adds 1/9.
-    """
-    P = _probabilities(H_or_P)
-    if not isinstance(table, (Policy, Mapping, np.ndarray)) and np.ndim(table) == 1 and len(table) == 4:
-        table = symmetric_table([int(a) for a in table], P.shape[1])
-    Q = _probabilities(table)
-    if P.shape != Q.shape:
-        raise TableSearchError(f"tables of different shapes: {P.shape} and {Q.shape}")
-    return float(np.mean(0.5 * np.abs(P - Q).sum(axis=1)))
-
-
-def nearest_table(policy: Any, tables: Sequence[Any] | Mapping[str, Any]) -> dict[str, Any]:
-    """The table nearest to ``policy`` by :func:`table_distance`: ``{"index", "name",
-    "distance", "distances"}``. ``tables`` is a list (of anything table_distance reads, or of
-    ``(name, table)`` pairs) or a dict name -> table; ties go to the first."""
-    if isinstance(tables, Mapping):
-        items = list(tables.items())
-    else:
-        items = [(t[0], t[1]) if isinstance(t, tuple) and len(t) == 2 and isinstance(t[0], str) else (None, t)
-                 for t in tables]
-    if not items:
-        raise TableSearchError("nearest_table: no tables given")
-    d = [table_distance(policy, t) for _, t in items]
-    i = int(np.argmin(d))
-    name = items[i][0]
-    if name is None and isinstance(items[i][1], Policy):
-        name = items[i][1].provenance.get("table")
-    return {"index": i, "name": name, "distance": d[i], "distances": d}
-
-
-def load_tables(folder: str | Path) -> list[tuple[str, Policy]]:
-    """The best tables of a search (``out`` or its ``best/`` folder), as (name, Policy), best first."""
-    folder = Path(folder)
-    best = folder / "best" if (folder / "best").is_dir() else folder
-    files = sorted(best.glob("table_*.json"))
-    if not files:
-        raise TableSearchError(f"{folder}: no best/table_*.json files")
-    return [(p.stem, Policy.load(p)) for p in files]
-
-
-def table_policy(actions4: Sequence[int], m: int, eps: float, base: Config, spread: str = "uniform",
-                 provenance: dict | None = None) -> Policy:
-    a = base.agent
-    return Policy(symmetric_table(actions4, m, eps, spread), k=a.k, dtheta_deg=a.dtheta_deg,
-                  theta_th_deg=a.theta_th_deg, provenance=provenance or {})
-
-
-def table_label(actions4: Sequence[int], eps: float) -> str:
-    return "t" + "-".join(f"{int(a):02d}" for a in actions4) + (f"_e{eps:g}" if eps else "")
 
 
 # -- the search ------------------------------------------------------------------------------
@@ -293,60 +170,77 @@ def _load_cache(path: Path) -> dict[str, dict]:
     return cache
 
 
-def run_table_search(out: str | Path, *, m: int = 15, seeds: int = 10, steps: int = 10000, screen_seeds: int = 2,
-                     screen_steps: int | None = None, samples: int = 2000, starts: int = 8, passes: int = 4,
-                     finalists: int = 12, keep: int = 5, eps_values: Sequence[float] = (0.0, 0.01, 0.05),
-                     spread: str = "uniform", N: int | None = None, first_seed: int = 1000, workers: int = 2,
-                     seed: int = 0, progress: bool = True, resume: bool = False, force: bool = False,
-                     scheduler: str | None = None, base: Config | None = None,
-                     score_fn: ScoreFn | None = None) -> dict[str, Any]:
-    """Screen, locally refine and re-score mirror-symmetric rule tables (module docstring);
-    writes ``out`` and returns the summary (``tables.json``)."""
-    base = load_preset("paper") if base is None else base
-    N = base.scenario.N if N is None else N
-    screen_steps = steps if screen_steps is None else screen_steps
-    for name, val, low in (("m", m, 3), ("seeds", seeds, 1), ("steps", steps, 2), ("screen_seeds", screen_seeds, 1),
-                           ("screen_steps", screen_steps, 2), ("samples", samples, 1), ("starts", starts, 0),
-                           ("passes", passes, 0), ("finalists", finalists, 1), ("keep", keep, 1), ("N", N, 2),
-                           ("workers", workers, 1), ("first_seed", first_seed, 0)):
-        _check_int(name, val, low)
-    if m % 2 == 0:
-        raise TableSearchError(f"m must be odd (one straight action), got {m}")
-    if base.agent.k >= N:
-        raise TableSearchError(f"k = {base.agent.k} neighbours needs more than N = {N} agents")
-    eps_values = tuple(float(e) for e in eps_values)
-    if not eps_values or any(not (0.0 <= e < 1.0) for e in eps_values):
-        raise TableSearchError(f"eps values must lie in [0, 1), got {list(eps_values)!r}")
-    if spread not in SPREADS:
-        raise TableSearchError(f"spread must be one of {', '.join(SPREADS)}, got {spread!r}")
-    space = m ** 4
-    samples = min(int(samples), space)
-    out = Path(out)
-    if resume:
-        if not (out / "evaluated.jsonl").is_file():
-            raise TableSearchError(f"{out}: nothing to resume (no evaluated.jsonl)")
-    else:
-        prepare_output_dir(out, force, TableSearchError, command="reproduce tables", owned=OWNED)
-    cache = _load_cache(out / "evaluated.jsonl") if resume else {}
-    reused = len(cache)
-    score_fn = default_score if score_fn is None else score_fn
-    sc = _Scorer(out, base, m, N, spread, workers, progress, scheduler, score_fn, cache)
-    screen_list = list(range(first_seed + SCREEN_SEED_OFFSET, first_seed + SCREEN_SEED_OFFSET + screen_seeds))
-    final_list = list(range(first_seed, first_seed + seeds))
-    t0 = time.perf_counter()
+@dataclass(frozen=True)
+class TableSearchSettings:
+    """The stages of a table search, fixed before it runs (module docstring): the table family
+    (``m`` actions, ``spread``), the screen (``samples`` tables, sampling seed ``seed``, on
+    ``screen_seeds`` rollouts of ``screen_steps`` steps; None: ``steps``), the local search
+    (``starts`` starts, at most ``passes`` passes), the final stage (``finalists`` tables at
+    every eps of ``eps_values``, on ``seeds`` rollouts of ``steps`` steps from ``first_seed``),
+    the ``keep`` best tables saved, and ``N`` agents (None: the base config's). Checked when
+    made: one :class:`~.rule_tables.TableSearchError` line."""
 
-    # stage 1: a uniform sample without replacement of the whole deterministic space
-    rng = np.random.default_rng(seed)
-    idx = rng.choice(space, size=samples, replace=False)
+    m: int = 15
+    seeds: int = 10
+    steps: int = 10000
+    screen_seeds: int = 2
+    screen_steps: int | None = None
+    samples: int = 2000
+    starts: int = 8
+    passes: int = 4
+    finalists: int = 12
+    keep: int = 5
+    eps_values: Sequence[float] = (0.0, 0.01, 0.05)
+    spread: str = "uniform"
+    N: int | None = None
+    first_seed: int = 1000
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, low in (("m", 3), ("seeds", 1), ("steps", 2), ("screen_seeds", 1), ("screen_steps", 2),
+                          ("samples", 1), ("starts", 0), ("passes", 0), ("finalists", 1), ("keep", 1), ("N", 2),
+                          ("first_seed", 0)):
+            if getattr(self, name) is not None or name not in ("screen_steps", "N"):
+                _check_int(name, getattr(self, name), low)
+        if self.m % 2 == 0:
+            raise TableSearchError(f"m must be odd (one straight action), got {self.m}")
+        eps_values = tuple(float(e) for e in self.eps_values)
+        if not eps_values or any(not (0.0 <= e < 1.0) for e in eps_values):
+            raise TableSearchError(f"eps values must lie in [0, 1), got {list(eps_values)!r}")
+        object.__setattr__(self, "eps_values", eps_values)
+        if self.spread not in SPREADS:
+            raise TableSearchError(f"spread must be one of {', '.join(SPREADS)}, got {self.spread!r}")
+
+    @property
+    def screen_rollout_steps(self) -> int:
+        """The steps of a screening and local-search rollout."""
+        return self.steps if self.screen_steps is None else self.screen_steps
+
+    def screen_seed_list(self) -> list[int]:
+        first = self.first_seed + SCREEN_SEED_OFFSET
+        return list(range(first, first + self.screen_seeds))
+
+    def final_seed_list(self) -> list[int]:
+        return list(range(self.first_seed, self.first_seed + self.seeds))
+
+
+def _screen(sc: "_Scorer", st: TableSearchSettings, samples: int) -> list[dict[str, Any]]:
+    """Stage 1: a uniform sample without replacement of the whole deterministic space."""
+    m = st.m
+    rng = np.random.default_rng(st.seed)
+    idx = rng.choice(m ** 4, size=samples, replace=False)
     sample = [tuple(int(d) for d in np.unravel_index(int(i), (m,) * 4)) for i in idx]
-    screened = sc.score([(a, 0.0) for a in sample], screen_list, screen_steps, "screen")
+    return sc.score([(a, 0.0) for a in sample], st.screen_seed_list(), st.screen_rollout_steps, "screen")
 
-    # stage 2: coordinate descent from the best screened tables, all starts in step
+
+def _local_search(sc: "_Scorer", st: TableSearchSettings, screened: list[dict[str, Any]]) -> int:
+    """Stage 2: coordinate descent from the best screened tables, all starts in step; returns
+    the passes run (the tables scored are the scorer's records)."""
     ranked = sorted(screened, key=_rank_key)
-    current = list(ranked[:starts])
+    current = list(ranked[:st.starts])
     active = [True] * len(current)
     passes_run = 0
-    for _ in range(passes):
+    for _ in range(st.passes):
         if not any(active):
             break
         passes_run += 1
@@ -356,11 +250,11 @@ def run_table_search(out: str | Path, *, m: int = 15, seeds: int = 10, steps: in
             for j, rec in enumerate(current):
                 if active[j]:
                     a = list(rec["actions"])
-                    for b in range(m):
+                    for b in range(st.m):
                         cand.append((j, tuple(a[:s] + [b] + a[s + 1:])))
             if not cand:
                 break
-            recs = sc.score([(a, 0.0) for _, a in cand], screen_list, screen_steps, "local")
+            recs = sc.score([(a, 0.0) for _, a in cand], st.screen_seed_list(), st.screen_rollout_steps, "local")
             for j in range(len(current)):
                 mine = [r for (jj, _), r in zip(cand, recs) if jj == j]
                 if not mine:
@@ -370,13 +264,17 @@ def run_table_search(out: str | Path, *, m: int = 15, seeds: int = 10, steps: in
                     current[j] = best
                     moved[j] = True
         active = [act and mv for act, mv in zip(active, moved)]
+    return passes_run
 
-    # stage 3: the best distinct deterministic tables at every eps, fresh seeds, full scale
+
+def _final_stage(sc: "_Scorer", st: TableSearchSettings) -> tuple[list, list[dict[str, Any]], dict[str, int]]:
+    """Stage 3: the best distinct deterministic tables at every eps, fresh seeds, full scale.
+    Returns (the finalists, the final tables ranked, each group's best final table's rank)."""
     det = {}
     for r in sorted(sc.records, key=_rank_key):
         det.setdefault(tuple(r["actions"]), r)
-    fin_tables = list(det)[:finalists]
-    final = sc.score([(a, e) for a in fin_tables for e in eps_values], final_list, steps, "final")
+    fin_tables = list(det)[:st.finalists]
+    final = sc.score([(a, e) for a in fin_tables for e in st.eps_values], st.final_seed_list(), st.steps, "final")
     final_ranked = sorted({r["key"]: r for r in final}.values(), key=_rank_key)
     front = pareto_front([[r["groups"][g] for g in GROUP_NAMES] for r in final_ranked])
     for i, r in enumerate(final_ranked):
@@ -384,49 +282,92 @@ def run_table_search(out: str | Path, *, m: int = 15, seeds: int = 10, steps: in
         r["pareto"] = i in front
     # each group's best final table (the front's corners; the first in rank order on a tie)
     group_best = {g: min(final_ranked, key=lambda r: (r["groups"][g], r["rank"]))["rank"] for g in GROUP_NAMES}
-    wall = time.perf_counter() - t0
+    return fin_tables, final_ranked, group_best
 
-    # outputs
+
+def _save_best(out: Path, final_ranked: list[dict[str, Any]], group_best: dict[str, int], st: TableSearchSettings,
+               base: Config, N: int) -> list[str]:
+    """The ``keep`` best tables and each group's best as policy files in ``out/best``."""
     (out / "best").mkdir(exist_ok=True)
     for old in (out / "best").glob("table_*.json"):
         old.unlink()
     saved = []
     for r in final_ranked:
-        if r["rank"] <= keep or r["rank"] in group_best.values():
+        if r["rank"] <= st.keep or r["rank"] in group_best.values():
             name = f"table_{r['rank']:02d}"
-            pol = table_policy(r["actions"], m, r["eps"], base, spread, provenance={
+            pol = table_policy(r["actions"], st.m, r["eps"], base, st.spread, provenance={
                 "command": "reproduce tables", "table": name, "actions4": r["actions"],
-                "actions": full_actions(r["actions"], m), "eps": r["eps"], "spread": spread,
+                "actions": full_actions(r["actions"], st.m), "eps": r["eps"], "spread": st.spread,
                 "rank": r["rank"], "pareto": r["pareto"], "objective": r["objective"], "score": r["score"],
-                "figures": r["figures"], "groups": r["groups"], "eval_seeds": final_list, "eval_steps": steps,
-                "N": N})
+                "figures": r["figures"], "groups": r["groups"], "eval_seeds": st.final_seed_list(),
+                "eval_steps": st.steps, "N": N})
             pol.save(out / "best" / f"{name}.json")
             r["file"] = f"best/{name}.json"
             saved.append(name)
-    turns = action_turns_deg(m, base.agent.dtheta_deg)
+    return saved
+
+
+def _table_family(st: TableSearchSettings) -> dict[str, Any]:
+    return {"m": st.m, "mirror": "state s <-> 8 - s, action a <-> m - 1 - a; state 4 straight",
+            "spread": st.spread, "floor": FLOOR,
+            "eps": "p = (1 - eps) onehot + eps uniform(m)" if st.spread == "uniform" else
+                   "p = (1 - eps) onehot + eps/2 on each neighbouring action"}
+
+
+def _budget(sc: "_Scorer", space: int, reused: int, wall: float) -> dict[str, Any]:
     explored = {tuple(r["actions"]) for r in sc.records if r["stage"] in ("screen", "local")}
+    return {"space": space, "deterministic_tables_explored": len(explored),
+            "coverage": len(explored) / space,
+            "tables_per_stage": {st: sum(1 for r in sc.records if r["stage"] == st)
+                                 for st in ("screen", "local", "final")},
+            "rollouts_per_stage": sc.rollouts, "rollouts_run": sc.new_rollouts,
+            "reused_from_resume": reused, "wall_seconds": wall}
+
+
+def run_table_search(out: str | Path, settings: TableSearchSettings = TableSearchSettings(), *, workers: int = 2,
+                     progress: bool = True, resume: bool = False, force: bool = False, scheduler: str | None = None,
+                     base: Config | None = None, score_fn: ScoreFn | None = None) -> dict[str, Any]:
+    """Screen, locally refine and re-score mirror-symmetric rule tables (module docstring) by
+    ``settings``; writes ``out`` and returns the summary (``tables.json``)."""
+    st = settings
+    base = load_preset("paper") if base is None else base
+    N = base.scenario.N if st.N is None else st.N
+    _check_int("workers", workers, 1)
+    if base.agent.k >= N:
+        raise TableSearchError(f"k = {base.agent.k} neighbours needs more than N = {N} agents")
+    m, space = st.m, st.m ** 4
+    samples = min(int(st.samples), space)
+    out = Path(out)
+    if resume:
+        if not (out / "evaluated.jsonl").is_file():
+            raise TableSearchError(f"{out}: nothing to resume (no evaluated.jsonl)")
+    else:
+        prepare_output_dir(out, force, TableSearchError, command="reproduce tables", owned=OWNED)
+    cache = _load_cache(out / "evaluated.jsonl") if resume else {}
+    reused = len(cache)
+    score_fn = default_score if score_fn is None else score_fn
+    sc = _Scorer(out, base, m, N, st.spread, workers, progress, scheduler, score_fn, cache)
+    t0 = time.perf_counter()
+    passes_run = _local_search(sc, st, _screen(sc, st, samples))
+    fin_tables, final_ranked, group_best = _final_stage(sc, st)
+    wall = time.perf_counter() - t0
+    saved = _save_best(out, final_ranked, group_best, st, base, N)
+    turns = action_turns_deg(m, base.agent.dtheta_deg)
     summary = {
         "format": "pssim-tables", "version": 1,
         "rule": "best = the lowest final-stage score (default: the reproduction objective, the mean of the four "
                 "group errors of evaluation/reproduce/objective.py) on the final seeds; ties: smaller eps, then "
                 "smaller actions4",
-        "table_family": {"m": m, "mirror": "state s <-> 8 - s, action a <-> m - 1 - a; state 4 straight",
-                         "spread": spread, "floor": FLOOR,
-                         "eps": "p = (1 - eps) onehot + eps uniform(m)" if spread == "uniform" else
-                                "p = (1 - eps) onehot + eps/2 on each neighbouring action"},
-        "scale": {"N": N, "steps": steps, "final_seeds": final_list, "screen_steps": screen_steps,
-                  "screen_seeds": screen_list, "samples": samples, "starts": starts, "passes": passes,
-                  "passes_run": passes_run, "finalists": len(fin_tables), "eps_values": list(eps_values),
-                  "sampling_seed": seed, "workers": workers, "agent": {"k": base.agent.k,
-                  "dtheta_deg": base.agent.dtheta_deg, "theta_th_deg": base.agent.theta_th_deg}},
-        "budget": {"space": space, "deterministic_tables_explored": len(explored),
-                   "coverage": len(explored) / space,
-                   "tables_per_stage": {st: sum(1 for r in sc.records if r["stage"] == st)
-                                        for st in ("screen", "local", "final")},
-                   "rollouts_per_stage": sc.rollouts, "rollouts_run": sc.new_rollouts,
-                   "reused_from_resume": reused, "wall_seconds": wall},
+        "table_family": _table_family(st),
+        "scale": {"N": N, "steps": st.steps, "final_seeds": st.final_seed_list(),
+                  "screen_steps": st.screen_rollout_steps, "screen_seeds": st.screen_seed_list(), "samples": samples,
+                  "starts": st.starts, "passes": st.passes, "passes_run": passes_run, "finalists": len(fin_tables),
+                  "eps_values": list(st.eps_values), "sampling_seed": st.seed, "workers": workers,
+                  "agent": {"k": base.agent.k, "dtheta_deg": base.agent.dtheta_deg,
+                            "theta_th_deg": base.agent.theta_th_deg}},
+        "budget": _budget(sc, space, reused, wall),
         "paper": PAPER_TEXT, "groups": {g: [t.key for t in terms] for g, terms in GROUPS.items()},
-        "best": [_public(r, turns, m) for r in final_ranked if r["rank"] <= keep],
+        "best": [_public(r, turns, m) for r in final_ranked if r["rank"] <= st.keep],
         "pareto_front": [_public(r, turns, m) for r in final_ranked if r["pareto"]],
         "group_best": group_best,
         "final": [_public(r, turns, m) for r in final_ranked],
@@ -532,5 +473,4 @@ def format_markdown(summary: Mapping[str, Any], base: Config | None = None) -> s
     return "\n".join(lines)
 
 
-__all__ = ["symmetric_table", "full_actions", "table_distance", "nearest_table", "load_tables", "table_policy",
-           "run_table_search", "format_markdown", "default_score", "TableSearchError", "SPREADS"]
+__all__ = ["TableSearchSettings", "run_table_search", "format_markdown", "default_score"]

@@ -35,13 +35,14 @@ def _odd_m(text: str) -> int:
 
 
 def cmd_tables(args) -> int:
-    from evaluation.reproduce.tables import run_table_search
+    from evaluation.reproduce.tables import TableSearchSettings, run_table_search
 
-    s = run_table_search(args.out, m=args.m, seeds=args.seeds, steps=args.steps, screen_seeds=args.screen_seeds,
-                         screen_steps=args.screen_steps, samples=args.samples, starts=args.starts,
-                         passes=args.passes, finalists=args.finalists, eps_values=tuple(args.eps), N=args.n,
-                         workers=args.workers, seed=args.seed, progress=not args.no_progress, resume=args.resume,
-                         force=args.force)
+    settings = TableSearchSettings(m=args.m, seeds=args.seeds, steps=args.steps, screen_seeds=args.screen_seeds,
+                                   screen_steps=args.screen_steps, samples=args.samples, starts=args.starts,
+                                   passes=args.passes, finalists=args.finalists, eps_values=tuple(args.eps),
+                                   N=args.n, seed=args.seed)
+    s = run_table_search(args.out, settings, workers=args.workers, progress=not args.no_progress,
+                         resume=args.resume, force=args.force)
     if args.json:
         emit_json({"scale": s["scale"], "budget": s["budget"],
                    "best": [{k: r[k] for k in ("rank", "actions4", "eps", "objective", "groups", "figures")}
