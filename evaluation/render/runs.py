@@ -191,40 +191,8 @@ def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | 
                                    progress=bar.update if bar else None)
             info["twin_summary"] = twin_res.summary()
         with contextlib.ExitStack() as stack:
-            writers = {}
-            label = f"PyBullet  {scenario.N} x {robot_name}"
-            recorders: list[RenderRecorder] = []
-            made: dict[str, PyBulletRenderer] = {}  # the first renderer's mirror is shared
-
-            def pybullet_renderer(w, camera) -> PyBulletRenderer:
-                ov = Overlay(trail_length=opts.trail, arrival_radius=scenario.arrival_radius, dt=scenario.dt,
-                             time_unit="s", label=label, steps=steps, heading_radius=radius,
-                             heading_height=_body_top(w), agent_mark="arrow", scale_bar=(_bar(scenario), "m"))
-                r = PyBulletRenderer(w.client, opts.width, opts.height, camera=camera, backend=opts.backend,
-                                     overlay=ov, ground_tile=_tile(scenario), look_height=radius * 0.7,
-                                     min_radius=max(6 * radius, 0.5 * scenario.R0), share=made.get("first"))
-                made.setdefault("first", r)
-                info["renderer"], info["renderer_reason"] = r.backend, r.backend_reason
-                return r
-
-            if out is not None:
-                writers["video"] = stack.enter_context(
-                    VideoWriter(out, (opts.width, opts.height), opts.fps, opts.codec, overwrite=opts.overwrite))
-                recorders.append(RenderRecorder(lambda w, o: pybullet_renderer(w, opts.view),
-                                                [VideoSink(writers["video"])], every=opts.every))
-            if sbs is not None:
-                writers["side_by_side"] = stack.enter_context(
-                    VideoWriter(sbs, (2 * opts.width, opts.height), opts.fps, opts.codec, overwrite=opts.overwrite))
-                twin_r = topdown_renderer(scenario, opts, steps, label="point-agent twin", agent_radius=radius,
-                                          unit="m", grid_step=_tile(scenario), scale_length=_bar(scenario),
-                                          ghosts=True)
-
-                def side_by_side_renderer(w, o):
-                    cam = MapCamera(twin_r, eye_height=max(10.0, 20 * _body_top(w)))
-                    return SideBySideRenderer(twin, twin_r, pybullet_renderer(w, cam))
-
-                recorders.append(RenderRecorder(side_by_side_renderer, [VideoSink(writers["side_by_side"])],
-                                                every=opts.every))
+            writers, recorders = _pybullet_recorders(stack, scenario, opts, steps, out, sbs, twin, radius,
+                                                     robot_name, info)
             rec = recorders[0]
             with _progress(steps, f"PyBullet {scenario.N} x {robot_name}", progress) as bar:
                 res = rollout(world, policy, steps, seed, observers=recorders, progress=bar.update if bar else None)
@@ -249,6 +217,51 @@ def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | 
     for key, w in writers.items():
         info[key] = str(w.path)
     return info
+
+
+def _pybullet_recorders(stack: contextlib.ExitStack, scenario: ScenarioConfig, opts: RenderOptions, steps: int,
+                        out: Path | None, sbs: Path | None, twin: StateRecorder | None, radius: float,
+                        robot_name: str, info: dict[str, Any]) -> tuple[dict[str, VideoWriter], list[RenderRecorder]]:
+    """The video writers (entered on ``stack``) and their recorders: the PyBullet video at
+    ``out`` (perspective camera ``opts.view``) and the side-by-side video at ``sbs`` (the
+    twin's panel beside a PyBullet panel filmed through the twin panel's map camera). The
+    renderers are built on the first frame; the first one's scene mirror is shared, and
+    ``info`` gets the renderer chosen and why."""
+    writers: dict[str, VideoWriter] = {}
+    label = f"PyBullet  {scenario.N} x {robot_name}"
+    recorders: list[RenderRecorder] = []
+    made: dict[str, PyBulletRenderer] = {}  # the first renderer's mirror is shared
+
+    def pybullet_renderer(w, camera) -> PyBulletRenderer:
+        ov = Overlay(trail_length=opts.trail, arrival_radius=scenario.arrival_radius, dt=scenario.dt,
+                     time_unit="s", label=label, steps=steps, heading_radius=radius,
+                     heading_height=_body_top(w), agent_mark="arrow", scale_bar=(_bar(scenario), "m"))
+        r = PyBulletRenderer(w.client, opts.width, opts.height, camera=camera, backend=opts.backend,
+                             overlay=ov, ground_tile=_tile(scenario), look_height=radius * 0.7,
+                             min_radius=max(6 * radius, 0.5 * scenario.R0), share=made.get("first"))
+        made.setdefault("first", r)
+        info["renderer"], info["renderer_reason"] = r.backend, r.backend_reason
+        return r
+
+    if out is not None:
+        writers["video"] = stack.enter_context(
+            VideoWriter(out, (opts.width, opts.height), opts.fps, opts.codec, overwrite=opts.overwrite))
+        recorders.append(RenderRecorder(lambda w, o: pybullet_renderer(w, opts.view),
+                                        [VideoSink(writers["video"])], every=opts.every))
+    if sbs is not None:
+        writers["side_by_side"] = stack.enter_context(
+            VideoWriter(sbs, (2 * opts.width, opts.height), opts.fps, opts.codec, overwrite=opts.overwrite))
+        twin_r = topdown_renderer(scenario, opts, steps, label="point-agent twin", agent_radius=radius,
+                                  unit="m", grid_step=_tile(scenario), scale_length=_bar(scenario),
+                                  ghosts=True)
+
+        def side_by_side_renderer(w, o):
+            cam = MapCamera(twin_r, eye_height=max(10.0, 20 * _body_top(w)))
+            return SideBySideRenderer(twin, twin_r, pybullet_renderer(w, cam))
+
+        recorders.append(RenderRecorder(side_by_side_renderer, [VideoSink(writers["side_by_side"])],
+                                        every=opts.every))
+    return writers, recorders
 
 
 def _body_top(world) -> float:
