@@ -157,83 +157,18 @@ def visit_diagnostics(policy, scenario, agent, seeds: int | Iterable[int], steps
     P = policy.probabilities()
     policy_action = P.argmax(axis=1)
     acc = {ph: _zeros(m) for ph in PHASES}
-    arrivals, arrived = [], 0
+    arrivals: list[int] = []
     for seed in seeds:
         tr = traced_rollout(H, agent, scenario, seed, steps)
-        X, Hd, S, tg = tr["positions"], tr["headings"], tr["states"], tr["targets"]
-        arr = arrival_times(X, tg, scenario.arrival_radius)
-        arrived += int((arr <= steps).sum())
-        arrivals += [int(a) for a in arr if a <= steps]
-        after = np.arange(steps)[:, None] >= arr[None, :]  # (T, N): perceived at time t >= own arrival
-        w = tg[:steps, None, :] - X[:steps]
-        h = Hd[:steps]
-        ang = np.abs(np.degrees(np.arctan2(h[..., 0] * w[..., 1] - h[..., 1] * w[..., 0],
-                                           h[..., 0] * w[..., 0] + h[..., 1] * w[..., 1])))
-        rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5D1A6]))
-        flat_s, flat_after, flat_ang = S.ravel(), after.ravel(), ang.ravel()
-        for ph, mask in (("before", ~flat_after), ("after", flat_after)):
-            a = acc[ph]
-            a["visits"] += np.bincount(flat_s[mask], minlength=9)
-            a["angle"] += np.bincount(flat_s[mask], weights=flat_ang[mask], minlength=9)
-            picks = []
-            for s in range(9):
-                idx = np.flatnonzero(mask & (flat_s == s))
-                if len(idx) > sample:
-                    idx = np.sort(rng.choice(idx, size=sample, replace=False))
-                picks.append(idx)
-            idx = np.concatenate(picks)
-            if not len(idx):
-                continue
-            t, i = np.divmod(idx, n)
-            R = counterfactual_rewards(X[t, i], Hd[t, i], tg[t], agent, scenario)
-            st = flat_s[idx]
-            best, worst = R.max(axis=1), R.min(axis=1)
-            a["samples"] += np.bincount(st, minlength=9)
-            a["best"] += np.bincount(st, weights=best, minlength=9)
-            a["worst"] += np.bincount(st, weights=worst, minlength=9)
-            a["gap"] += np.bincount(st, weights=best - worst, minlength=9)
-            a["all_positive"] += np.bincount(st, weights=worst > 0, minlength=9)
-            a["all_negative"] += np.bincount(st, weights=best < 0, minlength=9)
-            np.add.at(a["by_action"], st, R)
-            np.add.at(a["best_count"], (st, R.argmax(axis=1)), 1)
-            # rank of the policy's most likely action among the m rewards (0 = the best)
-            mine = R[np.arange(len(st)), policy_action[st]]
-            a["policy_rank"] += np.bincount(st, weights=(R > mine[:, None]).sum(axis=1), minlength=9)
+        arrivals += _add_rollout(acc, tr, int(seed), steps, scenario, agent, policy_action, sample)
     turns = action_turns_deg(m, agent.dtheta_deg)
-    rows = []
-    for s in range(9):
-        row: dict[str, Any] = {"state": s, "name": state_name(s), "policy_action": int(policy_action[s]),
-                               "policy_turn_deg": float(turns[policy_action[s]]),
-                               "policy_p": float(P[s, policy_action[s]]), "visits": {}, "target_angle_deg": {},
-                               "reward": {}}
-        for ph in PHASES:
-            a = acc[ph]
-            v, k = int(a["visits"][s]), int(a["samples"][s])
-            row["visits"][ph] = v
-            row["target_angle_deg"][ph] = float(a["angle"][s] / v) if v else None
-            if not k:
-                row["reward"][ph] = {"samples": 0}
-                continue
-            bc = a["best_count"][s]
-            ba = int(np.argmax(bc))
-            best = float(a["best"][s] / k)
-            gap = float(a["gap"][s] / k)
-            row["reward"][ph] = {
-                "samples": k, "best_mean": best, "worst_mean": float(a["worst"][s] / k), "gap_mean": gap,
-                "gap_relative": gap / abs(best) if best else None,
-                "all_positive_share": float(a["all_positive"][s] / k),
-                "all_negative_share": float(a["all_negative"][s] / k),
-                "mean_by_action": [float(x) for x in a["by_action"][s] / k],
-                "best_action": ba, "best_turn_deg": float(turns[ba]), "best_action_share": float(bc[ba] / k),
-                "policy_action_rank_mean": float(a["policy_rank"][s] / k),
-            }
-        rows.append(row)
+    rows = [_state_row(s, acc, P, policy_action, turns) for s in range(9)]
     total = n * steps * len(seeds)
     n_after = int(acc["after"]["visits"].sum())
     return {
         "seeds": seeds, "steps": steps, "N": n, "agent_steps": total,
         "after_fraction": n_after / total if total else None,
-        "arrived_fraction": arrived / (n * len(seeds)),
+        "arrived_fraction": len(arrivals) / (n * len(seeds)),
         "mean_arrival_step": float(np.mean(arrivals)) if arrivals else None,
         "arrival_radius": float(scenario.arrival_radius), "target": [float(x) for x in scenario.target],
         "target_velocity": [float(x) for x in scenario.target_velocity],
@@ -242,6 +177,90 @@ def visit_diagnostics(policy, scenario, agent, seeds: int | Iterable[int], steps
         "sample_per_group_and_seed": int(sample), "actions_turn_deg": [float(x) for x in turns],
         "states": rows, "seconds": time.perf_counter() - t0,
     }
+
+
+def _add_rollout(acc: dict[str, dict], tr: dict[str, np.ndarray], seed: int, steps: int, scenario, agent,
+                 policy_action: np.ndarray, sample: int) -> list[int]:
+    """Add one traced rollout's visits, target angles and sampled counterfactual rewards to ``acc``
+    (per phase); the arrival steps of the agents that arrived."""
+    X, Hd, S, tg = tr["positions"], tr["headings"], tr["states"], tr["targets"]
+    arr = arrival_times(X, tg, scenario.arrival_radius)
+    after = np.arange(steps)[:, None] >= arr[None, :]  # (T, N): perceived at time t >= own arrival
+    w = tg[:steps, None, :] - X[:steps]
+    h = Hd[:steps]
+    ang = np.abs(np.degrees(np.arctan2(h[..., 0] * w[..., 1] - h[..., 1] * w[..., 0],
+                                       h[..., 0] * w[..., 0] + h[..., 1] * w[..., 1])))
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x5D1A6]))
+    flat_s, flat_after, flat_ang = S.ravel(), after.ravel(), ang.ravel()
+    for ph, mask in (("before", ~flat_after), ("after", flat_after)):
+        a = acc[ph]
+        a["visits"] += np.bincount(flat_s[mask], minlength=9)
+        a["angle"] += np.bincount(flat_s[mask], weights=flat_ang[mask], minlength=9)
+        idx = _sample_visits(mask, flat_s, sample, rng)
+        if not len(idx):
+            continue
+        t, i = np.divmod(idx, scenario.N)
+        R = counterfactual_rewards(X[t, i], Hd[t, i], tg[t], agent, scenario)
+        _add_rewards(a, flat_s[idx], R, policy_action)
+    return [int(x) for x in arr if x <= steps]
+
+
+def _sample_visits(mask: np.ndarray, flat_s: np.ndarray, sample: int, rng: np.random.Generator) -> np.ndarray:
+    """Flat (step, agent) indices of the visits in ``mask``: up to ``sample`` per state, in order."""
+    picks = []
+    for s in range(9):
+        idx = np.flatnonzero(mask & (flat_s == s))
+        if len(idx) > sample:
+            idx = np.sort(rng.choice(idx, size=sample, replace=False))
+        picks.append(idx)
+    return np.concatenate(picks)
+
+
+def _add_rewards(a: dict[str, np.ndarray], st: np.ndarray, R: np.ndarray, policy_action: np.ndarray) -> None:
+    """Add the counterfactual rewards ``R`` (K, m) of K sampled visits in states ``st`` to one phase."""
+    best, worst = R.max(axis=1), R.min(axis=1)
+    a["samples"] += np.bincount(st, minlength=9)
+    a["best"] += np.bincount(st, weights=best, minlength=9)
+    a["worst"] += np.bincount(st, weights=worst, minlength=9)
+    a["gap"] += np.bincount(st, weights=best - worst, minlength=9)
+    a["all_positive"] += np.bincount(st, weights=worst > 0, minlength=9)
+    a["all_negative"] += np.bincount(st, weights=best < 0, minlength=9)
+    np.add.at(a["by_action"], st, R)
+    np.add.at(a["best_count"], (st, R.argmax(axis=1)), 1)
+    # rank of the policy's most likely action among the m rewards (0 = the best)
+    mine = R[np.arange(len(st)), policy_action[st]]
+    a["policy_rank"] += np.bincount(st, weights=(R > mine[:, None]).sum(axis=1), minlength=9)
+
+
+def _state_row(s: int, acc: dict[str, dict], P: np.ndarray, policy_action: np.ndarray,
+               turns: np.ndarray) -> dict[str, Any]:
+    """One state's row of the result: the policy's turn there, and per phase visits, angle and reward."""
+    row: dict[str, Any] = {"state": s, "name": state_name(s), "policy_action": int(policy_action[s]),
+                           "policy_turn_deg": float(turns[policy_action[s]]),
+                           "policy_p": float(P[s, policy_action[s]]), "visits": {}, "target_angle_deg": {},
+                           "reward": {}}
+    for ph in PHASES:
+        a = acc[ph]
+        v, k = int(a["visits"][s]), int(a["samples"][s])
+        row["visits"][ph] = v
+        row["target_angle_deg"][ph] = float(a["angle"][s] / v) if v else None
+        if not k:
+            row["reward"][ph] = {"samples": 0}
+            continue
+        bc = a["best_count"][s]
+        ba = int(np.argmax(bc))
+        best = float(a["best"][s] / k)
+        gap = float(a["gap"][s] / k)
+        row["reward"][ph] = {
+            "samples": k, "best_mean": best, "worst_mean": float(a["worst"][s] / k), "gap_mean": gap,
+            "gap_relative": gap / abs(best) if best else None,
+            "all_positive_share": float(a["all_positive"][s] / k),
+            "all_negative_share": float(a["all_negative"][s] / k),
+            "mean_by_action": [float(x) for x in a["by_action"][s] / k],
+            "best_action": ba, "best_turn_deg": float(turns[ba]), "best_action_share": float(bc[ba] / k),
+            "policy_action_rank_mean": float(a["policy_rank"][s] / k),
+        }
+    return row
 
 
 def row_reading(r: dict[str, Any]) -> str:
