@@ -103,7 +103,7 @@ def test_fast_elongation_is_along_the_centroid_displacement(step):
     assert _measure(p, h)[3] == pytest.approx(elongation(p, h.mean(axis=0)), rel=1e-12)
 
 
-# -- 3. and 4. robots/calibrate.py: drift units and the worse robot's drift -------------------------
+# -- 3. and 4. robots/calibration_figures.py: drift units and the worse robot's drift -------------------------
 R_WHEEL, TRACK, V, DT = 0.02, 0.05, 0.1, 0.1
 
 
