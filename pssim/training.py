@@ -23,6 +23,7 @@ progress bar counts episodes, reported from inside each run.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import time
@@ -449,8 +450,7 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
             if getattr(cfg.training, key) < getattr(old.training, key):
                 raise TrainingDirError(f"{out} holds {getattr(old.training, key)} {key}; a resumed training "
                                        f"cannot shrink to {getattr(cfg.training, key)} (use a new folder)")
-        cfg = Config(agent=old.agent, scenario=old.scenario, training=cfg.training, robot=old.robot,
-                     physics=old.physics)
+        cfg = dataclasses.replace(old, training=cfg.training)  # every section of the folder's own config
         for run in range(cfg.training.runs):  # before the manifest and config.toml are rewritten
             check_resumable(_run_dir(out, run), cfg)
     elif out.exists() and not out.is_dir():

@@ -139,30 +139,61 @@ def load_preset(name_or_path: str | Path) -> Config:
     return Config.from_dict(data, source=source)
 
 
-def _read_preset(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
-    """The TOML table of a preset name or ``.toml`` path, and a label for messages."""
-    text, source = _preset_text(name_or_path)
+#: the largest preset or config file read (bytes; a preset is about 1 kB); the environment
+#: variable :data:`MAX_CONFIG_BYTES_ENV` sets another
+MAX_CONFIG_BYTES = 1024 * 1024
+MAX_CONFIG_BYTES_ENV = "PSSIM_MAX_CONFIG_BYTES"
+#: the deepest nesting of tables and arrays accepted in a config file (a config nests 3 deep:
+#: a section, a list of lists)
+MAX_CONFIG_DEPTH = 16
+
+
+def parse_toml(text: str, source: str) -> dict[str, Any]:
+    """The TOML table of ``text`` for untrusted input: not TOML, or nested deeper than
+    :data:`MAX_CONFIG_DEPTH`, is a one-line :class:`ConfigError` naming ``source``."""
+    too_deep = f"{source}: nested too deeply (at most {MAX_CONFIG_DEPTH} levels of tables and arrays)"
     try:
-        return tomllib.loads(text), source
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(too_deep) from None
+    except ValueError as exc:  # an integer past Python's 4300-digit conversion limit
+        raise ConfigError(f"{source}: not valid TOML: {str(exc)[:120]}") from None
+    deepest, stack = 0, [(data, 1)]  # without recursion
+    while stack:
+        obj, depth = stack.pop()
+        if isinstance(obj, (dict, list)):
+            deepest = max(deepest, depth)
+            if deepest > MAX_CONFIG_DEPTH:
+                raise ConfigError(too_deep)
+            stack.extend((v, depth + 1) for v in (obj.values() if isinstance(obj, dict) else obj))
+    return data
 
 
-def _preset_text(name_or_path: str | Path) -> tuple[str, str]:
+def read_toml_file(path: str | Path, source: str | None = None) -> dict[str, Any]:
+    """:func:`parse_toml` of a regular file of at most :data:`MAX_CONFIG_BYTES` bytes of UTF-8
+    (:func:`pssim.fileio.read_bounded_text`); every problem one line."""
+    from ..fileio import byte_limit, read_bounded_text
+
+    limit = byte_limit(MAX_CONFIG_BYTES_ENV, MAX_CONFIG_BYTES, ConfigError)
+    text = read_bounded_text(path, limit=limit, what="config file", error=ConfigError, limit_env=MAX_CONFIG_BYTES_ENV)
+    return parse_toml(text, source or str(path))
+
+
+def _read_preset(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
+    """The TOML table of a preset name or ``.toml`` path, and a label for messages."""
     name = str(name_or_path)
-    path = Path(name_or_path)
     if name in preset_names():
         res = resources.files("pssim.presets") / f"{name}.toml"
-        return res.read_text(encoding="utf-8"), f"preset {name!r}"
+        return parse_toml(res.read_text(encoding="utf-8"), f"preset {name!r}"), f"preset {name!r}"
+    path = Path(name_or_path)
     if path.suffix == ".toml" or "/" in name or "\\" in name:  # meant as a file
         if not path.exists():
             raise ConfigError(f"{name}: no such file")
         if not path.is_file():
             raise ConfigError(f"{name}: not a file")
-        try:
-            return path.read_text(encoding="utf-8"), name
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"{name}: cannot read it ({getattr(exc, 'strerror', None) or exc})") from None
+        return read_toml_file(path, name), name
     raise ConfigError(f"unknown preset {name!r}; available: {', '.join(preset_names())} "
                       "(or a path to a .toml file)")
 

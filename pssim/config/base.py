@@ -80,10 +80,13 @@ class Table(Mapping):
 
 
 def plain(val: Any, where: str) -> Any:
-    if isinstance(val, (bool, int, float, str)):
-        return val
-    if isinstance(val, (list, tuple)) and all(isinstance(v, (bool, int, float, str)) for v in val):
-        return tuple(val)
+    items = val if isinstance(val, (list, tuple)) else [val]
+    if all(isinstance(v, (bool, int, float, str)) for v in items):
+        if any(isinstance(v, float) and not math.isfinite(v) for v in items):
+            raise ConfigError(f"{where} must hold finite numbers, got {val!r}")
+        if any(isinstance(v, int) and not -INT_LIMIT <= v < INT_LIMIT for v in items):
+            raise ConfigError(f"{where}: an integer out of range (a 64-bit integer)")
+        return tuple(val) if isinstance(val, (list, tuple)) else val
     raise ConfigError(f"{where} must be a number, string, boolean or a list of those, got {val!r}")
 
 
@@ -134,6 +137,17 @@ def section_dict(obj: Any) -> dict[str, Any]:
     return out
 
 
+#: integers in a config are 64-bit (seeds, counts and steps reach numpy and the kernels as int64)
+INT_LIMIT = 2 ** 63
+
+
+def shown_number(val: int) -> str:
+    """An integer for a message: as it is, or its digit count when it is long."""
+    if val.bit_length() > 100:  # str() of a huge integer is slow, and refused past 4300 digits
+        return f"{'-' if val < 0 else ''}an integer of about {int((val.bit_length() - 1) * 0.30103) + 1} digits"
+    return str(val)
+
+
 #: keys renamed to carry their unit, still read from older config files and training folders
 RENAMED = {"AgentConfig": {"dtheta": "dtheta_deg", "theta_th": "theta_th_deg", "sigma": "sigma_deg"}}
 
@@ -160,10 +174,16 @@ def build(cls: type, data: Any, source: str):
                 val = int(val)
             if not isinstance(val, int):
                 raise ConfigError(f"{source}: {key} must be an integer, got {val!r}")
+            if not -INT_LIMIT <= val < INT_LIMIT:
+                raise ConfigError(f"{source}: {key} = {shown_number(val)} is out of range (a 64-bit integer)")
         elif isinstance(default, float):
             if not isinstance(val, (int, float)):
                 raise ConfigError(f"{source}: {key} must be a number, got {val!r}")
+            if isinstance(val, int) and not -INT_LIMIT <= val < INT_LIMIT:
+                raise ConfigError(f"{source}: {key} = {shown_number(val)} is out of range")
             val = float(val)
+            if not math.isfinite(val):
+                raise ConfigError(f"{source}: {key} must be a finite number, got {val!r}")
         elif isinstance(default, str):
             if not isinstance(val, str):
                 raise ConfigError(f"{source}: {key} must be a string, got {val!r}")
