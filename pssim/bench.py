@@ -26,7 +26,8 @@
 - ``perception``: what a perception model (range-and-bearing with packet loss, bearing and
   target noise and latency) costs the fused training and frozen loops at N = 50, alternating;
   ``perception_draws``: their random numbers alone; ``perception_sensing``: the sensing alone,
-  on one trajectory for every model (a uniform H, whose actions ignore the percept);
+  on one trajectory for every model (a uniform H, whose actions ignore the percept); all three
+  in :mod:`pssim.bench_perception`;
 - ``large`` (full run, or ``--large``): frozen rollouts at N = 10^4, 10^5 and 10^6 with the
   grid index, each in a fresh process: seconds per step, agent-steps/s and peak memory;
 - ``memory``: peak resident memory of a fresh process that runs one N = 50 training
@@ -301,140 +302,6 @@ def scaling_rates(sizes, steps_for, reps: int, brute_up_to: int = 1000) -> list[
     return out
 
 
-#: the perception models the bench prices, one level each (the stress suite's kind; docs/model.md 16.1)
-BENCH_PERCEPTIONS = {
-    "range 150": {"model": "range_bearing", "range_m": 150.0},
-    "latency 2": {"latency_steps": 2},
-    "range + latency": {"model": "range_bearing", "range_m": 150.0, "latency_steps": 2},
-    "packet loss 0.2": {"model": "range_bearing", "range_m": 150.0, "packet_loss": 0.2},
-    "bearing noise 10 deg": {"model": "range_bearing", "range_m": 150.0, "bearing_noise_deg": 10.0},
-    "target noise 5 deg": {"target_bearing_noise_deg": 5.0},
-    "all of them": {"model": "range_bearing", "range_m": 150.0, "packet_loss": 0.2, "bearing_noise_deg": 10.0,
-                    "latency_steps": 2, "target_bearing_noise_deg": 5.0},
-}
-
-
-def _perception_cases() -> dict:
-    """The exact percept (None) and each of :data:`BENCH_PERCEPTIONS` as a config."""
-    from .config import PerceptionConfig
-
-    return {"exact": None, **{k: PerceptionConfig(**v) for k, v in BENCH_PERCEPTIONS.items()}}
-
-
-def perception_cost(N: int = 50, steps: int = PAPER_STEPS, reps: int = 5) -> dict:
-    """Training episodes in the fused loop with the exact percept and with each of
-    :data:`BENCH_PERCEPTIONS`, alternating on the same seeds in the same process (medians), and
-    the frozen loop with all of them: what a perception model costs the kernel (issue 10: at
-    most 20% at N = 50)."""
-    ag = AgentConfig()
-    sc = ScenarioConfig(N=N, steps=steps)
-    cases = _perception_cases()
-    for c in cases.values():  # compile / load
-        train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(0, 0, 0), steps=3, perception=c)
-    Ht = np.ones((9, ag.m))
-    train_episode(Ht, ag, sc, episode_seeds(0, 0, 0))  # a learned H for the frozen runs
-    times: dict[str, list[float]] = {k: [] for k in cases}
-    frozen: dict[str, list[float]] = {"exact": [], "all of them": []}
-    for r in range(reps):
-        seed = episode_seeds(1, 0, r)
-        for key, c in cases.items():
-            t0 = time.perf_counter()
-            train_episode(np.ones((9, ag.m)), ag, sc, seed, perception=c)
-            times[key].append(time.perf_counter() - t0)
-        for key in frozen:
-            t0 = time.perf_counter()
-            evaluate_episode(Ht, ag, sc, seed, perception=cases[key])
-            frozen[key].append(time.perf_counter() - t0)
-    med = {k: float(np.median(v)) for k, v in times.items()}
-    fmed = {k: float(np.median(v)) for k, v in frozen.items()}
-    return {"N": N, "steps": steps, "reps": reps, "models": BENCH_PERCEPTIONS, "train_seconds": med,
-            "train_cost": {k: med[k] / med["exact"] - 1.0 for k in cases if k != "exact"},
-            "train_cost_paired": {k: float(np.median(np.array(times[k]) / np.array(times["exact"]))) - 1.0
-                                  for k in cases if k != "exact"},
-            "frozen_seconds": fmed, "frozen_cost_all": fmed["all of them"] / fmed["exact"] - 1.0}
-
-
-def perception_sensing_cost(N: int = 50, steps: int = PAPER_STEPS, reps: int = 5) -> dict:
-    """What each of :data:`BENCH_PERCEPTIONS` costs to sense, apart from how it changes the
-    swarm's motion: frozen episodes with a uniform H, whose actions do not depend on the
-    percept, so every model moves the agents along the same trajectory (``same_trajectory``
-    checks it) and the kNN does the same work. The extra time over the exact percept, paired per
-    seed, in ns per agent-step and as a share of a learning episode of the exact percept
-    (medians over reps, alternating in one process)."""
-    ag = AgentConfig()
-    sc = ScenarioConfig(N=N, steps=steps)
-    cases = _perception_cases()
-    H1 = np.ones((9, ag.m))
-    for c in cases.values():  # compile / load
-        evaluate_episode(H1, ag, sc, episode_seeds(0, 0, 0), steps=3, perception=c)
-    train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(0, 0, 0), steps=3)
-    times: dict[str, list[float]] = {k: [] for k in cases}
-    train: list[float] = []
-    finals: dict[str, np.ndarray] = {}
-    for r in range(reps):
-        seed = episode_seeds(1, 0, r)
-        t0 = time.perf_counter()
-        train_episode(np.ones((9, ag.m)), ag, sc, seed)
-        train.append(time.perf_counter() - t0)
-        for key, c in cases.items():
-            t0 = time.perf_counter()
-            rec = evaluate_episode(H1, ag, sc, seed, perception=c)
-            times[key].append(time.perf_counter() - t0)
-            if r == 0:
-                finals[key] = rec.positions
-    ex, tr, aps = np.array(times["exact"]), float(np.median(train)), N * steps
-    extra = {k: np.array(v) - ex for k, v in times.items() if k != "exact"}
-    return {"N": N, "steps": steps, "reps": reps,
-            "same_trajectory": all(np.array_equal(finals["exact"], v) for v in finals.values()),
-            "train_ns_per_agent_step": tr / aps * 1e9, "frozen_ns_per_agent_step": float(np.median(ex)) / aps * 1e9,
-            "ns_per_agent_step": {k: float(np.median(d)) / aps * 1e9 for k, d in extra.items()},
-            "share_of_training": {k: float(np.median(d)) / tr for k, d in extra.items()}}
-
-
-def perception_draw_cost(N: int = 50, steps: int = PAPER_STEPS, k: int = 7, reps: int = 5) -> dict:
-    """What the perception models' random numbers alone cost, as a share of a training episode at
-    N agents (alternating in one process, medians): ``steps`` steps of
-    :func:`pssim.fast.sense.draw_step` with packet loss and bearing noise (one SFC64 word and a
-    table lookup per slot) and with target noise (one word per agent)."""
-    from numba import njit
-
-    from .config import PerceptionConfig
-    from .fast.sense import draw_step
-    from .perception import PerceptionDraws
-
-    ag = AgentConfig()
-    sc = ScenarioConfig(N=N, steps=steps)
-    train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(0, 0, 0), steps=3)
-    cfgs = {"slots: loss and bearing (N k words per step)": PerceptionConfig(packet_loss=0.2, bearing_noise_deg=10.0,
-                                                                             model="range_bearing", range_m=150.0),
-            "target (N words per step)": PerceptionConfig(target_bearing_noise_deg=5.0)}
-
-    @njit
-    def loop(steps, n, k, use_loss, thr, use_berr, btab, use_terr, ttab, st, lost, bc, bs, tc, ts):
-        for _ in range(steps):
-            draw_step(st, n, k, use_loss, thr, use_berr, btab, use_terr, ttab, lost, bc, bs, tc, ts)
-
-    def run(c):
-        a = PerceptionDraws(c, np.random.SeedSequence(0), N, k).kernel_args()
-        return lambda: loop(steps, N, k, *a)
-
-    fns = {key: run(c) for key, c in cfgs.items()}
-    for fn in fns.values():
-        fn()  # compile
-    times: dict[str, list[float]] = {"episode": [], **{key: [] for key in fns}}
-    for r in range(reps):
-        t0 = time.perf_counter()
-        train_episode(np.ones((9, ag.m)), ag, sc, episode_seeds(1, 0, r))
-        times["episode"].append(time.perf_counter() - t0)
-        for key, fn in fns.items():
-            t0 = time.perf_counter()
-            fn()
-            times[key].append(time.perf_counter() - t0)
-    med = {key: float(np.median(v)) for key, v in times.items()}
-    return {"N": N, "steps": steps, "k": k, "reps": reps, "seconds": med,
-            "share_of_episode": {key: med[key] / med["episode"] for key in fns}}
-
-
 _LARGE_SCRIPT = """
 import json, math, resource, sys, time
 import numpy as np
@@ -549,6 +416,8 @@ def run_bench(quick: bool = False, baseline: str | None = None, large: bool | No
     else:
         sizes, sf = (100, 1000, 10_000), (lambda N: {100: 2000, 1000: 200, 10_000: 50}[N])
     result["scaling"] = scaling_rates(sizes, sf, reps)
+    from .bench_perception import perception_cost, perception_draw_cost, perception_sensing_cost
+
     result["perception"] = perception_cost(50, steps, 3 if quick else 5)
     result["perception_draws"] = perception_draw_cost(50, steps, 7, 3 if quick else 5)
     result["perception_sensing"] = perception_sensing_cost(50, steps, 3 if quick else 7)
@@ -568,91 +437,11 @@ def run_bench(quick: bool = False, baseline: str | None = None, large: bool | No
 
 
 def format_bench(res: dict) -> str:
-    """The bench result as a readable table (the CLI prints this; ``--json`` prints the dict)."""
-    isa = res["machine"].get("knn_isa")
-    lines = [f"pssim bench ({'quick' if res['quick'] else 'full'}; {res['note']})"
-             + (f"; brute-force kNN: compiled C, {isa}" if isa else ""), "",
-             "agent-steps/s, m = 15, paper scenario (episodes include circling the target)",
-             f"{'':28s}{'N=20':>14s}{'N=50':>14s}"]
-    k20, k50 = res["kernel"]
-    r20, r50 = res["reference"]
-    lines.append(f"{'fast path, learning':28s}{k20['train_agent_steps_per_s']:14,.0f}{k50['train_agent_steps_per_s']:14,.0f}")
-    lines.append(f"{'fast path, frozen H':28s}{k20['frozen_agent_steps_per_s']:14,.0f}{k50['frozen_agent_steps_per_s']:14,.0f}")
-    lines.append(f"{'reference model, learning':28s}{r20['agent_steps_per_s']:14,.0f}{r50['agent_steps_per_s']:14,.0f}")
-    lines.append(f"{'fast path / reference':28s}{r20['kernel_train_over_reference']:14.0f}{r50['kernel_train_over_reference']:14.0f}")
-    if "knn_paths" in res:
-        kp = res["knn_paths"]
-        lines += ["", f"the compiled kNN's paths, alternating ({kp[0]['steps']} steps from H = 1; CPU time): "
-                      "kNN alone ns per agent-step, training agent-steps/s",
-                  f"{'':28s}{'N=20':>14s}{'N=50':>14s}"]
-        for p in kp[0]["paths"]:
-            lines.append(f"{'kNN ' + p + ', ns':28s}" + "".join(f"{row['paths'][p]['knn_ns_per_agent_step']:14.1f}"
-                                                            for row in kp))
-            lines.append(f"{'training, ' + p:28s}" + "".join(f"{row['paths'][p]['train_agent_steps_per_s']:14,.0f}"
-                                                            for row in kp))
-        lines.append(f"{'same H on every path':28s}" + "".join(f"{str(row['same_H']):>14s}" for row in kp))
-    if "env" in res:
-        e = res["env"]
-        lines += ["", f"PettingZoo env, N = {e['N']}, shipped policy acting ({e['steps']} steps; CPU time): "
-                      f"{e['env_agent_steps_per_s']:,.0f} agent-steps/s; World-interface rollout "
-                      f"{e['world_rollout_agent_steps_per_s']:,.0f}; same positions: {e['same_positions']}"]
-    if "baseline" in res:
-        lines += ["", f"against {res['baseline']['path']} (same run, alternating, H trained one episode first)"]
-        for row in res["baseline"]["rows"]:
-            lines.append(f"  N={row['N']:<3d} training {row['train_agent_steps_per_s']:12,.0f} vs "
-                         f"{row['baseline_train_agent_steps_per_s']:12,.0f}  x{row['train_ratio']:.2f}   frozen "
-                         f"{row['frozen_agent_steps_per_s']:12,.0f} vs {row['baseline_frozen_agent_steps_per_s']:12,.0f}"
-                         f"  x{row['frozen_ratio']:.2f}   same H: {row['same_H']}")
-    if "evaluate_path" in res:
-        ev = res["evaluate_path"]
-        lines += ["", f"frozen rollouts as `pssim evaluate` runs them (shipped policy, {ev[0]['steps']} steps, "
-                      f"alternating on the same {ev[0]['reps']} seeds; medians)",
-                  f"{'':28s}{'N=20':>14s}{'N=50':>14s}"]
-        for key, label in (("kernel_frozen_agent_steps_per_s", "kernel, frozen episode"),
-                           ("evaluate_agent_steps_per_s", "evaluate path (fused)"),
-                           ("world_agent_steps_per_s", "World interface")):
-            lines.append(f"{label:28s}" + "".join(f"{row[key]:14,.0f}" for row in ev))
-        lines.append(f"{'evaluate path / kernel':28s}" + "".join(f"{row['evaluate_over_kernel']:14.2f}" for row in ev))
-        lines.append(f"{'World interface / kernel':28s}" + "".join(f"{row['world_over_kernel']:14.2f}" for row in ev))
-    lines += ["", "frozen H at large N (agent-steps/s; grid index vs brute force)"]
-    for row in res["scaling"]:
-        b = row.get("brute_agent_steps_per_s")
-        lines.append(f"  N={row['N']:<7d} grid {row['grid_agent_steps_per_s']:12,.0f}   "
-                     f"steps/s {row['grid_steps_per_s']:10,.1f}" + (f"   brute {b:12,.0f}" if b else ""))
-    if res.get("perception"):
-        pc = res["perception"]
-        lines += ["", f"perception models in the fused training loop (N={pc['N']}, {pc['steps']} steps, alternating, "
-                      "medians; extra cost over the exact percept)"]
-        for k, v in pc["train_cost"].items():
-            lines.append(f"  {k:<24s} {v * 100:+6.0f}%")
-        lines.append(f"  frozen loop, all of them {pc['frozen_cost_all'] * 100:+6.0f}%")
-    if res.get("perception_draws"):
-        lines.append("  of which their random numbers alone (SFC64 words and table lookups), share of an exact episode:")
-        for k, v in res["perception_draws"]["share_of_episode"].items():
-            lines.append(f"    {k:<36s} {v * 100:5.1f}%")
-    if res.get("perception_sensing"):
-        ps = res["perception_sensing"]
-        lines += [f"  sensing alone, on one trajectory (uniform H, frozen; same trajectory: {ps['same_trajectory']}): "
-                  "ns per agent-step, share of an exact learning episode"]
-        for k, v in ps["ns_per_agent_step"].items():
-            lines.append(f"    {k:<24s} {v:+7.1f} ns {ps['share_of_training'][k] * 100:+6.0f}%")
-    if res.get("large"):
-        lines += ["", "very large swarms, frozen H, grid index (each N in a fresh process; marginal cost per step)"]
-        for row in res["large"]:
-            if "error" in row:
-                lines.append(f"  N={row['N']:<8d} failed: {row['error']}")
-                continue
-            lines.append(f"  N={row['N']:<8d} {row['step_s']:8.3f} s/step  {row['agent_steps_per_s']:12,.0f} "
-                         f"agent-steps/s  peak {row['peak_rss_mib']:7.0f} MiB")
-    mem = res["memory"]
-    if "peak_rss_mib_process" in mem:
-        lines += ["", f"memory: one N=50 training episode peaks at {mem['peak_rss_mib_process']:.0f} MiB resident "
-                      f"({mem['rss_mib_after_imports']:.0f} MiB after imports)"]
-    pr = res["protocol"]
-    lines.append(f"paper protocol ({pr['runs']} runs x {pr['episodes']} episodes x {pr['steps']} steps, N={pr['N']}) "
-                 f"on {pr['cores']} cores: {pr['extrapolated_wall_hours']:.2f} h (extrapolated)")
-    lines.append(f"bench took {res['bench_seconds']:.0f} s")
-    return "\n".join(lines)
+    """The bench result as a readable table (the CLI prints this; ``--json`` prints the dict), one
+    section per measurement (:data:`pssim.bench_format.SECTIONS`)."""
+    from .bench_format import SECTIONS
+
+    return "\n".join(line for section in SECTIONS for line in section(res))
 
 
 def main(argv=None) -> int:
