@@ -89,12 +89,16 @@ def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSet
     scenario = robot_scenario(spec, settings.n, steps=settings.steps)
     prepare_folder(out, force)
     video, sbs, val_dir = out / "pybullet.mp4", out / "side_by_side.mp4", out / "validation"
+    # the avoidance layer as validate runs it (on where robots are validated), in the videos too
+    from evaluation.validate import VALIDATE_SAFETY
+
     render = render_pybullet(policy, scenario, video, robot=settings.robot, steps=settings.steps, seed=seed,
-                             opts=opts, side_by_side=sbs, progress=progress)
+                             opts=opts, side_by_side=sbs, progress=progress, safety=VALIDATE_SAFETY)
     # the demo's run is short and on few seeds: validate keeps its length (with a warning) and its
     # verdicts say INCONCLUSIVE where 2 seeds or a run without arrivals cannot decide
     report = validate(policy, settings.robot, n=settings.n, seeds=settings.seeds, steps=settings.steps,
-                      out_dir=val_dir, progress=progress, workers=settings.workers, force=True, short_run="warn", video=sbs)
+                      out_dir=val_dir, progress=progress, workers=settings.workers, force=True, short_run="warn", video=sbs,
+                      safety=VALIDATE_SAFETY)
     summary = {
         "folder": str(out),
         "files": {"pybullet_video": str(video), "side_by_side_video": str(sbs), **report.get("files", {})},
@@ -106,7 +110,7 @@ def run_demo(out: str | Path, *, policy: Policy | None = None, settings: DemoSet
         "validation": {"passed": report.get("passed"), "outcome": report.get("outcome"), "seeds": report.get("seeds"),
                        "summary": report.get("summary"),
                        "verdicts": [v.get("line") for v in report.get("verdicts", [])]},
-        "physics": render.get("physics", {}),
+        "physics": render.get("physics", {}), "safety": report.get("safety", {}).get("line"),
         "policy_provenance": policy.provenance,
         "wall_seconds": round(time.perf_counter() - t0, 1),
     }
@@ -140,6 +144,8 @@ def format_summary(s: dict[str, Any]) -> str:
             lines.append(f"  {label:20s} polarization@t100 {f.get('polarization_aligned', float('nan')):.3f}  "
                          f"elongation (steady) {_fmt(f.get('elongation_steady'))}  "
                          f"arrived {_fmt(f.get('arrived_fraction'))}  first arrival {_fmt(f.get('first_arrival_s'))} s")
+    if s.get("safety"):
+        lines.append(f"  {s['safety']} (both worlds, videos and validation)")
     v = s["validation"]
     lines.append(f"  validation on seeds {v['seeds']}: {v.get('outcome') or ('PASS' if v['passed'] else 'NOT PASSED')}")
     lines.extend(f"    {ln}" for ln in v["verdicts"] if ln)

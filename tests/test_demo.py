@@ -29,19 +29,31 @@ def demo(tmp_path_factory, request):
     return {"out": out, "cmd": cmd, "summary": json.loads(proc.stdout), "policy": Policy(target_seeking_H())}
 
 
+def _geometry():
+    from evaluation.validate import VALIDATE_SAFETY
+    from robots.safety import robot_geometry
+    from robots.spec import load_robot
+
+    return robot_geometry(VALIDATE_SAFETY, load_robot("epuck"))
+
+
 def _twin_world():
-    from pssim.kinematic import KinematicWorld
+    # the demo runs the avoidance layer in both worlds, as validate does
+    from pssim.safety import SafeKinematicWorld
     from robots.spec import load_robot
     from robots.world import robot_scenario
 
-    return KinematicWorld(robot_scenario(load_robot("epuck"), N, steps=STEPS))
+    return SafeKinematicWorld(robot_scenario(load_robot("epuck"), N, steps=STEPS), _geometry())
 
 
 def _pybullet_world():
+    from evaluation.validate import VALIDATE_SAFETY
+    from robots.safety import SafePyBulletWorld
     from robots.spec import load_robot
-    from robots.world import PyBulletWorld, robot_scenario
+    from robots.world import robot_scenario
 
-    return PyBulletWorld(robot_scenario(load_robot("epuck"), N, steps=STEPS), "epuck")
+    return SafePyBulletWorld(robot_scenario(load_robot("epuck"), N, steps=STEPS), "epuck", safety=VALIDATE_SAFETY,
+                             geometry=_geometry())
 
 
 def _key_figures(summary):
@@ -99,6 +111,7 @@ def test_summary_json_on_stdout_and_on_disk(demo):
         finally:
             getattr(world, "close", lambda: None)()
         assert s[run] == again, run
+    assert s["safety"].startswith("avoidance layer: on (8 proximity sensors")
     v = s["validation"]
     assert isinstance(v["passed"], bool) and v["seeds"] == [0]
     assert v["verdicts"] and all(line.split()[0] in ("PASS", "FAIL", "INCONCLUSIVE") for line in v["verdicts"])

@@ -161,12 +161,16 @@ def render_kinematic(policy: Policy, scenario: ScenarioConfig, out: str | Path, 
 def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | None, *, robot: str = "epuck",
                     steps: int | None = None, seed: int = 0, opts: RenderOptions = RenderOptions(),
                     side_by_side: str | Path | None = None, progress: bool = False,
-                    physics: Any = None) -> dict[str, Any]:
+                    physics: Any = None, safety: Any = None) -> dict[str, Any]:
     """Video of the PyBullet world (and optionally the side-by-side video with its twin).
 
-    Returns a summary: paths, frames, renderer chosen and why, timings and both runs' metrics.
+    ``safety``: a :class:`pssim.config.safety.SafetyConfig`; enabled, both worlds run the
+    avoidance layer (docs/physics.md, section 19) with the robot's sensor geometry, as
+    ``pssim validate`` does.
+
+    Returns a summary: paths, frames, renderer chosen and why, timings, both runs' metrics and
+    ``safety`` (the layer's one line).
     """
-    from robots.world import PyBulletWorld  # noqa: PLC0415 - evaluation may import robots
 
     out = None if out is None else Path(out)
     sbs = None if side_by_side is None else Path(side_by_side)
@@ -176,18 +180,18 @@ def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | 
     steps = scenario.steps if steps is None else int(steps)
     require_cv2()
     t0 = time.perf_counter()
-    world = PyBulletWorld(scenario, robot, physics)
+    world, make_twin, line = _worlds(scenario, robot, physics, safety)
     radius = world.spec.footprint_radius
     robot_name = world.spec.name
     info: dict[str, Any] = {"world": "pybullet", "robot": robot_name, "N": scenario.N, "steps": steps,
                             "seed": seed, "size": [opts.width, opts.height], "fps": opts.fps, "view": opts.view,
-                            "every": opts.every}
+                            "every": opts.every, "safety": line}
     try:
         twin = None
         if sbs is not None:
             twin = StateRecorder(every=opts.every)
             with _progress(steps, "point-agent twin", progress) as bar:
-                twin_res = rollout(KinematicWorld(scenario), policy, steps, seed, observers=[twin],
+                twin_res = rollout(make_twin(), policy, steps, seed, observers=[twin],
                                    progress=bar.update if bar else None)
             info["twin_summary"] = twin_res.summary()
         with contextlib.ExitStack() as stack:
@@ -217,6 +221,22 @@ def render_pybullet(policy: Policy, scenario: ScenarioConfig, out: str | Path | 
     for key, w in writers.items():
         info[key] = str(w.path)
     return info
+
+
+def _worlds(scenario: ScenarioConfig, robot: str, physics: Any, safety: Any):
+    """(the PyBullet world, a maker of its twin, the layer's line): plain worlds, or with
+    ``safety`` enabled the worlds with the avoidance layer and the robot's sensor geometry."""
+    from robots.world import PyBulletWorld  # noqa: PLC0415 - evaluation may import robots
+
+    if safety is None or not safety.enabled:
+        return PyBulletWorld(scenario, robot, physics), (lambda: KinematicWorld(scenario)), "avoidance layer: off"
+    from pssim.safety import SafeKinematicWorld  # noqa: PLC0415
+    from robots.safety import SafePyBulletWorld, robot_geometry  # noqa: PLC0415
+    from robots.spec import load_robot  # noqa: PLC0415
+
+    geo = robot_geometry(safety, load_robot(robot))
+    world = SafePyBulletWorld(scenario, robot, physics, safety=safety, geometry=geo)
+    return world, (lambda: SafeKinematicWorld(scenario, geo)), geo.line()
 
 
 def _pybullet_recorders(stack: contextlib.ExitStack, scenario: ScenarioConfig, opts: RenderOptions, steps: int,

@@ -59,6 +59,8 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="video file (.mp4, .avi, .mkv)")
     p.add_argument("--side-by-side", metavar="FILE",
                    help="also write the point-agent twin next to the PyBullet run (pybullet world)")
+    p.add_argument("--safety", choices=["on", "off"], default="off",
+                   help="the avoidance layer in both worlds, as validate runs it (pybullet world; default off)")
     _add_video_options(p)
     p.add_argument("--camera", "--view", dest="view", default="fixed", metavar="VIEW",
                    help="camera: fixed frames the whole run (start disc and target) at one scale, north up; "
@@ -126,6 +128,8 @@ def cmd_render(args) -> int:
     if args.world == "point":
         if args.side_by_side:
             raise RenderOptionError("--side-by-side pairs a PyBullet run with its twin: use --world pybullet")
+        if args.safety == "on":
+            raise RenderOptionError("--safety runs the avoidance layer on robots: use --world pybullet")
         from ..config import load_preset
 
         cfg = load_preset(args.preset).replace(scenario={"N": args.n, "steps": args.steps})
@@ -136,8 +140,11 @@ def cmd_render(args) -> int:
         from robots.spec import load_robot
 
         scenario = robot_scenario(load_robot(args.robot), args.n, steps=args.steps)
+        from ..config.safety import SafetyConfig
+
         info = render_pybullet(policy, scenario, args.out, robot=args.robot, steps=args.steps, seed=args.seed,
-                               opts=opts, side_by_side=args.side_by_side, progress=progress)
+                               opts=opts, side_by_side=args.side_by_side, progress=progress,
+                               safety=SafetyConfig(enabled=args.safety == "on"))
     if args.json:
         print(json.dumps(info, default=str))
         return 0
