@@ -25,7 +25,7 @@ def _cmd_stress(args) -> int:
     need_physics()
     from evaluation.stress import stress
 
-    from .robots import decider_arg, safety_arg
+    from .validate import decider_arg, safety_arg
 
     policy = decider_arg(args)
     suite = load_suite("quick" if args.quick else (args.suite or "default"))
@@ -50,7 +50,7 @@ def register(subparsers) -> None:
                                              "faults, arena): pass/fail curves per perturbation")
     p.add_argument("--policy", help="policy file (default: the shipped policy)")
     from .core import add_controller_options
-    from .robots import add_safety_options
+    from .validate import add_safety_options
 
     add_controller_options(p)
     add_safety_options(p, "off, as the published suite baselines")
