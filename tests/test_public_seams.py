@@ -21,10 +21,7 @@ PACKAGES = ("pssim", "robots", "evaluation")
 #: (importing file, or a folder ending in "/", module, private name): tolerated today because
 #: the importing file (or the module that would have to export the name publicly) belongs to
 #: someone else right now. Remove an entry when its files are free; never add one for new code.
-ALLOWED = {
-    # pssim/cli/core.py is being changed by others: its policy loader is still private
-    ("pssim/cli/experiments.py", "pssim.cli.core", "_policy_arg"),
-}
+ALLOWED: set = set()
 
 
 #: (reading file, private attribute): reach-ins tolerated today, on the same terms as ALLOWED.

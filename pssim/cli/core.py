@@ -265,7 +265,7 @@ def _training_figure(out: Path) -> str | None:
 
 
 # -- evaluate -----------------------------------------------------------------------------
-def _policy_arg(path: str | None) -> Policy:
+def policy_arg(path: str | None) -> Policy:
     pol = load_policy(path)
     pol.provenance.setdefault("source", str(path) if path else f"shipped default ({default_policy_path().name})")
     return pol
@@ -364,7 +364,7 @@ def cmd_evaluate(args) -> int:
     cfg = apply_overrides(load_preset(args.preset), args)
     if ctrl is not None:
         return _evaluate_controller(ctrl, cfg, args)
-    policy = _policy_arg(args.policy)
+    policy = policy_arg(args.policy)
     out = Path(args.out)
     summary = evaluate_policy(policy, cfg.scenario, args.seeds, cfg.scenario.steps, out,
                               sigma_deg=cfg.agent.sigma_deg, workers=args.workers, first_seed=args.first_seed,
@@ -422,7 +422,7 @@ def cmd_rank(args) -> int:
 def cmd_inspect(args) -> int:
     from ..interpret import format_table, inspect_policy
 
-    policy = _policy_arg(args.policy)
+    policy = policy_arg(args.policy)
     if not args.diagnostics:
         given = [opt for opt, val in (("--seeds", args.seeds), ("--steps", args.steps), ("--preset", args.preset),
                                       ("--sample", args.sample)) if val is not None]
@@ -433,7 +433,7 @@ def cmd_inspect(args) -> int:
     if args.diff:
         from ..interpret import format_diff, policy_diff
 
-        d = policy_diff(policy, _policy_arg(args.diff))
+        d = policy_diff(policy, policy_arg(args.diff))
         if args.json:
             emit_json(d)
         else:
