@@ -78,6 +78,18 @@ def test_integers_are_64_bit_and_floats_finite():
         Config.from_dict({"scenario": {"arrival_radius": float("inf")}})
 
 
+@pytest.mark.parametrize("section, key, val, match", [
+    ("scenario", "min_separation", 1e308, "do not fit"),  # was OverflowError (34, 'Numerical result out of range')
+    ("scenario", "target", ["a", 1.0], "two finite numbers"),  # was ValueError
+    ("scenario", "target", [True, 1.0], "two finite numbers"),  # was taken as (1.0, 1.0)
+    ("scenario", "target", [10 ** 400, 1.0], "two finite numbers"),  # was OverflowError
+    ("arena", "wall_center_m", [10 ** 400, 0.0], "finite numbers"),  # was OverflowError
+])
+def test_scenario_and_arena_numbers_are_checked_without_a_traceback(section, key, val, match):
+    with pytest.raises(ConfigError, match=match):
+        Config.from_dict({section: {key: val}})
+
+
 @pytest.mark.parametrize("val", [float("nan"), [1.0, float("-inf")], 2 ** 64])
 def test_robot_and_physics_tables_hold_finite_numbers(val):
     """A NaN in [robot] was kept, and printed as NaN by ``pssim presets F --json``."""

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .base import Section, check, numbers, pairs, section_dict
+from .base import Section, check, is_number, numbers, pairs, section_dict
 
 if TYPE_CHECKING:  # annotations only
     from .task import ScenarioConfig
@@ -62,7 +62,7 @@ class ArenaConfig(Section):
         object.__setattr__(self, "wall_center_m", c)
         for name in ("wall_radius_m", "wall_thickness_m", "wall_height_m", "obstacle_height_m", "agent_radius_m"):
             val = getattr(self, name)
-            check(isinstance(val, (int, float)) and not isinstance(val, bool) and math.isfinite(val) and val >= 0,
+            check(is_number(val) and val >= 0,
                    f"arena.{name} must be a finite number >= 0, got {val!r}")
             object.__setattr__(self, name, float(val))
         if self.wall != "none":

@@ -5,6 +5,7 @@ validating builder."""
 from __future__ import annotations
 
 import math
+from numbers import Real
 from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any, Iterator
@@ -95,21 +96,30 @@ def pairs(val: Any, name: str, width: int) -> tuple:
     out = []
     for item in val:
         check(isinstance(item, (tuple, list)) and len(item) == width
-               and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in item),
+               and all(is_number(x) for x in item),
                f"arena.{name} entries must be lists of {width} finite numbers, got {item!r}")
         out.append(tuple(float(x) for x in item))
     return tuple(out)
 
 
 def numbers(val: Any, name: str) -> tuple:
-    check(isinstance(val, (tuple, list)) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                  and math.isfinite(x) for x in val),
+    check(isinstance(val, (tuple, list)) and all(is_number(x) for x in val),
            f"arena.{name} must be a list of finite numbers, got {val!r}")
     return tuple(float(x) for x in val)
 
 
+def is_number(x: Any) -> bool:
+    """A finite real number (numpy's too) that is not a boolean; an integer too large for a float is not."""
+    if isinstance(x, bool) or not isinstance(x, Real):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
 def finite(val: Any, where: str) -> float:
-    check(isinstance(val, (int, float)) and not isinstance(val, bool) and math.isfinite(val),
+    check(is_number(val),
            f"{where} must be a finite number, got {val!r}")
     return float(val)
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .base import Section, check
+from .base import Section, check, is_number
 
 #: sensor presets: "auto" (the robot's own), "epuck" (its 8 IR sensors), "ring" (``count`` evenly spaced)
 SENSOR_PRESETS = ("auto", "epuck", "ring")
@@ -55,7 +55,7 @@ class SafetyConfig(Section):
         check(self.sensors in SENSOR_PRESETS,
               f"safety.sensors must be one of {', '.join(SENSOR_PRESETS)}, got {self.sensors!r}")
         angles = tuple(self.angles_deg)
-        check(all(isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in angles),
+        check(all(is_number(a) for a in angles),
               f"safety.angles_deg must be a list of finite numbers (degrees), got {list(angles)!r}")
         check(len(angles) <= 32, f"safety.angles_deg: at most 32 sensors, got {len(angles)}")
         object.__setattr__(self, "angles_deg", tuple(float(a) for a in angles))
@@ -66,7 +66,7 @@ class SafetyConfig(Section):
               f"safety.period_steps must be an integer in [1, 100], got {self.period_steps!r}")
         for name in ("range_m", "noise_m", "act_distance_m", "stop_distance_m", "avoid_turn_deg_s"):
             val = getattr(self, name)
-            check(isinstance(val, (int, float)) and not isinstance(val, bool) and math.isfinite(val) and val >= 0,
+            check(is_number(val) and val >= 0,
                   f"safety.{name} must be a finite number >= 0, got {val!r}")
             object.__setattr__(self, name, float(val))
         check(self.range_m <= 2.0, f"safety.range_m must be at most 2 m, got {self.range_m!r}")

@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from .base import Section, check
+from .base import Section, check, is_number
 
 if TYPE_CHECKING:  # annotations only
     from .task import ScenarioConfig
@@ -45,7 +45,7 @@ class PerceptionConfig(Section):
                f"perception.model must be one of {', '.join(PERCEPTION_MODELS)}, got {self.model!r}")
         for name in ("range_m", "bearing_noise_deg", "packet_loss", "target_bearing_noise_deg"):
             val = getattr(self, name)
-            check(isinstance(val, (int, float)) and not isinstance(val, bool) and math.isfinite(val),
+            check(is_number(val),
                    f"perception.{name} must be a finite number, got {val!r}")
             object.__setattr__(self, name, float(val))
         check(self.range_m >= 0, f"perception.range_m must be > 0, got {self.range_m!r}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .base import Section, check
+from .base import Section, check, is_number
 
 
 @dataclass(frozen=True)
@@ -40,7 +40,7 @@ class ScenarioConfig(Section):
         check(self.R0 > 0 and math.isfinite(self.R0), f"scenario.R0 must be > 0, got {self.R0!r}")
         for name in ("target", "target_velocity"):
             val = getattr(self, name)
-            check(isinstance(val, (tuple, list)) and len(val) == 2 and all(math.isfinite(float(x)) for x in val),
+            check(isinstance(val, (tuple, list)) and len(val) == 2 and all(is_number(x) for x in val),
                    f"scenario.{name} must be two finite numbers, got {val!r}")
             object.__setattr__(self, name, (float(val[0]), float(val[1])))
         check(self.v > 0 and math.isfinite(self.v), f"scenario.v must be > 0, got {self.v!r}")
@@ -50,7 +50,8 @@ class ScenarioConfig(Section):
         check(self.min_separation >= 0, f"scenario.min_separation must be >= 0, got {self.min_separation!r}")
         if self.min_separation > 0:
             # random sequential packing jams near 55% area fraction; stay well below
-            frac = self.N * (self.min_separation / 2) ** 2 / self.R0 ** 2
+            ratio = self.min_separation / 2 / self.R0  # > 1: no two agents fit (and the square could overflow)
+            frac = self.N * ratio ** 2 if ratio <= 1 else math.inf
             check(frac < 0.35, f"scenario: {self.N} agents {self.min_separation:g} apart do not fit in a disc "
                                 f"of radius {self.R0:g} (area fraction {frac:.2f}); enlarge R0")
 
