@@ -246,6 +246,8 @@ def calibrate(robot: str | Path | RobotSpec, physics: PhysicsConfig | None = Non
     said = diagnosis(health, measured, spec, health_ok)
     checks = health + (judge(file_fig, measured, tol, spec.skid_steer, said) if health_ok else
                        skipped_checks(failed[0]))
+    checks += [check("collision_size", "WARN", None, None, None, None, line)
+               for line in spec.collision_size_warnings]
     if solver.get("line"):
         checks.append(check("solver", solver["status"], None, solver["chosen"], None, None, solver["line"]))
     compare = None

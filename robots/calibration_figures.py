@@ -87,7 +87,9 @@ def _robot_figures(segs: list[dict[str, Any]], i: int, skid: bool, v: float, dt:
     st = segs[0]
     spins = [s for s in segs if s["kind"] == "spin"]
     # the axle midpoint's travel per radian of spin: where the turns are centred (0 = on the axle midpoint)
-    centre = float(np.mean([s["ds"][i] / s["dtheta"][i] for s in spins if s["dtheta"][i]])) if spins else 0.0
+    # (NaN when no spin turned at all: a robot that does not move has no centre, and NumPy would warn)
+    per_spin = [s["ds"][i] / s["dtheta"][i] for s in spins if s["dtheta"][i]]
+    centre = float(np.mean(per_spin)) if per_spin else (float("nan") if spins else 0.0)
     straight_min = st["seconds"] / 60.0
     gains = {s["name"]: s["dtheta"][i] / s["planned_turn"] for s in segs
              if s["kind"] != "straight" and abs(s["planned_turn"]) > 0}

@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RobotError
-from .urdf_geometry import footprint
+from .urdf_geometry import collision_size_mismatch, footprint
 from .urdf_io import load_urdf, read_urdf
 from .urdf_reader import UrdfReader
 
@@ -100,7 +100,11 @@ class RobotSpec:
         substitutions: one line per ROS substitution arg (``$(optenv ...)``, ``$(arg ...)``,
             ``$(find ...)``) expanded in the file's text.
         warnings: one line per thing that is legal but suspect (wheels of different radii,
-            an eccentric wheel), also logged.
+            an eccentric wheel, a collision shape much larger or smaller than the visual one),
+            also logged.
+        collision_size_warnings: the lines of ``warnings`` on collision shapes more than
+            ``urdf_geometry.COLLISION_SIZE_WARN_REL`` larger or smaller than their link's visual
+            shape (calibration repeats them as a WARN line).
     """
 
     name: str
@@ -128,6 +132,7 @@ class RobotSpec:
     link_clearance_m: tuple[tuple[str, float], ...] = ()
     substitutions: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
+    collision_size_warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         defaults = {"wheel_radius_left_m": self.wheel_radius, "wheel_radius_right_m": self.wheel_radius,
@@ -233,6 +238,10 @@ def inspect_urdf(path: str | Path, *, name: str | None = None, wheel_radius: flo
     w_max, effort = rd.limits(left + right, max_wheel_speed, max_effort)
 
     masses, massless = rd.masses()
+    rd.check_masses()
+    size_lines = collision_size_mismatch(urdf)
+    for line in size_lines:
+        rd.warn(line)
     fp = footprint(urdf, rd.root)
     if fp <= 0:
         fp = b / 2 + r  # no collision primitives (meshes only): a rough bound
@@ -250,7 +259,7 @@ def inspect_urdf(path: str | Path, *, name: str | None = None, wheel_radius: flo
         massless_links=tuple(massless), overrides=tuple(rd.overrides), wheel_radius_left_m=r_left,
         wheel_radius_right_m=r_right, effective_track_m=b_eff, track_joints_m=b_joints, contact_z_m=contact_z,
         ground_links=tuple(ground), link_clearance_m=tuple(clearances), substitutions=tuple(subs),
-        warnings=tuple(rd.warnings))
+        warnings=tuple(rd.warnings), collision_size_warnings=tuple(size_lines))
 
 
 # ---------------------------------------------------------------------------------------------

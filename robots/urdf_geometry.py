@@ -19,8 +19,8 @@ import numpy as np
 from .errors import RobotError
 from .urdf_io import resolve_mesh
 
-__all__ = ["LATERAL_COS", "WheelShape", "footprint", "lowest_z", "mesh_vertices", "origin_of", "primitive",
-           "usable_limit", "wheel_shape"]
+__all__ = ["COLLISION_SIZE_WARN_REL", "LATERAL_COS", "WheelShape", "collision_size_mismatch", "footprint",
+           "lowest_z", "mesh_vertices", "origin_of", "primitive", "usable_limit", "wheel_shape"]
 
 LATERAL_COS = 0.99  # |axis . y| above this counts as a lateral (wheel) axis
 
@@ -164,6 +164,33 @@ def footprint(urdf, root: str) -> float:
                 pts = (T @ rim.T).T[:, :2]
                 best = max(best, float(np.max(np.hypot(pts[:, 0], pts[:, 1]))))
     return best
+
+
+#: a link's collision shape this much larger (or smaller) than its visual one is warned of
+COLLISION_SIZE_WARN_REL = 0.25
+
+
+def collision_size_mismatch(urdf, tolerance: float = COLLISION_SIZE_WARN_REL) -> list[str]:
+    """One line per link whose largest collision primitive's radius (box: half-diagonal in its
+    xy plane) differs from its largest visual primitive's by more than ``tolerance`` (relative):
+    the robot touches things where it is not drawn, or is drawn where it does not touch. Links
+    with meshes only on either side are not compared."""
+    lines = []
+    for link in urdf.robot.links:
+        def largest(elements):
+            prims = [p for p in (primitive(el.geometry) for el in elements) if p is not None]
+            return max(prims, key=lambda p: p[1], default=None)
+        col, vis = largest(link.collisions), largest(link.visuals)
+        if col is None or vis is None or vis[1] <= 0:
+            continue
+        rel = col[1] / vis[1] - 1.0
+        if abs(rel) > tolerance:
+            what = "half-diagonal" if col[0] == "box" else "radius"
+            effect = "touches things where it is not drawn" if rel > 0 else "is drawn where it touches nothing"
+            lines.append(f"link {link.name!r}: collision {col[0]} {what} {col[1] * 1000:.1f} mm is "
+                         f"{abs(rel) * 100:.0f}% {'larger' if rel > 0 else 'smaller'} than the visual {vis[0]}'s "
+                         f"{vis[1] * 1000:.1f} mm (it {effect})")
+    return lines
 
 
 def usable_limit(joint, attr: str) -> bool:

@@ -246,6 +246,29 @@ class UrdfReader:
                 total += float(link.inertial.mass)
         return total, massless
 
+    def check_masses(self) -> None:
+        """Refuse a body PyBullet would make static: every link of zero mass (or none given), or a
+        root link whose ``<inertial>`` says mass 0 (PyBullet fixes a massless base in place). A
+        massless root frame without geometry and with one fixed child is looked through, as
+        :mod:`robots.prepare` removes it."""
+        links = self.urdf.robot.links
+        def mass(link) -> float | None:
+            return None if link.inertial is None or link.inertial.mass is None else float(link.inertial.mass)
+        if all(not mass(link) for link in links):
+            names = [link.name for link in links]
+            shown = ", ".join(repr(n) for n in names[:6]) + (f" and {len(names) - 6} more" if len(names) > 6 else "")
+            raise RobotError(f"{self.src}: every link has zero or no mass ({shown}): a robot that weighs nothing "
+                             "cannot be simulated (PyBullet makes a massless body static); give the links "
+                             "<inertial><mass value=...> in kg")
+        base = self.urdf.link_map[self.root]
+        kids = [j for j in self.urdf.robot.joints if j.parent == base.name]
+        if (base.inertial is None and not base.visuals and not base.collisions and len(kids) == 1
+                and kids[0].type == "fixed"):
+            base = self.urdf.link_map[kids[0].child]  # a bare root frame: removed for PyBullet
+        if mass(base) == 0.0:
+            raise RobotError(f"{self.src}: the base link {base.name!r} has mass 0: PyBullet would fix it in place "
+                             "(a static body that cannot drive); give it <inertial><mass value=...> in kg")
+
     def ground_links(self, wheel_links: set[str], contact_z: float,
                      tolerance: float) -> tuple[list[tuple[str, float]], list[str]]:
         """(every non-wheel link's clearance above the contact plane, the links within
