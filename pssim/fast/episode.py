@@ -57,7 +57,7 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         sign_dist: the distance reward is the sign of the distance change (distance_reward "sign").
         cos_before: the cosine uses the heading before the turn and the direction from the old
             position to the target at t (cosine_heading "before").
-        scale: float64[2] = [c, 1/c] of the lazy glow.  acc: float64[1], the sum of rewards.
+        scale: [c, 1/c] of the lazy glow (the state's float type).  acc: float64[1], the sum of rewards.
         dprev: (N,) distance to the target at the current positions (set here when t0 == 0).
         scount, acount: (9,), (m,) state and action counts.
         arrived: (N,) int64, 1 once an agent has arrived (persists across calls).
