@@ -79,11 +79,13 @@ def test_integers_are_64_bit_and_floats_finite():
 
 
 @pytest.mark.parametrize("section, key, val, match", [
-    ("scenario", "min_separation", 1e308, "do not fit"),  # was OverflowError (34, 'Numerical result out of range')
+    ("scenario", "min_separation", 1e308, "do not fit|within 1e"),  # was OverflowError (34, 'Numerical result out of range')
     ("scenario", "target", ["a", 1.0], "two finite numbers"),  # was ValueError
     ("scenario", "target", [True, 1.0], "two finite numbers"),  # was taken as (1.0, 1.0)
     ("scenario", "target", [10 ** 400, 1.0], "two finite numbers"),  # was OverflowError
     ("arena", "wall_center_m", [10 ** 400, 0.0], "finite numbers"),  # was OverflowError
+    ("scenario", "R0", 1e308, "within 1e"),  # was an OverflowError in evaluate's trajectory figure
+    ("scenario", "target", [1e300, 0.0], "within 1e"),
 ])
 def test_scenario_and_arena_numbers_are_checked_without_a_traceback(section, key, val, match):
     with pytest.raises(ConfigError, match=match):

@@ -8,6 +8,13 @@ from dataclasses import dataclass
 from .base import Section, check, is_number
 
 
+#: the largest length or speed a scenario may give (R0, target, target velocity, v, arrival
+#: radius, separation): far beyond any task (the paper's target is 3000 away), and small enough
+#: that positions and squared distances stay finite (1e308 gave inf distances and an
+#: OverflowError in the figures)
+MAX_LENGTH = 1e9
+
+
 @dataclass(frozen=True)
 class ScenarioConfig(Section):
     """The navigation task. Units are the paper's (v = 1 per step) or metres for robots.
@@ -48,6 +55,10 @@ class ScenarioConfig(Section):
         check(isinstance(self.steps, int) and self.steps >= 1, f"scenario.steps must be an integer >= 1, got {self.steps!r}")
         check(self.arrival_radius > 0, f"scenario.arrival_radius must be > 0, got {self.arrival_radius!r}")
         check(self.min_separation >= 0, f"scenario.min_separation must be >= 0, got {self.min_separation!r}")
+        for name in ("R0", "target", "target_velocity", "v", "arrival_radius", "min_separation"):
+            val = getattr(self, name)
+            check(all(abs(x) <= MAX_LENGTH for x in (val if isinstance(val, tuple) else (val,))),
+                  f"scenario.{name} must be within {MAX_LENGTH:g} (squared distances must stay finite), got {val!r}")
         if self.min_separation > 0:
             # random sequential packing jams near 55% area fraction; stay well below
             ratio = self.min_separation / 2 / self.R0  # > 1: no two agents fit (and the square could overflow)
