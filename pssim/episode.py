@@ -93,6 +93,54 @@ def precision_dtype(agent) -> type:
     return PRECISIONS[p]
 
 
+def _checked_inputs(H: np.ndarray, agent, scenario) -> None:
+    n, k, m = scenario.N, agent.k, agent.m
+    if not 1 <= k < n:
+        raise ValueError(f"agent.k = {k} must be in [1, N-1] with N = {n}")
+    if H.shape != (9, m):
+        raise ValueError(f"H has shape {H.shape}, expected (9, {m})")
+    if not (H.dtype == np.float64 and H.flags.c_contiguous):
+        raise ValueError("H must be a C-contiguous float64 array (it is updated in place)")
+
+
+class _LoopState:
+    """The fused loop's arrays for one episode, in the loop's precision ``f``: positions and
+    headings as components, the glow, the kNN state and workspace, the running sums, the
+    training readings' codes (``rules``), state (``rstate``) and the loop's status."""
+
+    def __init__(self, agent, scenario, pos, head, f, learn: bool, perception):
+        n, k, m = scenario.N, agent.k, agent.m
+        self.px, self.py = np.ascontiguousarray(pos[:, 0], dtype=f), np.ascontiguousarray(pos[:, 1], dtype=f)
+        self.hx, self.hy = np.ascontiguousarray(head[:, 0], dtype=f), np.ascontiguousarray(head[:, 1], dtype=f)
+        self.rules = training_rules(agent) if learn else np.zeros(4, dtype=np.int64)
+        if self.rules[0] == 2 and perception is not None and not getattr(perception, "exact", False):
+            raise ValueError("after_arrival = 'remove' needs the exact percept (no perception model)")
+        self.rstate = np.array([float(scenario.arrival_radius) ** 2, float(getattr(agent, "baseline_rate", 0.01)),
+                                0.0, 0.0])
+        self.arrived = np.zeros(n, dtype=np.int64)
+        self.status = np.zeros(2, dtype=np.int64)
+        rows = 1 if self.rules[3] == 1 else n
+        self.G = np.zeros((rows, (9 * m + 7) // 8 * 8), dtype=f) if learn else np.zeros((1, 1), dtype=f)
+        self.nbrs = np.zeros((n, k), dtype=np.int64)
+        self.have_nbrs = np.zeros(1, dtype=np.int64)
+        self.kws = knn_workspace(n, k, f)
+        self.scale, self.acc, self.dprev = np.ones(2, dtype=f), np.zeros(1), np.empty(n, dtype=f)
+        self.scount, self.acount = np.zeros(9, dtype=np.int64), np.zeros(m, dtype=np.int64)
+
+
+def _scalars(agent, scenario, f, learn: bool, lazy: bool) -> tuple:
+    """The loop's scalar parameters after the move's turn tables: target, its velocity, dt, the
+    step length, then (after t and c) the percept, glow, H and reward constants."""
+    tx, ty = scenario.target
+    vx, vy = scenario.target_velocity
+    head = (float(tx), float(ty), float(vx), float(vy), float(scenario.dt), f(scenario.v * scenario.dt))
+    tail = (f(math.cos(agent.theta_th_rad)), f(agent.theta_th_rad), learn,
+            f(1.0 - agent.eta), lazy, f(agent.gamma) if agent.gamma_per == "step" else f(0.0),
+            f(agent.h_min), f(scenario.N) if agent.reward_aggregation == "mean" else f(1.0),
+            f(agent.w_d), f(agent.w_o), agent.distance_reward == "sign", agent.cosine_heading == "before")
+    return head, tail
+
+
 def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None = None, learn: bool = True,
                      knn_method: str = "auto", trace: bool = False, glow: str = "auto", init_state=None,
                      random_numbers: tuple[np.ndarray, np.ndarray | None] | None = None,
@@ -109,13 +157,8 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
         perception: a :class:`pssim.config.PerceptionConfig` (docs/model.md 16.1; None: the
             exact percept), with the World path's streams from the episode's init seed.
     """
+    _checked_inputs(H, agent, scenario)
     n, k, m = scenario.N, agent.k, agent.m
-    if not 1 <= k < n:
-        raise ValueError(f"agent.k = {k} must be in [1, N-1] with N = {n}")
-    if H.shape != (9, m):
-        raise ValueError(f"H has shape {H.shape}, expected (9, {m})")
-    if not (H.dtype == np.float64 and H.flags.c_contiguous):
-        raise ValueError("H must be a C-contiguous float64 array (it is updated in place)")
     steps = scenario.steps if steps is None else int(steps)
     f = precision_dtype(agent)
     f32 = f is np.float32
@@ -130,25 +173,10 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
     lazy = learn and _glow_mode(glow, agent.eta)
     turns = action_turns_rad(m, agent.dtheta_deg)
     cos_a, sin_a = np.cos(turns).astype(f), np.sin(turns).astype(f)
-    px, py = np.ascontiguousarray(pos[:, 0], dtype=f), np.ascontiguousarray(pos[:, 1], dtype=f)
-    hx, hy = np.ascontiguousarray(head[:, 0], dtype=f), np.ascontiguousarray(head[:, 1], dtype=f)
-    rules = training_rules(agent) if learn else np.zeros(4, dtype=np.int64)
-    if rules[0] == 2 and perception is not None and not getattr(perception, "exact", False):
-        raise ValueError("after_arrival = 'remove' needs the exact percept (no perception model)")
-    if rules[0] == 2:
+    st = _LoopState(agent, scenario, pos, head, f, learn, perception)
+    if st.rules[0] == 2:
         knn_method = "brute"  # parked agents far away would stretch the grid
-    rstate = np.array([float(scenario.arrival_radius) ** 2, float(getattr(agent, "baseline_rate", 0.01)), 0.0, 0.0])
-    arrived = np.zeros(n, dtype=np.int64)
-    status = np.zeros(2, dtype=np.int64)
-    rows = 1 if rules[3] == 1 else n
-    G = np.zeros((rows, (9 * m + 7) // 8 * 8), dtype=f) if learn else np.zeros((1, 1), dtype=f)
-    nbrs = np.zeros((n, k), dtype=np.int64)
-    have_nbrs = np.zeros(1, dtype=np.int64)
-    kws = knn_workspace(n, k, f)
-    scale, acc, dprev = np.ones(2, dtype=f), np.zeros(1), np.empty(n, dtype=f)
-    scount, acount = np.zeros(9, dtype=np.int64), np.zeros(m, dtype=np.int64)
-    tx, ty = scenario.target
-    vx, vy = scenario.target_velocity
+    head_s, tail_s = _scalars(agent, scenario, f, learn, lazy)
     chunk = max(1, min(CHUNK_STEPS, steps, (1 << 21) // n))
     act_rng, noise_rng = np.random.default_rng(act_ss), np.random.default_rng(noise_ss)
     from .perception import KernelPerception
@@ -167,34 +195,34 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
         else:
             U = np.ascontiguousarray(random_numbers[0][t:t + c], dtype=f)
             nz = np.ascontiguousarray(random_numbers[1][t:t + c], dtype=f) if use_noise else no_noise
-        episode_loop(Hw, px, py, hx, hy, G, nbrs, have_nbrs, U, nz, use_noise, cos_a, sin_a,
-                     float(tx), float(ty), float(vx), float(vy), float(scenario.dt), f(scenario.v * scenario.dt),
-                     t, c, f(math.cos(agent.theta_th_rad)), f(agent.theta_th_rad), learn,
-                     f(1.0 - agent.eta), lazy, f(agent.gamma) if agent.gamma_per == "step" else f(0.0),
-                     f(agent.h_min), f(n) if agent.reward_aggregation == "mean" else f(1.0),
-                     f(agent.w_d), f(agent.w_o), agent.distance_reward == "sign",
-                     agent.cosine_heading == "before", _use_grid(knn_method, n), scale, acc, dprev, scount, acount,
-                     arrived, rules, rstate, status, trace,
+        episode_loop(Hw, st.px, st.py, st.hx, st.hy, st.G, st.nbrs, st.have_nbrs, U, nz, use_noise, cos_a, sin_a,
+                     *head_s, t, c, *tail_s, _use_grid(knn_method, n), st.scale, st.acc, st.dprev, st.scount,
+                     st.acount, st.arrived, st.rules, st.rstate, st.status, trace,
                      tp[t:t + c] if trace else no_trace, th[t:t + c] if trace else no_trace,
-                     tsa[t:t + c] if trace else no_trace_i, kws, *kp.args())
-        t += int(status[0])
-        if status[1]:
+                     tsa[t:t + c] if trace else no_trace_i, st.kws, *kp.args())
+        t += int(st.status[0])
+        if st.status[1]:
             break
     if f32 and learn:
         H[...] = Hw
     if learn and agent.gamma_per == "episode":
         H[...] = episode_damping(H, agent.gamma, agent.h_min)
-    pos = np.column_stack([px, py]).astype(np.float64, copy=False)
-    head = np.column_stack([hx, hy]).astype(np.float64, copy=False)
-    keep = arrived == 0 if rules[0] == 2 else np.ones(n, dtype=bool)  # removed agents have left
+    trace_out = {"positions": tp[:t], "headings": th[:t], "states": tsa[:t, :, 0],
+                 "actions": tsa[:t, :, 1]} if trace else {}
+    return _record(st, scenario, t, learn, trace_out)
+
+
+def _record(st: _LoopState, scenario, t: int, learn: bool, trace: dict) -> EpisodeRecord:
+    """The episode's record from the loop's final state (positions back in float64)."""
+    n = scenario.N
+    pos = np.column_stack([st.px, st.py]).astype(np.float64, copy=False)
+    head = np.column_stack([st.hx, st.hy]).astype(np.float64, copy=False)
+    keep = st.arrived == 0 if st.rules[0] == 2 else np.ones(n, dtype=bool)  # removed agents have left
     dist = np.hypot(*(target_at(scenario, t)[None, :] - pos[keep]).T)
-    if trace:
-        tp, th, tsa = tp[:t], th[:t], tsa[:t]
     return EpisodeRecord(
-        steps=t, mean_reward=float(acc[0]) / (n * t) if learn and t else None,
+        steps=t, mean_reward=float(st.acc[0]) / (n * t) if learn and t else None,
         final_polarization=polarization(head[keep]), final_mean_distance=float(dist.mean()),
-        state_counts=scount, action_counts=acount, positions=pos, headings=head,
-        trace={"positions": tp, "headings": th, "states": tsa[:, :, 0], "actions": tsa[:, :, 1]} if trace else {},
+        state_counts=st.scount, action_counts=st.acount, positions=pos, headings=head, trace=trace,
     )
 
 
