@@ -12,7 +12,9 @@ change it, so attaching them leaves the trajectory as it is.
 - :class:`StuckMonitor`: robots that moved less than a fraction of the commanded distance, and
   the share of robot-periods spent so (stuck time share).
 - :class:`DistanceMonitor`: the smallest centre distance between any two robots, every period
-  (its distribution over the run). Reads positions only, so it runs on any world (the twin too).
+  (its distribution over the run), and on a world with ``footprint_hull`` (a PyBullet world)
+  the smallest gap between their collision footprints (:func:`footprint_gaps`). Reads
+  positions and headings only, so it runs on any world (the twin too: centre distances only).
 - :class:`SpeedMonitor`: the mean forward speed over robots and periods (any world).
 
 A :class:`~robots.world.PyBulletWorld` runs :func:`default_monitors` itself (its
@@ -24,7 +26,7 @@ world, since a run must end there whether anyone watches or not.
 What a monitor reads from the world: ``world.command`` (the last :class:`DriveCommand`, None
 before the first ``apply_turns`` after reset), ``world.up_z`` (the z component of each body's
 z axis, cos of its tilt), ``world.robot_contacts(max_distance)``, ``world.scenario``,
-``world.n_agents``; impact speeds use the observations' velocities (heading x speed).
+``world.n_agents``, ``world.footprint_hull`` (optional); impact speeds use the observations' velocities (heading x speed).
 """
 
 from __future__ import annotations
@@ -44,7 +46,8 @@ SUMMARY_KEYS = ("periods", "saturated_fraction", "turn_achieved_over_commanded",
                 "contacts_per_robot_minute", "contact_pair_periods", "tipped_robots", "stuck_robots",
                 "stuck_robot_periods", "impact_speeds_m_s", "impact_speed_median_m_s", "impact_speed_p95_m_s",
                 "stuck_time_share", "min_centre_distance_min_m", "min_centre_distance_p5_m",
-                "min_centre_distance_median_m", "mean_speed_m_s")
+                "min_centre_distance_median_m", "min_gap_min_m", "min_gap_p5_m", "min_gap_median_m",
+                "mean_speed_m_s")
 
 
 class DriveCommand(NamedTuple):
@@ -316,31 +319,94 @@ def _min_pair_distance(pos):
     return math.sqrt(best)
 
 
+def footprint_gaps(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(m,) signed gaps, metres, between m pairs of convex polygons ``a[i]`` and ``b[i]`` ((m, K,
+    2) counter-clockwise vertices, same K): the Euclidean distance between them when apart,
+    minus the penetration depth (the smallest overlap of their projections over both polygons'
+    edge normals, the separating-axis test) when they overlap; 0 when they touch."""
+    def axes(p):
+        e = np.roll(p, -1, axis=1) - p
+        n = np.stack([e[..., 1], -e[..., 0]], axis=-1)  # outward for counter-clockwise vertices
+        return n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+
+    ax = np.concatenate([axes(a), axes(b)], axis=1)  # (m, 2K, 2)
+    pa, pb_ = np.einsum("mak,mvk->mav", ax, a), np.einsum("mak,mvk->mav", ax, b)  # (m, 2K, K)
+    overlap = np.minimum(pa.max(-1), pb_.max(-1)) - np.maximum(pa.min(-1), pb_.min(-1))
+    depth = overlap.min(axis=1)  # > 0: every axis overlaps, so the polygons intersect
+
+    def vertex_to_edges(p, q):  # (m,) the smallest distance from p's vertices to q's edges
+        e = np.roll(q, -1, axis=1) - q  # (m, K, 2)
+        d = p[:, :, None, :] - q[:, None, :, :]  # (m, Kp, Kq, 2)
+        t = np.clip(np.einsum("mpqk,mqk->mpq", d, e) / np.maximum(np.einsum("mqk,mqk->mq", e, e), 1e-300)[:, None],
+                    0.0, 1.0)
+        r = d - t[..., None] * e[:, None, :, :]
+        return np.sqrt(np.einsum("mpqk,mpqk->mpq", r, r).min(axis=(1, 2)))
+
+    apart = np.minimum(vertex_to_edges(a, b), vertex_to_edges(b, a))
+    return np.where(depth > 0, -depth, apart)
+
+
 class DistanceMonitor(Monitor):
-    """The smallest centre distance between any two robots (position = the root link's origin
-    in the plane), at the end of every period. Figures over the periods seen:
-    ``min_centre_distance_min_m``, ``min_centre_distance_p5_m`` (5th percentile) and
-    ``min_centre_distance_median_m``; :attr:`per_period` keeps the series. Runs on any world
-    (positions only): the twin's point agents may come closer than a body diameter, robots
-    may not without pressing into each other."""
+    """How close the robots come, at the end of every period.
+
+    - Centre distance: the smallest distance between two robots' reference points (on a
+      PyBullet world the axle midpoint, ``spec.axle_midpoint_m``; the twin's agent positions):
+      ``min_centre_distance_min_m``, ``min_centre_distance_p5_m`` (5th percentile),
+      ``min_centre_distance_median_m``; :attr:`per_period` keeps the series.
+    - Footprint gap, on a world with ``footprint_hull`` ((K, 2) vertices, counter-clockwise,
+      in the robot's frame about its reference point: the convex hull of its collision shapes
+      in the ground plane, ``spec.footprint_hull_m``): the smallest gap between two robots'
+      hulls, each placed at its pose (:func:`footprint_gaps`; negative = overlapping):
+      ``min_gap_min_m``, ``min_gap_p5_m``, ``min_gap_median_m``; :attr:`gap_per_period`.
+      Broad phase first: the pair nearest by centre gives an upper bound, and only pairs whose
+      centres are within it plus the hull's diameter are measured exactly.
+
+    Runs on any world (positions and headings only): the twin's point agents may come closer
+    than a body diameter (no hull, no gap), robots may not without pressing into each other."""
 
     def __init__(self) -> None:
         super().__init__()
         self.per_period: list[float] = []
+        self.gap_per_period: list[float] = []
+        self._hull: np.ndarray | None = None
+        self._reach = 0.0
 
     def on_reset(self, world, obs) -> None:
         super().on_reset(world, obs)
-        self.per_period = []
+        self.per_period, self.gap_per_period = [], []
+        hull = getattr(world, "footprint_hull", None)
+        self._hull = None if hull is None or len(hull) < 3 else np.asarray(hull, dtype=np.float64)
+        self._reach = 0.0 if self._hull is None else float(np.hypot(self._hull[:, 0], self._hull[:, 1]).max())
 
     def on_step(self, world, obs, states=None, actions=None) -> None:
         super().on_step(world, obs)
         if obs.positions.shape[0] >= 2:
-            self.per_period.append(float(_min_pair_distance(np.ascontiguousarray(obs.positions, dtype=np.float64))))
+            pos = np.ascontiguousarray(obs.positions, dtype=np.float64)
+            self.per_period.append(float(_min_pair_distance(pos)))
+            if self._hull is not None:
+                self.gap_per_period.append(self._min_gap(pos, np.asarray(obs.headings, dtype=np.float64)))
+
+    def _min_gap(self, pos: np.ndarray, head: np.ndarray) -> float:
+        n = pos.shape[0]
+        iu, ju = np.triu_indices(n, 1)
+        d = np.hypot(pos[ju, 0] - pos[iu, 0], pos[ju, 1] - pos[iu, 1])
+        h = self._hull  # (K, 2): rotated by each robot's heading (cos, sin) and moved to its point
+        world = np.empty((n, h.shape[0], 2))
+        world[:, :, 0] = pos[:, None, 0] + head[:, None, 0] * h[None, :, 0] - head[:, None, 1] * h[None, :, 1]
+        world[:, :, 1] = pos[:, None, 1] + head[:, None, 1] * h[None, :, 0] + head[:, None, 0] * h[None, :, 1]
+        k = int(np.argmin(d))
+        best = float(footprint_gaps(world[iu[k:k + 1]], world[ju[k:k + 1]])[0])
+        near = np.flatnonzero(d - 2.0 * self._reach < best)  # a gap >= centre distance - 2 reach
+        if near.size:
+            best = min(best, float(footprint_gaps(world[iu[near]], world[ju[near]]).min()))
+        return best
 
     def result(self) -> dict[str, Any]:
-        d = self.per_period
+        d, g = self.per_period, self.gap_per_period
         return {**super().result(), "min_centre_distance_min_m": float(min(d)) if d else None,
-                "min_centre_distance_p5_m": _quantile(d, 0.05), "min_centre_distance_median_m": _quantile(d, 0.5)}
+                "min_centre_distance_p5_m": _quantile(d, 0.05), "min_centre_distance_median_m": _quantile(d, 0.5),
+                "min_gap_min_m": float(min(g)) if g else None, "min_gap_p5_m": _quantile(g, 0.05),
+                "min_gap_median_m": _quantile(g, 0.5)}
 
 
 class SpeedMonitor(Monitor):

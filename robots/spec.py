@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RobotError
-from .urdf_geometry import collision_size_mismatch, footprint
+from .urdf_geometry import collision_size_mismatch, footprint, footprint_hull
 from .urdf_io import load_urdf, read_urdf
 from .urdf_reader import UrdfReader
 
@@ -102,6 +102,13 @@ class RobotSpec:
         warnings: one line per thing that is legal but suspect (wheels of different radii,
             an eccentric wheel, a collision shape much larger or smaller than the visual one),
             also logged.
+        axle_midpoint_m: (x, y), root frame, metres: the midpoint between the left and right wheels'
+            ground contact points, the point a differential drive turns about; the robot's
+            reference point (:class:`robots.world.PyBulletWorld` reports and places robots by it).
+        footprint_hull_m: ((x, y), ...), root frame, metres: the convex hull (counter-clockwise)
+            of every collision shape's projection on the ground plane; distances between robots
+            are measured between these (:class:`robots.monitors.DistanceMonitor`). Empty when
+            the file has no collision geometry that could be read.
         collision_size_warnings: the lines of ``warnings`` on collision shapes more than
             ``urdf_geometry.COLLISION_SIZE_WARN_REL`` larger or smaller than their link's visual
             shape (calibration repeats them as a WARN line).
@@ -133,6 +140,8 @@ class RobotSpec:
     substitutions: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     collision_size_warnings: tuple[str, ...] = ()
+    axle_midpoint_m: tuple[float, float] = (0.0, 0.0)
+    footprint_hull_m: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         defaults = {"wheel_radius_left_m": self.wheel_radius, "wheel_radius_right_m": self.wheel_radius,
@@ -251,6 +260,9 @@ def inspect_urdf(path: str | Path, *, name: str | None = None, wheel_radius: flo
     contact_z = float(min(z - rr for z, rr in zip(centres_z, radii)))
     # non-wheel links near the contact plane: casters and skids, whatever their shape
     clearances, ground = rd.ground_links({j.child for j in left + right}, contact_z, ground_tolerance)
+    mid = 0.5 * (np.mean([rd.contact(j, shapes)[:2] for j in left], axis=0)
+                 + np.mean([rd.contact(j, shapes)[:2] for j in right], axis=0))
+    hull = footprint_hull(urdf, rd.root, path.resolve().parent)
     return RobotSpec(
         name=name or urdf.robot.name or path.stem, urdf=str(path), root_link=rd.root,
         left_joints=tuple(j.name for j in left), right_joints=tuple(j.name for j in right),
@@ -259,7 +271,9 @@ def inspect_urdf(path: str | Path, *, name: str | None = None, wheel_radius: flo
         massless_links=tuple(massless), overrides=tuple(rd.overrides), wheel_radius_left_m=r_left,
         wheel_radius_right_m=r_right, effective_track_m=b_eff, track_joints_m=b_joints, contact_z_m=contact_z,
         ground_links=tuple(ground), link_clearance_m=tuple(clearances), substitutions=tuple(subs),
-        warnings=tuple(rd.warnings), collision_size_warnings=tuple(size_lines))
+        warnings=tuple(rd.warnings), collision_size_warnings=tuple(size_lines),
+        axle_midpoint_m=(float(mid[0]), float(mid[1])),
+        footprint_hull_m=tuple((float(x), float(y)) for x, y in hull))
 
 
 # ---------------------------------------------------------------------------------------------

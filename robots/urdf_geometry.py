@@ -19,8 +19,8 @@ import numpy as np
 from .errors import RobotError
 from .urdf_io import resolve_mesh
 
-__all__ = ["COLLISION_SIZE_WARN_REL", "LATERAL_COS", "WheelShape", "collision_size_mismatch", "footprint",
-           "lowest_z", "mesh_vertices", "origin_of", "primitive", "usable_limit", "wheel_shape"]
+__all__ = ["COLLISION_SIZE_WARN_REL", "LATERAL_COS", "WheelShape", "collision_points_xy", "collision_size_mismatch",
+           "convex_hull_xy", "footprint", "footprint_hull", "lowest_z", "mesh_vertices", "origin_of", "primitive", "usable_limit", "wheel_shape"]
 
 LATERAL_COS = 0.99  # |axis . y| above this counts as a lateral (wheel) axis
 
@@ -164,6 +164,75 @@ def footprint(urdf, root: str) -> float:
                 pts = (T @ rim.T).T[:, :2]
                 best = max(best, float(np.max(np.hypot(pts[:, 0], pts[:, 1]))))
     return best
+
+
+def _circle(r: float, k: int) -> np.ndarray:
+    a = np.linspace(0.0, 2 * np.pi, k, endpoint=False)
+    return np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
+
+
+def collision_points_xy(el, T_link: np.ndarray, urdf_dir: Path | None, cache: dict, k: int = 32) -> np.ndarray:
+    """(m, 2) points, root frame, whose convex hull in the ground plane covers one collision
+    element: a box's corners, a cylinder's rims and a sphere's horizontal great circle sampled
+    at ``k`` points (a polygon through them, inside the shape by at most 1 - cos(pi/k) of the
+    radius: 0.5% at 32), a mesh's vertices (none when it cannot be read)."""
+    g = el.geometry
+    if g is None:
+        return np.empty((0, 2))
+    T = T_link @ origin_of(el)
+    if g.box is not None:
+        sx, sy, sz = (float(x) for x in g.box.size)
+        local = np.array([[a * sx / 2, b * sy / 2, c * sz / 2] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)])
+    elif g.cylinder is not None:
+        r, h = float(g.cylinder.radius), float(g.cylinder.length)
+        rim = _circle(r, k)
+        local = np.concatenate([np.column_stack([rim, np.full(k, z)]) for z in (-h / 2, h / 2)])
+    elif g.sphere is not None:
+        c = T[:3, 3]
+        return c[:2] + _circle(float(g.sphere.radius), k)
+    elif g.mesh is not None and g.mesh.filename and urdf_dir is not None:
+        v = mesh_vertices(g.mesh.filename, g.mesh.scale, urdf_dir, cache)
+        if v is None:
+            return np.empty((0, 2))
+        local = v
+    else:
+        return np.empty((0, 2))
+    return (local @ T[:3, :3].T + T[:3, 3])[:, :2]
+
+
+def convex_hull_xy(points: np.ndarray) -> np.ndarray:
+    """The convex hull of (m, 2) points, counter-clockwise, no repeated first vertex (monotone
+    chain); fewer than three distinct points are returned as they are."""
+    pts = np.unique(np.round(np.asarray(points, dtype=float), 12), axis=0)
+    if len(pts) < 3:
+        return pts
+
+    def half(seq):
+        out: list = []
+        for p in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def footprint_hull(urdf, root: str, urdf_dir: Path | None = None) -> np.ndarray:
+    """(k, 2) counter-clockwise vertices, root frame, of the convex hull of every collision
+    shape's projection on the ground plane (meshes included when ``urdf_dir`` lets them be
+    read): what two robots' distance is measured between (:class:`robots.monitors.DistanceMonitor`)."""
+    cache: dict = {}
+    pts = [np.empty((0, 2))]
+    for link in urdf.robot.links:
+        try:
+            T_link = urdf.get_transform(link.name, root)
+        except Exception:  # noqa: BLE001 - disconnected link: ignore
+            continue
+        pts += [collision_points_xy(el, T_link, urdf_dir, cache) for el in link.collisions]
+    return convex_hull_xy(np.concatenate(pts))
 
 
 #: a link's collision shape this much larger (or smaller) than its visual one is warned of

@@ -215,6 +215,10 @@ class PyBulletWorld(World):
         # loaded without URDF_USE_SELF_COLLISION), which is the one filtering a wheel needs
         self._casters = casters
         self._local_pos, self._local_orn_inv, self._rotate = root_inertial_frame(cid, self.body_ids[0])
+        # the robot's reference point is its axle midpoint (issue 23): the pose read-out and
+        # place_robots work with the inertial frame's offset from it (the root origin on the
+        # shipped robots, whose axle midpoint is there)
+        self._ref_lp = self._local_pos - np.array([*sp.axle_midpoint_m, 0.0])
         self._body_index = {b: i for i, b in enumerate(self.body_ids)}
         self._lim_v2 = float((ph.blowup_speed_factor * self.spec.max_speed) ** 2)
         # the wheel targets last sent (NaN: none yet, so that every robot gets its first command)
@@ -357,7 +361,7 @@ class PyBulletWorld(World):
         n = self._n
         st = np.array(flat, dtype=np.float64).reshape(n, 10)
         pos, head, speeds, up = np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n)
-        kind, bad = read_poses(st, self._local_pos, self._local_orn_inv, self._rotate,
+        kind, bad = read_poses(st, self._ref_lp, self._local_orn_inv, self._rotate,
                                 float(self.physics.blowup_distance), self._lim_v2, pos, head, speeds, up)
         if kind:
             raise self._blowup(kind, bad, st)
@@ -418,7 +422,8 @@ class PyBulletWorld(World):
         return self._sent * self._signs
 
     def place_robots(self, xy, yaw) -> None:
-        """Teleport robot i's root origin to ``xy[i]`` (metres, at its present height), heading
+        """Teleport robot i's reference point (its axle midpoint, ``spec.axle_midpoint_m``: the
+        root origin on the shipped robots) to ``xy[i]`` (metres, at its present height), heading
         ``yaw[i]`` (radians). The observation is read again and the wheel targets last sent are
         forgotten, so the next :meth:`apply_turns` commands every robot."""
         cid = self.client
@@ -427,7 +432,7 @@ class PyBulletWorld(World):
             # the base's centre of mass sits off the root origin: PyBullet places the former
             q = pb.getQuaternionFromEuler([0.0, 0.0, float(yaw[i])])
             R = np.array(pb.getMatrixFromQuaternion(q)).reshape(3, 3)
-            com = np.array([float(xy[i][0]), float(xy[i][1]), 0.0]) + R @ self._local_pos
+            com = np.array([float(xy[i][0]), float(xy[i][1]), 0.0]) + R @ self._ref_lp
             pb.resetBasePositionAndOrientation(body, [com[0], com[1], pos[2]], q, physicsClientId=cid)
         self._obs = self._read()
         self._sent[:] = np.nan
@@ -436,6 +441,14 @@ class PyBulletWorld(World):
     def footprint_radius(self) -> float:
         """The robot's footprint radius, metres (for overlays)."""
         return self.spec.footprint_radius
+
+    @property
+    def footprint_hull(self) -> np.ndarray:
+        """(K, 2) vertices, counter-clockwise, of the robot's collision footprint (the convex
+        hull of its collision shapes in the ground plane) about its reference point, in its own
+        frame (x forward): what :class:`robots.monitors.DistanceMonitor` measures gaps between."""
+        h = np.asarray(self.spec.footprint_hull_m, dtype=np.float64).reshape(-1, 2)
+        return h - np.asarray(self.spec.axle_midpoint_m, dtype=np.float64)
 
     def physics_summary(self) -> dict[str, Any]:
         """The figures of the world's monitors since reset (:data:`robots.monitors.SUMMARY_KEYS`,

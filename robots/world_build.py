@@ -53,16 +53,21 @@ def configure_engine(cid: int, physics: PhysicsConfig, dt: float, substeps: int)
 
 
 def load_bodies(cid: int, path: str, spec: RobotSpec, pos: np.ndarray, heads: np.ndarray) -> list[int]:
-    """One body per robot from the (prepared) file ``path``, at ``pos`` (N, 2) facing ``heads``
-    (N, 2 unit vectors), the wheels' lowest point 0.1 mm above the ground."""
+    """One body per robot from the (prepared) file ``path``, its reference point (the axle
+    midpoint, ``spec.axle_midpoint_m``) at ``pos`` (N, 2), facing ``heads`` (N, 2 unit vectors),
+    the wheels' lowest point 0.1 mm above the ground."""
     z0 = -spec.contact_z_m + 1e-4
+    ax, ay = spec.axle_midpoint_m
     flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
     bodies = []
     for i in range(len(pos)):
-        yaw = math.atan2(heads[i, 1], heads[i, 0])
+        hx, hy = float(heads[i, 0]), float(heads[i, 1])
+        yaw = math.atan2(hy, hx)
         q = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
+        c, s = math.cos(yaw), math.sin(yaw)
+        x0, y0 = pos[i, 0] - (c * ax - s * ay), pos[i, 1] - (s * ax + c * ay)
         try:
-            b = pb.loadURDF(path, [pos[i, 0], pos[i, 1], z0], q, flags=flags, physicsClientId=cid)
+            b = pb.loadURDF(path, [x0, y0, z0], q, flags=flags, physicsClientId=cid)
         except pb.error as exc:
             raise RobotError(f"PyBullet cannot load {spec.urdf}: {exc}") from None
         bodies.append(b)

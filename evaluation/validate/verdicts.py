@@ -20,7 +20,7 @@ DEFAULT_TOLERANCES = {
     # PyBullet only, during navigation (until the first arrival)
     "contacts": 1.0,        # robot-robot contacts per robot-minute, at most
     "impact_speed": 1.0,    # 95th percentile of the relative speed at impact, at most this x v
-    "min_distance": 0.9,    # 5th percentile of the per-period minimum centre distance, at least this x diameter
+    "min_distance": 0.9,    # 1 + (5th percentile of the per-period smallest footprint gap) / diameter, at least this
     "saturation": 0.10,     # share of commands beyond the wheel limit, at most
     "turn": 0.10,           # achieved / planned turn within 1 +/- this
     "stuck": 0.05,          # share of robot time stuck, at most
@@ -202,6 +202,20 @@ def _threshold_verdict(check, label, values, tol_value, *, at_most: bool, scale:
                     reason=None if outcome == PASS else f"{shown} {fmt_num(point)}{unit} against {limit}", **common)
 
 
+def closeness(summary: dict, diameter: float) -> float | None:
+    """How close the robots came, in diameters, as the ``min_distance`` verdict judges it: 1 +
+    the 5th percentile of the per-period smallest gap between two robots' collision footprints
+    over the diameter (``nav_min_gap_p5_m``, :class:`robots.monitors.DistanceMonitor`; for two
+    discs exactly their centre distance over the diameter, and right for robots that are not
+    round or not centred on their reference point); a summary without gaps (the twin's, or an
+    older one) gives the centre distance over the diameter."""
+    gap = summary.get("nav_min_gap_p5_m")
+    if gap is not None:
+        return 1.0 + gap / diameter
+    d = summary.get("nav_min_centre_distance_p5_m")
+    return None if d is None else d / diameter
+
+
 def verdicts(runs: dict[str, list[dict]], tol: dict, *, v: float, diameter: float) -> list[dict]:
     """Every verdict of a validation from its per-seed summaries (``runs[world]``, in seed order).
 
@@ -220,9 +234,9 @@ def verdicts(runs: dict[str, list[dict]], tol: dict, *, v: float, diameter: floa
         tol["impact_speed"], at_most=True, scale=v, unit=" m/s", pooled=lambda a: float(np.quantile(a, 0.95)),
         shown="p95", empty_passes="no robot-robot contact while navigating"))
     out.append(_threshold_verdict(
-        "min_centre_distance", "closest robots (5th percentile of the per-period minimum centre distance)",
-        [None if s.get("nav_min_centre_distance_p5_m") is None else s["nav_min_centre_distance_p5_m"] / diameter
-         for s in p], tol["min_distance"], at_most=False, unit=" diameters"))
+        "min_centre_distance", "closest robots (5th percentile of the per-period smallest gap between collision "
+        "footprints, as 1 + gap / diameter: 1 = touching)", [closeness(s, diameter) for s in p],
+        tol["min_distance"], at_most=False, unit=" diameters"))
     out.append(_threshold_verdict("saturated_fraction", "commands beyond the wheel limit (share)",
                                   _values(p, "nav_saturated_fraction"), tol["saturation"], at_most=True))
     # two-sided: |achieved / planned - 1| <= tol, decided on the interval of the ratio itself

@@ -41,6 +41,8 @@ PHYSICS_FIGURES = (
     ("min_centre_distance_min_m", "minimum centre distance, smallest (m)"),
     ("min_centre_distance_p5_m", "minimum centre distance, 5th percentile (m)"),
     ("min_centre_distance_median_m", "minimum centre distance, median (m)"),
+    ("min_gap_min_m", "smallest gap between footprints, smallest (m)"),
+    ("min_gap_p5_m", "smallest gap between footprints, 5th percentile (m)"),
     ("mean_speed_m_s", "mean forward speed (m/s)"),
     ("saturated_fraction", "commands at the wheel limit (share)"),
     ("turn_achieved_over_commanded", "achieved / commanded turn"),
@@ -301,8 +303,9 @@ def markdown_report(report: dict) -> str:
         lines += [f"- {c}" for c in report["prepared_changes"]]
     lines += ["", "Contacts: a robot pair touching at the end of a period but not at the end of the previous "
               "one is one contact; per robot-minute counts both robots; impact speed is the two bodies' relative "
-              "base velocity at the end of the period before. Closest robots: the smallest centre distance of any "
-              "pair, every period, in body diameters. Feasibility: the share of commands whose outer wheel exceeded "
+              "base velocity at the end of the period before. Closest robots: the smallest gap between two robots' "
+              "collision footprints (convex hulls in the ground plane), every period, as 1 + gap / body diameter "
+              "(centre distances are between axle midpoints). Feasibility: the share of commands whose outer wheel exceeded "
               "the wheel limit, and the simulated heading change summed along each command over the planned "
               "(saturated) one. Stuck: robot-periods in which a robot covered less than a tenth of the commanded "
               "distance over the stuck window, over all robot-periods.", ""]
