@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import math
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -202,6 +203,19 @@ def _episode(line: str) -> int | None:
     return int(head) if head.isdigit() and len(head) < 19 and line.endswith("\n") else None
 
 
+def _bad_row(lines: list[str], width: int, finite: bool) -> int | None:
+    """The index of the first line that is not ``width`` numbers (finite ones if ``finite``), else None."""
+    for i, line in enumerate(lines):
+        cells = line.rstrip("\r\n").split(",")
+        try:
+            vals = [float(c) for c in cells[1:]]
+        except ValueError:
+            return i
+        if len(cells) != width or (finite and not all(math.isfinite(v) for v in vals)):
+            return i
+    return None
+
+
 def _truncate_log(path: Path, rows: int, *, write: bool = True) -> None:
     """Keep the header and the first ``rows`` episode rows (rows after the last checkpoint go).
     A log with fewer complete rows than the checkpoint's episodes lost rows: refused; so are
@@ -219,6 +233,8 @@ def _truncate_log(path: Path, rows: int, *, write: bool = True) -> None:
     if [_episode(ln) for ln in complete[:rows]] != list(range(1, rows + 1)):
         raise TrainingDirError(f"{path}: its first {rows} rows are not episodes 1 to {rows} in order; restore it, "
                                "or start a new --out")
+    if (bad := _bad_row(complete[:rows], len(LOG_FIELDS), finite=False)) is not None:
+        raise TrainingDirError(f"{path}: row {bad + 1} is not {len(LOG_FIELDS)} numbers; restore it, or start a new --out")
     if write:
         atomic_write_text(path, "".join(lines[:1] + complete[:rows]))
 
@@ -246,6 +262,9 @@ def _truncate_episodes(path: Path, done: int, m: int, *, write: bool = True) -> 
     episodes = [_episode(ln) for ln in keep]  # from 1, or from a resume of a folder older than the file
     if episodes and episodes != list(range(episodes[0], done + 1)):
         raise TrainingDirError(f"{path}: its rows up to the checkpoint are not consecutive episodes ending at {done}; "
+                               "restore it, or start a new --out")
+    if (bad := _bad_row(keep, 1 + 9 * m, finite=True)) is not None:
+        raise TrainingDirError(f"{path}: the row of episode {episodes[bad]} is not {9 * m} finite probabilities; "
                                "restore it, or start a new --out")
     if write:
         atomic_write_text(path, "".join(lines[:1] + keep))

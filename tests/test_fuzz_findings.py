@@ -187,6 +187,20 @@ def test_a_broken_probabilities_log_is_one_line(trained, tmp_path, junk):
     resume_refused(out, "probabilities.csv")
 
 
+@pytest.mark.parametrize("name, cell", [("probabilities.csv", "true"), ("probabilities.csv", "nan"),
+                                        ("log.csv", "true")])
+def test_a_log_cell_that_is_not_a_number_is_refused(trained, tmp_path, name, cell):
+    """Was kept: the training figure then failed with a ValueError traceback (exit 1)."""
+    out = folder(trained, tmp_path)
+    p = out / "run_000" / name
+    lines = p.read_text().splitlines(keepends=True)
+    cells = lines[2].split(",")
+    cells[3] = cell
+    lines[2] = ",".join(cells)
+    p.write_text("".join(lines))
+    resume_refused(out, "row .* not")
+
+
 @pytest.mark.parametrize("name", ["manifest.json", "config.toml"])
 def test_a_deeply_nested_manifest_or_config_is_one_line(trained, tmp_path, name):
     out = folder(trained, tmp_path)
