@@ -319,31 +319,86 @@ def _min_pair_distance(pos):
     return math.sqrt(best)
 
 
+@njit(cache=True)
+def _polygon_gap(a, b):
+    """The signed gap between two convex polygons ((K, 2) counter-clockwise vertices): their
+    distance when apart, minus the penetration depth (the smallest overlap of their projections
+    over both polygons' edge normals: the separating-axis test) when they overlap."""
+    depth = np.inf
+    for poly in (a, b):
+        k = poly.shape[0]
+        for e in range(k):
+            ex = poly[(e + 1) % k, 0] - poly[e, 0]
+            ey = poly[(e + 1) % k, 1] - poly[e, 1]
+            ln = math.sqrt(ex * ex + ey * ey)
+            if ln == 0.0:
+                continue
+            nx, ny = ey / ln, -ex / ln  # outward for counter-clockwise vertices
+            lo_a = hi_a = a[0, 0] * nx + a[0, 1] * ny
+            for v in range(1, a.shape[0]):
+                p = a[v, 0] * nx + a[v, 1] * ny
+                lo_a, hi_a = min(lo_a, p), max(hi_a, p)
+            lo_b = hi_b = b[0, 0] * nx + b[0, 1] * ny
+            for v in range(1, b.shape[0]):
+                p = b[v, 0] * nx + b[v, 1] * ny
+                lo_b, hi_b = min(lo_b, p), max(hi_b, p)
+            depth = min(depth, min(hi_a, hi_b) - max(lo_a, lo_b))
+    if depth > 0.0:
+        return -depth
+    best = np.inf  # apart: the smallest distance from a vertex of one to an edge of the other
+    for p, q in ((a, b), (b, a)):
+        k = q.shape[0]
+        for e in range(k):
+            qx, qy = q[e, 0], q[e, 1]
+            ex, ey = q[(e + 1) % k, 0] - qx, q[(e + 1) % k, 1] - qy
+            ee = ex * ex + ey * ey
+            for v in range(p.shape[0]):
+                dx, dy = p[v, 0] - qx, p[v, 1] - qy
+                t = 0.0 if ee == 0.0 else min(1.0, max(0.0, (dx * ex + dy * ey) / ee))
+                rx, ry = dx - t * ex, dy - t * ey
+                best = min(best, rx * rx + ry * ry)
+    return math.sqrt(best)
+
+
 def footprint_gaps(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(m,) signed gaps, metres, between m pairs of convex polygons ``a[i]`` and ``b[i]`` ((m, K,
-    2) counter-clockwise vertices, same K): the Euclidean distance between them when apart,
-    minus the penetration depth (the smallest overlap of their projections over both polygons'
-    edge normals, the separating-axis test) when they overlap; 0 when they touch."""
-    def axes(p):
-        e = np.roll(p, -1, axis=1) - p
-        n = np.stack([e[..., 1], -e[..., 0]], axis=-1)  # outward for counter-clockwise vertices
-        return n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+    2) counter-clockwise vertices): the distance between them when apart, minus the penetration
+    depth when they overlap; 0 when they touch (:func:`_polygon_gap`)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return np.array([_polygon_gap(np.ascontiguousarray(a[i]), np.ascontiguousarray(b[i])) for i in range(len(a))])
 
-    ax = np.concatenate([axes(a), axes(b)], axis=1)  # (m, 2K, 2)
-    pa, pb_ = np.einsum("mak,mvk->mav", ax, a), np.einsum("mak,mvk->mav", ax, b)  # (m, 2K, K)
-    overlap = np.minimum(pa.max(-1), pb_.max(-1)) - np.maximum(pa.min(-1), pb_.min(-1))
-    depth = overlap.min(axis=1)  # > 0: every axis overlaps, so the polygons intersect
 
-    def vertex_to_edges(p, q):  # (m,) the smallest distance from p's vertices to q's edges
-        e = np.roll(q, -1, axis=1) - q  # (m, K, 2)
-        d = p[:, :, None, :] - q[:, None, :, :]  # (m, Kp, Kq, 2)
-        t = np.clip(np.einsum("mpqk,mqk->mpq", d, e) / np.maximum(np.einsum("mqk,mqk->mq", e, e), 1e-300)[:, None],
-                    0.0, 1.0)
-        r = d - t[..., None] * e[:, None, :, :]
-        return np.sqrt(np.einsum("mpqk,mpqk->mpq", r, r).min(axis=(1, 2)))
-
-    apart = np.minimum(vertex_to_edges(a, b), vertex_to_edges(b, a))
-    return np.where(depth > 0, -depth, apart)
+@njit(cache=True)
+def _min_footprint_gap(pos, head, hull, reach):
+    """The smallest signed gap between two robots' footprints: ``hull`` ((K, 2), counter-clockwise,
+    robot frame) turned by each unit heading and moved to each position ((N, 2) each). Broad phase:
+    the pair nearest by centre bounds the answer, and only pairs whose centres are closer than
+    that bound plus ``2 reach`` (the hull's largest distance from the reference point, twice)
+    are measured."""
+    n, k = pos.shape[0], hull.shape[0]
+    world = np.empty((n, k, 2))
+    for i in range(n):
+        c, s = head[i, 0], head[i, 1]
+        for v in range(k):
+            world[i, v, 0] = pos[i, 0] + c * hull[v, 0] - s * hull[v, 1]
+            world[i, v, 1] = pos[i, 1] + s * hull[v, 0] + c * hull[v, 1]
+    d2min, bi, bj = np.inf, 0, 1
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx, dy = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1]
+            d2 = dx * dx + dy * dy
+            if d2 < d2min:
+                d2min, bi, bj = d2, i, j
+    best = _polygon_gap(world[bi], world[bj])
+    for i in range(n):
+        for j in range(i + 1, n):
+            lim = best + 2.0 * reach  # a pair's gap is at least its centre distance - 2 reach
+            if lim <= 0.0:
+                continue
+            dx, dy = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1]
+            if dx * dx + dy * dy < lim * lim:
+                best = min(best, _polygon_gap(world[i], world[j]))
+    return best
 
 
 class DistanceMonitor(Monitor):
@@ -356,7 +411,7 @@ class DistanceMonitor(Monitor):
     - Footprint gap, on a world with ``footprint_hull`` ((K, 2) vertices, counter-clockwise,
       in the robot's frame about its reference point: the convex hull of its collision shapes
       in the ground plane, ``spec.footprint_hull_m``): the smallest gap between two robots'
-      hulls, each placed at its pose (:func:`footprint_gaps`; negative = overlapping):
+      hulls, each placed at its pose (:func:`_min_footprint_gap`; negative = overlapping):
       ``min_gap_min_m``, ``min_gap_p5_m``, ``min_gap_median_m``; :attr:`gap_per_period`.
       Broad phase first: the pair nearest by centre gives an upper bound, and only pairs whose
       centres are within it plus the hull's diameter are measured exactly.
@@ -375,7 +430,7 @@ class DistanceMonitor(Monitor):
         super().on_reset(world, obs)
         self.per_period, self.gap_per_period = [], []
         hull = getattr(world, "footprint_hull", None)
-        self._hull = None if hull is None or len(hull) < 3 else np.asarray(hull, dtype=np.float64)
+        self._hull = None if hull is None or len(hull) < 3 else np.ascontiguousarray(hull, dtype=np.float64)
         self._reach = 0.0 if self._hull is None else float(np.hypot(self._hull[:, 0], self._hull[:, 1]).max())
 
     def on_step(self, world, obs, states=None, actions=None) -> None:
@@ -384,22 +439,8 @@ class DistanceMonitor(Monitor):
             pos = np.ascontiguousarray(obs.positions, dtype=np.float64)
             self.per_period.append(float(_min_pair_distance(pos)))
             if self._hull is not None:
-                self.gap_per_period.append(self._min_gap(pos, np.asarray(obs.headings, dtype=np.float64)))
-
-    def _min_gap(self, pos: np.ndarray, head: np.ndarray) -> float:
-        n = pos.shape[0]
-        iu, ju = np.triu_indices(n, 1)
-        d = np.hypot(pos[ju, 0] - pos[iu, 0], pos[ju, 1] - pos[iu, 1])
-        h = self._hull  # (K, 2): rotated by each robot's heading (cos, sin) and moved to its point
-        world = np.empty((n, h.shape[0], 2))
-        world[:, :, 0] = pos[:, None, 0] + head[:, None, 0] * h[None, :, 0] - head[:, None, 1] * h[None, :, 1]
-        world[:, :, 1] = pos[:, None, 1] + head[:, None, 1] * h[None, :, 0] + head[:, None, 0] * h[None, :, 1]
-        k = int(np.argmin(d))
-        best = float(footprint_gaps(world[iu[k:k + 1]], world[ju[k:k + 1]])[0])
-        near = np.flatnonzero(d - 2.0 * self._reach < best)  # a gap >= centre distance - 2 reach
-        if near.size:
-            best = min(best, float(footprint_gaps(world[iu[near]], world[ju[near]]).min()))
-        return best
+                head = np.ascontiguousarray(obs.headings, dtype=np.float64)
+                self.gap_per_period.append(float(_min_footprint_gap(pos, head, self._hull, self._reach)))
 
     def result(self) -> dict[str, Any]:
         d, g = self.per_period, self.gap_per_period

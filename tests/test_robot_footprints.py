@@ -151,8 +151,8 @@ def test_fifty_robots_cost_little_per_period():
     for _ in range(50):
         m.on_step(W(), O())
     per = (time.perf_counter() - t0) / 50
-    # a 0.1 s period of 50 e-pucks costs ~0.3 s of CPU in PyBullet: the gap must stay far below 1% of it
-    assert per < 0.003, per
+    # a 0.1 s period of 50 e-pucks costs ~80 ms of CPU in PyBullet: the gap (~0.1 ms) stays far below 1% of it
+    assert per < 0.001, per
     # brute force over every pair agrees with the broad phase
     pos, head = O.positions, O.headings
     world = pos[:, None, :] + np.stack([head[:, None, 0] * hull[:, 0] - head[:, None, 1] * hull[:, 1],
