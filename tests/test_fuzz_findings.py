@@ -86,6 +86,7 @@ def test_integers_are_64_bit_and_floats_finite():
     ("arena", "wall_center_m", [10 ** 400, 0.0], "finite numbers"),  # was OverflowError
     ("scenario", "R0", 1e308, "within 1e"),  # was an OverflowError in evaluate's trajectory figure
     ("scenario", "target", [1e300, 0.0], "within 1e"),
+    ("scenario", "dt", 1e308, "a step of v"),  # was a RuntimeWarning (inf positions) in evaluate
 ])
 def test_scenario_and_arena_numbers_are_checked_without_a_traceback(section, key, val, match):
     with pytest.raises(ConfigError, match=match):

@@ -9,7 +9,7 @@ from .base import Section, check, is_number
 
 
 #: the largest length or speed a scenario may give (R0, target, target velocity, v, arrival
-#: radius, separation): far beyond any task (the paper's target is 3000 away), and small enough
+#: radius, separation; and a step v * dt): far beyond any task (the paper's target is 3000 away), and small enough
 #: that positions and squared distances stay finite (1e308 gave inf distances and an
 #: OverflowError in the figures)
 MAX_LENGTH = 1e9
@@ -59,6 +59,7 @@ class ScenarioConfig(Section):
             val = getattr(self, name)
             check(all(abs(x) <= MAX_LENGTH for x in (val if isinstance(val, tuple) else (val,))),
                   f"scenario.{name} must be within {MAX_LENGTH:g} (squared distances must stay finite), got {val!r}")
+        check(self.v * self.dt <= MAX_LENGTH, f"scenario: a step of v * dt = {self.v * self.dt:g} is over {MAX_LENGTH:g}")
         if self.min_separation > 0:
             # random sequential packing jams near 55% area fraction; stay well below
             ratio = self.min_separation / 2 / self.R0  # > 1: no two agents fit (and the square could overflow)
