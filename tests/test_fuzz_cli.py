@@ -4,7 +4,10 @@ Generated policy JSON (valid-looking and broken: wrong types, NaN / inf / huge n
 nesting, truncated text, booleans as numbers) and generated URDF text (the e-puck with mutated
 attributes, missing links, loops, NaN / huge values) go through the real entry point in-process,
 ``pssim.cli.main([...])``, for ``pssim inspect FILE``, ``pssim export FILE --format json --out
-DIR`` and ``pssim robots inspect FILE.urdf``. The property, for every input:
+DIR`` and ``pssim robots inspect FILE.urdf``; generated TOML preset files (a tiny valid config,
+mutated) for ``pssim presets F``, ``pssim train --preset F`` and ``pssim evaluate --preset F``;
+and a tiny real training folder with one file mutated (checkpoint.json mostly) for ``pssim train
+--resume``. The property, for every input:
 
 - exit 0, or exit 2 with exactly one line on stderr (``pssim: error: ...``);
 - no traceback (no exception escapes ``main``), no ``RuntimeWarning``;
@@ -16,29 +19,36 @@ DIR`` and ``pssim robots inspect FILE.urdf``. The property, for every input:
 
 Two profiles: the default one (CI-sized, well under a minute for the file) and the ``slow``
 one (``python -m pytest -m slow tests/test_fuzz_cli.py``: ``PSSIM_FUZZ_EXAMPLES`` cases per
-command, default 700). ``PSSIM_FUZZ_TALLY=FILE`` records every case's command and failure
-kind (one JSON line each) instead of failing on the first, to count failures per kind.
+command, default 700). The CI profile runs 20 cases per policy or URDF command and
+``PSSIM_FUZZ_CI_FILE_EXAMPLES`` (default 6) per preset or training-folder command.
+``PSSIM_FUZZ_TALLY=FILE`` records every case's command and failure kind (one JSON line each)
+instead of failing on the first, to count failures per kind; a case still running after
+:data:`HANG_SECONDS` is stopped and counted as a hang.
 """
 
 from __future__ import annotations
 
 import contextlib
 import copy
+import functools
 import io
 import json
 import math
 import os
+import shutil
 import tempfile
 import time
 import warnings
 from datetime import timedelta
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pssim.cli import main
+from pssim.config import Config
 from pssim.policy import Policy, target_seeking_H
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -278,8 +288,6 @@ def _check(command: str, text: str, as_json: bool) -> None:
     try:
         kind, detail = run_case(command, text, base, as_json=as_json)
     finally:
-        import shutil
-
         shutil.rmtree(base, ignore_errors=True)
     if TALLY:
         with open(TALLY, "a") as fh:
@@ -340,3 +348,514 @@ def test_slow_export_any_policy_text(text, as_json):
 @given(text=urdf_texts(), as_json=st.booleans())
 def test_slow_robots_inspect_any_urdf_text(text, as_json):
     _check("robots inspect", text, as_json)
+
+
+# == TOML presets and configs, and training folders (checkpoints) ==============================
+# Generated TOML (the tiny valid config below, mutated: wrong types, booleans for numbers, NaN /
+# inf / huge / negative values, unknown and missing sections and keys, deep nesting, non-UTF-8
+# bytes, huge strings, broken text) goes to every command that reads a preset file at a cheap
+# size: ``pssim presets F``, ``pssim train --preset F`` and ``pssim evaluate --preset F``. And a
+# tiny real training folder, copied per case with one of its files mutated (checkpoint.json
+# mostly; log.csv, probabilities.csv, manifest.json, config.toml, a snapshot), is resumed with
+# ``pssim train --resume --out COPY``. Besides the property above: on exit 2 the folder holds
+# byte for byte what it held before (the original results are not lost), and on exit 0 its log
+# holds episodes 1..E in order and its checkpoint E.
+
+#: the valid config every TOML case starts from: a training of 2 episodes of 15 steps of 4 agents
+TINY = {"agent": {"k": 2, "m": 5, "dtheta_deg": 5.0, "theta_th_deg": 10.0, "eta": 0.5, "gamma": 1e-4,
+                  "w_d": 0.5, "w_o": 0.5, "reward_aggregation": "sum", "gamma_per": "step"},
+        "scenario": {"N": 4, "R0": 30.0, "target": [60.0, 60.0], "target_velocity": [0.0, 0.0], "v": 1.0,
+                     "dt": 1.0, "steps": 15, "arrival_radius": 20.0, "min_separation": 0.0},
+        "training": {"episodes": 2, "runs": 1, "seed": 0, "snapshots": [1], "checkpoint_every": 1}}
+#: optional sections, at their defaults (so the valid case stays valid for the training kernel)
+OPTIONAL = {"perception": {"model": "global", "range_m": 0.0, "bearing_noise_deg": 0.0, "packet_loss": 0.0,
+                           "latency_steps": 0, "target_bearing_noise_deg": 0.0},
+            "actuation": {"wheel_gain_noise_pct": 0.0, "motor_force_frac": 1.0, "final_speed_frac": 1.0},
+            "faults": {"stop_share": 0.0, "stop_robots": [], "push_direction_deg": 90.0},
+            "arena": {"wall": "none", "wall_center_m": [0.0, 0.0], "box_centers_m": [], "dense_start": False},
+            "safety": {"enabled": False, "count": 8, "noise_m": 0.002},
+            "robot": {"name": "tiny", "wheel_radius_m": 0.02}, "physics": {"hz": 240}}
+_TOML_VALUES = ("nan", "-nan", "inf", "-inf", "1e999", "1e308", "-1e308", "5e-324", "0", "-0.0", "-1", "-7.5",
+                "true", "false", '"7"', '""', "[]", "{}", "[1, 2]", '[1, "a"]', "[true]", "[nan, 1]", "[[1, 2]]",
+                "{a = 1}", "1979-05-27T07:32:00Z", "07:32:00", "9223372036854775807", "-9223372036854775808",
+                "9" * 400, "9" * 5000, "0x7fffffff", "1.5", "3", "2", "1", "1e12", '"' + "x" * 100_000 + '"')
+
+
+def _toml_literal(val) -> str:
+    if isinstance(val, bool):
+        return "true" if val else "false"
+    if isinstance(val, str):
+        return json.dumps(val)
+    if isinstance(val, list):
+        return "[" + ", ".join(_toml_literal(v) for v in val) + "]"
+    return repr(val)
+
+
+@st.composite
+def toml_bytes(draw) -> bytes:
+    """Preset file bytes: the tiny valid config, or one with 1 to 3 hostile mutations, or broken bytes."""
+    kind = draw(st.sampled_from(("valid", "value", "value", "value", "unknown", "drop", "section", "deep",
+                                 "multi", "truncate", "bytes", "huge", "not_table")))
+    secs: dict[str, dict[str, str]] = {s: {k: _toml_literal(v) for k, v in t.items()} for s, t in TINY.items()}
+    for name in draw(st.lists(st.sampled_from(sorted(OPTIONAL)), max_size=2, unique=True)):
+        secs[name] = {k: _toml_literal(v) for k, v in OPTIONAL[name].items()}
+    top: list[str] = ['name = "fuzz"']
+
+    def mutate(which: str) -> None:
+        if which == "value":
+            sec = draw(st.sampled_from(sorted(secs)))
+            if secs[sec]:
+                key = draw(st.sampled_from(sorted(secs[sec])))
+                secs[sec][key] = draw(st.sampled_from(_TOML_VALUES))
+        elif which == "unknown":
+            where = draw(st.sampled_from(("key", "section", "top")))
+            if where == "key":
+                secs[draw(st.sampled_from(sorted(secs)))]["bogus_key"] = draw(st.sampled_from(_TOML_VALUES[:20]))
+            elif where == "section":
+                secs["bogus"] = {"x": "1"}
+            else:
+                top.append("bogus = 1")
+        elif which == "drop":
+            sec = draw(st.sampled_from(sorted(secs)))
+            if draw(st.booleans()) or not secs[sec]:
+                del secs[sec]
+            else:
+                del secs[sec][draw(st.sampled_from(sorted(secs[sec])))]
+        elif which == "section":  # a section that is not a table, or an array of tables
+            sec = draw(st.sampled_from(("agent", "scenario", "training", "robot", "physics", "perception")))
+            secs.pop(sec, None)
+            top.append(draw(st.sampled_from((f"{sec} = 3", f'{sec} = "x"', f"{sec} = [1, 2]",
+                                             f"[[{sec}]]\nk = 2", f"{sec} = {{k = {{m = 1}}}}"))))
+        elif which == "deep":
+            depth = draw(st.sampled_from((30, 200, 999, 5000, 50_000)))
+            sec = draw(st.sampled_from(sorted(secs)))
+            key = draw(st.sampled_from(sorted(secs[sec]) or ["deep"]))
+            secs[sec][key] = draw(st.sampled_from(("[" * depth + "1" + "]" * depth,
+                                                    "{a = " * depth + "1" + "}" * depth)))
+
+    if kind in ("value", "unknown", "drop", "section", "deep"):
+        mutate(kind)
+    elif kind == "multi":
+        for which in draw(st.lists(st.sampled_from(("value", "unknown", "drop", "section", "deep")),
+                                   min_size=2, max_size=3)):
+            mutate(which)
+    elif kind == "huge":
+        top.append('description = "' + "d" * draw(st.sampled_from((10_000, 1_000_000, 20_000_000))) + '"')
+    elif kind == "not_table":
+        top.append(draw(st.sampled_from(("agent.k = 3", "scenario.N.x = 1", '"" = 1', "a.b.c.d.e.f = 1"))))
+    lines = top + [""]
+    for sec, vals in secs.items():
+        lines.append(f"[{sec}]")
+        lines += [f"{k} = {v}" for k, v in vals.items()] + [""]
+    data = "\n".join(lines).encode("utf-8")
+    if kind == "truncate":
+        data = data[:draw(st.integers(0, len(data) - 1))]
+    elif kind == "bytes":
+        junk = draw(st.sampled_from((b"\xff\xfe", b"\x00", b"\xc3\x28", b"\xef\xbb\xbf", b"\x80" * 10,
+                                     b"\xed\xa0\x80", b"\r", b"[agent\n")))
+        at = draw(st.integers(0, len(data)))
+        data = data[:at] + junk + data[at:]
+    return data
+
+
+def _files(d: Path) -> dict[str, bytes]:
+    """Every file under ``d`` (path -> bytes), the folder lock's record aside."""
+    return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*"))
+            if p.is_file() and p.name != ".pssim-lock"} if d.exists() else {}
+
+
+@contextlib.contextmanager
+def _figures_unrendered():
+    """Figures are built from their data but saved as empty files: rendering a training's two
+    PNGs takes seconds a case (the figures' inputs are still read and plotted)."""
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:  # pragma: no cover - no matplotlib: no figures are drawn anyway
+        yield
+        return
+    from unittest import mock
+
+    def save(self, fname, *args, **kwargs):
+        Path(fname).write_bytes(b"")
+    with mock.patch.object(Figure, "savefig", save):
+        yield
+
+
+def _call(argv: list[str], base: Path) -> tuple[str | None, str, int, str]:
+    """Run ``pssim argv`` in-process from ``base/work`` with the temporary folder ``base/tmp``:
+    (failure kind or None, details, exit status, stdout). The shared part of the property:
+    exit 0 or 2 with one error line, no traceback, no RuntimeWarning, in bounded time, nothing
+    in the working or temporary folder."""
+    work, tmp = base / "work", base / "tmp"
+    for d in (work, tmp):
+        d.mkdir(exist_ok=True)
+    stdout, stderr = io.StringIO(), io.StringIO()
+    cwd, old_tmp = os.getcwd(), tempfile.tempdir
+    t0 = time.perf_counter()
+    rc = None
+    try:
+        os.chdir(work)
+        tempfile.tempdir = str(tmp)
+        with warnings.catch_warnings(record=True) as caught, contextlib.redirect_stdout(stdout), \
+                contextlib.redirect_stderr(stderr), _figures_unrendered():
+            warnings.simplefilter("always")
+            try:
+                rc = main(argv)
+            except SystemExit as exc:  # argparse
+                rc = exc.code if isinstance(exc.code, int) else 2
+    except RecursionError as exc:
+        return "traceback RecursionError", repr(exc)[:200], 1, ""
+    except MemoryError as exc:
+        return "traceback MemoryError", repr(exc)[:200], 1, ""
+    except Exception as exc:  # noqa: BLE001 - what the property forbids
+        return f"traceback {type(exc).__name__}", f"{exc}"[:200], 1, ""
+    finally:
+        os.chdir(cwd)
+        tempfile.tempdir = old_tmp
+    seconds = time.perf_counter() - t0
+    err = stderr.getvalue()
+    err_lines = [ln for ln in err.splitlines() if ln.strip()]
+    runtime = [w for w in caught if issubclass(w.category, RuntimeWarning)]
+    if seconds > CASE_SECONDS:
+        return "too slow", f"{seconds:.1f} s", rc, ""
+    if rc not in (0, 2):
+        return f"exit {rc}", err[:200], rc, ""
+    if rc == 2 and (len(err_lines) != 1 or not err_lines[0].startswith("pssim: error: ")):
+        return "not one error line", err[:300], rc, ""
+    if "Traceback" in err:
+        return "traceback on stderr", err[:300], rc, ""
+    if runtime:
+        return "RuntimeWarning", str(runtime[0].message)[:200], rc, ""
+    if _tree(work) or _tree(tmp):
+        return "wrote outside --out", f"{_tree(work) | _tree(tmp)}", rc, ""
+    return None, err_lines[0][:200] if err_lines else "", rc, stdout.getvalue()
+
+
+@functools.lru_cache(maxsize=1)
+def _scratch() -> Path:
+    """A folder for the files every case shares (removed when the tests end)."""
+    import atexit
+
+    d = Path(tempfile.mkdtemp(prefix="pssim-fuzz-shared-"))
+    atexit.register(shutil.rmtree, d, ignore_errors=True)
+    return d
+
+
+@functools.lru_cache(maxsize=1)
+def _tiny_policy() -> Path:
+    """A policy of the tiny config's agent (k = 2, m = 5), for ``evaluate``."""
+    d = _scratch()
+    cfg = Config.from_dict(copy.deepcopy(TINY))
+    Policy.from_agent_config(cfg.agent, np.ones((9, cfg.agent.m)), {"command": "test"}).save(d / "policy.json")
+    return d / "policy.json"
+
+
+@functools.lru_cache(maxsize=None)
+def _warmed(command: str) -> None:
+    """One valid case of ``command`` run untimed (numba kernels loaded, modules imported)."""
+    base = Path(tempfile.mkdtemp(prefix="pssim-fuzz-warm-"))
+    data = "\n".join(f"[{s}]\n" + "\n".join(f"{k} = {_toml_literal(v)}" for k, v in t.items())
+                     for s, t in TINY.items()).encode()
+    run_toml_case("presets", data, base)  # not timed: imports
+    shutil.rmtree(base)
+    base.mkdir()
+    run_toml_case(command, data, base, as_json=False, warm=False)
+    shutil.rmtree(base, ignore_errors=True)
+
+
+#: the size of every train and evaluate case, whatever the file says (a file that drops the keys
+#: gets the paper's 30 runs x 5000 episodes x 10,000 steps: valid, and hours). The file's own
+#: values are still read and validated first; only valid ones are overridden.
+_SMALL = ["--n", "4", "--steps", "15"]
+_SMALL_TRAINING = ["--episodes", "2", "--runs", "1"]
+
+
+def run_toml_case(command: str, data: bytes, base: Path, *, as_json: bool = False,
+                  warm: bool = True) -> tuple[str | None, str]:
+    """One TOML case: ``command`` on the preset file ``data``; (failure kind or None, details)."""
+    if warm and command in ("train", "evaluate"):
+        _warmed(command)
+    inp = base / "in"
+    inp.mkdir()
+    f = inp / "preset.toml"
+    f.write_bytes(data)
+    out = base / "out"
+    argv = {"presets": ["presets", str(f)],
+            "train": ["train", "--preset", str(f), "--out", str(out), "--no-progress"] + _SMALL + _SMALL_TRAINING,
+            "evaluate": ["evaluate", "--preset", str(f), "--policy", str(_tiny_policy()), "--seeds", "1",
+                         "--out", str(out), "--no-progress"] + _SMALL}[command] + (["--json"] if as_json else [])
+    kind, detail, rc, stdout = _call(argv, base)
+    if kind is not None:
+        return kind, detail
+    if _files(inp) != {"preset.toml": data}:
+        return "wrote outside --out", f"{_tree(inp)}"
+    if rc == 2 and _tree(out) - {".pssim-output.json", ".pssim-lock"}:
+        return f"{command} wrote on error", f"{sorted(_tree(out))[:6]}"
+    if rc == 0 and as_json:
+        try:
+            _strict_json(stdout)
+        except ValueError as exc:
+            return "non-finite JSON output", str(exc)[:200]
+    return None, detail
+
+
+@functools.lru_cache(maxsize=1)
+def _tiny_training() -> Path:
+    """A real training folder of the tiny config: 3 episodes, checkpointed each, snapshots 1 and 2."""
+    d = _scratch()
+    cfg = copy.deepcopy(TINY)
+    cfg["training"].update(episodes=3, snapshots=[1, 2])
+    (d / "tiny.toml").write_text("\n".join(f"[{s}]\n" + "\n".join(f"{k} = {_toml_literal(v)}" for k, v in t.items())
+                                           for s, t in cfg.items()) + "\n")
+    with contextlib.redirect_stdout(io.StringIO()), _figures_unrendered():
+        assert main(["train", "--preset", str(d / "tiny.toml"), "--out", str(d / "train"), "--no-progress"]) == 0
+    return d / "train"
+
+
+_CHECKPOINT_NUMBERS = ("-5", "-1", "0", "1", "2", "3", "4", "1e400", "-1e400", "NaN", "Infinity", "-Infinity",
+                       "3.0", "2.5", "true", "false", "null", '"3"', "[]", "{}", "9" * 5000, "1e308", "5e-324",
+                       "9223372036854775808")
+
+
+@st.composite
+def folder_mutations(draw) -> tuple[str, bytes | None]:
+    """(file in the training folder, its new bytes or None to delete it), mostly checkpoint.json."""
+    target = draw(st.sampled_from(("checkpoint",) * 6 + ("log", "probabilities", "manifest", "config", "snapshot",
+                                                          "policy", "marker")))
+    path = {"checkpoint": "run_000/checkpoint.json", "log": "run_000/log.csv",
+            "probabilities": "run_000/probabilities.csv", "manifest": "manifest.json", "config": "config.toml",
+            "snapshot": "run_000/snapshots/policy_ep000001.json", "policy": "run_000/policy.json",
+            "marker": ".pssim-output.json"}[target]
+    original = (_tiny_training() / path).read_bytes()
+    how = draw(st.sampled_from(("fields", "fields", "fields", "delete", "truncate", "bytes", "deep", "rows")
+                               if target == "checkpoint" else ("delete", "truncate", "bytes", "rows", "rows", "json")))
+    if how == "delete":
+        return path, None
+    if how == "truncate":
+        return path, original[:draw(st.integers(0, max(len(original) - 1, 0)))]
+    if how == "bytes":
+        junk = draw(st.sampled_from((b"\xff\xfe", b"\x00", b"\x80" * 10, b"\n\n", b"NaN", b",", b"\r\n")))
+        at = draw(st.integers(0, len(original)))
+        return path, original[:at] + junk + original[at:]
+    if how == "deep":
+        depth = draw(st.sampled_from((200, 999, 5000, 100_000)))
+        inner = "[" * depth + "1" + "]" * depth
+        return path, draw(st.sampled_from((f'{{"episodes_done": 3, "H": {inner}}}', f'{{"episodes_done": {inner}}}',
+                                           inner))).encode()
+    if how == "rows":  # csv rows dropped, duplicated, reordered, or a hostile cell; JSON/TOML lines likewise
+        lines = original.decode("utf-8").splitlines(keepends=True)
+        op = draw(st.sampled_from(("drop", "dup", "swap", "cell", "extra")))
+        i = draw(st.integers(0, max(len(lines) - 1, 0)))
+        if op == "drop" and lines:
+            del lines[i]
+        elif op == "dup" and lines:
+            lines.insert(i, lines[i])
+        elif op == "swap" and len(lines) > 2:
+            j = draw(st.integers(1, len(lines) - 1))
+            lines[i], lines[j] = lines[j], lines[i]
+        elif op == "cell" and lines:
+            cells = lines[i].rstrip("\n").split(",")
+            cells[draw(st.integers(0, len(cells) - 1))] = draw(st.sampled_from(_CHECKPOINT_NUMBERS))
+            lines[i] = ",".join(cells) + "\n"
+        else:
+            lines.append(draw(st.sampled_from(("4,0.1,1,0.5,0.2,10,0.01\n", "x\n", "\n", "[extra]\nk = 1\n"))))
+        return path, "".join(lines).encode("utf-8")
+    if how == "json":  # a top-level field of a JSON file, or a key of config.toml, replaced
+        if path.endswith(".json"):
+            try:
+                data = json.loads(original)
+            except ValueError:
+                return path, original
+            if isinstance(data, dict) and data:
+                key = draw(st.sampled_from(sorted(data)))
+                data[key] = "@@hole@@"
+                return path, json.dumps(data).replace('"@@hole@@"', draw(st.sampled_from(_CHECKPOINT_NUMBERS))).encode()
+            return path, original
+        lines = original.decode().splitlines(keepends=True)
+        i = draw(st.integers(0, len(lines) - 1))
+        if " = " in lines[i]:
+            lines[i] = lines[i].split(" = ")[0] + " = " + draw(st.sampled_from(_TOML_VALUES[:-1])) + "\n"
+        return path, "".join(lines).encode()
+    # checkpoint fields: episodes_done and H entries, rows, shape; extra and missing keys; not an object
+    data = json.loads(original)
+    raw: dict[str, str] = {}
+
+    def hole(text: str) -> str:
+        raw[f"@@{len(raw)}@@"] = text
+        return f"@@{len(raw) - 1}@@"
+    for which in draw(st.lists(st.sampled_from(("done", "done", "entry", "row", "shape", "drop", "extra", "object")),
+                               min_size=1, max_size=2)):
+        if which == "done":
+            data["episodes_done"] = hole(draw(st.sampled_from(_CHECKPOINT_NUMBERS)))
+        elif which == "entry" and isinstance(data.get("H"), list) and data["H"] and isinstance(data["H"][0], list):
+            r = draw(st.integers(0, len(data["H"]) - 1))
+            if isinstance(data["H"][r], list) and data["H"][r]:
+                data["H"][r][draw(st.integers(0, len(data["H"][r]) - 1))] = hole(draw(st.sampled_from(
+                    _CHECKPOINT_NUMBERS)))
+        elif which == "row" and isinstance(data.get("H"), list) and data["H"]:
+            data["H"][draw(st.integers(0, len(data["H"]) - 1))] = hole(draw(st.sampled_from(_CHECKPOINT_NUMBERS)))
+        elif which == "shape":
+            data["H"] = draw(st.sampled_from(([[1.0] * 5] * 8, [[1.0] * 4] * 9, [[1.0] * 5] * 10, [], [[]] * 9,
+                                              [[1.0] * 5] * 9 + [[1.0]], [[[1.0]] * 5] * 9)))
+        elif which == "drop":
+            data.pop(draw(st.sampled_from(("episodes_done", "H"))), None)
+        elif which == "extra":
+            data["extra"] = hole(draw(st.sampled_from(_CHECKPOINT_NUMBERS)))
+        elif which == "object":
+            return path, draw(st.sampled_from((b"[]", b"1", b"null", b'"x"', b"NaN", b"{}", b""))) or b" "
+    text = json.dumps(data)
+    for key, val in raw.items():
+        text = text.replace(f'"{key}"', val)
+    return path, text.encode()
+
+
+def run_resume_case(mutation: tuple[str, bytes | None], base: Path, *, grow: bool,
+                    as_json: bool) -> tuple[str | None, str]:
+    """One training-folder case: the tiny training copied, one file mutated, resumed."""
+    rel, data = mutation
+    folder = base / "train"
+    shutil.copytree(_tiny_training(), folder)
+    if data is None:
+        (folder / rel).unlink()
+    else:
+        (folder / rel).write_bytes(data)
+    _warmed("train")
+    before = _files(folder)
+    argv = ["train", "--resume", "--out", str(folder), "--no-progress"] + (["--episodes", "5"] if grow else []) + \
+        (["--json"] if as_json else [])
+    kind, detail, rc, stdout = _call(argv, base)
+    if kind is not None:
+        return kind, detail
+    after = _files(folder)
+    if rc == 2 and after != before:
+        changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+        return "folder changed on error", f"{changed[:6]}"
+    if rc == 0:
+        episodes = 5 if grow else 3
+        try:
+            rows = [ln.split(",")[0] for ln in (folder / "run_000" / "log.csv").read_text().splitlines()[1:]]
+            done = json.loads((folder / "run_000" / "checkpoint.json").read_text())["episodes_done"]
+            Policy.load(folder / "run_000" / "policy.json")
+        except Exception as exc:  # noqa: BLE001
+            return "resumed folder unreadable", f"{type(exc).__name__}: {exc}"[:200]
+        if rows != [str(e) for e in range(1, episodes + 1)] or done != episodes:
+            return "resumed folder inconsistent", f"log episodes {rows}, checkpoint {done}"
+        if as_json:
+            try:
+                _strict_json(stdout)
+            except ValueError as exc:
+                return "non-finite JSON output", str(exc)[:200]
+    return None, detail
+
+
+class _Hang(BaseException):
+    """A case ran past :data:`HANG_SECONDS` (raised by the alarm)."""
+
+
+#: seconds after which a case is stopped as a hang (the deadline alone would wait for it)
+HANG_SECONDS = 60
+
+
+def _bounded(run, base: Path) -> tuple[str | None, str]:
+    """``run(base)``, stopped as ``hang`` after :data:`HANG_SECONDS` (an alarm in the main thread)."""
+    import signal
+
+    def alarm(signum, frame):
+        raise _Hang()
+    old = signal.signal(signal.SIGALRM, alarm)
+    signal.alarm(HANG_SECONDS)
+    try:
+        return run(base)
+    except _Hang:
+        return "hang", f"over {HANG_SECONDS} s"
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _check_case(command: str, shown: str, run) -> None:
+    base = Path(tempfile.mkdtemp(prefix="pssim-fuzz-"))
+    if TALLY:  # the case about to run, so a hang can be named
+        Path(TALLY + ".current").write_text(json.dumps({"command": command, "input": shown}) + "\n")
+    try:
+        kind, detail = _bounded(run, base)
+    finally:
+        shutil.rmtree(base, ignore_errors=True)
+    if TALLY:
+        with open(TALLY, "a") as fh:
+            fh.write(json.dumps({"command": command, "kind": kind, "detail": detail, "input": shown[:300]}) + "\n")
+        return
+    assert kind is None, f"pssim {command}: {kind}: {detail}\ninput: {shown[:500]}"
+
+
+def _toml_shown(data: bytes) -> str:
+    """The lines of ``data`` that the valid tiny config does not have (each cut at 100 bytes)."""
+    plain = {f"{k} = {_toml_literal(v)}".encode() for t in list(TINY.values()) + list(OPTIONAL.values())
+             for k, v in t.items()} | {f"[{s}]".encode() for s in list(TINY) + list(OPTIONAL)} | {b"", b'name = "fuzz"'}
+    odd = [ln[:100] for ln in data.split(b"\n") if ln not in plain]
+    return f"{len(data)} bytes; lines not in the valid config: {odd[:6]!r}"
+
+
+def _check_toml(command: str, data: bytes, as_json: bool) -> None:
+    _check_case(command, _toml_shown(data), lambda base: run_toml_case(command, data, base, as_json=as_json))
+
+
+def _check_resume(mutation, grow: bool, as_json: bool) -> None:
+    rel, data = mutation
+    _check_case("train --resume", f"{rel}: " + ("deleted" if data is None else f"{data[:300]!r}"),
+                lambda base: run_resume_case(mutation, base, grow=grow, as_json=as_json))
+
+
+_CI_FILES = settings(_CI, max_examples=int(os.environ.get("PSSIM_FUZZ_CI_FILE_EXAMPLES", "6")))
+
+
+@_CI_FILES
+@given(data=toml_bytes(), as_json=st.booleans())
+def test_presets_any_toml(data, as_json):
+    _check_toml("presets", data, as_json)
+
+
+@_CI_FILES
+@given(data=toml_bytes(), as_json=st.booleans())
+def test_train_any_toml(data, as_json):
+    _check_toml("train", data, as_json)
+
+
+@_CI_FILES
+@given(data=toml_bytes(), as_json=st.booleans())
+def test_evaluate_any_toml(data, as_json):
+    _check_toml("evaluate", data, as_json)
+
+
+@_CI_FILES
+@given(mutation=folder_mutations(), grow=st.booleans(), as_json=st.booleans())
+def test_resume_any_training_folder(mutation, grow, as_json):
+    _check_resume(mutation, grow, as_json)
+
+
+@pytest.mark.slow
+@_SLOW
+@given(data=toml_bytes(), as_json=st.booleans())
+def test_slow_presets_any_toml(data, as_json):
+    _check_toml("presets", data, as_json)
+
+
+@pytest.mark.slow
+@_SLOW
+@given(data=toml_bytes(), as_json=st.booleans())
+def test_slow_train_any_toml(data, as_json):
+    _check_toml("train", data, as_json)
+
+
+@pytest.mark.slow
+@_SLOW
+@given(data=toml_bytes(), as_json=st.booleans())
+def test_slow_evaluate_any_toml(data, as_json):
+    _check_toml("evaluate", data, as_json)
+
+
+@pytest.mark.slow
+@_SLOW
+@given(mutation=folder_mutations(), grow=st.booleans(), as_json=st.booleans())
+def test_slow_resume_any_training_folder(mutation, grow, as_json):
+    _check_resume(mutation, grow, as_json)
