@@ -231,3 +231,171 @@ def test_the_bench_times_every_path_on_the_same_work():
     assert res["same_H"] is True and set(res["paths"]) == set(ISAS)
     assert all(v["knn_ns_per_agent_step"] > 0 and v["train_agent_steps_per_s"] > 0 for v in res["paths"].values())
     assert cknn.set_isa() == ISAS[-1]  # the best path again afterwards
+
+
+# ---- float32 positions (pssim_knn_brute_f32: float32 distances; on AVX2 8 agents per register) ----
+
+
+def _ref32(px, py, k):
+    """The reference on float32 positions: (indices, squared distances) by the float32 distance
+    dx*dx + dy*dy (numpy float32: each operation rounded to float32), ties to the lower index."""
+    n = px.shape[0]
+    dx, dy = px[None, :] - px[:, None], py[None, :] - py[:, None]
+    d2 = dx * dx + dy * dy
+    assert d2.dtype == np.float32
+    d2[np.arange(n), np.arange(n)] = np.inf
+    nb = np.sort(np.argsort(d2, axis=1, kind="stable")[:, :k], axis=1)
+    return nb, d2[np.arange(n)[:, None], nb].astype(np.float64)
+
+
+def _step32(px, py, nb, warm, d2):
+    n, k = nb.shape
+    assert px.dtype == py.dtype == np.float32
+    knn_brute_all(px, py, k, nb, warm, knn_workspace(n, k, np.float32)[0], d2, True)
+
+
+def _check32(px, py, nb, d2):
+    ref, rd2 = _ref32(px, py, nb.shape[1])
+    assert np.array_equal(nb, ref) and np.array_equal(d2, rd2)
+
+
+def _f32(a):
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 8, 9, 15, 16, 17, 20, 31, 32, 33, 50, 64, 65, 100, 256, 257, 300])
+def test_float32_cold_and_warm_searches_equal_the_float32_reference(isa, n):
+    """Partial last groups of 8, 1 to 9 mask words of 32 agents, above VERT_NMAX the portable
+    search; random, rounded (ties) and clustered points; warm steps keep and change sets."""
+    rng = np.random.default_rng(100 + n)
+    for k in sorted({1, 3, 7, 12, n - 1} & set(range(1, min(n, 13)))):
+        for case in range(3):
+            pos = [rng.uniform(-300, 300, (n, 2)), np.round(rng.normal(0, 2, (n, 2))),
+                   rng.normal(0, 1, (n, 2)) * 1e-3 + 50][case]
+            px, py = _f32(pos[:, 0]), _f32(pos[:, 1])
+            nb, d2 = np.zeros((n, k), np.int64), np.zeros((n, k))
+            for t in range(4):
+                _step32(px, py, nb, t > 0, d2)
+                _check32(px, py, nb, d2)
+                px, py = _f32(px + rng.normal(0, 0.3, n)), _f32(py + rng.normal(0, 0.3, n))
+                if case == 1:
+                    px, py = _f32(np.round(px)), _f32(np.round(py))
+
+
+def _float32_changes_the_set():
+    """Agent 0 at the origin, agent 1 at (1, 0) and agent 2 a float32 point whose exact squared
+    distance is below 1 but rounds to 1.0f: float64 picks 2, float32 ties and picks 1."""
+    rng = np.random.default_rng(5)
+    a = _f32(rng.uniform(0.1, 0.99, 200000))
+    b = np.sqrt(1.0 - a.astype(np.float64) ** 2).astype(np.float32)
+    d32 = a * a + b * b
+    d64 = a.astype(np.float64) ** 2 + b.astype(np.float64) ** 2
+    q = np.flatnonzero((d32 == np.float32(1.0)) & (d64 < 1.0))[0]
+    return _f32([0.0, 1.0, a[q], 9.0, -9.0]), _f32([0.0, 0.0, b[q], 9.0, -9.0])
+
+
+def test_float32_distances_not_float64_ones_pick_the_set(isa):
+    """The case the float64 kernel on the same positions gets differently: the float32 entry
+    follows the float32 distances (a kernel computing in float64 fails here)."""
+    px, py = _float32_changes_the_set()
+    assert knn_indices(np.column_stack([px, py]).astype(np.float64), 1)[0, 0] == 2
+    nb, d2 = np.zeros((5, 1), np.int64), np.zeros((5, 1))
+    for warm in (False, True):
+        _step32(px, py, nb, warm, d2)
+        _check32(px, py, nb, d2)
+        assert nb[0, 0] == 1 and d2[0, 0] == 1.0
+
+
+@pytest.mark.parametrize("n", [9, 16, 50, 65])
+def test_float32_lattices_and_coincident_points_tie_to_the_lower_index(isa, n):
+    side = int(np.ceil(np.sqrt(n)))
+    g = np.array([(i % side, i // side) for i in range(n)], float)
+    rng = np.random.default_rng(n)
+    for pos in (g, np.zeros((n, 2)), np.repeat(rng.uniform(0, 5, ((n + 1) // 2, 2)), 2, axis=0)[:n],
+                g[rng.permutation(n)]):
+        px, py = _f32(pos[:, 0]), _f32(pos[:, 1])
+        for k in (1, 4, 7, 12):
+            if k < n:
+                nb, d2 = np.zeros((n, k), np.int64), np.zeros((n, k))
+                _step32(px, py, nb, False, d2)
+                _check32(px, py, nb, d2)
+                _step32(px, py, nb, True, d2)
+                _check32(px, py, nb, d2)
+
+
+def test_float32_random_previous_sets_only_bound_the_search(isa):
+    rng = np.random.default_rng(19)
+    n, k = 50, 7
+    for _ in range(10):
+        px, py = _f32(rng.uniform(0, 100, n)), _f32(rng.uniform(0, 100, n))
+        nb = np.array([rng.choice(np.delete(np.arange(n), i), k, replace=False) for i in range(n)], np.int64)
+        d2 = np.zeros((n, k))
+        _step32(px, py, nb, True, d2)
+        _check32(px, py, nb, d2)
+
+
+@pytest.mark.parametrize("n, k", [(50, 7), (20, 7), (33, 12)])
+def test_float32_every_path_gives_the_same_sets_along_a_trajectory(n, k):
+    """Each path from its own previous sets, step for step, lattice ties in the second half;
+    both kept and changed sets occur."""
+    if len(ISAS) < 2:
+        pytest.skip("this CPU runs one instruction set")
+    rng = np.random.default_rng(40 + n + k)
+    px, py = _f32(rng.uniform(0, 30, n)), _f32(rng.uniform(0, 30, n))
+    nbs = {i: np.zeros((n, k), np.int64) for i in ISAS}
+    d2s = {i: np.zeros((n, k)) for i in ISAS}
+    kept = changed = 0
+    for t in range(120):
+        before = nbs["avx2"].copy()
+        for i in ISAS:
+            cknn.set_isa(i)
+            _step32(px, py, nbs[i], t > 0, d2s[i])
+        for i in ISAS[1:]:
+            assert np.array_equal(nbs["portable"], nbs[i]) and np.array_equal(d2s["portable"], d2s[i]), (t, i)
+        if t:
+            same = np.all(nbs["avx2"] == before, axis=1)
+            kept, changed = kept + int(same.sum()), changed + int((~same).sum())
+        px, py = _f32(px + rng.normal(0, 0.4, n)), _f32(py + rng.normal(0, 0.4, n))
+        if t >= 60:
+            px, py = _f32(np.round(px * 2) / 2), _f32(np.round(py * 2) / 2)
+    cknn.set_isa()
+    assert kept > 0 and changed > 0
+
+
+def test_float32_nan_positions_give_indices_in_range_not_a_crash(isa):
+    rng = np.random.default_rng(2)
+    n, k = 30, 7
+    px, py = _f32(rng.uniform(0, 10, n)), _f32(rng.uniform(0, 10, n))
+    px[3] = np.nan
+    nb = np.full((n, k), -1, np.int64)
+    for warm in (False, True):
+        _step32(px, py, nb, warm, np.zeros((n, k)))
+        assert nb.min() >= 0 and nb.max() < n
+
+
+@pytest.mark.parametrize("n", [20, 50])
+def test_a_float32_training_episode_is_the_same_on_every_path(n):
+    """The float32 training episode on each path: the same H, positions and headings, and the
+    trajectory's sets (replayed warm in float32) are the float32 reference's."""
+    from pssim.config import AgentConfig, ScenarioConfig
+    from pssim.episode import train_episode
+
+    ag, sc = AgentConfig(precision="float32"), ScenarioConfig(N=n, steps=600)
+    out = {}
+    for i in ISAS:
+        cknn.set_isa(i)
+        H = np.ones((9, ag.m))
+        rec = train_episode(H, ag, sc, np.random.SeedSequence([1, 0, 0]), trace=True)
+        out[i] = (H, rec.positions, rec.headings, rec.trace["positions"])
+    cknn.set_isa()
+    for i in ISAS[1:]:
+        for a, b in zip(out["portable"], out[i]):
+            assert np.array_equal(a, b), i
+    tp = out["portable"][3]
+    assert np.array_equal(tp, tp.astype(np.float32))
+    nb, d2 = np.zeros((n, ag.k), np.int64), np.zeros((n, ag.k))
+    for t in range(tp.shape[0]):
+        px, py = _f32(tp[t, :, 0]), _f32(tp[t, :, 1])
+        _step32(px, py, nb, t > 0, d2)
+        if t % 25 == 0:
+            _check32(px, py, nb, d2)

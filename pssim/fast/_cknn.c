@@ -27,6 +27,11 @@
  *    that also keeps the distances): lanes with exactly k keep their set; a lone changed lane
  *    takes avx2-rank's search; two or more run the insertion over the kept distances.
  *    Above k = VK_MAX or N = VERT_NMAX the avx2-rank path runs.
+ * float32 positions (pssim_knn_brute_f32, the float32 training path): the same sets by the float32
+ * squared distance (each operation rounded to float32), ties to the lower index. On "avx2" the
+ * same SIMD-across-agents search with 8 agents per __m256 (k <= VK_MAX, N <= VERT_NMAX; 32-bit
+ * mask words; a lone changed lane ranked by rank_changed on its distances widened, exactly, to
+ * double); everywhere else the portable search on the widened float32 distances.
  * docs/speed.md records why (measured).
  *
  * Not a Python module in use: PyInit__cknn only lets setuptools build it as an extension.
@@ -47,11 +52,12 @@
 
 /* the interface's version: pssim/fast/cknn.py refuses a library built from another one (a stale
  * in-place build after a pull), raise it with any change to an exported signature or meaning */
-int64_t pssim_knn_version(void) { return 2; }
+int64_t pssim_knn_version(void) { return 3; }
 
 /* workspace (doubles) needed at n agents and k neighbours: row, cd, ci, rk (n + 16 each), bd, bi, then
- * the avx2 path's distances (4 n) and masks (4 lanes of one 64-bit word per 64 agents) */
-int64_t pssim_knn_ws_size(int64_t n, int64_t k) { return 4 * (n + 16) + 2 * k + 8 + 4 * n + 4 * ((n + 63) / 64); }
+ * the avx2 path's distances (4 n: 4 lanes of doubles, or 8 of floats) and masks (4 lanes of one
+ * 64-bit word per 64 agents, or float32's 8 lanes of one 32-bit word per 32 agents) */
+int64_t pssim_knn_ws_size(int64_t n, int64_t k) { return 4 * (n + 16) + 2 * k + 8 + 4 * n + 4 * ((n + 31) / 32); }
 
 /* the workspace's parts (pssim_knn_ws_size): row, cd, ci, rk of n + 16 each, then bd, bi of k */
 static inline void split_ws(double *ws, int64_t n, int k, double **row, double **cd, int64_t **ci, int64_t **rk,
@@ -158,6 +164,35 @@ static inline int distances_counted(int64_t j0, int64_t n, const double *px, con
     return cnt;
 }
 
+/* agent i's set from its distances row (row[i] = +inf) when the previous one no longer holds: the
+ * candidates d <= thr in ascending index, ranked, or selected by insertion above RANK_MAX */
+static inline void select_portable(int64_t n, int k, int64_t i, double thr, const double *row, double *cd,
+                                   int64_t *ci, int64_t *rk, double *bd, int64_t *bi, int64_t *nb)
+{
+    int cnt = 0;
+    for (int64_t j = 0; j < n; j++) {
+        double v = row[j];
+        ci[cnt] = j;
+        cd[cnt] = v;
+        cnt += (v <= thr) & (j != i);
+    }
+    if (cnt <= RANK_MAX) {
+        /* rk[q] = #{q2 : cd[q2] < cd[q]}, counted over the candidates padded with +inf to
+         * a multiple of 8 (a fixed-width reduction the compiler vectorises) */
+        const int c8 = (cnt + 7) & ~7;
+        for (int q = cnt; q < c8; q++) cd[q] = INFINITY;
+        for (int q = 0; q < cnt; q++) {
+            const double d = cd[q];
+            int64_t r = 0;
+            for (int q2 = 0; q2 < c8; q2++) r += cd[q2] < d;
+            rk[q] = r;
+        }
+        keep_ranked(k, cnt, cd, ci, rk, nb);
+    } else {
+        keep_inserted(n, k, cnt, cd, ci, bd, bi, nb);
+    }
+}
+
 static void knn_portable(int64_t n, int k, const double *px, const double *py, int64_t *nbrs, int have_prev,
                          double *ws, double *nd2, int want_d2)
 {
@@ -171,30 +206,40 @@ static void knn_portable(int64_t n, int k, const double *px, const double *py, i
         int cnt = distances_counted(0, n, px, py, xi, yi, thr, row, 0);
         cnt -= row[i] <= thr; /* the agent itself */
         row[i] = INFINITY;
-        if (!(have_prev && cnt == k)) {
-            cnt = 0;
-            for (int64_t j = 0; j < n; j++) {
-                double v = row[j];
-                ci[cnt] = j;
-                cd[cnt] = v;
-                cnt += (v <= thr) & (j != i);
+        if (!(have_prev && cnt == k)) select_portable(n, k, i, thr, row, cd, ci, rk, bd, bi, nb);
+        if (want_d2)
+            for (int s = 0; s < k; s++) nd2[i * k + s] = row[nb[s]];
+    }
+}
+
+/* float32 positions (pssim_knn_brute_f32) without the avx2 path: knn_portable's search on float32
+ * distances, each widened (exactly) to double, so every comparison is the float32 one */
+static void knn_portable_f32(int64_t n, int k, const float *px, const float *py, int64_t *nbrs, int have_prev,
+                             double *ws, double *nd2, int want_d2)
+{
+    double *row, *cd, *bd;
+    int64_t *ci, *rk, *bi;
+    split_ws(ws, n, k, &row, &cd, &ci, &rk, &bd, &bi);
+    for (int64_t i = 0; i < n; i++) {
+        int64_t *nb = nbrs + i * k;
+        const float xi = px[i], yi = py[i];
+        float thr = have_prev ? 0.0f : INFINITY;
+        if (have_prev)
+            for (int s = 0; s < k; s++) {
+                const float dx = px[nb[s]] - xi, dy = py[nb[s]] - yi;
+                const float v = dx * dx + dy * dy;
+                thr = v > thr ? v : thr;
             }
-            if (cnt <= RANK_MAX) {
-                /* rk[q] = #{q2 : cd[q2] < cd[q]}, counted over the candidates padded with +inf to
-                 * a multiple of 8 (a fixed-width reduction the compiler vectorises) */
-                const int c8 = (cnt + 7) & ~7;
-                for (int q = cnt; q < c8; q++) cd[q] = INFINITY;
-                for (int q = 0; q < cnt; q++) {
-                    const double d = cd[q];
-                    int64_t r = 0;
-                    for (int q2 = 0; q2 < c8; q2++) r += cd[q2] < d;
-                    rk[q] = r;
-                }
-                keep_ranked(k, cnt, cd, ci, rk, nb);
-            } else {
-                keep_inserted(n, k, cnt, cd, ci, bd, bi, nb);
-            }
+        int cnt = 0;
+        for (int64_t j = 0; j < n; j++) {
+            const float dx = px[j] - xi, dy = py[j] - yi;
+            const float v = dx * dx + dy * dy;
+            row[j] = v;
+            cnt += v <= thr;
         }
+        cnt -= row[i] <= thr; /* the agent itself */
+        row[i] = INFINITY;
+        if (!(have_prev && cnt == k)) select_portable(n, k, i, thr, row, cd, ci, rk, bd, bi, nb);
         if (want_d2)
             for (int s = 0; s < k; s++) nd2[i * k + s] = row[nb[s]];
     }
@@ -494,6 +539,178 @@ AVX2_FN static void knn_vert(int64_t n, int k, const double *px, const double *p
 #undef VERT_CASE
     }
 }
+
+/* ---- the avx2 path for float32 positions: 8 agents per register (pssim_knn_brute_f32) ----
+ * knn_vert_k's algorithm on __m256: the squared distances in float32 (dx*dx + dy*dy, no fused
+ * multiply-add), kept in D[8 j + l]; the masks are 32-bit words (32 agents each, 8 lanes); a lone
+ * changed lane takes rank_changed on its row of D widened (exactly) to double */
+
+/* candidate j against the group's 8 agents (NaN in the lane whose agent is j, via SELF), kept in D[j] */
+#define VERT8_DIST(J, SELF)                                                                                  \
+    const __m256 dx_ = _mm256_sub_ps(_mm256_broadcast_ss(px + (J)), xi);                                    \
+    const __m256 dy_ = _mm256_sub_ps(_mm256_broadcast_ss(py + (J)), yi);                                    \
+    __m256 d_ = _mm256_add_ps(_mm256_mul_ps(dx_, dx_), _mm256_mul_ps(dy_, dy_));                            \
+    SELF;                                                                                                    \
+    _mm256_storeu_ps(D + 8 * (J), d_)
+
+/* VERT_INSERT on 8 lanes (the same operand order: a NaN d leaves every B_s unchanged) */
+#define VERT8_INSERT(DV)                                                                                     \
+    do {                                                                                                     \
+        _Pragma("GCC unroll 16") for (int s = K - 1; s > 0; s--) B[s] =                                      \
+            _mm256_min_ps(_mm256_max_ps(B[s - 1], (DV)), B[s]);                                              \
+        B[0] = _mm256_min_ps((DV), B[0]);                                                                    \
+    } while (0)
+
+#define VERT8_SCAN(BODY)                                                                                     \
+    do {                                                                                                     \
+        for (int64_t j = 0; j < i0; j++) { BODY((void)0); }                                                  \
+        for (int64_t j = i0; j < i0 + nl; j++) {                                                             \
+            BODY(d_ = _mm256_or_ps(d_, _mm256_castsi256_ps(_mm256_cmpeq_epi32(lanes, _mm256_set1_epi32((int)(j - i0)))))); \
+        }                                                                                                    \
+        for (int64_t j = i0 + nl; j < n; j++) { BODY((void)0); }                                             \
+    } while (0)
+
+#ifndef VERT8_LONE
+#define VERT8_LONE 1
+#endif
+
+/* vert_tie for 8 lanes and 32-bit mask words */
+static void vert8_tie(const int K, int64_t W, int l, const float *D, const uint32_t *M, const float *Bs, int64_t *nb)
+{
+    const float v = Bs[8 * (K - 1) + l];
+    int lt = 0;
+    for (int s = 0; s < K; s++) lt += Bs[8 * s + l] < v;
+    const int need_eq = K - lt;
+    int c = 0, eq = 0;
+    for (int64_t w = 0; w < W && c < K; w++)
+        for (uint32_t m = M[8 * w + l]; m && c < K; m &= m - 1) {
+            const int64_t j = 32 * w + __builtin_ctz(m);
+            const float d = D[8 * j + l];
+            if (d < v) nb[c++] = j;
+            else if (eq < need_eq) { nb[c++] = j; eq++; }
+        }
+    for (; c < K; c++) nb[c] = 0; /* fewer than K others with a distance: only with NaN positions */
+}
+
+AVX2_INLINE void knn_vert8_k(const int K, int64_t n, const float *px, const float *py, int64_t *nbrs, int have_prev,
+                             double *ws, double *nd2, int want_d2)
+{
+    const int64_t W = (n + 31) >> 5;
+    double *row, *cd, *bd;
+    int64_t *ci, *rk, *bi;
+    split_ws(ws, n, K, &row, &cd, &ci, &rk, &bd, &bi);
+    float *D = (float *)(ws + 4 * (n + 16) + 2 * K + 8); /* D[8 j + l]: 8 n floats (4 n doubles) */
+    uint32_t *M = (uint32_t *)(ws + 4 * (n + 16) + 2 * K + 8 + 4 * n); /* M[8 w + l]: bit j - 32 w */
+    const int64_t n4 = (n + 3) & ~(int64_t)3;
+    const __m256i lanes = _mm256_set_epi32(7, 6, 5, 4, 3, 2, 1, 0);
+    for (int64_t i0 = 0; i0 < n; i0 += 8) {
+        const int nl = n - i0 < 8 ? (int)(n - i0) : 8;
+        const int valid = (1 << nl) - 1;
+        int64_t a[8]; /* the lanes' agents (past n: agent n - 1 again, never written) */
+        for (int l = 0; l < 8; l++) a[l] = l < nl ? i0 + l : n - 1;
+        const __m256 xi = nl == 8 ? _mm256_loadu_ps(px + i0)
+                                  : _mm256_set_ps(px[a[7]], px[a[6]], px[a[5]], px[a[4]], px[a[3]], px[a[2]],
+                                                  px[a[1]], px[a[0]]);
+        const __m256 yi = nl == 8 ? _mm256_loadu_ps(py + i0)
+                                  : _mm256_set_ps(py[a[7]], py[a[6]], py[a[5]], py[a[4]], py[a[3]], py[a[2]],
+                                                  py[a[1]], py[a[0]]);
+        __m256 B[VK_MAX];
+#pragma GCC unroll 16
+        for (int s = 0; s < K; s++) B[s] = _mm256_set1_ps(INFINITY);
+        int kept = 0;
+        if (have_prev) {
+            const int64_t *q0 = nbrs + a[0] * K, *q1 = nbrs + a[1] * K, *q2 = nbrs + a[2] * K, *q3 = nbrs + a[3] * K;
+            const int64_t *q4 = nbrs + a[4] * K, *q5 = nbrs + a[5] * K, *q6 = nbrs + a[6] * K, *q7 = nbrs + a[7] * K;
+            __m256 vt = _mm256_setzero_ps(); /* the bound: the largest distance to last step's set */
+#pragma GCC unroll 16
+            for (int s = 0; s < K; s++) {
+                const __m256 dx = _mm256_sub_ps(_mm256_set_ps(px[q7[s]], px[q6[s]], px[q5[s]], px[q4[s]], px[q3[s]],
+                                                              px[q2[s]], px[q1[s]], px[q0[s]]), xi);
+                const __m256 dy = _mm256_sub_ps(_mm256_set_ps(py[q7[s]], py[q6[s]], py[q5[s]], py[q4[s]], py[q3[s]],
+                                                              py[q2[s]], py[q1[s]], py[q0[s]]), yi);
+                vt = _mm256_max_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), vt);
+            }
+            __m256i cnt = _mm256_setzero_si256();
+#define VERT8_COUNT(SELF)                                                                                    \
+    VERT8_DIST(j, SELF);                                                                                     \
+    cnt = _mm256_sub_epi32(cnt, _mm256_castps_si256(_mm256_cmp_ps(d_, vt, _CMP_LE_OQ)))
+            VERT8_SCAN(VERT8_COUNT);
+#undef VERT8_COUNT
+            kept = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(cnt, _mm256_set1_epi32(K)))) & valid;
+            const int changed = valid & ~kept;
+            if (changed && __builtin_popcount(changed) <= VERT8_LONE) {
+                /* few lanes changed: the per-agent search on each one's distances (already in D) */
+                float ta[8];
+                _mm256_storeu_ps(ta, vt);
+                for (int ch = changed; ch; ch &= ch - 1) {
+                    const int l = __builtin_ctz(ch);
+                    const int64_t i = i0 + l;
+                    for (int64_t j = 0; j < n; j++) row[j] = D[8 * j + l];
+                    for (int64_t j = n; j < n4; j++) row[j] = INFINITY;
+                    row[i] = INFINITY;
+                    rank_changed(n, K, i, _mm256_set1_pd((double)ta[l]), row, cd, ci, rk, bd, bi, nbrs + i * K);
+                }
+                kept = valid;
+            } else if (changed) {
+                for (int64_t j = 0; j < n; j++) {
+                    const __m256 d = _mm256_loadu_ps(D + 8 * j);
+                    VERT8_INSERT(d);
+                }
+            }
+        } else {
+#define VERT8_DIST_INSERT(SELF)                                                                              \
+    VERT8_DIST(j, SELF);                                                                                     \
+    VERT8_INSERT(d_)
+            VERT8_SCAN(VERT8_DIST_INSERT);
+#undef VERT8_DIST_INSERT
+        }
+        if (kept != valid) {
+            /* pass 2: the masks of d_j <= v, 32 agents per word */
+            const __m256 v = B[K - 1];
+            for (int64_t w = 0; w < W; w++) {
+                __m256i acc = _mm256_setzero_si256(), bit = _mm256_set1_epi32(1);
+                const int64_t je = 32 * w + 32 < n ? 32 * w + 32 : n;
+                for (int64_t j = 32 * w; j < je; j++) {
+                    const __m256i le = _mm256_castps_si256(_mm256_cmp_ps(_mm256_loadu_ps(D + 8 * j), v, _CMP_LE_OQ));
+                    acc = _mm256_or_si256(acc, _mm256_and_si256(le, bit));
+                    bit = _mm256_add_epi32(bit, bit);
+                }
+                _mm256_storeu_si256((__m256i *)(M + 8 * w), acc);
+            }
+        }
+        for (int l = 0; l < nl; l++) {
+            const int64_t i = i0 + l;
+            int64_t *nb = nbrs + i * K;
+            if (!((kept >> l) & 1)) {
+                int tot = 0;
+                for (int64_t w = 0; w < W; w++) tot += __builtin_popcount(M[8 * w + l]);
+                if (tot == K) {
+                    int c = 0;
+                    for (int64_t w = 0; c < K; w++)
+                        for (uint32_t m = M[8 * w + l]; m; m &= m - 1) nb[c++] = 32 * w + __builtin_ctz(m);
+                } else {
+                    float Bs[8 * VK_MAX];
+                    for (int s = 0; s < K; s++) _mm256_storeu_ps(Bs + 8 * s, B[s]);
+                    vert8_tie(K, W, l, D, M, Bs, nb);
+                }
+            }
+            if (want_d2)
+#pragma GCC unroll 16
+                for (int c = 0; c < K; c++) nd2[i * K + c] = (double)D[8 * nb[c] + l];
+        }
+    }
+}
+
+AVX2_FN static void knn_vert8(int64_t n, int k, const float *px, const float *py, int64_t *nbrs, int have_prev,
+                              double *ws, double *nd2, int want_d2)
+{
+    switch (k) {
+#define VERT8_CASE(KK) case KK: knn_vert8_k(KK, n, px, py, nbrs, have_prev, ws, nd2, want_d2); break;
+        VERT8_CASE(1) VERT8_CASE(2) VERT8_CASE(3) VERT8_CASE(4) VERT8_CASE(5) VERT8_CASE(6)
+        VERT8_CASE(7) VERT8_CASE(8) VERT8_CASE(9) VERT8_CASE(10) VERT8_CASE(11) VERT8_CASE(12)
+#undef VERT8_CASE
+    }
+}
 #endif
 
 /* Every agent's k nearest others into nbrs (n, k) (ascending index); with have_prev its rows
@@ -514,6 +731,23 @@ void pssim_knn_brute(int64_t n, int64_t k, const double *px, const double *py, i
     }
 #endif
     knn_portable(n, (int)k, px, py, nbrs, have_prev != 0, ws, nd2, want_d2 != 0);
+}
+
+/* pssim_knn_brute on float32 positions: the same sets by the float32 squared distance
+ * dx*dx + dy*dy (each operation rounded to float32), ties to the lower index; nd2 (double) holds the
+ * float32 distances. The avx2 path (8 lanes) for k <= VK_MAX and n <= VERT_NMAX, else the portable
+ * search (avx2-rank has no float32 variant). ws as pssim_knn_brute's. */
+void pssim_knn_brute_f32(int64_t n, int64_t k, const float *px, const float *py, int64_t *nbrs, int64_t have_prev,
+                         double *ws, double *nd2, int64_t want_d2)
+{
+    if (isa < 0) pssim_knn_isa(-1);
+#if PSSIM_X86
+    if (isa == 2 && k <= VK_MAX && n <= VERT_NMAX) {
+        knn_vert8(n, (int)k, px, py, nbrs, have_prev != 0, ws, nd2, want_d2 != 0);
+        return;
+    }
+#endif
+    knn_portable_f32(n, (int)k, px, py, nbrs, have_prev != 0, ws, nd2, want_d2 != 0);
 }
 
 static struct PyModuleDef cknn_module = {PyModuleDef_HEAD_INIT, "_cknn",

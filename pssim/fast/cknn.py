@@ -1,7 +1,8 @@
 """Loads the compiled brute-force kNN (``pssim/fast/_cknn.c``) for the numba loops.
 
 The library is built at install (setup.py) and loaded into LLVM's symbol table here, so that
-numba code calls ``pssim_knn_brute`` by name (:data:`knn_brute_c`); a call by name, unlike a
+numba code calls ``pssim_knn_brute`` and ``pssim_knn_brute_f32`` by name (:data:`knn_brute_c`,
+:data:`knn_brute_c_f32`); a call by name, unlike a
 ctypes pointer, keeps numba's on-disk cache. :func:`set_isa` picks the path (the
 tests run each).
 """
@@ -26,7 +27,7 @@ def _library_path() -> str:
 
 
 #: the interface this module declares (pssim_knn_version in _cknn.c)
-VERSION = 2
+VERSION = 3
 
 
 def _check_version(lib) -> None:
@@ -52,11 +53,18 @@ _i64p = types.CPointer(types.int64)
 knn_brute_c = types.ExternalFunction(
     "pssim_knn_brute", types.void(types.int64, types.int64, _f64p, _f64p, _i64p, types.int64, _f64p, _f64p, types.int64))
 
+_f32p = types.CPointer(types.float32)
+#: the same on float32 positions (float32 distances; ws and nd2 still double), for numba code
+knn_brute_c_f32 = types.ExternalFunction(
+    "pssim_knn_brute_f32",
+    types.void(types.int64, types.int64, _f32p, _f32p, _i64p, types.int64, _f64p, _f64p, types.int64))
+
 #: int64 pssim_knn_ws_size(n, k): doubles of workspace pssim_knn_brute needs
 knn_ws_c = types.ExternalFunction("pssim_knn_ws_size", types.int64(types.int64, types.int64))
 
 #: the kernel's paths (_cknn.c's header): "avx2" is SIMD across agents (k <= 12; above, avx2-rank's
-#: code), "avx2-rank" the per-agent search bounded by the previous set
+#: code), "avx2-rank" the per-agent search bounded by the previous set. float32 positions: "avx2" is
+#: SIMD across 8 agents (k <= 12, N <= 256), every other case the portable search
 ISA_NAMES = {0: "portable", 1: "avx2-rank", 2: "avx2"}
 
 

@@ -15,10 +15,13 @@ insertion (grid). On AVX2 the brute force runs 4 agents per register (``_cknn.c`
 path: the bound checked per group of 4, a branch-free insertion across agents where sets
 changed; docs/speed.md).
 
-float32 positions (the agent config's ``precision``): both methods copy them into float64
-scratch (exactly) and run the float64 kernels above, so the sets are the model's sets of the
-float32 positions and there is one implementation of each method. A float32 kNN in numba was
-measured and not kept (docs/speed.md).
+float32 positions (the agent config's ``precision``): the brute force runs the compiled kernel's
+float32 entry (``pssim_knn_brute_f32``: squared distances in float32, each operation rounded to
+float32, ties to the lower index; on AVX2 8 agents per register), so its sets are those of the
+float32 distances, which may differ from the model's float64 ones where two distances are
+within float32 rounding. The grid copies the positions into float64 scratch (exactly) and runs
+its float64 kernel: above ``GRID_THRESHOLD`` float32 runs use the float64 sets of the float32
+positions. A float32 kNN in numba was measured and not kept (docs/speed.md).
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from .cknn import knn_brute_c, knn_ws_c, ws_size
+from .cknn import knn_brute_c, knn_brute_c_f32, knn_ws_c, ws_size
 
 #: grid kNN above this many agents in "auto" mode
 GRID_THRESHOLD = 400
@@ -46,9 +49,9 @@ GRID_THRESHOLD = 400
 @njit(cache=True, inline="always")
 def knn_brute_all(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
     """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place (see
-    :func:`knn_brute_f64`). float32 positions are first copied into the last 2N doubles of
-    ``ws`` (:func:`knn_workspace` with ``np.float32`` makes room for them); the choice is made
-    when numba compiles the caller. nd2 is float64 either way."""
+    :func:`knn_brute_f64`). float32 positions run the kernel's float32 entry (float32 squared
+    distances); the choice is made when numba compiles the caller. ws and nd2 are float64 either
+    way (nd2 then holds the float32 distances, exactly)."""
     _brute_by_dtype(px, py, k, nbrs, have_prev, ws, nd2, want_d2)
 
 
@@ -59,16 +62,33 @@ def _brute_by_dtype(px, py, k, nbrs, have_prev, ws, nd2, want_d2):  # pragma: no
 @overload(_brute_by_dtype, inline="always")
 def _brute_by_dtype_impl(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
     if px.dtype == types.float32:
-        def impl(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
-            n = px.shape[0]
-            base = ws.shape[0] - 2 * n
-            for i in range(n):
-                ws[base + i] = px[i]
-                ws[base + n + i] = py[i]
-            knn_brute_f64(ws[base:base + n], ws[base + n:], k, nbrs, have_prev, ws, nd2, want_d2)
-        return impl
+        return lambda px, py, k, nbrs, have_prev, ws, nd2, want_d2: knn_brute_f32(px, py, k, nbrs, have_prev, ws,
+                                                                                   nd2, want_d2)
     return lambda px, py, k, nbrs, have_prev, ws, nd2, want_d2: knn_brute_f64(px, py, k, nbrs, have_prev, ws, nd2,
                                                                                want_d2)
+
+
+@njit(cache=True, inline="always")
+def _brute_checked(px, py, nbrs, nd2, want_d2, k, ws):
+    """The kernel's preconditions: C-contiguous arrays and a workspace of pssim_knn_ws_size
+    doubles (a smaller one is replaced by a new one, returned)."""
+    if not (px.flags.c_contiguous and py.flags.c_contiguous and nbrs.flags.c_contiguous
+            and (nd2.flags.c_contiguous or not want_d2)):
+        raise ValueError("knn_brute_all: px, py, nbrs and nd2 must be C-contiguous")
+    need = knn_ws_c(px.shape[0], k)
+    return ws if ws.shape[0] >= need else np.empty(need)
+
+
+@njit(cache=True, inline="always")
+def knn_brute_f32(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
+    """:func:`knn_brute_f64` on float32 px, py: the kernel's float32 entry, float32 squared
+    distances; nd2 (float64) receives them."""
+    n = px.shape[0]
+    ws = _brute_checked(px, py, nbrs, nd2, want_d2, k, ws)
+    if want_d2:
+        knn_brute_c_f32(n, k, px.ctypes, py.ctypes, nbrs.ctypes, 1 if have_prev else 0, ws.ctypes, nd2.ctypes, 1)
+    else:
+        knn_brute_c_f32(n, k, px.ctypes, py.ctypes, nbrs.ctypes, 1 if have_prev else 0, ws.ctypes, ws.ctypes, 0)
 
 
 @njit(cache=True, inline="always")
@@ -85,12 +105,7 @@ def knn_brute_f64(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
     replaced by a new one).
     """
     n = px.shape[0]
-    if not (px.flags.c_contiguous and py.flags.c_contiguous and nbrs.flags.c_contiguous
-            and (nd2.flags.c_contiguous or not want_d2)):
-        raise ValueError("knn_brute_all: px, py, nbrs and nd2 must be C-contiguous")
-    need = knn_ws_c(n, k)
-    if ws.shape[0] < need:
-        ws = np.empty(need)
+    ws = _brute_checked(px, py, nbrs, nd2, want_d2, k, ws)
     if want_d2:
         knn_brute_c(n, k, px.ctypes, py.ctypes, nbrs.ctypes, 1 if have_prev else 0, ws.ctypes, nd2.ctypes, 1)
     else:
@@ -109,7 +124,7 @@ def knn_brute(px, py, k, out, nd2, want_d2):
 def replay_brute(xs, ys, k, nbrs, ws, nd2, want_d2):
     """The brute-force kNN along a recorded trajectory xs, ys (steps, N), each step warm from the
     last (as an episode calls it); nbrs (N, k) ends with the last step's sets. For timing the kNN
-    alone (:func:`pssim.bench.knn_rates`)."""
+    alone (:func:`pssim.bench.knn_path_rates`)."""
     for t in range(xs.shape[0]):
         knn_brute_all(xs[t], ys[t], k, nbrs, t > 0, ws, nd2, want_d2)
 
@@ -360,9 +375,9 @@ def knn(positions: np.ndarray, k: int, method: str = "auto", d2: bool = False):
 def knn_workspace(n: int, k: int, dtype=np.float64) -> tuple[np.ndarray, ...]:
     """Scratch arrays at N agents and k neighbours, allocated once per episode: (row, bd, bi,
     cell_of, items, start_buf, xs, ys); row is :func:`knn_brute_all`'s workspace (the compiled
-    kernel's), the rest :func:`knn_grid_all`'s. For float32 positions (``dtype``) row and bd
-    have 2N more doubles at their ends: the positions' float64 copies. All float64."""
+    kernel's), the rest :func:`knn_grid_all`'s. For float32 positions (``dtype``) bd has 2N more
+    doubles at its end: the positions' float64 copies for the grid. All float64."""
     extra = 2 * n if np.dtype(dtype) == np.dtype(np.float32) else 0
-    return (np.empty(ws_size(n, k) + extra), np.empty(k + extra), np.empty(k, dtype=np.int64),
+    return (np.empty(ws_size(n, k)), np.empty(k + extra), np.empty(k, dtype=np.int64),
             np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty(4 * n + 17, dtype=np.int64),
             np.empty(n), np.empty(n))

@@ -144,10 +144,3 @@ def ring_states(ring, slot, cos_th, theta_th, noise, use_noise, out):
                                    True)
         else:
             out[i] = percept_state(r[0], r[1], r[2], r[3], r[4], r[5], cos_th, theta_th, 0.0, 0.0, False)
-
-
-def ring_slots(t: int, latency: int) -> tuple[int, int]:
-    """(write, read) slots at step t of a ring of latency + 1: state t is sensed into ``write``;
-    the decision reads the percept of state max(0, t - latency)."""
-    size = latency + 1
-    return t % size, (max(0, t - latency)) % size
