@@ -61,8 +61,7 @@ def load_bodies(cid: int, path: str, spec: RobotSpec, pos: np.ndarray, heads: np
     flags = pb.URDF_USE_INERTIA_FROM_FILE | pb.URDF_USE_IMPLICIT_CYLINDER
     bodies = []
     for i in range(len(pos)):
-        hx, hy = float(heads[i, 0]), float(heads[i, 1])
-        yaw = math.atan2(hy, hx)
+        yaw = math.atan2(heads[i, 1], heads[i, 0])
         q = pb.getQuaternionFromEuler([0.0, 0.0, yaw])
         c, s = math.cos(yaw), math.sin(yaw)
         x0, y0 = pos[i, 0] - (c * ax - s * ay), pos[i, 1] - (s * ax + c * ay)
