@@ -9,7 +9,6 @@ whose axle is 20 mm ahead of the root origin (spinning in place drew a circle)."
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -133,7 +132,9 @@ def test_a_summary_without_gaps_falls_back_to_centre_distance():
     assert closeness({}, 0.2) is None
 
 
-def test_fifty_robots_cost_little_per_period():
+def test_fifty_robots_broad_phase_agrees_with_every_pair():
+    # the cost (about 0.1 ms per period for 50 e-pucks, against ~80 ms of PyBullet) is a
+    # benchmark's to measure (benchmarks/bench_pybullet.py), not a timed assertion
     rng = np.random.default_rng(1)
     hull = np.array(load_robot("epuck").footprint_hull_m)
 
@@ -147,12 +148,6 @@ def test_fifty_robots_cost_little_per_period():
     m = DistanceMonitor()
     m.on_reset(W(), O())
     m.on_step(W(), O())
-    t0 = time.perf_counter()
-    for _ in range(50):
-        m.on_step(W(), O())
-    per = (time.perf_counter() - t0) / 50
-    # a 0.1 s period of 50 e-pucks costs ~80 ms of CPU in PyBullet: the gap (~0.1 ms) stays far below 1% of it
-    assert per < 0.001, per
     # brute force over every pair agrees with the broad phase
     pos, head = O.positions, O.headings
     world = pos[:, None, :] + np.stack([head[:, None, 0] * hull[:, 0] - head[:, None, 1] * hull[:, 1],

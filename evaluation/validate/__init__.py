@@ -36,7 +36,8 @@ Verdicts (:func:`verdicts`), each on per-seed figures paired by seed:
   seeded bootstrap 95% interval (resampling seeds, pairs kept together).
 - PyBullet only, each against a threshold: robot-robot contacts per robot-minute during
   navigation, the 95th percentile of the relative speed at impact, the 5th percentile of the
-  per-period minimum centre distance (in body diameters), commands beyond the wheel limit,
+  per-period smallest gap between collision footprints (as 1 + gap / diameter; the twin's
+  centre distance / diameter), commands beyond the wheel limit,
   achieved / planned turn, the share of robot time stuck, and tipped robots (a count).
 
 A verdict is PASS when the whole interval lies inside the tolerance, FAIL when it lies wholly

@@ -202,7 +202,8 @@ def register(subparsers) -> None:
     g.add_argument("--tol-contacts", type=float, help="contacts per robot-minute while navigating, at most (default 1)")
     g.add_argument("--tol-impact-speed", type=float, help="95th percentile impact speed, at most this x v (default 1)")
     g.add_argument("--tol-min-distance", type=float,
-                   help="5th percentile of the closest pair's centre distance, at least this x diameter (default 0.9)")
+                   help="5th percentile of 1 + the closest pair's footprint gap / diameter, at least this "
+                        "(1 = touching; default 0.9)")
     g.add_argument("--tol-saturation", type=float, help="share of commands beyond the wheel limit, at most (default 0.1)")
     g.add_argument("--tol-turn", type=float, help="achieved/planned turn within 1 +/- this (default 0.1)")
     g.add_argument("--tol-stuck", type=float, help="share of robot time stuck, at most (default 0.05)")
