@@ -71,6 +71,12 @@ def test_huge_integers_in_a_preset_are_one_line(tmp_path, line, match):
         load_preset(preset(tmp_path, TINY.replace("k = 2", f"k = 2\n{line}")))
 
 
+def test_snapshots_are_episode_numbers_not_booleans():
+    """``snapshots = [true]`` was a snapshot at episode 1."""
+    with pytest.raises(ConfigError, match="snapshots"):
+        Config.from_dict({"training": {"snapshots": [True]}})
+
+
 def test_integers_are_64_bit_and_floats_finite():
     with pytest.raises(ConfigError, match="seed = .* out of range"):
         Config.from_dict({"training": {"seed": 2 ** 70}})

@@ -90,7 +90,8 @@ class TrainingConfig(Section):
         check(isinstance(self.episodes, int) and self.episodes >= 1, f"training.episodes must be >= 1, got {self.episodes!r}")
         check(isinstance(self.runs, int) and self.runs >= 1, f"training.runs must be >= 1, got {self.runs!r}")
         check(isinstance(self.seed, int) and self.seed >= 0, f"training.seed must be an integer >= 0, got {self.seed!r}")
-        check(isinstance(self.snapshots, (tuple, list)) and all(isinstance(s, int) and s >= 1 for s in self.snapshots),
+        check(isinstance(self.snapshots, (tuple, list)) and all(isinstance(s, int) and not isinstance(s, bool) and s >= 1
+                                                                 for s in self.snapshots),
                f"training.snapshots must be a list of positive episode numbers, got {self.snapshots!r}")
         object.__setattr__(self, "snapshots", tuple(sorted(set(self.snapshots))))
         check(isinstance(self.checkpoint_every, int) and self.checkpoint_every >= 1,
