@@ -17,8 +17,6 @@ the one implementation: :func:`pssim.perception.sense` (the World path) and the 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
