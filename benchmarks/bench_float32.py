@@ -2,6 +2,8 @@
 
     d=$(sh ../shared/bench/build.sh)
     PYTHONPATH=. taskset -c 1 python benchmarks/bench_float32.py --yardstick $d --n 20 50 --alternations 5
+    # --baseline DIR: also the float32 rate of the tree in DIR (its kNN built), alternating
+    # --knn: the kNN alone instead, ns per agent-step (with --baseline: the other tree's float32 too)
 
 Per alternation and N: the yardstick's ``ep64 N E S`` and ``ep32 N E S`` (subprocesses, same
 core), then the project's training episode at precision float64 and float32 (paper agent,
@@ -14,9 +16,11 @@ summary gives the medians over alternations and the median of the per-alternatio
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import statistics
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -48,6 +52,35 @@ def yardstick_rate(exe: str, n: int, episodes: int, steps: int) -> tuple[float, 
     return float(m.group(2)), float(m.group(1))
 
 
+def knn_ns(n: int, steps: int, repeats: int = 3) -> dict[str, float]:
+    """The brute-force kNN alone, ns per agent-step (best of ``repeats``, CPU time), replayed warm
+    along one float64 training episode's positions (seed [1, 0, 0], from H = 1) as float64 and
+    rounded to float32: {"float64": ..., "float32": ...}."""
+    from pssim.fast.knn import knn_workspace, replay_brute
+
+    ag, sc = AgentConfig(), ScenarioConfig(N=n, steps=steps)
+    tp = train_episode(np.ones((9, ag.m)), ag, sc, np.random.SeedSequence([1, 0, 0]), trace=True).trace["positions"]
+    best = {}
+    for _ in range(repeats):
+        for dt in (np.float64, np.float32):
+            xs, ys = (np.ascontiguousarray(tp[:, :, c], dtype=dt) for c in (0, 1))
+            nb, ws, no = np.zeros((n, ag.k), np.int64), knn_workspace(n, ag.k, dt)[0], np.zeros((1, 1))
+            replay_brute(xs[:2], ys[:2], ag.k, nb, ws, no, False)
+            c0 = time.thread_time()
+            replay_brute(xs, ys, ag.k, nb, ws, no, False)
+            ns = (time.thread_time() - c0) / xs.size * 1e9
+            best[dt.__name__] = min(best.get(dt.__name__, float("inf")), ns)
+    return best
+
+
+def baseline_rate(tree: str, n: int, episodes: int, steps: int, precision: str) -> tuple[float, float]:
+    """project_rate with pssim imported from another tree (a subprocess, same core)."""
+    code = (f"import sys; sys.path[:0] = [{os.path.abspath(tree)!r}, {os.path.dirname(os.path.abspath(__file__))!r}]; "
+            f"from bench_float32 import project_rate; print(*project_rate({n}, {episodes}, {steps}, {precision!r}))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    return float(out[-2]), float(out[-1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--yardstick", help="the folder build.sh printed (ep64, ep32); none: the project only")
@@ -55,8 +88,16 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=5)
     ap.add_argument("--steps", type=int, default=10000)
     ap.add_argument("--alternations", type=int, default=5)
+    ap.add_argument("--baseline", help="another tree (with its kNN built): its float32 rate alternates too")
+    ap.add_argument("--knn", action="store_true", help="only the kNN alone (float64, float32; and the baseline's), "
+                    "ns per agent-step, alternating")
     a = ap.parse_args()
-    kinds = (["C f64", "C f32"] if a.yardstick else []) + ["float64", "float32"]
+    if a.baseline and not os.path.isdir(os.path.join(a.baseline, "pssim")):
+        ap.error(f"--baseline {a.baseline}: no pssim/ there")
+    if a.knn:
+        knn_only(a)
+        return
+    kinds = (["C f64", "C f32"] if a.yardstick else []) + ["float64", "float32"] + (["base f32"] if a.baseline else [])
     rates = {(n, kd): [] for n in a.n for kd in kinds}
     for alt in range(a.alternations):
         for n in a.n:
@@ -64,6 +105,8 @@ def main() -> None:
                 if kd.startswith("C"):
                     exe = f"{a.yardstick}/ep{'64' if kd == 'C f64' else '32'}"
                     cpu, wall = yardstick_rate(exe, n, a.episodes, a.steps)
+                elif kd == "base f32":
+                    cpu, wall = baseline_rate(a.baseline, n, a.episodes, a.steps, "float32")
                 else:
                     cpu, wall = project_rate(n, a.episodes, a.steps, kd)
                 rates[(n, kd)].append(cpu)
@@ -79,7 +122,24 @@ def main() -> None:
         line += f"; float32/float64 {ratio('float32', 'float64'):.2f}"
         if a.yardstick:
             line += f", float64/C f64 {ratio('float64', 'C f64'):.2f}, float32/C f32 {ratio('float32', 'C f32'):.2f}"
+        if a.baseline:
+            line += f", float32/base f32 {ratio('float32', 'base f32'):.2f}"
+            if a.yardstick:
+                line += f", base f32/C f32 {ratio('base f32', 'C f32'):.2f}"
         print(line)
+
+
+def knn_only(a) -> None:
+    here = os.path.dirname(os.path.abspath(__file__))
+    for alt in range(a.alternations):
+        for n in a.n:
+            line = f"alternation {alt} N={n}: " + ", ".join(f"{kd} {v:.1f}" for kd, v in knn_ns(n, a.steps).items())
+            if a.baseline:
+                code = (f"import sys; sys.path[:0] = [{os.path.abspath(a.baseline)!r}, {here!r}]; "
+                        f"from bench_float32 import knn_ns; print(knn_ns({n}, {a.steps})['float32'])")
+                out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+                line += f", base float32 {float(out.split()[-1]):.1f}"
+            print(line + " ns per agent-step (CPU time)", flush=True)
 
 
 if __name__ == "__main__":
