@@ -2,7 +2,8 @@
 against the reference pssim.model.knn_indices: the sets, their order, ties, the squared
 distances, and every path of the search (unchanged set, ranked candidates, a tie at the k-th
 distance, insertion above RANK_MAX candidates; on "avx2", the insertion across 4 agents per
-register, its masks over several 64-agent words and its tie resolution)."""
+register, its masks over several 64-agent words and its tie resolution). The float32 entry
+(pssim_knn_brute_f32, 8 agents per register on "avx2") against a numpy float32 reference."""
 
 from __future__ import annotations
 
