@@ -276,3 +276,76 @@ def test_elongation_box_normal_sign(deg):
     # the fast path's box along the same direction (the centroid moved along d)
     c = p.mean(axis=0)
     assert _measure(p, np.tile(d, (len(p), 1)), c - 0.5 * d)[3] == pytest.approx(4.0, rel=1e-12)
+
+
+# -- mutation table rows 15, 20, 21 (tests/mutation_table.py): missed by the suite before -----------
+# Row 15: in pssim/model/episode.py the arrival test `<= ar2` -> `< ar2` (and the fast path's). An
+# agent that lands exactly on the arrival circle has arrived: the episode ends there at first arrival.
+def test_an_agent_exactly_on_the_arrival_radius_has_arrived():
+    from pssim.model.episode import run_episode as ref_episode
+
+    ag = AgentConfig(k=1, m=1, eta=0.5, gamma=0.0, episode_end="first_arrival")
+    sc = ScenarioConfig(N=3, steps=5, R0=1.0, target=(0.0, 0.0), v=1.0, dt=1.0, arrival_radius=5.0)
+    pos = np.array([[6.0, 0.0], [50.0, 0.0], [50.0, 10.0]])
+    head = np.array([[-1.0, 0.0]] * 3)
+    U = np.full((sc.steps, sc.N), 0.5)
+
+    class Placed(KinematicWorld):
+        def reset(self, seed):
+            super().reset(seed)
+            self._pos, self._head = pos.copy(), head.copy()
+            return self.observe()
+
+    init = np.random.SeedSequence(1)
+    ref = ref_episode(Placed(sc), np.ones((9, 1)), ag, FixedRandom(init, U, None))
+    fast = train_episode(np.ones((9, 1)), ag, sc, (init, None, None), init_state=(pos, head), random_numbers=(U, None))
+    assert ref.steps == 1 and fast.steps == 1  # at (5, 0) after one step: |w|^2 = 25 = r^2
+
+
+# Row 20: in pssim/folderlock.py `_alive` answering True for a dead pid. Without flock (some file
+# systems) the pid record alone decides: a dead holder's lock is taken over, a live one refuses.
+def test_without_flock_a_dead_pid_is_taken_over_and_a_live_one_refuses(tmp_path, monkeypatch):
+    import json
+    import socket
+    import subprocess
+    import sys
+
+    from pssim import folderlock
+
+    monkeypatch.setattr(folderlock, "fcntl", None)
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    folder = tmp_path / "out"
+    folder.mkdir()
+    lock_file = folder / folderlock.LOCK_NAME
+    lock_file.write_text(json.dumps({"pid": dead.pid, "host": socket.gethostname(), "command": "pssim train"}))
+    lock = folderlock.FolderLock(folder).acquire()
+    assert lock.stale is not None and lock.stale["pid"] == dead.pid
+    lock.release()
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        lock_file.write_text(json.dumps({"pid": live.pid, "host": socket.gethostname(), "command": "pssim train"}))
+        with pytest.raises(folderlock.FolderBusyError, match=f"pid {live.pid}"):
+            folderlock.FolderLock(folder).acquire()
+    finally:
+        live.kill()
+        live.wait()
+
+
+# Row 21: in pssim/safety.py avoid_int `near = (d < A)` -> `(d <= A)`. A reading exactly at the act
+# distance leaves the command alone; one millimetre nearer, the layer acts.
+def test_the_layer_acts_only_below_its_act_distance():
+    from pssim.config.safety import SafetyConfig
+    from pssim.safety import avoid_int, resolve_geometry
+
+    geo = resolve_geometry(SafetyConfig(enabled=True), robot_name="epuck", radius_m=0.035,
+                           wheel_radius_left_m=0.0205, wheel_radius_right_m=0.0205, track_m=0.053,
+                           max_wheel_speed=6.28)
+    g = geo.ints
+    front = int(np.argmax(g["COS_PM"]))
+    d = np.full((2, g["S"]), g["RANGE_MM"], dtype=np.int64)
+    d[0, front] = g["ACT_MM"]
+    d[1, front] = g["ACT_MM"] - 1
+    active, wl, wr = avoid_int(d, np.array([100, 100]), np.array([0, 0]), geo)
+    assert active.tolist() == [False, True]
+    assert wl[0] == wr[0] and wl[1] != wr[1]  # straight on; turning away
