@@ -97,10 +97,11 @@ MUTATIONS = (
       ("tests/test_equations.py",)),
     M(20, "a stale folder lock taken for a live one", "pssim/folderlock.py",
       "    except ProcessLookupError:\n        return False", "    except ProcessLookupError:\n        return True",
-      ("tests/test_training_safety.py",)),
+      ("tests/test_training_safety.py", "tests/test_planted_bugs.py")),
     # -- new: code written since -------------------------------------------------------------------
     M(21, "avoidance layer acts at the act distance too (<= ACT)", "pssim/safety.py",
-      "near = (d < A) & used[None, :]", "near = (d <= A) & used[None, :]", ("tests/test_safety_layer.py",)),
+      "near = (d < A) & used[None, :]", "near = (d <= A) & used[None, :]",
+      ("tests/test_safety_layer.py", "tests/test_planted_bugs.py")),
     M(22, "avoidance layer turns towards what it sees", "pssim/safety.py",
       "away = np.where(push > 0, -g[\"OMAX_MRAD_S\"], np.where(push < 0, g[\"OMAX_MRAD_S\"],",
       "away = np.where(push > 0, g[\"OMAX_MRAD_S\"], np.where(push < 0, -g[\"OMAX_MRAD_S\"],",
