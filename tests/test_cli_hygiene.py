@@ -111,7 +111,7 @@ def test_train_without_preset_refuses_the_paper_scale_without_yes(tmp_path, caps
 
 
 def test_the_size_guard_passes_small_runs_and_yes():
-    from pssim.cli.core import TRAIN_CONFIRM_SECONDS, check_training_size, training_estimate
+    from pssim.cli.train import TRAIN_CONFIRM_SECONDS, check_training_size, training_estimate
     from pssim.config import load_preset
 
     quick, paper = load_preset("quick"), load_preset("paper")

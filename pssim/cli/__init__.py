@@ -18,7 +18,7 @@ from ..errors import PssimError
 from .common import announce_compilation
 
 # modules that contribute subcommands; a missing optional dependency hides only its own
-_COMMAND_MODULES = ("pssim.cli.core", "pssim.cli.experiments", "pssim.cli.robots", "pssim.cli.validate", "pssim.cli.render",
+_COMMAND_MODULES = ("pssim.cli.train", "pssim.cli.core", "pssim.cli.experiments", "pssim.cli.robots", "pssim.cli.validate", "pssim.cli.render",
                     "pssim.cli.export", "pssim.cli.reproduce", "pssim.cli.stress",
                     "pssim.cli.preflight")
 

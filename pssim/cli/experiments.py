@@ -63,7 +63,7 @@ def _settings(args) -> dict[str, Any]:
 def _policy_kw(args) -> dict[str, Any]:
     """``--policy``: one policy file (or the shipped one), or a folder of policy files (a set: every
     run's policy evaluated, the figures pooled over runs and seeds)."""
-    from .core import policy_arg
+    from .options import policy_arg
 
     if args.policy and Path(args.policy).is_dir():
         return {"policy": args.policy}

@@ -10,7 +10,7 @@ from .common import add_workers_option, emit_json, positive_int
 def cmd_preflight(args) -> int:
     from evaluation.preflight import preflight
 
-    from .core import controller_arg
+    from .options import controller_arg
     s = preflight(args.robot, args.policy, args.out, seeds=args.seeds, suite=args.suite, n=args.n,
                   progress=not args.no_progress, log=lambda m: print(m, file=sys.stderr),
                   controller=controller_arg(args), workers=args.workers)
@@ -34,7 +34,7 @@ def register(sub) -> None:
                                    "1 otherwise.")
     p.add_argument("robot", help="a shipped robot's name or a URDF path")
     p.add_argument("--policy", help="policy JSON (default: the shipped policy)")
-    from .core import add_controller_options
+    from .options import add_controller_options
 
     add_controller_options(p)
     add_workers_option(p)

@@ -45,7 +45,7 @@ def register(sub) -> None:
                        description="Render a frozen policy's run to a video with overlays (time, polarization, "
                                    "elongation, the motion-aligned box, the target, fading trails).")
     p.add_argument("--policy", help="policy file (default: the shipped default policy)")
-    from .core import add_controller_options
+    from .options import add_controller_options
 
     add_controller_options(p)
     p.add_argument("--world", type=world_choice, choices=("pybullet", "point"), default="pybullet",
@@ -117,7 +117,7 @@ def cmd_render(args) -> int:
     if args.steps < 1:
         raise RenderOptionError(f"--steps must be >= 1, got {args.steps}")
     progress = not (args.no_progress or args.json) and sys.stderr.isatty()
-    from .core import controller_arg
+    from .options import controller_arg
 
     ctrl = controller_arg(args)
     policy = ctrl if ctrl is not None else _load_policy(args.policy)

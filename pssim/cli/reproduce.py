@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..errors import PssimError
 from .common import add_workers_option, emit_json, positive_int, seed_int
-from .core import add_scheduler_option
+from .options import add_scheduler_option
 
 
 def _names(text: str) -> list[str]:

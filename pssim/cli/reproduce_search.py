@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from .common import add_workers_option, emit_json, positive_float, positive_int, seed_int
-from .core import add_scheduler_option
+from .options import add_scheduler_option
 
 
 def cmd_search(args) -> int:

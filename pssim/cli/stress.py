@@ -7,7 +7,7 @@ import sys
 
 from ..errors import PssimError
 from .common import add_workers_option, positive_int as _positive_int
-from .core import add_scheduler_option
+from .options import add_scheduler_option
 
 
 def _cmd_stress(args) -> int:
@@ -49,7 +49,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("stress", help="a policy on robots under perturbations (perception, actuation, "
                                              "faults, arena): pass/fail curves per perturbation")
     p.add_argument("--policy", help="policy file (default: the shipped policy)")
-    from .core import add_controller_options
+    from .options import add_controller_options
     from .validate import add_safety_options
 
     add_controller_options(p)

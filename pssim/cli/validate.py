@@ -100,7 +100,7 @@ def add_safety_options(p, default: str) -> None:
 def decider_arg(args):
     """The policy of ``--policy`` or the controller of ``--controller`` (one of them)."""
     from ..policy import load_policy
-    from .core import controller_arg
+    from .options import controller_arg
 
     ctrl = controller_arg(args)
     if ctrl is not None and getattr(args, "firmware", None):
@@ -148,7 +148,7 @@ def register(subparsers) -> None:
     """Add ``validate`` to the pssim command line."""
     pv = subparsers.add_parser("validate", help="run one policy in the point-agent twin and in PyBullet, side by side")
     pv.add_argument("--policy", help="policy file (default: the shipped policy)")
-    from .core import add_controller_options
+    from .options import add_controller_options
 
     add_controller_options(pv)
     add_safety_options(pv, "on, unless the preset sets [actuation] or [faults]")
