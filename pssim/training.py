@@ -26,7 +26,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import math
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -35,36 +34,21 @@ import numpy as np
 
 from . import __version__
 from .config import Config, ConfigError, dumps_toml, read_toml_file
-from .errors import PssimError
-from .fileio import (LOCK_NAME, MAX_INPUT_BYTES, atomic_write_text, byte_limit, is_pssim_output, load_json_file,
-                     parse_json_text, prepare_output_dir, read_bounded_text, write_csv)
+from .fileio import LOCK_NAME, atomic_write_text, is_pssim_output, load_json_file, prepare_output_dir, write_csv
 from .folderlock import FolderLock
+from .run_files import (LOG_FIELDS, PROB_FILE, TrainingDirError, check_resumable, probability_fields,
+                        probability_row, read_checkpoint, truncate_episodes, truncate_log)
 from .model.metrics import average_certainty, average_entropy
 from .policy import Policy, utc_now
 from .runner import run_jobs
 
 log = logging.getLogger(__name__)
 
-LOG_FIELDS = ["episode", "mean_reward", "entropy", "certainty", "final_polarization",
-              "final_mean_distance", "seconds"]
-
-#: per-episode probability log of each run: ``episode`` and the 9 x m p(a|s) of H after that episode
-PROB_FILE = "probabilities.csv"
-
 #: what a training writes into its folder (``--force`` removes these and nothing else)
 OWNED = ("run_*", "manifest.json", "config.toml", "summary.json", "training.png", "probabilities.png")
 
-#: the largest log.csv / probabilities.csv a resume reads back (bytes; 5000 episodes of m = 15
-#: write about 6 MB of probabilities); the environment variable sets another
-MAX_LOG_BYTES = 256 * 1024 * 1024
-MAX_LOG_BYTES_ENV = "PSSIM_MAX_LOG_BYTES"
-
 #: training options that may grow on resume (more episodes, more runs); every other must match
 GROWABLE = ("episodes", "runs")
-
-
-class TrainingDirError(PssimError):
-    """The output folder exists, is not a training folder, or does not match the config."""
 
 
 def world_factory(spec: dict[str, Any]) -> Callable[..., Any]:
@@ -107,8 +91,10 @@ def episode_function(backend: str, world: dict[str, Any] | None = None
     point-agent world, or of the world that ``world`` names (:func:`world_factory`; one world
     per process, reset every episode). All draw episode e of run r from SeedSequence([seed, r, e]).
     """
+    from .episode import episode_seeds
+
     if backend == "kernel":
-        from .episode import episode_seeds, train_episode
+        from .episode import train_episode
 
         cache_k: dict[str, Any] = {}
 
@@ -123,7 +109,6 @@ def episode_function(backend: str, world: dict[str, Any] | None = None
     if world is not None and backend != "interface":
         raise ConfigError("a training in another world runs through the World interface (backend 'interface')")
     if backend == "interface":
-        from .episode import episode_seeds
         from .kinematic import KinematicWorld
         from .model import StreamRandom, run_episode
 
@@ -159,129 +144,6 @@ def _provenance(cfg: Config, run: int, episodes: int, command: str | None, backe
             "episodes": episodes, "backend": backend, "pssim_version": __version__, "created": utc_now()}
 
 
-def _read_checkpoint(rdir: Path, m: int) -> tuple[int, np.ndarray | None]:
-    path = rdir / "checkpoint.json"
-    if not path.exists():
-        return 0, None
-    what = f"{path}: unreadable checkpoint"
-    data = parse_json_text(read_bounded_text(path, limit=MAX_INPUT_BYTES, what="checkpoint", error=TrainingDirError),
-                           source=what, error=TrainingDirError)
-    if not isinstance(data, dict) or "H" not in data or "episodes_done" not in data:
-        raise TrainingDirError(f"{what} (expected an object with episodes_done and H)")
-    done, rows = data["episodes_done"], data["H"]
-    if not isinstance(done, int) or isinstance(done, bool) or done < 0:
-        raise TrainingDirError(f"{path}: episodes_done must be a whole number >= 0, got {_short(done)}")
-    if not (isinstance(rows, list) and len(rows) == 9
-            and all(isinstance(r, list) and len(r) == m
-                    and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in r) for r in rows)):
-        raise TrainingDirError(f"{path}: checkpoint H must be 9 rows of m = {m} numbers")
-    H = np.array(rows, dtype=np.float64)
-    if not np.all(np.isfinite(H)) or not np.all(H > 0):
-        raise TrainingDirError(f"{path}: checkpoint H has the wrong shape or invalid values (not all finite and > 0)")
-    return done, H
-
-
-def _short(val: Any) -> str:
-    text = json.dumps(val)
-    return text if len(text) <= 40 else text[:40] + "..."
-
-
-def _csv_lines(path: Path, header: list[str]) -> list[str]:
-    """The lines of a log the training wrote, its header checked: one line on anything else."""
-    text = read_bounded_text(path, limit=byte_limit(MAX_LOG_BYTES_ENV, MAX_LOG_BYTES, TrainingDirError), what="log",
-                             error=TrainingDirError, limit_env=MAX_LOG_BYTES_ENV)
-    lines = text.splitlines(keepends=True)
-    if not lines or lines[0].rstrip("\r\n") != ",".join(header):
-        raise TrainingDirError(f"{path}: not the log this training writes (its header differs); restore it, "
-                               "or start a new --out")
-    return lines
-
-
-def _episode(line: str) -> int | None:
-    """The episode number a complete log line starts with, else None."""
-    head = line.split(",", 1)[0]
-    return int(head) if head.isdigit() and len(head) < 19 and line.endswith("\n") else None
-
-
-def _bad_row(lines: list[str], width: int, finite: bool) -> int | None:
-    """The index of the first line that is not ``width`` numbers (finite ones if ``finite``), else None."""
-    for i, line in enumerate(lines):
-        cells = line.rstrip("\r\n").split(",")
-        try:
-            vals = [float(c) for c in cells[1:]]
-        except ValueError:
-            return i
-        if len(cells) != width or (finite and not all(math.isfinite(v) for v in vals)):
-            return i
-    return None
-
-
-def _truncate_log(path: Path, rows: int, *, write: bool = True) -> None:
-    """Keep the header and the first ``rows`` episode rows (rows after the last checkpoint go).
-    A log with fewer complete rows than the checkpoint's episodes lost rows: refused; so are
-    rows out of order. ``write=False``: only the checks."""
-    if not path.exists():
-        if rows:
-            raise TrainingDirError(f"{path} is missing but the checkpoint holds {rows} episodes: restore it, "
-                                   "or start a new --out")
-        return
-    lines = _csv_lines(path, LOG_FIELDS)
-    complete = [ln for ln in lines[1:] if ln.endswith("\n")]
-    if len(complete) < rows:
-        raise TrainingDirError(f"{path} holds {len(complete)} episodes but the checkpoint {rows}: the log lost "
-                               "rows; restore it, or start a new --out")
-    if [_episode(ln) for ln in complete[:rows]] != list(range(1, rows + 1)):
-        raise TrainingDirError(f"{path}: its first {rows} rows are not episodes 1 to {rows} in order; restore it, "
-                               "or start a new --out")
-    if (bad := _bad_row(complete[:rows], len(LOG_FIELDS), finite=False)) is not None:
-        raise TrainingDirError(f"{path}: row {bad + 1} is not {len(LOG_FIELDS)} numbers; restore it, or start a new --out")
-    if write:
-        atomic_write_text(path, "".join(lines[:1] + complete[:rows]))
-
-
-def probability_fields(m: int) -> list[str]:
-    """The columns of ``probabilities.csv``: ``episode``, then ``p_s{s}_a{a}`` state by state."""
-    return ["episode"] + [f"p_s{s}_a{a}" for s in range(9) for a in range(m)]
-
-
-def probability_row(episode: int, H: np.ndarray) -> list[str]:
-    """One ``probabilities.csv`` row: the ECM table p(a|s) = h[s,a] / sum_b h[s,b] to 6 significant digits
-    (a 5000-episode run of m = 15 writes about 6 MB; the exact H is in the checkpoint and policy files)."""
-    P = H / H.sum(axis=1, keepdims=True)
-    return [str(episode)] + [f"{p:.6g}" for p in P.ravel()]
-
-
-def _truncate_episodes(path: Path, done: int, m: int, *, write: bool = True) -> None:
-    """Keep the header and the rows of episodes 1..``done`` (the rows after the last checkpoint,
-    and a line a killed process left half written, go), as :func:`_truncate_log` does for log.csv;
-    a header that is not this training's, or kept rows that are not consecutive up to ``done``, are refused."""
-    if not path.exists():
-        return
-    lines = _csv_lines(path, probability_fields(m))
-    keep = [ln for ln in lines[1:] if (e := _episode(ln)) is not None and e <= done]
-    episodes = [_episode(ln) for ln in keep]  # from 1, or from a resume of a folder older than the file
-    if episodes and episodes != list(range(episodes[0], done + 1)):
-        raise TrainingDirError(f"{path}: its rows up to the checkpoint are not consecutive episodes ending at {done}; "
-                               "restore it, or start a new --out")
-    if (bad := _bad_row(keep, 1 + 9 * m, finite=True)) is not None:
-        raise TrainingDirError(f"{path}: the row of episode {episodes[bad]} is not {9 * m} finite probabilities; "
-                               "restore it, or start a new --out")
-    if write:
-        atomic_write_text(path, "".join(lines[:1] + keep))
-
-
-def check_resumable(rdir: Path, cfg: Config) -> None:
-    """Refuse, before anything is written, a run folder a resume of ``cfg`` could not continue:
-    its checkpoint, its logs against the checkpoint (the checks of :func:`train_run`, reading only)."""
-    done, H = _read_checkpoint(rdir, cfg.agent.m)
-    if done > cfg.training.episodes:  # the policy's provenance must not claim fewer episodes than H holds
-        raise TrainingDirError(f"{rdir / 'checkpoint.json'} holds {done} episodes, more than the "
-                               f"{cfg.training.episodes} asked for; resume with --episodes {done} or more")
-    if H is not None and done:
-        _truncate_log(rdir / "log.csv", done, write=False)
-        _truncate_episodes(rdir / PROB_FILE, done, cfg.agent.m, write=False)
-
-
 def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel", command: str | None = None,
               progress: Callable[[int], None] | None = None, world: dict[str, Any] | None = None,
               init: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -297,7 +159,7 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
     (rdir / "snapshots").mkdir(parents=True, exist_ok=True)
     episodes = cfg.training.episodes
     check_resumable(rdir, cfg)
-    done, H = _read_checkpoint(rdir, cfg.agent.m)
+    done, H = read_checkpoint(rdir, cfg.agent.m)
     if H is None:
         H = np.ones((9, cfg.agent.m)) if init is None else np.array(init["H"], dtype=np.float64)
         if H.shape != (9, cfg.agent.m):
@@ -307,12 +169,12 @@ def train_run(out: str | Path, cfg_dict: dict, run: int, backend: str = "kernel"
     if done == 0:
         write_csv(log_path, [], LOG_FIELDS)
     else:
-        _truncate_log(log_path, done)
+        truncate_log(log_path, done)
     prob_path, prob_fields = rdir / PROB_FILE, probability_fields(cfg.agent.m)
     if done == 0 or not prob_path.exists():
         write_csv(prob_path, [], prob_fields)
     else:
-        _truncate_episodes(prob_path, done, cfg.agent.m)
+        truncate_episodes(prob_path, done, cfg.agent.m)
     if progress is not None and done:
         progress(done)
     fn = episode_function(backend, world)

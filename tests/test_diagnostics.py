@@ -15,7 +15,8 @@ from pssim.model import StreamRandom, run_episode
 from pssim.model.learning import rewards
 from pssim.policy import Policy, target_seeking_H
 from pssim.rollout import rollout
-from pssim.training import PROB_FILE, probability_fields, train
+from pssim.run_files import PROB_FILE, probability_fields
+from pssim.training import train
 
 
 def small(steps=400, **scenario):
