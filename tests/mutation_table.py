@@ -113,7 +113,7 @@ MUTATIONS = (
       ("tests/test_firmware_loop.py", "tests/test_validate_wiring.py")),
     M(25, "a controller's largest turn without abs", "evaluation/validate/job.py",
       "float(np.degrees(np.max(np.abs(turns))))", "float(np.degrees(np.max(turns)))",
-      ("tests/test_validate_wiring.py",)),
+      ("tests/test_validate_wiring.py", "tests/test_planted_bugs.py")),
     M(26, "validate keeps the layer on with [faults] set", "evaluation/validate/plan.py",
       "    if s.safety is None:\n        if perturbed:", "    if s.safety is None:\n        if False:",
       ("tests/test_validate_wiring.py",)),
@@ -122,7 +122,8 @@ MUTATIONS = (
       'out[f"acted_share_{w}"] = (sum(vals) / len(vals) if vals else None) if w == "kinematic" else 0.0',
       ("tests/test_validate_wiring.py", "tests/test_validate.py")),
     M(28, "stress allows k = n", "evaluation/stress/__init__.py",
-      "    if k >= n:\n        what =", "    if k > n:\n        what =", ("tests/test_stress.py", "tests/test_hostile_inputs.py")),
+      "    if k >= n:\n        what =", "    if k > n:\n        what =",
+      ("tests/test_planted_bugs.py", "tests/test_stress.py", "tests/test_hostile_inputs.py")),
     M(29, "resume accepts an edited config without --accept-config", "pssim/training.py",
       "if keys and not accept_config:", "if False:", ("tests/test_training_safety.py",)),
     M(30, "a stress run file of other settings kept on resume", "evaluation/stress/runfiles.py",
@@ -168,6 +169,20 @@ def run_tests(tree: Path, tests: tuple, env: dict, timeout: int) -> tuple[str, f
     return ("passed" if res.returncode == 0 else "failed"), time.perf_counter() - t0, tail
 
 
+def merged_rows(table: Path, fresh: list) -> list:
+    """The rows of an earlier table (as (mutation, verdict, seconds, note)) with ``fresh``'s
+    mutations replaced: a rerun of some rows (``--only``) keeps the others' results."""
+    by_id = {m.id: m for m in MUTATIONS}
+    done = {r[0].id for r in fresh}
+    out = list(fresh)
+    for line in table.read_text(encoding="utf-8").splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 6 and cells[0].isdigit() and int(cells[0]) not in done and int(cells[0]) in by_id:
+            verdict, _, note = cells[4].partition(": ")
+            out.append((by_id[int(cells[0])], verdict, float(cells[5]), note))
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="docs/results/mutations.md")
@@ -199,15 +214,19 @@ def main(argv=None) -> int:
         verdict = {"failed": "caught", "passed": "MISSED"}.get(outcome, outcome)
         rows.append((mut, verdict, secs, tail))
         print(f"{mut.id:2d} {verdict:7s} {secs:6.0f} s  {mut.what}  [{tail}]", flush=True)
+    if args.only and (ROOT / args.out).is_file():
+        rows = merged_rows(ROOT / args.out, rows)
     caught = sum(r[1] == "caught" for r in rows)
     decided = sum(r[1] in ("caught", "MISSED") for r in rows)
     lines = ["# Mutation table (issue 27)", "",
-             f"`python tests/mutation_table.py` on commit {head}: one single-line bug at a time in a clean copy of "
+             f"`python tests/mutation_table.py` on commit {head}" + (f" (rows {', '.join(map(str, args.only))} "
+                                                                    "rerun there, the others earlier)"
+                                                                    if args.only else "") + ": one single-line bug at a time in a clean copy of "
              "the tree, the named fast tests run (`-m 'not slow'`, `-x`). "
              f"**{caught} of {decided} caught**" + (f" ({len(rows) - decided} not applicable)" if decided < len(rows)
                                                      else "") + ".", "",
              "| # | planted bug | file | tests | result | s |", "|---|---|---|---|---|---|"]
-    for mut, verdict, secs, tail in rows:
+    for mut, verdict, secs, tail in sorted(rows, key=lambda r: r[0].id):
         lines.append(f"| {mut.id} | {mut.what} | `{mut.where}` | {', '.join(Path(t).name for t in mut.tests)} | "
                      f"{verdict}{'' if verdict in ('caught', 'MISSED') else ': ' + tail} | {secs:.0f} |")
     out = ROOT / args.out

@@ -349,3 +349,30 @@ def test_the_layer_acts_only_below_its_act_distance():
     active, wl, wr = avoid_int(d, np.array([100, 100]), np.array([0, 0]), geo)
     assert active.tolist() == [False, True]
     assert wl[0] == wr[0] and wl[1] != wr[1]  # straight on; turning away
+
+
+# Row 25: in evaluation/validate/job.py TurnRecorder taking max(turns) instead of max(|turns|): a
+# controller that only turns right would report a largest turn of at most 0 degrees.
+def test_a_controllers_largest_turn_is_its_largest_absolute_turn():
+    from evaluation.validate.job import TurnRecorder
+
+    class RightOnly:
+        m, k = 1, 1
+
+        def decide(self, obs, act_rng, noise):
+            return np.array([-0.2, -0.05]), np.zeros(2, dtype=np.int64), np.zeros(2, dtype=np.int64)
+
+    rec = TurnRecorder(RightOnly())
+    rec.decide(None, None, None)
+    assert rec.largest_turn_deg == pytest.approx(math.degrees(0.2))
+
+
+# Row 28: in evaluation/stress `k >= n` -> `k > n`: a policy that looks at k neighbours needs more
+# than k robots, refused in one line before any robot is loaded.
+def test_stress_refuses_as_many_robots_as_neighbours():
+    from evaluation.stress import StressError, stress
+    from pssim.policy import load_policy
+
+    pol = load_policy(None)
+    with pytest.raises(StressError, match=f"n must be larger than {pol.k}"):
+        stress(pol, "epuck", "quick", n=pol.k, progress=False)
