@@ -3,40 +3,24 @@ with one line on stderr and exit status 2, never a traceback, a hang or an out-o
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 import os
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from pssim.cli import main
 from pssim.errors import PssimError
 from pssim.policy import Policy, PolicyFileError, target_seeking_H
+from cli_run import cli
 
 MAX_JSON_DEPTH = 64  # pssim.fileio.MAX_JSON_DEPTH (checked below)
 
 ROOT = Path(__file__).resolve().parents[1]
 EPUCK = (ROOT / "urdf" / "epuck.urdf").read_text()
-
-
-def cli(*argv: str) -> tuple[int, str, str]:
-    """``pssim ARGV`` in-process: (exit status, stdout, stderr); RuntimeWarnings fail the test."""
-    out, err = io.StringIO(), io.StringIO()
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                rc = main(list(argv))
-            except SystemExit as exc:  # argparse's one-line errors
-                rc = exc.code
-    return rc, out.getvalue(), err.getvalue()
 
 
 def refused(argv, needle: str) -> str:

@@ -6,34 +6,19 @@ in-process (no PyBullet, cheap); the calibration ones are marked slow."""
 
 from __future__ import annotations
 
-import contextlib
-import io
 import warnings
 
 import pytest
 
-from pssim.cli import main
 from robots import calibrate as cal
 
 from robot_urdfs import diff_drive, write
+from cli_run import cli
 
 SHORT = {"settle_s": 0.5, "straight_s": 4.0, "spin_s": 2.0, "arc_s": 2.0}
 BASE_MASS, WHEEL_MASS = '<mass value="0.1"/>', '<mass value="0.01"/>'
 BASE_COLLISION = ('<collision><origin xyz="0 0 0.03"/><geometry><cylinder radius="0.035" length="0.04"/>'
                   '</geometry></collision>')
-
-
-def cli(*argv: str) -> tuple[int, str, str]:
-    """``pssim ARGV`` in-process: (exit status, stdout, stderr); RuntimeWarnings fail the test."""
-    out, err = io.StringIO(), io.StringIO()
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                rc = main(list(argv))
-            except SystemExit as exc:
-                rc = exc.code
-    return rc, out.getvalue(), err.getvalue()
 
 
 def refused(path, needle: str) -> str:
