@@ -118,11 +118,17 @@ def _stress(ctx: dict) -> dict:
                      seeds=min(ctx["seeds"], 3) if ctx["suite"] == "quick" else None, n=ctx["n"], steps=ctx["steps"],
                      out_dir=ctx["out"] / "stress", force=True, progress=ctx["progress"], workers=ctx["workers"],
                      safety=SafetyConfig(enabled=True))
-        fails = {p.get("name", str(i)): p.get("curve", {}).get("fails_at_value", p.get("curve", {}).get("fails_at"))
-                 for i, p in enumerate(rep.get("perturbations", []))}
+        fails = {p["name"]: _level_shown(p) for p in rep.get("perturbations", [])}
         return {"summary": rep.get("summary", ""), "safety": rep["safety"]["line"], "fails_at": fails}
     except PssimError as exc:
         return {"summary": "", "error": str(exc)}
+
+
+def _level_shown(p: dict) -> str | None:
+    """The level a perturbation first fails at, as the stress report shows it (e.g. "8 periods"),
+    None when it holds at every level."""
+    at = p.get("curve", {}).get("fails_at")
+    return None if at is None else str(p["shown"][at])
 
 
 def _not_a_policy(ctx: dict) -> dict | None:

@@ -28,9 +28,10 @@ def register(sub) -> None:
     p = sub.add_parser("preflight", help="calibrate, validate, stress, export and firmware-check a policy on a robot",
                        description="Calibrate, validate (10 seeds, avoidance layer on), the default stress suite, "
                                    "export, firmware in the loop; one report.html with a plain verdict. Resumes "
-                                   "after an interruption (rerun with the same --out). Time on 2 cores: about "
-                                   "the validation's (10 seeds x 2 worlds) plus the stress suite's, tens of minutes "
-                                   "for 20 e-pucks; --seeds 2 --suite quick: a few minutes. Exit 0 when ready, "
+                                   "after an interruption (rerun with the same --out). Time on 2 cores (--workers 2, 20 e-pucks, "
+                                   "measured on a shared machine): --seeds 3 --suite quick about 3 min; the full check "
+                                   "(10 seeds, the default suite of 330 runs) about 2 h: the validation about 15 min "
+                                   "and the suite about 105 min (38 s of CPU per run). Exit 0 when ready, "
                                    "1 otherwise.")
     p.add_argument("robot", help="a shipped robot's name or a URDF path")
     p.add_argument("--policy", help="policy JSON (default: the shipped policy)")
