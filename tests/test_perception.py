@@ -3,6 +3,7 @@ neighbour a planted packet-loss draw drops, the delay in periods, the noise stat
 same seed giving the same perturbed run, and ``global`` staying bit for bit today's."""
 
 import math
+import re
 import subprocess
 import sys
 
@@ -218,8 +219,10 @@ def test_bad_perception_levels_are_one_line_errors():
                         ({"latency_steps": -1}, "perception.latency_steps"),
                         ({"latency_steps": 1.5}, "latency_steps"),
                         ({"packet_loss": 0.2}, "perception.packet_loss"),
-                        ({"target_bearing_noise_deg": float("nan")}, "perception.target_bearing_noise_deg")]:
-        with pytest.raises(ConfigError, match=field.replace(".", r"\.")) as exc:
+                        # a non-finite number is refused by the section reader first, naming the section
+                        ({"target_bearing_noise_deg": float("nan")},
+                         "[perception]: target_bearing_noise_deg must be a finite number")]:
+        with pytest.raises(ConfigError, match=re.escape(field)) as exc:
             Config.from_dict({"perception": data})
         assert "\n" not in str(exc.value)
     # a range shorter than the start spacing
