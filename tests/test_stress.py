@@ -220,6 +220,8 @@ def test_small_suite_end_to_end(tmp_path, capsys):
     rep = json.loads((out / "stress.json").read_text())
     assert rep["seeds"] == [0, 1, 2] and rep["cost"]["runs"] == 9 and rep["scenario"]["N"] == 9
     assert rep["steps"] == 400 and rep["scenario"]["target"] == [1.0, 1.0]  # target_seconds = 10
+    # without --safety the robots run bare, and the report says so (issue 24)
+    assert rep["safety"]["line"] == "avoidance layer: off" and rep["policy"]["m"] > 0
     assert rep["nominal"]["checks"]["healthy_arrived"]["outcome"] == "PASS"
     p = rep["perturbations"][0]
     # measured: with 2 periods of latency every robot arrives within the 400 steps, with 8 nobody

@@ -142,8 +142,8 @@ healthy_arrived = 0.5
 [[perturbation]]
 name = "latency"
 field = "perception.latency_steps"
-levels = [1]
-"""
+levels = [0]
+"""  # level 0 is the field's default: the nominal run is the only one
 
 
 def test_stress_runs_a_controller_with_the_layer(tmp_path):
@@ -155,5 +155,4 @@ def test_stress_runs_a_controller_with_the_layer(tmp_path):
     assert rep["policy"]["controller"] == VICSEK and rep["safety"]["line"].startswith("avoidance layer: on")
     md = (tmp_path / "s" / "stress.md").read_text()
     assert f"Controller `{VICSEK}`; avoidance layer: on" in md
-    plain = stress(load_policy(None), "epuck", st, progress=False)
-    assert plain["safety"]["line"] == "avoidance layer: off" and "m" in plain["policy"]
+    assert rep["cost"]["runs"] == 1  # (the bare robots' report: tests/test_stress.py's end-to-end suite)
