@@ -126,6 +126,8 @@ def test_the_large_swarm_bench_measures_a_fresh_process_per_size():
     assert all({"step_s", "agent_steps_per_s", "one_step_episode_s"} <= set(r) and r["peak_rss_mib"] > 10 for r in rows)
 
 
+@pytest.mark.slow  # 11 s: a local dask cluster (CI's budget); the runner's dask path runs in
+# tests/test_training.py::test_dask_scheduler_matches_local_processes
 def test_evaluate_on_a_local_dask_cluster(tmp_path, seeking_policy):
     p = seeking_policy.save(tmp_path / "p.json")
     outs = []
@@ -142,6 +144,8 @@ def test_evaluate_on_a_local_dask_cluster(tmp_path, seeking_policy):
 TINY_TRAIN = ["--runs", "1", "--episodes", "2", "--n", "10", "--steps", "50", "--seed", "4", "--snapshots", "1"]
 
 
+@pytest.mark.slow  # 15 s: two trainings through a subprocess (CI's budget); resuming with the folder's
+# config runs in tests/test_training_safety.py and the fuzzer's resume cases
 def test_resume_reads_the_folders_own_config(tmp_path):
     """`pssim train --resume --out D` continues D's config, not the paper preset's."""
     out = tmp_path / "tr"

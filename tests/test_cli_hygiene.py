@@ -156,6 +156,8 @@ def test_interrupt_hint_names_only_training():
 
 
 # -- first-run compilation notice -------------------------------------------------------------
+@pytest.mark.slow  # 26 s: compiles every kernel in a cold cache (CI's 10-minute budget); the cold-cache
+# one-line errors below still run there
 def test_the_compilation_notice_appears_only_with_a_cold_cache(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
 

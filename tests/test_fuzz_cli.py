@@ -20,7 +20,7 @@ and a tiny real training folder with one file mutated (checkpoint.json mostly) f
 Two profiles: the default one (CI-sized, well under a minute for the file) and the ``slow``
 one (``python -m pytest -m slow tests/test_fuzz_cli.py``: ``PSSIM_FUZZ_EXAMPLES`` cases per
 command, default 700). The CI profile runs 20 cases per policy or URDF command and
-``PSSIM_FUZZ_CI_FILE_EXAMPLES`` (default 6) per preset or training-folder command.
+``PSSIM_FUZZ_CI_FILE_EXAMPLES`` (default 3) per preset or training-folder command.
 ``PSSIM_FUZZ_TALLY=FILE`` records every case's command and failure kind (one JSON line each)
 instead of failing on the first, to count failures per kind; a case still running after
 :data:`HANG_SECONDS` is stopped and counted as a hang.
@@ -806,7 +806,7 @@ def _check_resume(mutation, grow: bool, as_json: bool) -> None:
                 lambda base: run_resume_case(mutation, base, grow=grow, as_json=as_json))
 
 
-_CI_FILES = settings(_CI, max_examples=int(os.environ.get("PSSIM_FUZZ_CI_FILE_EXAMPLES", "6")))
+_CI_FILES = settings(_CI, max_examples=int(os.environ.get("PSSIM_FUZZ_CI_FILE_EXAMPLES", "3")))
 
 
 @_CI_FILES

@@ -90,6 +90,8 @@ def test_a_wrong_track_fails(tmp_path):
     assert _status(right, "track") == "PASS"
 
 
+@pytest.mark.slow  # 11 s: a full calibration at zero tolerance (CI's budget); the drift figures' derivation
+# is tests/test_planted_bugs.py's
 def test_tolerances_decide_drift_and_unknown_ones_are_refused(tmp_path):
     r = _run("epuck", tmp_path, tolerances={"drift_pass_deg_per_min": 0.0, "drift_warn_deg_per_min": 0.0})
     assert _status(r, "drift") == "FAIL"  # any drift at all fails at zero tolerance
