@@ -414,10 +414,20 @@ class SafeKinematicWorld(KinematicWorld):
         return self.observe()
 
 
+def training_world(scenario: ScenarioConfig, geometry: dict, **kw) -> SafeKinematicWorld:
+    """The twin with the layer from plain data, for PS learning with the avoidance layer on
+    (:func:`pssim.training.train` with ``world={"factory": "pssim.safety:training_world",
+    "kwargs": {"geometry": SafetyGeometry.to_dict()}}``; ``pssim train --robot R --safety on``)."""
+    geo = SafetyGeometry.from_dict(geometry)
+    if not geo.enabled:
+        raise SafetyError("safety: a training world with the avoidance layer needs a geometry with enabled = true")
+    return SafeKinematicWorld(scenario, geo, **kw)
+
+
 def _default(cfg) -> bool:
     return cfg == type(cfg)()
 
 
 __all__ = ["SafetyGeometry", "SafetyError", "resolve_geometry", "point_geometry", "avoid_int", "tdiv",
            "quantize_readings", "quantize_command", "wheels_to_command", "AvoidanceLayer", "ray_disc_readings",
-           "ReadingNoise", "SafeKinematicWorld", "EPUCK_ANGLES_DEG", "EPUCK_RANGE_M"]
+           "ReadingNoise", "SafeKinematicWorld", "training_world", "EPUCK_ANGLES_DEG", "EPUCK_RANGE_M"]

@@ -77,6 +77,9 @@ def kernel_refusal(cfg: Config, raise_: bool = False) -> str | None:
                                              ("[faults]", cfg.faults, FaultConfig())) if val != nominal]
     why = None if not parts else (f"the fused training kernel does not model {', '.join(parts)}; train with "
                                   "backend 'interface' (--backend interface), which steps the point world with them")
+    if why is None and cfg.safety.enabled:
+        why = ("the fused training kernel does not model the avoidance layer ([safety] enabled); train with it "
+               "through the robot's twin: pssim train --robot ROBOT --safety on")
     if why and raise_:
         raise ConfigError(why)
     return why
@@ -118,6 +121,10 @@ def episode_function(backend: str, world: dict[str, Any] | None = None
             if "world" not in cache:
                 if world is None:
                     from .perception import make_perception
+
+                    if cfg.safety.enabled:
+                        raise ConfigError("[safety] enabled needs the robot's sensor geometry: train with "
+                                          "pssim train --robot ROBOT --safety on")
 
                     cache["world"] = KinematicWorld(cfg.scenario, perception=make_perception(cfg.perception, cfg.agent.k),
                                                     arena=cfg.arena, actuation=cfg.actuation, faults=cfg.faults)
@@ -307,7 +314,8 @@ def resume_config(out: str | Path, overrides: list[tuple[str, str, str, Any]] = 
 
 
 def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, command: str | None,
-                    accept_config: bool = False) -> Config:
+                    accept_config: bool = False, world: dict[str, Any] | None = None
+                    ) -> tuple[Config, dict[str, Any] | None]:
     """Check or create the training folder; returns the config to train with.
 
     A fresh folder gets a manifest. ``resume`` continues the folder's own config: agent,
@@ -316,6 +324,10 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
     existing folder is never touched without ``resume`` or ``force``; ``force`` removes only a
     previous training's files (:func:`pssim.fileio.prepare_output_dir` on a folder with a
     training manifest).
+
+    Returns (config, world spec): a fresh folder's manifest records ``world`` (the World a
+    training in another world steps, e.g. the twin with the avoidance layer); a resume given
+    none trains on in the folder's own, and one given another is refused.
     """
     manifest = out / "manifest.json"
     record: dict[str, Any] = {}
@@ -331,6 +343,11 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
             if getattr(cfg.training, key) < getattr(old.training, key):
                 raise TrainingDirError(f"{out} holds {getattr(old.training, key)} {key}; a resumed training "
                                        f"cannot shrink to {getattr(cfg.training, key)} (use a new folder)")
+        kept = record.get("world")
+        if world is not None and kept is not None and world != kept:
+            raise TrainingDirError(f"{out} was trained in another world ({kept.get('factory')}); resume it as it "
+                                   "was started")
+        world = world if world is not None else kept
         cfg = dataclasses.replace(old, training=cfg.training)  # every section of the folder's own config
         for run in range(cfg.training.runs):  # before the manifest and config.toml are rewritten
             check_resumable(_run_dir(out, run), cfg)
@@ -351,9 +368,24 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
     else:
         record = {"format": "pssim-training", "pssim_version": __version__, "command": command, "created": utc_now(),
                   "config": cfg.to_dict()}
+        if world is not None:
+            record["world"] = world
     atomic_write_text(manifest, json.dumps(record, indent=1) + "\n")
     atomic_write_text(out / "config.toml", dumps_toml(cfg))
-    return cfg
+    return cfg, world
+
+
+def folder_world(out: str | Path) -> dict[str, Any] | None:
+    """The world spec a training folder's manifest records (None: the point-agent world, or no
+    manifest yet)."""
+    manifest = Path(out) / "manifest.json"
+    if not manifest.exists():
+        return None
+    world = load_json_file(manifest, what="manifest", error=TrainingDirError).get("world")
+    if world is not None and not (isinstance(world, dict) and isinstance(world.get("factory"), str)
+                                  and isinstance(world.get("kwargs", {}), dict)):
+        raise TrainingDirError(f"{manifest}: 'world' must be a table with a 'factory' text and 'kwargs'")
+    return world
 
 
 def _train_run_job(job: dict, progress) -> dict[str, Any]:
@@ -373,6 +405,9 @@ def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = Fals
     advances when a run finishes. Results are the same either way.
     """
     out = Path(out)
+    if resume and world is None:  # a training in another world resumes in it
+        world = folder_world(out)
+        backend = backend if world is None else "interface"
     if backend == "kernel":  # one line before the folder is made: the kernel would ignore these sections
         kernel_refusal(cfg, raise_=True)
     if world is not None:  # one line on a bad world spec, before the folder is made or a worker starts
@@ -391,7 +426,10 @@ def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = Fals
 def _train_locked(cfg: Config, out: Path, *, workers: int, resume: bool, force: bool, backend: str,
                   command: str | None, progress: bool, scheduler: str | None, world: dict[str, Any] | None,
                   init: dict[str, Any] | None, accept_config: bool) -> dict[str, Any]:
-    cfg = prepare_out_dir(out, cfg, resume=resume, force=force, command=command, accept_config=accept_config)
+    cfg, world = prepare_out_dir(out, cfg, resume=resume, force=force, command=command, accept_config=accept_config,
+                                 world=world)
+    if world is not None and backend == "kernel":  # a resume of a training in another world
+        backend = "interface"
     runs = cfg.training.runs
     workers = max(1, min(int(workers), runs))
     t0 = time.perf_counter()

@@ -11,10 +11,11 @@ one: a policy trained with it never commands a turn the robot cannot make at tha
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
-from pssim.config import Config
+from pssim.config import Config, ScenarioConfig
 
 from .errors import RobotError
 from .spec import RobotSpec
@@ -36,6 +37,26 @@ def feasible_turn_deg(spec: RobotSpec, v: float, T: float) -> float:
     return turn
 
 
+def robot_training_scenario(scenario: ScenarioConfig, spec: RobotSpec, v: float, T: float) -> ScenarioConfig:
+    """``scenario`` (the paper's units: a step of ``v dt``) as the same task for ``spec`` in metres
+    and seconds: one step is one control period ``T`` at forward speed ``v``, so every length is
+    scaled by ``v T / (scenario.v scenario.dt)`` and the step count is kept (the paper's R0 = 300
+    steps of start disc is 3 m for an e-puck at 0.1 m/s and 0.1 s). The start positions keep
+    1.2 body diameters apart (as :func:`robots.world.robot_scenario`), since the agents are now
+    bodies. For training with the avoidance layer in the point-agent twin (docs/physics.md,
+    section 19)."""
+    feasible_turn_deg(spec, v, T)  # one line on a speed or period the robot cannot use
+    s = v * T / (scenario.v * scenario.dt)
+
+    def m(x: float) -> float:  # 12 significant digits: 300 steps read 3 m, not 3.0000000000000004
+        return float(f"{x:.12g}")
+    vel = tuple(m(float(c) * s * scenario.dt / T) for c in scenario.target_velocity)
+    return dataclasses.replace(scenario, R0=m(scenario.R0 * s), target=tuple(m(float(c) * s) for c in scenario.target),
+                               target_velocity=vel, v=float(v), dt=float(T),
+                               arrival_radius=m(scenario.arrival_radius * s),
+                               min_separation=m(max(scenario.min_separation * s, 2.4 * spec.footprint_radius)))
+
+
 def limit_agent(cfg: Config, spec: RobotSpec, v: float, T: float) -> tuple[Config, dict[str, Any]]:
     """``cfg`` with ``agent.dtheta_deg`` scaled so that theta_max equals the robot's feasible turn
     per period (less :data:`MARGIN_DEG`), when the policy's theta_max exceeds it; and what was done."""
@@ -50,4 +71,4 @@ def limit_agent(cfg: Config, spec: RobotSpec, v: float, T: float) -> tuple[Confi
     return cfg.replace(agent={"dtheta_deg": dtheta}), {**info, "dtheta_deg": dtheta, "limited": True}
 
 
-__all__ = ["feasible_turn_deg", "limit_agent", "MARGIN_DEG"]
+__all__ = ["feasible_turn_deg", "limit_agent", "robot_training_scenario", "MARGIN_DEG"]

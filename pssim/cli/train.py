@@ -18,6 +18,9 @@ from .options import (add_scenario_overrides, add_scheduler_option, apply_overri
 # -- train --------------------------------------------------------------------------------
 #: a conservative fused-kernel rate, agent-steps per second per worker (bench: 5-10 M on one core)
 TRAIN_RATE = 4e6
+#: agent-steps per second of one worker training with the avoidance layer (the twin through the
+#: World interface; measured at N = 20 and 50 on the 2-core machine, docs/physics.md section 19)
+SAFE_TRAIN_RATE = 2e4
 
 
 #: trainings estimated to take longer than this (seconds) need --yes
@@ -33,11 +36,12 @@ def _duration(seconds: float) -> str:
 
 
 def training_estimate(cfg: Config, workers: int) -> tuple[float, float]:
-    """``(agent_steps, seconds)`` of a training at :data:`TRAIN_RATE` per worker (runs spread over workers)."""
+    """``(agent_steps, seconds)`` of a training at :data:`TRAIN_RATE` per worker (runs spread over
+    workers; :data:`SAFE_TRAIN_RATE` with the avoidance layer)."""
     t, sc = cfg.training, cfg.scenario
     agent_steps = float(t.runs) * t.episodes * sc.steps * sc.N
     parallel = max(1, min(int(workers), t.runs))
-    return agent_steps, agent_steps / (TRAIN_RATE * parallel)
+    return agent_steps, agent_steps / ((SAFE_TRAIN_RATE if cfg.safety.enabled else TRAIN_RATE) * parallel)
 
 
 def check_training_size(cfg: Config, args) -> None:
@@ -46,10 +50,11 @@ def check_training_size(cfg: Config, args) -> None:
     if secs <= TRAIN_CONFIRM_SECONDS or args.yes:
         return
     t, sc = cfg.training, cfg.scenario
+    rate = SAFE_TRAIN_RATE if cfg.safety.enabled else TRAIN_RATE
     preset = f"--preset {args.preset}" if args.preset else "the default preset paper"
     raise PssimError(f"this training ({preset}) is {t.runs} runs x {t.episodes} episodes x {sc.steps} steps x N = {sc.N} "
                      f"= {steps:.3g} agent-steps, estimated at {_duration(secs)} with {args.workers} worker(s) at "
-                     f"~{TRAIN_RATE / 1e6:g} M agent-steps/s each; add --yes to start it, or try --preset quick "
+                     f"~{rate / 1e6:g} M agent-steps/s each; add --yes to start it, or try --preset quick "
                      f"(about {_duration(training_estimate(load_preset('quick'), args.workers)[1])})")
 
 
@@ -71,7 +76,6 @@ def cmd_train(args) -> int:
         cfg = resume_config(args.out, given, accept_config=args.accept_config)
     else:
         cfg = apply_overrides(load_preset(args.preset or "paper"), args)
-        check_training_size(cfg, args)
     world = init = None
     if args.world == "pybullet":
         cfg, world, init = _pybullet_training(args, cfg)
@@ -88,6 +92,10 @@ def cmd_train(args) -> int:
         from robots.spec import load_robot
 
         cfg, limits = limit_agent(cfg, load_robot(args.robot), args.speed, args.dt)
+    if args.safety == "on":
+        cfg, world = _safe_training(args, cfg, world)
+    if not args.resume:
+        check_training_size(cfg, args)
     if args.accept_config and not args.resume:
         raise PssimError("--accept-config applies only with --resume (it accepts an edited config.toml)")
     summary = train(cfg, args.out, workers=args.workers, resume=args.resume, force=args.force,
@@ -127,6 +135,27 @@ def _training_figure(out: Path) -> str | None:
         return None
     plot_training(sorted(out.glob("run_*/log.csv")), out / "training.png")
     return str(out / "training.png")
+
+
+def _safe_training(args, cfg: Config, world) -> tuple[Config, dict[str, Any]]:
+    """(config, world spec) for PS learning with the avoidance layer on (issue 24, item 5): the
+    preset's task in the robot's metres and seconds (:func:`robots.limits.robot_training_scenario`),
+    ``[safety]`` enabled, and the twin with the robot's sensors (:func:`pssim.safety.training_world`)."""
+    if args.robot is None or args.resume or world is not None:
+        raise PssimError("--safety on: give it with --robot ROBOT when a point-agent training starts (a resumed "
+                         "folder trains on in its own world; --world pybullet does not run the layer yet)")
+    import dataclasses
+
+    from robots.limits import robot_training_scenario
+    from robots.safety import robot_geometry
+    from robots.spec import load_robot
+
+    spec = load_robot(args.robot)
+    safety = dataclasses.replace(cfg.safety, enabled=True)
+    scen = robot_training_scenario(cfg.scenario, spec, args.speed, args.dt)
+    cfg = cfg.replace(scenario=scen.to_dict(), safety=safety.to_dict())
+    geo = robot_geometry(safety, spec)
+    return cfg, {"factory": "pssim.safety:training_world", "kwargs": {"geometry": geo.to_dict()}}
 
 
 def _pybullet_training(args, cfg: Config) -> tuple[Config, dict[str, Any], dict[str, Any] | None]:
@@ -180,6 +209,10 @@ def register(sub) -> None:
     p.add_argument("--accept-config", action="store_true",
                    help="with --resume: train on with an edited config.toml (the edit is recorded in the manifest)")
     p.add_argument("--force", action="store_true", help="replace an earlier training in --out")
+    p.add_argument("--safety", choices=["on", "off"], default="off",
+                   help="with --robot: train with the avoidance layer on, in the robot's point-agent twin (agents "
+                        "are discs with its proximity sensors; the preset's task in its metres: one step is one "
+                        "--dt at --speed; the World interface, about 100x slower than the kernel; default off)")
     p.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
                    help="fused numba kernel (fast, the default) or the World-interface path (reference)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
