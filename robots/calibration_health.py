@@ -110,7 +110,7 @@ def _follow(segs: list[dict[str, Any]], spec: RobotSpec, tol: dict[str, float]):
                 err = (phi - cmd) / scale
                 if abs(err) > worst:
                     worst, where, ratio_at = abs(err), f"{side} wheels on {sg['name']}", 1 + err
-    skid = " (skid steer: too little torque to skid the wheels sideways; raise it, e.g. --motor-force)" \
+    skid = " (skid steer: too little torque to skid the wheels sideways; raise it with --max-effort)" \
         if spec.skid_steer and "spin" in where else ""
     if worst > tol["follow_warn_rel"]:
         status, cause = "FAIL", (f"stalled: the wheels do not follow their commands: the {where} turned "

@@ -225,6 +225,13 @@ def test_skid_steer_with_too_little_torque_is_told_apart_from_an_effective_track
     assert load_robot(tmp_path / "weak4.urdf").skid_steer
     assert "too little torque to skid" in weak.diagnosis
     assert weak.verdict == "FAIL"
+    import re
+
+    from cli_run import cli
+
+    named = set(re.findall(r"--[a-z-]+", weak.diagnosis))  # the option the hint names exists on calibrate
+    help_text = cli("robots", "calibrate", "--help")[1]
+    assert named and all(re.search(rf"{o}\b", help_text) for o in named), named
     strong = _run(write(tmp_path, "strong4.urdf", _skid4(0.5)), tmp_path, auto_solver=False)
     assert strong.health_ok and "effective track" in strong.diagnosis
     assert _check(strong, "spread_track")["status"] in ("PASS", "WARN")
