@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from .fast.episode import episode_loop
+from .fast.records import Learning, Motion, Swarm, Trace
 from .fast.knn import GRID_THRESHOLD, knn_workspace
 from .world import as_seed_sequence
 from .model import EpisodeRecord, action_turns_rad, episode_damping, initial_state, polarization, target_at
@@ -128,17 +129,21 @@ class _LoopState:
         self.scount, self.acount = np.zeros(9, dtype=np.int64), np.zeros(m, dtype=np.int64)
 
 
-def _scalars(agent, scenario, f, learn: bool, lazy: bool) -> tuple:
-    """The loop's scalar parameters after the move's turn tables: target, its velocity, dt, the
-    step length, then (after t and c) the percept, glow, H and reward constants."""
+def _records(agent, scenario, st: _LoopState, cos_a, sin_a, f, learn: bool, lazy: bool) -> tuple:
+    """The loop's records (:mod:`pssim.fast.records`): the agents (:class:`Swarm`, ``st``'s
+    arrays), the world's and percept's constants (:class:`Motion`: the target and its velocity
+    as float64, the step and threshold in the state's type) and the learning's
+    (:class:`Learning`: the glow, H and reward constants, then ``st``'s learning arrays)."""
     tx, ty = scenario.target
     vx, vy = scenario.target_velocity
-    head = (float(tx), float(ty), float(vx), float(vy), float(scenario.dt), f(scenario.v * scenario.dt))
-    tail = (f(math.cos(agent.theta_th_rad)), f(agent.theta_th_rad), learn,
-            f(1.0 - agent.eta), lazy, f(agent.gamma) if agent.gamma_per == "step" else f(0.0),
-            f(agent.h_min), f(scenario.N) if agent.reward_aggregation == "mean" else f(1.0),
-            f(agent.w_d), f(agent.w_o), agent.distance_reward == "sign", agent.cosine_heading == "before")
-    return head, tail
+    sw = Swarm(st.px, st.py, st.hx, st.hy, st.nbrs, st.have_nbrs, st.scount, st.acount)
+    mo = Motion(cos_a, sin_a, float(tx), float(ty), float(vx), float(vy), float(scenario.dt),
+                f(scenario.v * scenario.dt), f(math.cos(agent.theta_th_rad)), f(agent.theta_th_rad))
+    ln = Learning(learn, f(1.0 - agent.eta), lazy, f(agent.gamma) if agent.gamma_per == "step" else f(0.0),
+                  f(agent.h_min), f(scenario.N) if agent.reward_aggregation == "mean" else f(1.0),
+                  f(agent.w_d), f(agent.w_o), agent.distance_reward == "sign", agent.cosine_heading == "before",
+                  st.G, st.scale, st.acc, st.dprev, st.arrived, st.rules, st.rstate)
+    return sw, mo, ln
 
 
 def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None = None, learn: bool = True,
@@ -176,12 +181,12 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
     st = _LoopState(agent, scenario, pos, head, f, learn, perception)
     if st.rules[0] == 2:
         knn_method = "brute"  # parked agents far away would stretch the grid
-    head_s, tail_s = _scalars(agent, scenario, f, learn, lazy)
+    sw, mo, ln = _records(agent, scenario, st, cos_a, sin_a, f, learn, lazy)
     chunk = max(1, min(CHUNK_STEPS, steps, (1 << 21) // n))
     act_rng, noise_rng = np.random.default_rng(act_ss), np.random.default_rng(noise_ss)
     from .perception import KernelPerception
 
-    kp = KernelPerception(perception, as_seed_sequence(init_ss), n, k)
+    sn = KernelPerception(perception, as_seed_sequence(init_ss), n, k).record()
     if trace:
         tp, th, tsa = np.empty((steps, n, 2)), np.empty((steps, n, 2)), np.empty((steps, n, 2), dtype=np.int64)
     no_noise, no_trace = np.zeros((chunk, 1, 2), dtype=f), np.zeros((1, 1, 2))
@@ -195,11 +200,9 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
         else:
             U = np.ascontiguousarray(random_numbers[0][t:t + c], dtype=f)
             nz = np.ascontiguousarray(random_numbers[1][t:t + c], dtype=f) if use_noise else no_noise
-        episode_loop(Hw, st.px, st.py, st.hx, st.hy, st.G, st.nbrs, st.have_nbrs, U, nz, use_noise, cos_a, sin_a,
-                     *head_s, t, c, *tail_s, _use_grid(knn_method, n), st.scale, st.acc, st.dprev, st.scount,
-                     st.acount, st.arrived, st.rules, st.rstate, st.status, trace,
-                     tp[t:t + c] if trace else no_trace, th[t:t + c] if trace else no_trace,
-                     tsa[t:t + c] if trace else no_trace_i, st.kws, *kp.args())
+        tr = Trace(trace, tp[t:t + c], th[t:t + c], tsa[t:t + c]) if trace else \
+            Trace(False, no_trace, no_trace, no_trace_i)
+        episode_loop(Hw, sw, mo, ln, tr, U, nz, use_noise, t, c, _use_grid(knn_method, n), st.kws, st.status, sn)
         t += int(st.status[0])
         if st.status[1]:
             break

@@ -322,10 +322,13 @@ class KernelPerception:
         self.draws = (PerceptionDraws(c, seed, self.n, self.k) if self.perceive
                       else PerceptionDraws(c, None, 1, 1))
 
-    def args(self) -> tuple:
-        """The loops' perception arguments (the same objects every call: the generators' state
-        and the latency ring persist across chunks)."""
-        return (self.perceive, self.use_range, self.r2, *self.draws.kernel_args(), self.nd2, self.lat, self.ring)
+    def record(self):
+        """The loops' perception record, a :class:`pssim.fast.records.Sensing` (the same arrays
+        every call: the generators' state and the latency ring persist across chunks)."""
+        from .fast.records import Sensing
+
+        return Sensing(self.perceive, self.use_range, self.r2, *self.draws.kernel_args(), self.nd2, self.lat,
+                       self.ring)
 
 
 def make_perception(config: PerceptionConfig | None, k: int) -> Perception | None:

@@ -47,6 +47,7 @@ from .episode import CHUNK_STEPS, rollout_seeds
 from .fast.decide import decide
 from .fast.knn import GRID_THRESHOLD, knn_workspace
 from .fast.measure import measure_step, order_step
+from .fast.records import Metrics, Motion, Swarm
 from .fast.rollout import rollout_loop
 from .kinematic import KinematicWorld
 from .perception import KernelPerception, decide_from_percept, percept_of
@@ -395,18 +396,20 @@ def _fast_rollout(world: KinematicWorld, policy, steps: int | None, seed, sigma_
     Pold = np.empty_like(P)
     if world.perception is not None and world.perception.k != k:
         raise ValueError(f"the world perceives k = {world.perception.k} neighbours, the controller uses k = {k}")
-    kp = KernelPerception(None if world.perception is None else world.perception.config, as_seed_sequence(init_ss),
-                          n, k)
+    sn = KernelPerception(None if world.perception is None else world.perception.config, as_seed_sequence(init_ss),
+                          n, k).record()
+    sw = Swarm(px, py, hx, hy, nbrs, np.zeros(1, dtype=np.int64), scount, acount)
+    mo = Motion(cos_a, sin_a, tx, ty, vx, vy, float(sc.dt), float(sc.v * sc.dt), math.cos(ctrl.theta_th_rad),
+                float(ctrl.theta_th_rad))
+    me = Metrics(P, Hd, Pold, meas.arrival, meas.path, meas.path_at_arrival, meas.arrival_r2, ELONGATION_EPS, cent,
+                 meas.pol, meas.elo, meas.cdist, meas.centroid, meas.order, meas.tdist, meas._nn, record_every, rec_p,
+                 rec_h)
     t = 0
     while True:
         c = min(chunk, steps - t)
         nz = noise_rng.normal(0.0, sigma, size=(c, n, 2)) if sigma > 0 else no_noise
         U = act_rng.random((c, n))
-        rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, nz, sigma > 0, cos_a, sin_a,
-                     tx, ty, vx, vy, float(sc.dt), float(sc.v * sc.dt), t, c, math.cos(ctrl.theta_th_rad),
-                     float(ctrl.theta_th_rad), use_grid, scount, acount, kws, meas.arrival, meas.path,
-                     meas.path_at_arrival, meas.arrival_r2, ELONGATION_EPS, cent, meas.pol, meas.elo, meas.cdist,
-                     meas.centroid, meas.order, meas.tdist, meas._nn, record_every, rec_p, rec_h, *kp.args())
+        rollout_loop(H, sw, mo, me, U, nz, sigma > 0, t, c, use_grid, kws, sn)
         t += c
         if progress is not None and c > 0:
             progress(c)

@@ -65,9 +65,9 @@ class _PlantedBug:
 
         def wrong(*args):
             args = list(args)
-            if args[1].dtype == np.float32:  # args 21, 22: cos_th, theta_th
-                args[21] = np.float32(math.cos(math.radians(11.0)))
-                args[22] = np.float32(math.radians(11.0))
+            if args[1].px.dtype == np.float32:  # the Motion record's cos_th, theta_th
+                args[2] = args[2]._replace(cos_th=np.float32(math.cos(math.radians(11.0))),
+                                           theta_th=np.float32(math.radians(11.0)))
             return loop(*args)
 
         monkeypatch.setattr(E, "episode_loop", wrong)

@@ -35,23 +35,21 @@ PARK = 1e12
 
 
 @njit(cache=True)
-def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a, sin_a,
-                 tx, ty, vx, vy, dt, step, t0, nsteps, cos_th, theta_th, learn,
-                 q, lazy, gamma, h_min, div_n, w_d, w_o, sign_dist, cos_before, use_grid, scale, acc, dprev,
-                 scount, acount, arrived, rules, rstate, status, do_trace, trace_p, trace_h, trace_sa, kws,
-                 perceive, use_range, r2, use_loss, loss_thr, use_berr, btab, use_terr, ttab, pst, lost, bc, bs, tc,
-                 ts, nd2, lat, ring):
+def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws, status, sn):
     """``nsteps`` steps from step t0; every array is updated in place (state persists across calls).
 
     Args:
-        H: (9, m) shared edge weights (updated when ``learn``).
-        px, py, hx, hy: (N,) positions and heading vectors.
-        G: (N, P) glow, rows padded to P >= 9m (a multiple of 8) with zeros; (1, 1) if not learning.
-        nbrs: (N, k) neighbour sets; have_nbrs: int64[1], 1 once nbrs holds last step's sets.
+        H: (9, m) shared edge weights (updated when ``ln.learn``).
+        sw: the agents, a :class:`pssim.fast.records.Swarm`: px, py, hx, hy (N,) positions and
+            heading vectors; nbrs (N, k) neighbour sets; have_nbrs int64[1], 1 once nbrs holds
+            last step's sets; scount, acount (9,), (m,) state and action counts.
+        mo: a :class:`pssim.fast.records.Motion`: cos_a, sin_a (m,) cos and sin of each
+            action's turn; tx, ty, vx, vy, dt the target at t = 0, its velocity and the control
+            period; step the step length v * dt; cos_th, theta_th the percept threshold.
+        ln: a :class:`pssim.fast.records.Learning` with the fields below, learn to rstate.
+        tr: a :class:`pssim.fast.records.Trace`: do_trace, trace_p, trace_h, trace_sa below.
         U: (nsteps, N) uniforms; NZ: (nsteps, N, 2) angle noise, radians (read if use_noise).
-        cos_a, sin_a: (m,) cos and sin of each action's turn.
-        tx, ty, vx, vy, dt: target at t = 0, its velocity and the control period.
-        step: step length v * dt.  cos_th, theta_th: the percept threshold.
+        G: (N, P) glow, rows padded to P >= 9m (a multiple of 8) with zeros; (1, 1) if not learning.
         q: 1 - eta; lazy: lazily scaled glow (q a power of two); div_n: N for "mean", else 1.
         gamma: the per-step damping (0 when the damping is per episode: the caller's).
         sign_dist: the distance reward is the sign of the distance change (distance_reward "sign").
@@ -72,19 +70,24 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         trace_p, trace_h: (nsteps, N, 2) positions/headings after each step; trace_sa:
             (nsteps, N, 2) int64 states and actions (written if do_trace).
         kws: the tuple from :func:`pssim.fast.knn.knn_workspace`.
-        perceive: a perception model senses (docs/model.md 16.1; else the exact percept):
-            ``use_range``/``r2`` the squared range; ``use_loss``, ``loss_thr``, ``use_berr``,
-            ``btab``, ``use_terr``, ``ttab`` the draws' settings and ``pst`` the generators'
-            state, drawn each step into the scratch ``lost``, ``bc``, ``bs``, ``tc``, ``ts`` by
-            :func:`pssim.fast.sense.draw_step`; ``lat`` the latency in steps and ``ring``
-            (lat + 1, N, 6) the percepts sensed (:mod:`pssim.fast.sense`; the generators'
-            state and the ring persist across calls); ``nd2`` (N, k) receives the kNN's squared
-            distances when the range is in use.
+        sn: the perception model, a :class:`pssim.fast.records.Sensing` record (docs/model.md
+            16.1; ``sn.perceive`` False: the exact percept); ``sn.nd2`` (N, k) receives the
+            kNN's squared distances when the range is in use.
     """
+    px, py, hx, hy, nbrs, have_nbrs, scount, acount = sw
+    cos_a, sin_a = mo.cos_a, mo.sin_a
+    tx, ty, vx, vy, dt, step, cos_th, theta_th = mo.tx, mo.ty, mo.vx, mo.vy, mo.dt, mo.step, mo.cos_th, mo.theta_th
+    learn, q, lazy, gamma, h_min, div_n, w_d, w_o = ln.learn, ln.q, ln.lazy, ln.gamma, ln.h_min, ln.div_n, ln.w_d, ln.w_o
+    sign_dist, cos_before, G, scale, acc, dprev = ln.sign_dist, ln.cos_before, ln.G, ln.scale, ln.acc, ln.dprev
+    arrived, rules, rstate = ln.arrived, ln.rules, ln.rstate
+    do_trace, trace_p, trace_h, trace_sa = tr
     n = px.shape[0]
     k = nbrs.shape[1]
     ns, m = H.shape
     nsm = ns * m
+    perceive, use_range, r2, lat, ring, nd2 = sn.perceive, sn.use_range, sn.r2, sn.lat, sn.ring, sn.nd2
+    use_loss, loss_thr, use_berr, btab, use_terr, ttab = sn.use_loss, sn.loss_thr, sn.use_berr, sn.btab, sn.use_terr, sn.ttab
+    pst, lost, bc, bs, tc, ts = sn.pst, sn.lost, sn.bc, sn.bs, sn.tc, sn.ts
     want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     upd = np.empty(G.shape[1], G.dtype)
@@ -128,11 +131,13 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
         else:
             knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, nd2, want_d2)
         have_nbrs[0] = 1
+        # the percept states (written out here and in the other loop: through a helper taking the
+        # Sensing record, inlined or not, training ran 3-7% slower, docs/speed.md)
         if perceive:
             size = lat + 1
             draw_step(pst, n, k, use_loss, loss_thr, use_berr, btab, use_terr, ttab, lost, bc, bs, tc, ts)
-            sense_ring(px, py, hx, hy, nbrs, nd2, tx0, ty0, use_range, r2, use_loss, lost, use_berr, bc, bs, use_terr,
-                       tc, ts, ring, t % size)
+            sense_ring(px, py, hx, hy, nbrs, nd2, tx0, ty0, use_range, r2, use_loss, lost, use_berr, bc, bs,
+                       use_terr, tc, ts, ring, t % size)
             ring_states(ring, max(0, t - lat) % size, cos_th, theta_th, NZ[ls], use_noise, states)
         else:
             percept_all(px, py, hx, hy, nbrs, tx0, ty0, cos_th, theta_th, NZ[ls], use_noise, states)
@@ -148,11 +153,11 @@ def episode_loop(H, px, py, hx, hy, G, nbrs, have_nbrs, U, NZ, use_noise, cos_a,
                 acts[i] = 0
                 continue
             s = states[i]
+            if cos_before:
+                dot_b = hx[i] * (tx0 - px[i]) + hy[i] * (ty0 - py[i])
             a = pick_action(cum, s * m, m, U[ls, i])
             scount[s] += 1
             acount[a] += 1
-            if cos_before:
-                dot_b = hx[i] * (tx0 - px[i]) + hy[i] * (ty0 - py[i])
             npx, npy, nhx, nhy = turn_move(px[i], py[i], hx[i], hy[i], cos_a[a], sin_a[a], step)
             px[i] = npx
             py[i] = npy

@@ -35,12 +35,7 @@ from .step import percept_all, pick_action, row_cumsums, turn_move
 
 
 @njit(cache=True)
-def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, sin_a,
-                 tx, ty, vx, vy, dt, step, t0, nsteps, cos_th, theta_th, use_grid, scount, acount, kws,
-                 arrival, path, path_at_arrival, arrival_r2, eps, cent, pol, elo, cdist, centroid, order, tdist,
-                 nn, rec_every, rec_p, rec_h,
-                 perceive, use_range, r2, use_loss, loss_thr, use_berr, btab, use_terr, ttab, pst, lost, bc, bs, tc,
-                 ts, nd2, lat, ring):
+def rollout_loop(H, sw, mo, me, U, NZ, use_noise, t0, nsteps, use_grid, kws, sn):
     """``nsteps`` frozen steps from step t0 (t0 == 0 first measures the start state); in place.
 
     Per step: percept states from the neighbour sets of the current positions, action draw,
@@ -49,26 +44,37 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
 
     Args:
         H: (9, m) frozen edge weights.
-        px, py, hx, hy: (N,) positions and heading vectors (the kNN's and percept's layout);
-            P, Hd: (N, 2) the same state as rows (the metrics' layout), kept equal to them;
+        sw: the agents, a :class:`pssim.fast.records.Swarm`: px, py, hx, hy (N,) positions and
+            heading vectors (the kNN's and percept's layout); nbrs (N, k) the neighbour sets of
+            the current positions (computed here when t0 == 0); scount, acount (9,), (m,) state
+            and action counts (have_nbrs is not read).
+        mo: a :class:`pssim.fast.records.Motion` (float64), as in
+            :func:`pssim.fast.episode.episode_loop`.
+        me: the measures, a :class:`pssim.fast.records.Metrics` with the fields below.
+        P, Hd: (N, 2) the agents' state as rows (the metrics' layout), kept equal to sw's;
             Pold: (N, 2) scratch for the positions before the move.
-        nbrs: (N, k) the neighbour sets of the current positions (computed here when t0 == 0).
         U: (nsteps, N) uniforms; NZ: (nsteps, N, 2) angle noise, radians (read if use_noise).
-        cos_a, sin_a: (m,) cos and sin of each action's turn.
-        tx, ty, vx, vy, dt: target at t = 0, its velocity, the control period; step = v * dt.
-        scount, acount: (9,), (m,) state and action counts.
         kws: the tuple from :func:`pssim.fast.knn.knn_workspace`.
         arrival, path, path_at_arrival: (N,) as in :func:`pssim.fast.measure.measure_step`.
         cent: float64[2], the centroid of the last measured step (set here when t0 == 0).
         pol, elo, cdist, order, tdist: (steps + 1,), centroid (steps + 1, 2): the per-step series.
         nn: (N, 1) int64, each agent's nearest other agent (scratch).
         rec_every: keep P and Hd into rec_p, rec_h (K, N, 2) at steps divisible by it (0: never).
-        perceive ... lat, ring: a perception model, as in
+        sn: the perception model, a :class:`pssim.fast.records.Sensing` record, as in
             :func:`pssim.fast.episode.episode_loop`.
     """
+    px, py, hx, hy, nbrs, scount, acount = sw.px, sw.py, sw.hx, sw.hy, sw.nbrs, sw.scount, sw.acount
+    cos_a, sin_a, step = mo.cos_a, mo.sin_a, mo.step
+    tx, ty, vx, vy, dt, cos_th, theta_th = mo.tx, mo.ty, mo.vx, mo.vy, mo.dt, mo.cos_th, mo.theta_th
+    P, Hd, Pold, arrival, path, path_at_arrival = me.P, me.Hd, me.Pold, me.arrival, me.path, me.path_at_arrival
+    arrival_r2, eps, cent, pol, elo, cdist, centroid = me.arrival_r2, me.eps, me.cent, me.pol, me.elo, me.cdist, me.centroid
+    order, tdist, nn, rec_every, rec_p, rec_h = me.order, me.tdist, me.nn, me.rec_every, me.rec_p, me.rec_h
     n = px.shape[0]
     k = nbrs.shape[1]
     ns, m = H.shape
+    perceive, use_range, r2, lat, ring, nd2 = sn.perceive, sn.use_range, sn.r2, sn.lat, sn.ring, sn.nd2
+    use_loss, loss_thr, use_berr, btab, use_terr, ttab = sn.use_loss, sn.loss_thr, sn.use_berr, sn.btab, sn.use_terr, sn.ttab
+    pst, lost, bc, bs, tc, ts = sn.pst, sn.lost, sn.bc, sn.bs, sn.tc, sn.ts
     want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     states = np.empty(n, dtype=np.int64)
@@ -87,22 +93,23 @@ def rollout_loop(H, px, py, hx, hy, P, Hd, Pold, nbrs, U, NZ, use_noise, cos_a, 
                  cent, pol, elo, cdist, centroid, order, tdist, nn, out, out2, rec_every, rec_p, rec_h)
     for ls in range(nsteps):
         t = t0 + ls
+        # the percept states (written out here and in the other loop: through a helper taking the
+        # Sensing record, inlined or not, training ran 3-7% slower, docs/speed.md)
         if perceive:
             size = lat + 1
             draw_step(pst, n, k, use_loss, loss_thr, use_berr, btab, use_terr, ttab, lost, bc, bs, tc, ts)
-            sense_ring(px, py, hx, hy, nbrs, nd2, tx + vx * dt * t, ty + vy * dt * t, use_range, r2, use_loss, lost,
-                       use_berr, bc, bs, use_terr, tc, ts, ring, t % size)
+            sense_ring(px, py, hx, hy, nbrs, nd2, tx + vx * dt * t, ty + vy * dt * t, use_range, r2, use_loss, lost, use_berr, bc, bs,
+                       use_terr, tc, ts, ring, t % size)
             ring_states(ring, max(0, t - lat) % size, cos_th, theta_th, NZ[ls], use_noise, states)
         else:
-            percept_all(px, py, hx, hy, nbrs, tx + vx * dt * t, ty + vy * dt * t, cos_th, theta_th, NZ[ls],
-                        use_noise, states)
+            percept_all(px, py, hx, hy, nbrs, tx + vx * dt * t, ty + vy * dt * t, cos_th, theta_th, NZ[ls], use_noise, states)
         for i in range(n):
+            Pold[i, 0] = px[i]
+            Pold[i, 1] = py[i]
             s = states[i]
             a = pick_action(cum, s * m, m, U[ls, i])
             scount[s] += 1
             acount[a] += 1
-            Pold[i, 0] = px[i]
-            Pold[i, 1] = py[i]
             npx, npy, nhx, nhy = turn_move(px[i], py[i], hx[i], hy[i], cos_a[a], sin_a[a], step)
             px[i] = npx
             py[i] = npy
