@@ -198,8 +198,8 @@ def judge(res: dict) -> dict:
         if v["outcome"] == "FAIL":
             sev = 2 if any(b in lab for b in BLOCKING) else 1
             found.append((sev, "validate", v["line"]))
-        elif v["outcome"] == "INCONCLUSIVE":
-            found.append((0, "validate", v["line"]))
+        elif v["outcome"] == "INCONCLUSIVE":  # not decided at these seeds: not a clean bill either
+            found.append((1, "validate", "undecided at these seeds (run more): " + v["line"]))
     if val.get("error"):
         found.append((2, "validate", f"validation failed to run: {val['error']}"))
     if not any(s == "validate" and sev > 0 for sev, s, _ in found):

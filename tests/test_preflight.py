@@ -34,6 +34,13 @@ def test_a_policy_that_saturates_is_not_ready():
     assert s["verdict"].startswith("not ready") and "wheel limit" in s["verdict"]
 
 
+def test_an_undecided_check_is_a_limit_not_ready():
+    v = {"check": "polarization", "label": "polarization, steady window", "outcome": "INCONCLUSIVE",
+         "line": "INCONCLUSIVE polarization, steady window: difference 0.048 (95% CI -0.02 to 0.12) straddles 0.05"}
+    s = judge({**FINE, "validate": {"outcome": "INCONCLUSIVE", "verdicts": [v]}})
+    assert s["verdict"].startswith("ready with limits: undecided at these seeds")
+
+
 def test_stress_failure_is_a_limit():
     s = judge({**FINE, "stress": {"summary": "", "fails_at": {"packet_loss": 0.5}}})
     assert s["verdict"].startswith("ready with limits: fails under stress")
