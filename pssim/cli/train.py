@@ -212,7 +212,7 @@ def register(sub) -> None:
     p.add_argument("--safety", choices=["on", "off"], default="off",
                    help="with --robot: train with the avoidance layer on, in the robot's point-agent twin (agents "
                         "are discs with its proximity sensors; the preset's task in its metres: one step is one "
-                        "--dt at --speed; the World interface, about 100x slower than the kernel; default off)")
+                        "--dt at --speed; the World interface, about 300x slower than the kernel; default off)")
     p.add_argument("--backend", choices=["kernel", "interface"], default="kernel",
                    help="fused numba kernel (fast, the default) or the World-interface path (reference)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
