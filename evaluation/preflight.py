@@ -103,7 +103,10 @@ def _validate(ctx: dict) -> dict:
         rep = validate(ctx["decider"], ctx["robot"], n=ctx["n"], seeds=ctx["seeds"], steps=ctx["steps"],
                        out_dir=ctx["out"] / "validate", force=True, progress=ctx["progress"], short_run="extend",
                        workers=ctx["workers"], safety=SafetyConfig(enabled=True))
-        return {"outcome": rep["outcome"], "summary": rep.get("summary", ""), "safety": rep["safety"],
+        pb = rep.get("runs", {}).get("pybullet", [])
+        task = {"seeds": len(pb), "success_seeds": int(sum(bool(r.get("success")) for r in pb)),
+                "arrived_fraction_mean": float(sum(float(r.get("arrived_fraction") or 0.0) for r in pb) / max(1, len(pb)))}
+        return {"outcome": rep["outcome"], "summary": rep.get("summary", ""), "safety": rep["safety"], "task": task,
                 "verdicts": [{k: v.get(k) for k in ("check", "label", "outcome", "line")} for v in rep["verdicts"]]}
     except PssimError as exc:
         return {"outcome": "FAIL", "verdicts": [], "error": str(exc)}
@@ -200,6 +203,12 @@ def judge(res: dict) -> dict:
             found.append((sev, "validate", v["line"]))
         elif v["outcome"] == "INCONCLUSIVE":  # not decided at these seeds: not a clean bill either
             found.append((1, "validate", "undecided at these seeds (run more): " + v["line"]))
+    task = val.get("task")
+    if task and task.get("seeds"):  # the validation's checks compare the worlds; this is the task itself
+        done, n = task["success_seeds"], task["seeds"]
+        line = (f"the task: every robot reached the target in {done} of {n} seeds in PyBullet (on average "
+                f"{task['arrived_fraction_mean']:.0%} of the robots)")
+        found.append((1 if done < n else 0, "validate", line))
     if val.get("error"):
         found.append((2, "validate", f"validation failed to run: {val['error']}"))
     if not any(s == "validate" and sev > 0 for sev, s, _ in found):

@@ -41,6 +41,16 @@ def test_an_undecided_check_is_a_limit_not_ready():
     assert s["verdict"].startswith("ready with limits: undecided at these seeds")
 
 
+def test_a_task_most_seeds_miss_is_a_limit():
+    """The validation's checks compare the twin and PyBullet; a policy whose robots do not all
+    arrive in every seed is not 'ready' even when both worlds agree on it."""
+    task = {"seeds": 10, "success_seeds": 2, "arrived_fraction_mean": 0.91}
+    s = judge({**FINE, "validate": {**FINE["validate"], "task": task}})
+    assert s["verdict"] == ("ready with limits: the task: every robot reached the target in 2 of 10 seeds in "
+                            "PyBullet (on average 91% of the robots)")
+    assert judge({**FINE, "validate": {**FINE["validate"], "task": {**task, "success_seeds": 10}}})["verdict"] == "ready"
+
+
 def test_stress_failure_is_a_limit():
     s = judge({**FINE, "stress": {"summary": "", "fails_at": {"packet_loss": 0.5}}})
     assert s["verdict"].startswith("ready with limits: fails under stress")
