@@ -30,6 +30,7 @@ def test_train_with_the_layer_records_its_world_and_resumes_in_it(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     rc, out, err = cli("train", "--robot", "epuck", "--safety", "on", "--episodes", "2", *SMALL, "--out", str(a))
     assert rc == 0, err
+    assert "avoidance layer: on (8 proximity sensors" in out and "R0 0.5 m, target (30, 30) m" in out
     man = json.loads((a / "manifest.json").read_text())
     assert man["world"]["factory"] == "pssim.safety:training_world"
     assert man["config"]["safety"]["enabled"] is True and man["config"]["scenario"]["R0"] == 0.5

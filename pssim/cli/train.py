@@ -120,6 +120,12 @@ def cmd_train(args) -> int:
                   f"period turns at most {limits['feasible_turn_deg']:.3f} deg; dtheta "
                   f"{'scaled to' if limits['limited'] else 'kept at'} {limits['dtheta_deg']:.4f} deg "
                   f"(theta_max {limits['dtheta_deg'] * (cfg.agent.m - 1) / 2:.3f} deg)")
+        if args.safety == "on":
+            from ..safety import SafetyGeometry
+
+            print(f"  avoidance layer: {SafetyGeometry.from_dict(world['kwargs']['geometry']).line()} "
+                  f"(the robot's twin; task in metres: R0 {cfg.scenario.R0:g} m, target "
+                  f"({cfg.scenario.target[0]:g}, {cfg.scenario.target[1]:g}) m)")
         for r in summary["per_run"]:
             print(f"  run {r['run']:3d}: entropy {r['entropy']:.3f}  certainty {r['certainty']:.3f}  "
                   f"deterministic rows {r['deterministic_rows']}  {Path(args.out) / r['policy']}")
