@@ -194,6 +194,12 @@ def judge(res: dict) -> dict:
     else:
         found.append((0, "calibrate", "calibration passes"))
     val = res["validate"]
+    task = val.get("task")
+    if task and task.get("seeds"):  # the validation's checks compare the worlds; this is the task itself
+        done, n = task["success_seeds"], task["seeds"]
+        line = (f"the task: every robot reached the target in {done} of {n} seeds in PyBullet (on average "
+                f"{task['arrived_fraction_mean']:.0%} of the robots)")
+        found.append((1 if done < n else 0, "validate", line))
     for v in val.get("verdicts", []):
         lab = (v.get("label") or v.get("check") or "").lower()
         if "calibration" in lab:
@@ -203,12 +209,6 @@ def judge(res: dict) -> dict:
             found.append((sev, "validate", v["line"]))
         elif v["outcome"] == "INCONCLUSIVE":  # not decided at these seeds: not a clean bill either
             found.append((1, "validate", "undecided at these seeds (run more): " + v["line"]))
-    task = val.get("task")
-    if task and task.get("seeds"):  # the validation's checks compare the worlds; this is the task itself
-        done, n = task["success_seeds"], task["seeds"]
-        line = (f"the task: every robot reached the target in {done} of {n} seeds in PyBullet (on average "
-                f"{task['arrived_fraction_mean']:.0%} of the robots)")
-        found.append((1 if done < n else 0, "validate", line))
     if val.get("error"):
         found.append((2, "validate", f"validation failed to run: {val['error']}"))
     if not any(s == "validate" and sev > 0 for sev, s, _ in found):

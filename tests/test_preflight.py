@@ -49,6 +49,9 @@ def test_a_task_most_seeds_miss_is_a_limit():
     assert s["verdict"] == ("ready with limits: the task: every robot reached the target in 2 of 10 seeds in "
                             "PyBullet (on average 91% of the robots)")
     assert judge({**FINE, "validate": {**FINE["validate"], "task": {**task, "success_seeds": 10}}})["verdict"] == "ready"
+    undecided = [{"check": c, "label": c, "outcome": "INCONCLUSIVE", "line": f"INCONCLUSIVE {c}"} for c in "abc"]
+    s = judge({**FINE, "validate": {"outcome": "INCONCLUSIVE", "verdicts": undecided, "task": task}})
+    assert s["findings"][0]["text"].startswith("the task:")  # before the undecided checks, among the top three
 
 
 def test_stress_failure_is_a_limit():
