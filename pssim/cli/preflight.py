@@ -29,10 +29,10 @@ def register(sub) -> None:
                        description="Calibrate, validate (10 seeds, avoidance layer on), the default stress suite, "
                                    "export, firmware in the loop; one report.html with a plain verdict. Resumes "
                                    "after an interruption (rerun with the same --out). Time on 2 cores (--workers 2, 20 e-pucks, "
-                                   "measured on a shared machine): --seeds 3 --suite quick about 3 min; the full check "
-                                   "(10 seeds, the default suite of 330 runs) about 2 h: the validation about 15 min "
-                                   "and the suite about 105 min (38 s of CPU per run). Exit 0 when ready, "
-                                   "1 otherwise.")
+                                   "measured on a shared machine): --seeds 3 --suite quick about 3 min; --suite quick "
+                                   "at 10 seeds about 6 min (the validation 3.5 min); the full check (10 seeds, the "
+                                   "default suite of 330 runs) about 2 h, nearly all of it the suite (about 105 min, "
+                                   "38 s of CPU per run). Exit 0 when ready, 1 otherwise.")
     p.add_argument("robot", help="a shipped robot's name or a URDF path")
     p.add_argument("--policy", help="policy JSON (default: the shipped policy)")
     from .options import add_controller_options
