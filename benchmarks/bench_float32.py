@@ -1,6 +1,6 @@
 """float32 against float64 training episodes, and against the C yardstick's ep64/ep32, alternating.
 
-    d=$(sh ../shared/bench/build.sh)
+    d=$(sh $BENCH/build.sh)    # BENCH: the yardstick's folder, outside this repository (docs/speed.md)
     PYTHONPATH=. taskset -c 1 python benchmarks/bench_float32.py --yardstick $d --n 20 50 --alternations 5
     # --baseline DIR: also the float32 rate of the tree in DIR (its kNN built), alternating
     # --knn: the kNN alone instead, ns per agent-step (with --baseline: the other tree's float32 too)

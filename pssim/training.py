@@ -314,8 +314,7 @@ def resume_config(out: str | Path, overrides: list[tuple[str, str, str, Any]] = 
 
 
 def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, command: str | None,
-                    accept_config: bool = False, world: dict[str, Any] | None = None
-                    ) -> tuple[Config, dict[str, Any] | None]:
+                    accept_config: bool = False, world: dict[str, Any] | None = None) -> Config:
     """Check or create the training folder; returns the config to train with.
 
     A fresh folder gets a manifest. ``resume`` continues the folder's own config: agent,
@@ -325,9 +324,9 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
     previous training's files (:func:`pssim.fileio.prepare_output_dir` on a folder with a
     training manifest).
 
-    Returns (config, world spec): a fresh folder's manifest records ``world`` (the World a
-    training in another world steps, e.g. the twin with the avoidance layer); a resume given
-    none trains on in the folder's own, and one given another is refused.
+    A fresh folder's manifest records ``world`` (the World a training in another world steps,
+    e.g. the twin with the avoidance layer; :func:`folder_world` reads it back); a resume given
+    another world than the folder's is refused.
     """
     manifest = out / "manifest.json"
     record: dict[str, Any] = {}
@@ -347,7 +346,6 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
         if world is not None and kept is not None and world != kept:
             raise TrainingDirError(f"{out} was trained in another world ({kept.get('factory')}); resume it as it "
                                    "was started")
-        world = world if world is not None else kept
         cfg = dataclasses.replace(old, training=cfg.training)  # every section of the folder's own config
         for run in range(cfg.training.runs):  # before the manifest and config.toml are rewritten
             check_resumable(_run_dir(out, run), cfg)
@@ -372,7 +370,7 @@ def prepare_out_dir(out: Path, cfg: Config, *, resume: bool, force: bool, comman
             record["world"] = world
     atomic_write_text(manifest, json.dumps(record, indent=1) + "\n")
     atomic_write_text(out / "config.toml", dumps_toml(cfg))
-    return cfg, world
+    return cfg
 
 
 def folder_world(out: str | Path) -> dict[str, Any] | None:
@@ -426,10 +424,8 @@ def train(cfg: Config, out: str | Path, *, workers: int = 1, resume: bool = Fals
 def _train_locked(cfg: Config, out: Path, *, workers: int, resume: bool, force: bool, backend: str,
                   command: str | None, progress: bool, scheduler: str | None, world: dict[str, Any] | None,
                   init: dict[str, Any] | None, accept_config: bool) -> dict[str, Any]:
-    cfg, world = prepare_out_dir(out, cfg, resume=resume, force=force, command=command, accept_config=accept_config,
-                                 world=world)
-    if world is not None and backend == "kernel":  # a resume of a training in another world
-        backend = "interface"
+    cfg = prepare_out_dir(out, cfg, resume=resume, force=force, command=command, accept_config=accept_config,
+                          world=world)
     runs = cfg.training.runs
     workers = max(1, min(int(workers), runs))
     t0 = time.perf_counter()

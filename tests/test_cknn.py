@@ -195,14 +195,11 @@ def test_a_stale_build_is_refused_with_the_fix():
     cknn._check_version(cknn._lib)  # the library this checkout built
 
 
-@pytest.mark.parametrize("n", [20, 50])
-def test_a_training_episode_is_the_same_on_every_path(n):
-    """The fused training episode (pssim.fast.episode) on each path: the same H, positions and
-    headings bit for bit, and the same neighbour sets step for step (trace replayed)."""
-    from pssim.config import AgentConfig, ScenarioConfig
+def _episode_on_every_path(ag, sc) -> np.ndarray:
+    """One training episode from H = 1 on every kNN path: H, positions and headings equal to the
+    portable path's bit for bit (asserted); the portable path's traced positions."""
     from pssim.episode import train_episode
 
-    ag, sc = AgentConfig(), ScenarioConfig(N=n, steps=1500)
     out = {}
     for i in ISAS:
         cknn.set_isa(i)
@@ -213,7 +210,17 @@ def test_a_training_episode_is_the_same_on_every_path(n):
     for i in ISAS[1:]:
         for a, b in zip(out["portable"], out[i]):
             assert np.array_equal(a, b), i
-    tp = out["portable"][3]
+    return out["portable"][3]
+
+
+@pytest.mark.parametrize("n", [20, 50])
+def test_a_training_episode_is_the_same_on_every_path(n):
+    """The fused training episode (pssim.fast.episode) on each path: the same H, positions and
+    headings bit for bit, and the same neighbour sets step for step (trace replayed)."""
+    from pssim.config import AgentConfig, ScenarioConfig
+
+    ag, sc = AgentConfig(), ScenarioConfig(N=n, steps=1500)
+    tp = _episode_on_every_path(ag, sc)
     for i in ISAS:  # the kNN alone along that trajectory, warm, against the model every 50 steps
         cknn.set_isa(i)
         nb = np.zeros((n, ag.k), np.int64)
@@ -379,20 +386,9 @@ def test_a_float32_training_episode_is_the_same_on_every_path(n):
     """The float32 training episode on each path: the same H, positions and headings, and the
     trajectory's sets (replayed warm in float32) are the float32 reference's."""
     from pssim.config import AgentConfig, ScenarioConfig
-    from pssim.episode import train_episode
 
     ag, sc = AgentConfig(precision="float32"), ScenarioConfig(N=n, steps=600)
-    out = {}
-    for i in ISAS:
-        cknn.set_isa(i)
-        H = np.ones((9, ag.m))
-        rec = train_episode(H, ag, sc, np.random.SeedSequence([1, 0, 0]), trace=True)
-        out[i] = (H, rec.positions, rec.headings, rec.trace["positions"])
-    cknn.set_isa()
-    for i in ISAS[1:]:
-        for a, b in zip(out["portable"], out[i]):
-            assert np.array_equal(a, b), i
-    tp = out["portable"][3]
+    tp = _episode_on_every_path(ag, sc)
     assert np.array_equal(tp, tp.astype(np.float32))
     nb, d2 = np.zeros((n, ag.k), np.int64), np.zeros((n, ag.k))
     for t in range(tp.shape[0]):

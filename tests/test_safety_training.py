@@ -80,3 +80,24 @@ def test_the_size_check_uses_the_twins_rate(tmp_path):
     rc, _, err = cli("train", "--robot", "epuck", "--safety", "on", "--out", str(tmp_path / "p"), "--no-progress")
     assert rc == 2 and "0.02 M agent-steps/s" in err
     assert not (tmp_path / "p").exists()
+
+
+def test_a_resume_in_another_world_or_a_bad_world_record_is_refused(tmp_path):
+    from pssim.training import TrainingDirError, folder_world, train
+
+    a = tmp_path / "a"
+    rc, _, err = cli("train", "--robot", "epuck", "--safety", "on", "--episodes", "1", *SMALL, "--out", str(a))
+    assert rc == 0, err
+    from pssim.config import Config
+
+    cfg = Config.from_dict(json.loads((a / "manifest.json").read_text())["config"]).replace(training={"episodes": 2})
+    other = {"factory": "robots.world:training_world", "kwargs": {"robot": "epuck", "physics": None}}
+    before = (a / "run_000" / "log.csv").read_text()
+    with pytest.raises(TrainingDirError, match="trained in another world"):
+        train(cfg, a, resume=True, backend="interface", progress=False, world=other)
+    assert (a / "run_000" / "log.csv").read_text() == before
+    man = json.loads((a / "manifest.json").read_text())
+    man["world"] = "pssim.safety:training_world"
+    (a / "manifest.json").write_text(json.dumps(man))
+    with pytest.raises(TrainingDirError, match="'world' must be a table"):
+        folder_world(a)

@@ -24,7 +24,7 @@ from .common import (ExperimentError, base_config, check_policy_fits, eval_scena
                      resolve_policy)
 from .settings import RunSettings, TrainSettings, settings_from
 from .sweep import METRICS, Case, aggregate_rows, batch_run, group_by_label, write_outputs
-from .trained import train_ps as _train_ps, training_config
+from .trained import train_ps, training_config
 
 
 def train_dqn_job(job: dict[str, Any], report=None):
@@ -135,8 +135,8 @@ def _train_same_budget(tcfg: Config, out: Path, escen: ScenarioConfig, run: RunS
     one = train.runs == 1
     t0 = time.perf_counter()
     tdir = out / "train" / "ps_same_budget"
-    summ, _ = _train_ps(tcfg, tdir, workers=min(run.workers, train.runs), backend=train.backend, force=run.force,
-                        progress=run.progress, scheduler=run.scheduler, notes=notes)
+    summ, _ = train_ps(tcfg, tdir, workers=min(run.workers, train.runs), backend=train.backend, force=run.force,
+                       progress=run.progress, scheduler=run.scheduler, notes=notes)
     seconds = time.perf_counter() - t0
     stats, logs = [], []
     for pr in summ["per_run"]:

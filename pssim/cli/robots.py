@@ -10,7 +10,7 @@ import argparse
 import json
 import math
 
-from .common import positive_float as _positive_float, positive_int as _positive_int
+from .common import positive_float, positive_int
 from ..errors import PssimError
 
 
@@ -31,10 +31,10 @@ def need_physics() -> None:
 
 def add_overrides(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("robot overrides (for values the URDF lacks or states wrongly)")
-    g.add_argument("--wheel-radius", type=_positive_float("--wheel-radius"), metavar="M", help="wheel radius, metres (mesh wheels)")
-    g.add_argument("--track", type=_positive_float("--track"), metavar="M", help="distance between the wheels, metres")
-    g.add_argument("--max-wheel-speed", type=_positive_float("--max-wheel-speed"), metavar="RAD_S", help="wheel speed limit, rad/s")
-    g.add_argument("--max-effort", type=_positive_float("--max-effort"), metavar="NM", help="wheel motor torque limit, N m")
+    g.add_argument("--wheel-radius", type=positive_float("--wheel-radius"), metavar="M", help="wheel radius, metres (mesh wheels)")
+    g.add_argument("--track", type=positive_float("--track"), metavar="M", help="distance between the wheels, metres")
+    g.add_argument("--max-wheel-speed", type=positive_float("--max-wheel-speed"), metavar="RAD_S", help="wheel speed limit, rad/s")
+    g.add_argument("--max-effort", type=positive_float("--max-effort"), metavar="NM", help="wheel motor torque limit, N m")
     g.add_argument("--left-joint", metavar="NAME", help="left wheel joint (with --right-joint)")
     g.add_argument("--right-joint", metavar="NAME", help="right wheel joint (with --left-joint)")
 
@@ -221,22 +221,22 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("robots", help="list the shipped robots or inspect any differential-drive URDF")
     rsub = p.add_subparsers(dest="robots_command", metavar="SUBCOMMAND", parser_class=type(p))
     pl = rsub.add_parser("list", help="the shipped robots and their limits")
-    pl.add_argument("--dt", type=_positive_float("--dt"), default=0.1, help="control period for the turn limit, s (default 0.1)")
+    pl.add_argument("--dt", type=positive_float("--dt"), default=0.1, help="control period for the turn limit, s (default 0.1)")
     pl.add_argument("--json", action="store_true", help="one JSON line")
     pl.set_defaults(func=_cmd_list)
     pi = rsub.add_parser("inspect", help="what a URDF says: wheels, radius, track, limits, footprint, turn limit")
     pi.add_argument("file", metavar="FILE", help="a URDF file or a shipped robot's name")
-    pi.add_argument("--speed", dest="v", type=_positive_float("--speed"), help="speed for the turn limit, m/s (default min(0.1, 0.78 x top speed))")
-    pi.add_argument("--dt", type=_positive_float("--dt"), default=0.1, help="control period, s (default 0.1)")
+    pi.add_argument("--speed", dest="v", type=positive_float("--speed"), help="speed for the turn limit, m/s (default min(0.1, 0.78 x top speed))")
+    pi.add_argument("--dt", type=positive_float("--dt"), default=0.1, help="control period, s (default 0.1)")
     pi.add_argument("--json", action="store_true", help="one JSON line")
     add_overrides(pi)
     pi.set_defaults(func=_cmd_inspect)
     pc = rsub.add_parser("calibrate", help="drive one robot alone in PyBullet: effective radius and track, drift, "
                                            "speed ratio, turn gain, next to what the file says (PASS/WARN/FAIL)")
     pc.add_argument("robot", metavar="ROBOT", help="a shipped robot's name or a URDF file")
-    pc.add_argument("--speed", dest="v", type=_positive_float("--speed"), help="m/s (default min(0.1, 0.78 x top speed))")
-    pc.add_argument("--dt", type=_positive_float("--dt"), default=0.1, help="control period, s (default 0.1)")
-    pc.add_argument("--solver-iterations", type=_positive_int("--solver-iterations"),
+    pc.add_argument("--speed", dest="v", type=positive_float("--speed"), help="m/s (default min(0.1, 0.78 x top speed))")
+    pc.add_argument("--dt", type=positive_float("--dt"), default=0.1, help="control period, s (default 0.1)")
+    pc.add_argument("--solver-iterations", type=positive_int("--solver-iterations"),
                     help="physics solver iterations (default: PhysicsConfig's)")
     pc.add_argument("--hz", type=float, help="physics rate (default 240)")
     pc.add_argument("--solver-residual-threshold", type=float, metavar="R",

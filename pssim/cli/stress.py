@@ -6,7 +6,7 @@ import json
 import sys
 
 from ..errors import PssimError
-from .common import add_workers_option, positive_int as _positive_int
+from .common import add_workers_option, positive_int
 from .options import add_scheduler_option
 
 
@@ -59,9 +59,9 @@ def register(subparsers) -> None:
     p.add_argument("--quick", action="store_true", help="the quick suite (2 perturbations x 2 levels, 8 robots, "
                                                         "3 seeds: about a minute)")
     p.add_argument("--show-suite", metavar="NAME", help="print a shipped suite's TOML (to copy and edit) and exit")
-    p.add_argument("--seeds", type=_positive_int("--seeds"), help="seeds 0..S-1 (default: the suite's, 10)")
-    p.add_argument("--n", type=_positive_int("--n"), help="robots (default: the suite's, 20)")
-    p.add_argument("--steps", type=_positive_int("--steps"),
+    p.add_argument("--seeds", type=positive_int("--seeds"), help="seeds 0..S-1 (default: the suite's, 10)")
+    p.add_argument("--n", type=positive_int("--n"), help="robots (default: the suite's, 20)")
+    p.add_argument("--steps", type=positive_int("--steps"),
                    help="control steps (default: the suite's, else twice what the twin needs to arrive)")
     p.add_argument("--out", help="output folder (must be empty unless --force)")
     p.add_argument("--force", action="store_true", help="write into a non-empty pssim output folder")

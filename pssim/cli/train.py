@@ -35,13 +35,19 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
+def training_rate(cfg: Config) -> float:
+    """Agent-steps/s of one worker training ``cfg``: :data:`SAFE_TRAIN_RATE` with the avoidance
+    layer (the twin through the World interface), else :data:`TRAIN_RATE`."""
+    return SAFE_TRAIN_RATE if cfg.safety.enabled else TRAIN_RATE
+
+
 def training_estimate(cfg: Config, workers: int) -> tuple[float, float]:
-    """``(agent_steps, seconds)`` of a training at :data:`TRAIN_RATE` per worker (runs spread over
-    workers; :data:`SAFE_TRAIN_RATE` with the avoidance layer)."""
+    """``(agent_steps, seconds)`` of a training at :func:`training_rate` per worker (runs spread
+    over workers)."""
     t, sc = cfg.training, cfg.scenario
     agent_steps = float(t.runs) * t.episodes * sc.steps * sc.N
     parallel = max(1, min(int(workers), t.runs))
-    return agent_steps, agent_steps / ((SAFE_TRAIN_RATE if cfg.safety.enabled else TRAIN_RATE) * parallel)
+    return agent_steps, agent_steps / (training_rate(cfg) * parallel)
 
 
 def check_training_size(cfg: Config, args) -> None:
@@ -50,7 +56,7 @@ def check_training_size(cfg: Config, args) -> None:
     if secs <= TRAIN_CONFIRM_SECONDS or args.yes:
         return
     t, sc = cfg.training, cfg.scenario
-    rate = SAFE_TRAIN_RATE if cfg.safety.enabled else TRAIN_RATE
+    rate = training_rate(cfg)
     preset = f"--preset {args.preset}" if args.preset else "the default preset paper"
     raise PssimError(f"this training ({preset}) is {t.runs} runs x {t.episodes} episodes x {sc.steps} steps x N = {sc.N} "
                      f"= {steps:.3g} agent-steps, estimated at {_duration(secs)} with {args.workers} worker(s) at "
@@ -83,7 +89,7 @@ def cmd_train(args) -> int:
         pol = load_policy(args.init)
         cfg = cfg.replace(agent={"k": pol.k, "m": pol.m, "dtheta_deg": pol.dtheta_deg, "theta_th_deg": pol.theta_th_deg})
         init = {"H": pol.H.tolist(), "source": str(args.init)}
-    limits = None
+    limits = spec = None
     if getattr(args, "robot", None) is not None and world is None:
         if args.resume:
             raise PssimError("--robot: give it when a training starts; a resumed folder's config already holds "
@@ -91,9 +97,10 @@ def cmd_train(args) -> int:
         from robots.limits import limit_agent
         from robots.spec import load_robot
 
-        cfg, limits = limit_agent(cfg, load_robot(args.robot), args.speed, args.dt)
+        spec = load_robot(args.robot)
+        cfg, limits = limit_agent(cfg, spec, args.speed, args.dt)
     if args.safety == "on":
-        cfg, world = _safe_training(args, cfg, world)
+        cfg, world = _safe_training(args, cfg, world, spec)
     if not args.resume:
         check_training_size(cfg, args)
     if args.accept_config and not args.resume:
@@ -143,20 +150,19 @@ def _training_figure(out: Path) -> str | None:
     return str(out / "training.png")
 
 
-def _safe_training(args, cfg: Config, world) -> tuple[Config, dict[str, Any]]:
+def _safe_training(args, cfg: Config, world, spec) -> tuple[Config, dict[str, Any]]:
     """(config, world spec) for PS learning with the avoidance layer on (issue 24, item 5): the
     preset's task in the robot's metres and seconds (:func:`robots.limits.robot_training_scenario`),
-    ``[safety]`` enabled, and the twin with the robot's sensors (:func:`pssim.safety.training_world`)."""
-    if args.robot is None or args.resume or world is not None:
+    ``[safety]`` enabled, and the twin with the robot's sensors (:func:`pssim.safety.training_world`).
+    ``spec``: the robot ``--robot`` loaded (None without it)."""
+    if spec is None or args.resume or world is not None:
         raise PssimError("--safety on: give it with --robot ROBOT when a point-agent training starts (a resumed "
                          "folder trains on in its own world; --world pybullet does not run the layer yet)")
     import dataclasses
 
     from robots.limits import robot_training_scenario
     from robots.safety import robot_geometry
-    from robots.spec import load_robot
 
-    spec = load_robot(args.robot)
     safety = dataclasses.replace(cfg.safety, enabled=True)
     scen = robot_training_scenario(cfg.scenario, spec, args.speed, args.dt)
     cfg = cfg.replace(scenario=scen.to_dict(), safety=safety.to_dict())

@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import json
 
-from .common import add_deprecated_alias, add_workers_option, positive_float as _positive_float, \
-    positive_int as _positive_int
+from .common import add_deprecated_alias, add_workers_option, positive_float, positive_int
 from .robots import add_overrides, need_physics, overrides_of
 from ..errors import PssimError
 
@@ -156,10 +155,10 @@ def register(subparsers) -> None:
                     help="a validation scenario as a preset (name or TOML file with [scenario], [robot], [physics], "
                          "e.g. validate_epuck); options given here win over it")
     pv.add_argument("--robot", help="shipped robot name or URDF path (default epuck)")
-    pv.add_argument("--n", type=_positive_int("--n"), help="robots (default 20)")
-    pv.add_argument("--seeds", type=_positive_int("--seeds"), default=10,
+    pv.add_argument("--n", type=positive_int("--n"), help="robots (default 20)")
+    pv.add_argument("--seeds", type=positive_int("--seeds"), default=10,
                     help="seeds 0..S-1 (default 10; fewer than 3 give INCONCLUSIVE verdicts)")
-    pv.add_argument("--steps", type=_positive_int("--steps"),
+    pv.add_argument("--steps", type=positive_int("--steps"),
                     help="control steps (default: twice what the twin needs to arrive, rounded up to 100)")
     pv.add_argument("--short-run", choices=["refuse", "extend", "warn"], default="refuse",
                     help="when --steps is too few for the twin to arrive: refuse (default), extend to enough, "
@@ -173,8 +172,8 @@ def register(subparsers) -> None:
                     "(a FAIL or INCONCLUSIVE verdict)")
     pv.add_argument("--no-progress", action="store_true", help="no progress bar")
     g = pv.add_argument_group("scenario in metres and seconds")
-    g.add_argument("--speed", dest="v", type=_positive_float("--speed"), help="speed, m/s (default min(0.1, 0.78 x top speed); e-puck 0.1)")
-    g.add_argument("--dt", type=_positive_float("--dt"), help="control period T, s (default 0.1)")
+    g.add_argument("--speed", dest="v", type=positive_float("--speed"), help="speed, m/s (default min(0.1, 0.78 x top speed); e-puck 0.1)")
+    g.add_argument("--dt", type=positive_float("--dt"), help="control period T, s (default 0.1)")
     g.add_argument("--r0", type=float, help="start disc radius, m (default: robots fill 15%% of it)")
     g.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"),
                    help="target, m (default (a, a), a = max(30 s x v, 1.41 (R0 + arrival radius)); e-puck 3 3)")
@@ -191,7 +190,7 @@ def register(subparsers) -> None:
     g.add_argument("--saturation", choices=["curvature", "clip"],
                    help="at the wheel limit: keep the commanded curvature (slow down) or clip each wheel")
     # the wheel torque limit is --max-effort (robot overrides, below), as in robots inspect and calibrate
-    add_deprecated_alias(g, "--motor-force", "--max-effort", "max_effort", type=_positive_float("--motor-force"))
+    add_deprecated_alias(g, "--motor-force", "--max-effort", "max_effort", type=positive_float("--motor-force"))
     g = pv.add_argument_group("verdict tolerances")
     g.add_argument("--tol-polarization", type=float, help="absolute (default 0.05)")
     g.add_argument("--tol-elongation", type=float, help="relative, steady-window median (default 0.25)")
