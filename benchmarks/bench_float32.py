@@ -2,7 +2,7 @@
 
     d=$(sh $BENCH/build.sh)    # BENCH: the yardstick's folder, outside this repository (docs/speed.md)
     PYTHONPATH=. taskset -c 1 python benchmarks/bench_float32.py --yardstick $d --n 20 50 --alternations 5
-    # --baseline DIR: also the float32 rate of the tree in DIR (its kNN built), alternating
+    # --baseline DIR: also the float64 and float32 rates of the tree in DIR (its kNN built), alternating
     # --knn: the kNN alone instead, ns per agent-step (with --baseline: the other tree's float32 too)
 
 Per alternation and N: the yardstick's ``ep64 N E S`` and ``ep32 N E S`` (subprocesses, same
@@ -88,7 +88,7 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=5)
     ap.add_argument("--steps", type=int, default=10000)
     ap.add_argument("--alternations", type=int, default=5)
-    ap.add_argument("--baseline", help="another tree (with its kNN built): its float32 rate alternates too")
+    ap.add_argument("--baseline", help="another tree (with its kNN built): its float64 and float32 rates alternate too")
     ap.add_argument("--knn", action="store_true", help="only the kNN alone (float64, float32; and the baseline's), "
                     "ns per agent-step, alternating")
     a = ap.parse_args()
@@ -97,7 +97,7 @@ def main() -> None:
     if a.knn:
         knn_only(a)
         return
-    kinds = (["C f64", "C f32"] if a.yardstick else []) + ["float64", "float32"] + (["base f32"] if a.baseline else [])
+    kinds = (["C f64", "C f32"] if a.yardstick else []) + ["float64", "float32"] + (["base f64", "base f32"] if a.baseline else [])
     rates = {(n, kd): [] for n in a.n for kd in kinds}
     for alt in range(a.alternations):
         for n in a.n:
@@ -105,8 +105,8 @@ def main() -> None:
                 if kd.startswith("C"):
                     exe = f"{a.yardstick}/ep{'64' if kd == 'C f64' else '32'}"
                     cpu, wall = yardstick_rate(exe, n, a.episodes, a.steps)
-                elif kd == "base f32":
-                    cpu, wall = baseline_rate(a.baseline, n, a.episodes, a.steps, "float32")
+                elif kd.startswith("base"):
+                    cpu, wall = baseline_rate(a.baseline, n, a.episodes, a.steps, "float32" if kd == "base f32" else "float64")
                 else:
                     cpu, wall = project_rate(n, a.episodes, a.steps, kd)
                 rates[(n, kd)].append(cpu)
@@ -123,9 +123,10 @@ def main() -> None:
         if a.yardstick:
             line += f", float64/C f64 {ratio('float64', 'C f64'):.2f}, float32/C f32 {ratio('float32', 'C f32'):.2f}"
         if a.baseline:
-            line += f", float32/base f32 {ratio('float32', 'base f32'):.2f}"
+            line += f", float64/base f64 {ratio('float64', 'base f64'):.2f}, float32/base f32 {ratio('float32', 'base f32'):.2f}"
             if a.yardstick:
-                line += f", base f32/C f32 {ratio('base f32', 'C f32'):.2f}"
+                line += (f", base f64/C f64 {ratio('base f64', 'C f64'):.2f}, "
+                         f"base f32/C f32 {ratio('base f32', 'C f32'):.2f}")
         print(line)
 
 

@@ -27,8 +27,8 @@ from numba import njit
 
 from .knn import knn_brute_all, knn_grid_all
 from .sense import draw_step, ring_states, sense_ring
-from .step import fl, glow_mark, h_update, percept_all, pick_action, renorm_limit, renormalise_glow, reward
-from .step import row_cumsums, turn_move
+from .step import count_all, fl, glow_mark, h_update, move_all, percept_all, pick_all, renorm_limit, renormalise_glow
+from .step import reward, row_cumsums
 
 #: where a removed agent is parked (after_arrival "remove"): far beyond any scenario's extent
 PARK = 1e12
@@ -94,6 +94,10 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
     R = np.empty(n, px.dtype)
     states = np.empty(n, dtype=np.int64)
     acts = np.empty(n, dtype=np.int64)
+    live = np.ones(n, dtype=np.int64)
+    ca = np.empty(n, px.dtype)
+    sa = np.empty(n, px.dtype)
+    dotb = np.empty(n, px.dtype)
     cum = np.empty(nsm, H.dtype)
     zero = fl(0.0, px)
     one = fl(1.0, scale)
@@ -147,42 +151,47 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
         if shared and not lazy:
             for e in range(G.shape[1]):
                 G[0, e] = q * G[0, e]
+        # the agents' actions, moves and rewards in passes over the agents: the arithmetic ones
+        # vectorise across agents (one loop per agent with the draw, counts and glow in it ran
+        # about twice as long; docs/speed.md, "The step in passes")
+        if after == 2:
+            for i in range(n):
+                live[i] = 1 - arrived[i]  # a removed agent is out of the world: no draw counted, no move
+        pick_all(cum, states, U[ls], m, cos_a, sin_a, acts, ca, sa)
+        count_all(states, acts, live, scount, acount)
+        if cos_before:
+            for i in range(n):
+                dotb[i] = hx[i] * (tx0 - px[i]) + hy[i] * (ty0 - py[i])
+        move_all(px, py, hx, hy, ca, sa, step, live)
         for i in range(n):
-            if after == 2 and arrived[i] != 0:  # removed: out of the world
-                R[i] = zero
-                acts[i] = 0
-                continue
-            s = states[i]
-            if cos_before:
-                dot_b = hx[i] * (tx0 - px[i]) + hy[i] * (ty0 - py[i])
-            a = pick_action(cum, s * m, m, U[ls, i])
-            scount[s] += 1
-            acount[a] += 1
-            npx, npy, nhx, nhy = turn_move(px[i], py[i], hx[i], hy[i], cos_a[a], sin_a[a], step)
-            px[i] = npx
-            py[i] = npy
-            hx[i] = nhx
-            hy[i] = nhy
-            wx = tx1 - npx
-            wy = ty1 - npy
+            wx = tx1 - px[i]
+            wy = ty1 - py[i]
             d_now = math.sqrt(wx * wx + wy * wy)
             if learn:
+                dot = hx[i] * wx + hy[i] * wy
                 if cos_before:
-                    r = reward(dprev[i], d_now, dot_b, dprev[i], w_d, w_o, step, sign_dist)
+                    r = reward(dprev[i], d_now, dotb[i], dprev[i], w_d, w_o, step, sign_dist)
                 else:
-                    r = reward(dprev[i], d_now, nhx * wx + nhy * wy, d_now, w_d, w_o, step, sign_dist)
-                if base_mode == 2 and not (nhx * wx + nhy * wy >= cos_th * d_now or d_now == 0.0):
-                    r = zero  # the target is outside the aligned cone after the move
-                racc += r
+                    r = reward(dprev[i], d_now, dot, d_now, w_d, w_o, step, sign_dist)
+                if base_mode == 2:  # zero when the target is outside the aligned cone after the move
+                    r = r if (dot >= cos_th * d_now) | (d_now == zero) else zero
+                R[i] = r
+            dprev[i] = d_now if live[i] != 0 else dprev[i]
+        if learn:
+            for i in range(n):  # in agent order: the reward sum and the glow
+                if live[i] == 0:
+                    R[i] = zero
+                    continue
+                racc += R[i]
                 learner = after == 0 or arrived[i] == 0
-                R[i] = r if learner else zero
+                if not learner:
+                    R[i] = zero
+                idx = states[i] * m + acts[i]
                 if shared:
                     if learner:
-                        G[0, s * m + a] += c if lazy else one
+                        G[0, idx] += c if lazy else one
                 else:
-                    glow_mark(G, i, s * m + a, q, c, lazy)
-            dprev[i] = d_now
-            acts[i] = a
+                    glow_mark(G, i, idx, q, c, lazy)
         if learn and base_mode == 1:
             tot = 0.0
             cnt = 0

@@ -7,9 +7,10 @@ the group after every step, exactly as :func:`pssim.rollout.rollout` does throug
 :class:`pssim.kinematic.KinematicWorld`:
 
 - neighbour sets (:mod:`pssim.fast.knn`), percept states, action draw
-  (:func:`pssim.fast.step.percept_all`, :func:`pssim.fast.step.pick_action`), the turn and the
-  move (:func:`pssim.fast.step.turn_move`; the world's :func:`pssim.model.move` with the same
-  roundings), as in the fused episode :func:`pssim.fast.episode.episode_loop`;
+  (:func:`pssim.fast.step.percept_all`, :func:`pssim.fast.step.pick_all`), the turn and the
+  move (:func:`pssim.fast.step.move_all`; the world's :func:`pssim.model.move` with the same
+  roundings), the same passes over the agents as the fused episode
+  :func:`pssim.fast.episode.episode_loop`;
 - then the metrics of the new state with the World path's own functions,
   :func:`pssim.fast.measure.measure_step` (polarization, elongation, centroid distance,
   arrivals, path length) and :func:`pssim.fast.measure.order_from_nearest` (the arithmetic of
@@ -31,7 +32,7 @@ from numba import njit
 from .knn import knn_brute_all, knn_grid_all
 from .measure import measure_step, order_from_nearest
 from .sense import draw_step, ring_states, sense_ring
-from .step import percept_all, pick_action, row_cumsums, turn_move
+from .step import count_all, move_all, percept_all, pick_all, row_cumsums
 
 
 @njit(cache=True)
@@ -78,6 +79,10 @@ def rollout_loop(H, sw, mo, me, U, NZ, use_noise, t0, nsteps, use_grid, kws, sn)
     want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     states = np.empty(n, dtype=np.int64)
+    acts = np.empty(n, dtype=np.int64)
+    live = np.ones(n, dtype=np.int64)
+    ca = np.empty(n, px.dtype)
+    sa = np.empty(n, px.dtype)
     cum = np.empty(ns * m)
     row_cumsums(H.reshape(ns * m), cum, ns, m)
     out = np.empty(5)
@@ -103,22 +108,18 @@ def rollout_loop(H, sw, mo, me, U, NZ, use_noise, t0, nsteps, use_grid, kws, sn)
             ring_states(ring, max(0, t - lat) % size, cos_th, theta_th, NZ[ls], use_noise, states)
         else:
             percept_all(px, py, hx, hy, nbrs, tx + vx * dt * t, ty + vy * dt * t, cos_th, theta_th, NZ[ls], use_noise, states)
+        # in passes over the agents, as in the fused episode (docs/speed.md, "The step in passes")
         for i in range(n):
             Pold[i, 0] = px[i]
             Pold[i, 1] = py[i]
-            s = states[i]
-            a = pick_action(cum, s * m, m, U[ls, i])
-            scount[s] += 1
-            acount[a] += 1
-            npx, npy, nhx, nhy = turn_move(px[i], py[i], hx[i], hy[i], cos_a[a], sin_a[a], step)
-            px[i] = npx
-            py[i] = npy
-            hx[i] = nhx
-            hy[i] = nhy
-            P[i, 0] = npx
-            P[i, 1] = npy
-            Hd[i, 0] = nhx
-            Hd[i, 1] = nhy
+        pick_all(cum, states, U[ls], m, cos_a, sin_a, acts, ca, sa)
+        count_all(states, acts, live, scount, acount)
+        move_all(px, py, hx, hy, ca, sa, step, live)
+        for i in range(n):
+            P[i, 0] = px[i]
+            P[i, 1] = py[i]
+            Hd[i, 0] = hx[i]
+            Hd[i, 1] = hy[i]
         # the new positions' neighbour sets, bounded by the last ones (a direct call per method,
         # as in the fused episode)
         if use_grid:

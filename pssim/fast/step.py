@@ -183,6 +183,41 @@ def pick_action(cum, base, m, u):
 
 
 @njit(cache=True, inline="always")
+def pick_all(cum, states, u, m, cos_a, sin_a, acts, ca, sa):
+    """Every agent's action (:func:`pick_action` with its uniform u[i]) into acts, and the cos and
+    sin of its turn into ca, sa: the first of the step's passes over the agents (docs/speed.md,
+    "The step in passes": the arithmetic passes after it vectorise across agents)."""
+    for i in range(states.shape[0]):
+        a = pick_action(cum, states[i] * m, m, u[i])
+        acts[i] = a
+        ca[i] = cos_a[a]
+        sa[i] = sin_a[a]
+
+
+@njit(cache=True, inline="always")
+def count_all(states, acts, live, scount, acount):
+    """The state and action counts of the agents with live[i] != 0; the others' action becomes 0."""
+    for i in range(states.shape[0]):
+        if live[i] != 0:
+            scount[states[i]] += 1
+            acount[acts[i]] += 1
+        else:
+            acts[i] = 0
+
+
+@njit(cache=True, inline="always")
+def move_all(px, py, hx, hy, ca, sa, step, live):
+    """:func:`turn_move` of every agent with live[i] != 0 (a branch-free pass: it vectorises)."""
+    for i in range(px.shape[0]):
+        npx, npy, nhx, nhy = turn_move(px[i], py[i], hx[i], hy[i], ca[i], sa[i], step)
+        keep = live[i] == 0
+        px[i] = px[i] if keep else npx
+        py[i] = py[i] if keep else npy
+        hx[i] = hx[i] if keep else nhx
+        hy[i] = hy[i] if keep else nhy
+
+
+@njit(cache=True, inline="always")
 def turn_move(px, py, hx, hy, c, s, step):
     """Heading rotated by the turn (cos c, sin s; not renormalised), then a move of ``step``."""
     nhx = c * hx - s * hy
@@ -251,15 +286,10 @@ def h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
         for e in range(ns * m):
             upd[e] = upd[e] / div_n
     one = fl(1.0, Hf)
-    for s in range(ns):
-        run = fl(0.0, Hf)
-        for a in range(m):
-            e = s * m + a
-            h = (Hf[e] - gamma * (Hf[e] - one)) + upd[e]
-            h = h if h > h_min else h_min
-            Hf[e] = h
-            run += h
-            cum[e] = run
+    for e in range(ns * m):  # branch-free: it vectorises (the row sums' serial chain is the next pass)
+        h = (Hf[e] - gamma * (Hf[e] - one)) + upd[e]
+        Hf[e] = h if h > h_min else h_min
+    row_cumsums(Hf, cum, ns, m)
 
 
 @njit(cache=True)
