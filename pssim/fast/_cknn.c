@@ -52,7 +52,7 @@
 
 /* the interface's version: pssim/fast/cknn.py refuses a library built from another one (a stale
  * in-place build after a pull), raise it with any change to an exported signature or meaning */
-int64_t pssim_knn_version(void) { return 3; }
+int64_t pssim_knn_version(void) { return 4; }
 
 /* workspace (doubles) needed at n agents and k neighbours: row, cd, ci, rk (n + 16 each), bd, bi, then
  * the avx2 path's distances (4 n: 4 lanes of doubles, or 8 of floats) and masks (4 lanes of one
@@ -748,6 +748,117 @@ void pssim_knn_brute_f32(int64_t n, int64_t k, const float *px, const float *py,
     }
 #endif
     knn_portable_f32(n, (int)k, px, py, nbrs, have_prev != 0, ws, nd2, want_d2 != 0);
+}
+
+/* ---- the H update (pssim.fast.step.h_update: the one implementation, called by name) ----
+ *
+ * upd[e] = sum_i R[i] G[i, e], added in agent order i = 0, 1, ... from +0.0 (G (n, P), rows padded
+ * to P, a multiple of 8, with zeros); then upd * inv_c (inv_c != 1: the lazy glow's 1/c, a power of
+ * two), upd / div_n (div_n != 1: "mean" aggregation); H = max((H - gamma (H - 1)) + upd, h_min)
+ * (strictly greater kept, else h_min) for the ns*m entries; cum the row sums left to right for the
+ * next draw. The same operations in the same order as the numba function it replaces (no FMA:
+ * -ffp-contract=off), so bit for bit. AVX2: the sum over agents keeps 8 vectors of accumulators in
+ * registers across the agents (upd is not loaded and stored per agent: the loop is bound by reading
+ * G, 54 KB at N = 50, from L2); portable: the same sum one entry row at a time. T is double
+ * (pssim_h_update) or float (pssim_h_update_f32: every operation rounded to float32). */
+#define H_TAIL(T)                                                                                                 \
+    if (inv_c != 1) for (int64_t e = 0; e < ns * m; e++) upd[e] = upd[e] * inv_c;                                  \
+    if (div_n != 1) for (int64_t e = 0; e < ns * m; e++) upd[e] = upd[e] / div_n;                                  \
+    for (int64_t e = 0; e < ns * m; e++) {                                                                        \
+        T h = (H[e] - gamma * (H[e] - (T)1)) + upd[e];                                                             \
+        H[e] = h > h_min ? h : h_min;                                                                             \
+    }                                                                                                             \
+    for (int64_t s = 0; s < ns; s++) {                                                                            \
+        T run = 0;                                                                                                \
+        for (int64_t a = 0; a < m; a++) {                                                                         \
+            run += H[s * m + a];                                                                                  \
+            cum[s * m + a] = run;                                                                                 \
+        }                                                                                                         \
+    }
+
+#define H_PORTABLE(NAME, T)                                                                                       \
+    static void NAME(int64_t n, int64_t P, int64_t ns, int64_t m, T *H, const T *G, const T *R, T *upd, T *cum,     \
+                     T gamma, T h_min, T div_n, T inv_c)                                                          \
+    {                                                                                                             \
+        for (int64_t e = 0; e < P; e++) upd[e] = 0;                                                               \
+        for (int64_t i = 0; i < n; i++) {                                                                         \
+            T r = R[i];                                                                                           \
+            const T *g = G + i * P;                                                                               \
+            for (int64_t e = 0; e < P; e++) upd[e] += r * g[e];                                                   \
+        }                                                                                                         \
+        H_TAIL(T)                                                                                                 \
+    }
+H_PORTABLE(h_update_portable, double)
+H_PORTABLE(h_update_portable_f32, float)
+
+#if PSSIM_X86
+/* VW: lanes per vector; the block is 8 vectors of accumulators */
+#define H_AVX2(NAME, T, VT, VW, SETZERO, BCAST, LOADU, STOREU, ADD, MUL)                                          \
+    AVX2_FN static void NAME(int64_t n, int64_t P, int64_t ns, int64_t m, T *H, const T *G, const T *R, T *upd,    \
+                             T *cum, T gamma, T h_min, T div_n, T inv_c)                                          \
+    {                                                                                                             \
+        int64_t e0 = 0;                                                                                           \
+        for (; e0 + 8 * VW <= P; e0 += 8 * VW) {                                                                  \
+            VT a0 = SETZERO(), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0;                     \
+            const T *g = G + e0;                                                                                  \
+            for (int64_t i = 0; i < n; i++, g += P) {                                                             \
+                VT r = BCAST(R + i);                                                                              \
+                a0 = ADD(a0, MUL(r, LOADU(g)));                                                                   \
+                a1 = ADD(a1, MUL(r, LOADU(g + VW)));                                                              \
+                a2 = ADD(a2, MUL(r, LOADU(g + 2 * VW)));                                                          \
+                a3 = ADD(a3, MUL(r, LOADU(g + 3 * VW)));                                                          \
+                a4 = ADD(a4, MUL(r, LOADU(g + 4 * VW)));                                                          \
+                a5 = ADD(a5, MUL(r, LOADU(g + 5 * VW)));                                                          \
+                a6 = ADD(a6, MUL(r, LOADU(g + 6 * VW)));                                                          \
+                a7 = ADD(a7, MUL(r, LOADU(g + 7 * VW)));                                                          \
+            }                                                                                                     \
+            STOREU(upd + e0, a0); STOREU(upd + e0 + VW, a1); STOREU(upd + e0 + 2 * VW, a2);                        \
+            STOREU(upd + e0 + 3 * VW, a3); STOREU(upd + e0 + 4 * VW, a4); STOREU(upd + e0 + 5 * VW, a5);           \
+            STOREU(upd + e0 + 6 * VW, a6); STOREU(upd + e0 + 7 * VW, a7);                                         \
+        }                                                                                                         \
+        for (; e0 + VW <= P; e0 += VW) {                                                                          \
+            VT a0 = SETZERO();                                                                                    \
+            const T *g = G + e0;                                                                                  \
+            for (int64_t i = 0; i < n; i++, g += P) a0 = ADD(a0, MUL(BCAST(R + i), LOADU(g)));                    \
+            STOREU(upd + e0, a0);                                                                                 \
+        }                                                                                                         \
+        for (; e0 < P; e0++) {                                                                                    \
+            T a = 0;                                                                                              \
+            for (int64_t i = 0; i < n; i++) a += R[i] * G[i * P + e0];                                            \
+            upd[e0] = a;                                                                                          \
+        }                                                                                                         \
+        H_TAIL(T)                                                                                                 \
+    }
+H_AVX2(h_update_avx2, double, __m256d, 4, _mm256_setzero_pd, _mm256_broadcast_sd, _mm256_loadu_pd, _mm256_storeu_pd,
+       _mm256_add_pd, _mm256_mul_pd)
+H_AVX2(h_update_avx2_f32, float, __m256, 8, _mm256_setzero_ps, _mm256_broadcast_ss, _mm256_loadu_ps,
+       _mm256_storeu_ps, _mm256_add_ps, _mm256_mul_ps)
+#endif
+
+void pssim_h_update(int64_t n, int64_t P, int64_t ns, int64_t m, double *H, const double *G, const double *R,
+                    double *upd, double *cum, double gamma, double h_min, double div_n, double inv_c)
+{
+    if (isa < 0) pssim_knn_isa(-1);
+#if PSSIM_X86
+    if (isa >= 1) {
+        h_update_avx2(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);
+        return;
+    }
+#endif
+    h_update_portable(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);
+}
+
+void pssim_h_update_f32(int64_t n, int64_t P, int64_t ns, int64_t m, float *H, const float *G, const float *R,
+                        float *upd, float *cum, float gamma, float h_min, float div_n, float inv_c)
+{
+    if (isa < 0) pssim_knn_isa(-1);
+#if PSSIM_X86
+    if (isa >= 1) {
+        h_update_avx2_f32(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);
+        return;
+    }
+#endif
+    h_update_portable_f32(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);
 }
 
 static struct PyModuleDef cknn_module = {PyModuleDef_HEAD_INIT, "_cknn",

@@ -1,8 +1,9 @@
-"""Loads the compiled brute-force kNN (``pssim/fast/_cknn.c``) for the numba loops.
+"""Loads the compiled brute-force kNN and H update (``pssim/fast/_cknn.c``) for the numba loops.
 
 The library is built at install (setup.py) and loaded into LLVM's symbol table here, so that
-numba code calls ``pssim_knn_brute`` and ``pssim_knn_brute_f32`` by name (:data:`knn_brute_c`,
-:data:`knn_brute_c_f32`); a call by name, unlike a
+numba code calls ``pssim_knn_brute``, ``pssim_knn_brute_f32``, ``pssim_h_update`` and
+``pssim_h_update_f32`` by name (:data:`knn_brute_c`, :data:`knn_brute_c_f32`, :data:`h_update_c`,
+:data:`h_update_c_f32`); a call by name, unlike a
 ctypes pointer, keeps numba's on-disk cache. :func:`set_isa` picks the path (the
 tests run each).
 """
@@ -27,7 +28,7 @@ def _library_path() -> str:
 
 
 #: the interface this module declares (pssim_knn_version in _cknn.c)
-VERSION = 3
+VERSION = 4
 
 
 def _check_version(lib) -> None:
@@ -58,6 +59,17 @@ _f32p = types.CPointer(types.float32)
 knn_brute_c_f32 = types.ExternalFunction(
     "pssim_knn_brute_f32",
     types.void(types.int64, types.int64, _f32p, _f32p, _i64p, types.int64, _f64p, _f64p, types.int64))
+
+_hup_args = (types.int64, types.int64, types.int64, types.int64)
+#: void pssim_h_update(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c): the H update
+#: (pssim.fast.step.h_update), for numba code
+h_update_c = types.ExternalFunction(
+    "pssim_h_update", types.void(*_hup_args, _f64p, _f64p, _f64p, _f64p, _f64p, types.float64, types.float64,
+                                 types.float64, types.float64))
+#: the same on float32 H, glow and rewards (every operation rounded to float32)
+h_update_c_f32 = types.ExternalFunction(
+    "pssim_h_update_f32", types.void(*_hup_args, _f32p, _f32p, _f32p, _f32p, _f32p, types.float32, types.float32,
+                                     types.float32, types.float32))
 
 #: int64 pssim_knn_ws_size(n, k): doubles of workspace pssim_knn_brute needs
 knn_ws_c = types.ExternalFunction("pssim_knn_ws_size", types.int64(types.int64, types.int64))

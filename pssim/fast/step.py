@@ -34,6 +34,8 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from .cknn import h_update_c, h_update_c_f32
+
 TWO_PI = 2 * np.pi
 PI = np.pi
 #: renormalise the lazily scaled glow when its scale exceeds 2**RENORM_EXP
@@ -256,40 +258,36 @@ def h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
     """H <- max(H - gamma (H - 1) + (inv_c * sum_i R_i G_i) / div_n, h_min), then the row sums.
 
     G (N, P) holds each agent's glow (rows padded to P, a multiple of 8, with zeros); the
-    sum is added in agent order i = 0, 1, ... from 0.0, four agents per pass over the
-    entries (the same roundings as one agent per pass, a third of the loads and stores).
-    inv_c = 1/c for lazily scaled glow (a power of two: exact), else 1; div_n = N for
-    "mean" aggregation, else 1. ``cum`` receives the new row sums for the next draw.
+    sum is added in agent order i = 0, 1, ... from 0.0. inv_c = 1/c for lazily scaled glow (a
+    power of two: exact), else 1; div_n = N for "mean" aggregation, else 1. ``cum`` receives the
+    new row sums for the next draw (:func:`row_cumsums`' order). Compiled C (``pssim_h_update``
+    in ``pssim/fast/_cknn.c``, the one implementation; float32 arrays: ``pssim_h_update_f32``):
+    on AVX2 the sum keeps its accumulators in registers across the agents (docs/speed.md).
     """
-    n = G.shape[0]
-    nsmp = G.shape[1]
-    for e in range(nsmp):
-        upd[e] = fl(0.0, upd)
-    i = 0
-    while i + 4 <= n:
-        r0 = R[i]
-        r1 = R[i + 1]
-        r2 = R[i + 2]
-        r3 = R[i + 3]
-        for e in range(nsmp):
-            upd[e] = (((upd[e] + r0 * G[i, e]) + r1 * G[i + 1, e]) + r2 * G[i + 2, e]) + r3 * G[i + 3, e]
-        i += 4
-    while i < n:
-        r0 = R[i]
-        for e in range(nsmp):
-            upd[e] += r0 * G[i, e]
-        i += 1
-    if inv_c != 1.0:  # one branch-free pass per case (a division per entry is not free)
-        for e in range(ns * m):
-            upd[e] = upd[e] * inv_c
-    if div_n != 1.0:
-        for e in range(ns * m):
-            upd[e] = upd[e] / div_n
-    one = fl(1.0, Hf)
-    for e in range(ns * m):  # branch-free: it vectorises (the row sums' serial chain is the next pass)
-        h = (Hf[e] - gamma * (Hf[e] - one)) + upd[e]
-        Hf[e] = h if h > h_min else h_min
-    row_cumsums(Hf, cum, ns, m)
+    if not (Hf.flags.c_contiguous and G.flags.c_contiguous and R.flags.c_contiguous and upd.flags.c_contiguous
+            and cum.flags.c_contiguous):
+        raise ValueError("h_update: H, G, R, upd and cum must be C-contiguous")
+    if R.shape[0] < G.shape[0] or upd.shape[0] < G.shape[1] or Hf.shape[0] < ns * m or cum.shape[0] < ns * m:
+        raise ValueError("h_update: an array is shorter than G's rows, its entries or ns * m")
+    _h_update_by_dtype(G.shape[0], G.shape[1], ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c)
+
+
+def _h_update_by_dtype(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c):  # pragma: no cover
+    raise NotImplementedError("compiled code only (h_update)")
+
+
+@overload(_h_update_by_dtype, inline="always")
+def _h_update_by_dtype_impl(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c):
+    if Hf.dtype == types.float32:
+        def f32(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c):
+            h_update_c_f32(n, P, ns, m, Hf.ctypes, G.ctypes, R.ctypes, upd.ctypes, cum.ctypes, np.float32(gamma),
+                           np.float32(h_min), np.float32(div_n), np.float32(inv_c))
+        return f32
+
+    def f64(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c):
+        h_update_c(n, P, ns, m, Hf.ctypes, G.ctypes, R.ctypes, upd.ctypes, cum.ctypes, np.float64(gamma),
+                   np.float64(h_min), np.float64(div_n), np.float64(inv_c))
+    return f64
 
 
 @njit(cache=True)
