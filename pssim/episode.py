@@ -27,8 +27,10 @@ from .fast.knn import GRID_THRESHOLD, knn_workspace
 from .world import as_seed_sequence
 from .model import EpisodeRecord, action_turns_rad, episode_damping, initial_state, polarization, target_at
 
-#: steps of random numbers drawn per numpy call
-CHUNK_STEPS = 512
+#: steps of random numbers drawn per numpy call, and per call of the fused loop (each call costs
+#: about 26 us of dispatch: 512 steps made that 2-3% of an N = 20 episode; the draws are the same
+#: numbers whatever the chunk, tests/test_fast.py)
+CHUNK_STEPS = 4096
 
 
 def episode_seeds(seed: int, run: int = 0, episode: int = 0) -> tuple[np.random.SeedSequence, ...]:
