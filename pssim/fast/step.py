@@ -177,10 +177,11 @@ def row_cumsums(Hf, cum, ns, m):
 @njit(cache=True, inline="always")
 def pick_action(cum, base, m, u):
     """The smallest a with cum[base + a] > u * (row total), else m - 1 (a branch-free count)."""
-    x = u * cum[base + m - 1]
+    b = np.uint64(base)  # unsigned indices: no negative-index wraparound per element (contiguous loads)
+    x = u * cum[b + np.uint64(m - 1)]
     cnt = 0
     for a in range(m):
-        cnt += cum[base + a] <= x
+        cnt += cum[b + np.uint64(a)] <= x
     return cnt if cnt < m else m - 1
 
 
