@@ -153,7 +153,7 @@ def percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise
         ux = fl(0.0, hx)
         uy = fl(0.0, hx)
         for s in range(k):
-            j = nbrs[i, s]
+            j = np.uint64(nbrs[i, s])  # unsigned: no negative-index wraparound (see pick_action)
             ux += hx[j]
             uy += hy[j]
         if use_noise:
@@ -193,8 +193,9 @@ def pick_all(cum, states, u, m, cos_a, sin_a, acts, ca, sa):
     for i in range(states.shape[0]):
         a = pick_action(cum, states[i] * m, m, u[i])
         acts[i] = a
-        ca[i] = cos_a[a]
-        sa[i] = sin_a[a]
+        ua = np.uint64(a)
+        ca[i] = cos_a[ua]
+        sa[i] = sin_a[ua]
 
 
 @njit(cache=True, inline="always")
@@ -202,8 +203,8 @@ def count_all(states, acts, live, scount, acount):
     """The state and action counts of the agents with live[i] != 0; the others' action becomes 0."""
     for i in range(states.shape[0]):
         if live[i] != 0:
-            scount[states[i]] += 1
-            acount[acts[i]] += 1
+            scount[np.uint64(states[i])] += 1
+            acount[np.uint64(acts[i])] += 1
         else:
             acts[i] = 0
 
