@@ -241,7 +241,7 @@ def knn_grid_f64(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, 
         if have_prev:
             thr = 0.0
             for s in range(k):
-                j = nbrs[i, s]
+                j = np.uint64(nbrs[i, s])  # unsigned indices: no negative-index wraparound code
                 dx = px[j] - xi
                 dy = py[j] - yi
                 v = dx * dx + dy * dy
@@ -290,8 +290,9 @@ def knn_grid_f64(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, 
             cnt = 0
             for cy in range(cy0, cy1 + 1):
                 for q in range(start[cy * nx + cx0], start[cy * nx + cx1 + 1]):
-                    dx = xs[q] - xi
-                    dy = ys[q] - yi
+                    uq = np.uint64(q)  # unsigned: contiguous (vectorised) loads
+                    dx = xs[uq] - xi
+                    dy = ys[uq] - yi
                     cnt += dx * dx + dy * dy <= thr
             keep = cnt == k + 1
         else:
@@ -305,9 +306,10 @@ def knn_grid_f64(px, py, k, nbrs, have_prev, bd, bi, cell_of, items, start_buf, 
                 bi[s] = n
             for cy in range(cy0, cy1 + 1):
                 for q in range(start[cy * nx + cx0], start[cy * nx + cx1 + 1]):
-                    j = items[q]
-                    dx = xs[q] - xi
-                    dy = ys[q] - yi
+                    uq = np.uint64(q)
+                    j = items[uq]
+                    dx = xs[uq] - xi
+                    dy = ys[uq] - yi
                     d = dx * dx + dy * dy
                     # lexicographic (distance, index) insertion: cells are not in index order
                     if (d < bd[k - 1] or (d == bd[k - 1] and j < bi[k - 1])) and j != i:
