@@ -758,8 +758,8 @@ void pssim_knn_brute_f32(int64_t n, int64_t k, const float *px, const float *py,
  * (strictly greater kept, else h_min) for the ns*m entries; cum the row sums left to right for the
  * next draw. The same operations in the same order as the numba function it replaces (no FMA:
  * -ffp-contract=off), so bit for bit. AVX2: the sum over agents keeps 8 vectors of accumulators in
- * registers across the agents (upd is not loaded and stored per agent: the loop is bound by reading
- * G, 54 KB at N = 50, from L2); portable: the same sum one entry row at a time. T is double
+ * registers across the agents, in groups of 8 to 10 vectors (upd is not loaded and stored per agent:
+ * the loop is bound by reading G, 54 KB at N = 50, from L2); portable: the same sum one entry row at a time. T is double
  * (pssim_h_update) or float (pssim_h_update_f32: every operation rounded to float32). */
 #define H_TAIL(T)                                                                                                 \
     if (inv_c != 1) for (int64_t e = 0; e < ns * m; e++) upd[e] = upd[e] * inv_c;                                  \
@@ -792,47 +792,58 @@ H_PORTABLE(h_update_portable, double)
 H_PORTABLE(h_update_portable_f32, float)
 
 #if PSSIM_X86
-/* VW: lanes per vector; the block is 8 vectors of accumulators */
-#define H_AVX2(NAME, T, VT, VW, SETZERO, BCAST, LOADU, STOREU, ADD, MUL)                                          \
+/* upd[e0 .. e0 + GB VW) = sum_i R[i] G[i, e], GB vectors of accumulators held in registers across the
+ * agents (GB a constant after inlining: the loops unroll) */
+#define H_BLOCK(NAME, T, VT, VW, SETZERO, BCAST, LOADU, STOREU, ADD, MUL)                                          \
+    AVX2_FN static inline __attribute__((always_inline)) void NAME(int64_t n, int64_t P, const T *G, const T *R,  \
+                                                                   T *upd, int64_t e0, const int GB)              \
+    {                                                                                                             \
+        VT acc[10];                                                                                               \
+        _Pragma("GCC unroll 10") for (int g = 0; g < GB; g++) acc[g] = SETZERO();                                 \
+        const T *gp = G + e0;                                                                                     \
+        for (int64_t i = 0; i < n; i++, gp += P) {                                                                \
+            VT r = BCAST(R + i);                                                                                  \
+            _Pragma("GCC unroll 10") for (int g = 0; g < GB; g++) acc[g] = ADD(acc[g], MUL(r, LOADU(gp + g * VW)));\
+        }                                                                                                         \
+        _Pragma("GCC unroll 10") for (int g = 0; g < GB; g++) STOREU(upd + e0 + g * VW, acc[g]);                  \
+    }
+/* the H update: the P / VW vectors in groups of 8 to 10 (34 -> 8 + 8 + 8 + 10: no latency-bound pass
+ * with one accumulator), then the tail (H_TAIL) */
+#define H_AVX2(NAME, BLOCK, T, VW)                                                                                \
     AVX2_FN static void NAME(int64_t n, int64_t P, int64_t ns, int64_t m, T *H, const T *G, const T *R, T *upd,    \
                              T *cum, T gamma, T h_min, T div_n, T inv_c)                                          \
     {                                                                                                             \
-        int64_t e0 = 0;                                                                                           \
-        for (; e0 + 8 * VW <= P; e0 += 8 * VW) {                                                                  \
-            VT a0 = SETZERO(), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0, a6 = a0, a7 = a0;                     \
-            const T *g = G + e0;                                                                                  \
-            for (int64_t i = 0; i < n; i++, g += P) {                                                             \
-                VT r = BCAST(R + i);                                                                              \
-                a0 = ADD(a0, MUL(r, LOADU(g)));                                                                   \
-                a1 = ADD(a1, MUL(r, LOADU(g + VW)));                                                              \
-                a2 = ADD(a2, MUL(r, LOADU(g + 2 * VW)));                                                          \
-                a3 = ADD(a3, MUL(r, LOADU(g + 3 * VW)));                                                          \
-                a4 = ADD(a4, MUL(r, LOADU(g + 4 * VW)));                                                          \
-                a5 = ADD(a5, MUL(r, LOADU(g + 5 * VW)));                                                          \
-                a6 = ADD(a6, MUL(r, LOADU(g + 6 * VW)));                                                          \
-                a7 = ADD(a7, MUL(r, LOADU(g + 7 * VW)));                                                          \
+        int64_t nv = P / VW, v0 = 0;                                                                              \
+        while (v0 < nv) {                                                                                         \
+            int64_t left = nv - v0;                                                                               \
+            int gb = left <= 10 ? (int)left : (left >= 18 ? 8 : (int)((left + 1) / 2));                            \
+            switch (gb) {                                                                                         \
+            case 1: BLOCK(n, P, G, R, upd, v0 * VW, 1); break;                                                    \
+            case 2: BLOCK(n, P, G, R, upd, v0 * VW, 2); break;                                                    \
+            case 3: BLOCK(n, P, G, R, upd, v0 * VW, 3); break;                                                    \
+            case 4: BLOCK(n, P, G, R, upd, v0 * VW, 4); break;                                                    \
+            case 5: BLOCK(n, P, G, R, upd, v0 * VW, 5); break;                                                    \
+            case 6: BLOCK(n, P, G, R, upd, v0 * VW, 6); break;                                                    \
+            case 7: BLOCK(n, P, G, R, upd, v0 * VW, 7); break;                                                    \
+            case 8: BLOCK(n, P, G, R, upd, v0 * VW, 8); break;                                                    \
+            case 9: BLOCK(n, P, G, R, upd, v0 * VW, 9); break;                                                    \
+            default: BLOCK(n, P, G, R, upd, v0 * VW, 10); break;                                                  \
             }                                                                                                     \
-            STOREU(upd + e0, a0); STOREU(upd + e0 + VW, a1); STOREU(upd + e0 + 2 * VW, a2);                        \
-            STOREU(upd + e0 + 3 * VW, a3); STOREU(upd + e0 + 4 * VW, a4); STOREU(upd + e0 + 5 * VW, a5);           \
-            STOREU(upd + e0 + 6 * VW, a6); STOREU(upd + e0 + 7 * VW, a7);                                         \
+            v0 += gb;                                                                                             \
         }                                                                                                         \
-        for (; e0 + VW <= P; e0 += VW) {                                                                          \
-            VT a0 = SETZERO();                                                                                    \
-            const T *g = G + e0;                                                                                  \
-            for (int64_t i = 0; i < n; i++, g += P) a0 = ADD(a0, MUL(BCAST(R + i), LOADU(g)));                    \
-            STOREU(upd + e0, a0);                                                                                 \
-        }                                                                                                         \
-        for (; e0 < P; e0++) {                                                                                    \
+        for (int64_t e0 = nv * VW; e0 < P; e0++) {                                                                \
             T a = 0;                                                                                              \
             for (int64_t i = 0; i < n; i++) a += R[i] * G[i * P + e0];                                            \
             upd[e0] = a;                                                                                          \
         }                                                                                                         \
         H_TAIL(T)                                                                                                 \
     }
-H_AVX2(h_update_avx2, double, __m256d, 4, _mm256_setzero_pd, _mm256_broadcast_sd, _mm256_loadu_pd, _mm256_storeu_pd,
-       _mm256_add_pd, _mm256_mul_pd)
-H_AVX2(h_update_avx2_f32, float, __m256, 8, _mm256_setzero_ps, _mm256_broadcast_ss, _mm256_loadu_ps,
-       _mm256_storeu_ps, _mm256_add_ps, _mm256_mul_ps)
+H_BLOCK(h_block_avx2, double, __m256d, 4, _mm256_setzero_pd, _mm256_broadcast_sd, _mm256_loadu_pd, _mm256_storeu_pd,
+        _mm256_add_pd, _mm256_mul_pd)
+H_BLOCK(h_block_avx2_f32, float, __m256, 8, _mm256_setzero_ps, _mm256_broadcast_ss, _mm256_loadu_ps,
+        _mm256_storeu_ps, _mm256_add_ps, _mm256_mul_ps)
+H_AVX2(h_update_avx2, h_block_avx2, double, 4)
+H_AVX2(h_update_avx2_f32, h_block_avx2_f32, float, 8)
 #endif
 
 void pssim_h_update(int64_t n, int64_t P, int64_t ns, int64_t m, double *H, const double *G, const double *R,
