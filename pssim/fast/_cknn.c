@@ -768,11 +768,27 @@ void pssim_knn_brute_f32(int64_t n, int64_t k, const float *px, const float *py,
         T h = (H[e] - gamma * (H[e] - (T)1)) + upd[e];                                                             \
         H[e] = h > h_min ? h : h_min;                                                                             \
     }                                                                                                             \
-    for (int64_t s = 0; s < ns; s++) {                                                                            \
+    int64_t s0 = 0;                                                                                               \
+    for (; s0 + 4 <= ns; s0 += 4) { /* four rows at once: four independent add chains (one row at a time was */ \
+        T r0 = 0, r1 = 0, r2 = 0, r3 = 0; /* latency-bound, 40% of the update at N = 0) */                     \
+        const T *h0 = H + s0 * m;                                                                                 \
+        T *c0 = cum + s0 * m;                                                                                     \
+        for (int64_t a = 0; a < m; a++) {                                                                         \
+            r0 += h0[a];                                                                                          \
+            r1 += h0[m + a];                                                                                      \
+            r2 += h0[2 * m + a];                                                                                  \
+            r3 += h0[3 * m + a];                                                                                  \
+            c0[a] = r0;                                                                                           \
+            c0[m + a] = r1;                                                                                       \
+            c0[2 * m + a] = r2;                                                                                   \
+            c0[3 * m + a] = r3;                                                                                   \
+        }                                                                                                         \
+    }                                                                                                             \
+    for (; s0 < ns; s0++) {                                                                                       \
         T run = 0;                                                                                                \
         for (int64_t a = 0; a < m; a++) {                                                                         \
-            run += H[s * m + a];                                                                                  \
-            cum[s * m + a] = run;                                                                                 \
+            run += H[s0 * m + a];                                                                                 \
+            cum[s0 * m + a] = run;                                                                                \
         }                                                                                                         \
     }
 
