@@ -52,7 +52,7 @@
 
 /* the interface's version: pssim/fast/cknn.py refuses a library built from another one (a stale
  * in-place build after a pull), raise it with any change to an exported signature or meaning */
-int64_t pssim_knn_version(void) { return 4; }
+int64_t pssim_knn_version(void) { return 5; }
 
 /* workspace (doubles) needed at n agents and k neighbours: row, cd, ci, rk (n + 16 each), bd, bi, then
  * the avx2 path's distances (4 n: 4 lanes of doubles, or 8 of floats) and masks (4 lanes of one
@@ -887,6 +887,74 @@ void pssim_h_update_f32(int64_t n, int64_t P, int64_t ns, int64_t m, float *H, c
 #endif
     h_update_portable_f32(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);
 }
+
+/* ---- the training rewards (pssim.fast.step.reward_all: the one implementation, called by name) ----
+ *
+ * For every agent after its move: d_now = sqrt(wx wx + wy wy) with (wx, wy) = (tx, ty) - (px, py); the
+ * cosine o = num / den (0 when den = 0) with num, den = dotb[i], dprev[i] (cos_before: the heading
+ * before the turn and the direction from the old position) or hx wx + hy wy, d_now; the distance term
+ * w_d (dprev - d_now) / step, or w_d times its sign (sign_dist); R[i] = that + w_o o, or 0 with cone
+ * when the target is outside the aligned cone after the move (hx wx + hy wy < cos_th d_now and
+ * d_now != 0); then dprev[i] = d_now where live[i] != 0. Every operation as pssim.model's (no FMA),
+ * branch-free per agent, so that GCC vectorises it across agents (inside numba's fused loop LLVM
+ * left it scalar: docs/speed.md, "The step in passes"). T double or float (pssim_reward_all_f32). */
+#define REWARD_BODY(T, SQRT)                                                                                      \
+    for (int64_t i = 0; i < n; i++) {                                                                                 \
+        T wx = tx - px[i], wy = ty - py[i];                                                                           \
+        T d_now = SQRT(wx * wx + wy * wy);                                                                            \
+        T dot = hx[i] * wx + hy[i] * wy;                                                                              \
+        T dp = dprev[i], db = dotb[i]; /* loads and divisions unconditional: then GCC vectorises */                   \
+        T num = cos_before ? db : dot;                                                                                \
+        T den = cos_before ? dp : d_now;                                                                              \
+        T o = den != 0 ? num / (den != 0 ? den : (T)1) : (T)0;                                                        \
+        T dd = dp - d_now;                                                                                            \
+        T sgn = (T)(dd > 0) - (T)(dd < 0); /* 1, -1 or 0 (NaN: 0), without branches */                                \
+        T lin = w_d * dd / step;                                                                                      \
+        T r = (sign_dist ? w_d * sgn : lin) + w_o * o;                                                                \
+        int keep = (!cone) | (dot >= cos_th * d_now) | (d_now == 0);                                                  \
+        R[i] = keep ? r : (T)0;                                                                                       \
+        dprev[i] = live[i] != 0 ? d_now : dp;                                                                         \
+    }
+#define REWARD_FN(NAME, ATTR, T, SQRT)                                                                                \
+    ATTR static void NAME(int64_t n, const T *restrict px, const T *restrict py, const T *restrict hx,             \
+                          const T *restrict hy, T *restrict dprev, const T *restrict dotb, T *restrict R,         \
+                          const int64_t *restrict live, T tx, T ty, T w_d, T w_o, T step, T cos_th, int cos_before, \
+                          int sign_dist, int cone)                                                                \
+    {                                                                                                             \
+        REWARD_BODY(T, SQRT)                                                                                      \
+    }
+/* no-trapping-math lets GCC if-convert the compares and selects (the default assumes an FP compare may
+ * trap, which keeps the loop scalar); it changes no result: no reassociation, no contraction */
+#define NO_TRAP __attribute__((optimize("no-trapping-math")))
+REWARD_FN(reward_portable, NO_TRAP, double, sqrt)
+REWARD_FN(reward_portable_f32, NO_TRAP, float, sqrtf)
+#if PSSIM_X86
+REWARD_FN(reward_avx2, AVX2_FN NO_TRAP, double, sqrt)
+REWARD_FN(reward_avx2_f32, AVX2_FN NO_TRAP, float, sqrtf)
+#endif
+
+#define REWARD_ENTRY(NAME, T, AVX, PORT)                                                                          \
+    void NAME(int64_t n, const T *px, const T *py, const T *hx, const T *hy, T *dprev, const T *dotb, T *R,        \
+              const int64_t *live, T tx, T ty, T w_d, T w_o, T step, T cos_th, int64_t cos_before,                \
+              int64_t sign_dist, int64_t cone)                                                                    \
+    {                                                                                                             \
+        if (isa < 0) pssim_knn_isa(-1);                                                                           \
+        REWARD_DISPATCH(AVX)                                                                                      \
+        PORT(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cos_before != 0,             \
+             sign_dist != 0, cone != 0);                                                                          \
+    }
+#if PSSIM_X86
+#define REWARD_DISPATCH(AVX)                                                                                      \
+    if (isa >= 1) {                                                                                               \
+        AVX(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cos_before != 0,              \
+            sign_dist != 0, cone != 0);                                                                           \
+        return;                                                                                                   \
+    }
+#else
+#define REWARD_DISPATCH(AVX)
+#endif
+REWARD_ENTRY(pssim_reward_all, double, reward_avx2, reward_portable)
+REWARD_ENTRY(pssim_reward_all_f32, float, reward_avx2_f32, reward_portable_f32)
 
 static struct PyModuleDef cknn_module = {PyModuleDef_HEAD_INIT, "_cknn",
                                          "pssim's compiled kNN (loaded by pssim.fast.cknn, not imported).", -1, NULL};

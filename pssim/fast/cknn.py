@@ -2,7 +2,7 @@
 
 The library is built at install (setup.py) and loaded into LLVM's symbol table here, so that
 numba code calls ``pssim_knn_brute``, ``pssim_knn_brute_f32``, ``pssim_h_update`` and
-``pssim_h_update_f32`` by name (:data:`knn_brute_c`, :data:`knn_brute_c_f32`, :data:`h_update_c`,
+``pssim_h_update_f32``, ``pssim_reward_all`` and ``pssim_reward_all_f32`` by name (:data:`knn_brute_c`, :data:`knn_brute_c_f32`, :data:`h_update_c`,
 :data:`h_update_c_f32`); a call by name, unlike a
 ctypes pointer, keeps numba's on-disk cache. :func:`set_isa` picks the path (the
 tests run each).
@@ -28,7 +28,7 @@ def _library_path() -> str:
 
 
 #: the interface this module declares (pssim_knn_version in _cknn.c)
-VERSION = 4
+VERSION = 5
 
 
 def _check_version(lib) -> None:
@@ -70,6 +70,17 @@ h_update_c = types.ExternalFunction(
 h_update_c_f32 = types.ExternalFunction(
     "pssim_h_update_f32", types.void(*_hup_args, _f32p, _f32p, _f32p, _f32p, _f32p, types.float32, types.float32,
                                      types.float32, types.float32))
+
+_i = types.int64
+#: void pssim_reward_all(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cos_before,
+#: sign_dist, cone): the training rewards after a move (pssim.fast.step.reward_all), for numba code
+reward_all_c = types.ExternalFunction(
+    "pssim_reward_all", types.void(_i, _f64p, _f64p, _f64p, _f64p, _f64p, _f64p, _f64p, _i64p, *(types.float64,) * 6,
+                                   _i, _i, _i))
+#: the same on float32 state (every operation rounded to float32)
+reward_all_c_f32 = types.ExternalFunction(
+    "pssim_reward_all_f32", types.void(_i, _f32p, _f32p, _f32p, _f32p, _f32p, _f32p, _f32p, _i64p,
+                                       *(types.float32,) * 6, _i, _i, _i))
 
 #: int64 pssim_knn_ws_size(n, k): doubles of workspace pssim_knn_brute needs
 knn_ws_c = types.ExternalFunction("pssim_knn_ws_size", types.int64(types.int64, types.int64))

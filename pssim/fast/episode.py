@@ -28,7 +28,7 @@ from numba import njit
 from .knn import knn_brute_all, knn_grid_all
 from .sense import draw_step, ring_states, sense_ring
 from .step import count_all, fl, glow_mark, h_update, move_all, percept_all, pick_all, renorm_limit, renormalise_glow
-from .step import reward, row_cumsums
+from .step import reward_all, row_cumsums
 
 #: where a removed agent is parked (after_arrival "remove"): far beyond any scenario's extent
 PARK = 1e12
@@ -163,20 +163,15 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
             for i in range(n):
                 dotb[i] = hx[i] * (tx0 - px[i]) + hy[i] * (ty0 - py[i])
         move_all(px, py, hx, hy, ca, sa, step, live)
-        for i in range(n):
-            wx = tx1 - px[i]
-            wy = ty1 - py[i]
-            d_now = math.sqrt(wx * wx + wy * wy)
-            if learn:
-                dot = hx[i] * wx + hy[i] * wy
-                if cos_before:
-                    r = reward(dprev[i], d_now, dotb[i], dprev[i], w_d, w_o, step, sign_dist)
-                else:
-                    r = reward(dprev[i], d_now, dot, d_now, w_d, w_o, step, sign_dist)
-                if base_mode == 2:  # zero when the target is outside the aligned cone after the move
-                    r = r if (dot >= cos_th * d_now) | (d_now == zero) else zero
-                R[i] = r
-            dprev[i] = d_now if live[i] != 0 else dprev[i]
+        if learn:
+            reward_all(px, py, hx, hy, dprev, dotb, R, live, tx1, ty1, w_d, w_o, step, cos_th, cos_before, sign_dist,
+                       base_mode == 2)
+        else:
+            for i in range(n):
+                wx = tx1 - px[i]
+                wy = ty1 - py[i]
+                d_now = math.sqrt(wx * wx + wy * wy)
+                dprev[i] = d_now if live[i] != 0 else dprev[i]
         if learn:
             for i in range(n):  # in agent order: the reward sum and the glow
                 if live[i] == 0:

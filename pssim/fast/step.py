@@ -5,7 +5,7 @@ Each is the compiled form of one equation of :mod:`pssim.model` (docs/model.md):
 - :func:`percept_all` - the 9-state percept (section 2), trig-free without noise;
 - :func:`row_cumsums`, :func:`pick_action` - action sampling (section 4);
 - :func:`turn_move` - the action turn and the move (section 3);
-- :func:`reward` - the composite reward (section 7);
+- :func:`reward_all` - the composite reward (section 7);
 - :func:`glow_mark` - the glow (section 5), dense or lazily scaled;
 - :func:`h_update` - the H update from every agent's glow (section 6).
 
@@ -34,7 +34,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from .cknn import h_update_c, h_update_c_f32
+from .cknn import h_update_c, h_update_c_f32, reward_all_c, reward_all_c_f32
 
 TWO_PI = 2 * np.pi
 PI = np.pi
@@ -230,14 +230,50 @@ def turn_move(px, py, hx, hy, c, s, step):
 
 
 @njit(cache=True, inline="always")
-def reward(d_prev, d_now, dot, d_cos, w_d, w_o, step, sign_dist):
-    """w_d D + w_o cos with cos = dot / d_cos (0 when d_cos = 0, on the target) and
-    D = (d_prev - d_now) / step, or its sign with ``sign_dist`` (pssim.model.rewards)."""
-    o = dot / d_cos if d_cos != 0.0 else fl(0.0, dot)
-    if sign_dist:
-        dd = d_prev - d_now
-        return w_d * (fl(1.0, dd) if dd > 0.0 else (fl(-1.0, dd) if dd < 0.0 else fl(0.0, dd))) + w_o * o
-    return w_d * (d_prev - d_now) / step + w_o * o
+def reward_all(px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cos_before, sign_dist, cone):
+    """Every agent's reward after its move into R (docs/model.md section 7, pssim.model.rewards), and
+    its distance to the target (tx, ty) into dprev where live[i] != 0.
+
+    R[i] = w_d D + w_o cos: D = (d_prev - d_now) / step, or its sign with ``sign_dist``; cos =
+    dot / d_cos (0 when d_cos = 0, on the target) with the heading after the turn and the new
+    position's direction to the target (dot, d_now), or with ``cos_before`` the heading before the
+    turn and the old position's (dotb[i], dprev[i]); with ``cone`` 0 when the target is outside the
+    aligned cone after the move. dprev holds the distances before the move. Compiled C
+    (``pssim_reward_all``, float32 arrays ``pssim_reward_all_f32``, in ``pssim/fast/_cknn.c``, the
+    one implementation): there it vectorises across agents, inside the fused loop numba's code for
+    it stayed scalar (docs/speed.md).
+    """
+    if not (px.flags.c_contiguous and py.flags.c_contiguous and hx.flags.c_contiguous and hy.flags.c_contiguous
+            and dprev.flags.c_contiguous and dotb.flags.c_contiguous and R.flags.c_contiguous
+            and live.flags.c_contiguous):
+        raise ValueError("reward_all: every array must be C-contiguous")
+    n = px.shape[0]
+    if (py.shape[0] < n or hx.shape[0] < n or hy.shape[0] < n or dprev.shape[0] < n or dotb.shape[0] < n
+            or R.shape[0] < n or live.shape[0] < n):
+        raise ValueError("reward_all: an array is shorter than px")
+    _reward_by_dtype(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th,
+                     1 if cos_before else 0, 1 if sign_dist else 0, 1 if cone else 0)
+
+
+def _reward_by_dtype(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cb, sd,
+                     cone):  # pragma: no cover - compiled only
+    raise NotImplementedError("compiled code only (reward_all)")
+
+
+@overload(_reward_by_dtype, inline="always")
+def _reward_by_dtype_impl(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cb, sd, cone):
+    if px.dtype == types.float32:
+        def f32(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cb, sd, cone):
+            reward_all_c_f32(n, px.ctypes, py.ctypes, hx.ctypes, hy.ctypes, dprev.ctypes, dotb.ctypes, R.ctypes,
+                             live.ctypes, np.float32(tx), np.float32(ty), np.float32(w_d), np.float32(w_o),
+                             np.float32(step), np.float32(cos_th), cb, sd, cone)
+        return f32
+
+    def f64(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cb, sd, cone):
+        reward_all_c(n, px.ctypes, py.ctypes, hx.ctypes, hy.ctypes, dprev.ctypes, dotb.ctypes, R.ctypes, live.ctypes,
+                     np.float64(tx), np.float64(ty), np.float64(w_d), np.float64(w_o), np.float64(step),
+                     np.float64(cos_th), cb, sd, cone)
+    return f64
 
 
 @njit(cache=True, inline="always")
