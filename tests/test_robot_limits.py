@@ -96,7 +96,7 @@ def test_a_training_continues_from_the_given_h_exactly(tmp_path):
     assert got.provenance["init"] == "test"
 
 
-def test_pybullet_learning_runs_checkpoints_and_records_its_world(tmp_path):
+def test_pybullet_learning_runs_checkpoints_and_records_its_world(tmp_path, capsys):
     init = tmp_path / "init.json"
     Policy(np.ones((9, 15)) + np.eye(9, 15) * 5, dtheta_deg=0.8).save(init)
     out = tmp_path / "pb"
@@ -110,6 +110,14 @@ def test_pybullet_learning_runs_checkpoints_and_records_its_world(tmp_path):
     assert pol.provenance["world"]["factory"] == "robots.world:training_world"
     assert pol.provenance["config"]["scenario"]["v"] == pytest.approx(0.1)  # metres per second: the robot's task
     assert not np.array_equal(pol.H, Policy.load(init).H)  # it learned
+    # resuming: --world pybullet --resume names the command that works, which continues in PyBullet
+    capsys.readouterr()
+    assert main(["train", "--world", "pybullet", "--resume", "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pssim train --resume --out DIR" in err
+    assert main(["train", "--resume", "--out", str(out), "--episodes", "3", "--no-progress"]) == 0
+    assert len((out / "run_000" / "log.csv").read_text().strip().splitlines()) == 4
+    assert Policy.load(out / "run_000" / "policy.json").provenance["world"]["factory"] == "robots.world:training_world"
 
 
 def test_a_bad_world_factory_is_one_line(tmp_path):

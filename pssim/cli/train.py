@@ -180,7 +180,8 @@ def _pybullet_training(args, cfg: Config) -> tuple[Config, dict[str, Any], dict[
     from robots.world import robot_scenario
 
     if args.resume:
-        raise PssimError("--world pybullet: resume is not supported yet; start a new folder with --init")
+        raise PssimError("--world pybullet with --resume: a folder records the world it trains in; resume it with "
+                         "`pssim train --resume --out DIR` alone (it continues in PyBullet)")
     preset = load_preset(args.preset or "validate_epuck")
     robot = args.robot or preset.robot.get("name") or "epuck"
     spec = load_robot(robot)
