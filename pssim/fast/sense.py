@@ -88,7 +88,7 @@ def sense_one(i, px, py, hx, hy, nbrs, nd2, tx, ty, use_range, r2, use_loss, los
     uy = 0.0
     cnt = 0
     for s in range(k):  # ascending neighbour order, as the exact percept adds them
-        j = nbrs[i, s]
+        j = np.uint64(nbrs[i, s])  # unsigned: no negative-index wraparound code (pssim.fast.step.pick_action)
         heard = True
         if use_range:
             heard = nd2[i, s] <= r2
