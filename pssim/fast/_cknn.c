@@ -1,6 +1,9 @@
-/* The brute-force k nearest neighbours of the fast path, compiled: the one implementation of
- * pssim.fast.knn.knn_brute_all (the numba loops call it by name, pssim/fast/cknn.py).
+/* The fast path's compiled parts, each the one implementation of its equation (the numba loops call
+ * them by name, pssim/fast/cknn.py): the brute-force k nearest neighbours (pssim.fast.knn.knn_brute_all,
+ * most of this file), the H update (pssim.fast.step.h_update) and the training rewards
+ * (pssim.fast.step.reward_all), both at the end.
  *
+ * The kNN.
  * The sets are pssim.model.knn_indices': the k nearest *other* agents by squared distance
  * dx*dx + dy*dy, ties to the lower index, each set in ascending index. With a previous set the
  * largest current distance to it bounds the k-th distance from above (exact): when exactly k
@@ -756,11 +759,11 @@ void pssim_knn_brute_f32(int64_t n, int64_t k, const float *px, const float *py,
  * to P, a multiple of 8, with zeros); then upd * inv_c (inv_c != 1: the lazy glow's 1/c, a power of
  * two), upd / div_n (div_n != 1: "mean" aggregation); H = max((H - gamma (H - 1)) + upd, h_min)
  * (strictly greater kept, else h_min) for the ns*m entries; cum the row sums left to right for the
- * next draw. The same operations in the same order as the numba function it replaces (no FMA:
- * -ffp-contract=off), so bit for bit. AVX2: the sum over agents keeps 8 vectors of accumulators in
- * registers across the agents, in groups of 8 to 10 vectors (upd is not loaded and stored per agent:
- * the loop is bound by reading G, 54 KB at N = 50, from L2); portable: the same sum one entry row at a time. T is double
- * (pssim_h_update) or float (pssim_h_update_f32: every operation rounded to float32). */
+ * next draw. The same operations in the same order as the numba function it replaced (no FMA:
+ * -ffp-contract=off), so bit for bit. AVX2: the sum over agents keeps 8 to 10 vectors of
+ * accumulators in registers across the agents (upd is not loaded and stored per agent; the loop is
+ * bound by reading G, 54 KB at N = 50, from L2); portable: the same sum one agent's row at a time.
+ * T is double (pssim_h_update) or float (pssim_h_update_f32: every operation rounded to float32). */
 #define H_TAIL(T)                                                                                                 \
     if (inv_c != 1) for (int64_t e = 0; e < ns * m; e++) upd[e] = upd[e] * inv_c;                                  \
     if (div_n != 1) for (int64_t e = 0; e < ns * m; e++) upd[e] = upd[e] / div_n;                                  \

@@ -97,7 +97,7 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
     live = np.ones(n, dtype=np.int64)
     ca = np.empty(n, px.dtype)
     sa = np.empty(n, px.dtype)
-    dotb = np.empty(n, px.dtype)
+    dotb = np.zeros(n, px.dtype)  # the cosine_heading "before" dots (zeros: the reward pass loads it either way)
     cum = np.empty(nsm, H.dtype)
     zero = fl(0.0, px)
     one = fl(1.0, scale)
