@@ -46,3 +46,22 @@ def check_declared_dependencies(pyproject=None) -> None:
 
 def pytest_sessionstart(session):
     check_declared_dependencies()
+
+
+def _c_paths() -> list[str]:
+    """The compiled kernels' paths this CPU runs: "portable", and "avx2" where it has AVX2."""
+    from pssim.fast import cknn
+
+    paths = ["portable"] + (["avx2"] if cknn.set_isa("avx2") == "avx2" else [])
+    cknn.set_isa()
+    return paths
+
+
+@pytest.fixture(params=_c_paths())
+def c_path(request):
+    """Each compiled path in turn (pssim.fast.cknn.set_isa), the best one restored after."""
+    from pssim.fast import cknn
+
+    assert cknn.set_isa(request.param) == request.param
+    yield request.param
+    cknn.set_isa()

@@ -12,19 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pssim.fast import cknn
 from pssim.fast.step import h_update
-
-ISAS = ["portable"] + (["avx2"] if cknn.set_isa("avx2") == "avx2" else [])
-cknn.set_isa()
-
-
-@pytest.fixture(params=ISAS)
-def isa(request):
-    assert cknn.set_isa(request.param) == request.param
-    yield request.param
-    cknn.set_isa()
-
 
 def reference(H, G, R, ns, m, gamma, h_min, div_n, inv_c):
     """(H, cum) after one update, in numpy, every operation in the arrays' dtype."""
@@ -60,7 +48,7 @@ CASES = [  # n agents, m actions (P = 9 m padded to a multiple of 8), gamma, h_m
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 @pytest.mark.parametrize("case", CASES)
-def test_h_update_equals_the_reference(isa, dtype, case):
+def test_h_update_equals_the_reference(c_path, dtype, case):
     n, m, gamma, h_min, div_n, inv_c = case
     if dtype is np.float32 and inv_c < 2.0 ** -100:
         inv_c = 2.0 ** -30  # float32's range

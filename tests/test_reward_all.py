@@ -10,20 +10,8 @@ import itertools
 import numpy as np
 import pytest
 
-from pssim.fast import cknn
 from pssim.fast.step import reward_all
 from pssim.model import rewards
-
-ISAS = ["portable"] + (["avx2"] if cknn.set_isa("avx2") == "avx2" else [])
-cknn.set_isa()
-
-
-@pytest.fixture(params=ISAS)
-def isa(request):
-    assert cknn.set_isa(request.param) == request.param
-    yield request.param
-    cknn.set_isa()
-
 
 def scene(n, dtype, seed):
     """Old and new positions and headings, the target at t and t + 1; some agents end on the target
@@ -68,7 +56,7 @@ READINGS = list(itertools.product([False, True], [False, True], [False, True])) 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 @pytest.mark.parametrize("reading", READINGS)
 @pytest.mark.parametrize("n", [1, 5, 20, 50, 67])
-def test_reward_all_equals_numpy(isa, dtype, reading, n):
+def test_reward_all_equals_numpy(c_path, dtype, reading, n):
     cos_before, sign_dist, cone = reading
     old, new, h_old, h_new, t0, t1 = scene(n, dtype, n)
     w_d, w_o, step, cos_th = 0.7, 1.3, 0.7, np.cos(np.radians(10.0))
@@ -112,7 +100,7 @@ def test_short_arrays_are_refused():
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
-def test_the_cone_includes_its_edge(isa, dtype):
+def test_the_cone_includes_its_edge(c_path, dtype):
     """An agent heading straight at the target with cos_th = 1: dot == cos_th * d_now exactly, inside the cone
     (the model's >=), so its reward is kept."""
     z, one = np.zeros(1, dtype), np.ones(1, dtype)

@@ -865,31 +865,27 @@ H_AVX2(h_update_avx2, h_block_avx2, double, 4)
 H_AVX2(h_update_avx2_f32, h_block_avx2_f32, float, 8)
 #endif
 
-void pssim_h_update(int64_t n, int64_t P, int64_t ns, int64_t m, double *H, const double *G, const double *R,
-                    double *upd, double *cum, double gamma, double h_min, double div_n, double inv_c)
-{
-    if (isa < 0) pssim_knn_isa(-1);
+/* the exported entries' dispatch: on x86-64 the AVX2 call when the path in use has AVX2, then return */
 #if PSSIM_X86
-    if (isa >= 1) {
-        h_update_avx2(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);
-        return;
+#define IF_AVX2(CALL)                                                                                             \
+    if (isa >= 1) {                                                                                               \
+        CALL;                                                                                                     \
+        return;                                                                                                   \
     }
+#else
+#define IF_AVX2(CALL)
 #endif
-    h_update_portable(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);
-}
 
-void pssim_h_update_f32(int64_t n, int64_t P, int64_t ns, int64_t m, float *H, const float *G, const float *R,
-                        float *upd, float *cum, float gamma, float h_min, float div_n, float inv_c)
-{
-    if (isa < 0) pssim_knn_isa(-1);
-#if PSSIM_X86
-    if (isa >= 1) {
-        h_update_avx2_f32(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);
-        return;
+#define H_ENTRY(NAME, T, AVX, PORT)                                                                               \
+    void NAME(int64_t n, int64_t P, int64_t ns, int64_t m, T *H, const T *G, const T *R, T *upd, T *cum, T gamma,  \
+              T h_min, T div_n, T inv_c)                                                                          \
+    {                                                                                                             \
+        if (isa < 0) pssim_knn_isa(-1);                                                                           \
+        IF_AVX2(AVX(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c))                                  \
+        PORT(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);                                         \
     }
-#endif
-    h_update_portable_f32(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);
-}
+H_ENTRY(pssim_h_update, double, h_update_avx2, h_update_portable)
+H_ENTRY(pssim_h_update_f32, float, h_update_avx2_f32, h_update_portable_f32)
 
 /* ---- the training rewards (pssim.fast.step.reward_all: the one implementation, called by name) ----
  *
@@ -942,20 +938,11 @@ REWARD_FN(reward_avx2_f32, AVX2_FN NO_TRAP, float, sqrtf)
               int64_t sign_dist, int64_t cone)                                                                    \
     {                                                                                                             \
         if (isa < 0) pssim_knn_isa(-1);                                                                           \
-        REWARD_DISPATCH(AVX)                                                                                      \
+        IF_AVX2(AVX(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cos_before != 0,      \
+                    sign_dist != 0, cone != 0))                                                                   \
         PORT(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cos_before != 0,             \
              sign_dist != 0, cone != 0);                                                                          \
     }
-#if PSSIM_X86
-#define REWARD_DISPATCH(AVX)                                                                                      \
-    if (isa >= 1) {                                                                                               \
-        AVX(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cos_before != 0,              \
-            sign_dist != 0, cone != 0);                                                                           \
-        return;                                                                                                   \
-    }
-#else
-#define REWARD_DISPATCH(AVX)
-#endif
 REWARD_ENTRY(pssim_reward_all, double, reward_avx2, reward_portable)
 REWARD_ENTRY(pssim_reward_all_f32, float, reward_avx2_f32, reward_portable_f32)
 
