@@ -1,4 +1,5 @@
-"""Builds pssim's one compiled part, the brute-force kNN (pssim/fast/_cknn.c); everything else is in pyproject.toml.
+"""Builds pssim's one compiled part, pssim/fast/_cknn.c (the fast path's kNN, percept, draw, move, rewards and H
+update); everything else is in pyproject.toml.
 
 It needs a C compiler (gcc or clang) at install; without one the install stops with one line.
 -ffp-contract=off keeps the arithmetic the same as pssim.model's (no fused multiply-adds).

@@ -54,7 +54,7 @@ from numba import njit
 from .config import PerceptionConfig
 from .fast.knn import knn
 from .fast.sense import NOISE_BITS, draw_step, sense_one
-from .fast.step import percept_state, pick_action, row_cumsums
+from .fast.step import bin_states, noisy_state, pick_all, row_cumsums
 from .world import Observation
 
 #: the spawn-key element that derives the perception stream from the world's reset seed
@@ -348,14 +348,13 @@ def percept_of(obs, k: int) -> Percept | None:
 
 @njit(cache=True)
 def percept_states(hx, hy, ux, uy, wx, wy, cos_th, theta_th, noise, use_noise, out):
-    """Percept states (N,) from perceived vectors, binned by :func:`pssim.fast.step.percept_state`
-    (the same function :func:`pssim.fast.step.percept_all` uses)."""
+    """Percept states (N,) from perceived vectors, binned as :func:`pssim.fast.step.percept_all` bins
+    (:func:`pssim.fast.step.noisy_state` with noise, else :func:`pssim.fast.step.bin_states`)."""
+    if not use_noise:
+        bin_states(hx, hy, ux, uy, wx, wy, cos_th, out)
+        return
     for i in range(hx.shape[0]):
-        if use_noise:
-            out[i] = percept_state(hx[i], hy[i], ux[i], uy[i], wx[i], wy[i], cos_th, theta_th, noise[i, 0],
-                                   noise[i, 1], True)
-        else:
-            out[i] = percept_state(hx[i], hy[i], ux[i], uy[i], wx[i], wy[i], cos_th, theta_th, 0.0, 0.0, False)
+        out[i] = noisy_state(hx[i], hy[i], ux[i], uy[i], wx[i], wy[i], theta_th, noise[i, 0], noise[i, 1])
 
 
 @njit(cache=True)
@@ -363,10 +362,9 @@ def _actions(H, states, u, tab, actions, turns):
     ns, m = H.shape
     cum = np.empty(ns * m)
     row_cumsums(H.reshape(ns * m), cum, ns, m)
+    pick_all(cum, states, u, m, actions)
     for i in range(states.shape[0]):
-        a = pick_action(cum, states[i] * m, m, u[i])
-        actions[i] = a
-        turns[i] = tab[a]
+        turns[i] = tab[actions[i]]
 
 
 def decide_from_percept(pc: Percept, H: np.ndarray, turns_tab: np.ndarray, theta_th_rad: float, u: np.ndarray,

@@ -14,7 +14,7 @@ import pytest
 from pssim.config import AgentConfig, ScenarioConfig
 from pssim.episode import evaluate_episode, train_episode
 from pssim.fast.knn import knn_brute_all, knn_grid_all, knn, knn_workspace
-from pssim.fast.step import bin_noisy, h_update, percept_all, pick_action, row_cumsums, wrap_angle
+from pssim.fast.step import bin_noisy, h_update, percept_all, pick_all, row_cumsums, wrap_angle
 from pssim.model import glow_update, knn_indices, percept_states, sample_actions
 from pssim.model import h_update as model_h_update
 
@@ -167,7 +167,9 @@ def _fast_actions(H, states, u):
     ns, m = H.shape
     cum = np.empty(ns * m)
     row_cumsums(H.reshape(-1), cum, ns, m)
-    return np.array([pick_action(cum, s * m, m, x) for s, x in zip(states, u)])
+    acts = np.empty(len(states), np.int64)
+    pick_all(cum, np.asarray(states, np.int64), np.asarray(u, np.float64), m, acts)
+    return acts
 
 
 def test_sampling_picks_the_right_action_and_equals_the_model():

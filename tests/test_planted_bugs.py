@@ -42,8 +42,8 @@ def _measure(p, h, prev_c=None):
     return out
 
 
-# -- 1. pssim/fast/step.py: percept_state's `h.r >= cos_th |r|` turned into `>` ---------------------
-# Mutation caught: in percept_state (the trig-free branch) `>=` -> `>` in `aln = ...` or `alt = ...`.
+# -- 1. pssim/fast/_cknn.c: the exact percept's `h.r >= cos_th |r|` turned into `>` (ALIGNED) -------------
+# Mutation caught: in ALIGNED (the trig-free percept, compiled C) `>=` -> `>` (5 tests failed, 2026-12-22).
 @pytest.mark.parametrize("theta_deg", [30.0, 45.0, 60.0])
 def test_fast_percept_is_aligned_exactly_at_the_threshold(theta_deg):
     th = math.radians(theta_deg)

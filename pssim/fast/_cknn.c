@@ -1,7 +1,8 @@
 /* The fast path's compiled parts, each the one implementation of its equation (the numba loops call
  * them by name, pssim/fast/cknn.py): the brute-force k nearest neighbours (pssim.fast.knn.knn_brute_all,
- * most of this file), the H update (pssim.fast.step.h_update) and the training rewards
- * (pssim.fast.step.reward_all), both at the end.
+ * most of this file), then the H update (pssim.fast.step.h_update), the training rewards
+ * (pssim.fast.step.reward_all) and the exact percept, action draw, counts, turn and move
+ * (pssim.fast.step.percept_all, bin_states, pick_all, act_all_raw).
  *
  * The kNN.
  * The sets are pssim.model.knn_indices': the k nearest *other* agents by squared distance
@@ -55,7 +56,7 @@
 
 /* the interface's version: pssim/fast/cknn.py refuses a library built from another one (a stale
  * in-place build after a pull), raise it with any change to an exported signature or meaning */
-int64_t pssim_knn_version(void) { return 5; }
+int64_t pssim_knn_version(void) { return 6; }
 
 /* workspace (doubles) needed at n agents and k neighbours: row, cd, ci, rk (n + 16 each), bd, bi, then
  * the avx2 path's distances (4 n: 4 lanes of doubles, or 8 of floats) and masks (4 lanes of one
@@ -945,6 +946,177 @@ REWARD_FN(reward_avx2_f32, AVX2_FN NO_TRAP, float, sqrtf)
     }
 REWARD_ENTRY(pssim_reward_all, double, reward_avx2, reward_portable)
 REWARD_ENTRY(pssim_reward_all_f32, float, reward_avx2_f32, reward_portable_f32)
+
+/* ---- the percept, the action draw and the move (pssim.fast.step: percept_all's exact branch,
+ * bin_states, pick_all, act_all; the one implementation, called by name) ----
+ *
+ * The percept (docs/model.md section 2, trig-free, no noise): u = the sum of an agent's k
+ * neighbours' headings (nbrs (n, k), added in set order from +0.0), w = the target - its position;
+ * a vector r is "aligned" when h.r >= cos_th |r| or r = 0, else "left" when h x r > 0, else
+ * "right" (BIN: 1, 2, 0); the state is 3 s_n + s_t. The sums are gathered for a chunk of PCH agents
+ * into stack buffers, then the chunk is binned in a branch-free loop GCC vectorises (its square
+ * roots 4 or 8 at a time; no-trapping-math, which changes no result).
+ * The draw (PICK): the smallest a with cum[s m + a] > u cum[s m + m - 1], else m - 1, as the
+ * count of the a with cum[s m + a] <= u cum[s m + m - 1] (AVX2: whole-vector compares over the row).
+ * act_all, one step's passes before the reward: the percepts first (with do_percept; they read
+ * the neighbours' headings before any move), then per agent the draw; with live[i] the state and
+ * action counted, else the action 0; with cos_before dotb[i] = h.(target - p) before the move;
+ * the heading turned by the action's (cos_a, sin_a) (not renormalised) and a move of step, live
+ * agents only. After the percepts each agent's values depend on its own inputs only, so one pass
+ * in agent order gives what separate passes give (the counts are integers). The same operations in
+ * the same order as the numba passes they replaced (no FMA: -ffp-contract=off), so bit for bit.
+ * T double or float (the _f32 entries: every operation rounded to float32). */
+#define PCH 256
+#define ALIGNED(H0, H1, X, Y, NRM, COS) ((int64_t)(((H0) * (X) + (H1) * (Y) >= (COS) * (NRM)) | ((NRM) == 0)))
+#define BIN(T, H0, H1, X, Y, NRM, COS)                                                                            \
+    (ALIGNED(H0, H1, X, Y, NRM, COS) +                                                                            \
+     (1 - ALIGNED(H0, H1, X, Y, NRM, COS)) * 2 * (int64_t)((H0) * (Y) - (H1) * (X) > 0))
+#define PERCEPT_FN(NAME, ATTR, T, SQRT)                                                                           \
+    ATTR static void NAME(int64_t n, int64_t k, const int64_t *restrict nbrs, const T *restrict px,              \
+                          const T *restrict py, const T *restrict hx, const T *restrict hy, T tx, T ty, T cos_th,  \
+                          int64_t *restrict states)                                                               \
+    {                                                                                                             \
+        T su[PCH], sv[PCH];                                                                                       \
+        for (int64_t i0 = 0; i0 < n; i0 += PCH) {                                                                 \
+            const int64_t c = n - i0 < PCH ? n - i0 : PCH;                                                        \
+            for (int64_t l = 0; l < c; l++) {                                                                     \
+                T ux = 0, uy = 0;                                                                                 \
+                const int64_t *nb = nbrs + (i0 + l) * k;                                                          \
+                for (int64_t s = 0; s < k; s++) {                                                                 \
+                    ux += hx[nb[s]];                                                                              \
+                    uy += hy[nb[s]];                                                                              \
+                }                                                                                                 \
+                su[l] = ux;                                                                                       \
+                sv[l] = uy;                                                                                       \
+            }                                                                                                     \
+            for (int64_t l = 0; l < c; l++) {                                                                     \
+                const int64_t i = i0 + l;                                                                         \
+                const T ux = su[l], uy = sv[l], h0 = hx[i], h1 = hy[i], wx = tx - px[i], wy = ty - py[i];         \
+                const T nn = SQRT(ux * ux + uy * uy), nt = SQRT(wx * wx + wy * wy);                               \
+                states[i] = 3 * BIN(T, h0, h1, ux, uy, nn, cos_th) + BIN(T, h0, h1, wx, wy, nt, cos_th);          \
+            }                                                                                                     \
+        }                                                                                                         \
+    }
+/* the states of perceived vectors: agent i's heading, neighbour and target vectors at index i * st
+ * of the six arrays (a latency ring's (n, 6) rows: st = 6) */
+#define BINS_FN(NAME, ATTR, T, SQRT)                                                                              \
+    ATTR static void NAME(int64_t n, int64_t st, const T *h0p, const T *h1p, const T *uxp, const T *uyp,          \
+                          const T *wxp, const T *wyp, T cos_th, int64_t *restrict states)                         \
+    {                                                                                                             \
+        for (int64_t i = 0; i < n; i++) {                                                                         \
+            const T h0 = h0p[i * st], h1 = h1p[i * st], ux = uxp[i * st], uy = uyp[i * st], wx = wxp[i * st],     \
+                    wy = wyp[i * st];                                                                             \
+            const T nn = SQRT(ux * ux + uy * uy), nt = SQRT(wx * wx + wy * wy);                                   \
+            states[i] = 3 * BIN(T, h0, h1, ux, uy, nn, cos_th) + BIN(T, h0, h1, wx, wy, nt, cos_th);              \
+        }                                                                                                         \
+    }
+#define PICK_PORTABLE(T, C, X, M, OUT)                                                                            \
+    do {                                                                                                          \
+        int64_t cnt_ = 0;                                                                                         \
+        for (int64_t a_ = 0; a_ < (M); a_++) cnt_ += (C)[a_] <= (X);                                              \
+        OUT = cnt_ < (M) ? cnt_ : (M) - 1;                                                                        \
+    } while (0)
+#if PSSIM_X86
+#define PICK_AVX2(T, C, X, M, OUT, VT, VW, BCAST, LOADU, CMPLE, MOVEMASK)                                         \
+    do {                                                                                                          \
+        const VT xv_ = BCAST(&(X));                                                                               \
+        int64_t cnt_ = 0, a_ = 0;                                                                                 \
+        for (; a_ + VW <= (M); a_ += VW) cnt_ += __builtin_popcount(MOVEMASK(CMPLE(LOADU((C) + a_), xv_)));        \
+        for (; a_ < (M); a_++) cnt_ += (C)[a_] <= (X);                                                            \
+        OUT = cnt_ < (M) ? cnt_ : (M) - 1;                                                                        \
+    } while (0)
+#define CMPLE_PD(a, b) _mm256_cmp_pd(a, b, _CMP_LE_OQ)
+#define CMPLE_PS(a, b) _mm256_cmp_ps(a, b, _CMP_LE_OQ)
+#define PICK_AVX2_F64(T, C, X, M, OUT) \
+    PICK_AVX2(T, C, X, M, OUT, __m256d, 4, _mm256_broadcast_sd, _mm256_loadu_pd, CMPLE_PD, _mm256_movemask_pd)
+#define PICK_AVX2_F32(T, C, X, M, OUT) \
+    PICK_AVX2(T, C, X, M, OUT, __m256, 8, _mm256_broadcast_ss, _mm256_loadu_ps, CMPLE_PS, _mm256_movemask_ps)
+#endif
+#define PICKS_FN(NAME, ATTR, T, PICK)                                                                             \
+    ATTR static void NAME(int64_t n, int64_t m, const T *restrict cum, const int64_t *restrict states,            \
+                          const T *restrict U, int64_t *restrict acts)                                            \
+    {                                                                                                             \
+        for (int64_t i = 0; i < n; i++) {                                                                         \
+            const T *c = cum + states[i] * m;                                                                     \
+            const T x = U[i] * c[m - 1];                                                                          \
+            PICK(T, c, x, m, acts[i]);                                                                            \
+        }                                                                                                         \
+    }
+#define ACT_FN(NAME, ATTR, T, PICK, PERCEPT)                                                                      \
+    ATTR static void NAME(int64_t n, int64_t k, int64_t m, const int64_t *restrict nbrs, T *restrict px,           \
+                          T *restrict py, T *restrict hx, T *restrict hy, T tx0, T ty0, T cos_th, int do_percept, \
+                          int64_t *restrict states, const T *restrict cum, const T *restrict U,                   \
+                          const T *restrict cos_a, const T *restrict sin_a, const int64_t *restrict live,         \
+                          int64_t *restrict acts, int64_t *restrict scount, int64_t *restrict acount,             \
+                          T *restrict dotb, T step, int cos_before)                                               \
+    {                                                                                                             \
+        if (do_percept) PERCEPT(n, k, nbrs, px, py, hx, hy, tx0, ty0, cos_th, states);                            \
+        for (int64_t i = 0; i < n; i++) {                                                                         \
+            const T *c = cum + states[i] * m;                                                                     \
+            const T x = U[i] * c[m - 1];                                                                          \
+            int64_t a;                                                                                            \
+            PICK(T, c, x, m, a);                                                                                  \
+            if (cos_before) dotb[i] = hx[i] * (tx0 - px[i]) + hy[i] * (ty0 - py[i]);                              \
+            if (live[i] != 0) {                                                                                   \
+                const T ca = cos_a[a], sa = sin_a[a], h0 = hx[i], h1 = hy[i];                                     \
+                const T nhx = ca * h0 - sa * h1, nhy = sa * h0 + ca * h1;                                         \
+                px[i] = px[i] + step * nhx;                                                                       \
+                py[i] = py[i] + step * nhy;                                                                       \
+                hx[i] = nhx;                                                                                      \
+                hy[i] = nhy;                                                                                      \
+                scount[states[i]]++;                                                                              \
+                acount[a]++;                                                                                      \
+                acts[i] = a;                                                                                      \
+            } else                                                                                                \
+                acts[i] = 0;                                                                                      \
+        }                                                                                                         \
+    }
+#define STEP_FNS(SFX, ATTR, T, SQRT, PICK)                                                                        \
+    PERCEPT_FN(percept_##SFX, ATTR, T, SQRT)                                                                      \
+    BINS_FN(bins_##SFX, ATTR, T, SQRT)                                                                            \
+    PICKS_FN(picks_##SFX, ATTR, T, PICK)                                                                          \
+    ACT_FN(act_##SFX, ATTR, T, PICK, percept_##SFX)
+STEP_FNS(portable, NO_TRAP, double, sqrt, PICK_PORTABLE)
+STEP_FNS(portable_f32, NO_TRAP, float, sqrtf, PICK_PORTABLE)
+#if PSSIM_X86
+STEP_FNS(avx2, AVX2_FN NO_TRAP, double, sqrt, PICK_AVX2_F64)
+STEP_FNS(avx2_f32, AVX2_FN NO_TRAP, float, sqrtf, PICK_AVX2_F32)
+#endif
+
+#define STEP_ENTRIES(SFX, T)                                                                                      \
+    void pssim_percept_all##SFX(int64_t n, int64_t k, const int64_t *nbrs, const T *px, const T *py, const T *hx,  \
+                                const T *hy, T tx, T ty, T cos_th, int64_t *states)                               \
+    {                                                                                                             \
+        if (isa < 0) pssim_knn_isa(-1);                                                                           \
+        IF_AVX2(percept_avx2##SFX(n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, states))                            \
+        percept_portable##SFX(n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, states);                                \
+    }                                                                                                             \
+    void pssim_bin_states##SFX(int64_t n, int64_t st, const T *h0, const T *h1, const T *ux, const T *uy,          \
+                               const T *wx, const T *wy, T cos_th, int64_t *states)                               \
+    {                                                                                                             \
+        if (isa < 0) pssim_knn_isa(-1);                                                                           \
+        IF_AVX2(bins_avx2##SFX(n, st, h0, h1, ux, uy, wx, wy, cos_th, states))                                    \
+        bins_portable##SFX(n, st, h0, h1, ux, uy, wx, wy, cos_th, states);                                        \
+    }                                                                                                             \
+    void pssim_pick_all##SFX(int64_t n, int64_t m, const T *cum, const int64_t *states, const T *U, int64_t *acts) \
+    {                                                                                                             \
+        if (isa < 0) pssim_knn_isa(-1);                                                                           \
+        IF_AVX2(picks_avx2##SFX(n, m, cum, states, U, acts))                                                      \
+        picks_portable##SFX(n, m, cum, states, U, acts);                                                          \
+    }                                                                                                             \
+    void pssim_act_all##SFX(int64_t n, int64_t k, int64_t m, const int64_t *nbrs, T *px, T *py, T *hx, T *hy,      \
+                            T tx0, T ty0, T cos_th, int64_t do_percept, int64_t *states, const T *cum, const T *U, \
+                            const T *cos_a, const T *sin_a, const int64_t *live, int64_t *acts, int64_t *scount,  \
+                            int64_t *acount, T *dotb, T step, int64_t cos_before)                                 \
+    {                                                                                                             \
+        if (isa < 0) pssim_knn_isa(-1);                                                                           \
+        IF_AVX2(act_avx2##SFX(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, do_percept != 0, states, cum, U,    \
+                              cos_a, sin_a, live, acts, scount, acount, dotb, step, cos_before != 0))             \
+        act_portable##SFX(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, do_percept != 0, states, cum, U, cos_a, \
+                          sin_a, live, acts, scount, acount, dotb, step, cos_before != 0);                        \
+    }
+STEP_ENTRIES(, double)
+STEP_ENTRIES(_f32, float)
 
 static struct PyModuleDef cknn_module = {PyModuleDef_HEAD_INIT, "_cknn",
                                          "pssim's compiled kNN (loaded by pssim.fast.cknn, not imported).", -1, NULL};

@@ -3,7 +3,7 @@
 numba (0.68) keys a cached kernel on its *own* file's modification time and size only. A
 kernel that calls or inlines functions of another file (``episode_loop`` calls
 :mod:`pssim.fast.step` and :mod:`pssim.fast.knn`; the perception models call
-``pssim.fast.step.percept_state``) keeps its old machine code after that other file is
+``pssim.fast.step.noisy_state``) keeps its old machine code after that other file is
 edited or upgraded: silently wrong results. :func:`refresh_stale_caches` stamps every cache
 folder of these sources with a digest of all of them and clears the folder's ``.nbi`` /
 ``.nbc`` files when the stamp does not match, so the next call recompiles.
@@ -17,8 +17,9 @@ from pathlib import Path
 
 STAMP = "pssim-kernel-sources.sha256"
 _HERE = Path(__file__).resolve().parent
-#: the source folders whose kernels call across files, and the files that digest covers
-SOURCE_DIRS = (_HERE, _HERE.parent)
+#: the source folders whose kernels call across files (pssim/envs' percepts call
+#: pssim.fast.step.percept_all), and the files that digest covers
+SOURCE_DIRS = (_HERE, _HERE.parent, _HERE.parent / "envs")
 SOURCES = tuple(sorted(_HERE.glob("*.py"))) + (_HERE.parent / "perception.py",)
 
 

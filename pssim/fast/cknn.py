@@ -1,9 +1,9 @@
-"""Loads the compiled brute-force kNN and H update (``pssim/fast/_cknn.c``) for the numba loops.
+"""Loads the fast path's compiled functions (``pssim/fast/_cknn.c``) for the numba loops.
 
 The library is built at install (setup.py) and loaded into LLVM's symbol table here, so that
-numba code calls ``pssim_knn_brute``, ``pssim_knn_brute_f32``, ``pssim_h_update`` and
-``pssim_h_update_f32``, ``pssim_reward_all`` and ``pssim_reward_all_f32`` by name (:data:`knn_brute_c`, :data:`knn_brute_c_f32`, :data:`h_update_c`,
-:data:`h_update_c_f32`); a call by name, unlike a
+numba code calls its functions by name (``pssim_knn_brute``, ``pssim_h_update``, ``pssim_reward_all``,
+``pssim_percept_all``, ``pssim_bin_states``, ``pssim_pick_all``, ``pssim_act_all`` and each one's ``_f32``
+entry: :data:`knn_brute_c`, :data:`h_update_c`, ...); a call by name, unlike a
 ctypes pointer, keeps numba's on-disk cache. :func:`set_isa` picks the path (the
 tests run each).
 """
@@ -15,6 +15,7 @@ import importlib.util
 
 import llvmlite.binding as llvm
 from numba import types
+from numba.extending import intrinsic
 
 from ..errors import PssimError
 
@@ -28,7 +29,7 @@ def _library_path() -> str:
 
 
 #: the interface this module declares (pssim_knn_version in _cknn.c)
-VERSION = 5
+VERSION = 6
 
 
 def _check_version(lib) -> None:
@@ -81,6 +82,45 @@ reward_all_c = types.ExternalFunction(
 reward_all_c_f32 = types.ExternalFunction(
     "pssim_reward_all_f32", types.void(_i, _f32p, _f32p, _f32p, _f32p, _f32p, _f32p, _f32p, _i64p,
                                        *(types.float32,) * 6, _i, _i, _i))
+
+
+def _step_fns(suffix: str, f, fp):
+    """The four entries of _cknn.c's percept, draw and move section for one float type."""
+    percept = types.ExternalFunction(f"pssim_percept_all{suffix}",
+                                     types.void(_i, _i, _i64p, fp, fp, fp, fp, f, f, f, _i64p))
+    bins = types.ExternalFunction(f"pssim_bin_states{suffix}", types.void(_i, _i, fp, fp, fp, fp, fp, fp, f, _i64p))
+    pick = types.ExternalFunction(f"pssim_pick_all{suffix}", types.void(_i, _i, fp, _i64p, fp, _i64p))
+    act = types.ExternalFunction(f"pssim_act_all{suffix}",
+                                 types.void(_i, _i, _i, _i64p, fp, fp, fp, fp, f, f, f, _i, _i64p, fp, fp, fp, fp,
+                                            _i64p, _i64p, _i64p, _i64p, fp, f, _i))
+    return percept, bins, pick, act
+
+
+#: void pssim_percept_all(n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, states): the exact percept
+#: (pssim.fast.step.percept_all without noise); pssim_bin_states(n, stride, h0, h1, ux, uy, wx, wy, cos_th,
+#: states): the states of perceived vectors (pssim.fast.step.bin_states); pssim_pick_all(n, m, cum, states, U,
+#: acts): the action draw (pssim.fast.step.pick_all); pssim_act_all(n, k, m, nbrs, px, py, hx, hy, tx0, ty0,
+#: cos_th, do_percept, states, cum, U, cos_a, sin_a, live, acts, scount, acount, dotb, step, cos_before): one
+#: step's passes before the reward (pssim.fast.step.act_all); for numba code
+percept_all_c, bin_states_c, pick_all_c, act_all_c = _step_fns("", types.float64, _f64p)
+#: the same four on float32 state (every operation rounded to float32)
+percept_all_c_f32, bin_states_c_f32, pick_all_c_f32, act_all_c_f32 = _step_fns("_f32", types.float32, _f32p)
+
+
+@intrinsic
+def ptr(typingctx, arr):
+    """The data pointer of a numba array, for the calls into the C functions above: unlike
+    ``arr.ctypes`` it takes no reference (``.ctypes`` increments and decrements the array's
+    reference count atomically, a few ns per array and call: 7% of a training step at N = 20 with
+    a dozen arrays per step, docs/speed.md). The caller keeps the array alive across the call."""
+    if not isinstance(arr, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return context.make_array(signature.args[0])(context, builder, args[0]).data
+
+    return types.CPointer(arr.dtype)(arr), codegen
+
 
 #: int64 pssim_knn_ws_size(n, k): doubles of workspace pssim_knn_brute needs
 knn_ws_c = types.ExternalFunction("pssim_knn_ws_size", types.int64(types.int64, types.int64))

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from .knn import knn_brute_all, knn_grid_all
-from .step import percept_all, pick_action, row_cumsums
+from .step import percept_all, pick_all, row_cumsums
 
 
 @njit(cache=True)
@@ -34,7 +34,6 @@ def decide(px, py, hx, hy, tx, ty, nbrs, use_grid, cos_th, theta_th, noise, use_
     percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
     cum = np.empty(ns * m)
     row_cumsums(H.reshape(ns * m), cum, ns, m)
+    pick_all(cum, states, u, m, actions)
     for i in range(n):
-        a = pick_action(cum, states[i] * m, m, u[i])
-        actions[i] = a
-        turns[i] = tab[a]
+        turns[i] = tab[actions[i]]

@@ -25,10 +25,11 @@ import math
 import numpy as np
 from numba import njit
 
-from .knn import knn_brute_all, knn_grid_all
+from .cknn import knn_ws_c
+from .knn import knn_brute_raw, knn_grid_all
 from .sense import draw_step, ring_states, sense_ring
-from .step import count_all, fl, glow_mark, h_update, move_all, percept_all, pick_all, renorm_limit, renormalise_glow
-from .step import reward_all, row_cumsums
+from .step import act_all_raw, fl, glow_mark, h_update_raw, percept_all, renorm_limit, renormalise_glow
+from .step import reward_all_raw, row_cumsums
 
 #: where a removed agent is parked (after_arrival "remove"): far beyond any scenario's extent
 PARK = 1e12
@@ -90,13 +91,22 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
     pst, lost, bc, bs, tc, ts = sn.pst, sn.lost, sn.bc, sn.bs, sn.tc, sn.ts
     want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
+    # the compiled passes' preconditions, checked once per call (their _raw wrappers do not check)
+    if not (px.flags.c_contiguous and py.flags.c_contiguous and hx.flags.c_contiguous and hy.flags.c_contiguous
+            and nbrs.flags.c_contiguous and H.flags.c_contiguous and G.flags.c_contiguous and U.flags.c_contiguous
+            and dprev.flags.c_contiguous and cos_a.flags.c_contiguous and sin_a.flags.c_contiguous
+            and row.flags.c_contiguous and nd2.flags.c_contiguous):
+        raise ValueError("episode_loop: its arrays must be C-contiguous")
+    if (py.shape[0] != n or hx.shape[0] != n or hy.shape[0] != n or nbrs.shape[0] != n or dprev.shape[0] != n
+            or U.shape[0] < nsteps or U.shape[1] != n or cos_a.shape[0] != m or sin_a.shape[0] != m
+            or scount.shape[0] != 9 or acount.shape[0] != m or ns != 9 or (learn and G.shape[1] < nsm)
+            or (not use_grid and row.shape[0] < knn_ws_c(n, k)) or (want_d2 and nd2.shape[0] != n)):
+        raise ValueError("episode_loop: an array's shape does not match N, k, m or the steps")
     upd = np.empty(G.shape[1], G.dtype)
     R = np.empty(n, px.dtype)
     states = np.empty(n, dtype=np.int64)
     acts = np.empty(n, dtype=np.int64)
     live = np.ones(n, dtype=np.int64)
-    ca = np.empty(n, px.dtype)
-    sa = np.empty(n, px.dtype)
     dotb = np.zeros(n, px.dtype)  # the cosine_heading "before" dots (zeros: the reward pass loads it either way)
     cum = np.empty(nsm, H.dtype)
     zero = fl(0.0, px)
@@ -133,7 +143,7 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
             knn_grid_all(px, py, k, nbrs, have_nbrs[0] != 0, bd, bi, cell_of, items, start_buf, xs, ys,
                           nd2, want_d2)
         else:
-            knn_brute_all(px, py, k, nbrs, have_nbrs[0] != 0, row, nd2, want_d2)
+            knn_brute_raw(px, py, k, nbrs, have_nbrs[0] != 0, row, nd2, want_d2)
         have_nbrs[0] = 1
         # the percept states (written out here and in the other loop: through a helper taking the
         # Sensing record, inlined or not, training ran 3-7% slower, docs/speed.md)
@@ -143,8 +153,8 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
             sense_ring(px, py, hx, hy, nbrs, nd2, tx0, ty0, use_range, r2, use_loss, lost, use_berr, bc, bs,
                        use_terr, tc, ts, ring, t % size)
             ring_states(ring, max(0, t - lat) % size, cos_th, theta_th, NZ[ls], use_noise, states)
-        else:
-            percept_all(px, py, hx, hy, nbrs, tx0, ty0, cos_th, theta_th, NZ[ls], use_noise, states)
+        elif use_noise:
+            percept_all(px, py, hx, hy, nbrs, tx0, ty0, cos_th, theta_th, NZ[ls], True, states)
         if learn and lazy:
             c = c / q
             ic = ic * q
@@ -157,15 +167,12 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
         if after == 2:
             for i in range(n):
                 live[i] = 1 - arrived[i]  # a removed agent is out of the world: no draw counted, no move
-        pick_all(cum, states, U[ls], m, cos_a, sin_a, acts, ca, sa)
-        count_all(states, acts, live, scount, acount)
-        if cos_before:
-            for i in range(n):
-                dotb[i] = hx[i] * (tx0 - px[i]) + hy[i] * (ty0 - py[i])
-        move_all(px, py, hx, hy, ca, sa, step, live)
+        # (without a perception model or noise the exact percept is the first of these passes)
+        act_all_raw(nbrs, px, py, hx, hy, tx0, ty0, cos_th, not (perceive or use_noise), states, cum, U[ls], cos_a,
+                    sin_a, live, acts, scount, acount, dotb, step, cos_before)
         if learn:
-            reward_all(px, py, hx, hy, dprev, dotb, R, live, tx1, ty1, w_d, w_o, step, cos_th, cos_before, sign_dist,
-                       base_mode == 2)
+            reward_all_raw(px, py, hx, hy, dprev, dotb, R, live, tx1, ty1, w_d, w_o, step, cos_th, cos_before,
+                           sign_dist, base_mode == 2)
         else:
             for i in range(n):
                 wx = tx1 - px[i]
@@ -209,9 +216,9 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
             for i in range(n):
                 tot += R[i]
             R[0] = tot
-            h_update(Hf, G, R[:1], upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else one)
+            h_update_raw(Hf, G, R[:1], upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else one)
         elif learn:
-            h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else one)
+            h_update_raw(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else one)
         if learn and lazy and c > renorm:  # the shared glow too (before: its scale overflowed after ~1024 steps)
             renormalise_glow(G, ic)
             c = one

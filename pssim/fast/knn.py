@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from .cknn import knn_brute_c, knn_brute_c_f32, knn_ws_c, ws_size
+from .cknn import knn_brute_c, knn_brute_c_f32, knn_ws_c, ptr, ws_size
 
 #: grid kNN above this many agents in "auto" mode
 GRID_THRESHOLD = 400
@@ -69,6 +69,33 @@ def _brute_by_dtype_impl(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
 
 
 @njit(cache=True, inline="always")
+def knn_brute_raw(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
+    """:func:`knn_brute_all` without its checks, for the fused loops, which check their arrays
+    once per call: C-contiguous px, py, nbrs (and nd2 with ``want_d2``), ws of at least
+    ``pssim_knn_ws_size(n, k)`` doubles (a check's branch inside the loop kept numba from pruning
+    the reference counting of every array passed, docs/speed.md)."""
+    n = px.shape[0]
+    hp = 1 if have_prev else 0
+    if want_d2:
+        _brute_c(n, k, px, py, nbrs, hp, ws, nd2, 1)
+    else:
+        _brute_c(n, k, px, py, nbrs, hp, ws, ws, 0)
+
+
+def _brute_c(n, k, px, py, nbrs, hp, ws, nd2, wd):  # pragma: no cover - compiled only
+    raise NotImplementedError("compiled code only (knn_brute_raw)")
+
+
+@overload(_brute_c, inline="always")
+def _brute_c_impl(n, k, px, py, nbrs, hp, ws, nd2, wd):
+    if px.dtype == types.float32:
+        return lambda n, k, px, py, nbrs, hp, ws, nd2, wd: knn_brute_c_f32(n, k, ptr(px), ptr(py), ptr(nbrs), hp,
+                                                                            ptr(ws), ptr(nd2), wd)
+    return lambda n, k, px, py, nbrs, hp, ws, nd2, wd: knn_brute_c(n, k, ptr(px), ptr(py), ptr(nbrs), hp, ptr(ws),
+                                                                    ptr(nd2), wd)
+
+
+@njit(cache=True, inline="always")
 def _brute_checked(px, py, nbrs, nd2, want_d2, k, ws):
     """The kernel's preconditions: C-contiguous arrays and a workspace of pssim_knn_ws_size
     doubles (a smaller one is replaced by a new one, returned)."""
@@ -83,12 +110,8 @@ def _brute_checked(px, py, nbrs, nd2, want_d2, k, ws):
 def knn_brute_f32(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
     """:func:`knn_brute_f64` on float32 px, py: the kernel's float32 entry, float32 squared
     distances; nd2 (float64) receives them."""
-    n = px.shape[0]
     ws = _brute_checked(px, py, nbrs, nd2, want_d2, k, ws)
-    if want_d2:
-        knn_brute_c_f32(n, k, px.ctypes, py.ctypes, nbrs.ctypes, 1 if have_prev else 0, ws.ctypes, nd2.ctypes, 1)
-    else:
-        knn_brute_c_f32(n, k, px.ctypes, py.ctypes, nbrs.ctypes, 1 if have_prev else 0, ws.ctypes, ws.ctypes, 0)
+    knn_brute_raw(px, py, k, nbrs, have_prev, ws, nd2, want_d2)
 
 
 @njit(cache=True, inline="always")
@@ -104,12 +127,8 @@ def knn_brute_f64(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
     ``pssim_knn_ws_size(n, k)`` doubles, the ``row`` of :func:`knn_workspace`; a smaller one is
     replaced by a new one).
     """
-    n = px.shape[0]
     ws = _brute_checked(px, py, nbrs, nd2, want_d2, k, ws)
-    if want_d2:
-        knn_brute_c(n, k, px.ctypes, py.ctypes, nbrs.ctypes, 1 if have_prev else 0, ws.ctypes, nd2.ctypes, 1)
-    else:
-        knn_brute_c(n, k, px.ctypes, py.ctypes, nbrs.ctypes, 1 if have_prev else 0, ws.ctypes, ws.ctypes, 0)
+    knn_brute_raw(px, py, k, nbrs, have_prev, ws, nd2, want_d2)
 
 
 @njit(cache=True)

@@ -6,10 +6,9 @@ the group after every step, exactly as :func:`pssim.rollout.rollout` does throug
 ``World`` interface with a :class:`pssim.rollout.PSController` and
 :class:`pssim.kinematic.KinematicWorld`:
 
-- neighbour sets (:mod:`pssim.fast.knn`), percept states, action draw
-  (:func:`pssim.fast.step.percept_all`, :func:`pssim.fast.step.pick_all`), the turn and the
-  move (:func:`pssim.fast.step.move_all`; the world's :func:`pssim.model.move` with the same
-  roundings), the same passes over the agents as the fused episode
+- neighbour sets (:mod:`pssim.fast.knn`), percept states, action draw, the turn and the move
+  (:func:`pssim.fast.step.act_all_raw`, compiled C; the world's :func:`pssim.model.move` with
+  the same roundings), the same passes over the agents as the fused episode
   :func:`pssim.fast.episode.episode_loop`;
 - then the metrics of the new state with the World path's own functions,
   :func:`pssim.fast.measure.measure_step` (polarization, elongation, centroid distance,
@@ -29,10 +28,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .knn import knn_brute_all, knn_grid_all
+from .cknn import knn_ws_c
+from .knn import knn_brute_raw, knn_grid_all
 from .measure import measure_step, order_from_nearest
 from .sense import draw_step, ring_states, sense_ring
-from .step import count_all, move_all, percept_all, pick_all, row_cumsums
+from .step import act_all_raw, percept_all, row_cumsums
 
 
 @njit(cache=True)
@@ -78,12 +78,21 @@ def rollout_loop(H, sw, mo, me, U, NZ, use_noise, t0, nsteps, use_grid, kws, sn)
     pst, lost, bc, bs, tc, ts = sn.pst, sn.lost, sn.bc, sn.bs, sn.tc, sn.ts
     want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
+    # the compiled passes' preconditions, checked once per call (their _raw wrappers do not check)
+    if not (px.flags.c_contiguous and py.flags.c_contiguous and hx.flags.c_contiguous and hy.flags.c_contiguous
+            and nbrs.flags.c_contiguous and U.flags.c_contiguous and cos_a.flags.c_contiguous
+            and sin_a.flags.c_contiguous and row.flags.c_contiguous and nd2.flags.c_contiguous):
+        raise ValueError("rollout_loop: its arrays must be C-contiguous")
+    if (py.shape[0] != n or hx.shape[0] != n or hy.shape[0] != n or nbrs.shape[0] != n or U.shape[0] < nsteps
+            or U.shape[1] != n or cos_a.shape[0] != m or sin_a.shape[0] != m or scount.shape[0] != 9
+            or acount.shape[0] != m or ns != 9 or (not use_grid and row.shape[0] < knn_ws_c(n, k))
+            or (want_d2 and nd2.shape[0] != n)):
+        raise ValueError("rollout_loop: an array's shape does not match N, k, m or the steps")
     states = np.empty(n, dtype=np.int64)
     acts = np.empty(n, dtype=np.int64)
     live = np.ones(n, dtype=np.int64)
-    ca = np.empty(n, px.dtype)
-    sa = np.empty(n, px.dtype)
-    cum = np.empty(ns * m)
+    dotb = np.empty(n, px.dtype)  # not written (no cosine_heading "before" in a frozen rollout)
+    cum = np.empty(ns * m, px.dtype)
     row_cumsums(H.reshape(ns * m), cum, ns, m)
     out = np.empty(5)
     out2 = np.empty(2)
@@ -92,7 +101,7 @@ def rollout_loop(H, sw, mo, me, U, NZ, use_noise, t0, nsteps, use_grid, kws, sn)
             knn_grid_all(px, py, k, nbrs, False, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
                           want_d2)
         else:
-            knn_brute_all(px, py, k, nbrs, False, row, nd2, want_d2)
+            knn_brute_raw(px, py, k, nbrs, False, row, nd2, want_d2)
         _nearest_of_sets(px, py, nbrs, nn)
         _measure(0, P, Hd, tx, ty, 0.0, 0.0, False, Pold, False, arrival, path, path_at_arrival, arrival_r2, eps,
                  cent, pol, elo, cdist, centroid, order, tdist, nn, out, out2, rec_every, rec_p, rec_h)
@@ -106,15 +115,16 @@ def rollout_loop(H, sw, mo, me, U, NZ, use_noise, t0, nsteps, use_grid, kws, sn)
             sense_ring(px, py, hx, hy, nbrs, nd2, tx + vx * dt * t, ty + vy * dt * t, use_range, r2, use_loss, lost, use_berr, bc, bs,
                        use_terr, tc, ts, ring, t % size)
             ring_states(ring, max(0, t - lat) % size, cos_th, theta_th, NZ[ls], use_noise, states)
-        else:
-            percept_all(px, py, hx, hy, nbrs, tx + vx * dt * t, ty + vy * dt * t, cos_th, theta_th, NZ[ls], use_noise, states)
-        # in passes over the agents, as in the fused episode (docs/speed.md, "The step in passes")
+        elif use_noise:
+            percept_all(px, py, hx, hy, nbrs, tx + vx * dt * t, ty + vy * dt * t, cos_th, theta_th, NZ[ls], True,
+                        states)
         for i in range(n):
             Pold[i, 0] = px[i]
             Pold[i, 1] = py[i]
-        pick_all(cum, states, U[ls], m, cos_a, sin_a, acts, ca, sa)
-        count_all(states, acts, live, scount, acount)
-        move_all(px, py, hx, hy, ca, sa, step, live)
+        # the compiled passes of the fused episode (the exact percept first without a perception
+        # model or noise), then the draw, the counts, the turn and the move
+        act_all_raw(nbrs, px, py, hx, hy, tx + vx * dt * t, ty + vy * dt * t, cos_th, not (perceive or use_noise),
+                    states, cum, U[ls], cos_a, sin_a, live, acts, scount, acount, dotb, step, False)
         for i in range(n):
             P[i, 0] = px[i]
             P[i, 1] = py[i]
@@ -126,7 +136,7 @@ def rollout_loop(H, sw, mo, me, U, NZ, use_noise, t0, nsteps, use_grid, kws, sn)
             knn_grid_all(px, py, k, nbrs, True, bd, bi, cell_of, items, start_buf, xs, ys, nd2,
                           want_d2)
         else:
-            knn_brute_all(px, py, k, nbrs, True, row, nd2, want_d2)
+            knn_brute_raw(px, py, k, nbrs, True, row, nd2, want_d2)
         _nearest_of_sets(px, py, nbrs, nn)
         _measure(t + 1, P, Hd, tx + vx * dt * (t + 1), ty + vy * dt * (t + 1), cent[0], cent[1], True, Pold, True,
                  arrival, path, path_at_arrival, arrival_r2, eps, cent, pol, elo, cdist, centroid, order, tdist,

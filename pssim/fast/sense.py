@@ -12,7 +12,8 @@ the one implementation: :func:`pssim.perception.sense` (the World path) and the 
 
 :func:`sense_ring` senses every agent into one slot of a ring of L + 1 percepts (latency L);
 :func:`ring_states` bins the percept sensed L steps ago (the reset percept before that) with
-:func:`pssim.fast.step.percept_state`, as :func:`pssim.perception.decide_from_percept` does.
+:func:`pssim.fast.step.bin_states` (:func:`pssim.fast.step.noisy_state` with sensory noise), as
+:func:`pssim.perception.decide_from_percept` does.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .step import percept_state
+from .step import bin_states, noisy_state
 
 
 #: the bearing and target errors are one of 2**NOISE_BITS equally likely angles: sigma times the
@@ -88,7 +89,7 @@ def sense_one(i, px, py, hx, hy, nbrs, nd2, tx, ty, use_range, r2, use_loss, los
     uy = 0.0
     cnt = 0
     for s in range(k):  # ascending neighbour order, as the exact percept adds them
-        j = np.uint64(nbrs[i, s])  # unsigned: no negative-index wraparound code (pssim.fast.step.pick_action)
+        j = np.uint64(nbrs[i, s])  # unsigned: no negative-index wraparound code (numba emits it for signed ones)
         heard = True
         if use_range:
             heard = nd2[i, s] <= r2
@@ -135,10 +136,10 @@ def sense_ring(px, py, hx, hy, nbrs, nd2, tx, ty, use_range, r2, use_loss, lost,
 @njit(cache=True)
 def ring_states(ring, slot, cos_th, theta_th, noise, use_noise, out):
     """Percept states (N,) of the percept in ``ring[slot]``, with the sensory angle noise (N, 2)."""
+    if not use_noise:
+        r = ring[slot]
+        bin_states(r[:, 0], r[:, 1], r[:, 2], r[:, 3], r[:, 4], r[:, 5], cos_th, out)
+        return
     for i in range(ring.shape[1]):
         r = ring[slot, i]
-        if use_noise:
-            out[i] = percept_state(r[0], r[1], r[2], r[3], r[4], r[5], cos_th, theta_th, noise[i, 0], noise[i, 1],
-                                   True)
-        else:
-            out[i] = percept_state(r[0], r[1], r[2], r[3], r[4], r[5], cos_th, theta_th, 0.0, 0.0, False)
+        out[i] = noisy_state(r[0], r[1], r[2], r[3], r[4], r[5], theta_th, noise[i, 0], noise[i, 1])

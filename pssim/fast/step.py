@@ -1,21 +1,28 @@
-"""The per-step primitives of the fast path (numba), shared by training and frozen rollouts.
+"""The per-step primitives of the fast path, shared by training and frozen rollouts.
 
 Each is the compiled form of one equation of :mod:`pssim.model` (docs/model.md):
 
-- :func:`percept_all` - the 9-state percept (section 2), trig-free without noise;
-- :func:`row_cumsums`, :func:`pick_action` - action sampling (section 4);
-- :func:`turn_move` - the action turn and the move (section 3);
+- :func:`percept_all` - the 9-state percept (section 2): trig-free without noise (C), the noisy
+  signed angles with it (:func:`noisy_state`); :func:`bin_states` the same binning of perceived
+  vectors (the perception models');
+- :func:`row_cumsums`, :func:`pick_all` - action sampling (section 4);
+- :func:`act_all_raw` - one step's percept, draw, counts, turn and move (sections 2-4; the turn
+  and move of section 3);
 - :func:`reward_all` - the composite reward (section 7);
 - :func:`glow_mark` - the glow (section 5), dense or lazily scaled;
 - :func:`h_update` - the H update from every agent's glow (section 6).
 
-Scalar helpers are ``inline="always"`` (a non-inlined call passing arrays costs atomic
-reference counting, more than the work in a per-agent loop); per-step helpers take arrays
-and are plain calls once per step (inlining :func:`h_update` measured about 10% slower at
-N = 20). Everything is float64 without ``fastmath``, or float32 when the state is (the
-agent config's ``precision``, docs/speed.md): numba compiles each kernel once per dtype, and
-every float constant is written :func:`fl` (the state's float type), so a float32 kernel has
-no float64 arithmetic in it; the float64 kernels are unchanged.
+The per-agent passes are compiled C (``pssim/fast/_cknn.c``, called by name; the one
+implementation of each), reached through thin wrappers: the public ones check their arrays
+(C-contiguous, long enough) and raise ValueError; the ``_raw`` ones used inside the fused loops
+do not (the loops check their arrays once per call: a check's branch in the loop kept numba from
+pruning the atomic reference counting of every array passed, 7% of a step at N = 20,
+docs/speed.md). Scalar helpers are ``inline="always"`` (a non-inlined call passing arrays costs
+atomic reference counting, more than the work in a per-agent loop). Everything is float64
+without ``fastmath``, or float32 when the state is (the agent config's ``precision``,
+docs/speed.md): numba compiles each kernel once per dtype, and every float constant is written
+:func:`fl` (the state's float type), so a float32 kernel has no float64 arithmetic in it; the
+C entries come in a float64 and a float32 form.
 
 Lazily scaled glow (used when 1 - eta is a power of two, as at the paper's eta = 0.5): each
 agent's glow is stored as G_i * c with c = (1-eta)^-t, so the per-step damping of all N*9*m
@@ -34,7 +41,8 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from .cknn import h_update_c, h_update_c_f32, reward_all_c, reward_all_c_f32
+from .cknn import act_all_c, act_all_c_f32, bin_states_c, bin_states_c_f32, h_update_c, h_update_c_f32
+from .cknn import percept_all_c, percept_all_c_f32, pick_all_c, pick_all_c_f32, ptr, reward_all_c, reward_all_c_f32
 
 TWO_PI = 2 * np.pi
 PI = np.pi
@@ -123,45 +131,95 @@ def bin_noisy(hx, hy, rx, ry, noise, theta_th):
 
 
 @njit(cache=True, inline="always")
-def percept_state(h0, h1, ux, uy, wx, wy, cos_th, theta_th, noise_n, noise_t, use_noise):
+def noisy_state(h0, h1, ux, uy, wx, wy, theta_th, noise_n, noise_t):
     """The state 3 s_n + s_t of one agent with heading (h0, h1), neighbour vector u and target
-    vector w (docs/model.md section 2): with noise the noisy signed angles, else trig-free."""
-    if use_noise:
-        bn = bin_noisy(h0, h1, ux, uy, noise_n, theta_th)
-        bt = bin_noisy(h0, h1, wx, wy, noise_t, theta_th)
-    else:
-        # aligned iff h.r >= cos(theta_th)|r| or r = 0, else left iff h x r > 0 (branch-free:
-        # the bins are unpredictable)
-        nn = math.sqrt(ux * ux + uy * uy)
-        nt = math.sqrt(wx * wx + wy * wy)
-        aln = np.int64((h0 * ux + h1 * uy >= cos_th * nn) | (nn == 0.0))
-        alt = np.int64((h0 * wx + h1 * wy >= cos_th * nt) | (nt == 0.0))
-        bn = aln + (1 - aln) * 2 * np.int64(h0 * uy - h1 * ux > 0)
-        bt = alt + (1 - alt) * 2 * np.int64(h0 * wy - h1 * wx > 0)
-    return 3 * bn + bt
+    vector w under sensory noise (docs/model.md section 2): the noisy signed angles binned by
+    theta_th. Without noise the trig-free binning of :func:`bin_states` (compiled C)."""
+    return 3 * bin_noisy(h0, h1, ux, uy, noise_n, theta_th) + bin_noisy(h0, h1, wx, wy, noise_t, theta_th)
 
 
 @njit(cache=True)
 def percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, out):
     """Percept states (N,) into out from the neighbour sets nbrs (N, k), ascending index.
 
-    noise: (N, 2) radians (column 0 neighbours, 1 target), read only if use_noise.
+    noise: (N, 2) radians (column 0 neighbours, 1 target), read only if use_noise. Without noise
+    the trig-free exact percept, compiled C (``pssim_percept_all``, float32 state
+    ``pssim_percept_all_f32``, in ``pssim/fast/_cknn.c``: the one implementation; u the sum of the
+    neighbours' headings in set order, aligned iff h.r >= cos_th |r| or r = 0, else left iff
+    h x r > 0; its square roots vectorised across agents, docs/speed.md).
     """
     n = px.shape[0]
     k = nbrs.shape[1]
+    if not use_noise:
+        if not (px.flags.c_contiguous and py.flags.c_contiguous and hx.flags.c_contiguous and hy.flags.c_contiguous
+                and nbrs.flags.c_contiguous and out.flags.c_contiguous):
+            raise ValueError("percept_all: px, py, hx, hy, nbrs and out must be C-contiguous")
+        if py.shape[0] < n or hx.shape[0] < n or hy.shape[0] < n or nbrs.shape[0] < n or out.shape[0] < n:
+            raise ValueError("percept_all: an array is shorter than px")
+        percept_all_raw(nbrs, px, py, hx, hy, tx, ty, cos_th, out)
+        return
     for i in range(n):
         ux = fl(0.0, hx)
         uy = fl(0.0, hx)
         for s in range(k):
-            j = np.uint64(nbrs[i, s])  # unsigned: no negative-index wraparound (see pick_action)
+            j = np.uint64(nbrs[i, s])  # unsigned: no negative-index wraparound per element
             ux += hx[j]
             uy += hy[j]
-        if use_noise:
-            out[i] = percept_state(hx[i], hy[i], ux, uy, tx - px[i], ty - py[i], cos_th, theta_th,
-                                   noise[i, 0], noise[i, 1], True)
-        else:
-            out[i] = percept_state(hx[i], hy[i], ux, uy, tx - px[i], ty - py[i], cos_th, theta_th, fl(0.0, hx),
-                                   fl(0.0, hx), False)
+        out[i] = noisy_state(hx[i], hy[i], ux, uy, tx - px[i], ty - py[i], theta_th, noise[i, 0], noise[i, 1])
+
+
+@njit(cache=True, inline="always")
+def percept_all_raw(nbrs, px, py, hx, hy, tx, ty, cos_th, out):
+    """:func:`percept_all` without noise and without its checks (C-contiguous arrays of at least
+    px's length: the fused loops check theirs once per call; the checks' branches kept numba from
+    pruning the reference counting of every array passed, docs/speed.md)."""
+    _c_percept(px.shape[0], nbrs.shape[1], nbrs, px, py, hx, hy, tx, ty, cos_th, out)
+
+
+def _c_percept(n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out):  # pragma: no cover - compiled only
+    raise NotImplementedError("compiled code only (percept_all)")
+
+
+@overload(_c_percept, inline="always")
+def _c_percept_impl(n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out):
+    if px.dtype == types.float32:
+        return lambda n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out: percept_all_c_f32(
+            n, k, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), np.float32(tx), np.float32(ty), np.float32(cos_th),
+            ptr(out))
+    return lambda n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out: percept_all_c(
+        n, k, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), np.float64(tx), np.float64(ty), np.float64(cos_th),
+        ptr(out))
+
+
+@njit(cache=True)
+def bin_states(h0, h1, ux, uy, wx, wy, cos_th, out):
+    """Percept states (N,) into out from perceived vectors without noise: heading (h0, h1),
+    neighbour vector (ux, uy), target vector (wx, wy), each (N,) with one common stride (columns
+    of a latency ring's (N, 6) slot, or separate arrays). :func:`percept_all`'s binning, compiled C
+    (``pssim_bin_states``: the one implementation)."""
+    n = h0.shape[0]
+    sz = h0.itemsize
+    st = h0.strides[0]
+    if (h1.strides[0] != st or ux.strides[0] != st or uy.strides[0] != st or wx.strides[0] != st
+            or wy.strides[0] != st or st <= 0 or st % sz != 0 or not out.flags.c_contiguous):
+        raise ValueError("bin_states: the six vectors need one positive stride and out must be C-contiguous")
+    if (h1.shape[0] < n or ux.shape[0] < n or uy.shape[0] < n or wx.shape[0] < n or wy.shape[0] < n
+            or out.shape[0] < n):
+        raise ValueError("bin_states: an array is shorter than h0")
+    _c_bins(n, st // sz, h0, h1, ux, uy, wx, wy, cos_th, out)
+
+
+def _c_bins(n, st, h0, h1, ux, uy, wx, wy, cos_th, out):  # pragma: no cover - compiled only
+    raise NotImplementedError("compiled code only (bin_states)")
+
+
+@overload(_c_bins, inline="always")
+def _c_bins_impl(n, st, h0, h1, ux, uy, wx, wy, cos_th, out):
+    if h0.dtype == types.float32:
+        return lambda n, st, h0, h1, ux, uy, wx, wy, cos_th, out: bin_states_c_f32(
+            n, st, ptr(h0), ptr(h1), ptr(ux), ptr(uy), ptr(wx), ptr(wy), np.float32(cos_th), ptr(out))
+    return lambda n, st, h0, h1, ux, uy, wx, wy, cos_th, out: bin_states_c(
+        n, st, ptr(h0), ptr(h1), ptr(ux), ptr(uy), ptr(wx), ptr(wy), np.float64(cos_th), ptr(out))
 
 
 @njit(cache=True)
@@ -174,59 +232,75 @@ def row_cumsums(Hf, cum, ns, m):
             cum[s * m + a] = run
 
 
-@njit(cache=True, inline="always")
-def pick_action(cum, base, m, u):
-    """The smallest a with cum[base + a] > u * (row total), else m - 1 (a branch-free count)."""
-    b = np.uint64(base)  # unsigned indices: no negative-index wraparound per element (contiguous loads)
-    x = u * cum[b + np.uint64(m - 1)]
-    cnt = 0
-    for a in range(m):
-        cnt += cum[b + np.uint64(a)] <= x
-    return cnt if cnt < m else m - 1
+@njit(cache=True)
+def pick_all(cum, states, u, m, acts):
+    """Every agent's action into acts (docs/model.md section 4): the smallest a with
+    cum[s m + a] > u[i] cum[s m + m - 1] for its state s (the row's running sums,
+    :func:`row_cumsums`), else m - 1. Compiled C (``pssim_pick_all``: the one implementation, a
+    count of the row's entries at most u[i] times its total)."""
+    n = states.shape[0]
+    if not (cum.flags.c_contiguous and states.flags.c_contiguous and u.flags.c_contiguous
+            and acts.flags.c_contiguous):
+        raise ValueError("pick_all: cum, states, u and acts must be C-contiguous")
+    if u.shape[0] < n or acts.shape[0] < n or cum.shape[0] < 9 * m or m < 1:
+        raise ValueError("pick_all: an array is shorter than states or 9 m")
+    for i in range(n):
+        if states[i] < 0 or states[i] > 8:
+            raise ValueError("pick_all: a state outside 0..8")
+    _c_pick(n, m, cum, states, u, acts)
+
+
+def _c_pick(n, m, cum, states, u, acts):  # pragma: no cover - compiled only
+    raise NotImplementedError("compiled code only (pick_all)")
+
+
+@overload(_c_pick, inline="always")
+def _c_pick_impl(n, m, cum, states, u, acts):
+    if cum.dtype == types.float32:
+        return lambda n, m, cum, states, u, acts: pick_all_c_f32(n, m, ptr(cum), ptr(states), ptr(u), ptr(acts))
+    return lambda n, m, cum, states, u, acts: pick_all_c(n, m, ptr(cum), ptr(states), ptr(u), ptr(acts))
 
 
 @njit(cache=True, inline="always")
-def pick_all(cum, states, u, m, cos_a, sin_a, acts, ca, sa):
-    """Every agent's action (:func:`pick_action` with its uniform u[i]) into acts, and the cos and
-    sin of its turn into ca, sa: the first of the step's passes over the agents (docs/speed.md,
-    "The step in passes": the arithmetic passes after it vectorise across agents)."""
-    for i in range(states.shape[0]):
-        a = pick_action(cum, states[i] * m, m, u[i])
-        acts[i] = a
-        ua = np.uint64(a)
-        ca[i] = cos_a[ua]
-        sa[i] = sin_a[ua]
+def act_all_raw(nbrs, px, py, hx, hy, tx0, ty0, cos_th, do_percept, states, cum, u, cos_a, sin_a, live, acts, scount,
+                acount, dotb, step, cos_before):
+    """One step's per-agent passes before the reward, in place (docs/model.md sections 2-4): with
+    ``do_percept`` every agent's exact percept state into ``states`` (:func:`percept_all` without
+    noise), else ``states`` is read; every agent's action into acts (:func:`pick_all` with its
+    uniform u[i]); the state and action counted for live[i] != 0 (the others' action 0); with
+    ``cos_before`` dotb[i] = h . (tx0 - px, ty0 - py) before the move; the heading turned by the
+    action's (cos_a, sin_a) (not renormalised) and a move of ``step`` for live agents. Compiled C
+    (``pssim_act_all``, float32 state ``pssim_act_all_f32``: the one implementation of the turn
+    and move, pssim.model.move). No checks: the fused loops check their arrays once per call
+    (C-contiguous; px's length for the per-agent arrays, N >= 1 rows of nbrs, 9 m of cum, m of
+    cos_a and sin_a)."""
+    _c_act(px.shape[0], nbrs.shape[1], cos_a.shape[0], nbrs, px, py, hx, hy, tx0, ty0, cos_th,
+           1 if do_percept else 0, states, cum, u, cos_a, sin_a, live, acts, scount, acount, dotb, step,
+           1 if cos_before else 0)
 
 
-@njit(cache=True, inline="always")
-def count_all(states, acts, live, scount, acount):
-    """The state and action counts of the agents with live[i] != 0; the others' action becomes 0."""
-    for i in range(states.shape[0]):
-        if live[i] != 0:
-            scount[np.uint64(states[i])] += 1
-            acount[np.uint64(acts[i])] += 1
-        else:
-            acts[i] = 0
+def _c_act(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, cos_a, sin_a, live, acts, scount,
+           acount, dotb, step, cb):  # pragma: no cover - compiled only
+    raise NotImplementedError("compiled code only (act_all_raw)")
 
 
-@njit(cache=True, inline="always")
-def move_all(px, py, hx, hy, ca, sa, step, live):
-    """:func:`turn_move` of every agent with live[i] != 0 (a branch-free pass: it vectorises)."""
-    for i in range(px.shape[0]):
-        npx, npy, nhx, nhy = turn_move(px[i], py[i], hx[i], hy[i], ca[i], sa[i], step)
-        keep = live[i] == 0
-        px[i] = px[i] if keep else npx
-        py[i] = py[i] if keep else npy
-        hx[i] = hx[i] if keep else nhx
-        hy[i] = hy[i] if keep else nhy
+@overload(_c_act, inline="always")
+def _c_act_impl(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, cos_a, sin_a, live, acts, scount,
+                acount, dotb, step, cb):
+    if px.dtype == types.float32:
+        def f32(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, cos_a, sin_a, live, acts,
+                scount, acount, dotb, step, cb):
+            act_all_c_f32(n, k, m, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), np.float32(tx0), np.float32(ty0),
+                          np.float32(cos_th), dp, ptr(states), ptr(cum), ptr(u), ptr(cos_a), ptr(sin_a), ptr(live),
+                          ptr(acts), ptr(scount), ptr(acount), ptr(dotb), np.float32(step), cb)
+        return f32
 
-
-@njit(cache=True, inline="always")
-def turn_move(px, py, hx, hy, c, s, step):
-    """Heading rotated by the turn (cos c, sin s; not renormalised), then a move of ``step``."""
-    nhx = c * hx - s * hy
-    nhy = s * hx + c * hy
-    return px + step * nhx, py + step * nhy, nhx, nhy
+    def f64(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, cos_a, sin_a, live, acts, scount,
+            acount, dotb, step, cb):
+        act_all_c(n, k, m, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), np.float64(tx0), np.float64(ty0),
+                  np.float64(cos_th), dp, ptr(states), ptr(cum), ptr(u), ptr(cos_a), ptr(sin_a), ptr(live), ptr(acts),
+                  ptr(scount), ptr(acount), ptr(dotb), np.float64(step), cb)
+    return f64
 
 
 @njit(cache=True, inline="always")
@@ -252,6 +326,13 @@ def reward_all(px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos
             or R.shape[0] < n or live.shape[0] < n):
         raise ValueError("reward_all: an array is shorter than px")
     _reward_by_dtype(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th,
+                     1 if cos_before else 0, 1 if sign_dist else 0, 1 if cone else 0)
+
+
+@njit(cache=True, inline="always")
+def reward_all_raw(px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cos_before, sign_dist, cone):
+    """:func:`reward_all` without its checks (the fused loops check their arrays once per call)."""
+    _reward_by_dtype(px.shape[0], px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th,
                      1 if cos_before else 0, 1 if sign_dist else 0, 1 if cone else 0)
 
 
@@ -307,6 +388,12 @@ def h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
         raise ValueError("h_update: H, G, R, upd and cum must be C-contiguous")
     if R.shape[0] < G.shape[0] or upd.shape[0] < G.shape[1] or Hf.shape[0] < ns * m or cum.shape[0] < ns * m:
         raise ValueError("h_update: an array is shorter than G's rows, its entries or ns * m")
+    _h_update_by_dtype(G.shape[0], G.shape[1], ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c)
+
+
+@njit(cache=True, inline="always")
+def h_update_raw(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
+    """:func:`h_update` without its checks (the fused loops check their arrays once per call)."""
     _h_update_by_dtype(G.shape[0], G.shape[1], ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c)
 
 
