@@ -74,12 +74,8 @@ def knn_brute_raw(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
     once per call: C-contiguous px, py, nbrs (and nd2 with ``want_d2``), ws of at least
     ``pssim_knn_ws_size(n, k)`` doubles (a check's branch inside the loop kept numba from pruning
     the reference counting of every array passed, docs/speed.md)."""
-    n = px.shape[0]
-    hp = 1 if have_prev else 0
-    if want_d2:
-        _brute_c(n, k, px, py, nbrs, hp, ws, nd2, 1)
-    else:
-        _brute_c(n, k, px, py, nbrs, hp, ws, ws, 0)
+    # the kernel writes nd2 only with want_d2 (so a (1, 1) placeholder is fine without it)
+    _brute_c(px.shape[0], k, px, py, nbrs, 1 if have_prev else 0, ws, nd2, 1 if want_d2 else 0)
 
 
 def _brute_c(n, k, px, py, nbrs, hp, ws, nd2, wd):  # pragma: no cover - compiled only
