@@ -688,7 +688,16 @@ AVX2_INLINE void knn_vert8_k(const int K, int64_t n, const float *px, const floa
             if (!((kept >> l) & 1)) {
                 int tot = 0;
                 for (int64_t w = 0; w < W; w++) tot += __builtin_popcount(M[8 * w + l]);
-                if (tot == K) {
+                if (tot == K && W <= 2) {
+                    /* n <= 64: both words as one, K bits taken in a loop of fixed length (a loop
+                     * over each word's bits mispredicted its exits: 17% of the kNN at N = 50) */
+                    uint64_t m = (uint64_t)M[l] | (W == 2 ? (uint64_t)M[8 + l] << 32 : 0);
+#pragma GCC unroll 16
+                    for (int c = 0; c < K; c++) {
+                        nb[c] = __builtin_ctzll(m);
+                        m &= m - 1;
+                    }
+                } else if (tot == K) {
                     int c = 0;
                     for (int64_t w = 0; c < K; w++)
                         for (uint32_t m = M[8 * w + l]; m; m &= m - 1) nb[c++] = 32 * w + __builtin_ctz(m);
