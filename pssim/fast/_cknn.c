@@ -1026,12 +1026,19 @@ REWARD_ENTRY(pssim_reward_all_f32, float, reward_avx2_f32, reward_portable_f32)
         OUT = cnt_ < (M) ? cnt_ : (M) - 1;                                                                        \
     } while (0)
 #if PSSIM_X86
+/* whole vectors over the row; a last partial vector is the row's last VW entries with the lanes the
+ * vectors before it counted masked off (no scalar tail); rows shorter than VW are counted one by one */
 #define PICK_AVX2(T, C, X, M, OUT, VT, VW, BCAST, LOADU, CMPLE, MOVEMASK)                                         \
     do {                                                                                                          \
         const VT xv_ = BCAST(&(X));                                                                               \
         int64_t cnt_ = 0, a_ = 0;                                                                                 \
-        for (; a_ + VW <= (M); a_ += VW) cnt_ += __builtin_popcount(MOVEMASK(CMPLE(LOADU((C) + a_), xv_)));        \
-        for (; a_ < (M); a_++) cnt_ += (C)[a_] <= (X);                                                            \
+        if ((M) >= VW) {                                                                                          \
+            for (; a_ + VW <= (M); a_ += VW) cnt_ += __builtin_popcount(MOVEMASK(CMPLE(LOADU((C) + a_), xv_)));    \
+            if (a_ < (M))                                                                                         \
+                cnt_ += __builtin_popcount(MOVEMASK(CMPLE(LOADU((C) + (M) - VW), xv_)) &                          \
+                                           ~((1u << (VW - ((M) - a_))) - 1u));                                    \
+        } else                                                                                                    \
+            for (; a_ < (M); a_++) cnt_ += (C)[a_] <= (X);                                                        \
         OUT = cnt_ < (M) ? cnt_ : (M) - 1;                                                                        \
     } while (0)
 #define CMPLE_PD(a, b) _mm256_cmp_pd(a, b, _CMP_LE_OQ)
