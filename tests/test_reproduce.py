@@ -197,3 +197,21 @@ def test_reproduce_bad_input_is_one_line(argv, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("pssim: error:") and "\n" not in err, err
     assert not (tmp_path / "X").exists() or not any((tmp_path / "X").iterdir())
+
+
+def test_protocol_trains_in_the_precision_asked_for(tmp_path):
+    """precision="float32" trains in float32 (recorded in the config, every final H entry a float32
+    number) and evaluates the final H as float64; an unknown precision is one CalibrationError line."""
+    s32 = run_protocol(tmp_path / "p32", TINY, reading="base", figures=False, progress=False, precision="float32")
+    s64 = run_protocol(tmp_path / "p64", TINY, reading="base", figures=False, progress=False)
+    assert s32["config"]["agent"]["precision"] == "float32"
+    assert s64["config"]["agent"]["precision"] == "float64"
+    from pssim.policy import load_policy
+
+    h32 = load_policy(tmp_path / "p32" / "train" / "run_000" / "policy.json").H
+    h64 = load_policy(tmp_path / "p64" / "train" / "run_000" / "policy.json").H
+    # trained in float32 (every entry a float32 number; the float64 run's are not), then stored
+    assert np.array_equal(h32.astype(np.float32).astype(np.float64), h32)
+    assert not np.array_equal(h64.astype(np.float32).astype(np.float64), h64)
+    with pytest.raises(CalibrationError, match="precision 'float16'"):
+        run_protocol(tmp_path / "p16", TINY, reading="base", figures=False, progress=False, precision="float16")

@@ -165,9 +165,13 @@ def _write_figures(out: Path, tdir: Path, rd_name: str, scale: StudyScale, ecm_m
 def run_protocol(out: str | Path, scale: StudyScale = PAPER_SCALE, *, reading: str | None = None,
                  resume: bool = False, force: bool = False, progress: bool = True, scheduler: str | None = None,
                  figures: bool = True, base: Config | None = None, search_reading: dict[str, Any] | None = None,
-                 reading_label: str | None = None) -> dict[str, Any]:
+                 reading_label: str | None = None, precision: str | None = None) -> dict[str, Any]:
     """The paper's protocol: ``scale.runs`` x ``scale.episodes`` of one reading, every final H
     evaluated on the same seeds, the shipped run chosen by :func:`median_run`.
+
+    ``precision`` ("float64" or "float32"; None: the reading's, float64 unless it says otherwise)
+    is the training's fast-path arithmetic (docs/speed.md, float32); the evaluation rollouts are
+    float64 either way.
 
     The reading is the preset's own agent (``reading`` None), a calibration reading by name,
     or ``search_reading``: a reading of ``pssim reproduce search`` (agent fields and the
@@ -183,6 +187,11 @@ def run_protocol(out: str | Path, scale: StudyScale = PAPER_SCALE, *, reading: s
         prepare_output_dir(out, force, CalibrationError, command="reproduce protocol", owned=OWNED)
     t0 = time.perf_counter()
     cfg = protocol_config(base, overrides, scale, search=search_reading is not None)
+    if precision is not None:
+        try:
+            cfg = cfg.replace(agent={"precision": precision})
+        except ValueError as exc:
+            raise CalibrationError(f"precision {precision!r}: {exc}") from None
     if search_reading is not None:
         base = cfg  # evaluated in the reading's own scenario (its arrival radius)
     tdir = out / "train"

@@ -50,7 +50,8 @@ def cmd_protocol(args) -> int:
             trial_reading(args.search, args.search_trial)
         search_reading, label = json.loads(row["reading"]), f"search trial {row['trial']}"
     s = run_protocol(args.out, _scale(args), reading=args.reading, search_reading=search_reading, reading_label=label,
-                     resume=args.resume, force=args.force, progress=not args.no_progress, scheduler=args.scheduler)
+                     resume=args.resume, force=args.force, progress=not args.no_progress, scheduler=args.scheduler,
+                     precision=args.precision)
     if args.json:
         emit_json({k: s[k] for k in ("reading", "scale", "distributions", "shipped")})
         return 0
@@ -156,6 +157,8 @@ def register(sub) -> None:
     r.add_argument("--search-trial", type=int, help="with --search: the reading of this trial number (frozen)")
     r.add_argument("--runs", type=positive_int("--runs"), default=30, help="training runs (default 30)")
     r.add_argument("--episodes", type=positive_int("--episodes"), default=5000, help="episodes per run (default 5000)")
+    r.add_argument("--precision", choices=["float64", "float32"],
+                   help="the training's fast-path arithmetic (default: the reading's, float64); evaluation is float64")
     r.set_defaults(func=cmd_protocol)
     x = rsub.add_parser("experiments", help="the paper's other experiments with the adopted reading (plan.toml), "
                                             "distributions over runs")
