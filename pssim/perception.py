@@ -54,7 +54,8 @@ from numba import njit
 from .config import PerceptionConfig
 from .fast.knn import knn
 from .fast.sense import NOISE_BITS, draw_step, sense_one
-from .fast.step import bin_states, noisy_state, pick_all, row_cumsums
+from .fast.decide import draw_actions
+from .fast.step import bin_states, noisy_state
 from .world import Observation
 
 #: the spawn-key element that derives the perception stream from the world's reset seed
@@ -357,16 +358,6 @@ def percept_states(hx, hy, ux, uy, wx, wy, cos_th, theta_th, noise, use_noise, o
         out[i] = noisy_state(hx[i], hy[i], ux[i], uy[i], wx[i], wy[i], theta_th, noise[i, 0], noise[i, 1])
 
 
-@njit(cache=True)
-def _actions(H, states, u, tab, actions, turns):
-    ns, m = H.shape
-    cum = np.empty(ns * m)
-    row_cumsums(H.reshape(ns * m), cum, ns, m)
-    pick_all(cum, states, u, m, actions)
-    for i in range(states.shape[0]):
-        turns[i] = tab[actions[i]]
-
-
 def decide_from_percept(pc: Percept, H: np.ndarray, turns_tab: np.ndarray, theta_th_rad: float, u: np.ndarray,
                         noise: np.ndarray | None):
     """A frozen PS decision from a percept: (turns, states, actions), the action drawn as
@@ -381,7 +372,7 @@ def decide_from_percept(pc: Percept, H: np.ndarray, turns_tab: np.ndarray, theta
     c = np.ascontiguousarray
     percept_states(c(h[:, 0]), c(h[:, 1]), c(nb[:, 0]), c(nb[:, 1]), c(w[:, 0]), c(w[:, 1]),
                    math.cos(theta_th_rad), theta_th_rad, nz, use_noise, states)
-    _actions(H, states, np.ascontiguousarray(u, dtype=np.float64), turns_tab, actions, turns)
+    draw_actions(H, states, np.ascontiguousarray(u, dtype=np.float64), turns_tab, actions, turns)
     return turns, states, actions
 
 

@@ -89,3 +89,21 @@ def test_numba_really_reuses_a_stale_kernel_without_the_refresh(tmp_path):
              f"p = Path({str(pkg)!r}); refresh_stale_caches(digest=sources_digest(sorted(p.glob('*.py'))), "
              "source_dirs=[p])\nfrom caller import g; print(g(1))"]
     assert subprocess.run(fixed, capture_output=True, text=True, env=env).stdout.strip() == "101"
+
+
+def test_every_folder_whose_kernels_call_the_fast_path_is_refreshed():
+    """A folder with numba kernels that import pssim.fast (whose cached code inlines or links the fast
+    path's functions) must be among the folders refresh_stale_caches clears: pssim/envs joined it."""
+    from pathlib import Path
+
+    from pssim.fast import cache
+
+    root = Path(cache.__file__).resolve().parents[1]  # pssim/
+    need = set()
+    for f in root.rglob("*.py"):
+        text = f.read_text()
+        if "@njit" in text and ("from .fast" in text or "from ..fast" in text or "from ." in text and
+                                f.parent == root / "fast"):
+            need.add(f.parent)
+    assert root / "envs" in need
+    assert need <= {Path(d) for d in cache.SOURCE_DIRS}, sorted(map(str, need - set(cache.SOURCE_DIRS)))

@@ -227,3 +227,54 @@ def test_pick_all_breaks_an_exact_tie_upwards(c_path, dtype, m):
         assert (acts == a + 1).all(), (m, a, acts)
         if dtype is np.float64:
             np.testing.assert_array_equal(acts, sample_actions(H, states, np.full(9, u)))
+
+
+def _loop_args(n=12, k=3, m=5, steps=4):
+    from pssim.fast.knn import knn_workspace
+
+    rng = np.random.default_rng(0)
+    a = {"px": rng.random(n), "py": rng.random(n), "hx": rng.random(n), "hy": rng.random(n),
+         "nbrs": np.zeros((n, k), np.int64), "U": rng.random((steps, n)), "nsteps": steps, "cos_a": np.ones(m),
+         "sin_a": np.zeros(m), "scount": np.zeros(9, np.int64), "acount": np.zeros(m, np.int64), "ns": 9,
+         "row": knn_workspace(n, k)[0], "nd2": np.zeros((1, 1)), "want_d2": False, "use_grid": False}
+    return a
+
+
+def test_the_fused_loops_check_their_arrays_once():
+    """check_loop_arrays passes the arrays the loops are given and refuses each precondition the
+    unchecked passes rely on."""
+    from pssim.fast.step import check_loop_arrays
+
+    check_loop_arrays(**_loop_args())
+    bad = [("px", np.random.default_rng(1).random(24)[::2], "C-contiguous"),
+           ("U", np.random.default_rng(1).random((4, 24))[:, ::2], "C-contiguous"),
+           ("hy", np.zeros(11), "shape"), ("U", np.zeros((3, 12)), "shape"), ("U", np.zeros((4, 11)), "shape"),
+           ("sin_a", np.zeros(4), "shape"), ("scount", np.zeros(8, np.int64), "shape"), ("ns", 8, "shape"),
+           ("row", np.zeros(10), "shape"), ("want_d2", True, "shape")]
+    for key, value, what in bad:
+        args = _loop_args()
+        args[key] = value
+        with pytest.raises(ValueError, match=what):
+            check_loop_arrays(**args)
+    args = _loop_args()
+    args["row"], args["use_grid"] = np.zeros(10), True  # the grid does not use the brute force's workspace
+    check_loop_arrays(**args)
+
+
+def test_the_public_passes_refuse_bad_arrays():
+    from pssim.fast.step import reward_all
+
+    n = 6
+    z = np.zeros(n)
+    nb = np.zeros((n, 2), np.int64)
+    out = np.empty(n, np.int64)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        percept_all(np.zeros(2 * n)[::2], z, z, z, nb, 0.0, 0.0, 0.5, 1.0, np.zeros((1, 2)), False, out)
+    with pytest.raises(ValueError, match="shorter"):
+        percept_all(z, z[:4], z, z, nb, 0.0, 0.0, 0.5, 1.0, np.zeros((1, 2)), False, out)
+    live = np.ones(n, np.int64)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        reward_all(z, z, z, z, z.copy(), z, np.zeros(2 * n)[::2], live, 0.0, 0.0, 1.0, 1.0, 1.0, 0.5, False, False,
+                   False)
+    with pytest.raises(ValueError, match="shorter"):
+        reward_all(z, z, z, z, z.copy(), z[:3], z.copy(), live, 0.0, 0.0, 1.0, 1.0, 1.0, 0.5, False, False, False)

@@ -1048,15 +1048,18 @@ REWARD_ENTRY(pssim_reward_all_f32, float, reward_avx2_f32, reward_portable_f32)
 #define PICK_AVX2_F32(T, C, X, M, OUT) \
     PICK_AVX2(T, C, X, M, OUT, __m256, 8, _mm256_broadcast_ss, _mm256_loadu_ps, CMPLE_PS, _mm256_movemask_ps)
 #endif
+/* agent I's action into OUT: its state's row of running sums cum[s m ..], u = U[I] */
+#define DRAW(T, PICK, I, OUT)                                                                                     \
+    do {                                                                                                          \
+        const T *c_ = cum + states[I] * m;                                                                        \
+        const T x_ = U[I] * c_[m - 1];                                                                            \
+        PICK(T, c_, x_, m, OUT);                                                                                  \
+    } while (0)
 #define PICKS_FN(NAME, ATTR, T, PICK)                                                                             \
     ATTR static void NAME(int64_t n, int64_t m, const T *restrict cum, const int64_t *restrict states,            \
                           const T *restrict U, int64_t *restrict acts)                                            \
     {                                                                                                             \
-        for (int64_t i = 0; i < n; i++) {                                                                         \
-            const T *c = cum + states[i] * m;                                                                     \
-            const T x = U[i] * c[m - 1];                                                                          \
-            PICK(T, c, x, m, acts[i]);                                                                            \
-        }                                                                                                         \
+        for (int64_t i = 0; i < n; i++) DRAW(T, PICK, i, acts[i]);                                                \
     }
 #define ACT_FN(NAME, ATTR, T, PICK, PERCEPT)                                                                      \
     ATTR static void NAME(int64_t n, int64_t k, int64_t m, const int64_t *restrict nbrs, T *restrict px,           \
@@ -1068,10 +1071,8 @@ REWARD_ENTRY(pssim_reward_all_f32, float, reward_avx2_f32, reward_portable_f32)
     {                                                                                                             \
         if (do_percept) PERCEPT(n, k, nbrs, px, py, hx, hy, tx0, ty0, cos_th, states);                            \
         for (int64_t i = 0; i < n; i++) {                                                                         \
-            const T *c = cum + states[i] * m;                                                                     \
-            const T x = U[i] * c[m - 1];                                                                          \
             int64_t a;                                                                                            \
-            PICK(T, c, x, m, a);                                                                                  \
+            DRAW(T, PICK, i, a);                                                                                  \
             if (cos_before) dotb[i] = hx[i] * (tx0 - px[i]) + hy[i] * (ty0 - py[i]);                              \
             if (live[i] != 0) {                                                                                   \
                 const T ca = cos_a[a], sa = sin_a[a], h0 = hx[i], h1 = hy[i];                                     \

@@ -14,6 +14,7 @@ import ctypes
 import importlib.util
 
 import llvmlite.binding as llvm
+import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
@@ -120,6 +121,13 @@ def ptr(typingctx, arr):
         return context.make_array(signature.args[0])(context, builder, args[0]).data
 
     return types.CPointer(arr.dtype)(arr), codegen
+
+
+def c_entry(arr, f64, f32):
+    """(the C entry, its float scalar type) for a numba array type: ``f32`` and np.float32 for
+    float32 data, else ``f64`` and np.float64 (the typing-time choice of the dtype overloads in
+    pssim.fast.step and pssim.fast.knn)."""
+    return (f32, np.float32) if arr.dtype == types.float32 else (f64, np.float64)
 
 
 #: int64 pssim_knn_ws_size(n, k): doubles of workspace pssim_knn_brute needs

@@ -22,9 +22,7 @@ def decide(px, py, hx, hy, tx, ty, nbrs, use_grid, cos_th, theta_th, noise, use_
     px, py, hx, hy: (N,) positions and headings; nbrs (N, k) scratch; u (N,) uniforms;
     noise (N, 2) radians (read if use_noise); kws from :func:`pssim.fast.knn.knn_workspace`.
     """
-    n = px.shape[0]
     k = nbrs.shape[1]
-    ns, m = H.shape
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     if use_grid:
         knn_grid_all(px, py, k, nbrs, False, bd, bi, cell_of, items, start_buf, xs, ys, np.empty((1, 1)),
@@ -32,8 +30,17 @@ def decide(px, py, hx, hy, tx, ty, nbrs, use_grid, cos_th, theta_th, noise, use_
     else:
         knn_brute_all(px, py, k, nbrs, False, row, np.empty((1, 1)), False)
     percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
+    draw_actions(H, states, u, tab, actions, turns)
+
+
+@njit(cache=True)
+def draw_actions(H, states, u, tab, actions, turns):
+    """Every agent's action drawn from H for its state with its uniform u[i] into actions
+    (:func:`pssim.fast.step.pick_all` on H's row sums) and its turn ``tab[action]`` into turns: the
+    decision of :func:`decide`, and of :func:`pssim.perception.decide_from_percept` from a percept."""
+    ns, m = H.shape
     cum = np.empty(ns * m)
     row_cumsums(H.reshape(ns * m), cum, ns, m)
     pick_all(cum, states, u, m, actions)
-    for i in range(n):
+    for i in range(states.shape[0]):
         turns[i] = tab[actions[i]]

@@ -25,10 +25,10 @@ import math
 import numpy as np
 from numba import njit
 
-from .cknn import knn_ws_c
 from .knn import knn_brute_raw, knn_grid_all
 from .sense import draw_step, ring_states, sense_ring
-from .step import act_all_raw, fl, glow_mark, h_update_raw, percept_all, renorm_limit, renormalise_glow
+from .step import act_all_raw, check_loop_arrays, fl, glow_mark, h_update_raw, percept_all, renorm_limit
+from .step import renormalise_glow
 from .step import reward_all_raw, row_cumsums
 
 #: where a removed agent is parked (after_arrival "remove"): far beyond any scenario's extent
@@ -92,16 +92,11 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
     want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     # the compiled passes' preconditions, checked once per call (their _raw wrappers do not check)
-    if not (px.flags.c_contiguous and py.flags.c_contiguous and hx.flags.c_contiguous and hy.flags.c_contiguous
-            and nbrs.flags.c_contiguous and H.flags.c_contiguous and G.flags.c_contiguous and U.flags.c_contiguous
-            and dprev.flags.c_contiguous and cos_a.flags.c_contiguous and sin_a.flags.c_contiguous
-            and row.flags.c_contiguous and nd2.flags.c_contiguous):
-        raise ValueError("episode_loop: its arrays must be C-contiguous")
-    if (py.shape[0] != n or hx.shape[0] != n or hy.shape[0] != n or nbrs.shape[0] != n or dprev.shape[0] != n
-            or U.shape[0] < nsteps or U.shape[1] != n or cos_a.shape[0] != m or sin_a.shape[0] != m
-            or scount.shape[0] != 9 or acount.shape[0] != m or ns != 9 or (learn and G.shape[1] < nsm)
-            or (not use_grid and row.shape[0] < knn_ws_c(n, k)) or (want_d2 and nd2.shape[0] != n)):
-        raise ValueError("episode_loop: an array's shape does not match N, k, m or the steps")
+    check_loop_arrays(px, py, hx, hy, nbrs, U, nsteps, cos_a, sin_a, scount, acount, ns, row, nd2, want_d2, use_grid)
+    if not (H.flags.c_contiguous and G.flags.c_contiguous and dprev.flags.c_contiguous):
+        raise ValueError("episode_loop: H, G and dprev must be C-contiguous")
+    if dprev.shape[0] != n or acount.shape[0] != m or (learn and G.shape[1] < nsm):
+        raise ValueError("episode_loop: dprev, the action counts or the glow do not match N, m or 9 m")
     upd = np.empty(G.shape[1], G.dtype)
     R = np.empty(n, px.dtype)
     states = np.empty(n, dtype=np.int64)
@@ -211,13 +206,12 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
                     if after == 0 or arrived[i] == 0:
                         R[i] = R[i] - b
                 rstate[2] = b + rate * (mean - b)
-        if shared:
+        if shared:  # one glow row: the H update reads R[0], the group's summed reward
             tot = zero
             for i in range(n):
                 tot += R[i]
             R[0] = tot
-            h_update_raw(Hf, G, R[:1], upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else one)
-        elif learn:
+        if learn:  # one call site (a call in each branch kept numba's reference counting in the loop)
             h_update_raw(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, ic if lazy else one)
         if learn and lazy and c > renorm:  # the shared glow too (before: its scale overflowed after ~1024 steps)
             renormalise_glow(G, ic)

@@ -32,7 +32,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from .cknn import knn_brute_c, knn_brute_c_f32, knn_ws_c, ptr, ws_size
+from .cknn import c_entry, knn_brute_c, knn_brute_c_f32, knn_ws_c, ptr, ws_size
 
 #: grid kNN above this many agents in "auto" mode
 GRID_THRESHOLD = 400
@@ -48,24 +48,21 @@ GRID_THRESHOLD = 400
 
 @njit(cache=True, inline="always")
 def knn_brute_all(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
-    """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place (see
-    :func:`knn_brute_f64`). float32 positions run the kernel's float32 entry (float32 squared
-    distances); the choice is made when numba compiles the caller. ws and nd2 are float64 either
-    way (nd2 then holds the float32 distances, exactly)."""
-    _brute_by_dtype(px, py, k, nbrs, have_prev, ws, nd2, want_d2)
+    """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place. With
+    ``want_d2`` also each neighbour's squared distance into nd2 (N, k) (the range test of a
+    range-and-bearing percept, :mod:`pssim.fast.sense`; the kNN computes them anyway).
 
-
-def _brute_by_dtype(px, py, k, nbrs, have_prev, ws, nd2, want_d2):  # pragma: no cover - compiled only
-    raise NotImplementedError("compiled code only (knn_brute_all)")
-
-
-@overload(_brute_by_dtype, inline="always")
-def _brute_by_dtype_impl(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
-    if px.dtype == types.float32:
-        return lambda px, py, k, nbrs, have_prev, ws, nd2, want_d2: knn_brute_f32(px, py, k, nbrs, have_prev, ws,
-                                                                                   nd2, want_d2)
-    return lambda px, py, k, nbrs, have_prev, ws, nd2, want_d2: knn_brute_f64(px, py, k, nbrs, have_prev, ws, nd2,
-                                                                               want_d2)
+    The compiled kernel ``pssim_knn_brute`` (``pssim/fast/_cknn.c``, the one implementation):
+    with ``have_prev`` the rows of nbrs hold last step's sets, whose largest current squared
+    distance bounds the k-th smallest from above, so only agents within it are candidates
+    (exact). Ties go to the lower index. ``ws`` is its workspace (at least
+    ``pssim_knn_ws_size(n, k)`` doubles, the ``row`` of :func:`knn_workspace`; a smaller one is
+    replaced by a new one). float32 positions run the kernel's float32 entry
+    (``pssim_knn_brute_f32``: float32 squared distances), chosen when numba compiles the caller;
+    ws and nd2 are float64 either way (nd2 then holds the float32 distances, exactly).
+    """
+    ws = _brute_checked(px, py, nbrs, nd2, want_d2, k, ws)
+    knn_brute_raw(px, py, k, nbrs, have_prev, ws, nd2, want_d2)
 
 
 @njit(cache=True, inline="always")
@@ -84,11 +81,8 @@ def _brute_c(n, k, px, py, nbrs, hp, ws, nd2, wd):  # pragma: no cover - compile
 
 @overload(_brute_c, inline="always")
 def _brute_c_impl(n, k, px, py, nbrs, hp, ws, nd2, wd):
-    if px.dtype == types.float32:
-        return lambda n, k, px, py, nbrs, hp, ws, nd2, wd: knn_brute_c_f32(n, k, ptr(px), ptr(py), ptr(nbrs), hp,
-                                                                            ptr(ws), ptr(nd2), wd)
-    return lambda n, k, px, py, nbrs, hp, ws, nd2, wd: knn_brute_c(n, k, ptr(px), ptr(py), ptr(nbrs), hp, ptr(ws),
-                                                                    ptr(nd2), wd)
+    fn, _ = c_entry(px, knn_brute_c, knn_brute_c_f32)
+    return lambda n, k, px, py, nbrs, hp, ws, nd2, wd: fn(n, k, ptr(px), ptr(py), ptr(nbrs), hp, ptr(ws), ptr(nd2), wd)
 
 
 @njit(cache=True, inline="always")
@@ -100,31 +94,6 @@ def _brute_checked(px, py, nbrs, nd2, want_d2, k, ws):
         raise ValueError("knn_brute_all: px, py, nbrs and nd2 must be C-contiguous")
     need = knn_ws_c(px.shape[0], k)
     return ws if ws.shape[0] >= need else np.empty(need)
-
-
-@njit(cache=True, inline="always")
-def knn_brute_f32(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
-    """:func:`knn_brute_f64` on float32 px, py: the kernel's float32 entry, float32 squared
-    distances; nd2 (float64) receives them."""
-    ws = _brute_checked(px, py, nbrs, nd2, want_d2, k, ws)
-    knn_brute_raw(px, py, k, nbrs, have_prev, ws, nd2, want_d2)
-
-
-@njit(cache=True, inline="always")
-def knn_brute_f64(px, py, k, nbrs, have_prev, ws, nd2, want_d2):
-    """Brute-force kNN of every agent into nbrs (N, k), ascending index; in place. With
-    ``want_d2`` also each neighbour's squared distance into nd2 (N, k) (the range test of a
-    range-and-bearing percept, :mod:`pssim.fast.sense`; the kNN computes them anyway).
-
-    The compiled kernel ``pssim_knn_brute`` (``pssim/fast/_cknn.c``, the one implementation):
-    with ``have_prev`` the rows of nbrs hold last step's sets, whose largest current squared
-    distance bounds the k-th smallest from above, so only agents within it are candidates
-    (exact). Ties go to the lower index. ``ws`` is its workspace (at least
-    ``pssim_knn_ws_size(n, k)`` doubles, the ``row`` of :func:`knn_workspace`; a smaller one is
-    replaced by a new one).
-    """
-    ws = _brute_checked(px, py, nbrs, nd2, want_d2, k, ws)
-    knn_brute_raw(px, py, k, nbrs, have_prev, ws, nd2, want_d2)
 
 
 @njit(cache=True)

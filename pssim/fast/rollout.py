@@ -28,11 +28,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .cknn import knn_ws_c
 from .knn import knn_brute_raw, knn_grid_all
 from .measure import measure_step, order_from_nearest
 from .sense import draw_step, ring_states, sense_ring
-from .step import act_all_raw, percept_all, row_cumsums
+from .step import act_all_raw, check_loop_arrays, percept_all, row_cumsums
 
 
 @njit(cache=True)
@@ -79,15 +78,9 @@ def rollout_loop(H, sw, mo, me, U, NZ, use_noise, t0, nsteps, use_grid, kws, sn)
     want_d2 = perceive and use_range  # the range test reads the kNN's squared distances
     row, bd, bi, cell_of, items, start_buf, xs, ys = kws
     # the compiled passes' preconditions, checked once per call (their _raw wrappers do not check)
-    if not (px.flags.c_contiguous and py.flags.c_contiguous and hx.flags.c_contiguous and hy.flags.c_contiguous
-            and nbrs.flags.c_contiguous and U.flags.c_contiguous and cos_a.flags.c_contiguous
-            and sin_a.flags.c_contiguous and row.flags.c_contiguous and nd2.flags.c_contiguous):
-        raise ValueError("rollout_loop: its arrays must be C-contiguous")
-    if (py.shape[0] != n or hx.shape[0] != n or hy.shape[0] != n or nbrs.shape[0] != n or U.shape[0] < nsteps
-            or U.shape[1] != n or cos_a.shape[0] != m or sin_a.shape[0] != m or scount.shape[0] != 9
-            or acount.shape[0] != m or ns != 9 or (not use_grid and row.shape[0] < knn_ws_c(n, k))
-            or (want_d2 and nd2.shape[0] != n)):
-        raise ValueError("rollout_loop: an array's shape does not match N, k, m or the steps")
+    check_loop_arrays(px, py, hx, hy, nbrs, U, nsteps, cos_a, sin_a, scount, acount, ns, row, nd2, want_d2, use_grid)
+    if acount.shape[0] != m:
+        raise ValueError("rollout_loop: the action counts do not match H's m")
     states = np.empty(n, dtype=np.int64)
     acts = np.empty(n, dtype=np.int64)
     live = np.ones(n, dtype=np.int64)

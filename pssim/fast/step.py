@@ -42,6 +42,8 @@ from numba import njit, types
 from numba.extending import overload
 
 from .cknn import act_all_c, act_all_c_f32, bin_states_c, bin_states_c_f32, h_update_c, h_update_c_f32
+from .cknn import c_entry as _c_entry
+from .cknn import knn_ws_c
 from .cknn import percept_all_c, percept_all_c_f32, pick_all_c, pick_all_c_f32, ptr, reward_all_c, reward_all_c_f32
 
 TWO_PI = 2 * np.pi
@@ -182,13 +184,9 @@ def _c_percept(n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out):  # pragma: no c
 
 @overload(_c_percept, inline="always")
 def _c_percept_impl(n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out):
-    if px.dtype == types.float32:
-        return lambda n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out: percept_all_c_f32(
-            n, k, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), np.float32(tx), np.float32(ty), np.float32(cos_th),
-            ptr(out))
-    return lambda n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out: percept_all_c(
-        n, k, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), np.float64(tx), np.float64(ty), np.float64(cos_th),
-        ptr(out))
+    fn, T = _c_entry(px, percept_all_c, percept_all_c_f32)
+    return lambda n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out: fn(
+        n, k, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), T(tx), T(ty), T(cos_th), ptr(out))
 
 
 @njit(cache=True)
@@ -215,11 +213,9 @@ def _c_bins(n, st, h0, h1, ux, uy, wx, wy, cos_th, out):  # pragma: no cover - c
 
 @overload(_c_bins, inline="always")
 def _c_bins_impl(n, st, h0, h1, ux, uy, wx, wy, cos_th, out):
-    if h0.dtype == types.float32:
-        return lambda n, st, h0, h1, ux, uy, wx, wy, cos_th, out: bin_states_c_f32(
-            n, st, ptr(h0), ptr(h1), ptr(ux), ptr(uy), ptr(wx), ptr(wy), np.float32(cos_th), ptr(out))
-    return lambda n, st, h0, h1, ux, uy, wx, wy, cos_th, out: bin_states_c(
-        n, st, ptr(h0), ptr(h1), ptr(ux), ptr(uy), ptr(wx), ptr(wy), np.float64(cos_th), ptr(out))
+    fn, T = _c_entry(h0, bin_states_c, bin_states_c_f32)
+    return lambda n, st, h0, h1, ux, uy, wx, wy, cos_th, out: fn(
+        n, st, ptr(h0), ptr(h1), ptr(ux), ptr(uy), ptr(wx), ptr(wy), T(cos_th), ptr(out))
 
 
 @njit(cache=True)
@@ -256,9 +252,27 @@ def _c_pick(n, m, cum, states, u, acts):  # pragma: no cover - compiled only
 
 @overload(_c_pick, inline="always")
 def _c_pick_impl(n, m, cum, states, u, acts):
-    if cum.dtype == types.float32:
-        return lambda n, m, cum, states, u, acts: pick_all_c_f32(n, m, ptr(cum), ptr(states), ptr(u), ptr(acts))
-    return lambda n, m, cum, states, u, acts: pick_all_c(n, m, ptr(cum), ptr(states), ptr(u), ptr(acts))
+    fn, _ = _c_entry(cum, pick_all_c, pick_all_c_f32)
+    return lambda n, m, cum, states, u, acts: fn(n, m, ptr(cum), ptr(states), ptr(u), ptr(acts))
+
+
+@njit(cache=True, inline="always")
+def check_loop_arrays(px, py, hx, hy, nbrs, U, nsteps, cos_a, sin_a, scount, acount, ns, row, nd2, want_d2, use_grid):
+    """The preconditions of the ``_raw`` passes, checked once per call of a fused loop
+    (:func:`pssim.fast.episode.episode_loop`, :func:`pssim.fast.rollout.rollout_loop`): C-contiguous
+    positions, headings, neighbour sets, uniforms U (at least ``nsteps`` rows of N), turn tables of m
+    (= len(acount)) and the kNN's workspace of at least pssim_knn_ws_size(N, k) doubles (brute force);
+    9 states; with ``want_d2`` nd2 (N, k). ValueError otherwise."""
+    n, k = nbrs.shape
+    m = acount.shape[0]
+    if not (px.flags.c_contiguous and py.flags.c_contiguous and hx.flags.c_contiguous and hy.flags.c_contiguous
+            and nbrs.flags.c_contiguous and U.flags.c_contiguous and cos_a.flags.c_contiguous
+            and sin_a.flags.c_contiguous and row.flags.c_contiguous and nd2.flags.c_contiguous):
+        raise ValueError("fused loop: its arrays must be C-contiguous")
+    if (px.shape[0] != n or py.shape[0] != n or hx.shape[0] != n or hy.shape[0] != n or U.shape[0] < nsteps
+            or U.shape[1] != n or cos_a.shape[0] != m or sin_a.shape[0] != m or scount.shape[0] != 9 or ns != 9
+            or (not use_grid and row.shape[0] < knn_ws_c(n, k)) or (want_d2 and nd2.shape[0] != n)):
+        raise ValueError("fused loop: an array's shape does not match N, k, m or the steps")
 
 
 @njit(cache=True, inline="always")
@@ -287,20 +301,14 @@ def _c_act(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, 
 @overload(_c_act, inline="always")
 def _c_act_impl(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, cos_a, sin_a, live, acts, scount,
                 acount, dotb, step, cb):
-    if px.dtype == types.float32:
-        def f32(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, cos_a, sin_a, live, acts,
-                scount, acount, dotb, step, cb):
-            act_all_c_f32(n, k, m, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), np.float32(tx0), np.float32(ty0),
-                          np.float32(cos_th), dp, ptr(states), ptr(cum), ptr(u), ptr(cos_a), ptr(sin_a), ptr(live),
-                          ptr(acts), ptr(scount), ptr(acount), ptr(dotb), np.float32(step), cb)
-        return f32
+    fn, T = _c_entry(px, act_all_c, act_all_c_f32)
 
-    def f64(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, cos_a, sin_a, live, acts, scount,
-            acount, dotb, step, cb):
-        act_all_c(n, k, m, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), np.float64(tx0), np.float64(ty0),
-                  np.float64(cos_th), dp, ptr(states), ptr(cum), ptr(u), ptr(cos_a), ptr(sin_a), ptr(live), ptr(acts),
-                  ptr(scount), ptr(acount), ptr(dotb), np.float64(step), cb)
-    return f64
+    def impl(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, cos_a, sin_a, live, acts, scount,
+             acount, dotb, step, cb):
+        fn(n, k, m, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), T(tx0), T(ty0), T(cos_th), dp, ptr(states),
+           ptr(cum), ptr(u), ptr(cos_a), ptr(sin_a), ptr(live), ptr(acts), ptr(scount), ptr(acount), ptr(dotb),
+           T(step), cb)
+    return impl
 
 
 @njit(cache=True, inline="always")
@@ -325,8 +333,7 @@ def reward_all(px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos
     if (py.shape[0] < n or hx.shape[0] < n or hy.shape[0] < n or dprev.shape[0] < n or dotb.shape[0] < n
             or R.shape[0] < n or live.shape[0] < n):
         raise ValueError("reward_all: an array is shorter than px")
-    _reward_by_dtype(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th,
-                     1 if cos_before else 0, 1 if sign_dist else 0, 1 if cone else 0)
+    reward_all_raw(px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cos_before, sign_dist, cone)
 
 
 @njit(cache=True, inline="always")
@@ -343,18 +350,10 @@ def _reward_by_dtype(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, 
 
 @overload(_reward_by_dtype, inline="always")
 def _reward_by_dtype_impl(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cb, sd, cone):
-    if px.dtype == types.float32:
-        def f32(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cb, sd, cone):
-            reward_all_c_f32(n, px.ctypes, py.ctypes, hx.ctypes, hy.ctypes, dprev.ctypes, dotb.ctypes, R.ctypes,
-                             live.ctypes, np.float32(tx), np.float32(ty), np.float32(w_d), np.float32(w_o),
-                             np.float32(step), np.float32(cos_th), cb, sd, cone)
-        return f32
-
-    def f64(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cb, sd, cone):
-        reward_all_c(n, px.ctypes, py.ctypes, hx.ctypes, hy.ctypes, dprev.ctypes, dotb.ctypes, R.ctypes, live.ctypes,
-                     np.float64(tx), np.float64(ty), np.float64(w_d), np.float64(w_o), np.float64(step),
-                     np.float64(cos_th), cb, sd, cone)
-    return f64
+    fn, T = _c_entry(px, reward_all_c, reward_all_c_f32)
+    return lambda n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cb, sd, cone: fn(
+        n, ptr(px), ptr(py), ptr(hx), ptr(hy), ptr(dprev), ptr(dotb), ptr(R), ptr(live), T(tx), T(ty), T(w_d), T(w_o),
+        T(step), T(cos_th), cb, sd, cone)
 
 
 @njit(cache=True, inline="always")
@@ -388,7 +387,7 @@ def h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
         raise ValueError("h_update: H, G, R, upd and cum must be C-contiguous")
     if R.shape[0] < G.shape[0] or upd.shape[0] < G.shape[1] or Hf.shape[0] < ns * m or cum.shape[0] < ns * m:
         raise ValueError("h_update: an array is shorter than G's rows, its entries or ns * m")
-    _h_update_by_dtype(G.shape[0], G.shape[1], ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c)
+    h_update_raw(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c)
 
 
 @njit(cache=True, inline="always")
@@ -403,16 +402,9 @@ def _h_update_by_dtype(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv
 
 @overload(_h_update_by_dtype, inline="always")
 def _h_update_by_dtype_impl(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c):
-    if Hf.dtype == types.float32:
-        def f32(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c):
-            h_update_c_f32(n, P, ns, m, Hf.ctypes, G.ctypes, R.ctypes, upd.ctypes, cum.ctypes, np.float32(gamma),
-                           np.float32(h_min), np.float32(div_n), np.float32(inv_c))
-        return f32
-
-    def f64(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c):
-        h_update_c(n, P, ns, m, Hf.ctypes, G.ctypes, R.ctypes, upd.ctypes, cum.ctypes, np.float64(gamma),
-                   np.float64(h_min), np.float64(div_n), np.float64(inv_c))
-    return f64
+    fn, T = _c_entry(Hf, h_update_c, h_update_c_f32)
+    return lambda n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c: fn(
+        n, P, ns, m, ptr(Hf), ptr(G), ptr(R), ptr(upd), ptr(cum), T(gamma), T(h_min), T(div_n), T(inv_c))
 
 
 @njit(cache=True)
