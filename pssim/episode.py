@@ -8,9 +8,9 @@ sensory noise (only when sigma > 0) from the third; numpy draws them a chunk of 
 time, which gives the same numbers as drawing them step by step. Then
 :func:`pssim.fast.episode.episode_loop` runs the chunk.
 
-With ``agent.precision == "float32"`` the loop runs on float32 state (docs/speed.md): H is
-rounded to float32 for the episode and written back (exactly) into the caller's float64 H;
-positions, headings and the float parameters are rounded once; the uniforms are drawn as
+With ``agent.precision == "float32"`` the loop runs on float32 state (docs/speed.md) except H,
+which stays float64 and is updated in place as in the float64 path (the update's sum over agents is
+float32, its addition to H float64); positions, headings and the float parameters are rounded once; the uniforms are drawn as
 float32 (numpy's 24-bit ``random(dtype=float32)``, other numbers than the float64 stream's) and
 the sensory noise drawn as float64 and rounded. The result record's arrays are float64.
 """
@@ -141,8 +141,8 @@ def _records(agent, scenario, st: _LoopState, cos_a, sin_a, f, learn: bool, lazy
     sw = Swarm(st.px, st.py, st.hx, st.hy, st.nbrs, st.have_nbrs, st.scount, st.acount)
     mo = Motion(cos_a, sin_a, float(tx), float(ty), float(vx), float(vy), float(scenario.dt),
                 f(scenario.v * scenario.dt), f(math.cos(agent.theta_th_rad)), f(agent.theta_th_rad))
-    ln = Learning(learn, f(1.0 - agent.eta), lazy, f(agent.gamma) if agent.gamma_per == "step" else f(0.0),
-                  f(agent.h_min), f(scenario.N) if agent.reward_aggregation == "mean" else f(1.0),
+    ln = Learning(learn, f(1.0 - agent.eta), lazy, float(agent.gamma) if agent.gamma_per == "step" else 0.0,
+                  float(agent.h_min), f(scenario.N) if agent.reward_aggregation == "mean" else f(1.0),
                   f(agent.w_d), f(agent.w_o), agent.distance_reward == "sign", agent.cosine_heading == "before",
                   st.G, st.scale, st.acc, st.dprev, st.arrived, st.rules, st.rstate)
     return sw, mo, ln
@@ -168,8 +168,6 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
     n, k, m = scenario.N, agent.k, agent.m
     steps = scenario.steps if steps is None else int(steps)
     f = precision_dtype(agent)
-    f32 = f is np.float32
-    Hw = H.astype(np.float32) if f32 else H  # the loop's H: float64 in place, or a float32 copy
     init_ss, act_ss, noise_ss = split_seeds(seed)
     if init_state is None:
         pos, head = initial_state(scenario, np.random.default_rng(init_ss))
@@ -204,12 +202,10 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
             nz = np.ascontiguousarray(random_numbers[1][t:t + c], dtype=f) if use_noise else no_noise
         tr = Trace(trace, tp[t:t + c], th[t:t + c], tsa[t:t + c]) if trace else \
             Trace(False, no_trace, no_trace, no_trace_i)
-        episode_loop(Hw, sw, mo, ln, tr, U, nz, use_noise, t, c, _use_grid(knn_method, n), st.kws, st.status, sn)
+        episode_loop(H, sw, mo, ln, tr, U, nz, use_noise, t, c, _use_grid(knn_method, n), st.kws, st.status, sn)
         t += int(st.status[0])
         if st.status[1]:
             break
-    if f32 and learn:
-        H[...] = Hw
     if learn and agent.gamma_per == "episode":
         H[...] = episode_damping(H, agent.gamma, agent.h_min)
     trace_out = {"positions": tp[:t], "headings": th[:t], "states": tsa[:t, :, 0],

@@ -94,16 +94,16 @@ def test_float32_agreement_size_and_power(monkeypatch):
     assert sum(null) <= 2 and sum(power) >= 15
 
 
-def test_float32_state_is_float32_and_h_written_back():
+def test_float32_state_is_float32_and_h_stays_float64():
+    """The positions and headings are float32 numbers; H is not rounded (it stays float64 in the
+    float32 path: float32 H swallowed the increments late in a paper run)."""
     agent, scen = AgentConfig(k=3, precision="float32"), ScenarioConfig(N=10, steps=50)
     H = np.ones((9, agent.m))
     rec = train_episode(H, agent, scen, 0)
     assert H.dtype == np.float64 and not np.array_equal(H, np.ones_like(H))
-    for x in (H, rec.positions, rec.headings):  # float32 numbers, handed back as float64
+    for x in (rec.positions, rec.headings):  # float32 numbers, handed back as float64
         assert x.dtype == np.float64 and np.array_equal(x, x.astype(np.float32))
-    H64 = np.ones((9, agent.m))
-    train_episode(H64, AgentConfig(k=3), scen, 0)
-    assert not np.array_equal(H64, H64.astype(np.float32))  # the float64 path is not rounded
+    assert not np.array_equal(H, H.astype(np.float32))
 
 
 def test_float32_knn_sets_are_the_models_of_the_rounded_positions():

@@ -1,10 +1,11 @@
 """The compiled H update (``pssim_h_update``, ``pssim_h_update_f32`` in pssim/fast/_cknn.c) against a
 numpy reference of the same equation and order (docs/model.md section 6), on every path this CPU runs.
 
-The reference adds R_i G_i in agent order from 0.0, scales by inv_c, divides by div_n, damps and
-floors H at h_min (strictly greater kept), then the row sums left to right: each numpy operation is
-rounded to the arrays' dtype, as each C operation is (no fused multiply-adds), so the results are equal
-bit for bit.
+The reference adds R_i G_i in agent order from 0.0, scales by inv_c, divides by div_n (these in the
+glow's dtype), damps and floors H at h_min (strictly greater kept; in float64, H's dtype in either
+precision), then the row sums left to right (float64 totals, stored in the glow's dtype): each numpy
+operation is rounded as each C operation is (no fused multiply-adds), so the results are equal bit for
+bit.
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ import pytest
 from pssim.fast.step import h_update
 
 def reference(H, G, R, ns, m, gamma, h_min, div_n, inv_c):
-    """(H, cum) after one update, in numpy, every operation in the arrays' dtype."""
-    f = H.dtype.type
-    upd = np.zeros(G.shape[1], H.dtype)
+    """(H, cum) after one update, in numpy: the sum, inv_c and div_n in G's dtype, H's additions and
+    the row sums' totals in float64 (cum in G's dtype)."""
+    f = G.dtype.type
+    upd = np.zeros(G.shape[1], G.dtype)
     for i in range(G.shape[0]):
         upd = upd + R[i] * G[i]
     upd = upd[:ns * m]
@@ -25,13 +27,13 @@ def reference(H, G, R, ns, m, gamma, h_min, div_n, inv_c):
         upd = upd * f(inv_c)
     if div_n != 1:
         upd = upd / f(div_n)
-    h = (H[:ns * m] - f(gamma) * (H[:ns * m] - f(1))) + upd
-    h = np.where(h > f(h_min), h, f(h_min)).astype(H.dtype)
-    cum = np.empty_like(h)
+    h = (H[:ns * m] - gamma * (H[:ns * m] - 1.0)) + upd.astype(np.float64)
+    h = np.where(h > h_min, h, h_min).astype(np.float64)
+    cum = np.empty(ns * m, G.dtype)
     for s in range(ns):
-        run = f(0)
+        run = 0.0
         for a in range(m):
-            run = f(run + h[s * m + a])
+            run = run + h[s * m + a]
             cum[s * m + a] = run
     return h, cum
 
@@ -58,16 +60,32 @@ def test_h_update_equals_the_reference(c_path, dtype, case):
     G = np.zeros((n, P), dtype)
     G[:, :ns * m] = rng.exponential(1.0, (n, ns * m)) * rng.choice([0.0, 1.0, 2.0 ** 20], (n, ns * m))
     R = rng.normal(0.0, 1.0, n).astype(dtype)
-    H = (rng.random(ns * m) * 3).astype(dtype)
+    H = rng.random(ns * m) * 3
     H[::5] = h_min  # entries at the floor, some pushed below it
     want_h, want_cum = reference(H.copy(), G, R, ns, m, gamma, h_min, div_n, inv_c)
     upd, cum = np.empty(P, dtype), np.empty(ns * m, dtype)
     f = dtype
-    h_update(H, G, R, upd, cum, ns, m, f(gamma), f(h_min), f(div_n), f(inv_c))
-    assert H.dtype == dtype
+    h_update(H, G, R, upd, cum, ns, m, gamma, h_min, f(div_n), f(inv_c))
+    assert H.dtype == np.float64 and cum.dtype == dtype
     np.testing.assert_array_equal(H, want_h)
     np.testing.assert_array_equal(cum, want_cum)
-    assert (H >= f(h_min)).all()
+    assert (H >= h_min).all()
+
+
+def test_float32_glow_adds_to_float64_h(c_path):
+    """Late in a paper run H reaches ~3e5, where float32's spacing is 1/32: an update of 0.01 per step
+    would vanish in float32 H. With float32 glow H stays float64 and takes every update (this fails
+    when the f32 entry rounds H, or the sum, to float32 before the addition)."""
+    ns, m, P = 9, 15, 136
+    G = np.zeros((2, P), np.float32)
+    G[:, :ns * m] = 1.0
+    R = np.array([0.004, 0.006], np.float32)
+    H = np.full(ns * m, 3.0e5)
+    upd, cum = np.empty(P, np.float32), np.empty(ns * m, np.float32)
+    for _ in range(100):
+        h_update(H, G, R, upd, cum, ns, m, 0.0, 1e-3, np.float32(1.0), np.float32(1.0))
+    np.testing.assert_allclose(H, 3.0e5 + 100 * float(np.float32(0.004) + np.float32(0.006)), rtol=0, atol=1e-6)
+    assert cum[m - 1] == np.float32(m * H[0])
 
 
 def test_a_wrong_summation_order_is_seen():

@@ -108,6 +108,33 @@ def cmd_publish(args) -> int:
     return 0
 
 
+def cmd_compare(args) -> int:
+    from evaluation.reproduce.compare import compare_per_run, markdown
+
+    rows = compare_per_run(args.reference, args.other, alpha=args.alpha)
+    if args.json:
+        emit_json({"reference": str(args.reference), "other": str(args.other), "alpha": args.alpha,
+                   "figures": rows, "differ": [r["figure"] for r in rows if r["differs"]]})
+        return 0
+    print(markdown(rows))
+    differ = [r["figure"] for r in rows if r["differs"]]
+    print(f"\n{len(differ)} of {len(rows)} figures differ (Holm-adjusted Mann-Whitney p < {args.alpha})"
+          + (f": {', '.join(differ)}" if differ else ""))
+    return 0
+
+
+def _alpha(text: str) -> float:
+    try:
+        a = float(text)
+    except ValueError:
+        a = float("nan")
+    if not 0 < a < 1:
+        import argparse
+
+        raise argparse.ArgumentTypeError(f"--alpha must be a number in (0, 1), got {text!r}")
+    return a
+
+
 def cmd_report(args) -> int:
     from evaluation.reproduce.report import build_report
 
@@ -182,6 +209,13 @@ def register(sub) -> None:
     u.add_argument("--earlier-learning", metavar="CSV", help="an earlier stage's learning.csv to join in front")
     u.add_argument("--json", action="store_true", help="print one JSON object on stdout: the files published")
     u.set_defaults(func=cmd_publish)
+    q = rsub.add_parser("compare", help="two protocols' per-run figures compared (medians, Mann-Whitney and KS "
+                                        "p-values, Holm-adjusted over the figures)")
+    q.add_argument("reference", metavar="REFERENCE", help="the reference protocol's folder (or its per_run.csv)")
+    q.add_argument("other", metavar="OTHER", help="the protocol compared with it")
+    q.add_argument("--alpha", type=_alpha, default=0.05, help="family-wise level for 'differs' (default 0.05)")
+    q.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    q.set_defaults(func=cmd_compare)
     from .reproduce_search import add_parser as add_search
     from .reproduce_tables import add_parser as add_tables
 

@@ -56,7 +56,7 @@
 
 /* the interface's version: pssim/fast/cknn.py refuses a library built from another one (a stale
  * in-place build after a pull), raise it with any change to an exported signature or meaning */
-int64_t pssim_knn_version(void) { return 6; }
+int64_t pssim_knn_version(void) { return 7; }
 
 /* workspace (doubles) needed at n agents and k neighbours: row, cd, ci, rk (n + 16 each), bd, bi, then
  * the avx2 path's distances (4 n: 4 lanes of doubles, or 8 of floats) and masks (4 lanes of one
@@ -773,41 +773,45 @@ void pssim_knn_brute_f32(int64_t n, int64_t k, const float *px, const float *py,
  * -ffp-contract=off), so bit for bit. AVX2: the sum over agents keeps 8 to 10 vectors of
  * accumulators in registers across the agents (upd is not loaded and stored per agent; the loop is
  * bound by reading G, 54 KB at N = 50, from L2); portable: the same sum one agent's row at a time.
- * T is double (pssim_h_update) or float (pssim_h_update_f32: every operation rounded to float32). */
-#define H_TAIL(T)                                                                                                 \
+ * T, the glow's, rewards' and draw's type, is double (pssim_h_update) or float (pssim_h_update_f32:
+ * the sum over agents, inv_c and div_n rounded to float32); H, gamma, h_min and the row sums' running
+ * totals are double in both (TH), the totals stored in T for the draw: at H ~ 3e5, late in a paper
+ * run, float32's spacing (1/32) swallowed most increments and left the tables less certain
+ * (docs/results/protocol_float32). */
+#define H_TAIL(T, TH)                                                                                              \
     if (inv_c != 1) for (int64_t e = 0; e < ns * m; e++) upd[e] = upd[e] * inv_c;                                  \
     if (div_n != 1) for (int64_t e = 0; e < ns * m; e++) upd[e] = upd[e] / div_n;                                  \
-    for (int64_t e = 0; e < ns * m; e++) {                                                                        \
-        T h = (H[e] - gamma * (H[e] - (T)1)) + upd[e];                                                             \
-        H[e] = h > h_min ? h : h_min;                                                                             \
-    }                                                                                                             \
-    int64_t s0 = 0;                                                                                               \
-    for (; s0 + 4 <= ns; s0 += 4) { /* four rows at once: four independent add chains (one row at a time was */ \
-        T r0 = 0, r1 = 0, r2 = 0, r3 = 0; /* latency-bound, 40% of the update at N = 0) */                     \
-        const T *h0 = H + s0 * m;                                                                                 \
-        T *c0 = cum + s0 * m;                                                                                     \
-        for (int64_t a = 0; a < m; a++) {                                                                         \
-            r0 += h0[a];                                                                                          \
-            r1 += h0[m + a];                                                                                      \
-            r2 += h0[2 * m + a];                                                                                  \
-            r3 += h0[3 * m + a];                                                                                  \
-            c0[a] = r0;                                                                                           \
-            c0[m + a] = r1;                                                                                       \
-            c0[2 * m + a] = r2;                                                                                   \
-            c0[3 * m + a] = r3;                                                                                   \
-        }                                                                                                         \
-    }                                                                                                             \
-    for (; s0 < ns; s0++) {                                                                                       \
-        T run = 0;                                                                                                \
-        for (int64_t a = 0; a < m; a++) {                                                                         \
-            run += H[s0 * m + a];                                                                                 \
-            cum[s0 * m + a] = run;                                                                                \
-        }                                                                                                         \
+    for (int64_t e = 0; e < ns * m; e++) {                                                                         \
+        TH h = (H[e] - gamma * (H[e] - (TH)1)) + (TH)upd[e];                                                       \
+        H[e] = h > h_min ? h : h_min;                                                                              \
+    }                                                                                                              \
+    int64_t s0 = 0;                                                                                                \
+    for (; s0 + 4 <= ns; s0 += 4) { /* four rows at once: four independent add chains (one row at a time was */    \
+        TH r0 = 0, r1 = 0, r2 = 0, r3 = 0; /* latency-bound, 40% of the update at N = 0) */                        \
+        const TH *h0 = H + s0 * m;                                                                                 \
+        T *c0 = cum + s0 * m;                                                                                      \
+        for (int64_t a = 0; a < m; a++) {                                                                          \
+            r0 += h0[a];                                                                                           \
+            r1 += h0[m + a];                                                                                       \
+            r2 += h0[2 * m + a];                                                                                   \
+            r3 += h0[3 * m + a];                                                                                   \
+            c0[a] = (T)r0;                                                                                         \
+            c0[m + a] = (T)r1;                                                                                     \
+            c0[2 * m + a] = (T)r2;                                                                                 \
+            c0[3 * m + a] = (T)r3;                                                                                 \
+        }                                                                                                          \
+    }                                                                                                              \
+    for (; s0 < ns; s0++) {                                                                                        \
+        TH run = 0;                                                                                                \
+        for (int64_t a = 0; a < m; a++) {                                                                          \
+            run += H[s0 * m + a];                                                                                  \
+            cum[s0 * m + a] = (T)run;                                                                              \
+        }                                                                                                          \
     }
 
-#define H_PORTABLE(NAME, T)                                                                                       \
-    static void NAME(int64_t n, int64_t P, int64_t ns, int64_t m, T *H, const T *G, const T *R, T *upd, T *cum,     \
-                     T gamma, T h_min, T div_n, T inv_c)                                                          \
+#define H_PORTABLE(NAME, T, TH)                                                                                    \
+    static void NAME(int64_t n, int64_t P, int64_t ns, int64_t m, TH *H, const T *G, const T *R, T *upd, T *cum,    \
+                     TH gamma, TH h_min, T div_n, T inv_c)                                                        \
     {                                                                                                             \
         for (int64_t e = 0; e < P; e++) upd[e] = 0;                                                               \
         for (int64_t i = 0; i < n; i++) {                                                                         \
@@ -815,10 +819,10 @@ void pssim_knn_brute_f32(int64_t n, int64_t k, const float *px, const float *py,
             const T *g = G + i * P;                                                                               \
             for (int64_t e = 0; e < P; e++) upd[e] += r * g[e];                                                   \
         }                                                                                                         \
-        H_TAIL(T)                                                                                                 \
+        H_TAIL(T, TH)                                                                                             \
     }
-H_PORTABLE(h_update_portable, double)
-H_PORTABLE(h_update_portable_f32, float)
+H_PORTABLE(h_update_portable, double, double)
+H_PORTABLE(h_update_portable_f32, float, double)
 
 #if PSSIM_X86
 /* upd[e0 .. e0 + GB VW) = sum_i R[i] G[i, e], GB vectors of accumulators held in registers across the
@@ -838,9 +842,9 @@ H_PORTABLE(h_update_portable_f32, float)
     }
 /* the H update: the P / VW vectors in groups of 8 to 10 (34 -> 8 + 8 + 8 + 10: no latency-bound pass
  * with one accumulator), then the tail (H_TAIL) */
-#define H_AVX2(NAME, BLOCK, T, VW)                                                                                \
-    AVX2_FN static void NAME(int64_t n, int64_t P, int64_t ns, int64_t m, T *H, const T *G, const T *R, T *upd,    \
-                             T *cum, T gamma, T h_min, T div_n, T inv_c)                                          \
+#define H_AVX2(NAME, BLOCK, T, VW, TH)                                                                            \
+    AVX2_FN static void NAME(int64_t n, int64_t P, int64_t ns, int64_t m, TH *H, const T *G, const T *R, T *upd,   \
+                             T *cum, TH gamma, TH h_min, T div_n, T inv_c)                                        \
     {                                                                                                             \
         int64_t nv = P / VW, v0 = 0;                                                                              \
         while (v0 < nv) {                                                                                         \
@@ -865,14 +869,14 @@ H_PORTABLE(h_update_portable_f32, float)
             for (int64_t i = 0; i < n; i++) a += R[i] * G[i * P + e0];                                            \
             upd[e0] = a;                                                                                          \
         }                                                                                                         \
-        H_TAIL(T)                                                                                                 \
+        H_TAIL(T, TH)                                                                                             \
     }
 H_BLOCK(h_block_avx2, double, __m256d, 4, _mm256_setzero_pd, _mm256_broadcast_sd, _mm256_loadu_pd, _mm256_storeu_pd,
         _mm256_add_pd, _mm256_mul_pd)
 H_BLOCK(h_block_avx2_f32, float, __m256, 8, _mm256_setzero_ps, _mm256_broadcast_ss, _mm256_loadu_ps,
         _mm256_storeu_ps, _mm256_add_ps, _mm256_mul_ps)
-H_AVX2(h_update_avx2, h_block_avx2, double, 4)
-H_AVX2(h_update_avx2_f32, h_block_avx2_f32, float, 8)
+H_AVX2(h_update_avx2, h_block_avx2, double, 4, double)
+H_AVX2(h_update_avx2_f32, h_block_avx2_f32, float, 8, double)
 #endif
 
 /* the exported entries' dispatch: on x86-64 the AVX2 call when the path in use has AVX2, then return */
@@ -886,16 +890,16 @@ H_AVX2(h_update_avx2_f32, h_block_avx2_f32, float, 8)
 #define IF_AVX2(CALL)
 #endif
 
-#define H_ENTRY(NAME, T, AVX, PORT)                                                                               \
-    void NAME(int64_t n, int64_t P, int64_t ns, int64_t m, T *H, const T *G, const T *R, T *upd, T *cum, T gamma,  \
-              T h_min, T div_n, T inv_c)                                                                          \
+#define H_ENTRY(NAME, T, TH, AVX, PORT)                                                                           \
+    void NAME(int64_t n, int64_t P, int64_t ns, int64_t m, TH *H, const T *G, const T *R, T *upd, T *cum,          \
+              TH gamma, TH h_min, T div_n, T inv_c)                                                               \
     {                                                                                                             \
         if (isa < 0) pssim_knn_isa(-1);                                                                           \
         IF_AVX2(AVX(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c))                                  \
         PORT(n, P, ns, m, H, G, R, upd, cum, gamma, h_min, div_n, inv_c);                                         \
     }
-H_ENTRY(pssim_h_update, double, h_update_avx2, h_update_portable)
-H_ENTRY(pssim_h_update_f32, float, h_update_avx2_f32, h_update_portable_f32)
+H_ENTRY(pssim_h_update, double, double, h_update_avx2, h_update_portable)
+H_ENTRY(pssim_h_update_f32, float, double, h_update_avx2_f32, h_update_portable_f32)
 
 /* ---- the training rewards (pssim.fast.step.reward_all: the one implementation, called by name) ----
  *

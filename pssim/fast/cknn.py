@@ -30,7 +30,7 @@ def _library_path() -> str:
 
 
 #: the interface this module declares (pssim_knn_version in _cknn.c)
-VERSION = 6
+VERSION = 7
 
 
 def _check_version(lib) -> None:
@@ -68,9 +68,10 @@ _hup_args = (types.int64, types.int64, types.int64, types.int64)
 h_update_c = types.ExternalFunction(
     "pssim_h_update", types.void(*_hup_args, _f64p, _f64p, _f64p, _f64p, _f64p, types.float64, types.float64,
                                  types.float64, types.float64))
-#: the same on float32 H, glow and rewards (every operation rounded to float32)
+#: the same on float32 glow, rewards, upd and row sums (the sum over agents in float32); H, gamma and
+#: h_min float64 (the H update's additions and the row sums' totals in float64)
 h_update_c_f32 = types.ExternalFunction(
-    "pssim_h_update_f32", types.void(*_hup_args, _f32p, _f32p, _f32p, _f32p, _f32p, types.float32, types.float32,
+    "pssim_h_update_f32", types.void(*_hup_args, _f64p, _f32p, _f32p, _f32p, _f32p, types.float64, types.float64,
                                      types.float32, types.float32))
 
 _i = types.int64

@@ -9,13 +9,15 @@ Per step: neighbour sets, percept states, then per agent: action, turn and move,
 glow; then the H update (learning only). Headings are rotated by per-action cos/sin
 computed once with numpy from :func:`pssim.model.action_turns_rad`.
 
-Precision: the loop compiles once per dtype of the state. With float32 H, positions, headings,
-glow, rewards and the float scalars (step, cos_th, theta_th, q, gamma, h_min, div_n, w_d, w_o,
-scale; the caller's :func:`pssim.episode.run_fast_episode` casts them) every per-agent and H
-operation is float32 (constants by :func:`pssim.fast.step.fl`). Deliberately float64 in either:
-the target's position (tx + vx dt t, cast to the state's type once per step), the reward sum
-``acc`` (reported, not learned from), the running-mean baseline's scalars ``rstate`` and the
-arrival test's radius.
+Precision: the loop compiles once per dtype of the state. With float32 positions, headings,
+glow, rewards and the float scalars (step, cos_th, theta_th, q, div_n, w_d, w_o, scale; the
+caller's :func:`pssim.episode.run_fast_episode` casts them) every per-agent operation is float32
+(constants by :func:`pssim.fast.step.fl`), and so is the H update's sum over agents. Deliberately
+float64 in either: H itself, gamma and h_min (the H update's additions and the row sums' totals,
+stored as float32 for the draw: float32 H swallowed the increments late in a paper run,
+docs/results/protocol_float32), the target's position (tx + vx dt t, cast to the state's type once
+per step), the reward sum ``acc`` (reported, not learned from), the running-mean baseline's
+scalars ``rstate`` and the arrival test's radius.
 """
 
 from __future__ import annotations
@@ -103,7 +105,7 @@ def episode_loop(H, sw, mo, ln, tr, U, NZ, use_noise, t0, nsteps, use_grid, kws,
     acts = np.empty(n, dtype=np.int64)
     live = np.ones(n, dtype=np.int64)
     dotb = np.zeros(n, px.dtype)  # the cosine_heading "before" dots (zeros: the reward pass loads it either way)
-    cum = np.empty(nsm, H.dtype)
+    cum = np.empty(nsm, px.dtype)  # the draw's row sums in the state's type (H is float64 in either)
     zero = fl(0.0, px)
     one = fl(1.0, scale)
     renorm = renorm_limit(G)

@@ -40,6 +40,7 @@ import math
 import numpy as np
 from numba import njit, types
 from numba.extending import overload
+from numba.core.errors import TypingError
 
 from .cknn import act_all_c, act_all_c_f32, bin_states_c, bin_states_c_f32, h_update_c, h_update_c_f32
 from .cknn import c_entry as _c_entry
@@ -379,8 +380,10 @@ def h_update(Hf, G, R, upd, cum, ns, m, gamma, h_min, div_n, inv_c):
     sum is added in agent order i = 0, 1, ... from 0.0. inv_c = 1/c for lazily scaled glow (a
     power of two: exact), else 1; div_n = N for "mean" aggregation, else 1. ``cum`` receives the
     new row sums for the next draw (:func:`row_cumsums`' order). Compiled C (``pssim_h_update``
-    in ``pssim/fast/_cknn.c``, the one implementation; float32 arrays: ``pssim_h_update_f32``):
-    on AVX2 the sum keeps its accumulators in registers across the agents (docs/speed.md).
+    in ``pssim/fast/_cknn.c``, the one implementation; float32 glow: ``pssim_h_update_f32``, the
+    sum over agents, inv_c and div_n in float32, R, upd and cum float32, H float64 in both, with
+    gamma, h_min and the row sums' totals): on AVX2 the sum keeps its accumulators in registers
+    across the agents (docs/speed.md).
     """
     if not (Hf.flags.c_contiguous and G.flags.c_contiguous and R.flags.c_contiguous and upd.flags.c_contiguous
             and cum.flags.c_contiguous):
@@ -402,9 +405,12 @@ def _h_update_by_dtype(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv
 
 @overload(_h_update_by_dtype, inline="always")
 def _h_update_by_dtype_impl(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c):
-    fn, T = _c_entry(Hf, h_update_c, h_update_c_f32)
+    if Hf.dtype != types.float64:
+        raise TypingError("h_update: H is float64 (with float32 glow too)")
+    fn, T = _c_entry(G, h_update_c, h_update_c_f32)
     return lambda n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c: fn(
-        n, P, ns, m, ptr(Hf), ptr(G), ptr(R), ptr(upd), ptr(cum), T(gamma), T(h_min), T(div_n), T(inv_c))
+        n, P, ns, m, ptr(Hf), ptr(G), ptr(R), ptr(upd), ptr(cum), np.float64(gamma), np.float64(h_min), T(div_n),
+        T(inv_c))
 
 
 @njit(cache=True)

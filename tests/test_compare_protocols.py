@@ -1,0 +1,73 @@
+"""`pssim reproduce compare`: two protocols' per-run figures (evaluation/reproduce/compare.py).
+
+The p-values are pinned to scipy.stats' on fixed samples (scipy 1.17.1, computed 2026-12-22:
+mannwhitneyu(method="asymptotic"), ks_2samp's exact method), so a wrong rank, tie correction or
+path count fails here without scipy installed.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from evaluation.reproduce.compare import compare_per_run, holm, ks_p, mann_whitney_p
+from pssim.cli import main
+
+A = np.round(np.random.default_rng(1).normal(0.0, 1.0, 30), 1)
+B = np.round(np.random.default_rng(2).normal(0.5, 1.0, 28), 1)
+
+
+def test_mann_whitney_and_ks_equal_scipy_on_fixed_samples():
+    assert mann_whitney_p(A, B) == pytest.approx(0.012956331391921545, rel=1e-9)
+    assert ks_p(A, B) == pytest.approx(0.02920220883960449, rel=1e-9)
+    assert mann_whitney_p(A, A) == pytest.approx(1.0) and ks_p(A, A) == 1.0
+    assert mann_whitney_p([0.0] * 5, [1.0] * 5) == pytest.approx(0.003976751709788651, rel=1e-9)
+    assert ks_p([0.0] * 5, [1.0] * 5) == pytest.approx(0.007936507936507936, rel=1e-9)
+    assert mann_whitney_p([3.0] * 4, [3.0] * 6) == 1.0  # every value tied
+
+
+def test_the_tests_see_a_shift_and_not_its_absence():
+    rng = np.random.default_rng(7)
+    a, b = rng.normal(0, 1, 30), rng.normal(0, 1, 30)
+    assert mann_whitney_p(a, b) > 0.05 and ks_p(a, b) > 0.05
+    assert mann_whitney_p(a, b + 1.5) < 1e-4 and ks_p(a, b + 1.5) < 1e-4
+
+
+def test_holm_adjusts_step_down():
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.5]) == [0.5]
+
+
+def _write(path, rows):
+    path.mkdir(parents=True)
+    with (path / "per_run.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def test_compare_flags_the_shifted_figure_only(tmp_path, capsys):
+    rng = np.random.default_rng(3)
+    ref = [{"run": i, "entropy": rng.normal(0.6, 0.05), "score": rng.normal(2, 0.1),
+            "first_arrival": "" if i == 0 else rng.normal(4000, 100)} for i in range(30)]
+    other = [{"run": i, "entropy": rng.normal(0.75, 0.05), "score": rng.normal(2, 0.1),
+              "first_arrival": rng.normal(4000, 100)} for i in range(30)]
+    _write(tmp_path / "a", ref)
+    _write(tmp_path / "b", other)
+    rows = {r["figure"]: r for r in compare_per_run(tmp_path / "a", tmp_path / "b")}
+    assert set(rows) == {"entropy", "score", "first_arrival"}  # "run" is not a figure
+    assert rows["entropy"]["differs"] and not rows["score"]["differs"]
+    assert rows["first_arrival"]["runs"] == (29, 30)  # the run without an arrival left out
+    assert main(["reproduce", "compare", str(tmp_path / "a"), str(tmp_path / "b"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["differ"] == ["entropy"]
+
+
+def test_compare_bad_input_is_one_line(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["reproduce", "compare", str(tmp_path / "empty"), str(tmp_path / "empty")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("pssim: error: no per_run.csv") and "\n" not in err
