@@ -155,7 +155,6 @@ def env_rates(N: int = 1000, steps: int = 30, reps: int = 3) -> dict:
     thread's CPU time. ``same_positions``: the env ended where the rollout did, every time."""
     from .envs import SwarmParallelEnv
     from .episode import rollout_seeds
-    from .model import sample_actions
     from .policy import load_policy
     from .rollout import rollout
 
@@ -169,8 +168,8 @@ def env_rates(N: int = 1000, steps: int = 30, reps: int = 3) -> dict:
         act_rng = np.random.default_rng(rollout_seeds(seed)[1])
         obs, _ = env.reset(seed=seed)
         for _ in range(steps):
-            states = np.fromiter((obs[a] for a in names), np.int64, N)
-            acts = sample_actions(pol.H, states, act_rng.random(N))
+            states = np.fromiter(obs.values(), np.int64, N)  # the dict is in agent order (the env's docs)
+            acts = pol.actions(states, act_rng.random(N))  # the compiled draw (model.sample_actions' actions)
             obs, *_ = env.step(dict(zip(names, acts.tolist())))
         return env.task.observation.positions
 

@@ -60,6 +60,10 @@ MAX_K = 10_000
 MAX_M = 1001
 
 
+class PolicyError(PssimError, ValueError):
+    """A call on a policy with arrays it cannot use (one-line message)."""
+
+
 class PolicyFileError(PssimError, ValueError):
     """A policy file is missing, malformed or inconsistent (one-line message)."""
 
@@ -114,6 +118,28 @@ class Policy:
     def probabilities(self) -> np.ndarray:
         """The ECM probability table, (9, m): p(a|s) = h[s,a] / sum_b h[s,b]."""
         return self.H / self.H.sum(axis=1, keepdims=True)
+
+    def actions(self, states, u) -> np.ndarray:
+        """One action per agent, (N,) int64: agent i's drawn from p(a | states[i]) with its uniform
+        u[i] in [0, 1), the smallest a whose running row sum h[s,0] + ... + h[s,a] exceeds u[i] times
+        the row's total (:func:`pssim.model.sample_actions`, the reference; here the compiled draw of
+        the fast path, :func:`pssim.fast.step.pick_all`: the same actions, tests/test_policy.py).
+        For an agent loop, e.g. the PettingZoo env: ``policy.actions(states, rng.random(N))``."""
+        from .fast.decide import draw_actions
+
+        st = np.asarray(states)
+        if st.ndim != 1 or not (np.issubdtype(st.dtype, np.integer) or st.size == 0):
+            raise PolicyError(f"states must be a 1-d array of integer percept states, got shape {st.shape} "
+                              f"and dtype {st.dtype}")
+        uu = np.ascontiguousarray(u, dtype=np.float64)
+        if uu.shape != st.shape:
+            raise PolicyError(f"u must hold one uniform per state ({st.shape[0]}), got shape {uu.shape}")
+        if st.size and (st.min() < 0 or st.max() > 8):
+            raise PolicyError(f"states must lie in 0..8, got {int(st.min() if st.min() < 0 else st.max())}")
+        st = np.ascontiguousarray(st, dtype=np.int64)
+        out, turns = np.empty(st.shape[0], dtype=np.int64), np.empty(st.shape[0])
+        draw_actions(self.H, st, uu, np.zeros(self.m), out, turns)
+        return out
 
     # -- file format -----------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

@@ -401,3 +401,51 @@ def test_the_env_bench_ends_where_the_rollout_does():
 
     res = env_rates(450, 5, 1)
     assert res["same_positions"] is True and res["env_agent_steps_per_s"] > 0
+
+
+@pytest.mark.parametrize("distance", ["scaled", "sign"])
+@pytest.mark.parametrize("cosine", ["after", "before"])
+def test_compiled_task_reward_is_the_reference_bit_for_bit(distance, cosine):
+    """The env's reward (pssim.envs.task._task_rewards, compiled) equals pssim.model.agent_rewards
+    exactly, every reading, with agents on the target (cosine 0) and not moved (sign 0)."""
+    from pssim.envs.task import _task_rewards
+    from pssim.model import agent_rewards
+    from pssim.world import Observation
+
+    rng = np.random.default_rng(2 * ("scaled", "sign").index(distance) + ("after", "before").index(cosine))
+    agent = AgentConfig(w_d=0.7, w_o=0.3, distance_reward=distance, cosine_heading=cosine)
+    for _ in range(20):
+        n = int(rng.integers(1, 300))
+        p0 = rng.normal(0, 40, (n, 2))
+        ang = rng.uniform(-np.pi, np.pi, n)
+        h1 = np.column_stack([np.cos(ang), np.sin(ang)])
+        p1 = p0 + 0.5 * h1
+        t0, t1 = rng.normal(0, 10, 2), rng.normal(0, 10, 2)
+        p1[:3] = t1  # on the target after the step
+        p0[3:5] = t0  # on it before
+        p1[5:7] = p0[5:7] + (t1 - t0)  # the same distance after (the sign term's 0)
+        old = Observation(0, p0, np.roll(h1, 1, axis=0), np.zeros(n), t0)
+        new = Observation(1, p1, h1, np.zeros(n), t1)
+        got = _task_rewards(agent, old, new, 0.5)
+        want = agent_rewards(agent, old, new, 0.5)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_actions_in_any_key_order_act_the_same_and_dicts_are_in_agent_order():
+    """A dict of actions in reversed key order gives what the same actions in agent order give
+    (the step's fast path reads an agent-ordered dict's values directly); the returned dicts list
+    the agents in possible_agents order (the env's documented promise)."""
+    runs = []
+    for reverse in (False, True):
+        env = SwarmParallelEnv(SC, AG)
+        obs, _ = env.reset(seed=4)
+        assert list(obs) == env.possible_agents
+        acts = np.random.default_rng(1).integers(0, AG.m, (5, SC.N))
+        for a in acts:
+            pairs = list(zip(env.possible_agents, a.tolist()))
+            obs, rew, term, trunc, info = env.step(dict(pairs[::-1] if reverse else pairs))
+            assert list(obs) == list(rew) == list(term) == list(trunc) == list(info) == env.possible_agents
+        runs.append(env.task.observation.positions.copy())
+        with pytest.raises(EnvError, match="missing"):
+            env.step(dict(pairs[1:]))
+    assert np.array_equal(runs[0], runs[1])

@@ -12,7 +12,9 @@ from ._shared import RENDER_MODES, Renderer, Rendering, agent_observation, globa
 from .task import EnvError, SwarmTask, WorldArg
 
 
-_STATE_VALUES = [np.int64(s) for s in range(9)]
+#: one immutable np.int64 per state value, as an object array: ``_STATE_VALUES[states].tolist()``
+#: is the observations' values in one C pass
+_STATE_VALUES = np.array([np.int64(s) for s in range(9)] + [None], dtype=object)[:9]
 
 
 class SwarmParallelEnv(Rendering, ParallelEnv):
@@ -25,7 +27,9 @@ class SwarmParallelEnv(Rendering, ParallelEnv):
     the paper's reward (section 7). There is no terminal state: every agent is truncated after
     ``scenario.steps`` steps and ``agents`` is then empty. :meth:`state` is the global state
     (``state_space``, a ``Box`` of ``4 N + 2`` float32: positions, headings as unit vectors, the
-    target), for centralised training.
+    target), for centralised training. The dicts :meth:`reset` and :meth:`step` return list the
+    agents in ``possible_agents`` order (so ``np.fromiter(obs.values(), np.int64)`` reads the
+    states of agents 0 .. N-1); actions may come in any key order.
 
     Args:
         scenario: the task (default the paper's); with ``world`` given, the world's.
@@ -76,7 +80,7 @@ class SwarmParallelEnv(Rendering, ParallelEnv):
     def _observations(self) -> dict[str, Any]:
         p = self.task.percept
         if p.angles is None:  # agent_observation's np.int64 (immutable: one object per state value)
-            return dict(zip(self.possible_agents, map(_STATE_VALUES.__getitem__, p.states.tolist())))
+            return dict(zip(self.possible_agents, _STATE_VALUES[p.states].tolist()))
         return {a: agent_observation(p, i) for i, a in enumerate(self.possible_agents)}
 
     def reset(self, seed: int | np.random.SeedSequence | None = None, options: dict | None = None):
@@ -90,12 +94,15 @@ class SwarmParallelEnv(Rendering, ParallelEnv):
                            else "the episode is over (every agent was truncated); call reset()")
         if not isinstance(actions, dict):
             raise EnvError(f"actions must be a dict {{agent: action index}}, got {type(actions).__name__}")
-        if actions.keys() != self._index.keys():  # every agent is live until all are truncated
-            missing = [a for a in self.agents if a not in actions]
-            extra = [a for a in actions if a not in self._index]
-            raise EnvError(f"actions must name every live agent once: missing {missing[:3]}"
-                           f"{'...' if len(missing) > 3 else ''}, unknown {extra[:3]}")
-        vals = list(map(actions.__getitem__, self.possible_agents))
+        if list(actions) == self.possible_agents:  # keys in agent order (a dict built over the agents)
+            vals = list(actions.values())
+        else:
+            if actions.keys() != self._index.keys():  # every agent is live until all are truncated
+                missing = [a for a in self.agents if a not in actions]
+                extra = [a for a in actions if a not in self._index]
+                raise EnvError(f"actions must name every live agent once: missing {missing[:3]}"
+                               f"{'...' if len(missing) > 3 else ''}, unknown {extra[:3]}")
+            vals = list(map(actions.__getitem__, self.possible_agents))
         acts = None
         if all(issubclass(t, (int, np.integer)) and not issubclass(t, (bool, np.bool_)) for t in set(map(type, vals))):
             try:
@@ -111,7 +118,8 @@ class SwarmParallelEnv(Rendering, ParallelEnv):
                 acts[i] = int(v)
         _, R, truncated = self.task.step(acts)
         obs = self._observations()
-        rewards = dict(zip(self.possible_agents, R.tolist()))
+        rewards = self._all_false.copy()  # the agents' keys, then the values (faster than a new dict)
+        rewards.update(zip(self.possible_agents, R.tolist()))
         terminations = self._all_false.copy()  # a copy of a same-keyed dict: faster than building one
         truncations = dict.fromkeys(self.possible_agents, True) if truncated else self._all_false.copy()
         infos = {a: {} for a in self.possible_agents}

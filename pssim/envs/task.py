@@ -13,7 +13,8 @@ learner sees and earns:
   (radians, noise added) from :func:`pssim.model.signed_angle` and
   :func:`pssim.model.wrap_angle` on the same vectors;
 - action a turns by :func:`pssim.model.action_turns_rad` ``[a]`` (section 3);
-- reward: :func:`pssim.model.rewards` per agent (section 7);
+- reward: :func:`pssim.model.rewards` per agent (section 7), compiled as the same operations in
+  the same order (:func:`_rewards_exact`, bit for bit);
 - episodes end by truncation after ``scenario.steps`` steps (the paper has no early stop).
 
 Seeds: ``reset(seed)`` makes ``SeedSequence(seed)`` the task's root; every reset spawns
@@ -57,6 +58,44 @@ def _percept_fast(px, py, hx, hy, tx, ty, nbrs, warm, use_grid, cos_th, theta_th
     else:
         knn_brute_all(px, py, k, nbrs, warm, row, np.empty((1, 1)), False)
     percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
+
+
+@njit(cache=True)
+def _rewards_exact(pp, pt0, pt1, np_, nh, nt0, nt1, ph, w_d, w_o, step_length, sign, before):
+    """:func:`pssim.model.rewards` compiled, the same operations in the same order (hypot, no
+    fused multiply-adds), so bit for bit (tests/test_envs.py): pp, ph the positions and headings
+    before the step, (pt0, pt1) the target then; np_, nh, (nt0, nt1) after it."""
+    n = pp.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        d_prev = math.hypot(pt0 - pp[i, 0], pt1 - pp[i, 1])
+        w0 = nt0 - np_[i, 0]
+        w1 = nt1 - np_[i, 1]
+        d_now = math.hypot(w0, w1)
+        if before:
+            dot = ph[i, 0] * (pt0 - pp[i, 0]) + ph[i, 1] * (pt1 - pp[i, 1])
+            dc = d_prev
+        else:
+            dot = nh[i, 0] * w0 + nh[i, 1] * w1
+            dc = d_now
+        cos = dot / dc if dc > 0 else 0.0
+        dterm = np.sign(d_prev - d_now) if sign else (d_prev - d_now) / step_length
+        out[i] = w_d * dterm + w_o * cos
+    return out
+
+
+def _task_rewards(agent, old: Observation, new: Observation, step_length: float) -> np.ndarray:
+    """The reward of every agent for one step (docs/model.md section 7): :func:`pssim.model.agent_rewards`
+    through :func:`_rewards_exact` (about 10x faster at N = 1000, the same numbers)."""
+    if agent.distance_reward not in ("scaled", "sign") or agent.cosine_heading not in ("after", "before"):
+        return agent_rewards(agent, old, new, step_length)  # the reference names the reading that is wrong
+    f = np.float64
+    pp, ph = np.asarray(old.positions, dtype=f), np.asarray(old.headings, dtype=f)
+    np_, nh = np.asarray(new.positions, dtype=f), np.asarray(new.headings, dtype=f)
+    pt, nt = np.asarray(old.target, dtype=f), np.asarray(new.target, dtype=f)
+    return _rewards_exact(pp, float(pt[0]), float(pt[1]), np_, nh, float(nt[0]), float(nt[1]), ph,
+                          float(agent.w_d), float(agent.w_o), float(step_length), agent.distance_reward == "sign",
+                          agent.cosine_heading == "before")
 
 
 _NO_NOISE = np.zeros((1, 2))
@@ -206,7 +245,7 @@ class SwarmTask:
         old = self.observation
         self.world.apply_turns(self.turns[a])
         new = self.world.step()
-        R = agent_rewards(self.agent, old, new, self.step_length)
+        R = _task_rewards(self.agent, old, new, self.step_length)
         self.t += 1
         self.observation = new
         self.percept = self._perceive(new)
