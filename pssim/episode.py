@@ -24,6 +24,7 @@ import numpy as np
 from .fast.episode import episode_loop
 from .fast.records import Learning, Motion, Swarm, Trace
 from .fast.knn import GRID_THRESHOLD, knn_workspace
+from .fast.rng import uniforms
 from .world import as_seed_sequence
 from .model import EpisodeRecord, action_turns_rad, episode_damping, initial_state, polarization, target_at
 
@@ -196,7 +197,7 @@ def run_fast_episode(H: np.ndarray, agent, scenario, seed, *, steps: int | None 
         c = min(chunk, steps - t)
         if random_numbers is None:
             nz = noise_rng.normal(0.0, sigma, size=(c, n, 2)).astype(f, copy=False) if use_noise else no_noise
-            U = act_rng.random((c, n), dtype=f)
+            U = uniforms(act_rng, (c, n), f)  # act_rng.random((c, n), dtype=f), compiled
         else:
             U = np.ascontiguousarray(random_numbers[0][t:t + c], dtype=f)
             nz = np.ascontiguousarray(random_numbers[1][t:t + c], dtype=f) if use_noise else no_noise

@@ -49,6 +49,7 @@ from .fast.knn import GRID_THRESHOLD, knn_workspace
 from .fast.measure import measure_step, order_step
 from .fast.records import Metrics, Motion, Swarm
 from .fast.rollout import rollout_loop
+from .fast.rng import uniforms
 from .kinematic import KinematicWorld
 from .perception import KernelPerception, decide_from_percept, percept_of
 from .policy import Policy
@@ -408,7 +409,7 @@ def _fast_rollout(world: KinematicWorld, policy, steps: int | None, seed, sigma_
     while True:
         c = min(chunk, steps - t)
         nz = noise_rng.normal(0.0, sigma, size=(c, n, 2)) if sigma > 0 else no_noise
-        U = act_rng.random((c, n))
+        U = uniforms(act_rng, (c, n))  # act_rng.random((c, n)), compiled
         rollout_loop(H, sw, mo, me, U, nz, sigma > 0, t, c, use_grid, kws, sn)
         t += c
         if progress is not None and c > 0:

@@ -56,7 +56,7 @@
 
 /* the interface's version: pssim/fast/cknn.py refuses a library built from another one (a stale
  * in-place build after a pull), raise it with any change to an exported signature or meaning */
-int64_t pssim_knn_version(void) { return 7; }
+int64_t pssim_knn_version(void) { return 8; }
 
 /* workspace (doubles) needed at n agents and k neighbours: row, cd, ci, rk (n + 16 each), bd, bi, then
  * the avx2 path's distances (4 n: 4 lanes of doubles, or 8 of floats) and masks (4 lanes of one
@@ -1138,6 +1138,100 @@ STEP_FNS(avx2_f32, AVX2_FN NO_TRAP, float, sqrtf, PICK_AVX2_F32)
     }
 STEP_ENTRIES(, double)
 STEP_ENTRIES(_f32, float)
+
+/* ---- numpy's PCG64 uniforms (pssim.fast.rng: the fused loops' action uniforms, the same numbers) ----
+ *
+ * numpy's PCG64 (XSL-RR 128/64): state <- state * M + inc (mod 2^128), then the output
+ * rotr64(hi ^ lo, state >> 122); a double is (x >> 11) 2^-53, a float32 (u >> 8) 2^-24 of a 32-bit
+ * u, the low half of a 64-bit output first and the high half kept for the next float (numpy's
+ * has_uint32 / uinteger). st = [state hi, state lo, inc hi, inc lo, has_uint32, uinteger], read and
+ * written back. The LCG is one serial chain (a 128-bit multiply per output); four lanes each 4
+ * outputs apart (state * M^4 + inc (M^3 + M^2 + M + 1)) give the same sequence with four chains in
+ * flight. Returns 0, or -1 where the compiler has no 128-bit integers (the caller uses numpy). */
+#ifdef __SIZEOF_INT128__
+typedef unsigned __int128 pcg_u128;
+#define PCG_MULT (((pcg_u128)0x2360ED051FC65DA4ULL << 64) | (pcg_u128)0x4385DF649FCCF645ULL)
+static inline uint64_t pcg_out(pcg_u128 s)
+{
+    uint64_t x = (uint64_t)(s >> 64) ^ (uint64_t)s;
+    unsigned r = (unsigned)(s >> 122);
+    return (x >> r) | (x << ((64u - r) & 63u));
+}
+/* calls EMIT(i, x) for the count 64-bit outputs x in order, from state s (updated) */
+#define PCG_RUN(count, EMIT)                                                                                      \
+    do {                                                                                                          \
+        int64_t i_ = 0;                                                                                           \
+        if ((count) >= 8) {                                                                                       \
+            pcg_u128 m2 = PCG_MULT * PCG_MULT, m4 = m2 * m2, c4 = inc * (1 + PCG_MULT + m2 + m2 * PCG_MULT);      \
+            pcg_u128 s0 = s * PCG_MULT + inc, s1 = s0 * PCG_MULT + inc, s2 = s1 * PCG_MULT + inc;                  \
+            pcg_u128 s3 = s2 * PCG_MULT + inc;                                                                    \
+            for (; i_ + 4 <= (count); i_ += 4) {                                                                  \
+                EMIT(i_, pcg_out(s0));                                                                            \
+                EMIT(i_ + 1, pcg_out(s1));                                                                        \
+                EMIT(i_ + 2, pcg_out(s2));                                                                        \
+                EMIT(i_ + 3, pcg_out(s3));                                                                        \
+                s = s3;                                                                                           \
+                s0 = s0 * m4 + c4;                                                                                \
+                s1 = s1 * m4 + c4;                                                                                \
+                s2 = s2 * m4 + c4;                                                                                \
+                s3 = s3 * m4 + c4;                                                                                \
+            }                                                                                                     \
+        }                                                                                                         \
+        for (; i_ < (count); i_++) {                                                                              \
+            s = s * PCG_MULT + inc;                                                                               \
+            EMIT(i_, pcg_out(s));                                                                                 \
+        }                                                                                                         \
+    } while (0)
+#define PCG_LOAD                                                                                                  \
+    pcg_u128 s = ((pcg_u128)st[0] << 64) | st[1], inc = ((pcg_u128)st[2] << 64) | st[3];
+#define PCG_STORE                                                                                                 \
+    st[0] = (uint64_t)(s >> 64);                                                                                  \
+    st[1] = (uint64_t)s;
+#define EMIT_DOUBLE(i, x) out[i] = (double)((x) >> 11) * (1.0 / 9007199254740992.0)
+#define EMIT_PAIR(i, x)                                                                                           \
+    do {                                                                                                          \
+        uint64_t x_ = (x);                                                                                        \
+        o[2 * (i)] = (float)((uint32_t)x_ >> 8) * (1.0f / 16777216.0f);                                           \
+        o[2 * (i) + 1] = (float)((uint32_t)(x_ >> 32) >> 8) * (1.0f / 16777216.0f);                               \
+        hi = x_ >> 32; /* numpy keeps each pair's high half in uinteger, consumed or not */                      \
+    } while (0)
+
+int64_t pssim_pcg64_fill(uint64_t *st, int64_t count, double *out)
+{
+    PCG_LOAD
+    PCG_RUN(count, EMIT_DOUBLE);
+    PCG_STORE
+    return 0;
+}
+
+int64_t pssim_pcg64_fill_f32(uint64_t *st, int64_t count, float *out)
+{
+    PCG_LOAD
+    int64_t j = 0;
+    if (count > 0 && st[4]) { /* the high half kept from the last call */
+        out[j++] = (float)((uint32_t)st[5] >> 8) * (1.0f / 16777216.0f);
+        st[4] = 0; /* uinteger left as it was, as numpy leaves it */
+    }
+    int64_t pairs = (count - j) / 2;
+    float *o = out + j;
+    uint64_t hi = st[5];
+    PCG_RUN(pairs, EMIT_PAIR);
+    st[5] = hi;
+    j += 2 * pairs;
+    if (j < count) { /* an odd last float: the low half now, the high half kept */
+        s = s * PCG_MULT + inc;
+        uint64_t x = pcg_out(s);
+        out[j] = (float)((uint32_t)x >> 8) * (1.0f / 16777216.0f);
+        st[4] = 1;
+        st[5] = x >> 32;
+    }
+    PCG_STORE
+    return 0;
+}
+#else
+int64_t pssim_pcg64_fill(uint64_t *st, int64_t count, double *out) { return -1; }
+int64_t pssim_pcg64_fill_f32(uint64_t *st, int64_t count, float *out) { return -1; }
+#endif
 
 static struct PyModuleDef cknn_module = {PyModuleDef_HEAD_INIT, "_cknn",
                                          "pssim's compiled kNN (loaded by pssim.fast.cknn, not imported).", -1, NULL};

@@ -30,7 +30,7 @@ def _library_path() -> str:
 
 
 #: the interface this module declares (pssim_knn_version in _cknn.c)
-VERSION = 7
+VERSION = 8
 
 
 def _check_version(lib) -> None:
