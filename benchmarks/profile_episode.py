@@ -2,6 +2,7 @@
 
     python benchmarks/profile_episode.py --n 50 --seconds 10           # needs `perf` (linux-tools)
     python benchmarks/profile_episode.py --n 20 --precision float32 --seconds 10
+    python benchmarks/profile_episode.py --n 50 --perception "all of them"   # a model of pssim.bench_perception
 
 perf cannot name numba's compiled functions by itself: they live in anonymous memory. This script
 compiles the fused episode into a fresh numba cache (so each compiled library still holds its
@@ -78,6 +79,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0, help="how long perf samples")
     ap.add_argument("--precision", choices=["float64", "float32"], default="float64")
     ap.add_argument("--top", type=int, default=12)
+    ap.add_argument("--perception", metavar="NAME", help="train with this perception model of "
+                                                          "pssim.bench_perception.BENCH_PERCEPTIONS (default: the exact percept)")
     a = ap.parse_args()
     if shutil.which("perf") is None:
         _die("perf is not installed (Debian: apt install linux-perf)")
@@ -89,8 +92,15 @@ def main() -> None:
     from pssim.episode import train_episode
 
     ag, sc = AgentConfig(precision=a.precision), ScenarioConfig(N=a.n, steps=a.steps)
+    perception = None
+    if a.perception is not None:
+        from pssim.bench_perception import BENCH_PERCEPTIONS, _perception_cases
+
+        if a.perception not in BENCH_PERCEPTIONS:
+            _die(f"--perception must be one of {', '.join(repr(k) for k in BENCH_PERCEPTIONS)}")
+        perception = _perception_cases()[a.perception]
     print(f"compiling the episode loop into {cache} (about a minute) ...", flush=True)
-    train_episode(np.ones((9, ag.m)), ag, sc, 0, steps=50)
+    train_episode(np.ones((9, ag.m)), ag, sc, 0, steps=50, perception=perception)
     nsym = _write_perf_map(f"/tmp/perf-{os.getpid()}.map")
     data = os.path.join(cache, "perf.data")
     rec = subprocess.Popen(["perf", "record", "-q", "-F", "4000", "-p", str(os.getpid()), "-o", data, "--",
@@ -101,7 +111,7 @@ def main() -> None:
     while time.perf_counter() < t_end:
         H = np.ones((9, ag.m))
         c0 = time.thread_time()
-        train_episode(H, ag, sc, np.random.SeedSequence([1, 0, ep]))
+        train_episode(H, ag, sc, np.random.SeedSequence([1, 0, ep]), perception=perception)
         cpu += time.thread_time() - c0
         agent_steps += a.n * a.steps
         ep += 1
