@@ -9,10 +9,12 @@ time, which gives the same numbers as drawing them step by step. Then
 :func:`pssim.fast.episode.episode_loop` runs the chunk.
 
 With ``agent.precision == "float32"`` the loop runs on float32 state (docs/speed.md) except H,
-which stays float64 and is updated in place as in the float64 path (the update's sum over agents is
-float32, its addition to H float64); positions, headings and the float parameters are rounded once; the uniforms are drawn as
-float32 (numpy's 24-bit ``random(dtype=float32)``, other numbers than the float64 stream's) and
-the sensory noise drawn as float64 and rounded. The result record's arrays are float64.
+which stays float64 and is updated in place as in the float64 path (the update's sum over agents
+is float32, its addition to H float64); positions, headings and the float parameters are rounded
+once; the uniforms are drawn as float32 (numpy's 24-bit ``random(dtype=float32)``, other numbers
+than the float64 stream's) and the sensory noise drawn as float64 and rounded. The result
+record's arrays are float64. The uniforms come from :func:`pssim.fast.rng.uniforms` (numpy's
+numbers, drawn in C).
 """
 
 from __future__ import annotations

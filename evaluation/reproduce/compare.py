@@ -175,7 +175,7 @@ def markdown(rows: list[dict], labels=("reference", "other")) -> str:
     out = [f"| figure | runs | {labels[0]} median | {labels[1]} median | Mann-Whitney p | KS p | Holm p | differs |",
            "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        out.append(f"| {r['figure']} | {r['runs'][0]}, {r['runs'][1]} | {r['median_reference']:.4g} | {r['median_other']:.4g} | "
-                   f"{r['mann_whitney_p']:.3f} | {r['ks_p']:.3f} | {r['holm_p']:.3f} | "
+        out.append(f"| {r['figure']} | {r['runs'][0]}, {r['runs'][1]} | {r['median_reference']:.4g} | "
+                   f"{r['median_other']:.4g} | {r['mann_whitney_p']:.3f} | {r['ks_p']:.3f} | {r['holm_p']:.3f} | "
                    f"{'yes' if r['differs'] else 'no'} |")
     return "\n".join(out)

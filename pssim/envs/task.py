@@ -14,7 +14,7 @@ learner sees and earns:
   :func:`pssim.model.wrap_angle` on the same vectors;
 - action a turns by :func:`pssim.model.action_turns_rad` ``[a]`` (section 3);
 - reward: :func:`pssim.model.rewards` per agent (section 7), compiled as the same operations in
-  the same order (:func:`_rewards_exact`, bit for bit);
+  the same order (:func:`reward_one`, bit for bit);
 - episodes end by truncation after ``scenario.steps`` steps (the paper has no early stop).
 
 Seeds: ``reset(seed)`` makes ``SeedSequence(seed)`` the task's root; every reset spawns
@@ -60,27 +60,40 @@ def _percept_fast(px, py, hx, hy, tx, ty, nbrs, warm, use_grid, cos_th, theta_th
     percept_all(px, py, hx, hy, nbrs, tx, ty, cos_th, theta_th, noise, use_noise, states)
 
 
+@njit(cache=True, inline="always")
+def reward_one(ox, oy, ohx, ohy, nx, ny, nhx, nhy, ptx, pty, ntx, nty, w_d, w_o, step_length, sign_dist, cos_before):
+    """One agent's reward for one step, :func:`pssim.model.rewards` compiled: the same operations in
+    the same order (hypot, no fused multiply-adds), so bit for bit (tests/test_envs.py). (ox, oy),
+    (ohx, ohy) its position and heading before the step, (ptx, pty) the target then; (nx, ny),
+    (nhx, nhy), (ntx, nty) after it. The envs' one compiled reward (:class:`SwarmTask` and
+    :class:`pssim.envs.SwarmVectorEnv`'s fused step)."""
+    pwx = ptx - ox
+    pwy = pty - oy
+    d_prev = math.hypot(pwx, pwy)
+    wx = ntx - nx
+    wy = nty - ny
+    d_now = math.hypot(wx, wy)
+    if cos_before:
+        dot = ohx * pwx + ohy * pwy
+        dc = d_prev
+    else:
+        dot = nhx * wx + nhy * wy
+        dc = d_now
+    cs = dot / dc if dc > 0.0 else 0.0
+    dd = d_prev - d_now
+    dterm = np.sign(dd) if sign_dist else dd / step_length
+    return w_d * dterm + w_o * cs
+
+
 @njit(cache=True)
 def _rewards_exact(pp, pt0, pt1, np_, nh, nt0, nt1, ph, w_d, w_o, step_length, sign, before):
-    """:func:`pssim.model.rewards` compiled, the same operations in the same order (hypot, no
-    fused multiply-adds), so bit for bit (tests/test_envs.py): pp, ph the positions and headings
-    before the step, (pt0, pt1) the target then; np_, nh, (nt0, nt1) after it."""
+    """:func:`reward_one` of every agent: pp, ph the positions and headings before the step,
+    (pt0, pt1) the target then; np_, nh, (nt0, nt1) after it."""
     n = pp.shape[0]
     out = np.empty(n)
     for i in range(n):
-        d_prev = math.hypot(pt0 - pp[i, 0], pt1 - pp[i, 1])
-        w0 = nt0 - np_[i, 0]
-        w1 = nt1 - np_[i, 1]
-        d_now = math.hypot(w0, w1)
-        if before:
-            dot = ph[i, 0] * (pt0 - pp[i, 0]) + ph[i, 1] * (pt1 - pp[i, 1])
-            dc = d_prev
-        else:
-            dot = nh[i, 0] * w0 + nh[i, 1] * w1
-            dc = d_now
-        cos = dot / dc if dc > 0 else 0.0
-        dterm = np.sign(d_prev - d_now) if sign else (d_prev - d_now) / step_length
-        out[i] = w_d * dterm + w_o * cos
+        out[i] = reward_one(pp[i, 0], pp[i, 1], ph[i, 0], ph[i, 1], np_[i, 0], np_[i, 1], nh[i, 0], nh[i, 1], pt0, pt1,
+                            nt0, nt1, w_d, w_o, step_length, sign, before)
     return out
 
 

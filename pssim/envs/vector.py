@@ -43,7 +43,7 @@ from ..fast.knn import knn_brute_all, knn_workspace
 from ..fast.step import percept_all
 from ..model.motion import action_turns_rad, initial_state
 from ._deps import gymnasium, spaces
-from .task import N_STATES, EnvError
+from .task import N_STATES, EnvError, reward_one
 
 #: the agent-steps per second ``SwarmVectorEnv`` reaches at B = 64, N = 50 on one core (at least;
 #: tests/test_vector_env.py measures it)
@@ -78,25 +78,8 @@ def _step_all(px, py, hx, hy, actions, cos_tab, sin_tab, step, tprev, tx0, ty0, 
             nhy = s * ohx + c * ohy
             nx = ox + step * nhx
             ny = oy + step * nhy
-            pwx = ptx - ox
-            pwy = pty - oy
-            d_prev = math.hypot(pwx, pwy)
-            wx = ntx - nx
-            wy = nty - ny
-            d_now = math.hypot(wx, wy)
-            if cos_before:
-                dot = ohx * pwx + ohy * pwy
-                dc = d_prev
-            else:
-                dot = nhx * wx + nhy * wy
-                dc = d_now
-            cs = dot / dc if dc > 0.0 else 0.0
-            dd = d_prev - d_now
-            if sign_dist:
-                dterm = 1.0 if dd > 0.0 else (-1.0 if dd < 0.0 else 0.0)
-            else:
-                dterm = dd / step
-            rewards[b, i] = w_d * dterm + w_o * cs
+            rewards[b, i] = reward_one(ox, oy, ohx, ohy, nx, ny, nhx, nhy, ptx, pty, ntx, nty, w_d, w_o, step, sign_dist,
+                                       cos_before)
             px[b, i] = nx
             py[b, i] = ny
             hx[b, i] = nhx
