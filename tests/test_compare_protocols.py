@@ -71,3 +71,18 @@ def test_compare_bad_input_is_one_line(tmp_path, capsys):
     assert main(["reproduce", "compare", str(tmp_path / "empty"), str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("pssim: error: no per_run.csv") and "\n" not in err
+
+
+def test_a_closed_pipe_is_not_a_traceback(tmp_path):
+    """`pssim ... | head -1`: the reader closes the pipe; pssim stops quietly (exit 141, as Unix
+    tools do), with no traceback."""
+    import subprocess
+    import sys
+
+    rows = [{"run": i, **{f"figure_{j}": 0.1 * i + j for j in range(1500)}} for i in range(10)]
+    _write(tmp_path / "a", rows)  # about 120 KB of table: more than a pipe holds, so the write fails
+    cmd = (f"{sys.executable} -m pssim reproduce compare {tmp_path / 'a'} {tmp_path / 'a'} | head -c 10 > /dev/null; "
+           "echo ${PIPESTATUS[0]} >&2")
+    res = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, timeout=120)
+    assert "Traceback" not in res.stderr and "BrokenPipe" not in res.stderr, res.stderr
+    assert res.stderr.strip().splitlines()[-1] == "141", res.stderr

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import shlex
 import sys
 
@@ -56,7 +57,9 @@ def main(argv: list[str] | None = None) -> int:
     command = " ".join(filter(None, (args.command, getattr(args, "robots_command", None))))
     notice = announce_compilation(command, sys.stderr)  # "robots calibrate", "train", ...: only if not cached yet
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handler below, not at the interpreter's exit
+        return code
     except PssimError as exc:
         if notice is not None:
             notice.cancel()
@@ -65,6 +68,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"pssim: interrupted{_resume_hint(args, argv)}", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader (head, less) closed stdout: stop quietly, as Unix tools do
+        try:
+            fd = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(fd, sys.stdout.fileno())  # so that the interpreter's final flush does not raise again
+        except (OSError, ValueError):
+            pass
+        return 141
     finally:
         if notice is not None:
             notice.cancel()
