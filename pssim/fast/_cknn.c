@@ -778,35 +778,32 @@ void pssim_knn_brute_f32(int64_t n, int64_t k, const float *px, const float *py,
  * totals are double in both (TH), the totals stored in T for the draw: at H ~ 3e5, late in a paper
  * run, float32's spacing (1/32) swallowed most increments and left the tables less certain
  * (docs/results/protocol_float32). */
-#define H_TAIL(T, TH)                                                                                              \
-    if (inv_c != 1) for (int64_t e = 0; e < ns * m; e++) upd[e] = upd[e] * inv_c;                                  \
-    if (div_n != 1) for (int64_t e = 0; e < ns * m; e++) upd[e] = upd[e] / div_n;                                  \
-    for (int64_t e = 0; e < ns * m; e++) {                                                                         \
-        TH h = (H[e] - gamma * (H[e] - (TH)1)) + (TH)upd[e];                                                       \
-        H[e] = h > h_min ? h : h_min;                                                                              \
-    }                                                                                                              \
-    int64_t s0 = 0;                                                                                                \
-    for (; s0 + 4 <= ns; s0 += 4) { /* four rows at once: four independent add chains (one row at a time was */    \
-        TH r0 = 0, r1 = 0, r2 = 0, r3 = 0; /* latency-bound, 40% of the update at N = 0) */                        \
-        const TH *h0 = H + s0 * m;                                                                                 \
-        T *c0 = cum + s0 * m;                                                                                      \
-        for (int64_t a = 0; a < m; a++) {                                                                          \
-            r0 += h0[a];                                                                                           \
-            r1 += h0[m + a];                                                                                       \
-            r2 += h0[2 * m + a];                                                                                   \
-            r3 += h0[3 * m + a];                                                                                   \
-            c0[a] = (T)r0;                                                                                         \
-            c0[m + a] = (T)r1;                                                                                     \
-            c0[2 * m + a] = (T)r2;                                                                                 \
-            c0[3 * m + a] = (T)r3;                                                                                 \
-        }                                                                                                          \
-    }                                                                                                              \
-    for (; s0 < ns; s0++) {                                                                                        \
-        TH run = 0;                                                                                                \
-        for (int64_t a = 0; a < m; a++) {                                                                          \
-            run += H[s0 * m + a];                                                                                  \
-            cum[s0 * m + a] = (T)run;                                                                              \
-        }                                                                                                          \
+#define H_TAIL(T, TH)                                                                                             \
+    for (int64_t e = 0; e < ns * m; e++) { /* one pass: the scale, the mean, the damping, the floor */            \
+        T u = upd[e];                                                                                             \
+        if (inv_c != 1) u = u * inv_c;                                                                            \
+        if (div_n != 1) u = u / div_n;                                                                            \
+        TH h = (H[e] - gamma * (H[e] - (TH)1)) + (TH)u;                                                           \
+        H[e] = h > h_min ? h : h_min;                                                                             \
+    }                                                                                                             \
+    int64_t s0 = 0;                                                                                               \
+    for (; s0 + 9 <= ns; s0 += 9) { /* nine rows at once: nine independent add chains (each row's sum is left */ \
+        TH r[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}; /* to right: its chain is latency-bound; four rows at a time */   \
+        const TH *h0 = H + s0 * m; /* were three passes of it) */                                                 \
+        T *c0 = cum + s0 * m;                                                                                     \
+        for (int64_t a = 0; a < m; a++) {                                                                         \
+            _Pragma("GCC unroll 9") for (int j = 0; j < 9; j++) {                                                 \
+                r[j] += h0[j * m + a];                                                                            \
+                c0[j * m + a] = (T)r[j];                                                                          \
+            }                                                                                                     \
+        }                                                                                                         \
+    }                                                                                                             \
+    for (; s0 < ns; s0++) {                                                                                       \
+        TH run = 0;                                                                                               \
+        for (int64_t a = 0; a < m; a++) {                                                                         \
+            run += H[s0 * m + a];                                                                                 \
+            cum[s0 * m + a] = (T)run;                                                                             \
+        }                                                                                                         \
     }
 
 #define H_PORTABLE(NAME, T, TH)                                                                                    \
