@@ -17,6 +17,10 @@ constant, cos(11 deg) for cos(10 deg); its z there: mean reward -0.50, state 4 -
 with 20 independent seed sets (measured 2026-12-22): float32 rejected 0/20 (the level is
 0.01), the planted bug rejected 17/20, a power of 0.85 (95% interval 0.62-0.97) against a
 1-degree error in the percept threshold; a smaller error is not reliably seen at this R.
+Measured again after H became float64 inside the float32 path (2026-12-22, twelfth session):
+0/20 and 17/20. These runs are too short (H far below 10^5) to see what float32 H did late in a
+paper run; docs/results/protocol_float32_h64 compares the whole protocol instead, and
+tests/test_h_update.py checks that float32 glow adds to a float64 H at 3 x 10^5.
 """
 
 from __future__ import annotations
