@@ -50,6 +50,16 @@ _lib.pssim_knn_isa.argtypes = [ctypes.c_int64]
 _lib.pssim_knn_ws_size.restype = ctypes.c_int64
 _lib.pssim_knn_ws_size.argtypes = [ctypes.c_int64, ctypes.c_int64]
 
+_u64p = ctypes.POINTER(ctypes.c_uint64)
+#: int64 pssim_pcg64_fill(st, count, out): numpy's PCG64 doubles (pssim.fast.rng), for Python code
+pcg64_fill = _lib.pssim_pcg64_fill
+pcg64_fill.restype = ctypes.c_int64
+pcg64_fill.argtypes = [_u64p, ctypes.c_int64, ctypes.POINTER(ctypes.c_double)]
+#: the same for float32 (numpy's random(dtype=float32))
+pcg64_fill_f32 = _lib.pssim_pcg64_fill_f32
+pcg64_fill_f32.restype = ctypes.c_int64
+pcg64_fill_f32.argtypes = [_u64p, ctypes.c_int64, ctypes.POINTER(ctypes.c_float)]
+
 _f64p = types.CPointer(types.float64)
 _i64p = types.CPointer(types.int64)
 #: void pssim_knn_brute(n, k, px, py, nbrs, have_prev, ws, nd2, want_d2), for numba code

@@ -19,13 +19,9 @@ import ctypes
 
 import numpy as np
 
-from .cknn import _lib
+from .cknn import pcg64_fill, pcg64_fill_f32
 
 _u64p = ctypes.POINTER(ctypes.c_uint64)
-_lib.pssim_pcg64_fill.restype = ctypes.c_int64
-_lib.pssim_pcg64_fill.argtypes = [_u64p, ctypes.c_int64, ctypes.POINTER(ctypes.c_double)]
-_lib.pssim_pcg64_fill_f32.restype = ctypes.c_int64
-_lib.pssim_pcg64_fill_f32.argtypes = [_u64p, ctypes.c_int64, ctypes.POINTER(ctypes.c_float)]
 
 _M64 = (1 << 64) - 1
 
@@ -47,9 +43,9 @@ def uniforms(rng: np.random.Generator, shape, dtype=np.float64) -> np.ndarray:
                   dtype=np.uint64)
     stp = st.ctypes.data_as(_u64p)
     if dt == np.float64:
-        rc = _lib.pssim_pcg64_fill(stp, count, out.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
+        rc = pcg64_fill(stp, count, out.ctypes.data_as(ctypes.POINTER(ctypes.c_double)))
     else:
-        rc = _lib.pssim_pcg64_fill_f32(stp, count, out.ctypes.data_as(ctypes.POINTER(ctypes.c_float)))
+        rc = pcg64_fill_f32(stp, count, out.ctypes.data_as(ctypes.POINTER(ctypes.c_float)))
     if rc != 0:  # no 128-bit integers in this build
         return rng.random(shape, dtype=dt)
     state["state"]["state"] = (int(st[0]) << 64) | int(st[1])
