@@ -222,3 +222,24 @@ def test_publish_copies_the_study_and_the_best_policies_not_the_trainings(tmp_pa
     assert len([f for f in files if f.startswith("policies/")]) == RUNGS[0].runs
     assert not (tmp_path / "pub" / "trials").exists()
     assert write_report(tmp_path / "pub")["coverage"]["trials"] == {"COMPLETE": 2}  # the study reads from the copy
+
+
+def test_a_float32_search_trains_in_float32_and_resumes_only_as_one(tmp_path):
+    """--precision float32: every trial's training config says float32 and the plan records it;
+    a float64 plan is the one from before the option (no "precision" key: old searches resume);
+    resuming a float32 search as float64 is one SearchError line."""
+    import tomllib
+
+    base = _base()
+    assert "precision" not in TrialScale(RUNGS[:1], **SMALL).settings()
+    run_search(tmp_path / "s", TrialScale(RUNGS[:1], **SMALL, precision="float32"), trials=1, hours=0.5, workers=1,
+               progress=False, base=base, candidates=[{}])
+    plan = json.loads((tmp_path / "s" / "search.toml").read_text())
+    assert plan["settings"]["precision"] == "float32"
+    cfgs = list((tmp_path / "s" / "trials").glob("*/config.toml"))
+    assert cfgs and all(tomllib.loads(c.read_text())["agent"]["precision"] == "float32" for c in cfgs)
+    with pytest.raises(SearchError, match="other rungs or settings"):
+        run_search(tmp_path / "s", TrialScale(RUNGS[:1], **SMALL), trials=1, hours=0.5, workers=1, progress=False,
+                   base=base, candidates=[{}], resume=True)
+    with pytest.raises(SearchError, match="^precision must be"):
+        TrialScale(precision="float16")

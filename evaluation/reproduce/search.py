@@ -74,6 +74,10 @@ class TrialScale:
     N: int | None = None
     train_steps: int | None = None
     eval_steps: int | None = None
+    #: the trials' training arithmetic ("float64" or "float32"; None: float64). float32 trains
+    #: x1.2-1.3 faster and gave the float64 protocol's figures (docs/results/protocol_float32_h64);
+    #: evaluation is float64 either way
+    precision: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "rungs", tuple(self.rungs))
@@ -83,10 +87,17 @@ class TrialScale:
             val = getattr(self, name)
             if val is not None and (isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1):
                 raise SearchError(f"{name} must be an integer >= 1 (or None: the paper's), got {val!r}")
+        if self.precision not in (None, "float64", "float32"):
+            raise SearchError(f"precision must be 'float64' or 'float32', got {self.precision!r}")
 
     def settings(self) -> dict[str, Any]:
-        """The trials' settings as the search's plan (``search.toml``) records them."""
-        return {"N": self.N, "train_steps": self.train_steps, "eval_steps": self.eval_steps, "seed": 0}
+        """The trials' settings as the search's plan (``search.toml``) records them (``precision``
+        only when float32: a float64 search's plan is what it was before the option existed, so
+        such searches resume)."""
+        out = {"N": self.N, "train_steps": self.train_steps, "eval_steps": self.eval_steps, "seed": 0}
+        if self.precision == "float32":
+            out["precision"] = "float32"
+        return out
 FIRST_EVAL_SEED = 1000
 OWNED = ("study.db", "study.db-journal", "trials", "trials.csv", "search.json", "search.md", "search.toml")
 
@@ -134,9 +145,12 @@ class CandidateSpace:
 
 
 def reading_config(base: Config, reading: Mapping[str, Any], rung: Rung, *, N: int | None = None,
-                   steps: int | None = None, seed: int = 0) -> Config:
-    """The training config of a reading at one rung (m = 15, the paper's scenario otherwise)."""
+                   steps: int | None = None, seed: int = 0, precision: str | None = None) -> Config:
+    """The training config of a reading at one rung (m = 15, the paper's scenario otherwise;
+    ``precision`` the training's arithmetic, None: the base's)."""
     agent = {k: v for k, v in reading.items() if k != "arrival_radius"}
+    if precision is not None:
+        agent["precision"] = precision
     scen: dict[str, Any] = {}
     if "arrival_radius" in reading:
         scen["arrival_radius"] = float(reading["arrival_radius"])
@@ -240,7 +254,7 @@ def _objective_fn(out: Path, base: Config, rungs: Sequence[Rung], settings: dict
         value = math.inf
         for r, rung in enumerate(rungs):
             cfg = reading_config(base, reading, rung, N=settings.get("N"), steps=settings.get("train_steps"),
-                                 seed=settings.get("seed", 0))
+                                 seed=settings.get("seed", 0), precision=settings.get("precision"))
             res = evaluate_reading(cfg, out / "trials" / key, rung, eval_steps=settings.get("eval_steps"))
             if groups is not None:  # a planted target vector (tests)
                 res["errors"] = obj.group_errors(res["figures"], groups)

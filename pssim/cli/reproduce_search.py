@@ -13,7 +13,8 @@ def cmd_search(args) -> int:
     if args.report_only:
         s = write_report(args.out, tables=args.tables)
     else:
-        s = run_search(args.out, TrialScale(N=args.n, train_steps=args.train_steps, eval_steps=args.steps),
+        s = run_search(args.out, TrialScale(N=args.n, train_steps=args.train_steps, eval_steps=args.steps,
+                                            precision=args.precision),
                        trials=args.trials, hours=args.hours, workers=args.workers, seed=args.seed,
                        resume=args.resume, force=args.force, progress=not args.no_progress, scheduler=args.scheduler)
     if args.json:
@@ -60,6 +61,10 @@ def add_parser(rsub) -> None:
     s.add_argument("--train-steps", type=positive_int("--train-steps"), default=None,
                    help="steps per training episode (default: the paper's 10000)")
     s.add_argument("--steps", type=positive_int("--steps"), default=None, help="evaluation steps (default 10000)")
+    s.add_argument("--precision", choices=["float64", "float32"], default=None,
+                   help="the trials' training arithmetic (default float64; float32 is x1.2-1.3 faster and gave "
+                        "the float64 protocol's figures, docs/results/protocol_float32_h64); --resume needs the "
+                        "search's own")
     s.add_argument("--resume", action="store_true", help="continue the study in --out (killed trials run again)")
     s.add_argument("--force", action="store_true", help="replace a previous search in --out")
     s.add_argument("--report-only", action="store_true", help="only rewrite trials.csv, search.json and search.md")
