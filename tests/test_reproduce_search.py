@@ -238,6 +238,7 @@ def test_a_float32_search_trains_in_float32_and_resumes_only_as_one(tmp_path):
     assert plan["settings"]["precision"] == "float32"
     cfgs = list((tmp_path / "s" / "trials").glob("*/config.toml"))
     assert cfgs and all(tomllib.loads(c.read_text())["agent"]["precision"] == "float32" for c in cfgs)
+    assert "training in float32 (evaluation in float64)" in (tmp_path / "s" / "search.md").read_text()
     with pytest.raises(SearchError, match="other rungs or settings"):
         run_search(tmp_path / "s", TrialScale(RUNGS[:1], **SMALL), trials=1, hours=0.5, workers=1, progress=False,
                    base=base, candidates=[{}], resume=True)

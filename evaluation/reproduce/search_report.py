@@ -162,7 +162,8 @@ def format_markdown(summary: dict[str, Any]) -> str:
     cov = summary["coverage"]
     lines = ["# Reproduction search (issue 21)", "",
              f"Trials: {cov['trials']}; worker-hours {cov['cpu_hours']:.2f} (the trials' wall time, one core each; "
-             f"on a shared machine the CPU time is less); episodes trained {cov['episodes']}.", "",
+             f"on a shared machine the CPU time is less); episodes trained {cov['episodes']}; training in "
+             f"{(summary.get('settings') or {}).get('precision') or 'float64'} (evaluation in float64).", "",
              "| rung | runs x episodes | eval seeds | trials | worker-hours |", "|---|---|---|---|---|"]
     for k, v in cov["per_rung"].items():
         lines.append(f"| {k} | {v['runs']} x {v['episodes']} | {v['seeds']} | {v['trials']} | "
