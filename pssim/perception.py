@@ -55,7 +55,7 @@ from .config import PerceptionConfig
 from .fast.knn import knn
 from .fast.sense import NOISE_BITS, draw_step, sense_one
 from .fast.decide import draw_actions
-from .fast.step import bin_states, noisy_state
+from .fast.step import vector_states
 from .world import Observation
 
 #: the spawn-key element that derives the perception stream from the world's reset seed
@@ -347,17 +347,6 @@ def percept_of(obs, k: int) -> Percept | None:
     return pc
 
 
-@njit(cache=True)
-def percept_states(hx, hy, ux, uy, wx, wy, cos_th, theta_th, noise, use_noise, out):
-    """Percept states (N,) from perceived vectors, binned as :func:`pssim.fast.step.percept_all` bins
-    (:func:`pssim.fast.step.noisy_state` with noise, else :func:`pssim.fast.step.bin_states`)."""
-    if not use_noise:
-        bin_states(hx, hy, ux, uy, wx, wy, cos_th, out)
-        return
-    for i in range(hx.shape[0]):
-        out[i] = noisy_state(hx[i], hy[i], ux[i], uy[i], wx[i], wy[i], theta_th, noise[i, 0], noise[i, 1])
-
-
 def decide_from_percept(pc: Percept, H: np.ndarray, turns_tab: np.ndarray, theta_th_rad: float, u: np.ndarray,
                         noise: np.ndarray | None):
     """A frozen PS decision from a percept: (turns, states, actions), the action drawn as
@@ -370,8 +359,8 @@ def decide_from_percept(pc: Percept, H: np.ndarray, turns_tab: np.ndarray, theta
     use_noise = noise is not None
     nz = np.ascontiguousarray(noise, dtype=np.float64) if use_noise else np.zeros((1, 2))
     c = np.ascontiguousarray
-    percept_states(c(h[:, 0]), c(h[:, 1]), c(nb[:, 0]), c(nb[:, 1]), c(w[:, 0]), c(w[:, 1]),
-                   math.cos(theta_th_rad), theta_th_rad, nz, use_noise, states)
+    vector_states(c(h[:, 0]), c(h[:, 1]), c(nb[:, 0]), c(nb[:, 1]), c(w[:, 0]), c(w[:, 1]),
+                  math.cos(theta_th_rad), theta_th_rad, nz, use_noise, states)
     draw_actions(H, states, np.ascontiguousarray(u, dtype=np.float64), turns_tab, actions, turns)
     return turns, states, actions
 

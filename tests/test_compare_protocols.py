@@ -29,6 +29,16 @@ def test_mann_whitney_and_ks_equal_scipy_on_fixed_samples():
     assert mann_whitney_p([3.0] * 4, [3.0] * 6) == 1.0  # every value tied
 
 
+def test_ks_large_samples_take_the_asymptotic_form_close_to_the_exact_value():
+    """Above 40,000 = n1 n2 the Kolmogorov distribution with Stephens' correction replaces the path
+    count: on 210 x 200 samples it is within 0.002 of scipy's exact 0.0396 (without the correction
+    0.045); at 200 x 200 the exact count equals scipy's."""
+    a = np.random.default_rng(11).normal(0, 1, 210)
+    b = np.random.default_rng(12).normal(0.2, 1, 200)
+    assert abs(ks_p(a, b) - 0.03959219869642856) < 0.002
+    assert ks_p(a[:200], b) == pytest.approx(0.052139087188847716, rel=1e-9)
+
+
 def test_the_tests_see_a_shift_and_not_its_absence():
     rng = np.random.default_rng(7)
     a, b = rng.normal(0, 1, 30), rng.normal(0, 1, 30)

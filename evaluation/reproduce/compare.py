@@ -70,9 +70,7 @@ def mann_whitney_p(a, b) -> float:
 
 def _kolmogorov_sf(x: float) -> float:
     """P(K > x) for the Kolmogorov distribution: 2 sum_k (-1)^(k-1) exp(-2 k^2 x^2)."""
-    if x <= 0:
-        return 1.0
-    if x < 0.2:  # the series converges slowly there; the value is 1 to double precision
+    if x < 0.2:  # x <= 0, or where the series converges slowly: the value is 1 to double precision
         return 1.0
     s = 0.0
     for k in range(1, 101):

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..errors import PssimError
-from .common import add_workers_option, emit_json, positive_int, seed_int
+from .common import add_workers_option, checked_number, emit_json, positive_int, seed_int
 from .options import add_scheduler_option
 
 
@@ -123,18 +123,6 @@ def cmd_compare(args) -> int:
     return 0
 
 
-def _alpha(text: str) -> float:
-    try:
-        a = float(text)
-    except ValueError:
-        a = float("nan")
-    if not 0 < a < 1:
-        import argparse
-
-        raise argparse.ArgumentTypeError(f"--alpha must be a number in (0, 1), got {text!r}")
-    return a
-
-
 def cmd_report(args) -> int:
     from evaluation.reproduce.report import build_report
 
@@ -213,7 +201,8 @@ def register(sub) -> None:
                                         "p-values, Holm-adjusted over the figures)")
     q.add_argument("reference", metavar="REFERENCE", help="the reference protocol's folder (or its per_run.csv)")
     q.add_argument("other", metavar="OTHER", help="the protocol compared with it")
-    q.add_argument("--alpha", type=_alpha, default=0.05, help="family-wise level for 'differs' (default 0.05)")
+    q.add_argument("--alpha", type=checked_number("--alpha", float, lambda v: 0 < v < 1, "a number in (0, 1)",
+                                                  "a number"), default=0.05, help="family-wise level for 'differs' (default 0.05)")
     q.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     q.set_defaults(func=cmd_compare)
     from .reproduce_search import add_parser as add_search

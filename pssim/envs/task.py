@@ -40,7 +40,7 @@ from ..errors import PssimError
 from ..fast.knn import GRID_THRESHOLD, knn_brute_all, knn_grid_all, knn_workspace
 from ..fast.step import percept_all
 from ..kinematic import KinematicWorld
-from ..model import action_turns_rad, neighbour_sum, agent_rewards, signed_angle, wrap_angle
+from ..model import action_turns_rad, neighbour_sum, signed_angle, wrap_angle
 from ..world import Observation, World
 
 N_STATES = 9
@@ -98,10 +98,9 @@ def _rewards_exact(pp, pt0, pt1, np_, nh, nt0, nt1, ph, w_d, w_o, step_length, s
 
 
 def _task_rewards(agent, old: Observation, new: Observation, step_length: float) -> np.ndarray:
-    """The reward of every agent for one step (docs/model.md section 7): :func:`pssim.model.agent_rewards`
-    through :func:`_rewards_exact` (about 10x faster at N = 1000, the same numbers)."""
-    if agent.distance_reward not in ("scaled", "sign") or agent.cosine_heading not in ("after", "before"):
-        return agent_rewards(agent, old, new, step_length)  # the reference names the reading that is wrong
+    """The reward of every agent for one step (docs/model.md section 7): :func:`pssim.model.agent_rewards`'
+    numbers through :func:`_rewards_exact` (26 against 67 us at N = 1000, measured once on a shared
+    machine). ``agent`` is a validated AgentConfig: its readings are "scaled"/"sign" and "after"/"before"."""
     f = np.float64
     pp, ph = np.asarray(old.positions, dtype=f), np.asarray(old.headings, dtype=f)
     np_, nh = np.asarray(new.positions, dtype=f), np.asarray(new.headings, dtype=f)

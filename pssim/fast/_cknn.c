@@ -1185,11 +1185,12 @@ static inline uint64_t pcg_out(pcg_u128 s)
     st[0] = (uint64_t)(s >> 64);                                                                                  \
     st[1] = (uint64_t)s;
 #define EMIT_DOUBLE(i, x) out[i] = (double)((x) >> 11) * (1.0 / 9007199254740992.0)
+#define U32_FLOAT(u) ((float)((uint32_t)(u) >> 8) * (1.0f / 16777216.0f)) /* numpy's next_float */
 #define EMIT_PAIR(i, x)                                                                                           \
     do {                                                                                                          \
         uint64_t x_ = (x);                                                                                        \
-        o[2 * (i)] = (float)((uint32_t)x_ >> 8) * (1.0f / 16777216.0f);                                           \
-        o[2 * (i) + 1] = (float)((uint32_t)(x_ >> 32) >> 8) * (1.0f / 16777216.0f);                               \
+        o[2 * (i)] = U32_FLOAT(x_);                                                                               \
+        o[2 * (i) + 1] = U32_FLOAT(x_ >> 32);                                                                     \
         hi = x_ >> 32; /* numpy keeps each pair's high half in uinteger, consumed or not */                      \
     } while (0)
 
@@ -1206,7 +1207,7 @@ int64_t pssim_pcg64_fill_f32(uint64_t *st, int64_t count, float *out)
     PCG_LOAD
     int64_t j = 0;
     if (count > 0 && st[4]) { /* the high half kept from the last call */
-        out[j++] = (float)((uint32_t)st[5] >> 8) * (1.0f / 16777216.0f);
+        out[j++] = U32_FLOAT(st[5]);
         st[4] = 0; /* uinteger left as it was, as numpy leaves it */
     }
     int64_t pairs = (count - j) / 2;
@@ -1218,7 +1219,7 @@ int64_t pssim_pcg64_fill_f32(uint64_t *st, int64_t count, float *out)
     if (j < count) { /* an odd last float: the low half now, the high half kept */
         s = s * PCG_MULT + inc;
         uint64_t x = pcg_out(s);
-        out[j] = (float)((uint32_t)x >> 8) * (1.0f / 16777216.0f);
+        out[j] = U32_FLOAT(x);
         st[4] = 1;
         st[5] = x >> 32;
     }

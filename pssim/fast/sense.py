@@ -12,8 +12,7 @@ the one implementation: :func:`pssim.perception.sense` (the World path) and the 
 
 :func:`sense_ring` senses every agent into one slot of a ring of L + 1 percepts (latency L);
 :func:`ring_states` bins the percept sensed L steps ago (the reset percept before that) with
-:func:`pssim.fast.step.bin_states` (:func:`pssim.fast.step.noisy_state` with sensory noise), as
-:func:`pssim.perception.decide_from_percept` does.
+:func:`pssim.fast.step.vector_states`, as :func:`pssim.perception.decide_from_percept` does.
 """
 
 from __future__ import annotations
@@ -21,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .step import bin_states, noisy_state
+from .step import vector_states
 
 
 #: the bearing and target errors are one of 2**NOISE_BITS equally likely angles: sigma times the
@@ -135,11 +134,7 @@ def sense_ring(px, py, hx, hy, nbrs, nd2, tx, ty, use_range, r2, use_loss, lost,
 
 @njit(cache=True)
 def ring_states(ring, slot, cos_th, theta_th, noise, use_noise, out):
-    """Percept states (N,) of the percept in ``ring[slot]``, with the sensory angle noise (N, 2)."""
-    if not use_noise:
-        r = ring[slot]
-        bin_states(r[:, 0], r[:, 1], r[:, 2], r[:, 3], r[:, 4], r[:, 5], cos_th, out)
-        return
-    for i in range(ring.shape[1]):
-        r = ring[slot, i]
-        out[i] = noisy_state(r[0], r[1], r[2], r[3], r[4], r[5], theta_th, noise[i, 0], noise[i, 1])
+    """Percept states (N,) of the percept in ``ring[slot]``, with the sensory angle noise (N, 2)
+    (:func:`pssim.fast.step.vector_states` on the slot's six columns)."""
+    r = ring[slot]
+    vector_states(r[:, 0], r[:, 1], r[:, 2], r[:, 3], r[:, 4], r[:, 5], cos_th, theta_th, noise, use_noise, out)

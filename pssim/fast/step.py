@@ -43,7 +43,7 @@ from numba.extending import overload
 from numba.core.errors import TypingError
 
 from .cknn import act_all_c, act_all_c_f32, bin_states_c, bin_states_c_f32, h_update_c, h_update_c_f32
-from .cknn import c_entry as _c_entry
+from .cknn import c_entry
 from .cknn import knn_ws_c
 from .cknn import percept_all_c, percept_all_c_f32, pick_all_c, pick_all_c_f32, ptr, reward_all_c, reward_all_c_f32
 
@@ -185,7 +185,7 @@ def _c_percept(n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out):  # pragma: no c
 
 @overload(_c_percept, inline="always")
 def _c_percept_impl(n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out):
-    fn, T = _c_entry(px, percept_all_c, percept_all_c_f32)
+    fn, T = c_entry(px, percept_all_c, percept_all_c_f32)
     return lambda n, k, nbrs, px, py, hx, hy, tx, ty, cos_th, out: fn(
         n, k, ptr(nbrs), ptr(px), ptr(py), ptr(hx), ptr(hy), T(tx), T(ty), T(cos_th), ptr(out))
 
@@ -214,9 +214,23 @@ def _c_bins(n, st, h0, h1, ux, uy, wx, wy, cos_th, out):  # pragma: no cover - c
 
 @overload(_c_bins, inline="always")
 def _c_bins_impl(n, st, h0, h1, ux, uy, wx, wy, cos_th, out):
-    fn, T = _c_entry(h0, bin_states_c, bin_states_c_f32)
+    fn, T = c_entry(h0, bin_states_c, bin_states_c_f32)
     return lambda n, st, h0, h1, ux, uy, wx, wy, cos_th, out: fn(
         n, st, ptr(h0), ptr(h1), ptr(ux), ptr(uy), ptr(wx), ptr(wy), T(cos_th), ptr(out))
+
+
+@njit(cache=True)
+def vector_states(h0, h1, ux, uy, wx, wy, cos_th, theta_th, noise, use_noise, out):
+    """Percept states (N,) into out from perceived vectors (heading, neighbour and target vectors,
+    each (N,) with one common stride), binned as :func:`percept_all` bins: :func:`bin_states`
+    without noise, :func:`noisy_state` with the sensory noise (N, 2) radians (read if use_noise).
+    The latency ring's states (:func:`pssim.fast.sense.ring_states`) and the World path's
+    (:func:`pssim.perception.decide_from_percept`) both come from here."""
+    if not use_noise:
+        bin_states(h0, h1, ux, uy, wx, wy, cos_th, out)
+        return
+    for i in range(h0.shape[0]):
+        out[i] = noisy_state(h0[i], h1[i], ux[i], uy[i], wx[i], wy[i], theta_th, noise[i, 0], noise[i, 1])
 
 
 @njit(cache=True)
@@ -253,7 +267,7 @@ def _c_pick(n, m, cum, states, u, acts):  # pragma: no cover - compiled only
 
 @overload(_c_pick, inline="always")
 def _c_pick_impl(n, m, cum, states, u, acts):
-    fn, _ = _c_entry(cum, pick_all_c, pick_all_c_f32)
+    fn, _ = c_entry(cum, pick_all_c, pick_all_c_f32)
     return lambda n, m, cum, states, u, acts: fn(n, m, ptr(cum), ptr(states), ptr(u), ptr(acts))
 
 
@@ -302,7 +316,7 @@ def _c_act(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, 
 @overload(_c_act, inline="always")
 def _c_act_impl(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, cos_a, sin_a, live, acts, scount,
                 acount, dotb, step, cb):
-    fn, T = _c_entry(px, act_all_c, act_all_c_f32)
+    fn, T = c_entry(px, act_all_c, act_all_c_f32)
 
     def impl(n, k, m, nbrs, px, py, hx, hy, tx0, ty0, cos_th, dp, states, cum, u, cos_a, sin_a, live, acts, scount,
              acount, dotb, step, cb):
@@ -351,7 +365,7 @@ def _reward_by_dtype(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, 
 
 @overload(_reward_by_dtype, inline="always")
 def _reward_by_dtype_impl(n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cb, sd, cone):
-    fn, T = _c_entry(px, reward_all_c, reward_all_c_f32)
+    fn, T = c_entry(px, reward_all_c, reward_all_c_f32)
     return lambda n, px, py, hx, hy, dprev, dotb, R, live, tx, ty, w_d, w_o, step, cos_th, cb, sd, cone: fn(
         n, ptr(px), ptr(py), ptr(hx), ptr(hy), ptr(dprev), ptr(dotb), ptr(R), ptr(live), T(tx), T(ty), T(w_d), T(w_o),
         T(step), T(cos_th), cb, sd, cone)
@@ -407,7 +421,7 @@ def _h_update_by_dtype(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv
 def _h_update_by_dtype_impl(n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c):
     if Hf.dtype != types.float64:
         raise TypingError("h_update: H is float64 (with float32 glow too)")
-    fn, T = _c_entry(G, h_update_c, h_update_c_f32)
+    fn, T = c_entry(G, h_update_c, h_update_c_f32)
     return lambda n, P, ns, m, Hf, G, R, upd, cum, gamma, h_min, div_n, inv_c: fn(
         n, P, ns, m, ptr(Hf), ptr(G), ptr(R), ptr(upd), ptr(cum), np.float64(gamma), np.float64(h_min), T(div_n),
         T(inv_c))
