@@ -81,6 +81,12 @@ def test_compare_bad_input_is_one_line(tmp_path, capsys):
     assert main(["reproduce", "compare", str(tmp_path / "empty"), str(tmp_path / "empty")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("pssim: error: no per_run.csv") and "\n" not in err
+    for bad in ("0", "1", "2", "nan", "x"):  # the family-wise level must lie in (0, 1)
+        with pytest.raises(SystemExit) as exc:
+            main(["reproduce", "compare", str(tmp_path / "empty"), str(tmp_path / "empty"), "--alpha", bad])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert "--alpha must be a number" in err, err
 
 
 def test_a_closed_pipe_is_not_a_traceback(tmp_path):
